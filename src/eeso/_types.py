@@ -1,0 +1,17 @@
+"""Array type aliases and the one array convention of eeso.
+
+Every time series is laid out **time first, then batch, then components**:
+``(T, N, C)`` inside the engine, ``(T, C)`` for one robot in :class:`eeso.Result`.
+Kernels are elementwise and accept scalars or arrays with a leading batch axis.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Union
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.floating[Any]]
+BoolArray = NDArray[np.bool_]
+ArrayLike = Union[float, FloatArray]

@@ -1,0 +1,76 @@
+"""``eeso run``: simulate one scenario, write its series and metrics."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from eeso.cli.common import EXIT_DIVERGED, fail, scenario_from_cli, scenario_options, write_atomic
+from eeso.controllers import CONTROLLERS
+from eeso.sim import simulate
+from eeso.sim.backends import BACKENDS
+
+
+@click.command()
+@scenario_options
+@click.option(
+    "--controller",
+    type=click.Choice(sorted(CONTROLLERS)),
+    default=None,
+    help="Controller to use (overrides controller.type).",
+)
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Write series.csv and metrics.json here.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
+@click.option(
+    "--backend",
+    type=click.Choice(["auto", *BACKENDS]),
+    default="auto",
+    show_default=True,
+    help="Simulation engine.",
+)
+def run(
+    scenario: str | None,
+    sets: tuple[str, ...],
+    controller: str | None,
+    out: str | None,
+    as_json: bool,
+    backend: str,
+) -> None:
+    """Simulate SCENARIO (a TOML file; default: the paper scenario).
+
+    Writes OUT/series.csv (one row per sample) and OUT/metrics.json. Exit status 0 on
+    success, 2 on bad input (nothing written), 3 if the simulation diverged (metrics
+    still written).
+    """
+    sc = scenario_from_cli(scenario, sets, **{"controller.type": controller})
+    if out is not None and Path(out).exists() and not Path(out).is_dir():
+        fail(f"--out: {out} exists and is not a directory")
+    res = simulate(sc, backend=backend)
+    text = res.metrics_json()
+    if out is not None:
+        folder = Path(out)
+        write_atomic(folder / "series.csv", res.to_csv)
+        write_atomic(folder / "metrics.json", lambda p: None if p.write_text(text + "\n") else None)
+    if as_json:
+        click.echo(text)
+    else:
+        m = res.metrics
+        if m["diverged"]:
+            click.echo(f"{res.controller}: DIVERGED at t = {m['diverged_at']:.3f} s", err=True)
+        else:
+            click.echo(
+                f"{res.controller}: steady RMS error {m['rms_error']:.3e} m, "
+                f"max {m['max_error']:.3e} m, peak torque {m['max_torque']:.3g} N m"
+            )
+    if res.diverged:
+        sys.exit(EXIT_DIVERGED)
+
+
+__all__ = ["run"]

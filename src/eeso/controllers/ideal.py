@@ -1,0 +1,5 @@
+"""Ideal controller: true state and true ``D`` (exact feedback linearisation)."""
+
+from eeso.controllers.base import IdealController
+
+IDEAL_CONTROLLER = IdealController()

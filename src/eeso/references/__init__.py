@@ -1,0 +1,8 @@
+"""Reference trajectories with analytic ``r, r', r''``."""
+
+from eeso.references.base import Reference, RefSample
+from eeso.references.circle import Circle
+from eeso.references.lemniscate import Lemniscate
+from eeso.references.line import Line
+
+__all__ = ["Circle", "Lemniscate", "Line", "RefSample", "Reference"]

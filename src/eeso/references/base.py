@@ -1,0 +1,31 @@
+"""Reference trajectories for the heading point: the protocol every member follows."""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from eeso._types import ArrayLike
+
+
+class RefSample(NamedTuple):
+    """Reference ``r`` and its analytic derivatives, component by component."""
+
+    x: ArrayLike
+    y: ArrayLike
+    dx: ArrayLike
+    dy: ArrayLike
+    ddx: ArrayLike
+    ddy: ArrayLike
+
+    @property
+    def heading(self) -> ArrayLike:
+        """Orientation reference ``phi_r = atan2(r_y', r_x')`` (SPEC §3)."""
+        return np.arctan2(self.dy, self.dx)
+
+
+class Reference(Protocol):
+    """A reference: ``evaluate(t)`` returns ``r(t), r'(t), r''(t)`` analytically."""
+
+    def evaluate(self, t: ArrayLike) -> RefSample: ...

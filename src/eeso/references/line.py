@@ -1,0 +1,37 @@
+"""Straight-line reference at constant speed."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from eeso._types import ArrayLike
+from eeso.references.base import RefSample
+
+
+def line(t, x0, y0, heading, speed):  # type: ignore[no-untyped-def]
+    """``r = r0 + speed t (cos heading, sin heading)``; ``r'' = 0``."""
+    vx = speed * np.cos(heading)
+    vy = speed * np.sin(heading)
+    zero = 0.0 * t
+    return x0 + vx * t, y0 + vy * t, vx + zero, vy + zero, zero, zero
+
+
+@dataclass(frozen=True)
+class Line:
+    """Straight line from ``(x0, y0)`` along ``heading`` [rad] at ``speed`` [m/s].
+
+    Examples
+    --------
+    >>> Line(speed=2.0).evaluate(1.5).x
+    3.0
+    """
+
+    x0: ArrayLike = 0.0
+    y0: ArrayLike = 0.0
+    heading: ArrayLike = 0.0
+    speed: ArrayLike = 1.0
+
+    def evaluate(self, t: ArrayLike) -> RefSample:
+        return RefSample(*line(t, self.x0, self.y0, self.heading, self.speed))

@@ -1,0 +1,398 @@
+"""Scenario files (TOML, SPEC §6): schema, defaults (the paper scenario) and validation.
+
+Everything a user writes passes through :func:`load_scenario`, which refuses unknown
+keys, wrong types, non-finite and out-of-range values with a :class:`ScenarioError`
+naming the key and the allowed values, before anything is simulated.
+"""
+
+from __future__ import annotations
+
+import tomllib
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from eeso import disturbances as dist
+from eeso import references as refs
+from eeso.model import RobotParams
+from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
+
+Positive = Annotated[float, Field(gt=0.0)]
+NonNegative = Annotated[float, Field(ge=0.0)]
+
+
+class ScenarioError(ValueError):
+    """A scenario (file, override or ``vary`` value) was refused; the message names the key."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+
+class Robot(_Section):
+    """``[robot]``: physical parameters. Defaults: a 10 kg robot with 10 cm wheels.
+
+    The heading-point loop does not depend on ``m, j, r, R`` (they scale the torques);
+    ``l = 1.0`` is chosen because the paper's gains converge from all five initial
+    conditions of Fig. 5 with it (they diverge for ``l = 0.2``, SPEC §1).
+    """
+
+    m: Positive = 10.0
+    j: Positive = 0.5
+    r: Positive = 0.05
+    R: Positive = 0.25
+    l: Positive = 1.0
+
+    def build(self) -> RobotParams:
+        return RobotParams(m=self.m, j=self.j, r=self.r, R=self.R, l=self.l)
+
+
+class Initial(_Section):
+    """``[initial]``: robot state at t = 0 (the paper's Fig. 2 start ``(3, 1, 0)``)."""
+
+    x: float = 3.0
+    y: float = 1.0
+    phi: float = 0.0
+    v: float = 0.0
+    w: float = 0.0
+
+
+Point = tuple[float, float]
+
+
+class CircleRef(_Section):
+    """Circle ``c + radius (cos(omega t + phase), sin(omega t + phase))``."""
+
+    type: Literal["circle"] = "circle"
+    radius: Positive = 5.0
+    omega: float = 1.0
+    center: Point = (0.0, 0.0)
+    phase: float = 0.0
+
+    def build(self) -> refs.Circle:
+        return refs.Circle(self.radius, self.omega, self.center[0], self.center[1], self.phase)
+
+
+class LemniscateRef(_Section):
+    """Figure eight ``c + a (sin(omega t), sin(2 omega t) / 2)``."""
+
+    type: Literal["lemniscate"]
+    amplitude: Positive = 5.0
+    omega: float = 0.5
+    center: Point = (0.0, 0.0)
+
+    def build(self) -> refs.Lemniscate:
+        return refs.Lemniscate(self.amplitude, self.omega, self.center[0], self.center[1])
+
+
+class LineRef(_Section):
+    """Straight line from ``start`` along ``heading`` [rad] at ``speed`` [m/s]."""
+
+    type: Literal["line"]
+    start: Point = (0.0, 0.0)
+    heading: float = 0.0
+    speed: Positive = 1.0
+
+    def build(self) -> refs.Line:
+        return refs.Line(self.start[0], self.start[1], self.heading, self.speed)
+
+
+ReferenceSpec = Annotated[CircleRef | LemniscateRef | LineRef, Field(discriminator="type")]
+
+
+class ConstantDist(_Section):
+    type: Literal["constant"]
+    value: float = 0.0
+
+    def build(self) -> dist.Constant:
+        return dist.Constant(self.value)
+
+
+class SineDist(_Section):
+    type: Literal["sine"]
+    amplitude: float = 0.0
+    omega: float = 1.0
+    phase: float = 0.0
+
+    def build(self) -> dist.Sine:
+        return dist.Sine(self.amplitude, self.omega, self.phase)
+
+
+class StepDist(_Section):
+    type: Literal["step"]
+    amplitude: float = 0.0
+    time: NonNegative = 0.0
+
+    def build(self) -> dist.Step:
+        return dist.Step(self.amplitude, self.time)
+
+
+TermSpec = Annotated[ConstantDist | SineDist | StepDist, Field(discriminator="type")]
+
+
+class Disturbance(_Section):
+    """``[disturbance]``: ``v`` and ``w`` are one term or a list of terms (summed); ``[]`` is none."""
+
+    v: list[TermSpec] = [SineDist(type="sine", amplitude=1.5, omega=1.0)]
+    w: list[TermSpec] = [SineDist(type="sine", amplitude=-1.5, omega=1.0)]
+
+    @field_validator("v", "w", mode="before")
+    @classmethod
+    def _one_or_many(cls, value: Any) -> Any:
+        return [value] if isinstance(value, dict) else value
+
+    def build(self) -> tuple[dist.Sum, dist.Sum]:
+        return (
+            dist.Sum(tuple(t.build() for t in self.v)),
+            dist.Sum(tuple(t.build() for t in self.w)),
+        )
+
+
+GainSpec = Union[float, tuple[float, float], tuple[tuple[float, float], tuple[float, float]]]
+
+
+class Observer(_Section):
+    """``[observer]``: ``bandwidth`` (w_o, poles at -w_o) or explicit ``beta1..3``."""
+
+    bandwidth: Positive | None = None
+    beta1: GainSpec | None = None
+    beta2: GainSpec | None = None
+    beta3: GainSpec | None = None
+    discretisation: Literal["euler", "zoh"] = "euler"
+    z1_init: Literal["measurement", "zero"] = "measurement"
+
+    @model_validator(mode="after")
+    def _one_parameterisation(self) -> Observer:
+        betas = [self.beta1, self.beta2, self.beta3]
+        given = sum(b is not None for b in betas)
+        if given and self.bandwidth is not None:
+            raise ValueError("give either observer.bandwidth or observer.beta1..beta3, not both")
+        if given not in (0, 3):
+            raise ValueError("observer.beta1, beta2 and beta3 must be given together")
+        return self
+
+    def gains(self) -> tuple[Any, Any, Any]:
+        if self.beta1 is None:
+            return tuple(gain_matrix(b) for b in bandwidth_gains(self.bandwidth or 30.0))  # type: ignore[return-value]
+        return gain_matrix(self.beta1), gain_matrix(self.beta2), gain_matrix(self.beta3)  # type: ignore[arg-type]
+
+    def build(self, dt: float) -> ObserverGains:
+        return ObserverGains.build(*self.gains(), dt=dt, method=self.discretisation)
+
+
+class ControllerSection(_Section):
+    """``[controller]``: which law and its gains (poles of ``s^2 + kd s + kp``)."""
+
+    type: Literal["eeso", "eso", "eso-ff", "ideal"] = "eeso"
+    kp: Positive = 103.0
+    kd: Positive = 20.0
+
+
+class Simulation(_Section):
+    """``[simulation]``: horizon, controller sample period, RK4 sub-steps, metrics window."""
+
+    duration: Positive = 20.0
+    dt: Positive = 1e-3
+    substeps: Annotated[int, Field(ge=1, le=1000)] = 1
+    steady_state_from: NonNegative = 5.0
+    divergence_threshold: Positive = 1e3
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Simulation:
+        if self.dt > self.duration:
+            raise ValueError(
+                f"simulation.dt ({self.dt}) must not exceed simulation.duration ({self.duration})"
+            )
+        steps = self.duration / self.dt
+        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise ValueError("simulation.duration must be a whole multiple of simulation.dt")
+        if self.steady_state_from >= self.duration:
+            raise ValueError(
+                f"simulation.steady_state_from ({self.steady_state_from}) must be below "
+                f"simulation.duration ({self.duration})"
+            )
+        return self
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+
+class Scenario(_Section):
+    """A whole scenario; every section optional, defaults = the paper scenario (SPEC §5).
+
+    Examples
+    --------
+    >>> Scenario().controller.kp
+    103.0
+    """
+
+    robot: Robot = Robot()
+    initial: Initial = Initial()
+    reference: ReferenceSpec = CircleRef()
+    disturbance: Disturbance = Disturbance()
+    observer: Observer = Observer()
+    controller: ControllerSection = ControllerSection()
+    simulation: Simulation = Simulation()
+
+    @field_validator("observer")
+    @classmethod
+    def _hurwitz(cls, obs: Observer) -> Observer:
+        obs.build(1e-3)  # raises ValueError naming the eigenvalue when A_o is not Hurwitz
+        return obs
+
+
+_TAGGED: dict[str, Any] = {}  # discriminator tag -> section model, filled below
+
+
+def _allowed_keys(loc: tuple[Any, ...]) -> list[str]:
+    """Keys allowed in the section that ``loc`` (without its last part) points to."""
+    model: Any = Scenario
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue
+        if part in _TAGGED:
+            model = _TAGGED[part]
+            continue
+        field = getattr(model, "model_fields", {}).get(part)
+        if field is None:
+            return []
+        model = field.annotation
+        args = [a for a in getattr(model, "__args__", ()) if hasattr(a, "model_fields")]
+        model = args[0] if args else model
+    return list(getattr(model, "model_fields", {}))
+
+
+_TAGGED.update(
+    {
+        typing.get_args(m.model_fields["type"].annotation)[0]: m
+        for m in (CircleRef, LemniscateRef, LineRef, ConstantDist, SineDist, StepDist)
+    }
+)
+
+
+def _format_error(err: ValidationError) -> str:
+    lines = []
+    for e in err.errors():
+        loc = ""
+        for p in e["loc"]:
+            if isinstance(p, int):
+                loc += f"[{p}]"
+            elif p not in _TAGGED:
+                loc += f".{p}" if loc else str(p)
+        loc = loc or "scenario"
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            allowed = _allowed_keys(tuple(e["loc"]))
+            msg = "unknown key" + (f"; allowed keys: {', '.join(allowed)}" if allowed else "")
+        if loc == "robot.l":
+            msg += " (l = 0 makes Pi singular)"
+        given = e.get("input")
+        shown = "" if isinstance(given, (dict, list)) else f" (got {given!r})"
+        lines.append(f"{loc}: {msg}{shown}")
+    return "invalid scenario:\n  " + "\n  ".join(lines)
+
+
+def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``data["a"]["b"] = value`` for ``key = "a.b"``, creating sections on the way.
+
+    A list (the terms of a disturbance) is indexed by a number (``disturbance.v.0.amplitude``);
+    a list of one term may be addressed without it (``disturbance.v.amplitude``).
+    """
+    parts = key.split(".")
+    node: Any = data
+    for i, p in enumerate(parts[:-1]):
+        node = _child(node, p, key, create=True)
+        if isinstance(node, list) and not parts[i + 1].isdigit():
+            if len(node) != 1:
+                raise ScenarioError(f"{key}: '{p}' holds {len(node)} terms; name one by index")
+            node = node[0]
+    last = parts[-1]
+    if isinstance(node, list):
+        if not last.isdigit() or int(last) >= len(node):
+            raise ScenarioError(f"{key}: no term {last!r} in a list of {len(node)}")
+        node[int(last)] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ScenarioError(f"{key}: '{parts[-2]}' is a value, not a section")
+
+
+def _child(node: Any, part: str, key: str, create: bool) -> Any:
+    if isinstance(node, list):
+        if not part.isdigit() or int(part) >= len(node):
+            raise ScenarioError(f"{key}: no term {part!r} in a list of {len(node)}")
+        return node[int(part)]
+    if not isinstance(node, dict):
+        raise ScenarioError(f"{key}: '{part}' is inside a value, not a section")
+    if part not in node and create:
+        node[part] = {}
+    return node[part]
+
+
+def parse_value(text: str) -> Any:
+    """Parse a ``--set`` value as TOML (``1.5``, ``[0.1, 0.2]``, ``"eeso"``); bare words are strings."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def validate(data: dict[str, Any]) -> Scenario:
+    """Validate a scenario mapping, raising :class:`ScenarioError` with every offending key."""
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as err:
+        raise ScenarioError(_format_error(err)) from None
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Read a scenario file as a mapping; a missing or malformed file is a :class:`ScenarioError`."""
+    p = Path(path)
+    try:
+        with p.open("rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file not found: {p}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"scenario file {p} is not valid TOML: {err}") from None
+
+
+def load_scenario(
+    path: str | Path | None = None, overrides: dict[str, Any] | None = None
+) -> Scenario:
+    """Load and validate a scenario; no path gives the paper scenario.
+
+    Parameters
+    ----------
+    path : TOML scenario file, or None for the defaults (paper scenario, SPEC §5).
+    overrides : dotted keys to values, applied on top of the file (``{"robot.l": 0.8}``).
+
+    Examples
+    --------
+    >>> load_scenario(overrides={"robot.l": 0.8}).robot.l
+    0.8
+    """
+    data = read_toml(path) if path is not None else {}
+    for key, value in (overrides or {}).items():
+        set_dotted(data, key, value)
+    return validate(data)
+
+
+def with_overrides(sc: Scenario, overrides: dict[str, Any]) -> Scenario:
+    """A copy of ``sc`` with dotted-key overrides applied and validated."""
+    data = sc.model_dump(exclude_none=True)
+    for key, value in overrides.items():
+        _check_key(key)
+        set_dotted(data, key, value)
+    return validate(data)
+
+
+def _check_key(key: str) -> None:
+    section = key.split(".")[0]
+    if section not in Scenario.model_fields:
+        raise ScenarioError(
+            f"{key}: unknown section {section!r}; allowed: {sorted(Scenario.model_fields)}"
+        )

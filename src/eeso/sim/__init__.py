@@ -1,0 +1,131 @@
+"""Closed-loop simulation: :func:`simulate` (one robot) and :func:`simulate_batch` (many)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+
+from eeso.metrics import METRIC_NAMES, metric_arrays, metrics_row
+from eeso.scenario import Scenario, ScenarioError, with_overrides
+from eeso.sim.backends import BACKENDS, get_backend
+from eeso.sim.plan import Plan, build_plan
+from eeso.sim.result import BatchResult, Result
+from eeso.sim.trace import Trace
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+
+def simulate(scenario: Scenario, *, controller: str | None = None, backend: str = "auto") -> Result:
+    """Simulate one scenario and return its frozen :class:`Result`.
+
+    Parameters
+    ----------
+    scenario : a validated :class:`~eeso.scenario.Scenario` (see :func:`eeso.load_scenario`).
+    controller : ``"eeso"``, ``"eso"``, ``"eso-ff"`` or ``"ideal"``; default the scenario's.
+    backend : ``"numpy"``, a compiled backend, or ``"auto"`` (the fastest available).
+
+    Examples
+    --------
+    >>> import eeso
+    >>> sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
+    >>> res = eeso.simulate(sc, controller="eeso")
+    >>> res.metrics["rms_error"] < 1e-2
+    True
+    """
+    plan = build_plan([scenario], controller)
+    trace = get_backend(backend)(plan)
+    arrays = metric_arrays(trace, plan.steady_state_from)
+    return Result.from_trace(trace, 0, metrics_row(arrays, 0), plan.controller.name)
+
+
+def expand_vary(scenario: Scenario, vary: Mapping[str, Sequence[Any]]) -> list[Scenario]:
+    """One validated scenario per index of the equal-length ``vary`` arrays."""
+    if not vary:
+        return [scenario]
+    lengths = {k: len(np.atleast_1d(np.asarray(v, dtype=object))) for k, v in vary.items()}
+    if len(set(lengths.values())) != 1:
+        raise ScenarioError(f"vary: every array must have the same length; got {lengths}")
+    n = next(iter(lengths.values()))
+    columns = {k: list(np.atleast_1d(np.asarray(v, dtype=object))) for k, v in vary.items()}
+    cache: dict[tuple[Any, ...], Scenario] = {}
+    out = []
+    for i in range(n):
+        values = {k: _plain(columns[k][i]) for k in vary}
+        key = tuple(repr(v) for v in values.values())
+        if key not in cache:
+            cache[key] = with_overrides(scenario, values)
+        out.append(cache[key])
+    return out
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return v
+
+
+def simulate_batch(
+    scenario: Scenario,
+    vary: Mapping[str, Sequence[Any]] | None = None,
+    *,
+    controller: str | None = None,
+    backend: str = "auto",
+    keep: Literal["metrics", "series"] = "metrics",
+) -> pd.DataFrame | BatchResult:
+    """Simulate many robots at once, one per index of the ``vary`` arrays.
+
+    Parameters
+    ----------
+    scenario : the base scenario.
+    vary : dotted scenario keys to equal-length arrays, e.g. ``{"initial.x": xs}``.
+    controller, backend : as in :func:`simulate`.
+    keep : ``"metrics"`` returns a DataFrame (one row per run: the varied keys, then every
+        metric); ``"series"`` returns a :class:`BatchResult` holding the ``(T, N, C)`` trace
+        and that DataFrame.
+
+    Examples
+    --------
+    >>> import eeso
+    >>> sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
+    >>> df = eeso.simulate_batch(sc, vary={"initial.x": [-2.0, 0.0]})
+    >>> list(df["initial.x"])
+    [-2.0, 0.0]
+    """
+    import pandas as pd
+
+    if keep not in ("metrics", "series"):
+        raise ValueError(f"keep must be 'metrics' or 'series'; got {keep!r}")
+    vary = dict(vary or {})
+    scenarios = expand_vary(scenario, vary)
+    plan = build_plan(scenarios, controller)
+    trace = get_backend(backend)(plan)
+    arrays = metric_arrays(trace, plan.steady_state_from)
+    table: dict[str, Any] = {
+        k: [_plain(v) for v in np.atleast_1d(np.asarray(vals, dtype=object))]
+        for k, vals in vary.items()
+    }
+    table["controller"] = [plan.controller.name] * plan.n
+    for name in METRIC_NAMES:
+        table[name] = arrays[name].astype(bool) if name == "diverged" else arrays[name]
+    df = pd.DataFrame(table)
+    if keep == "metrics":
+        return df
+    return BatchResult(controller=plan.controller.name, trace=trace, metrics=df)
+
+
+__all__ = [
+    "BACKENDS",
+    "BatchResult",
+    "Plan",
+    "Result",
+    "Trace",
+    "build_plan",
+    "expand_vary",
+    "simulate",
+    "simulate_batch",
+]
