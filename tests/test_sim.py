@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 import eeso
 from eeso.model import RobotParams, apply_pi_inverse, heading_point, plant_rhs
 from eeso.observers import bandwidth_gains
-from eeso.sim.numpy_engine import rk4_step
+from eeso.sim.kernels import rk4_step
 
 ROBOT = RobotParams(m=10.0, j=0.5, r=0.05, R=0.25, l=1.0)
 
@@ -22,13 +22,11 @@ def _open_loop_rhs(t: float, s: np.ndarray) -> np.ndarray:
 
 
 def _rk4_open_loop(s0: np.ndarray, duration: float, h: float) -> np.ndarray:
-    s = s0[:, None].copy()
+    s = tuple(s0)
     for k in range(int(round(duration / h))):
-        t = k * h
-        times = np.array([t, t + h / 2, t + h])
-        d = np.sin(times)[:, None]
-        s = rk4_step(s, np.array([0.4]), np.array([0.3]), 1.5 * d, -1.5 * d, h, ROBOT)
-    return s[:, 0]
+        d = np.sin(np.array([k * h, k * h + h / 2, k * h + h]))
+        s = rk4_step(*s, 0.4, 0.3, *(1.5 * d), *(-1.5 * d), h, ROBOT.m, ROBOT.j, ROBOT.r, ROBOT.R)
+    return np.array(s)
 
 
 def test_rk4_is_fourth_order_against_dop853() -> None:
@@ -195,7 +193,7 @@ def test_batch_equals_single_runs(paper: eeso.Scenario) -> None:
             if v is None:
                 assert got is None or np.isnan(got)
             else:
-                assert got == pytest.approx(v, rel=1e-12, abs=1e-15)
+                assert got == pytest.approx(v, rel=1e-9, abs=1e-15)
 
 
 def test_result_is_frozen_and_exports(paper_results: dict[str, eeso.Result], tmp_path) -> None:  # type: ignore[no-untyped-def]

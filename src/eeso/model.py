@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eeso._jit import jitable
 from eeso._types import ArrayLike
 
 
@@ -49,6 +50,7 @@ class RobotParams:
                 raise ValueError(f"robot.{name} must be finite and > 0{hint}; got {value}")
 
 
+@jitable
 def plant_rhs(x, y, phi, v, w, tau_r, tau_l, d_v, d_w, m, j, r, R):  # type: ignore[no-untyped-def]
     """Right-hand side of the kinematics (eq. 1) and dynamics (eq. 4).
 
@@ -70,11 +72,13 @@ def plant_rhs(x, y, phi, v, w, tau_r, tau_l, d_v, d_w, m, j, r, R):  # type: ign
     )
 
 
+@jitable
 def heading_point(x, y, phi, l):  # type: ignore[no-untyped-def]
     """Heading point ``p = (x + l cos phi, y + l sin phi)`` (eq. 5)."""
     return x + l * np.cos(phi), y + l * np.sin(phi)
 
 
+@jitable
 def heading_velocity(phi, v, w, l):  # type: ignore[no-untyped-def]
     """Heading-point velocity ``p'``."""
     c = np.cos(phi)
@@ -82,6 +86,7 @@ def heading_velocity(phi, v, w, l):  # type: ignore[no-untyped-def]
     return v * c - l * w * s, v * s + l * w * c
 
 
+@jitable
 def pi_matrix(phi, m, j, r, R, l):  # type: ignore[no-untyped-def]
     """Entries ``(a11, a12, a21, a22)`` of ``Pi(phi)`` (eq. 8), ``p'' = Pi tau + D``."""
     a = np.cos(phi) / (m * r)
@@ -91,12 +96,14 @@ def pi_matrix(phi, m, j, r, R, l):  # type: ignore[no-untyped-def]
     return a - d, a + d, b + c, b - c
 
 
+@jitable
 def apply_pi(phi, tau_r, tau_l, m, j, r, R, l):  # type: ignore[no-untyped-def]
     """``U = Pi(phi) tau`` (eq. 9)."""
     a11, a12, a21, a22 = pi_matrix(phi, m, j, r, R, l)
     return a11 * tau_r + a12 * tau_l, a21 * tau_r + a22 * tau_l
 
 
+@jitable
 def apply_pi_inverse(phi, ux, uy, m, j, r, R, l):  # type: ignore[no-untyped-def]
     """Torque map ``tau = Pi(phi)^-1 U`` (eq. 33) in closed form.
 
@@ -112,6 +119,7 @@ def apply_pi_inverse(phi, ux, uy, m, j, r, R, l):  # type: ignore[no-untyped-def
     return common + diff, common - diff
 
 
+@jitable
 def lumped_disturbance(phi, v, w, d_v, d_w, l):  # type: ignore[no-untyped-def]
     """True lumped disturbance ``D`` of ``p'' = Pi tau + D`` (SPEC §1, paper eq. 7 corrected)."""
     c = np.cos(phi)
@@ -122,6 +130,7 @@ def lumped_disturbance(phi, v, w, d_v, d_w, l):  # type: ignore[no-untyped-def]
     )
 
 
+@jitable
 def wrap_angle(a):  # type: ignore[no-untyped-def]
     """Wrap an angle to ``(-pi, pi]``."""
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)

@@ -12,13 +12,33 @@ import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+import numpy as np
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from eeso import disturbances as dist
 from eeso import references as refs
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
 
+
+def _tuples(value: Any) -> Any:
+    """TOML has arrays, not tuples: accept lists where a fixed-length tuple is expected."""
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    return value
+
+
+T = typing.TypeVar("T")
+Fixed = Annotated[T, BeforeValidator(_tuples)]
 Positive = Annotated[float, Field(gt=0.0)]
 NonNegative = Annotated[float, Field(ge=0.0)]
 
@@ -59,7 +79,7 @@ class Initial(_Section):
     w: float = 0.0
 
 
-Point = tuple[float, float]
+Point = Fixed[tuple[float, float]]
 
 
 class CircleRef(_Section):
@@ -99,7 +119,47 @@ class LineRef(_Section):
         return refs.Line(self.start[0], self.start[1], self.heading, self.speed)
 
 
-ReferenceSpec = Annotated[CircleRef | LemniscateRef | LineRef, Field(discriminator="type")]
+class WaypointsRef(_Section):
+    """Cubic spline through timed waypoints ``points = [[t, x, y], ...]`` (times increasing)."""
+
+    type: Literal["waypoints"]
+    points: list[Fixed[tuple[float, float, float]]]
+
+    @field_validator("points")
+    @classmethod
+    def _check(cls, points: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+        a = np.asarray(points, dtype=float).reshape(-1, 3)
+        refs.spline.check_samples(a[:, 0], a[:, 1], a[:, 2], "reference.points")
+        return points
+
+    def build(self) -> refs.Spline:
+        a = np.asarray(self.points, dtype=float)
+        return refs.Spline(a[:, 0], a[:, 1], a[:, 2])
+
+
+class CsvRef(_Section):
+    """Trajectory from a CSV file with columns ``t, x, y`` (path relative to the scenario file)."""
+
+    type: Literal["csv"]
+    path: str
+
+    @field_validator("path")
+    @classmethod
+    def _check(cls, path: str, info: ValidationInfo) -> str:
+        base = (info.context or {}).get("base_dir")
+        p = Path(path)
+        if not p.is_absolute() and base is not None:
+            p = Path(base) / p
+        refs.read_csv_trajectory(p)
+        return str(p.resolve())
+
+    def build(self) -> refs.Spline:
+        return refs.Spline(*refs.read_csv_trajectory(self.path))
+
+
+ReferenceSpec = Annotated[
+    CircleRef | LemniscateRef | LineRef | WaypointsRef | CsvRef, Field(discriminator="type")
+]
 
 
 class ConstantDist(_Section):
@@ -129,7 +189,40 @@ class StepDist(_Section):
         return dist.Step(self.amplitude, self.time)
 
 
-TermSpec = Annotated[ConstantDist | SineDist | StepDist, Field(discriminator="type")]
+class OUDist(_Section):
+    """Seeded Ornstein-Uhlenbeck process: stationary ``std``, correlation time ``tau`` [s]."""
+
+    type: Literal["ou"]
+    std: NonNegative = 0.0
+    tau: Positive = 1.0
+    seed: Annotated[int, Field(ge=0)] = 0
+
+    def build(self) -> dist.OU:
+        return dist.OU(self.std, self.tau, self.seed)
+
+
+class SlipDist(_Section):
+    """Torque loss ``fraction`` (0..1) on one ``wheel`` for ``start <= t < stop``."""
+
+    type: Literal["slip"]
+    wheel: Literal["left", "right"] = "left"
+    start: NonNegative = 0.0
+    stop: NonNegative = 0.0
+    fraction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+
+    @model_validator(mode="after")
+    def _window(self) -> SlipDist:
+        if self.stop <= self.start:
+            raise ValueError(f"slip stop ({self.stop}) must be after start ({self.start})")
+        return self
+
+    def build(self) -> dist.Slip:
+        return dist.Slip(0 if self.wheel == "right" else 1, self.start, self.stop, self.fraction)
+
+
+TermSpec = Annotated[
+    ConstantDist | SineDist | StepDist | OUDist | SlipDist, Field(discriminator="type")
+]
 
 
 class Disturbance(_Section):
@@ -143,14 +236,21 @@ class Disturbance(_Section):
     def _one_or_many(cls, value: Any) -> Any:
         return [value] if isinstance(value, dict) else value
 
-    def build(self) -> tuple[dist.Sum, dist.Sum]:
-        return (
-            dist.Sum(tuple(t.build() for t in self.v)),
-            dist.Sum(tuple(t.build() for t in self.w)),
+    def build(self) -> dist.DisturbanceSet:
+        def pick(terms: list[Any], kinds: tuple[type, ...]) -> dist.Sum:
+            return dist.Sum(tuple(t.build() for t in terms if isinstance(t, kinds)))
+
+        additive = (ConstantDist, SineDist, StepDist)
+        return dist.DisturbanceSet(
+            v=pick(self.v, additive),
+            w=pick(self.w, additive),
+            ou_v=pick(self.v, (OUDist,)),
+            ou_w=pick(self.w, (OUDist,)),
+            slip=pick([*self.v, *self.w], (SlipDist,)),
         )
 
 
-GainSpec = Union[float, tuple[float, float], tuple[tuple[float, float], tuple[float, float]]]
+GainSpec = Fixed[Union[float, tuple[float, float], tuple[tuple[float, float], tuple[float, float]]]]
 
 
 class Observer(_Section):
@@ -182,12 +282,53 @@ class Observer(_Section):
         return ObserverGains.build(*self.gains(), dt=dt, method=self.discretisation)
 
 
+class NominalModel(_Section):
+    """``[controller.model]``: the robot the controller believes in (default: ``[robot]``)."""
+
+    m: Positive | None = None
+    j: Positive | None = None
+    r: Positive | None = None
+    R: Positive | None = None
+    l: Positive | None = None
+
+    def build(self, robot: Robot) -> RobotParams:
+        values = {k: getattr(self, k) for k in ("m", "j", "r", "R", "l")}
+        return RobotParams(
+            **{k: (v if v is not None else getattr(robot, k)) for k, v in values.items()}
+        )
+
+
 class ControllerSection(_Section):
-    """``[controller]``: which law and its gains (poles of ``s^2 + kd s + kp``)."""
+    """``[controller]``: law, gains (poles of ``s^2 + kd s + kp``), sample period, nominal model."""
 
     type: Literal["eeso", "eso", "eso-ff", "ideal"] = "eeso"
     kp: Positive = 103.0
     kd: Positive = 20.0
+    sample_period: Positive | None = None
+    model: NominalModel = NominalModel()
+
+
+class Sensor(_Section):
+    """``[sensor]``: pose measurement ``(x, y, phi)`` noise (seeded Gaussian), bias and delay."""
+
+    noise_std: Fixed[tuple[NonNegative, NonNegative, NonNegative]] = (0.0, 0.0, 0.0)
+    bias: Fixed[tuple[float, float, float]] = (0.0, 0.0, 0.0)
+    delay_samples: Annotated[int, Field(ge=0, le=10_000)] = 0
+    seed: Annotated[int, Field(ge=0)] = 0
+
+
+class Actuator(_Section):
+    """``[actuator]``: wheel torque limit [N m], torque rate limit [N m/s], wheel speed limit [rad/s].
+
+    Limits scale both wheel torques by one factor, so the commanded heading-point
+    acceleration keeps its direction. ``observer_input = "applied"`` feeds the observer
+    the input really applied (anti-windup); ``"commanded"`` the unsaturated ``U``.
+    """
+
+    torque_limit: Positive | None = None
+    torque_rate_limit: Positive | None = None
+    wheel_speed_limit: Positive | None = None
+    observer_input: Literal["applied", "commanded"] = "applied"
 
 
 class Simulation(_Section):
@@ -235,7 +376,41 @@ class Scenario(_Section):
     disturbance: Disturbance = Disturbance()
     observer: Observer = Observer()
     controller: ControllerSection = ControllerSection()
+    sensor: Sensor = Sensor()
+    actuator: Actuator = Actuator()
     simulation: Simulation = Simulation()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_reference_type(cls, data: Any) -> Any:
+        ref = data.get("reference") if isinstance(data, dict) else None
+        if isinstance(ref, dict) and "type" not in ref:
+            data = {**data, "reference": {"type": "circle", **ref}}
+        return data
+
+    @model_validator(mode="after")
+    def _sample_period(self) -> Scenario:
+        ts = self.controller.sample_period
+        if ts is not None:
+            ratio = ts / self.simulation.dt
+            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
+                raise ValueError(
+                    f"controller.sample_period ({ts}) must be a whole multiple of simulation.dt "
+                    f"({self.simulation.dt})"
+                )
+            count = self.simulation.duration / ts
+            if abs(count - round(count)) > 1e-6 * max(1.0, count):
+                raise ValueError(
+                    f"simulation.duration ({self.simulation.duration}) must be a whole multiple of "
+                    f"controller.sample_period ({ts})"
+                )
+            self.observer.build(ts)
+        return self
+
+    @property
+    def sample_period(self) -> float:
+        """Controller sample period ``Ts`` (``controller.sample_period``, default ``simulation.dt``)."""
+        return self.controller.sample_period or self.simulation.dt
 
     @field_validator("observer")
     @classmethod
@@ -268,7 +443,18 @@ def _allowed_keys(loc: tuple[Any, ...]) -> list[str]:
 _TAGGED.update(
     {
         typing.get_args(m.model_fields["type"].annotation)[0]: m
-        for m in (CircleRef, LemniscateRef, LineRef, ConstantDist, SineDist, StepDist)
+        for m in (
+            CircleRef,
+            LemniscateRef,
+            LineRef,
+            WaypointsRef,
+            CsvRef,
+            ConstantDist,
+            SineDist,
+            StepDist,
+            OUDist,
+            SlipDist,
+        )
     }
 )
 
@@ -340,10 +526,13 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def validate(data: dict[str, Any]) -> Scenario:
-    """Validate a scenario mapping, raising :class:`ScenarioError` with every offending key."""
+def validate(data: dict[str, Any], base_dir: str | Path | None = None) -> Scenario:
+    """Validate a scenario mapping, raising :class:`ScenarioError` with every offending key.
+
+    ``base_dir`` resolves relative file paths in the scenario (``reference.path``).
+    """
     try:
-        return Scenario.model_validate(data)
+        return Scenario.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as err:
         raise ScenarioError(_format_error(err)) from None
 
@@ -378,7 +567,7 @@ def load_scenario(
     data = read_toml(path) if path is not None else {}
     for key, value in (overrides or {}).items():
         set_dotted(data, key, value)
-    return validate(data)
+    return validate(data, Path(path).parent if path is not None else None)
 
 
 def with_overrides(sc: Scenario, overrides: dict[str, Any]) -> Scenario:

@@ -2,21 +2,22 @@
 
 Every controller computes, per axis,
 
-    U = ff * r'' - k_p e - k_d v_hat - d_hat,      tau = Pi(phi)^-1 U
+    U = w_ff r'' - k_p e - k_d v_hat - d_hat,      tau = Pi(phi)^-1 U
 
 with ``e = p - r``. Members differ in where ``v_hat`` (velocity error) and ``d_hat``
-(disturbance) come from and whether the reference acceleration is fed forward.
+(disturbance) come from and whether the reference acceleration is fed forward; the
+arithmetic itself lives in :mod:`eeso.sim.kernels` (shared by every backend).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from eeso._types import ArrayLike
+from eeso._jit import jitable
 from eeso.observers.base import Observer
-from eeso.references.base import RefSample
 
 
+@jitable
 def tracking_law(e, v_hat, d_hat, ff, kp, kd):  # type: ignore[no-untyped-def]
     """``U = ff - k_p e - k_d v_hat - d_hat`` (elementwise, one axis or both)."""
     return ff - kp * e - kd * v_hat - d_hat
@@ -24,29 +25,21 @@ def tracking_law(e, v_hat, d_hat, ff, kp, kd):  # type: ignore[no-untyped-def]
 
 @dataclass(frozen=True)
 class ObserverController:
-    """A law fed by an ESO/EESO: ``v_hat = z2 (- r')``, ``d_hat = z3``, optional ``r''``."""
+    """A law fed by an ESO/EESO: ``v_hat = z2 - w_vel r'``, ``d_hat = z3``, ``ff = w_ff r''``."""
 
     name: str
     observer: Observer
     subtract_reference_velocity: bool
     feedforward: bool
 
-    def law(
-        self,
-        ex: ArrayLike,
-        ey: ArrayLike,
-        z: tuple[ArrayLike, ...],
-        ref: RefSample,
-        kp: ArrayLike,
-        kd: ArrayLike,
-    ) -> tuple[ArrayLike, ArrayLike]:
-        """``U`` from the position error and the observer state ``z`` (six components)."""
-        _, _, z2x, z2y, z3x, z3y = z
-        vx = z2x - ref.dx if self.subtract_reference_velocity else z2x
-        vy = z2y - ref.dy if self.subtract_reference_velocity else z2y
-        fx = ref.ddx if self.feedforward else 0.0
-        fy = ref.ddy if self.feedforward else 0.0
-        return tracking_law(ex, vx, z3x, fx, kp, kd), tracking_law(ey, vy, z3y, fy, kp, kd)
+    @property
+    def weights(self) -> tuple[float, float, float]:
+        """``(w_out, w_vel, w_ff)`` for :func:`eeso.sim.kernels.observer_control`."""
+        return (
+            self.observer.reference_weight,
+            float(self.subtract_reference_velocity),
+            float(self.feedforward),
+        )
 
 
 @dataclass(frozen=True)
@@ -55,19 +48,3 @@ class IdealController:
 
     name: str = "ideal"
     observer: None = None
-
-    def law(
-        self,
-        ex: ArrayLike,
-        ey: ArrayLike,
-        true: tuple[ArrayLike, ...],
-        ref: RefSample,
-        kp: ArrayLike,
-        kd: ArrayLike,
-    ) -> tuple[ArrayLike, ArrayLike]:
-        """``U`` from the true heading-point velocity and lumped disturbance."""
-        dpx, dpy, dx, dy = true
-        return (
-            tracking_law(ex, dpx - ref.dx, dx, ref.ddx, kp, kd),
-            tracking_law(ey, dpy - ref.dy, dy, ref.ddy, kp, kd),
-        )

@@ -34,3 +34,18 @@ class Sum:
         for term in self.terms:
             total = total + term.evaluate(t)
         return total
+
+
+@dataclass(frozen=True)
+class DisturbanceSet:
+    """Everything that disturbs the plant, split by how it enters.
+
+    ``v``, ``w``: deterministic additive accelerations ``d_v(t)``, ``d_w(t)``;
+    ``ou_v``, ``ou_w``: seeded random (OU) terms added to them; ``slip``: wheel-torque losses.
+    """
+
+    v: Sum = Sum()
+    w: Sum = Sum()
+    ou_v: Sum = Sum()
+    ou_w: Sum = Sum()
+    slip: Sum = Sum()

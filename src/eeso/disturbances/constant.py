@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from eeso._jit import jitable
 from eeso._types import ArrayLike
 
 
+@jitable
 def constant(t, value):  # type: ignore[no-untyped-def]
     """``d(t) = value``."""
     return value + 0.0 * t

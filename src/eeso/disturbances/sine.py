@@ -6,9 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eeso._jit import jitable
 from eeso._types import ArrayLike
 
 
+@jitable
 def sine(t, amplitude, omega, phase):  # type: ignore[no-untyped-def]
     """``d(t) = amplitude sin(omega t + phase)``."""
     return amplitude * np.sin(omega * t + phase)

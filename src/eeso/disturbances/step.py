@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
+from eeso._jit import jitable
 from eeso._types import ArrayLike
 
 
+@jitable
 def step(t, amplitude, time):  # type: ignore[no-untyped-def]
     """``d(t) = amplitude`` for ``t >= time``, else 0."""
-    return np.where(t >= time, amplitude, 0.0 * amplitude)
+    return amplitude * (t >= time)
 
 
 @dataclass(frozen=True)

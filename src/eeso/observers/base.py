@@ -17,8 +17,7 @@ from typing import Literal, Protocol
 import numpy as np
 from scipy.linalg import expm
 
-from eeso._types import ArrayLike, FloatArray
-from eeso.references.base import RefSample
+from eeso._types import FloatArray
 
 Discretisation = Literal["euler", "zoh"]
 
@@ -111,24 +110,25 @@ class ObserverGains:
         return cls(beta1, beta2, beta3, ad, bd)
 
 
-def observer_step(
-    z: FloatArray, u: FloatArray, y: FloatArray, ad: FloatArray, bd: FloatArray
-) -> FloatArray:
-    """One discrete observer step; ``z (..., 6)``, ``u, y (..., 2)``, ``ad (..., 6, 6)``."""
-    uy = np.concatenate((u, y), axis=-1)
-    return np.einsum("...ij,...j->...i", ad, z) + np.einsum("...ij,...j->...i", bd, uy)
+def observer_step(z: FloatArray, uy: FloatArray, ad: FloatArray, bd: FloatArray) -> FloatArray:
+    """One discrete observer step ``z+ = Ad z + Bd [U; y]`` for a batch.
+
+    ``z (N, 6)``, ``uy (N, 4)``; ``ad (6, 6)``/``bd (6, 4)`` shared or ``(N, 6, 6)``/``(N, 6, 4)``.
+    """
+    if ad.ndim == 2:
+        return z @ ad.T + uy @ bd.T
+    return np.einsum("nij,nj->ni", ad, z) + np.einsum("nij,nj->ni", bd, uy)
 
 
 class Observer(Protocol):
-    """What an observer measures and what its extended state ``z3`` estimates."""
+    """What an observer measures: ``y = p - reference_weight * r``.
+
+    ``z3`` then estimates ``D - reference_weight * r''`` (``D`` for the ESO, the negative
+    disturbance ``D - r''`` for the EESO).
+    """
 
     @property
     def name(self) -> str: ...
 
-    def output(
-        self, px: ArrayLike, py: ArrayLike, ref: RefSample
-    ) -> tuple[ArrayLike, ArrayLike]: ...
-
-    def target(
-        self, dx: ArrayLike, dy: ArrayLike, ref: RefSample
-    ) -> tuple[ArrayLike, ArrayLike]: ...
+    @property
+    def reference_weight(self) -> float: ...

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from eeso._types import ArrayLike
-from eeso.references.base import RefSample
-
 
 @dataclass(frozen=True)
 class EESO:
@@ -18,8 +15,4 @@ class EESO:
 
     name: str = "eeso"
 
-    def output(self, px: ArrayLike, py: ArrayLike, ref: RefSample) -> tuple[ArrayLike, ArrayLike]:
-        return px - ref.x, py - ref.y
-
-    def target(self, dx: ArrayLike, dy: ArrayLike, ref: RefSample) -> tuple[ArrayLike, ArrayLike]:
-        return dx - ref.ddx, dy - ref.ddy
+    reference_weight: float = 1.0  # y = p - reference_weight * r

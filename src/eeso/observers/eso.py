@@ -4,9 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from eeso._types import ArrayLike
-from eeso.references.base import RefSample
-
 
 @dataclass(frozen=True)
 class ESO:
@@ -14,8 +11,4 @@ class ESO:
 
     name: str = "eso"
 
-    def output(self, px: ArrayLike, py: ArrayLike, ref: RefSample) -> tuple[ArrayLike, ArrayLike]:
-        return px, py
-
-    def target(self, dx: ArrayLike, dy: ArrayLike, ref: RefSample) -> tuple[ArrayLike, ArrayLike]:
-        return dx, dy
+    reference_weight: float = 0.0  # y = p - reference_weight * r

@@ -6,10 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eeso._jit import jitable
 from eeso._types import ArrayLike
 from eeso.references.base import RefSample
 
 
+@jitable
 def circle(t, radius, omega, cx, cy, phase):  # type: ignore[no-untyped-def]
     """``r = c + radius (cos(omega t + phase), sin(omega t + phase))`` and derivatives."""
     a = omega * t + phase

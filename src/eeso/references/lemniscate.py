@@ -6,10 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eeso._jit import jitable
 from eeso._types import ArrayLike
 from eeso.references.base import RefSample
 
 
+@jitable
 def lemniscate(t, amplitude, omega, cx, cy):  # type: ignore[no-untyped-def]
     """``r = c + a (sin(omega t), sin(2 omega t) / 2)`` and derivatives."""
     a1 = omega * t

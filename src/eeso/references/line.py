@@ -6,10 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from eeso._jit import jitable
 from eeso._types import ArrayLike
 from eeso.references.base import RefSample
 
 
+@jitable
 def line(t, x0, y0, heading, speed):  # type: ignore[no-untyped-def]
     """``r = r0 + speed t (cos heading, sin heading)``; ``r'' = 0``."""
     vx = speed * np.cos(heading)

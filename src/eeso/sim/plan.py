@@ -2,12 +2,13 @@
 
 One :class:`Plan` holds everything a backend needs: components whose fields are floats
 (shared by the batch) or arrays of shape ``(N,)`` (one value per robot). Scenarios in a
-batch must share structure (reference and disturbance types, horizon and ``dt``).
+batch must share structure (reference and disturbance types, horizon, sample period).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -15,7 +16,7 @@ import numpy as np
 
 from eeso._types import FloatArray
 from eeso.controllers import Controller, get_controller
-from eeso.disturbances import Sum
+from eeso.disturbances import DisturbanceSet, Sum
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains
 from eeso.references import Reference
@@ -24,25 +25,44 @@ from eeso.scenario import Scenario, ScenarioError
 
 @dataclass(frozen=True)
 class Plan:
-    """Batched closed-loop parameters (see module docstring)."""
+    """Batched closed-loop parameters (see module docstring).
+
+    The controller samples at ``ts``; the plant takes ``plant_steps`` RK4 steps of ``h``
+    per sample. Samples are recorded at ``t_k = k ts``, ``k = 0..n_steps``.
+    """
 
     n: int
     controller: Controller
-    robot: RobotParams
-    model: RobotParams
+    robot: RobotParams  # the plant
+    model: RobotParams  # the controller's nominal robot
     initial: FloatArray  # (N, 5)
     reference: Reference
-    dist_v: Sum
-    dist_w: Sum
+    disturbance: DisturbanceSet
     kp: FloatArray | float
     kd: FloatArray | float
     gains: ObserverGains  # ad, bd of shape (6, 6)/(6, 4) or (N, 6, 6)/(N, 6, 4)
     z1_from_measurement: bool
-    dt: float
+    ts: float
     n_steps: int
-    substeps: int
+    plant_steps: int
+    noise_std: FloatArray  # (3,) or (N, 3)
+    bias: FloatArray  # (3,) or (N, 3)
+    delay: int
+    sensor_seed: FloatArray | float
+    torque_limit: FloatArray | float  # inf when unlimited
+    torque_step: FloatArray | float  # rate limit x ts, inf when unlimited
+    wheel_speed_limit: FloatArray | float
+    observer_applied: float  # 1: observer told the applied input, 0: the commanded U
     steady_state_from: float
     divergence_threshold: float
+
+    @property
+    def h(self) -> float:
+        return self.ts / self.plant_steps
+
+    @property
+    def noisy(self) -> bool:
+        return bool(np.any(np.asarray(self.noise_std) > 0.0))
 
 
 def _stack(items: list[Any], what: str) -> Any:
@@ -56,24 +76,31 @@ def _stack(items: list[Any], what: str) -> Any:
         if isinstance(first, Sum):
             if any(len(it.terms) != len(first.terms) for it in items):
                 raise ScenarioError(f"{what}: every run in a batch must have the same terms")
-            terms = tuple(
-                _stack([it.terms[i] for it in items], what) for i in range(len(first.terms))
+            return Sum(
+                tuple(_stack([it.terms[i] for it in items], what) for i in range(len(first.terms)))
             )
-            return Sum(terms)
-        fields = {
+        fields = [f for f in dataclasses.fields(first) if f.init]
+        values = {
             f.name: _stack([getattr(it, f.name) for it in items], f"{what}.{f.name}")
-            for f in dataclasses.fields(first)
+            for f in fields
         }
-        return type(first)(**fields)  # type: ignore[misc]
-    return np.asarray(items, dtype=float)
+        if any(isinstance(v, np.ndarray) and v.dtype == object for v in values.values()):
+            raise ScenarioError(f"{what} cannot vary within a batch")
+        return type(first)(**values)  # type: ignore[misc]
+    if isinstance(first, np.ndarray):
+        return np.stack(items)
+    try:
+        return np.asarray(items, dtype=float)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{what} cannot vary within a batch") from None
 
 
 def _equal(a: Any, b: Any) -> bool:
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return bool(np.array_equal(a, b))
+        return bool(np.shape(a) == np.shape(b) and np.array_equal(a, b))
     if dataclasses.is_dataclass(a) and dataclasses.is_dataclass(b):
         return type(a) is type(b) and all(
-            _equal(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a)
+            _equal(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a) if f.init
         )
     if isinstance(a, tuple) and isinstance(b, tuple):
         return len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b, strict=True))
@@ -84,6 +111,10 @@ def _shared(values: list[Any], key: str) -> Any:
     if any(v != values[0] for v in values[1:]):
         raise ScenarioError(f"{key} cannot vary within a batch")
     return values[0]
+
+
+def _limit(value: float | None) -> float:
+    return math.inf if value is None else float(value)
 
 
 def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan:
@@ -97,9 +128,11 @@ def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan
     ctrl = get_controller(_shared(names, "controller.type"))
     sims = [sc.simulation for sc in scenarios]
     dt = _shared([s.dt for s in sims], "simulation.dt")
-    robots = [sc.robot.build() for sc in scenarios]
-    dists = [sc.disturbance.build() for sc in scenarios]
-    gains = [sc.observer.build(dt) for sc in scenarios]
+    ts = _shared([sc.sample_period for sc in scenarios], "controller.sample_period")
+    per_sample = int(round(ts / dt))
+    substeps = _shared([s.substeps for s in sims], "simulation.substeps")
+    duration = _shared([s.duration for s in sims], "simulation.duration")
+    gains = [sc.observer.build(ts) for sc in scenarios]
     gain = gains[0]
     if not all(np.array_equal(g.ad, gain.ad) and np.array_equal(g.bd, gain.bd) for g in gains):
         gain = ObserverGains(
@@ -109,12 +142,13 @@ def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan
             ad=np.stack([g.ad for g in gains]),
             bd=np.stack([g.bd for g in gains]),
         )
-    robot = _stack(robots, "robot")
+    act = [sc.actuator for sc in scenarios]
+    rate = [_limit(a.torque_rate_limit) * ts for a in act]
     return Plan(
         n=len(scenarios),
         controller=ctrl,
-        robot=robot,
-        model=robot,
+        robot=_stack([sc.robot.build() for sc in scenarios], "robot"),
+        model=_stack([sc.controller.model.build(sc.robot) for sc in scenarios], "controller.model"),
         initial=np.array(
             [
                 [sc.initial.x, sc.initial.y, sc.initial.phi, sc.initial.v, sc.initial.w]
@@ -122,17 +156,28 @@ def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan
             ]
         ),
         reference=_stack([sc.reference.build() for sc in scenarios], "reference"),
-        dist_v=_stack([d[0] for d in dists], "disturbance.v"),
-        dist_w=_stack([d[1] for d in dists], "disturbance.w"),
+        disturbance=_stack([sc.disturbance.build() for sc in scenarios], "disturbance"),
         kp=_stack([sc.controller.kp for sc in scenarios], "controller.kp"),
         kd=_stack([sc.controller.kd for sc in scenarios], "controller.kd"),
         gains=gain,
         z1_from_measurement=_shared(
             [sc.observer.z1_init == "measurement" for sc in scenarios], "observer.z1_init"
         ),
-        dt=dt,
-        n_steps=_shared([s.n_steps for s in sims], "simulation.duration"),
-        substeps=_shared([s.substeps for s in sims], "simulation.substeps"),
+        ts=ts,
+        n_steps=int(round(duration / ts)),
+        plant_steps=per_sample * substeps,
+        noise_std=_stack([np.array(sc.sensor.noise_std) for sc in scenarios], "sensor.noise_std"),
+        bias=_stack([np.array(sc.sensor.bias) for sc in scenarios], "sensor.bias"),
+        delay=_shared([sc.sensor.delay_samples for sc in scenarios], "sensor.delay_samples"),
+        sensor_seed=_stack([float(sc.sensor.seed) for sc in scenarios], "sensor.seed"),
+        torque_limit=_stack([_limit(a.torque_limit) for a in act], "actuator.torque_limit"),
+        torque_step=_stack(rate, "actuator.torque_rate_limit"),
+        wheel_speed_limit=_stack(
+            [_limit(a.wheel_speed_limit) for a in act], "actuator.wheel_speed_limit"
+        ),
+        observer_applied=float(
+            _shared([a.observer_input == "applied" for a in act], "actuator.observer_input")
+        ),
         steady_state_from=_shared(
             [s.steady_state_from for s in sims], "simulation.steady_state_from"
         ),

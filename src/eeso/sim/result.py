@@ -20,10 +20,12 @@ if TYPE_CHECKING:
 
 COLUMNS = {
     "state": ("x", "y", "phi", "v", "w"),
+    "measurement": ("mx", "my", "mphi"),
     "heading": ("px", "py"),
     "reference": ("rx", "ry", "drx", "dry", "ddrx", "ddry"),
     "error": ("ex", "ey"),
     "u": ("ux", "uy"),
+    "u_observer": ("uox", "uoy"),
     "tau": ("tau_r", "tau_l"),
     "observer": ("z1x", "z1y", "z2x", "z2y", "z3x", "z3y"),
     "disturbance": ("dx", "dy"),
@@ -56,12 +58,14 @@ class Result:
     controller: str
     t: FloatArray
     state: FloatArray
+    measurement: FloatArray
     heading: FloatArray
     reference: FloatArray
     error: FloatArray
     heading_error: FloatArray
     orientation_error: FloatArray
     u: FloatArray
+    u_observer: FloatArray
     tau: FloatArray
     observer: FloatArray
     disturbance: FloatArray
@@ -91,12 +95,14 @@ class Result:
             controller=controller,
             t=_frozen(trace.t[sl]),
             state=_frozen(trace.state[sl, i]),
+            measurement=_frozen(trace.measurement[sl, i]),
             heading=_frozen(trace.heading[sl, i]),
             reference=_frozen(trace.reference[sl, i]),
             error=_frozen(e_vec),
             heading_error=_frozen(heading_error(trace)[sl, i]),
             orientation_error=_frozen(orientation_error(trace)[sl, i]),
             u=_frozen(trace.u[sl, i]),
+            u_observer=_frozen(trace.u_observer[sl, i]),
             tau=_frozen(trace.tau[sl, i]),
             observer=_frozen(trace.observer[sl, i]),
             disturbance=_frozen(trace.disturbance[sl, i]),

@@ -11,17 +11,19 @@ from eeso._types import BoolArray, FloatArray
 
 @dataclass(frozen=True)
 class Trace:
-    """Samples at ``t_k = k dt``, ``k = 0..K``; arrays are ``(T, N, C)``.
+    """Samples at ``t_k = k Ts``, ``k = 0..K``; arrays are ``(T, N, C)``.
 
-    Samples of a robot at and after its divergence step are NaN except the first bad one.
+    Samples of a robot after its divergence step are NaN.
     """
 
     t: FloatArray  # (T,)
     state: FloatArray  # (T, N, 5): x, y, phi, v, w
+    measurement: FloatArray  # (T, N, 3): measured pose (delayed, noisy)
     reference: FloatArray  # (T, N, 6): r_x, r_y, r_x', r_y', r_x'', r_y''
-    heading: FloatArray  # (T, N, 2): p
-    u: FloatArray  # (T, N, 2): U applied (Pi(phi) tau)
-    tau: FloatArray  # (T, N, 2): tau_r, tau_l held over [t_k, t_k+1)
+    heading: FloatArray  # (T, N, 2): true heading point p (plant's l)
+    u: FloatArray  # (T, N, 2): U commanded by the law
+    u_observer: FloatArray  # (T, N, 2): U the observer was told (applied or commanded)
+    tau: FloatArray  # (T, N, 2): applied tau_r, tau_l, held over [t_k, t_k+1)
     observer: FloatArray  # (T, N, 6): z1x, z1y, z2x, z2y, z3x, z3y (NaN for 'ideal')
     disturbance: FloatArray  # (T, N, 2): true lumped D at t_k
     estimate_target: FloatArray  # (T, N, 2): what z3 estimates (D, or D - r'' for the EESO)

@@ -1,0 +1,51 @@
+"""Band-limited random disturbance: a seeded Ornstein-Uhlenbeck process.
+
+``dx = -x / tau dt + std sqrt(2 / tau) dW``: stationary standard deviation ``std``,
+correlation time ``tau`` (bandwidth ``1 / tau`` rad/s). It is sampled exactly on the
+simulation's RK4 stage grid, starting from its stationary distribution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import lfilter
+
+from eeso._types import ArrayLike, FloatArray
+
+
+@dataclass(frozen=True)
+class OU:
+    """Ornstein-Uhlenbeck disturbance with stationary ``std`` and correlation time ``tau`` [s]."""
+
+    std: ArrayLike = 0.0
+    tau: ArrayLike = 1.0
+    seed: ArrayLike = 0
+
+
+class OUPath:
+    """The unit-variance OU sample path of one seed, generated chunk by chunk.
+
+    Values depend only on the seed, ``tau`` and the grid spacing, never on how the
+    horizon is cut into chunks.
+    """
+
+    def __init__(self, seed: int, tau: float, spacing: float) -> None:
+        self._rng = np.random.default_rng([int(seed), 0x0E50])
+        self._a = float(np.exp(-spacing / tau))
+        self._b = float(np.sqrt(1.0 - self._a**2))
+        self._last: float | None = None
+
+    def next(self, count: int) -> FloatArray:
+        """The next ``count`` grid values."""
+        xi = self._rng.standard_normal(count)
+        if self._last is None:
+            first = xi[0]
+            rest, zi = xi[1:], np.array([self._a * first])
+            out = np.concatenate([[first], lfilter([self._b], [1.0, -self._a], rest, zi=zi)[0]])
+        else:
+            zi = np.array([self._a * self._last])
+            out = lfilter([self._b], [1.0, -self._a], xi, zi=zi)[0]
+        self._last = float(out[-1])
+        return out

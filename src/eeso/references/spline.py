@@ -1,0 +1,100 @@
+"""Spline references: timed waypoints and trajectories loaded from CSV files.
+
+A cubic spline (SciPy's ``CubicSpline``, natural end conditions) through ``(t, x, y)``
+gives ``r`` and its derivatives ``r', r''``. Before the first time the reference rests
+at the first point, after the last at the last point (zero velocity and acceleration).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from eeso._types import ArrayLike, FloatArray
+from eeso.references.base import RefSample
+
+MIN_POINTS = 2
+
+
+def check_samples(t: FloatArray, x: FloatArray, y: FloatArray, what: str) -> None:
+    """Refuse too few points, NaN/inf and times that are not strictly increasing."""
+    if t.size < MIN_POINTS:
+        raise ValueError(f"{what}: needs at least {MIN_POINTS} points; got {t.size}")
+    for name, a in (("t", t), ("x", x), ("y", y)):
+        if not np.all(np.isfinite(a)):
+            bad = int(np.flatnonzero(~np.isfinite(a))[0])
+            raise ValueError(f"{what}: column {name} is not finite at row {bad}")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        bad = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise ValueError(
+            f"{what}: times must be strictly increasing; t[{bad}] = {t[bad]} follows {t[bad - 1]}"
+        )
+
+
+def read_csv_trajectory(path: str | Path) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Read columns ``t, x, y`` (header row required, other columns ignored) from ``path``."""
+    import pandas as pd
+
+    p = Path(path)
+    what = f"reference.path ({p})"
+    try:
+        df = pd.read_csv(p)
+    except FileNotFoundError:
+        raise ValueError(f"{what}: file not found") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        raise ValueError(f"{what}: not a readable CSV file ({err})") from None
+    missing = [c for c in ("t", "x", "y") if c not in df.columns]
+    if missing:
+        raise ValueError(
+            f"{what}: missing column(s) {missing}; needs t, x, y (has {list(df.columns)})"
+        )
+    cols = []
+    for c in ("t", "x", "y"):
+        values = pd.to_numeric(df[c], errors="coerce").to_numpy(dtype=float)
+        cols.append(values)
+    t, x, y = cols
+    check_samples(t, x, y, what)
+    return t, x, y
+
+
+@dataclass(frozen=True)
+class Spline:
+    """Cubic-spline reference through samples ``(t, x, y)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ref = Spline(np.array([0.0, 1.0, 2.0]), np.array([0.0, 1.0, 2.0]), np.zeros(3))
+    >>> float(ref.evaluate(0.5).dx)
+    1.0
+    """
+
+    t: FloatArray
+    x: FloatArray
+    y: FloatArray
+    _splines: Any = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        check_samples(self.t, self.x, self.y, "reference")
+        xy = np.stack([self.x, self.y], axis=-1)
+        object.__setattr__(self, "_splines", CubicSpline(self.t, xy, bc_type="natural"))
+
+    def evaluate(self, t: ArrayLike) -> RefSample:
+        tt = np.asarray(t, dtype=float)
+        inside = ((tt >= self.t[0]) & (tt <= self.t[-1])).astype(float)
+        tc = np.clip(tt, self.t[0], self.t[-1])
+        s = self._splines
+        p, d1, d2 = s(tc), s(tc, 1), s(tc, 2)
+        return RefSample(
+            p[..., 0],
+            p[..., 1],
+            d1[..., 0] * inside,
+            d1[..., 1] * inside,
+            d2[..., 0] * inside,
+            d2[..., 1] * inside,
+        )
