@@ -96,8 +96,8 @@ def actuate(tr, tl, prev_r, prev_l, v, w, max_step, limit, speed_limit, r, R):  
     tr = prev_r + s * d_r
     tl = prev_l + s * d_l
     s = np.minimum(1.0, limit / np.maximum(np.maximum(np.abs(tr), np.abs(tl)), TINY))
-    tr = s * tr
-    tl = s * tl
+    tr = np.minimum(np.maximum(s * tr, -limit), limit)  # exact bound despite rounding in s
+    tl = np.minimum(np.maximum(s * tl, -limit), limit)
     wr = (v + R * w) / r
     wl = (v - R * w) / r
     tr = tr * (1.0 - (np.abs(wr) >= speed_limit) * (tr * wr > 0.0))

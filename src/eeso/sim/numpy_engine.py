@@ -5,6 +5,10 @@ Each sample: measure the pose (delayed, noisy), compute ``U`` and ``tau = Pi^-1 
 applied, advance the observer, and integrate the plant with RK4 over the sample.
 Quantities that do not feed back (true ``D``, what ``z3`` estimates) are computed
 after the loop from the record.
+
+The look-ahead ``l`` is a choice of the controller, not a property of the plant: the
+tracked heading point (errors, divergence check, true ``D``) uses the controller's
+``l`` (``controller.model.l``, default ``robot.l``).
 """
 
 from __future__ import annotations
@@ -67,7 +71,7 @@ def run_numpy(plan: Plan) -> Trace:
                 dv, dw = chunk.dv[c], chunk.dw[c]
                 if obs is None:
                     ux, uy_, tr, tl = K.ideal_control(
-                        x, y, phi, v, w, dv[0], dw[0], *ref, plan.kp, plan.kd, *plant, rob.l
+                        x, y, phi, v, w, dv[0], dw[0], *ref, plan.kp, plan.kd, *plant, nom.l
                     )
                 else:
                     if k == 0 and plan.z1_from_measurement:
@@ -94,7 +98,7 @@ def run_numpy(plan: Plan) -> Trace:
                     row[10], row[11] = uox, uoy
                     row[14:20] = z.T
 
-                px, py = heading_point(x, y, phi, rob.l)
+                px, py = heading_point(x, y, phi, nom.l)
                 ex, ey = px - ref[0], py - ref[1]
                 bad = ~(ex * ex + ey * ey < thr2) & (diverged_step < 0)
                 if bad.any():
@@ -138,8 +142,8 @@ def _finish(plan: Plan, rec: FloatArray, ref_rec: FloatArray, diverged_step: np.
     rob, nom, obs = plan.robot, plan.model, plan.controller.observer
     x, y, phi, v, w = (rec[:, i] for i in range(5))
     dv, dw = rec[:, 22], rec[:, 23]
-    d = np.stack(lumped_disturbance(phi, v, w, dv, dw, rob.l), axis=1)
-    heading = np.stack(heading_point(x, y, phi, rob.l), axis=1)
+    d = np.stack(lumped_disturbance(phi, v, w, dv, dw, nom.l), axis=1)
+    heading = np.stack(heading_point(x, y, phi, nom.l), axis=1)
     if obs is None:
         target = d
     else:
