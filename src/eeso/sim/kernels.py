@@ -83,13 +83,17 @@ def ideal_control(x, y, phi, v, w, dv, dw, rx, ry, rdx, rdy, rddx, rddy, kp, kd,
 
 @jitable
 def actuate(tr, tl, prev_r, prev_l, v, w, max_step, limit, speed_limit, r, R):  # type: ignore[no-untyped-def]
-    """Apply the torque rate limit, the torque limit and the wheel speed limit.
+    """Apply the wheel speed limit, the torque rate limit and the torque limit, in that order.
 
-    Rate and magnitude limits scale both wheels by one factor (the change, then the
-    torque), so ``U = Pi tau`` keeps its direction and only loses magnitude; clipping
-    each wheel on its own would turn the commanded acceleration. A wheel at its speed
-    limit gets no torque that would speed it up further. Infinite limits are no-ops.
+    A wheel at its speed limit gets no torque that would speed it up further. Rate and
+    magnitude limits then scale both wheels by one factor (the change, then the torque),
+    so ``U = Pi tau`` keeps its direction and only loses magnitude; clipping each wheel
+    on its own would turn the commanded acceleration. Infinite limits are no-ops.
     """
+    wr = (v + R * w) / r
+    wl = (v - R * w) / r
+    tr = tr * (1.0 - (np.abs(wr) >= speed_limit) * (tr * wr > 0.0))
+    tl = tl * (1.0 - (np.abs(wl) >= speed_limit) * (tl * wl > 0.0))
     d_r = tr - prev_r
     d_l = tl - prev_l
     s = np.minimum(1.0, max_step / np.maximum(np.maximum(np.abs(d_r), np.abs(d_l)), TINY))
@@ -98,10 +102,6 @@ def actuate(tr, tl, prev_r, prev_l, v, w, max_step, limit, speed_limit, r, R):  
     s = np.minimum(1.0, limit / np.maximum(np.maximum(np.abs(tr), np.abs(tl)), TINY))
     tr = np.minimum(np.maximum(s * tr, -limit), limit)  # exact bound despite rounding in s
     tl = np.minimum(np.maximum(s * tl, -limit), limit)
-    wr = (v + R * w) / r
-    wl = (v - R * w) / r
-    tr = tr * (1.0 - (np.abs(wr) >= speed_limit) * (tr * wr > 0.0))
-    tl = tl * (1.0 - (np.abs(wl) >= speed_limit) * (tl * wl > 0.0))
     return tr, tl
 
 
