@@ -10,8 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
-
 from eeso._types import ArrayLike, FloatArray
 
 
@@ -39,6 +37,8 @@ class OUPath:
 
     def next(self, count: int) -> FloatArray:
         """The next ``count`` grid values."""
+        from scipy.signal import lfilter  # imported here: scipy.signal is slow to import
+
         xi = self._rng.standard_normal(count)
         if self._last is None:
             first = xi[0]

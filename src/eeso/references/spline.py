@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from eeso._types import ArrayLike, FloatArray
 from eeso.references.base import RefSample
@@ -81,6 +80,8 @@ class Spline:
 
     def __post_init__(self) -> None:
         check_samples(self.t, self.x, self.y, "reference")
+        from scipy.interpolate import CubicSpline  # imported here: slow to import
+
         xy = np.stack([self.x, self.y], axis=-1)
         object.__setattr__(self, "_splines", CubicSpline(self.t, xy, bc_type="natural"))
 
