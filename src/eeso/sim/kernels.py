@@ -97,8 +97,9 @@ def actuate(tr, tl, prev_r, prev_l, v, w, max_step, limit, speed_limit, r, R):  
     d_r = tr - prev_r
     d_l = tl - prev_l
     s = np.minimum(1.0, max_step / np.maximum(np.maximum(np.abs(d_r), np.abs(d_l)), TINY))
-    tr = prev_r + s * d_r
-    tl = prev_l + s * d_l
+    limited = 1.0 * (s < 1.0)  # a blend of 0/1 keeps untouched torques bit-exact
+    tr = limited * (prev_r + s * d_r) + (1.0 - limited) * tr
+    tl = limited * (prev_l + s * d_l) + (1.0 - limited) * tl
     s = np.minimum(1.0, limit / np.maximum(np.maximum(np.abs(tr), np.abs(tl)), TINY))
     tr = np.minimum(np.maximum(s * tr, -limit), limit)  # exact bound despite rounding in s
     tl = np.minimum(np.maximum(s * tl, -limit), limit)
