@@ -29,6 +29,14 @@ from eeso.sim.backends import BACKENDS
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
 @click.option(
+    "--animate",
+    "animate_to",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="FILE.gif",
+    help="Also write an animated GIF of the run (6 s at 20 frames/s, whatever dt).",
+)
+@click.option(
     "--backend",
     type=click.Choice(["auto", *BACKENDS]),
     default="auto",
@@ -41,6 +49,7 @@ def run(
     controller: str | None,
     out: str | None,
     as_json: bool,
+    animate_to: str | None,
     backend: str,
 ) -> None:
     """Simulate SCENARIO (a TOML file; default: the paper scenario).
@@ -52,7 +61,13 @@ def run(
     sc = scenario_from_cli(scenario, sets, **{"controller.type": controller})
     if out is not None and Path(out).exists() and not Path(out).is_dir():
         fail(f"--out: {out} exists and is not a directory")
+    if animate_to is not None and not animate_to.lower().endswith(".gif"):
+        fail(f"--animate: the file name must end in .gif; got {animate_to!r}")
     res = simulate(sc, backend=backend)
+    if animate_to is not None:
+        from eeso.plotting.animation import animate
+
+        animate(res, animate_to, sc.robot.build())
     text = res.metrics_json()
     if out is not None:
         folder = Path(out)
