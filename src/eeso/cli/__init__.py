@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from eeso import __version__
+from eeso.cli.reproduce import reproduce
 from eeso.cli.run import run
 
 
@@ -16,11 +17,13 @@ def cli() -> None:
     \b
     Commands:
       run        simulate one scenario (default: the paper scenario)
+      reproduce  the paper's simulation: every figure, a report, metrics.json, a GIF
     Exit status: 0 success, 2 bad input, 3 the simulation diverged.
     """
 
 
 cli.add_command(run)
+cli.add_command(reproduce)
 
 
 def main() -> None:
