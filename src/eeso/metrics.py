@@ -39,18 +39,27 @@ METRIC_NAMES = (
 SETTLING_BAND = 0.02
 
 
+def _time_sum(f: FloatArray) -> FloatArray:
+    """Sum over time of a ``(T, N)`` array, in an order that does not depend on ``N``.
+
+    NumPy sums a contiguous axis pairwise but a strided one sequentially, so summing
+    ``axis=0`` directly would give a lone robot different last bits than a batch.
+    """
+    return np.ascontiguousarray(f.T).sum(axis=1)
+
+
 def _trapezoid(f: FloatArray, valid: np.ndarray, dt: float) -> FloatArray:
     g = np.where(valid, f, 0.0)
     n_valid = valid.sum(axis=0)
     last = np.take_along_axis(g, np.maximum(n_valid - 1, 0)[None, :], axis=0)[0]
-    return dt * (g.sum(axis=0) - 0.5 * (g[0] + last))
+    return dt * (_time_sum(g) - 0.5 * (g[0] + last))
 
 
 def _masked(f: FloatArray, mask: np.ndarray, how: str) -> FloatArray:
     count = mask.sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         if how == "rms":
-            out = np.sqrt(np.where(mask, f * f, 0.0).sum(axis=0) / count)
+            out = np.sqrt(_time_sum(np.where(mask, f * f, 0.0)) / count)
         else:
             out = np.where(mask, f, -np.inf).max(axis=0)
     return np.where(count > 0, out, np.nan)
@@ -101,7 +110,7 @@ def metric_arrays(trace: Trace, steady_state_from: float) -> dict[str, FloatArra
         "itae": _trapezoid(t[:, None] * e, valid, dt),
         "settling_time": settling,
         "max_torque": _masked(tau_abs, valid, "max"),
-        "control_energy": dt * np.where(interval, tau2, 0.0).sum(axis=0),
+        "control_energy": dt * _time_sum(np.where(interval, tau2, 0.0)),
         "orientation_rms_error": _masked(orientation_error(trace), steady, "rms"),
         "disturbance_estimate_rms_error": _masked(est_err, steady & np.isfinite(est_err), "rms"),
         "diverged": trace.diverged.astype(float),

@@ -115,8 +115,10 @@ def observer_step(z: FloatArray, uy: FloatArray, ad: FloatArray, bd: FloatArray)
 
     ``z (N, 6)``, ``uy (N, 4)``; ``ad (6, 6)``/``bd (6, 4)`` shared or ``(N, 6, 6)``/``(N, 6, 4)``.
     """
+    # einsum, not BLAS: each row is summed in the same order whatever the batch size, so a
+    # robot's result does not depend on the batch it runs in
     if ad.ndim == 2:
-        return z @ ad.T + uy @ bd.T
+        return np.einsum("ij,nj->ni", ad, z) + np.einsum("ij,nj->ni", bd, uy)
     return np.einsum("nij,nj->ni", ad, z) + np.einsum("nij,nj->ni", bd, uy)
 
 

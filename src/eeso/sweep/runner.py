@@ -1,0 +1,361 @@
+"""Running sweeps on Dask distributed: an embedded ``LocalCluster`` or a scheduler by address.
+
+Each task is one chunk (:class:`~eeso.sweep.plan.Chunk`) run through a single
+``eeso.simulate_batch`` call on a worker; only its metrics table travels back. The
+client keeps at most ``2 x`` (worker threads) chunks in flight, takes results as they
+complete, and writes each one (atomically) before submitting more, so memory stays flat,
+the progress bar moves chunk by chunk, and a crash loses at most the chunks in flight.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+
+from eeso.metrics import METRIC_NAMES
+from eeso.scenario import Scenario, ScenarioError
+from eeso.sweep.plan import Chunk, default_chunk_size, make_chunks
+from eeso.sweep.spec import Sweep, build_sweep
+from eeso.sweep.store import SweepStore, arrow_schema, chunk_table
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+Progress = Callable[[int, int], None]
+CONNECT_TIMEOUT_S = 20.0
+
+
+class SweepError(RuntimeError):
+    """A chunk failed on the cluster, or the cluster could not be reached."""
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What one :func:`run_sweep` call did."""
+
+    out: Path
+    n_runs: int
+    done_before: int
+    computed: int
+    chunks: int
+    chunk_size: int
+    seconds: float
+    resumed: bool
+
+
+def simulate_chunk(
+    base: Scenario, controller: str, vary: Mapping[str, list[Any]], backend: str
+) -> pd.DataFrame:
+    """The task run on a worker: one ``eeso.simulate_batch`` call, metrics only.
+
+    The engines give a robot the same result whatever batch it runs in, so results do not
+    depend on how the runs were chunked.
+    """
+    from eeso.sim import simulate_batch
+
+    df = cast(
+        pd.DataFrame, simulate_batch(base, vary=dict(vary), controller=controller, backend=backend)
+    )
+    return df[list(METRIC_NAMES)].reset_index(drop=True)
+
+
+@contextmanager
+def connect(
+    scheduler: str | Client | None = None, workers: int | None = None, processes: bool = True
+) -> Iterator[Client]:
+    """A Dask client: on ``scheduler`` (an address or a :class:`distributed.Client`),
+    or on an embedded ``LocalCluster`` of ``workers`` single-threaded workers.
+
+    ``processes=False`` runs the embedded workers as threads of this process (fast to
+    start; the engine is NumPy, so threads still overlap only partly).
+    """
+    from distributed import Client, LocalCluster
+
+    if workers is not None and workers < 1:
+        raise ValueError(f"--workers must be >= 1; got {workers}")
+    if isinstance(scheduler, Client):
+        yield scheduler
+        return
+    if scheduler is not None:
+        if workers is not None:
+            raise ValueError(
+                "--workers sizes the embedded cluster; with --scheduler the cluster has "
+                "the workers started for it"
+            )
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as err:
+            raise SweepError(f"--scheduler: cannot connect to {scheduler}: {err}") from None
+        try:
+            try:
+                client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+            except TimeoutError:
+                raise SweepError(f"--scheduler {scheduler}: no worker connected") from None
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or os.cpu_count() or 1
+    with (
+        LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=processes,
+            dashboard_address=":0",  # a free port: the scheduler serves HTTP even so
+            silence_logs=logging.ERROR,
+        ) as cluster,
+        Client(cluster, set_as_default=False) as client,
+    ):
+        yield client
+
+
+def execute(
+    client: Client,
+    sweep: Sweep,
+    chunks: Sequence[Chunk],
+    on_result: Callable[[Chunk, pd.DataFrame], None],
+    *,
+    backend: str = "auto",
+) -> None:
+    """Run ``chunks`` on ``client``, calling ``on_result`` in this thread as each completes.
+
+    On a failed chunk the chunks in flight are cancelled and :class:`SweepError` (or the
+    worker's :class:`~eeso.scenario.ScenarioError`) is raised; results already passed to
+    ``on_result`` stay.
+    """
+    from distributed import as_completed
+
+    threads = sum(client.nthreads().values()) or 1
+    limit = max(2, 2 * threads)
+    pending = iter(chunks)
+    running: dict[Any, Chunk] = {}
+    ac = as_completed(loop=client.loop)
+
+    def submit() -> bool:
+        chunk = next(pending, None)
+        if chunk is None:
+            return False
+        key = f"eeso-chunk-{sweep.digest[:12]}-{chunk.controller}-{chunk.first}-{chunk.n}-{backend}"
+        fut = client.submit(
+            simulate_chunk,
+            sweep.base,
+            chunk.controller,
+            chunk.vary(sweep),
+            backend,
+            key=key,
+            retries=2,
+        )
+        running[fut] = chunk
+        ac.add(fut)
+        return True
+
+    for _ in range(limit):
+        if not submit():
+            break
+    try:
+        for fut in ac:
+            chunk = running.pop(fut)
+            if fut.status != "finished":
+                try:
+                    err = fut.exception()
+                except BaseException as lost:  # cancelled: the scheduler lost the task
+                    err = lost
+                what = f"chunk of runs {chunk.first}..{chunk.last} ({chunk.controller})"
+                if isinstance(err, ScenarioError):
+                    raise ScenarioError(f"{what}: {err}")
+                raise SweepError(f"{what} failed: {type(err).__name__}: {err}")
+            df = fut.result()
+            fut.release()
+            on_result(chunk, df)
+            submit()
+    finally:
+        for fut in running:
+            fut.cancel()
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path,
+    *,
+    scheduler: str | Client | None = None,
+    workers: int | None = None,
+    chunk_size: int | None = None,
+    backend: str = "auto",
+    processes: bool = True,
+    progress: Progress | None = None,
+) -> SweepReport:
+    """Run (or resume) ``sweep`` into the folder ``out``.
+
+    Parameters
+    ----------
+    sweep : from :func:`eeso.sweep.load_sweep`.
+    out : output folder; an existing one of the same sweep is resumed (finished chunks
+        kept, the rest run), one of another sweep is refused (ScenarioError).
+    scheduler : address of a running Dask scheduler (``tcp://host:port``) or a
+        ``distributed.Client``; default an embedded ``LocalCluster``.
+    workers : number of embedded workers (default: the CPU count).
+    chunk_size : runs per engine call (default: about 4 chunks per worker thread, <= 512).
+    backend : engine backend passed to ``eeso.simulate_batch``.
+    processes : embedded workers as processes (default) or threads.
+    progress : called as ``progress(runs_done, n_runs)`` at the start and after each chunk.
+
+    Examples
+    --------
+    >>> sw = load_sweep("examples/sweep_monte_carlo.toml")            # doctest: +SKIP
+    >>> run_sweep(sw, "runs/mc", workers=2).computed                  # doctest: +SKIP
+    """
+    if chunk_size is not None and chunk_size < 1:
+        raise ValueError(f"--chunk-size must be >= 1; got {chunk_size}")
+    t0 = time.perf_counter()
+    store = SweepStore(out)
+    store.check(sweep)
+    schema = arrow_schema(sweep)
+    with store.lock():
+        return _run_locked(
+            sweep, store, schema, t0, scheduler, workers, chunk_size, backend, processes, progress
+        )
+
+
+def _run_locked(
+    sweep: Sweep,
+    store: SweepStore,
+    schema: pa.Schema,
+    t0: float,
+    scheduler: str | Client | None,
+    workers: int | None,
+    chunk_size: int | None,
+    backend: str,
+    processes: bool,
+    progress: Progress | None,
+) -> SweepReport:
+    resumed = store.open(sweep)
+    all_ids = np.arange(sweep.n_runs, dtype=np.int64)
+    done = np.intersect1d(store.done_run_ids(), all_ids)
+    todo = np.setdiff1d(all_ids, done)
+    n_done = int(done.size)
+    if progress:
+        progress(n_done, sweep.n_runs)
+    store.log("start", n_runs=sweep.n_runs, done=n_done, todo=int(todo.size), backend=backend)
+    size = chunk_size or 1
+    n_chunks = 0
+    if todo.size:
+        with connect(scheduler, workers, processes) as client:
+            threads = sum(client.nthreads().values()) or 1
+            size = chunk_size or default_chunk_size(int(todo.size), threads)
+            chunks = make_chunks(sweep, todo, size)
+
+            def write(chunk: Chunk, df: pd.DataFrame) -> None:
+                nonlocal n_done, n_chunks
+                path = store.write_chunk(chunk_table(sweep, chunk, df, schema))
+                n_done += chunk.n
+                n_chunks += 1
+                store.log(
+                    "chunk",
+                    file=path.name,
+                    first_run_id=chunk.first,
+                    last_run_id=chunk.last,
+                    run_ids=chunk.run_ids.tolist(),
+                )
+                if progress:
+                    progress(n_done, sweep.n_runs)
+
+            execute(client, sweep, chunks, write, backend=backend)
+    seconds = time.perf_counter() - t0
+    store.log("finish", computed=int(todo.size), seconds=seconds)
+    return SweepReport(
+        out=store.out,
+        n_runs=sweep.n_runs,
+        done_before=int(done.size),
+        computed=int(todo.size),
+        chunks=n_chunks,
+        chunk_size=size,
+        seconds=seconds,
+        resumed=resumed,
+    )
+
+
+def grid_on_dask(
+    scenario: Scenario,
+    x_key: str,
+    x_values: Sequence[Any],
+    y_key: str,
+    y_values: Sequence[Any],
+    *,
+    controller: str = "eeso",
+    scheduler: str | Client | None = None,
+    workers: int | None = None,
+    chunk_size: int | None = None,
+    backend: str = "auto",
+) -> pd.DataFrame:
+    """Simulate every cell of a two-key grid on Dask; one metrics row per cell.
+
+    Rows are in the order of ``np.meshgrid(x_values, y_values)`` raveled (``x`` fastest),
+    and the frame equals ``eeso.simulate_batch(scenario, vary={x_key: xs.ravel(), y_key:
+    ys.ravel()}, controller=controller)``: columns ``x_key``, ``y_key``, ``controller``,
+    then every metric (bit for bit, except to ~1e-13 relative when observer gains are
+    among the keys: the engine's path depends on whether a batch shares its gains).
+    Keys that one batch cannot vary (``simulation.dt``) are allowed. Nothing is written.
+
+    Parameters
+    ----------
+    scenario : the base scenario.
+    x_key, y_key : dotted scenario keys (different); x_values, y_values : their values.
+    controller : one controller name.
+    scheduler : a Dask scheduler address or ``distributed.Client``; default an embedded
+        ``LocalCluster`` of ``workers`` processes.
+    chunk_size : cells per engine call (default: about 4 chunks per worker thread).
+
+    Examples
+    --------
+    >>> import eeso, numpy as np                                       # doctest: +SKIP
+    >>> df = grid_on_dask(eeso.load_scenario(), "robot.l", np.linspace(0.2, 1.5, 40),
+    ...                   "observer.bandwidth", np.linspace(5, 80, 40))  # doctest: +SKIP
+    """
+    if x_key == y_key:
+        raise ScenarioError(f"grid_on_dask: x_key and y_key are both {x_key!r}")
+    xs = np.asarray(x_values).tolist()
+    ys = np.asarray(y_values).tolist()
+    sweep = build_sweep(scenario, grid={y_key: ys, x_key: xs}, controllers=(controller,))
+    results: dict[int, pd.DataFrame] = {}
+
+    def keep(chunk: Chunk, df: pd.DataFrame) -> None:
+        results[chunk.first] = df.set_axis(chunk.run_ids.tolist())
+
+    with connect(scheduler, workers, processes=True) as client:
+        threads = sum(client.nthreads().values()) or 1
+        size = chunk_size or default_chunk_size(sweep.n_runs, threads)
+        execute(
+            client,
+            sweep,
+            make_chunks(sweep, np.arange(sweep.n_runs), size),
+            keep,
+            backend=backend,
+        )
+    metrics = pd.concat(results.values()).sort_index()
+    values = sweep.values(np.arange(sweep.n_runs))
+    table: dict[str, Any] = {x_key: values[x_key], y_key: values[y_key]}
+    table["controller"] = [controller] * sweep.n_runs
+    for name in METRIC_NAMES:
+        table[name] = metrics[name].to_numpy()
+    return pd.DataFrame(table)
+
+
+__all__ = [
+    "SweepError",
+    "SweepReport",
+    "connect",
+    "execute",
+    "grid_on_dask",
+    "run_sweep",
+    "simulate_chunk",
+]
