@@ -1,0 +1,298 @@
+"""One scenario's full analysis: eigenvalues, Lyapunov solutions, both bounds, the simulated error."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from eeso._types import FloatArray
+from eeso.analysis.bounds import PaperBounds, paper_bounds, sup_derivative, sup_norm
+from eeso.analysis.l1 import OBSERVER_CONTROLLERS, ErrorSystem, error_system, l1_gains
+from eeso.analysis.lyapunov import (
+    LyapunovSolution,
+    NotHurwitzError,
+    controller_matrix,
+    coupling_matrix,
+    eigenvalues,
+    observer_matrix,
+    require_hurwitz,
+)
+from eeso.analysis.tuning import controller_bandwidth, observer_bandwidth
+from eeso.observers import gain_matrix
+from eeso.scenario import Scenario
+from eeso.sim import Result
+
+H_BAR_SOURCES = {
+    "given": "given by the user",
+    "simulation": "estimated from a simulation: sup of |h(t)|_2 over t >= {t0:g} s",
+}
+
+
+def sample_period(sc: Scenario) -> float:
+    """The controller's sample period: ``controller.sample_period`` if the scenario has it, else ``dt``."""
+    ts = getattr(sc.controller, "sample_period", None)
+    return float(ts) if ts else float(sc.simulation.dt)
+
+
+def sampled_loop_matrix(sc: Scenario) -> FloatArray:
+    """The linear closed loop as simulated: ZOH double integrator, discretised observer.
+
+    State ``(e, e', z)`` (10); per sample ``U_k = -kp e_k - kd z2_k - z3_k`` is held,
+    ``e`` follows the exact ZOH double integrator and ``z`` the observer's discretisation
+    (``observer.discretisation``) with the applied ``U_k`` and ``y_k``. The homogeneous
+    part is the same for the ESO and the EESO (they differ in exogenous inputs only).
+    """
+    ts = sample_period(sc)
+    gains = sc.observer.build(ts)
+    kp, kd = gain_matrix(sc.controller.kp), gain_matrix(sc.controller.kd)
+    eye, zero = np.eye(2), np.zeros((2, 2))
+    k_row = np.hstack([-kp, zero, zero, -kd, -eye])  # U = K x
+    plant = np.block([[eye, ts * eye], [zero, eye]])
+    plant_u = np.vstack([0.5 * ts * ts * eye, ts * eye])
+    ad, bd = np.asarray(gains.ad), np.asarray(gains.bd)
+    top = np.hstack([plant, np.zeros((4, 6))]) + plant_u @ k_row
+    obs_y = np.hstack([bd[:, 2:4], np.zeros((6, 2))])
+    bottom = np.hstack([obs_y, ad]) + bd[:, 0:2] @ k_row
+    return np.vstack([top, bottom])
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Everything ``eeso analyze`` reports for one scenario and controller."""
+
+    controller: str
+    gains: dict[str, Any]
+    eig_observer: FloatArray
+    eig_controller: FloatArray
+    eig_combined: FloatArray
+    sample_period: float
+    sampled_spectral_radius: float
+    m: LyapunovSolution
+    n: LyapunovSolution
+    h_bar: float | None
+    h_bar_source: str
+    r_ddot_bar: float | None
+    paper: PaperBounds | None
+    l1_gains: dict[str, float]
+    l1_bound: float | None
+    simulated: dict[str, Any] | None
+    system: ErrorSystem = field(repr=False)
+
+    @property
+    def ratios(self) -> dict[str, float | None]:
+        sim = None if self.simulated is None else self.simulated.get("max_error")
+        paper = None if self.paper is None else self.paper.tracking_error
+
+        def ratio(x: float | None, y: float | None) -> float | None:
+            return None if x is None or y is None or y == 0.0 else float(x / y)
+
+        return {
+            "paper_over_simulated": ratio(paper, sim),
+            "l1_over_simulated": ratio(self.l1_bound, sim),
+            "paper_over_l1": ratio(paper, self.l1_bound),
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (complex eigenvalues as ``[re, im]`` pairs)."""
+
+        def eig(e: FloatArray) -> list[list[float]]:
+            return [[float(z.real), float(z.imag)] for z in np.asarray(e)]
+
+        def lyap(s: LyapunovSolution) -> dict[str, Any]:
+            return {
+                "matrix": np.asarray(s.matrix).tolist(),
+                "weight": np.asarray(s.weight).tolist(),
+                "lambda_min": s.lambda_min,
+                "lambda_max": s.lambda_max,
+                "identity_residual": float(np.abs(_residual(s, self._a_of(s))).max()),
+            }
+
+        return {
+            "controller": self.controller,
+            "gains": self.gains,
+            "A_o": {"eigenvalues": eig(self.eig_observer), "hurwitz": True},
+            "A_c": {"eigenvalues": eig(self.eig_controller), "hurwitz": True},
+            "combined": {"eigenvalues": eig(self.eig_combined), "hurwitz": True},
+            "sampled_loop": {
+                "sample_period": self.sample_period,
+                "spectral_radius": self.sampled_spectral_radius,
+                "stable": True,
+            },
+            "M": lyap(self.m),
+            "N": lyap(self.n),
+            "h_bar": self.h_bar,
+            "h_bar_source": self.h_bar_source,
+            "r_ddot_bar": self.r_ddot_bar,
+            "paper_bounds": None if self.paper is None else self.paper.to_dict(),
+            "l1_gains": self.l1_gains,
+            "l1_bound": self.l1_bound,
+            "simulated": self.simulated,
+            "ratios": self.ratios,
+        }
+
+    def _a_of(self, s: LyapunovSolution) -> FloatArray:
+        return self.system.a[4:, 4:] if s is self.m else self.system.a[:4, :4]
+
+
+def _residual(s: LyapunovSolution, a: FloatArray) -> FloatArray:
+    return np.asarray(a.T @ s.matrix + s.matrix @ a + s.weight)
+
+
+def _gains(sc: Scenario) -> dict[str, Any]:
+    b1, b2, b3 = (np.asarray(g, dtype=float) for g in sc.observer.gains())
+    out: dict[str, Any] = {
+        "beta1": b1.tolist(),
+        "beta2": b2.tolist(),
+        "beta3": b3.tolist(),
+        "kp": sc.controller.kp,
+        "kd": sc.controller.kd,
+    }
+    try:
+        wo, zo = observer_bandwidth(b1, b2, b3)
+        out["observer_bandwidth"], out["observer_damping"] = wo, zo
+    except ValueError:
+        out["observer_bandwidth"] = out["observer_damping"] = None
+    wc, zc = controller_bandwidth(sc.controller.kp, sc.controller.kd)
+    out["controller_bandwidth"], out["controller_damping"] = wc, zc
+    return out
+
+
+def analyze(
+    sc: Scenario,
+    *,
+    controller: str | None = None,
+    h_bar: float | None = None,
+    a: float = 0.5,
+    b: float = 0.5,
+    p: Any = 1.0,
+    q: Any = 1.0,
+    simulate: bool = True,
+    backend: str = "auto",
+    result: Result | None = None,
+) -> Analysis:
+    """Analyse the scenario's gains for ``controller`` (``eeso``, ``eso`` or ``eso-ff``).
+
+    Parameters
+    ----------
+    sc : the scenario (gains, and the loop simulated to estimate ``h_bar``).
+    controller : default the scenario's ``controller.type``.
+    h_bar : bound on ``|h|_2`` (Assumption 2); None estimates it from a simulation.
+    a, b : the free constants of eqs. (29), (39), in ``(0, 1)``.
+    p, q : the weights ``P`` (6x6) and ``Q`` (4x4) of eqs. (24), (36): a scalar
+        (times the identity), a diagonal or a matrix.
+    simulate : run the scenario to report the simulated steady max error (and
+        estimate ``h_bar`` when it is not given).
+    result : an existing run of ``sc`` with ``controller`` to use instead of simulating.
+
+    Raises
+    ------
+    NotHurwitzError
+        When ``A_o``, ``A_c``, the combined error matrix or the sampled loop is unstable;
+        the message names the eigenvalue.
+
+    Examples
+    --------
+    >>> import eeso
+    >>> from eeso.analysis import analyze
+    >>> an = analyze(eeso.load_scenario(), h_bar=2.0, simulate=False)
+    >>> an.l1_bound < an.paper.tracking_error
+    True
+    """
+    name = controller or sc.controller.type
+    if name not in OBSERVER_CONTROLLERS:
+        raise ValueError(
+            f"controller must be one of {list(OBSERVER_CONTROLLERS)} for the analysis "
+            f"('ideal' has no observer); got {name!r}"
+        )
+    b1, b2, b3 = sc.observer.gains()
+    kp, kd = sc.controller.kp, sc.controller.kd
+    a_o = observer_matrix(b1, b2, b3)
+    a_c = controller_matrix(kp, kd)
+    eig_o = require_hurwitz(a_o, "observer matrix A_o (eq. 23)")
+    eig_c = require_hurwitz(a_c, "controller matrix A_c (eq. 35)")
+    system = error_system(name, b1, b2, b3, kp, kd)
+    ts = sample_period(sc)
+    eig_d = eigenvalues(sampled_loop_matrix(sc))
+    rho = float(np.abs(eig_d).max())
+    if rho >= 1.0:
+        worst = complex(eig_d[np.argmax(np.abs(eig_d))])
+        raise NotHurwitzError(
+            f"sampled loop (sample period {ts:g} s, {sc.observer.discretisation} observer)",
+            worst,
+            "|z| >= 1",
+        )
+    m = LyapunovSolution.solve(a_o, p)
+    n = LyapunovSolution.solve(a_c, q)
+    gains = l1_gains(system)
+
+    simulated = None
+    r_ddot_bar = None
+    source = "given"
+    h_value = h_bar
+    if simulate:
+        from eeso.sim import simulate as run
+
+        res = result if result is not None else run(sc, controller=name, backend=backend)
+        met = res.metrics
+        simulated = {
+            "max_error": met["max_error"],
+            "rms_error": met["rms_error"],
+            "diverged": met["diverged"],
+            "diverged_at": met["diverged_at"],
+        }
+        t0 = sc.simulation.steady_state_from
+        if not met["diverged"]:
+            if h_value is None:
+                h_value = sup_derivative(res.t, res.estimate_target, t0)
+                source = "simulation"
+            if name == "eso":
+                r_ddot_bar = sup_norm(res.t, res.reference[:, 4:6], t0)
+    elif h_bar is None:
+        raise ValueError("h_bar must be given when simulate is False")
+    if name == "eso" and r_ddot_bar is None and h_value is not None:
+        r_ddot_bar = _reference_acceleration_bound(sc)
+
+    paper = l1 = None
+    if h_value is not None:
+        b_r = system.inputs["r_ddot"][:4] if name == "eso" else None
+        paper = paper_bounds(
+            m, n, coupling_matrix(kd), h_value, a=a, b=b, b_r=b_r, r_ddot_bar=r_ddot_bar
+        )
+        l1 = gains["h"] * h_value + (
+            gains["r_ddot"] * (r_ddot_bar or 0.0) if name == "eso" else 0.0
+        )
+    return Analysis(
+        controller=name,
+        gains=_gains(sc),
+        eig_observer=eig_o,
+        eig_controller=eig_c,
+        eig_combined=system.eigenvalues,
+        sample_period=ts,
+        sampled_spectral_radius=rho,
+        m=m,
+        n=n,
+        h_bar=h_value,
+        h_bar_source=H_BAR_SOURCES[source]
+        if h_value is not None
+        else "unavailable (the run diverged)",
+        r_ddot_bar=r_ddot_bar,
+        paper=paper,
+        l1_gains=gains,
+        l1_bound=l1,
+        simulated=simulated,
+        system=system,
+    )
+
+
+def _reference_acceleration_bound(sc: Scenario) -> float:
+    """``sup |r''|_2`` of the reference over the steady window, sampled at ``dt``."""
+    ref = sc.reference.build()
+    t = np.arange(sc.simulation.n_steps + 1) * sc.simulation.dt
+    sample = ref.evaluate(t)
+    acc = np.stack(np.broadcast_arrays(sample.ddx, sample.ddy), axis=1)
+    return sup_norm(t, acc, sc.simulation.steady_state_from)
+
+
+__all__ = ["H_BAR_SOURCES", "Analysis", "NotHurwitzError", "analyze", "sampled_loop_matrix"]

@@ -1,0 +1,230 @@
+"""``eeso analyze``: eigenvalues, Lyapunov solutions, the paper's bounds beside the L1 bound."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+import numpy as np
+
+from eeso.cli.common import EXIT_DIVERGED, fail, scenario_from_cli, scenario_options, write_atomic
+from eeso.scenario import ScenarioError, parse_value
+
+
+def _fmt_eig(eig: Any) -> str:
+    items = []
+    for z in np.asarray(eig):
+        if abs(z.imag) < 1e-6 * max(1.0, abs(z)):
+            items.append(f"{z.real:.5g}")
+        elif z.imag > 0:
+            items.append(f"{z.real:.5g}±{z.imag:.4g}j")
+    return ", ".join(items)
+
+
+def _weight(text: str | None, name: str) -> Any:
+    if text is None:
+        return 1.0
+    value = parse_value(text)
+    if isinstance(value, str):
+        fail(f"{name}: expected a number, a list of numbers or a matrix (TOML); got {text!r}")
+    return value
+
+
+def report_text(d: dict[str, Any]) -> str:
+    """The human-readable report of an :meth:`Analysis.to_dict` dictionary."""
+    g = d["gains"]
+    obs = (
+        f"w_o = {g['observer_bandwidth']:.5g} rad/s, damping {g['observer_damping']:.4g}"
+        if g["observer_bandwidth"] is not None
+        else "explicit beta gains"
+    )
+    lines = [
+        f"controller {d['controller']}: observer {obs}; "
+        f"kp = {g['kp']:g}, kd = {g['kd']:g} (w_c = {g['controller_bandwidth']:.5g} rad/s, "
+        f"damping {g['controller_damping']:.4g})",
+        "",
+        "stability (all Hurwitz / Schur):",
+        f"  A_o (eq. 23)  eigenvalues {_fmt_eig(np.array([complex(*z) for z in d['A_o']['eigenvalues']]))}",
+        f"  A_c (eq. 35)  eigenvalues {_fmt_eig(np.array([complex(*z) for z in d['A_c']['eigenvalues']]))}",
+        "  combined [[A_c, B_u], [0, A_o]]: slowest decay rate "
+        f"{-max(z[0] for z in d['combined']['eigenvalues']):.5g} 1/s",
+        f"  sampled loop (Ts = {d['sampled_loop']['sample_period']:g} s): spectral radius "
+        f"{d['sampled_loop']['spectral_radius']:.6f} < 1",
+        "",
+    ]
+    for key, eq, w in (("M", "24", "P"), ("N", "36", "Q")):
+        s = d[key]
+        lines.append(
+            f"{key} (eq. {eq}, {w} = {'I' if np.allclose(s['weight'], np.eye(len(s['weight']))) else 'given'}): "
+            f"lambda_min {s['lambda_min']:.6g}, lambda_max {s['lambda_max']:.6g}, "
+            f"max|A^T {key} + {key} A + {w}| = {s['identity_residual']:.2e}"
+        )
+    lines.append("")
+    if d["h_bar"] is None:
+        lines.append(f"h_bar: {d['h_bar_source']}; no bounds")
+        return "\n".join(lines)
+    what = "d/dt (D - r'')" if d["controller"] == "eeso" else "D'"
+    lines.append(f"h_bar = sup|{what}|_2 = {d['h_bar']:.6g} m/s^3 ({d['h_bar_source']})")
+    if d["r_ddot_bar"] is not None:
+        lines.append(
+            f"r''_bar = sup|r''|_2 = {d['r_ddot_bar']:.6g} m/s^2 (eso: r'' enters the loop directly)"
+        )
+    pb = d["paper_bounds"]
+    lines += [
+        f"paper (a = {pb['a']:g}, b = {pb['b']:g}): |e_o| <= {pb['observer_error']:.4g} (44), "
+        f"|e_c| <= {pb['control_error']:.4g} (45), gamma1 = {pb['gamma1']:.4g}, gamma2 = {pb['gamma2']:.4g} 1/s",
+        "L1 gains to e: " + ", ".join(f"{k} {v:.6g}" for k, v in d["l1_gains"].items()),
+        "",
+        f"{'steady-state tracking error':30s} {'[m]':>12s} {'/ simulated':>12s}",
+    ]
+    sim = d["simulated"]
+    r = d["ratios"]
+    if sim is not None:
+        if sim["diverged"]:
+            lines.append(f"{'simulated':30s} DIVERGED at t = {sim['diverged_at']:.3f} s")
+        else:
+            lines.append(f"{'simulated max':30s} {sim['max_error']:12.4e} {1.0:12.3g}")
+    ratio_l1 = "" if r["l1_over_simulated"] is None else f"{r['l1_over_simulated']:12.3g}"
+    ratio_p = "" if r["paper_over_simulated"] is None else f"{r['paper_over_simulated']:12.3g}"
+    lines += [
+        f"{'L1 bound (peak-to-peak gain)':30s} {d['l1_bound']:12.4e} {ratio_l1}",
+        f"{'paper bound (47)':30s} {pb['tracking_error']:12.4e} {ratio_p}",
+        f"paper bound / L1 bound = {r['paper_over_l1']:.3g}",
+    ]
+    return "\n".join(lines)
+
+
+def write_bode(an: Any, sc: Any, path: Path) -> None:
+    """The Bode magnitude plot of ``|D -> e|`` and ``|r'' -> e|`` for the EESO and the ESO."""
+    from eeso.analysis.frequency import disturbance_response
+    from eeso.plotting.maps import bode_magnitude, save
+
+    omega = np.logspace(-2, 3, 400)
+    b1, b2, b3 = sc.observer.gains()
+    args = (b1, b2, b3, sc.controller.kp, sc.controller.kd, omega)
+    eeso_r = disturbance_response("eeso", *args)
+    eso_r = disturbance_response("eso", *args)
+    curves = {
+        "EESO, D -> e (= ESO, ESO-ff)": (omega, eeso_r["D"], "eeso"),
+        "EESO, r'' -> e": (omega, eeso_r["r_ddot"], "eeso"),
+        "ESO, r'' -> e (no feed-forward)": (omega, eso_r["r_ddot"], "eso"),
+    }
+    fig = bode_magnitude(curves, title="disturbance -> tracking error (ESO-ff cancels r'')")
+    write_atomic(path, lambda p: save(fig, p))
+
+
+@click.command()
+@scenario_options
+@click.option(
+    "--controller",
+    type=click.Choice(["eeso", "eso", "eso-ff"]),
+    default=None,
+    help="Error system to analyse (default: controller.type of the scenario).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print the analysis as JSON.")
+@click.option(
+    "--h-bar",
+    "h_bar",
+    type=float,
+    default=None,
+    help="Bound on |h|_2 (Assumption 2); default: estimated from a simulation of the scenario.",
+)
+@click.option(
+    "--a",
+    "a",
+    type=float,
+    default=0.5,
+    show_default=True,
+    help="Constant a of eq. (29), in (0, 1).",
+)
+@click.option(
+    "--b",
+    "b",
+    type=float,
+    default=0.5,
+    show_default=True,
+    help="Constant b of eq. (39), in (0, 1).",
+)
+@click.option(
+    "--P",
+    "p_text",
+    default=None,
+    metavar="TOML",
+    help="Weight P of eq. (24): scalar, 6 values or 6x6 (default I).",
+)
+@click.option(
+    "--Q",
+    "q_text",
+    default=None,
+    metavar="TOML",
+    help="Weight Q of eq. (36): scalar, 4 values or 4x4 (default I).",
+)
+@click.option("--no-sim", is_flag=True, help="Do not simulate (then --h-bar is required).")
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Write analysis.json and bode.png (|D -> e|, |r'' -> e| for EESO and ESO) here.",
+)
+def analyze(
+    scenario: str | None,
+    sets: tuple[str, ...],
+    controller: str | None,
+    as_json: bool,
+    h_bar: float | None,
+    a: float,
+    b: float,
+    p_text: str | None,
+    q_text: str | None,
+    no_sim: bool,
+    out: str | None,
+) -> None:
+    """Stability and bounds of SCENARIO's gains (default: the paper scenario).
+
+    Reports the eigenvalues of A_o (eq. 23), A_c (eq. 35), the combined error system and
+    the sampled loop as simulated; M, N solving eqs. (24), (36); the paper's bounds
+    (31), (41), (44)-(47); and the L1 (peak-to-peak) bound of the linear tracking-error
+    system, beside the simulated steady-state maximum error and the ratios.
+
+    Exit status 0 on success, 2 on bad input or unstable gains (the message names the
+    eigenvalue), 3 if the simulation diverged.
+    """
+    from eeso.analysis.report import analyze as run_analysis
+
+    sc = scenario_from_cli(scenario, sets)
+    if no_sim and h_bar is None:
+        fail("--no-sim needs --h-bar (there is no simulation to estimate h_bar from)")
+    if h_bar is not None and not (np.isfinite(h_bar) and h_bar >= 0.0):
+        fail(f"--h-bar must be finite and >= 0; got {h_bar}")
+    if out is not None and Path(out).exists() and not Path(out).is_dir():
+        fail(f"--out: {out} exists and is not a directory")
+    try:
+        an = run_analysis(
+            sc,
+            controller=controller,
+            h_bar=h_bar,
+            a=a,
+            b=b,
+            p=_weight(p_text, "--P"),
+            q=_weight(q_text, "--Q"),
+            simulate=not no_sim,
+        )
+    except (ValueError, ScenarioError) as err:
+        fail(str(err))
+    d = an.to_dict()
+    text = json.dumps(d, indent=2)
+    if out is not None:
+        folder = Path(out)
+        write_atomic(
+            folder / "analysis.json", lambda p: None if p.write_text(text + "\n") else None
+        )
+        write_bode(an, sc, folder / "bode.png")
+    click.echo(text if as_json else report_text(d))
+    if d["simulated"] is not None and d["simulated"]["diverged"]:
+        sys.exit(EXIT_DIVERGED)
+
+
+__all__ = ["analyze", "report_text"]
