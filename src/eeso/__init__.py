@@ -8,6 +8,7 @@ The public API (SPEC §6):
 """
 
 from eeso.controllers import CONTROLLERS, get_controller
+from eeso.embedded import Controller
 from eeso.metrics import METRIC_NAMES
 from eeso.model import RobotParams
 from eeso.scenario import Scenario, ScenarioError, load_scenario, with_overrides
@@ -19,6 +20,7 @@ __all__ = [
     "CONTROLLERS",
     "METRIC_NAMES",
     "BatchResult",
+    "Controller",
     "Result",
     "RobotParams",
     "Scenario",

@@ -9,6 +9,8 @@ import click
 
 from eeso.cli.common import EXIT_DIVERGED, fail, scenario_from_cli, scenario_options, write_atomic
 from eeso.controllers import CONTROLLERS
+from eeso.plants import PLANTS
+from eeso.plants.mujoco import INTEGRATORS, simulate_mujoco
 from eeso.sim import simulate
 from eeso.sim.backends import BACKENDS
 
@@ -41,7 +43,32 @@ from eeso.sim.backends import BACKENDS
     type=click.Choice(["auto", *BACKENDS]),
     default="auto",
     show_default=True,
-    help="Simulation engine.",
+    help="Simulation engine (ideal plant only).",
+)
+@click.option(
+    "--plant",
+    type=click.Choice(list(PLANTS)),
+    default="ideal",
+    show_default=True,
+    help="Plant: the paper's model (ideal) or a MuJoCo robot (needs pip install 'eeso[mujoco]').",
+)
+@click.option(
+    "--friction",
+    type=float,
+    default=None,
+    help="MuJoCo plant only: wheel-ground friction coefficient (default 1.5).",
+)
+@click.option(
+    "--wheel-mass",
+    type=float,
+    default=None,
+    help="MuJoCo plant only: mass of each driven wheel [kg], part of robot.m (default 0.25).",
+)
+@click.option(
+    "--integrator",
+    type=click.Choice(list(INTEGRATORS)),
+    default=None,
+    help="MuJoCo plant only: MuJoCo integrator (default implicitfast).",
 )
 def run(
     scenario: str | None,
@@ -51,19 +78,43 @@ def run(
     as_json: bool,
     animate_to: str | None,
     backend: str,
+    plant: str,
+    friction: float | None,
+    wheel_mass: float | None,
+    integrator: str | None,
 ) -> None:
     """Simulate SCENARIO (a TOML file; default: the paper scenario).
 
     Writes OUT/series.csv (one row per sample) and OUT/metrics.json. Exit status 0 on
     success, 2 on bad input (nothing written), 3 if the simulation diverged (metrics
     still written).
+
+    --plant mujoco runs the same embedded controller (eeso.Controller) on a MuJoCo
+    differential-drive robot built from [robot] (eeso.plants.mujoco); --friction,
+    --wheel-mass and --integrator set that robot and are refused on the ideal plant.
     """
     sc = scenario_from_cli(scenario, sets, **{"controller.type": controller})
     if out is not None and Path(out).exists() and not Path(out).is_dir():
         fail(f"--out: {out} exists and is not a directory")
     if animate_to is not None and not animate_to.lower().endswith(".gif"):
         fail(f"--animate: the file name must end in .gif; got {animate_to!r}")
-    res = simulate(sc, backend=backend)
+    mujoco_opts = {
+        k: v
+        for k, v in (("friction", friction), ("wheel_mass", wheel_mass), ("integrator", integrator))
+        if v is not None
+    }
+    if plant == "ideal":
+        if mujoco_opts:
+            flags = ", ".join("--" + k.replace("_", "-") for k in mujoco_opts)
+            fail(f"{flags}: MuJoCo options need --plant mujoco (plant is 'ideal')")
+        res = simulate(sc, backend=backend)
+    else:
+        if backend != "auto":
+            fail(f"--backend {backend}: applies to the ideal plant only (plant is {plant!r})")
+        try:
+            res = simulate_mujoco(sc, options=mujoco_opts)
+        except (ValueError, ModuleNotFoundError) as err:
+            fail(str(err))
     if animate_to is not None:
         from eeso.plotting.animation import animate
 

@@ -1,0 +1,488 @@
+"""A differential-drive robot in MuJoCo, driven by the embedded :class:`eeso.Controller`.
+
+The MJCF model (:func:`robot_mjcf`) is generated from the scenario's ``[robot]``
+values: a box chassis whose frame origin is the axle midpoint (the point ``(x, y)`` of
+SPEC §1), two driven wheels (radius ``r``, ``R`` either side of it) on hinge
+joints with torque motors, and two frictionless ball casters fore and aft, on a
+ground plane with Coulomb friction. Masses and inertias are chosen so that the whole
+robot (chassis, wheels) has mass ``m`` and yaw inertia ``j`` about the vertical axis
+through the axle midpoint, with its centre of mass there. Each tyre touches the
+ground in one point (a sphere of radius ``r`` collides; the cylinder is drawn only):
+a cylinder's line contact would scrub and resist every turn, which rubber tyres barely do.
+
+What the paper's model leaves out and MuJoCo keeps: the wheels' spin inertia (an
+effective mass ``m + 2 I_w / r^2`` and yaw inertia ``j + 2 I_w R^2 / r^2``), soft
+contact and finite friction (wheels slip when the torque asks for more than
+``mu m g``; the lateral no-slip constraint is a friction force, not an identity).
+
+:func:`simulate_mujoco` runs the closed loop: the scenario's reference, disturbances,
+sensor noise/delay and slip factors come from the same :class:`~eeso.sim.inputs.InputStream`
+as the built-in plant; ``d_v`` and ``d_w`` act as a force ``m d_v`` along the heading
+and a torque ``j d_w`` about the vertical on the chassis.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from eeso.embedded import EMBEDDABLE, Controller
+from eeso.metrics import metric_arrays, metrics_row
+from eeso.model import RobotParams, apply_pi, heading_point, lumped_disturbance
+from eeso.scenario import Scenario
+from eeso.sim.inputs import InputStream
+from eeso.sim.plan import build_plan
+from eeso.sim.result import Result
+from eeso.sim.trace import Trace
+
+if TYPE_CHECKING:
+    import mujoco
+
+INTEGRATORS = ("Euler", "implicit", "implicitfast", "RK4")
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class MujocoOptions:
+    """Properties of the MuJoCo robot that the paper's model does not have.
+
+    Parameters
+    ----------
+    friction : wheel-ground Coulomb friction coefficient (> 0). The default 1.5 (grippy
+        rubber) lets the paper scenario's transient, whose lateral acceleration ``v w``
+        reaches about 11 m/s^2, hold the road; with 1.0 the robot skids off the circle.
+    wheel_mass : mass of each driven wheel [kg], part of ``robot.m`` (``0 < 2 wheel_mass < m``).
+    wheel_width : width of each wheel [m].
+    integrator : MuJoCo integrator, one of ``Euler``, ``implicit``, ``implicitfast``, ``RK4``.
+
+    The plant timestep is the scenario's RK4 step (``simulation.dt / simulation.substeps``).
+
+    Examples
+    --------
+    >>> MujocoOptions.from_mapping({"friction": 0.8}).friction
+    0.8
+    """
+
+    friction: float = 1.5
+    wheel_mass: float = 0.25
+    wheel_width: float = 0.04
+    integrator: str = "implicitfast"
+
+    def __post_init__(self) -> None:
+        for name in ("friction", "wheel_mass", "wheel_width"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"plant.{name} must be a number; got {value!r}")
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"plant.{name} must be finite and > 0; got {value!r}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(
+                f"plant.integrator must be one of {list(INTEGRATORS)}; got {self.integrator!r}"
+            )
+
+    @classmethod
+    def from_mapping(cls, options: Mapping[str, Any] | MujocoOptions | None) -> MujocoOptions:
+        """Options from a mapping (keys as the fields), refusing unknown keys by name."""
+        if options is None:
+            return cls()
+        if isinstance(options, MujocoOptions):
+            return options
+        allowed = [f.name for f in fields(cls)]
+        for key in options:
+            if key not in allowed:
+                raise ValueError(f"plant.{key}: unknown MuJoCo option; allowed: {allowed}")
+        return cls(**dict(options))
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """How ``m`` and ``j`` are split between the bodies of the MJCF model."""
+
+    chassis_mass: float
+    chassis_inertia: tuple[float, float, float]  # about the axle midpoint, chassis axes
+    wheel_mass: float
+    wheel_inertia: tuple[float, float, float]  # (I_x, I_spin, I_z) about the wheel centre
+
+
+def mass_properties(robot: RobotParams, options: MujocoOptions) -> MassProperties:
+    """Split ``robot.m`` and ``robot.j`` so the assembled robot has exactly those values.
+
+    ``m = m_c + 2 m_w`` and ``j = I_c,zz + 2 (I_w,zz + m_w R^2)``; refused (naming the
+    option) when the wheels alone would exceed ``m`` or ``j``.
+    """
+    m, j, r, R = (float(getattr(robot, k)) for k in ("m", "j", "r", "R"))
+    mw, width = options.wheel_mass, options.wheel_width
+    if 2.0 * mw >= m:
+        raise ValueError(
+            f"plant.wheel_mass ({mw}) must be below robot.m / 2 ({m / 2}): the wheels are part of m"
+        )
+    i_side = mw * (3.0 * r * r + width * width) / 12.0
+    i_spin = 0.5 * mw * r * r
+    izz = j - 2.0 * (i_side + mw * R * R)
+    if izz <= 0.0:
+        raise ValueError(
+            f"plant.wheel_mass ({mw}): two wheels at robot.R = {R} already have a yaw inertia "
+            f"of {j - izz:.4g} >= robot.j = {j}; choose lighter wheels"
+        )
+    # a flat chassis: roll and pitch inertia about half the yaw inertia each
+    return MassProperties(
+        chassis_mass=m - 2.0 * mw,
+        chassis_inertia=(0.55 * izz, 0.55 * izz, izz),
+        wheel_mass=mw,
+        wheel_inertia=(i_side, i_spin, i_side),
+    )
+
+
+def robot_mjcf(
+    robot: RobotParams, options: MujocoOptions | None = None, timestep: float = 1e-3
+) -> str:
+    """The MJCF (XML) text of the robot for ``robot``'s ``m, j, r, R``.
+
+    Bodies: ``chassis`` (free joint ``root``; frame origin at the axle midpoint, ``x``
+    forward, ``y`` to the left), ``right_wheel`` and ``left_wheel`` (hinges about ``y``;
+    positive torque drives forward) with motors ``right`` and ``left``.
+    """
+    opts = options or MujocoOptions()
+    mp = mass_properties(robot, opts)
+    r, R = float(robot.r), float(robot.R)
+    mu = opts.friction
+    half_w = 0.5 * opts.wheel_width
+    a, b, c = 1.2 * R, max(R - half_w - 0.01, 0.5 * R), 0.3 * r  # chassis box half sizes
+    rc = 0.5 * r  # caster ball radius, touching the ground
+    xc = 0.8 * a
+    ci, wi = mp.chassis_inertia, mp.wheel_inertia
+
+    def wheel(name: str, side: float) -> str:
+        return f"""
+      <body name="{name}_wheel" pos="0 {side * R!r} 0">
+        <joint name="{name}_wheel" type="hinge" axis="0 1 0" damping="0"/>
+        <inertial pos="0 0 0" mass="{mp.wheel_mass!r}" diaginertia="{wi[0]!r} {wi[1]!r} {wi[2]!r}"/>
+        <geom name="{name}_tyre" type="sphere" size="{r!r}" friction="{mu!r} 0.005 0.0001"
+              rgba="0 0 0 0"/>
+        <geom name="{name}_rim" type="cylinder" size="{r!r} {half_w!r}" zaxis="0 1 0"
+              contype="0" conaffinity="0" rgba="0.15 0.15 0.15 1"/>
+      </body>"""
+
+    return f"""<mujoco model="eeso_diff_drive">
+  <compiler angle="radian" inertiafromgeom="auto"/>
+  <option timestep="{timestep!r}" integrator="{opts.integrator}" cone="elliptic" gravity="0 0 {-GRAVITY!r}"/>
+  <worldbody>
+    <geom name="ground" type="plane" size="0 0 1" friction="{mu!r} 0.005 0.0001"
+          rgba="0.8 0.8 0.8 1"/>
+    <body name="chassis" pos="0 0 {r!r}">
+      <freejoint name="root"/>
+      <inertial pos="0 0 0" mass="{mp.chassis_mass!r}" diaginertia="{ci[0]!r} {ci[1]!r} {ci[2]!r}"/>
+      <geom name="body" type="box" size="{a!r} {b!r} {c!r}" rgba="0.2 0.4 0.8 1"/>
+      <geom name="caster_front" type="sphere" size="{rc!r}" pos="{xc!r} 0 {-(r - rc)!r}"
+            condim="1" priority="1" friction="0 0 0"/>
+      <geom name="caster_back" type="sphere" size="{rc!r}" pos="{-xc!r} 0 {-(r - rc)!r}"
+            condim="1" priority="1" friction="0 0 0"/>{wheel("right", -1.0)}{wheel("left", 1.0)}
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="right" joint="right_wheel" gear="1"/>
+    <motor name="left" joint="left_wheel" gear="1"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def _mujoco() -> Any:
+    try:
+        import mujoco
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise ModuleNotFoundError(
+            "the MuJoCo plant needs the 'mujoco' package: pip install 'eeso[mujoco]'"
+        ) from None
+    return mujoco
+
+
+def build_model(sc: Scenario, options: Mapping[str, Any] | MujocoOptions | None = None) -> Any:
+    """The compiled ``mujoco.MjModel`` of scenario ``sc``'s robot (timestep ``dt / substeps``)."""
+    mj = _mujoco()
+    opts = MujocoOptions.from_mapping(options)
+    h = sc.simulation.dt / sc.simulation.substeps
+    return mj.MjModel.from_xml_string(robot_mjcf(sc.robot.build(), opts, timestep=h))
+
+
+@dataclass
+class _Handles:
+    chassis: int
+    qpos_wheels: tuple[int, int]
+    dof_wheels: tuple[int, int]
+
+
+def _handles(model: mujoco.MjModel) -> _Handles:
+    mj = _mujoco()
+    body = mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, "chassis")
+    jr = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, "right_wheel")
+    jl = mj.mj_name2id(model, mj.mjtObj.mjOBJ_JOINT, "left_wheel")
+    return _Handles(
+        chassis=body,
+        qpos_wheels=(int(model.jnt_qposadr[jr]), int(model.jnt_qposadr[jl])),
+        dof_wheels=(int(model.jnt_dofadr[jr]), int(model.jnt_dofadr[jl])),
+    )
+
+
+def _rotation(quat: np.ndarray) -> np.ndarray:
+    w, x, y, z = quat
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def set_state(
+    model: mujoco.MjModel, data: mujoco.MjData, x: float, y: float, phi: float, v: float, w: float
+) -> None:
+    """Place the robot at pose ``(x, y, phi)`` rolling with ``v, w`` (wheels without slip)."""
+    mj = _mujoco()
+    hd = _handles(model)
+    r = float(model.geom_size[mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "right_tyre")][0])
+    R = float(model.body_pos[mj.mj_name2id(model, mj.mjtObj.mjOBJ_BODY, "left_wheel")][1])
+    mj.mj_resetData(model, data)
+    data.qpos[0:3] = (x, y, r)
+    data.qpos[3:7] = (math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2))
+    data.qvel[0:3] = (v * math.cos(phi), v * math.sin(phi), 0.0)
+    data.qvel[3:6] = (0.0, 0.0, w)
+    data.qvel[hd.dof_wheels[0]] = (v + R * w) / r
+    data.qvel[hd.dof_wheels[1]] = (v - R * w) / r
+    mj.mj_forward(model, data)
+
+
+def read_state(data: mujoco.MjData, phi_prev: float | None = None) -> tuple[float, ...]:
+    """``(x, y, phi, v, w)`` of the chassis from its free joint; ``phi`` unwrapped near ``phi_prev``.
+
+    ``v`` is the axle midpoint's velocity along the heading, ``w`` the world yaw rate.
+    """
+    quat = np.asarray(data.qpos[3:7])
+    rot = _rotation(quat)
+    yaw = math.atan2(rot[1, 0], rot[0, 0])
+    if phi_prev is not None:
+        yaw = phi_prev + math.remainder(yaw - phi_prev, 2.0 * math.pi)
+    vx, vy = float(data.qvel[0]), float(data.qvel[1])
+    w = float((rot @ np.asarray(data.qvel[3:6]))[2])
+    return (
+        float(data.qpos[0]),
+        float(data.qpos[1]),
+        yaw,
+        vx * math.cos(yaw) + vy * math.sin(yaw),
+        w,
+    )
+
+
+def _heading_acceleration(
+    data: mujoco.MjData, phi: float, w: float, l: float
+) -> tuple[float, float]:
+    """``p''`` of the heading point from MuJoCo's accelerations of the last step's start."""
+    rot = _rotation(np.asarray(data.qpos[3:7]))
+    alpha = float((rot @ np.asarray(data.qacc[3:6]))[2])
+    c, s = math.cos(phi), math.sin(phi)
+    return (
+        float(data.qacc[0]) + l * (-s * alpha - c * w * w),
+        float(data.qacc[1]) + l * (c * alpha - s * w * w),
+    )
+
+
+N_ROWS = 28
+
+
+def simulate_mujoco(
+    sc: Scenario,
+    *,
+    controller: str | None = None,
+    options: Mapping[str, Any] | MujocoOptions | None = None,
+) -> Result:
+    """Run scenario ``sc`` on the MuJoCo robot and return the same :class:`~eeso.sim.result.Result`.
+
+    The embedded :class:`~eeso.embedded.Controller` is stepped every
+    ``controller.sample_period``; MuJoCo takes ``sample_period / h`` steps of
+    ``h = simulation.dt / simulation.substeps`` in between with the torque held. The
+    pose is read from the chassis' free joint (through the scenario's sensor delay and
+    noise, as on the built-in plant), the wheel speeds from the hinges (for
+    ``actuator.wheel_speed_limit``). ``d_v``, ``d_w`` act as the force ``m d_v`` along
+    the heading and the torque ``j d_w`` on the chassis, updated every MuJoCo step; slip
+    factors scale the motor torques.
+
+    ``disturbance`` in the result is the lumped ``D = p'' - Pi(phi) tau`` actually
+    felt (MuJoCo's heading-point acceleration at each sample minus what the paper's
+    model attributes to the torque), so it includes wheel inertia, contact and slip;
+    ``estimate_target`` is ``p'' - U_observer - w_out r''``, what ``z3`` should track.
+    Metrics are computed by :func:`eeso.metrics.metric_arrays` as for the built-in plant.
+
+    Parameters
+    ----------
+    sc : the scenario.
+    controller : ``eeso``, ``eso`` or ``eso-ff`` (default the scenario's); ``ideal`` is refused.
+    options : :class:`MujocoOptions` or a mapping of its fields (friction, wheel_mass, ...).
+
+    Examples
+    --------
+    >>> import eeso
+    >>> from eeso.plants.mujoco import simulate_mujoco
+    >>> sc = eeso.load_scenario(
+    ...     overrides={"simulation.duration": 8.0, "actuator.torque_limit": 3.0}
+    ... )
+    >>> simulate_mujoco(sc).metrics["rms_error"] < 0.01  # doctest: +SKIP
+    True
+    """
+    name = controller or sc.controller.type
+    if name not in EMBEDDABLE:
+        raise ValueError(
+            f"controller.type must be one of {list(EMBEDDABLE)} on the MuJoCo plant; got {name!r}"
+        )
+    opts = MujocoOptions.from_mapping(options)
+    mj = _mujoco()
+    plan = build_plan([sc], name)
+    ctrl = Controller.from_scenario(sc, name)
+    model = build_model(sc, opts)
+    data = mj.MjData(model)
+    hd = _handles(model)
+    robot = sc.robot.build()
+    m, j = float(robot.m), float(robot.j)
+    nom_l = float(plan.model.l)
+    w_out = ctrl.law.weights[0]
+    set_state(model, data, *(float(a) for a in plan.initial[0]))
+
+    n_t = plan.n_steps + 1
+    rec = np.full((n_t, N_ROWS), np.nan)
+    ref_rec = np.full((n_t, 6), np.nan)
+    diverged_step = -1
+    thr2 = plan.divergence_threshold**2
+    s = read_state(data)
+    poses = np.repeat(np.asarray(s[:3])[None], plan.delay + 1, axis=0)
+    stop = False
+    for chunk in InputStream(plan).chunks():
+        ref_rec[chunk.k0 : chunk.k0 + chunk.size] = chunk.ref[:, :, 0]
+        for c in range(chunk.size):
+            k = chunk.k0 + c
+            x, y, phi, v, w = s
+            poses[k % (plan.delay + 1)] = (x, y, phi)
+            meas = poses[(k - plan.delay) % (plan.delay + 1)] if k >= plan.delay else poses[0]
+            pose = meas + chunk.noise[c, :, 0]
+            ref = chunk.ref[c, :, 0]
+            t = k * plan.ts
+            if k == 0:
+                ctrl.reset(t, pose, ref)
+            wheels = (float(data.qvel[hd.dof_wheels[0]]), float(data.qvel[hd.dof_wheels[1]]))
+            tr, tl = ctrl.step(t, pose, ref, wheel_speeds=wheels)
+            last = ctrl.last
+            assert last is not None
+            row = rec[k]
+            row[0:5] = s
+            row[5:8] = pose
+            row[8:10] = last.u
+            row[10:12] = last.u_observer
+            row[12:14] = tr, tl
+            row[14:20] = last.z
+            row[20:22] = chunk.slip[c, :, 0]
+            row[22], row[23] = chunk.dv[c, 0, 0], chunk.dw[c, 0, 0]
+            px, py = heading_point(x, y, phi, nom_l)
+            ex, ey = px - ref[0], py - ref[1]
+            if not ex * ex + ey * ey < thr2:
+                diverged_step = k
+                rec[k] = np.nan
+                break
+            if k == plan.n_steps:
+                # the last sample's p'' is that of the held torque over the next interval
+                data.ctrl[:] = (tr * row[20], tl * row[21])
+                mj.mj_forward(model, data)
+                row[24:26] = _heading_acceleration(data, phi, w, nom_l)
+                stop = True
+                break
+            data.ctrl[:] = (tr * row[20], tl * row[21])
+            for i in range(plan.plant_steps):
+                heading = math.atan2(data.xmat[hd.chassis, 3], data.xmat[hd.chassis, 0])
+                f = m * float(chunk.dv[c, 2 * i, 0])
+                data.xfrc_applied[hd.chassis] = (
+                    f * math.cos(heading), f * math.sin(heading), 0.0,
+                    0.0, 0.0, j * float(chunk.dw[c, 2 * i, 0]),
+                )  # fmt: skip
+                mj.mj_step(model, data)
+                if i == 0:
+                    row[24:26] = _heading_acceleration(data, phi, w, nom_l)
+            s = read_state(data, phi)
+            if data.warning[mj.mjtWarning.mjWARN_BADQACC].number > 0 or not all(
+                math.isfinite(a) for a in s
+            ):  # MuJoCo resets an unstable simulation: report it as diverged instead
+                diverged_step = k + 1
+                stop = True
+                break
+        if stop or diverged_step >= 0:
+            break
+    return _result(plan, rec, ref_rec, diverged_step, name, w_out)
+
+
+def _result(
+    plan: Any, rec: np.ndarray, ref_rec: np.ndarray, diverged_step: int, name: str, w_out: float
+) -> Result:
+    rob, nom_l = plan.robot, float(plan.model.l)
+    x, y, phi = rec[:, 0], rec[:, 1], rec[:, 2]
+    tr_p, tl_p = rec[:, 12] * rec[:, 20], rec[:, 13] * rec[:, 21]
+    pi_x, pi_y = apply_pi(phi, tr_p, tl_p, rob.m, rob.j, rob.r, rob.R, nom_l)
+    acc = rec[:, 24:26]
+    d = np.stack([acc[:, 0] - pi_x, acc[:, 1] - pi_y], axis=1)
+    target = np.stack(
+        [
+            acc[:, 0] - rec[:, 10] - w_out * ref_rec[:, 4],
+            acc[:, 1] - rec[:, 11] - w_out * ref_rec[:, 5],
+        ],
+        axis=1,
+    )
+    heading = np.stack(heading_point(x, y, phi, nom_l), axis=1)
+
+    def tn(a: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(a[:, None, :])
+
+    trace = Trace(
+        t=np.arange(plan.n_steps + 1) * plan.ts,
+        state=tn(rec[:, 0:5]),
+        measurement=tn(rec[:, 5:8]),
+        reference=tn(ref_rec),
+        heading=tn(heading),
+        u=tn(rec[:, 8:10]),
+        u_observer=tn(rec[:, 10:12]),
+        tau=tn(rec[:, 12:14]),
+        observer=tn(rec[:, 14:20]),
+        disturbance=tn(d),
+        estimate_target=tn(target),
+        diverged_step=np.array([diverged_step], dtype=np.int64),
+    )
+    arrays = metric_arrays(trace, plan.steady_state_from)
+    return Result.from_trace(trace, 0, metrics_row(arrays, 0), name)
+
+
+def model_disturbance(res: Result, sc: Scenario) -> np.ndarray:
+    """``(T, 2)`` the part of ``res.disturbance`` the paper's model explains.
+
+    The lumped ``D`` of SPEC §1 evaluated on the recorded state with the scenario's
+    ``d_v, d_w``; ``res.disturbance`` minus this is what MuJoCo adds (wheel inertia,
+    contact, slip).
+    """
+    plan = build_plan([sc], res.controller)
+    t = res.t[:, None]
+    dv = np.asarray(plan.disturbance.v.evaluate(t), dtype=float).reshape(t.shape[0], -1)[:, 0]
+    dw = np.asarray(plan.disturbance.w.evaluate(t), dtype=float).reshape(t.shape[0], -1)[:, 0]
+    phi, v, w = res.state[:, 2], res.state[:, 3], res.state[:, 4]
+    return np.stack(lumped_disturbance(phi, v, w, dv, dw, float(plan.model.l)), axis=1)
+
+
+__all__ = [
+    "INTEGRATORS",
+    "MassProperties",
+    "MujocoOptions",
+    "build_model",
+    "mass_properties",
+    "model_disturbance",
+    "read_state",
+    "robot_mjcf",
+    "set_state",
+    "simulate_mujoco",
+]
