@@ -144,10 +144,12 @@ def test_cli_refuses_unknown_plant_and_mujoco_options_on_ideal(tmp_path) -> None
     assert res.exit_code == 2 and "--plant" in res.output
     out = tmp_path / "o"
     res = runner.invoke(cli, ["run", "--friction", "1.0", "--out", str(out)])
-    assert res.exit_code == 2 and "--friction" in res.output and "--plant mujoco" in res.output
+    assert res.exit_code == 2 and "plant.friction" in res.output and "'mujoco'" in res.output
     assert not out.exists()
+    res = runner.invoke(cli, ["run", "--set", "plant.friction=1.0"])
+    assert res.exit_code == 2 and "plant.friction" in res.output
     res = runner.invoke(cli, ["run", "--plant", "mujoco", "--backend", "numpy"])
-    assert res.exit_code == 2 and "--backend" in res.output
+    assert res.exit_code == 2 and "backend" in res.output
     res = runner.invoke(cli, ["run", "--plant", "mujoco", "--wheel-mass", "-1", "--out", str(out)])
     assert res.exit_code == 2 and "plant.wheel_mass" in res.output
     assert not out.exists()

@@ -331,6 +331,30 @@ class Actuator(_Section):
     observer_input: Literal["applied", "commanded"] = "applied"
 
 
+class PlantSection(_Section):
+    """``[plant]``: which plant runs the scenario, and the MuJoCo robot's extra properties.
+
+    ``type = "ideal"`` is the paper's model (SPEC §1); ``"mujoco"`` a differential-drive
+    robot in MuJoCo built from ``[robot]`` (:mod:`eeso.plants.mujoco`).
+    """
+
+    type: Literal["ideal", "mujoco"] = "ideal"
+    friction: Positive | None = None
+    wheel_mass: Positive | None = None
+    integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] | None = None
+
+    @model_validator(mode="after")
+    def _mujoco_only(self) -> PlantSection:
+        given = [k for k in ("friction", "wheel_mass", "integrator") if getattr(self, k) is not None]
+        if self.type == "ideal" and given:
+            raise ValueError(f"plant.{given[0]}: only for plant.type = 'mujoco'")
+        return self
+
+    def options(self) -> dict[str, Any]:
+        """The MuJoCo options that were given."""
+        return {k: v for k, v in self.model_dump().items() if k != "type" and v is not None}
+
+
 class Simulation(_Section):
     """``[simulation]``: horizon, controller sample period, RK4 sub-steps, metrics window."""
 
@@ -378,6 +402,7 @@ class Scenario(_Section):
     controller: ControllerSection = ControllerSection()
     sensor: Sensor = Sensor()
     actuator: Actuator = Actuator()
+    plant: PlantSection = PlantSection()
     simulation: Simulation = Simulation()
 
     @model_validator(mode="before")

@@ -10,7 +10,7 @@ import click
 from eeso.cli.common import EXIT_DIVERGED, fail, scenario_from_cli, scenario_options, write_atomic
 from eeso.controllers import CONTROLLERS
 from eeso.plants import PLANTS
-from eeso.plants.mujoco import INTEGRATORS, simulate_mujoco
+from eeso.plants.mujoco import INTEGRATORS
 from eeso.sim import simulate
 from eeso.sim.backends import BACKENDS
 
@@ -48,27 +48,28 @@ from eeso.sim.backends import BACKENDS
 @click.option(
     "--plant",
     type=click.Choice(list(PLANTS)),
-    default="ideal",
-    show_default=True,
-    help="Plant: the paper's model (ideal) or a MuJoCo robot (needs pip install 'eeso[mujoco]').",
+    default=None,
+    help="Plant (sets plant.type; default the scenario's, 'ideal'): the paper's model or a "
+    "MuJoCo robot (needs pip install 'eeso[mujoco]').",
 )
 @click.option(
     "--friction",
     type=float,
     default=None,
-    help="MuJoCo plant only: wheel-ground friction coefficient (default 1.5).",
+    help="MuJoCo plant only (plant.friction): wheel-ground friction coefficient (default 1.5).",
 )
 @click.option(
     "--wheel-mass",
     type=float,
     default=None,
-    help="MuJoCo plant only: mass of each driven wheel [kg], part of robot.m (default 0.25).",
+    help="MuJoCo plant only (plant.wheel_mass): mass of each driven wheel [kg], part of robot.m "
+    "(default 0.25).",
 )
 @click.option(
     "--integrator",
     type=click.Choice(list(INTEGRATORS)),
     default=None,
-    help="MuJoCo plant only: MuJoCo integrator (default implicitfast).",
+    help="MuJoCo plant only (plant.integrator): MuJoCo integrator (default implicitfast).",
 )
 def run(
     scenario: str | None,
@@ -78,7 +79,7 @@ def run(
     as_json: bool,
     animate_to: str | None,
     backend: str,
-    plant: str,
+    plant: str | None,
     friction: float | None,
     wheel_mass: float | None,
     integrator: str | None,
@@ -93,28 +94,25 @@ def run(
     differential-drive robot built from [robot] (eeso.plants.mujoco); --friction,
     --wheel-mass and --integrator set that robot and are refused on the ideal plant.
     """
-    sc = scenario_from_cli(scenario, sets, **{"controller.type": controller})
+    sc = scenario_from_cli(
+        scenario,
+        sets,
+        **{
+            "controller.type": controller,
+            "plant.type": plant,
+            "plant.friction": friction,
+            "plant.wheel_mass": wheel_mass,
+            "plant.integrator": integrator,
+        },
+    )
     if out is not None and Path(out).exists() and not Path(out).is_dir():
         fail(f"--out: {out} exists and is not a directory")
     if animate_to is not None and not animate_to.lower().endswith(".gif"):
         fail(f"--animate: the file name must end in .gif; got {animate_to!r}")
-    mujoco_opts = {
-        k: v
-        for k, v in (("friction", friction), ("wheel_mass", wheel_mass), ("integrator", integrator))
-        if v is not None
-    }
-    if plant == "ideal":
-        if mujoco_opts:
-            flags = ", ".join("--" + k.replace("_", "-") for k in mujoco_opts)
-            fail(f"{flags}: MuJoCo options need --plant mujoco (plant is 'ideal')")
+    try:
         res = simulate(sc, backend=backend)
-    else:
-        if backend != "auto":
-            fail(f"--backend {backend}: applies to the ideal plant only (plant is {plant!r})")
-        try:
-            res = simulate_mujoco(sc, options=mujoco_opts)
-        except (ValueError, ModuleNotFoundError) as err:
-            fail(str(err))
+    except (ValueError, ModuleNotFoundError) as err:
+        fail(str(err))
     if animate_to is not None:
         from eeso.plotting.animation import animate
 

@@ -204,7 +204,9 @@ def _mujoco() -> Any:
 def build_model(sc: Scenario, options: Mapping[str, Any] | MujocoOptions | None = None) -> Any:
     """The compiled ``mujoco.MjModel`` of scenario ``sc``'s robot (timestep ``dt / substeps``)."""
     mj = _mujoco()
-    opts = MujocoOptions.from_mapping(options)
+    opts = MujocoOptions.from_mapping(
+        options if isinstance(options, MujocoOptions) else {**sc.plant.options(), **(options or {})}
+    )
     h = sc.simulation.dt / sc.simulation.substeps
     return mj.MjModel.from_xml_string(robot_mjcf(sc.robot.build(), opts, timestep=h))
 
@@ -338,7 +340,9 @@ def simulate_mujoco(
         raise ValueError(
             f"controller.type must be one of {list(EMBEDDABLE)} on the MuJoCo plant; got {name!r}"
         )
-    opts = MujocoOptions.from_mapping(options)
+    opts = MujocoOptions.from_mapping(
+        options if isinstance(options, MujocoOptions) else {**sc.plant.options(), **(options or {})}
+    )
     mj = _mujoco()
     plan = build_plan([sc], name)
     ctrl = Controller.from_scenario(sc, name)

@@ -9,7 +9,7 @@ import numpy as np
 
 from eeso.metrics import METRIC_NAMES, metric_arrays, metrics_row
 from eeso.scenario import Scenario, ScenarioError, with_overrides
-from eeso.sim.backends import BACKENDS, get_backend
+from eeso.sim.backends import BACKENDS, METRICS_BACKENDS, SERIES_BACKENDS, get_backend, resolve
 from eeso.sim.plan import Plan, build_plan
 from eeso.sim.result import BatchResult, Result
 from eeso.sim.trace import Trace
@@ -18,14 +18,23 @@ if TYPE_CHECKING:
     import pandas as pd
 
 
-def simulate(scenario: Scenario, *, controller: str | None = None, backend: str = "auto") -> Result:
+def simulate(
+    scenario: Scenario,
+    *,
+    controller: str | None = None,
+    backend: str = "auto",
+    plant: str | None = None,
+) -> Result:
     """Simulate one scenario and return its frozen :class:`Result`.
 
     Parameters
     ----------
     scenario : a validated :class:`~eeso.scenario.Scenario` (see :func:`eeso.load_scenario`).
     controller : ``"eeso"``, ``"eso"``, ``"eso-ff"`` or ``"ideal"``; default the scenario's.
-    backend : ``"numpy"``, a compiled backend, or ``"auto"`` (the fastest available).
+    backend : ``"numpy"``, ``"numba"`` (compiled) or ``"auto"`` (the fastest available:
+        ``"numba"`` when installed). Applies to the ideal plant.
+    plant : ``"ideal"`` (the paper's model) or ``"mujoco"`` (:mod:`eeso.plants.mujoco`,
+        driven by :class:`eeso.Controller`); default the scenario's ``plant.type``.
 
     Examples
     --------
@@ -35,6 +44,18 @@ def simulate(scenario: Scenario, *, controller: str | None = None, backend: str 
     >>> res.metrics["rms_error"] < 1e-2
     True
     """
+    from eeso.plants import check_plant  # lazy: eeso.plants.mujoco imports eeso.sim
+
+    if check_plant(plant or scenario.plant.type) == "mujoco":
+        if backend != "auto":
+            raise ValueError(
+                f"backend applies to the ideal plant only; got {backend!r} with plant 'mujoco'"
+            )
+        from eeso.plants.mujoco import simulate_mujoco
+
+        return simulate_mujoco(scenario, controller=controller)
+    if scenario.plant.options():
+        raise ValueError("plant: MuJoCo options need plant 'mujoco'")
     plan = build_plan([scenario], controller)
     trace = get_backend(backend)(plan)
     arrays = metric_arrays(trace, plan.steady_state_from)
@@ -76,6 +97,7 @@ def simulate_batch(
     controller: str | None = None,
     backend: str = "auto",
     keep: Literal["metrics", "series"] = "metrics",
+    every: int = 1,
 ) -> pd.DataFrame | BatchResult:
     """Simulate many robots at once, one per index of the ``vary`` arrays.
 
@@ -86,7 +108,10 @@ def simulate_batch(
     controller, backend : as in :func:`simulate`.
     keep : ``"metrics"`` returns a DataFrame (one row per run: the varied keys, then every
         metric); ``"series"`` returns a :class:`BatchResult` holding the ``(T, N, C)`` trace
-        and that DataFrame.
+        and that DataFrame. With a compiled backend, ``"metrics"`` streams the metrics
+        (memory independent of the number of steps: no series is stored).
+    every : with ``keep="series"``, keep every ``every``-th sample of the trace (metrics
+        are still computed from every sample); its ``diverged_step`` counts kept samples.
 
     Examples
     --------
@@ -100,11 +125,21 @@ def simulate_batch(
 
     if keep not in ("metrics", "series"):
         raise ValueError(f"keep must be 'metrics' or 'series'; got {keep!r}")
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise ValueError(f"every must be an integer >= 1; got {every!r}")
     vary = dict(vary or {})
-    scenarios = expand_vary(scenario, vary)
-    plan = build_plan(scenarios, controller)
-    trace = get_backend(backend)(plan)
-    arrays = metric_arrays(trace, plan.steady_state_from)
+    name = resolve(backend)
+    plan = build_plan(expand_vary(scenario, vary), controller)
+    trace: Trace | None = None
+    if keep == "metrics" and name in METRICS_BACKENDS:
+        arrays = METRICS_BACKENDS[name](plan)
+    elif keep == "series" and name in SERIES_BACKENDS:
+        trace, arrays = SERIES_BACKENDS[name](plan, int(every))
+    else:
+        trace = BACKENDS[name](plan)
+        arrays = metric_arrays(trace, plan.steady_state_from)
+        if every > 1:
+            trace = decimate(trace, int(every))
     table: dict[str, Any] = {
         k: [_plain(v) for v in np.atleast_1d(np.asarray(vals, dtype=object))]
         for k, vals in vary.items()
@@ -115,7 +150,21 @@ def simulate_batch(
     df = pd.DataFrame(table)
     if keep == "metrics":
         return df
+    assert trace is not None
     return BatchResult(controller=plan.controller.name, trace=trace, metrics=df)
+
+
+def decimate(trace: Trace, every: int) -> Trace:
+    """Every ``every``-th sample of ``trace``; ``diverged_step`` counts the kept samples."""
+    import dataclasses
+
+    kept = {
+        f.name: getattr(trace, f.name)[::every]
+        for f in dataclasses.fields(trace)
+        if f.name != "diverged_step"
+    }
+    d = trace.diverged_step
+    return Trace(**kept, diverged_step=np.where(d >= 0, -(-d // every), -1))
 
 
 __all__ = [
@@ -125,6 +174,7 @@ __all__ = [
     "Result",
     "Trace",
     "build_plan",
+    "decimate",
     "expand_vary",
     "simulate",
     "simulate_batch",

@@ -50,7 +50,7 @@ def run_numpy(plan: Plan) -> Trace:
     thr2 = plan.divergence_threshold**2
 
     rec = np.full((n_t, N_ROWS, n), np.nan)
-    ref_rec = np.empty((n_t, 6, n))
+    ref_rec = np.full((n_t, 6, n), np.nan)
     diverged_step = np.full(n, -1, dtype=np.int64)
     s = tuple(plan.initial.T.astype(float))  # 5 x (N,)
     z = np.zeros((n, 6))
@@ -137,8 +137,17 @@ def run_numpy(plan: Plan) -> Trace:
         return _finish(plan, rec, ref_rec, diverged_step)
 
 
-def _finish(plan: Plan, rec: FloatArray, ref_rec: FloatArray, diverged_step: np.ndarray) -> Trace:
-    """Assemble the :class:`Trace`: derive true ``D``, heading point and the estimate target."""
+def _finish(
+    plan: Plan,
+    rec: FloatArray,
+    ref_rec: FloatArray,
+    diverged_step: np.ndarray,
+    t: FloatArray | None = None,
+) -> Trace:
+    """Assemble the :class:`Trace`: derive true ``D``, heading point and the estimate target.
+
+    Shared by every backend; ``t`` (default every sample) labels the rows of ``rec``.
+    """
     rob, nom, obs = plan.robot, plan.model, plan.controller.observer
     x, y, phi, v, w = (rec[:, i] for i in range(5))
     dv, dw = rec[:, 22], rec[:, 23]
@@ -160,7 +169,7 @@ def _finish(plan: Plan, rec: FloatArray, ref_rec: FloatArray, diverged_step: np.
         return np.ascontiguousarray(a.transpose(0, 2, 1))
 
     return Trace(
-        t=np.arange(plan.n_steps + 1) * plan.ts,
+        t=np.arange(plan.n_steps + 1) * plan.ts if t is None else t,
         state=tnc(rec[:, ROWS["state"]]),
         measurement=tnc(rec[:, ROWS["measurement"]]),
         reference=tnc(ref_rec),
@@ -173,3 +182,6 @@ def _finish(plan: Plan, rec: FloatArray, ref_rec: FloatArray, diverged_step: np.
         estimate_target=tnc(target),
         diverged_step=diverged_step,
     )
+
+
+finish_trace = _finish  # the public name other backends import
