@@ -345,7 +345,9 @@ class PlantSection(_Section):
 
     @model_validator(mode="after")
     def _mujoco_only(self) -> PlantSection:
-        given = [k for k in ("friction", "wheel_mass", "integrator") if getattr(self, k) is not None]
+        given = [
+            k for k in ("friction", "wheel_mass", "integrator") if getattr(self, k) is not None
+        ]
         if self.type == "ideal" and given:
             raise ValueError(f"plant.{given[0]}: only for plant.type = 'mujoco'")
         return self
