@@ -256,7 +256,7 @@ GainSpec = Fixed[Union[float, tuple[float, float], tuple[tuple[float, float], tu
 class Observer(_Section):
     """``[observer]``: ``bandwidth`` (w_o, poles at -w_o) or explicit ``beta1..3``."""
 
-    bandwidth: Positive | None = None
+    bandwidth: Annotated[float, Field(gt=0.0, le=1e6)] | None = None
     beta1: GainSpec | None = None
     beta2: GainSpec | None = None
     beta3: GainSpec | None = None

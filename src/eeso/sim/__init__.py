@@ -10,7 +10,7 @@ import numpy as np
 from eeso.metrics import METRIC_NAMES, metric_arrays, metrics_row
 from eeso.scenario import Scenario, ScenarioError, with_overrides
 from eeso.sim.backends import BACKENDS, METRICS_BACKENDS, SERIES_BACKENDS, get_backend, resolve
-from eeso.sim.plan import Plan, build_plan
+from eeso.sim.plan import Plan, build_plan, vary_plan
 from eeso.sim.result import BatchResult, Result
 from eeso.sim.trace import Trace
 
@@ -66,20 +66,54 @@ def expand_vary(scenario: Scenario, vary: Mapping[str, Sequence[Any]]) -> list[S
     """One validated scenario per index of the equal-length ``vary`` arrays."""
     if not vary:
         return [scenario]
-    lengths = {k: len(np.atleast_1d(np.asarray(v, dtype=object))) for k, v in vary.items()}
-    if len(set(lengths.values())) != 1:
-        raise ScenarioError(f"vary: every array must have the same length; got {lengths}")
-    n = next(iter(lengths.values()))
-    columns = {k: list(np.atleast_1d(np.asarray(v, dtype=object))) for k, v in vary.items()}
+    columns = _columns(vary)
+    n = len(next(iter(columns.values())))
     cache: dict[tuple[Any, ...], Scenario] = {}
     out = []
     for i in range(n):
-        values = {k: _plain(columns[k][i]) for k in vary}
+        values = {k: columns[k][i] for k in vary}
         key = tuple(repr(v) for v in values.values())
         if key not in cache:
             cache[key] = with_overrides(scenario, values)
         out.append(cache[key])
     return out
+
+
+def _columns(vary: Mapping[str, Sequence[Any]]) -> dict[str, list[Any]]:
+    """The ``vary`` arrays as equal-length lists of plain Python values (``_plain``)."""
+    columns = {}
+    for k, v in vary.items():
+        if isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind in "biuf":
+            columns[k] = v.tolist()  # what _plain makes of each element, at once
+        else:
+            columns[k] = [_plain(x) for x in np.atleast_1d(np.asarray(v, dtype=object))]
+    lengths = {k: len(c) for k, c in columns.items()}
+    if len(set(lengths.values())) != 1:
+        raise ScenarioError(f"vary: every array must have the same length; got {lengths}")
+    return columns
+
+
+def batch_plan(
+    scenario: Scenario, vary: Mapping[str, Sequence[Any]], controller: str | None = None
+) -> Plan:
+    """``build_plan(expand_vary(scenario, vary), controller)``, fast for common numeric keys.
+
+    Keys the fast route handles (:func:`eeso.sim.plan.vary_plan`: robot, initial state,
+    controller gains and nominal model, observer bandwidth, reference and disturbance-term
+    numbers) are validated once per key for the whole batch and written straight into the
+    Plan; any other key takes the per-scenario route. Both give the same Plan.
+    """
+    return _batch_plan(scenario, vary, _columns(vary) if vary else {}, controller)
+
+
+def _batch_plan(
+    scenario: Scenario,
+    vary: Mapping[str, Sequence[Any]],
+    columns: dict[str, list[Any]],
+    controller: str | None,
+) -> Plan:
+    plan = vary_plan(scenario, columns, controller) if columns else None
+    return plan if plan is not None else build_plan(expand_vary(scenario, vary), controller)
 
 
 def _plain(v: Any) -> Any:
@@ -129,7 +163,8 @@ def simulate_batch(
         raise ValueError(f"every must be an integer >= 1; got {every!r}")
     vary = dict(vary or {})
     name = resolve(backend)
-    plan = build_plan(expand_vary(scenario, vary), controller)
+    columns = _columns(vary) if vary else {}
+    plan = _batch_plan(scenario, vary, columns, controller)
     trace: Trace | None = None
     if keep == "metrics" and name in METRICS_BACKENDS:
         arrays = METRICS_BACKENDS[name](plan)
@@ -140,10 +175,7 @@ def simulate_batch(
         arrays = metric_arrays(trace, plan.steady_state_from)
         if every > 1:
             trace = decimate(trace, int(every))
-    table: dict[str, Any] = {
-        k: [_plain(v) for v in np.atleast_1d(np.asarray(vals, dtype=object))]
-        for k, vals in vary.items()
-    }
+    table: dict[str, Any] = dict(columns)
     table["controller"] = [plan.controller.name] * plan.n
     for name in METRIC_NAMES:
         table[name] = arrays[name].astype(bool) if name == "diverged" else arrays[name]
@@ -173,6 +205,7 @@ __all__ = [
     "Plan",
     "Result",
     "Trace",
+    "batch_plan",
     "build_plan",
     "decimate",
     "expand_vary",
