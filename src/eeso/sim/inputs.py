@@ -9,6 +9,7 @@ not depend on the batch it runs in or on how the horizon is cut into chunks.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from eeso._types import FloatArray
 from eeso.disturbances import OUPath, Sum, slip_factor
 from eeso.sim.plan import Plan
 
-MAX_CHUNK = 1000
+MAX_CHUNK = 4096
 CHUNK_BUDGET = 4_000_000  # floats per chunk of per-robot inputs
 
 
@@ -64,7 +65,8 @@ class InputStream:
     def _ou_paths(self, terms: Sum) -> list[tuple[FloatArray, list[OUPath], FloatArray]]:
         out = []
         n, spacing = self.plan.n, self.plan.h / 2.0
-        for term in terms.terms:
+        for term in terms.terms:  # OU terms
+            term = cast(Any, term)
             keys = np.stack([_column(term.seed, n), _column(term.tau, n)], axis=1)
             uniq, index = np.unique(keys, axis=0, return_inverse=True)
             paths = [OUPath(int(s), float(tau), spacing) for s, tau in uniq]
@@ -110,7 +112,8 @@ class InputStream:
             noise = np.broadcast_to(bias.T[None], (size, 3, bias.shape[0]))
 
         slip = np.ones((size, 2, 1))
-        for term in d.slip.terms:
+        for term in d.slip.terms:  # Slip terms
+            term = cast(Any, term)
             f = slip_factor(t, term.start, term.stop, term.fraction)  # (C, 1 or N)
             on_right = np.asarray(term.wheel) == 0
             slip = slip * np.stack(
