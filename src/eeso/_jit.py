@@ -12,6 +12,7 @@ from typing import Any, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+_register: Any
 try:
     from numba.extending import register_jitable as _register
 except ImportError:  # pragma: no cover - numba is a dependency; this keeps the import optional

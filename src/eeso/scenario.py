@@ -238,7 +238,7 @@ class Disturbance(_Section):
 
     def build(self) -> dist.DisturbanceSet:
         def pick(terms: list[Any], kinds: tuple[type, ...]) -> dist.Sum:
-            return dist.Sum(tuple(t.build() for t in terms if isinstance(t, kinds)))
+            return dist.Sum(tuple(t.build() for t in terms if isinstance(t, kinds)))  # type: ignore[attr-defined]
 
         additive = (ConstantDist, SineDist, StepDist)
         return dist.DisturbanceSet(

@@ -22,7 +22,7 @@ def use_style() -> dict[str, Any]:
     """Apply and return eeso's matplotlib rc settings (readable at README width)."""
     import matplotlib
 
-    rc = {
+    rc: dict[str, Any] = {
         "figure.dpi": 110,
         "savefig.dpi": 150,
         "savefig.bbox": "tight",
@@ -34,5 +34,5 @@ def use_style() -> dict[str, Any]:
         "legend.frameon": False,
         "lines.linewidth": 1.6,
     }
-    matplotlib.rcParams.update(rc)
+    matplotlib.rcParams.update(rc)  # type: ignore[arg-type]
     return rc

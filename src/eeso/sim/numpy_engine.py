@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from eeso._types import FloatArray
+from eeso.controllers import ObserverController
 from eeso.model import heading_point, lumped_disturbance
 from eeso.observers import observer_step
 from eeso.sim import kernels as K
@@ -46,14 +47,14 @@ def run_numpy(plan: Plan) -> Trace:
     nominal = (nom.m, nom.j, nom.r, nom.R, nom.l)
     plant = (rob.m, rob.j, rob.r, rob.R)
     ad, bd = plan.gains.ad, plan.gains.bd
-    w_out, w_vel, w_ff = ctrl.weights if obs is not None else (0.0, 0.0, 0.0)
+    w_out, w_vel, w_ff = ctrl.weights if isinstance(ctrl, ObserverController) else (0.0, 0.0, 0.0)
     thr2 = plan.divergence_threshold**2
 
     rec = np.full((n_t, N_ROWS, n), np.nan)
     ref_rec = np.full((n_t, 6, n), np.nan)
     diverged_step = np.full(n, -1, dtype=np.int64)
     s = tuple(plan.initial.T.astype(float))  # 5 x (N,)
-    z = np.zeros((n, 6))
+    z: FloatArray = np.zeros((n, 6))
     uy = np.empty((n, 4))  # observer input [U; y]
     tau_prev = (np.zeros(n), np.zeros(n))
     poses = np.repeat(np.asarray(s[:3])[None], plan.delay + 1, axis=0)  # ring buffer of true poses
@@ -70,14 +71,14 @@ def run_numpy(plan: Plan) -> Trace:
                 mx, my, mphi = meas + chunk.noise[c]
                 dv, dw = chunk.dv[c], chunk.dw[c]
                 if obs is None:
-                    ux, uy_, tr, tl = K.ideal_control(
+                    ux, uy_, tr, tl = K.ideal_control(  # type: ignore[call-arg]
                         x, y, phi, v, w, dv[0], dw[0], *ref, plan.kp, plan.kd, *plant, nom.l
                     )
                 else:
                     if k == 0 and plan.z1_from_measurement:
                         px, py = heading_point(mx, my, mphi, nom.l)
                         z[:, 0], z[:, 1] = px - w_out * ref[0], py - w_out * ref[1]
-                    ux, uy_, tr, tl, yx, yy = K.observer_control(
+                    ux, uy_, tr, tl, yx, yy = K.observer_control(  # type: ignore[call-arg]
                         mx, my, mphi, *ref, *z.T[2:], plan.kp, plan.kd, w_out, w_vel, w_ff, *nominal
                     )
                 tr, tl = K.actuate(
@@ -117,7 +118,7 @@ def run_numpy(plan: Plan) -> Trace:
                 tr_p, tl_p = tr * chunk.slip[c, 0], tl * chunk.slip[c, 1]
                 for i in range(plan.plant_steps):
                     j = 2 * i
-                    s = K.rk4_step(
+                    s = K.rk4_step(  # type: ignore[call-arg]
                         *s,
                         tr_p,
                         tl_p,
