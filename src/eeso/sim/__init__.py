@@ -86,7 +86,7 @@ def _columns(vary: Mapping[str, Sequence[Any]]) -> dict[str, list[Any]]:
         if isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind in "biuf":
             columns[k] = v.tolist()  # what _plain makes of each element, at once
         else:
-            columns[k] = [_plain(x) for x in np.atleast_1d(np.asarray(v, dtype=object))]
+            columns[k] = [plain_value(x) for x in np.atleast_1d(np.asarray(v, dtype=object))]
     lengths = {k: len(c) for k, c in columns.items()}
     if len(set(lengths.values())) != 1:
         raise ScenarioError(f"vary: every array must have the same length; got {lengths}")
@@ -116,7 +116,8 @@ def _batch_plan(
     return plan if plan is not None else build_plan(expand_vary(scenario, vary), controller)
 
 
-def _plain(v: Any) -> Any:
+def plain_value(v: Any) -> Any:
+    """A NumPy scalar or array as the plain Python value a scenario holds."""
     if isinstance(v, np.generic):
         return v.item()
     if isinstance(v, np.ndarray):
@@ -209,6 +210,7 @@ __all__ = [
     "build_plan",
     "decimate",
     "expand_vary",
+    "plain_value",
     "simulate",
     "simulate_batch",
 ]

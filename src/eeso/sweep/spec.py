@@ -35,6 +35,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from eeso.controllers import CONTROLLERS
 from eeso.scenario import Scenario, ScenarioError, load_scenario, read_toml, with_overrides
+from eeso.sim import plain_value as _plain
 
 SWEEP_FORMAT = 1
 FULL_CHECK_LIMIT = 2000  # grids up to this many points are validated point by point
@@ -376,14 +377,6 @@ def build_sweep(
         source=source,
         spec=spec,
     )
-
-
-def _plain(v: Any) -> Any:
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    return v
 
 
 def _apply(base: Scenario, values: dict[str, Any], what: str, where: str) -> Scenario:
