@@ -49,6 +49,10 @@ def run_numpy(plan: Plan) -> Trace:
     ad, bd = plan.gains.ad, plan.gains.bd
     w_out, w_vel, w_ff = ctrl.weights if isinstance(ctrl, ObserverController) else (0.0, 0.0, 0.0)
     thr2 = plan.divergence_threshold**2
+    # with every limit infinite, actuate() returns its input bit for bit: skip it (it is slow in NumPy)
+    limited = not all(
+        np.all(np.isinf(a)) for a in (plan.torque_limit, plan.torque_step, plan.wheel_speed_limit)
+    )
 
     rec = np.full((n_t, N_ROWS, n), np.nan)
     ref_rec = np.full((n_t, 6, n), np.nan)
@@ -81,10 +85,11 @@ def run_numpy(plan: Plan) -> Trace:
                     ux, uy_, tr, tl, yx, yy = K.observer_control(  # type: ignore[call-arg]
                         mx, my, mphi, *ref, *z.T[2:], plan.kp, plan.kd, w_out, w_vel, w_ff, *nominal
                     )
-                tr, tl = K.actuate(
-                    tr, tl, *tau_prev, v, w, plan.torque_step, plan.torque_limit,
-                    plan.wheel_speed_limit, rob.r, rob.R,
-                )  # fmt: skip
+                if limited:
+                    tr, tl = K.actuate(
+                        tr, tl, *tau_prev, v, w, plan.torque_step, plan.torque_limit,
+                        plan.wheel_speed_limit, rob.r, rob.R,
+                    )  # fmt: skip
                 tau_prev = (tr, tl)
                 row = rec[k]
                 row[0:5] = s
