@@ -1,12 +1,13 @@
 """Registry of simulation backends: name -> function ``Plan -> Trace``.
 
-``"numba"`` (the compiled engine, :mod:`eeso.sim.numba_engine`) is registered when Numba
-imports; ``"auto"`` takes the first registered name of :data:`PREFERENCE`. Backends that
+``"numba"`` (the compiled engine, :mod:`eeso.sim.numba_engine`, imported on first use) is
+registered when Numba is installed; ``"auto"`` takes the first registered name of :data:`PREFERENCE`. Backends that
 can stream metrics without storing the series also register in :data:`METRICS_BACKENDS`.
 """
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable
 
 from eeso._types import FloatArray
@@ -21,14 +22,27 @@ SeriesBackend = Callable[[Plan, int], tuple[Trace, dict[str, FloatArray]]]
 BACKENDS: dict[str, Backend] = {"numpy": run_numpy}
 METRICS_BACKENDS: dict[str, MetricsBackend] = {}
 SERIES_BACKENDS: dict[str, SeriesBackend] = {}
-try:
-    from eeso.sim.numba_engine import run_numba, run_numba_metrics, run_numba_series
+if importlib.util.find_spec("numba") is not None:
+    # imported on first use: Numba and the engine's kernel set-up take a second or two
 
-    BACKENDS["numba"] = run_numba
-    METRICS_BACKENDS["numba"] = run_numba_metrics
-    SERIES_BACKENDS["numba"] = run_numba_series
-except ImportError:  # pragma: no cover - numba is a dependency
-    pass
+    def _run_numba(plan: Plan) -> Trace:
+        from eeso.sim.numba_engine import run_numba
+
+        return run_numba(plan)
+
+    def _run_numba_metrics(plan: Plan) -> dict[str, FloatArray]:
+        from eeso.sim.numba_engine import run_numba_metrics
+
+        return run_numba_metrics(plan)
+
+    def _run_numba_series(plan: Plan, every: int) -> tuple[Trace, dict[str, FloatArray]]:
+        from eeso.sim.numba_engine import run_numba_series
+
+        return run_numba_series(plan, every)
+
+    BACKENDS["numba"] = _run_numba
+    METRICS_BACKENDS["numba"] = _run_numba_metrics
+    SERIES_BACKENDS["numba"] = _run_numba_series
 PREFERENCE = ("numba", "numpy")  # fastest first; "auto" takes the first registered
 
 
