@@ -30,7 +30,7 @@ def observer_matrix(beta1: object, beta2: object, beta3: object) -> FloatArray:
 
     Examples
     --------
-    >>> observer_matrix(90.0, 2700.0, 27000.0)[4, 0]
+    >>> float(observer_matrix(90.0, 2700.0, 27000.0)[4, 0])
     -27000.0
     """
     a, _ = continuous_matrices(gain_matrix(beta1), gain_matrix(beta2), gain_matrix(beta3))  # type: ignore[arg-type]
@@ -42,7 +42,7 @@ def controller_matrix(kp: object, kd: object) -> FloatArray:
 
     Examples
     --------
-    >>> controller_matrix(103.0, 20.0)[2, 0]
+    >>> float(controller_matrix(103.0, 20.0)[2, 0])
     -103.0
     """
     kp_m, kd_m = gain_matrix(kp), gain_matrix(kd)  # type: ignore[arg-type]

@@ -87,8 +87,9 @@ def stability_map(
     --------
     >>> import eeso
     >>> sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
-    >>> df = stability_map(sc, Axis.parse("robot.l=0.2:1.0:2"), Axis.parse("observer.bandwidth=30:30:1"))
-    >>> df["diverged"].tolist()
+    >>> x, y = Axis.parse("robot.l=0.2:1.0:2"), Axis.parse("observer.bandwidth=30:30:1")
+    >>> df = stability_map(sc, x, y)
+    >>> [bool(e > 0.5) for e in df["max_error"]]  # l = 0.2 has lost the reference, l = 1 tracks
     [True, False]
     """
     import pandas as pd

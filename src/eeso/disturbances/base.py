@@ -23,7 +23,7 @@ class Sum:
     Examples
     --------
     >>> from eeso.disturbances import Constant
-    >>> Sum((Constant(1.0), Constant(2.0))).evaluate(0.0)
+    >>> float(Sum((Constant(1.0), Constant(2.0))).evaluate(0.0))
     3.0
     """
 

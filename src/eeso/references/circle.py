@@ -28,7 +28,7 @@ class Circle:
 
     Examples
     --------
-    >>> Circle().evaluate(0.0).x
+    >>> float(Circle().evaluate(0.0).x)
     5.0
     """
 

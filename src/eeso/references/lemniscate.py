@@ -37,7 +37,7 @@ class Lemniscate:
 
     Examples
     --------
-    >>> Lemniscate(amplitude=4.0).evaluate(0.0).dx
+    >>> float(Lemniscate(amplitude=4.0).evaluate(0.0).dx)
     2.0
     """
 

@@ -26,7 +26,7 @@ class Line:
 
     Examples
     --------
-    >>> Line(speed=2.0).evaluate(1.5).x
+    >>> float(Line(speed=2.0).evaluate(1.5).x)
     3.0
     """
 

@@ -50,7 +50,10 @@ class Result:
     Examples
     --------
     >>> import eeso
-    >>> res = eeso.simulate(eeso.load_scenario(overrides={"simulation.duration": 1.0}))
+    >>> sc = eeso.load_scenario(
+    ...     overrides={"simulation.duration": 1.0, "simulation.steady_state_from": 0.5}
+    ... )
+    >>> res = eeso.simulate(sc)
     >>> res.state.shape
     (1001, 5)
     """
