@@ -15,3 +15,10 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 ArrayLike = Union[float, FloatArray]
+
+
+def readonly(values: ArrayLike | list[float] | tuple[float, ...]) -> FloatArray:
+    """A read-only float copy of ``values`` (what frozen results hold)."""
+    a = np.array(values, dtype=float)
+    a.setflags(write=False)
+    return a

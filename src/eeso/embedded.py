@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from eeso._types import FloatArray
+from eeso._types import FloatArray, readonly
 from eeso.controllers import ObserverController
 from eeso.model import RobotParams, heading_point
 from eeso.observers import observer_step
@@ -31,12 +31,6 @@ from eeso.sim import kernels as K
 from eeso.sim.plan import build_plan
 
 EMBEDDABLE = ("eeso", "eso", "eso-ff")
-
-
-def _frozen(values: Sequence[float] | FloatArray) -> FloatArray:
-    a = np.array(values, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -316,13 +310,13 @@ class Controller:
         uy_obs[:, 0], uy_obs[:, 1], uy_obs[:, 2], uy_obs[:, 3] = uox, uoy, yx, yy
         self.last = Sample(
             t=t,
-            measurement=_frozen(pose),
-            reference=_frozen(ref),
-            z=_frozen(z[0]),
-            u=_frozen([ux[0], uy[0]]),
-            u_observer=_frozen([uox[0], uoy[0]]),
-            tau=_frozen([tr[0], tl[0]]),
-            y=_frozen([yx[0], yy[0]]),
+            measurement=readonly(pose),
+            reference=readonly(ref),
+            z=readonly(z[0]),
+            u=readonly([ux[0], uy[0]]),
+            u_observer=readonly([uox[0], uoy[0]]),
+            tau=readonly([tr[0], tl[0]]),
+            y=readonly([yx[0], yy[0]]),
         )
         self._z = np.asarray(observer_step(z, uy_obs, self.ad, self.bd), dtype=float)
         self._tau_prev = (tr, tl)

@@ -55,6 +55,19 @@ def scenario_options(f: Callable[..., Any]) -> Callable[..., Any]:
     return click.argument("scenario", required=False, type=click.Path(dir_okay=False))(f)
 
 
+def backend_option(help_text: str = "Simulation engine.") -> Callable[..., Any]:
+    """``--backend auto|numba|numpy`` (the names registered in :mod:`eeso.sim.backends`)."""
+    from eeso.sim.backends import BACKENDS
+
+    return click.option(
+        "--backend",
+        type=click.Choice(["auto", *BACKENDS]),
+        default="auto",
+        show_default=True,
+        help=help_text,
+    )
+
+
 def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
     """Write through a temporary file in the same folder, then rename into place."""
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import click
 
-from eeso.cli.common import fail
-from eeso.sim.backends import BACKENDS
+from eeso.cli.common import backend_option, fail
 
 
 @click.command()
@@ -46,13 +45,7 @@ from eeso.sim.backends import BACKENDS
     show_default=True,
     help="Also write figures/animation_eeso.gif.",
 )
-@click.option(
-    "--backend",
-    type=click.Choice(["auto", *BACKENDS]),
-    default="auto",
-    show_default=True,
-    help="Simulation engine.",
-)
+@backend_option()
 def reproduce(
     out: str, fmt: str, quick: bool, report_name: str, animation: bool, backend: str
 ) -> None:

@@ -7,12 +7,18 @@ from pathlib import Path
 
 import click
 
-from eeso.cli.common import EXIT_DIVERGED, fail, scenario_from_cli, scenario_options, write_atomic
+from eeso.cli.common import (
+    EXIT_DIVERGED,
+    backend_option,
+    fail,
+    scenario_from_cli,
+    scenario_options,
+    write_atomic,
+)
 from eeso.controllers import CONTROLLERS
 from eeso.plants import PLANTS
 from eeso.plants.mujoco import INTEGRATORS
 from eeso.sim import simulate
-from eeso.sim.backends import BACKENDS
 
 
 @click.command()
@@ -38,13 +44,7 @@ from eeso.sim.backends import BACKENDS
     metavar="FILE.gif",
     help="Also write an animated GIF of the run (6 s at 20 frames/s, whatever dt).",
 )
-@click.option(
-    "--backend",
-    type=click.Choice(["auto", *BACKENDS]),
-    default="auto",
-    show_default=True,
-    help="Simulation engine (ideal plant only).",
-)
+@backend_option("Simulation engine (ideal plant only).")
 @click.option(
     "--plant",
     type=click.Choice(list(PLANTS)),

@@ -8,9 +8,8 @@ from typing import Any
 
 import click
 
-from eeso.cli.common import fail, write_atomic
+from eeso.cli.common import backend_option, fail, write_atomic
 from eeso.scenario import ScenarioError
-from eeso.sim.backends import BACKENDS
 
 EXIT_FAILED, EXIT_INTERRUPTED = 1, 130
 TABLE_METRICS = ("rms_error", "max_error", "settling_time", "max_torque", "control_energy")
@@ -44,13 +43,7 @@ TABLE_METRICS = ("rms_error", "max_error", "settling_time", "max_torque", "contr
     default=None,
     help="Runs per engine call (one Dask task). [default: ~4 chunks per worker, <= 512]",
 )
-@click.option(
-    "--backend",
-    type=click.Choice(["auto", *BACKENDS]),
-    default="auto",
-    show_default=True,
-    help="Simulation engine.",
-)
+@backend_option()
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 @click.option("--no-figures", is_flag=True, help="Skip the figures.")
 def sweep(

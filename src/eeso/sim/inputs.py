@@ -15,7 +15,7 @@ import numpy as np
 
 from eeso._types import FloatArray
 from eeso.disturbances import OUPath, Sum, slip_factor
-from eeso.sim.plan import Plan
+from eeso.sim.plan import Plan, per_robot
 
 MAX_CHUNK = 4096
 CHUNK_BUDGET = 4_000_000  # floats per chunk of per-robot inputs
@@ -43,11 +43,6 @@ def chunk_length(plan: Plan) -> int:
     return int(np.clip(CHUNK_BUDGET // (plan.n * rows), 8, MAX_CHUNK))
 
 
-def _column(values: FloatArray | float, n: int) -> FloatArray:
-    a = np.asarray(values, dtype=float)
-    return np.broadcast_to(a, (n,)) if a.ndim else np.full(n, float(a))
-
-
 class InputStream:
     """Generates the :class:`Chunk` s of ``plan`` in order."""
 
@@ -56,7 +51,7 @@ class InputStream:
         p = plan.plant_steps
         self.stage = np.arange(2 * p + 1) * (plan.h / 2.0)
         self._ou = [self._ou_paths(plan.disturbance.ou_v), self._ou_paths(plan.disturbance.ou_w)]
-        seeds = _column(plan.sensor_seed, plan.n).astype(np.int64)
+        seeds = per_robot(plan.sensor_seed, plan.n).astype(np.int64)
         self._noise_seeds, self._noise_index = np.unique(seeds, return_inverse=True)
         self._noise_rngs = [np.random.default_rng([int(s), 0x5E55]) for s in self._noise_seeds]
         self._first = True
@@ -67,10 +62,10 @@ class InputStream:
         n, spacing = self.plan.n, self.plan.h / 2.0
         for term in terms.terms:  # OU terms
             term = cast(Any, term)
-            keys = np.stack([_column(term.seed, n), _column(term.tau, n)], axis=1)
+            keys = np.stack([per_robot(term.seed, n), per_robot(term.tau, n)], axis=1)
             uniq, index = np.unique(keys, axis=0, return_inverse=True)
             paths = [OUPath(int(s), float(tau), spacing) for s, tau in uniq]
-            out.append((_column(term.std, n), paths, index.ravel()))
+            out.append((per_robot(term.std, n), paths, index.ravel()))
         return out
 
     def _ou_chunk(self, channel: int, size: int) -> FloatArray | float:

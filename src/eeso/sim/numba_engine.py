@@ -60,7 +60,7 @@ from eeso.sim import kernels as _kernels
 from eeso.sim import streaming as ST
 from eeso.sim.inputs import InputStream
 from eeso.sim.numpy_engine import N_ROWS, finish_trace
-from eeso.sim.plan import Plan
+from eeso.sim.plan import Plan, per_robot
 from eeso.sim.trace import Trace
 
 BLOCK = 32  # robots per parallel work item (one work array W of W_ROWS x BLOCK floats)
@@ -766,22 +766,17 @@ def _chunks(plan: Plan):  # type: ignore[no-untyped-def]
 
 
 # ---------------------------------------------------------------------------------------
-def _column(value: Any, n: int) -> FloatArray:
-    a = np.asarray(value, dtype=float)
-    return np.broadcast_to(a, (n,)) if a.ndim == 0 else a
-
-
 def _params(plan: Plan) -> FloatArray:
     n = plan.n
     P = np.empty((N_PARAMS, n))
     for k, name in enumerate(("m", "j", "r", "R", "l")):
-        P[P_ROBOT + k] = _column(getattr(plan.robot, name), n)
-        P[P_MODEL + k] = _column(getattr(plan.model, name), n)
-    P[P_KP] = _column(plan.kp, n)
-    P[P_KD] = _column(plan.kd, n)
-    P[P_STEP] = _column(plan.torque_step, n)
-    P[P_LIMIT] = _column(plan.torque_limit, n)
-    P[P_SPEED] = _column(plan.wheel_speed_limit, n)
+        P[P_ROBOT + k] = per_robot(getattr(plan.robot, name), n)
+        P[P_MODEL + k] = per_robot(getattr(plan.model, name), n)
+    P[P_KP] = per_robot(plan.kp, n)
+    P[P_KD] = per_robot(plan.kd, n)
+    P[P_STEP] = per_robot(plan.torque_step, n)
+    P[P_LIMIT] = per_robot(plan.torque_limit, n)
+    P[P_SPEED] = per_robot(plan.wheel_speed_limit, n)
     ad, bd = np.asarray(plan.gains.ad, dtype=float), np.asarray(plan.gains.bd, dtype=float)
     P[P_AD : P_AD + 36] = (
         ad.reshape(36, 1) if ad.ndim == 2 else ad.reshape(n, 36).T

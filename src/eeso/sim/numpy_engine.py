@@ -49,10 +49,7 @@ def run_numpy(plan: Plan) -> Trace:
     ad, bd = plan.gains.ad, plan.gains.bd
     w_out, w_vel, w_ff = ctrl.weights if isinstance(ctrl, ObserverController) else (0.0, 0.0, 0.0)
     thr2 = plan.divergence_threshold**2
-    # with every limit infinite, actuate() returns its input bit for bit: skip it (it is slow in NumPy)
-    limited = not all(
-        np.all(np.isinf(a)) for a in (plan.torque_limit, plan.torque_step, plan.wheel_speed_limit)
-    )
+    limited = plan.has_actuator_limits  # without limits actuate() is the identity: skip it
 
     rec = np.full((n_t, N_ROWS, n), np.nan)
     ref_rec = np.full((n_t, 6, n), np.nan)
@@ -140,10 +137,10 @@ def run_numpy(plan: Plan) -> Trace:
                 continue
             break
 
-        return _finish(plan, rec, ref_rec, diverged_step)
+        return finish_trace(plan, rec, ref_rec, diverged_step)
 
 
-def _finish(
+def finish_trace(
     plan: Plan,
     rec: FloatArray,
     ref_rec: FloatArray,
@@ -188,6 +185,3 @@ def _finish(
         estimate_target=tnc(target),
         diverged_step=diverged_step,
     )
-
-
-finish_trace = _finish  # the public name other backends import

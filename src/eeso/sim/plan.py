@@ -62,8 +62,19 @@ class Plan:
         return self.ts / self.plant_steps
 
     @property
+    def has_actuator_limits(self) -> bool:
+        """Whether any torque, torque-rate or wheel-speed limit is finite."""
+        limits = (self.torque_limit, self.torque_step, self.wheel_speed_limit)
+        return not all(np.all(np.isinf(a)) for a in limits)
+
+    @property
     def noisy(self) -> bool:
         return bool(np.any(np.asarray(self.noise_std) > 0.0))
+
+
+def per_robot(value: FloatArray | float, n: int) -> FloatArray:
+    """A Plan field (a float shared by the batch, or an ``(N,)`` array) as an ``(N,)`` view."""
+    return np.broadcast_to(np.asarray(value, dtype=float), (n,))
 
 
 def _stack(items: list[Any], what: str) -> Any:

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from eeso._types import FloatArray
+from eeso._types import FloatArray, readonly
 from eeso.metrics import heading_error, orientation_error
 from eeso.sim.trace import Trace
 
@@ -31,12 +31,6 @@ COLUMNS = {
     "disturbance": ("dx", "dy"),
     "estimate_target": ("target_x", "target_y"),
 }
-
-
-def _frozen(a: FloatArray) -> FloatArray:
-    a = np.array(a)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -96,20 +90,20 @@ class Result:
         e_vec = trace.heading[sl, i] - trace.reference[sl, i, :2]
         return cls(
             controller=controller,
-            t=_frozen(trace.t[sl]),
-            state=_frozen(trace.state[sl, i]),
-            measurement=_frozen(trace.measurement[sl, i]),
-            heading=_frozen(trace.heading[sl, i]),
-            reference=_frozen(trace.reference[sl, i]),
-            error=_frozen(e_vec),
-            heading_error=_frozen(heading_error(trace)[sl, i]),
-            orientation_error=_frozen(orientation_error(trace)[sl, i]),
-            u=_frozen(trace.u[sl, i]),
-            u_observer=_frozen(trace.u_observer[sl, i]),
-            tau=_frozen(trace.tau[sl, i]),
-            observer=_frozen(trace.observer[sl, i]),
-            disturbance=_frozen(trace.disturbance[sl, i]),
-            estimate_target=_frozen(trace.estimate_target[sl, i]),
+            t=readonly(trace.t[sl]),
+            state=readonly(trace.state[sl, i]),
+            measurement=readonly(trace.measurement[sl, i]),
+            heading=readonly(trace.heading[sl, i]),
+            reference=readonly(trace.reference[sl, i]),
+            error=readonly(e_vec),
+            heading_error=readonly(heading_error(trace)[sl, i]),
+            orientation_error=readonly(orientation_error(trace)[sl, i]),
+            u=readonly(trace.u[sl, i]),
+            u_observer=readonly(trace.u_observer[sl, i]),
+            tau=readonly(trace.tau[sl, i]),
+            observer=readonly(trace.observer[sl, i]),
+            disturbance=readonly(trace.disturbance[sl, i]),
+            estimate_target=readonly(trace.estimate_target[sl, i]),
             metrics=MappingProxyType(dict(metrics)),
         )
 
