@@ -43,3 +43,33 @@ def register_all() -> None:
         if fn not in _registered:
             register_jitable(fn)
             _registered.add(fn)
+
+
+def rebind(
+    fn: Callable[..., Any],
+    namespace: Any,
+    cache: dict[Callable[..., Any], Callable[..., Any]],
+    wrap: Callable[[Callable[..., Any]], Any] = lambda f: f,
+) -> Callable[..., Any]:
+    """A copy of the kernel ``fn`` whose ``np`` is ``namespace``; eeso kernels it calls are
+    rebound the same way (recursively, memoised in ``cache``), then passed to ``wrap``.
+
+    This is how one source serves every engine: the NumPy engine and the compiled engine
+    each run the kernels against a namespace that supplies their trigonometry and selects
+    (:mod:`eeso.sim.trig`), so both evaluate the very same arithmetic.
+    """
+    import types
+
+    if fn in cache:
+        return cache[fn]
+    glb = dict(fn.__globals__)
+    glb["np"] = namespace
+    for name in fn.__code__.co_names:
+        obj = glb.get(name)
+        if isinstance(obj, types.FunctionType) and obj.__module__.startswith("eeso."):
+            glb[name] = rebind(obj, namespace, cache, wrap)
+    new = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+    new.__qualname__ = fn.__qualname__
+    new.__module__ = fn.__module__
+    cache[fn] = wrap(new)
+    return new

@@ -2,11 +2,9 @@
 
 :class:`Controller` is what a ROS node, a hardware loop or another simulator steps once
 per sample period: it takes the measured pose ``(x, y, phi)`` and returns the wheel
-torques ``(tau_r, tau_l)``. It runs the same arithmetic as the built-in simulator, the
-kernels of :mod:`eeso.sim.kernels` (``observer_control``, ``actuate``,
-``observer_input``) and :func:`eeso.observers.observer_step` with the scenario's
-discretised gains, called on one-robot arrays exactly as the NumPy engine calls them:
-there is one implementation of the control law.
+torques ``(tau_r, tau_l)``. Each step is the simulator's own controller sample,
+:func:`eeso.sim.loop.sample`, compiled for one robot (:func:`eeso.sim.compiled.controller_sample`)
+over a one-robot work array: there is one implementation of the sampled loop.
 
 It holds no wall clock (time is an argument of every call) and no global state; two
 controllers built from the same scenario and fed the same measurements return the same
@@ -18,19 +16,21 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from eeso._types import FloatArray, readonly
 from eeso.controllers import ObserverController
 from eeso.model import RobotParams, heading_point
-from eeso.observers import observer_step
+from eeso.observers import ObserverGains, discretise
 from eeso.references import Reference
 from eeso.scenario import Scenario
-from eeso.sim import kernels as K
+from eeso.sim import layout as L
 from eeso.sim.plan import build_plan
 
 EMBEDDABLE = ("eeso", "eso", "eso-ff")
+TIME_TOLERANCE = 1e-6  # a step's time may differ from t_prev + Ts by this fraction of Ts
 
 
 @dataclass(frozen=True)
@@ -56,16 +56,39 @@ class Controller:
     """Observer-based tracking controller (``eeso``, ``eso`` or ``eso-ff``) to embed.
 
     Build it with :meth:`from_scenario`; call :meth:`reset` once with the first
-    measurement, then :meth:`step` once per sample period ``Ts`` (``sample_period``).
-    Each step computes ``U`` (SPEC §3) from the observer state, ``tau = Pi^-1 U`` with
-    the nominal robot (``[controller.model]``), applies the ``[actuator]`` limits
-    (``torque_rate_limit``, then ``torque_limit``; ``wheel_speed_limit`` only when the
-    caller passes ``wheel_speeds``, since a pose measurement does not tell them), tells
-    the observer the input per ``actuator.observer_input`` and advances the observer to
-    the next sample. The caller holds ``tau`` until the next step (zero-order hold).
+    measurement, then :meth:`step` at ``t0`` and once per sample period ``Ts``
+    (``sample_period``) after it. Each step computes ``U`` (SPEC §3) from the observer
+    state, ``tau = Pi^-1 U`` with the nominal robot (``[controller.model]``), applies the
+    ``[actuator]`` limits (``torque_rate_limit``, then ``torque_limit``;
+    ``wheel_speed_limit`` only when the caller passes ``wheel_speeds``, since a pose
+    measurement does not tell them), tells the observer the input per
+    ``actuator.observer_input`` and advances the observer to the next sample. The caller
+    holds ``tau`` until the next step (zero-order hold).
 
-    The discrete observer's gains are built for ``Ts``: step it at that period. Sensor
-    noise, delay and bias of ``[sensor]`` belong to the plant side and are not added here.
+    The discrete observer is built for ``Ts``: a step whose time is not the previous one
+    plus ``Ts`` (within :data:`TIME_TOLERANCE` of ``Ts``) is refused, unless it is asked
+    for with ``rediscretise=True`` (the observer is then discretised for that interval).
+    Non-finite inputs, and inputs whose torques overflow, are refused with ``ValueError``
+    and leave the state unchanged. Sensor noise, delay and bias of ``[sensor]`` belong to
+    the plant side and are not added here.
+
+    Parameters
+    ----------
+    law : ObserverController
+        The law (``eeso.controllers.CONTROLLERS[name]``).
+    model : RobotParams
+        The nominal robot the law inverts ``Pi`` with.
+    kp, kd : float
+        Gains of the PD part, > 0.
+    ad, bd : numpy.ndarray
+        The discrete observer ``z+ = Ad z + Bd [U; y]``, shapes (6, 6) and (6, 4).
+    sample_period : float
+        ``Ts`` [s].
+    reference : Reference, optional
+        Used when a step is given no reference.
+    gains : ObserverGains, optional
+        The continuous gains behind ``ad, bd`` (needed for ``rediscretise``), with
+        ``discretisation`` the method (``"euler"`` or ``"zoh"``).
 
     Examples
     --------
@@ -75,6 +98,10 @@ class Controller:
     >>> tau_r, tau_l = ctrl.step(0.0, (3.0, 1.0, 0.0))
     >>> round(tau_r, 3), round(tau_l, 3)
     (20.6, 30.9)
+    >>> ctrl.step(0.5, (3.0, 1.0, 0.0))
+    Traceback (most recent call last):
+    ...
+    ValueError: t must increase by the sample period 0.001 from step to step: got 0.5 after 0.0 (pass rediscretise=True to step an observer discretised for this interval)
     """
 
     def __init__(
@@ -93,6 +120,8 @@ class Controller:
         torque_rate_limit: float = math.inf,
         wheel_speed_limit: float = math.inf,
         observer_applied: bool = True,
+        gains: ObserverGains | None = None,
+        discretisation: str = "euler",
     ) -> None:
         if not isinstance(law, ObserverController):
             raise ValueError(
@@ -113,6 +142,8 @@ class Controller:
             raise ValueError(
                 f"observer gains must be ad (6, 6), bd (6, 4); got {ad.shape}, {bd.shape}"
             )
+        if not (np.all(np.isfinite(ad)) and np.all(np.isfinite(bd))):
+            raise ValueError("observer gains ad, bd must be finite")
         self.law = law
         self.model = model
         self.kp, self.kd = float(kp), float(kd)
@@ -124,12 +155,30 @@ class Controller:
         self.torque_rate_limit = float(torque_rate_limit)
         self.wheel_speed_limit = float(wheel_speed_limit)
         self.observer_applied = bool(observer_applied)
+        self.gains = gains
+        self.discretisation = discretisation
         self._nominal = tuple(float(getattr(model, k)) for k in ("m", "j", "r", "R", "l"))
-        self._z = np.zeros((1, 6))
-        self._tau_prev = (np.zeros(1), np.zeros(1))
-        self._t: float | None = None
-        self._started = False
-        self.last: Sample | None = None
+        self._weights = tuple(float(w) for w in law.weights) + (float(observer_applied),)
+        self._W = np.full((L.W_ROWS, 1), np.nan)
+        P = self._W[L.W_P : L.W_P + L.N_PARAMS, 0]
+        P[L.P_ROBOT : L.P_ROBOT + 5] = self._nominal  # the wheel-speed limit uses nominal r, R
+        P[L.P_MODEL : L.P_MODEL + 5] = self._nominal
+        P[L.P_KP], P[L.P_KD] = self.kp, self.kd
+        P[L.P_STEP] = self.torque_rate_limit * self.sample_period
+        P[L.P_LIMIT], P[L.P_SPEED] = self.torque_limit, self.wheel_speed_limit
+        self._set_gains(ad, bd)
+        self._t: float | None = None  # time of the last step
+        self._t0: float | None = None  # time of the reset, before the first step
+        self._ref: FloatArray | None = None
+        self._zero_state()
+
+    def _set_gains(self, ad: FloatArray, bd: FloatArray) -> None:
+        P = self._W[L.W_P : L.W_P + L.N_PARAMS, 0]
+        P[L.P_AD : L.P_AD + 36] = ad.ravel()
+        P[L.P_BD : L.P_BD + 24] = bd.ravel()
+
+    def _zero_state(self) -> None:
+        self._W[L.W_S : L.W_S + L.N_STATE, 0] = 0.0
 
     @classmethod
     def from_scenario(cls, sc: Scenario, controller: str | None = None) -> Controller:
@@ -139,6 +188,17 @@ class Controller:
         ``observer.build(sample_period)``, nominal robot ``[controller.model]``, ``kp``,
         ``kd``, the ``[actuator]`` limits and the scenario's reference. ``ideal`` is
         refused: it needs the true state and disturbance, which a real loop does not have.
+
+        Parameters
+        ----------
+        sc : Scenario
+            A validated scenario.
+        controller : str, optional
+            ``"eeso"``, ``"eso"`` or ``"eso-ff"``; default ``sc.controller.type``.
+
+        Returns
+        -------
+        Controller
         """
         name = controller or sc.controller.type
         if name not in EMBEDDABLE:
@@ -168,23 +228,26 @@ class Controller:
             torque_rate_limit=float(plan.torque_step) / ts,
             wheel_speed_limit=float(plan.wheel_speed_limit),
             observer_applied=bool(plan.observer_applied),
+            gains=plan.gains,
+            discretisation=sc.observer.discretisation,
         )
 
     # -- state -------------------------------------------------------------------------
 
     @property
     def name(self) -> str:
+        """The law's name (``"eeso"``, ``"eso"`` or ``"eso-ff"``)."""
         return self.law.name
 
     @property
     def z(self) -> FloatArray:
         """Observer state ``(z1x, z1y, z2x, z2y, z3x, z3y)`` for the next step (a copy)."""
-        return self._z[0].copy()
+        return self._W[L.W_S + L.S_Z : L.W_S + L.S_Z + 6, 0].copy()
 
     @property
     def disturbance_estimate(self) -> FloatArray:
         """``z3`` for the next step: ``D`` (ESO) or ``D - r''`` (EESO), SPEC §2."""
-        return self._z[0, 4:6].copy()
+        return self.z[4:6]
 
     @property
     def u(self) -> FloatArray | None:
@@ -194,34 +257,41 @@ class Controller:
     @property
     def tau(self) -> tuple[float, float]:
         """The torque returned by the last step (zero before the first)."""
-        return float(self._tau_prev[0][0]), float(self._tau_prev[1][0])
+        s = L.W_S + L.S_TAU
+        return float(self._W[s, 0]), float(self._W[s + 1, 0])
+
+    @property
+    def last(self) -> Sample | None:
+        """What the last :meth:`step` saw and did (None before the first)."""
+        if self._t is None or self._ref is None:
+            return None
+        o = self._W[L.W_OUT : L.W_OUT + L.N_RECORD, 0]
+        R = L.RECORD
+        meas, w_out = o[R["measurement"]], self._weights[0]
+        px, py = heading_point(meas[0], meas[1], meas[2], self._nominal[4])
+        return Sample(
+            t=self._t,
+            measurement=readonly(o[R["measurement"]]),
+            reference=readonly(self._ref),
+            z=readonly(o[R["observer"]]),
+            u=readonly(o[R["u"]]),
+            u_observer=readonly(o[R["u_observer"]]),
+            tau=readonly(o[R["tau"]]),
+            y=readonly([px - w_out * self._ref[0], py - w_out * self._ref[1]]),
+        )
 
     # -- inputs ------------------------------------------------------------------------
 
-    def _reference(self, t: float, reference: Sequence[float] | None) -> FloatArray:
+    def _reference(self, t: float, reference: Sequence[float] | None) -> tuple[float, ...]:
         if reference is None:
             if self.reference is None:
                 raise ValueError(
                     "reference: none given and the controller has no scenario reference"
                 )
             sample = self.reference.evaluate(np.array([t]))
-            return np.array([float(np.asarray(v).reshape(-1)[0]) for v in sample])
-        ref = np.asarray(reference, dtype=float).reshape(-1)
-        if ref.size != 6 or not np.all(np.isfinite(ref)):
-            raise ValueError(
-                "reference must be 6 finite numbers (r_x, r_y, r_x', r_y', r_x'', r_y''); "
-                f"got {reference!r}"
-            )
+            return tuple(float(np.asarray(v).reshape(-1)[0]) for v in sample)
+        ref = _finite(reference, 6, "reference", "(r_x, r_y, r_x', r_y', r_x'', r_y'')")
         return ref
-
-    @staticmethod
-    def _pose(measurement: Sequence[float]) -> FloatArray:
-        pose = np.asarray(measurement, dtype=float).reshape(-1)
-        if pose.size != 3 or not np.all(np.isfinite(pose)):
-            raise ValueError(
-                f"measurement must be 3 finite numbers (x, y, phi); got {measurement!r}"
-            )
-        return pose
 
     @staticmethod
     def _time(t: float) -> float:
@@ -239,20 +309,32 @@ class Controller:
 
         ``z1`` starts at the measured heading point (minus ``r(t0)`` for the EESO) when
         ``observer.z1_init = "measurement"``, at zero otherwise; ``z2 = z3 = 0``; the
-        previous torque (for the rate limit) is zero.
+        previous torque (for the rate limit) is zero. The next :meth:`step` is the sample
+        at ``t0`` itself.
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample [s].
+        measurement : sequence of float
+            Pose ``(x, y, phi)`` at ``t0``.
+        reference : sequence of float, optional
+            ``(r_x, r_y, r_x', r_y', r_x'', r_y'')`` at ``t0``; default the scenario's.
         """
         t0 = self._time(t0)
-        pose = self._pose(measurement)
+        pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
         ref = self._reference(t0, reference)
-        self._z = np.zeros((1, 6))
+        if self.gains is not None:
+            self._set_gains(self.ad, self.bd)
+        self._zero_state()
         if self.z1_from_measurement:
-            w_out = self.law.weights[0]
-            px, py = heading_point(pose[0:1], pose[1:2], pose[2:3], self._nominal[4])
-            self._z[:, 0], self._z[:, 1] = px - w_out * ref[0], py - w_out * ref[1]
-        self._tau_prev = (np.zeros(1), np.zeros(1))
+            w_out = self._weights[0]
+            px, py = heading_point(pose[0], pose[1], pose[2], self._nominal[4])
+            z = L.W_S + L.S_Z
+            self._W[z, 0], self._W[z + 1, 0] = px - w_out * ref[0], py - w_out * ref[1]
         self._t = None
-        self._started = True
-        self.last = None
+        self._t0 = t0
+        self._ref = None
 
     def step(
         self,
@@ -261,67 +343,92 @@ class Controller:
         reference: Sequence[float] | None = None,
         *,
         wheel_speeds: Sequence[float] | None = None,
+        rediscretise: bool = False,
     ) -> tuple[float, float]:
         """One sample: the torques ``(tau_r, tau_l)`` to hold until the next step.
 
         Parameters
         ----------
-        t : sample time [s]; must increase from step to step (call every ``Ts``).
-        measurement : measured pose ``(x, y, phi)``.
-        reference : ``(r_x, r_y, r_x', r_y', r_x'', r_y'')`` for the heading point at ``t``;
+        t : float
+            Sample time [s]: the reset time for the first step, then the previous step's
+            time plus ``sample_period``.
+        measurement : sequence of float
+            Measured pose ``(x, y, phi)``.
+        reference : sequence of float, optional
+            ``(r_x, r_y, r_x', r_y', r_x'', r_y'')`` for the heading point at ``t``;
             default the scenario's reference evaluated at ``t``.
-        wheel_speeds : measured wheel speeds ``(omega_r, omega_l)`` [rad/s]; only needed
-            for ``actuator.wheel_speed_limit`` (without them that limit is not applied).
+        wheel_speeds : sequence of float, optional
+            Measured wheel speeds ``(omega_r, omega_l)`` [rad/s]; only needed for
+            ``actuator.wheel_speed_limit`` (without them that limit is not applied).
+        rediscretise : bool
+            Accept an interval other than ``sample_period`` since the last step: the
+            observer is discretised for it (needs the gains, as from :meth:`from_scenario`).
+
+        Returns
+        -------
+        tuple of float
+            ``(tau_r, tau_l)`` [N m].
+
+        Raises
+        ------
+        ValueError
+            For a non-finite or malformed input, a time that is not one sample period after
+            the last step (or the reset time for the first), or torques that overflow.
 
         A first step without :meth:`reset` resets at ``t`` from ``measurement``.
         """
-        t = self._time(t)
-        pose = self._pose(measurement)
-        ref = self._reference(t, reference)
-        if not self._started:
-            self.reset(t, pose.tolist(), ref.tolist())
-        if self._t is not None and not t > self._t:
-            raise ValueError(f"t must increase from step to step; got {t} after {self._t}")
-        if wheel_speeds is None:
-            v = w = np.zeros(1)  # zero wheel speed: the speed limit never binds
-        else:
-            ws = np.asarray(wheel_speeds, dtype=float).reshape(-1)
-            if ws.size != 2 or not np.all(np.isfinite(ws)):
-                raise ValueError(f"wheel_speeds must be 2 finite numbers; got {wheel_speeds!r}")
-            nr, nR = self._nominal[2], self._nominal[3]
-            v = np.array([0.5 * nr * (ws[0] + ws[1])])
-            w = np.array([0.5 * nr * (ws[0] - ws[1]) / nR])
+        from eeso.sim.compiled import controller_sample
 
-        mx, my, mphi = pose[0:1], pose[1:2], pose[2:3]
-        refs = [ref[i : i + 1] for i in range(6)]
-        z = self._z
-        w_out, w_vel, w_ff = self.law.weights
-        ux, uy, tr, tl, yx, yy = K.observer_control(  # type: ignore[call-arg]
-            mx, my, mphi, *refs, *z.T[2:], self.kp, self.kd, w_out, w_vel, w_ff, *self._nominal
-        )
-        tr, tl = K.actuate(
-            tr, tl, *self._tau_prev, v, w, self.torque_rate_limit * self.sample_period,
-            self.torque_limit, self.wheel_speed_limit, self._nominal[2], self._nominal[3],
-        )  # fmt: skip
-        uox, uoy = K.observer_input(
-            mphi, tr, tl, ux, uy, float(self.observer_applied), *self._nominal
-        )
-        uy_obs = np.empty((1, 4))
-        uy_obs[:, 0], uy_obs[:, 1], uy_obs[:, 2], uy_obs[:, 3] = uox, uoy, yx, yy
-        self.last = Sample(
-            t=t,
-            measurement=readonly(pose),
-            reference=readonly(ref),
-            z=readonly(z[0]),
-            u=readonly([ux[0], uy[0]]),
-            u_observer=readonly([uox[0], uoy[0]]),
-            tau=readonly([tr[0], tl[0]]),
-            y=readonly([yx[0], yy[0]]),
-        )
-        self._z = np.asarray(observer_step(z, uy_obs, self.ad, self.bd), dtype=float)
-        self._tau_prev = (tr, tl)
+        t = self._time(t)
+        pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
+        ref = self._reference(t, reference)
+        if self._t is None and self._t0 is None:
+            self.reset(t, pose, ref)
+        self._check_time(t, rediscretise)
+        if wheel_speeds is None:
+            v = w = 0.0  # zero wheel speed: the speed limit never binds
+        else:
+            wr, wl = _finite(wheel_speeds, 2, "wheel_speeds", "(omega_r, omega_l)")
+            nr, nR = self._nominal[2], self._nominal[3]
+            v, w = 0.5 * nr * (wr + wl), 0.5 * nr * (wr - wl) / nR
+        tr, tl = controller_sample(self._W, *pose, *ref, v, w, False, *self._weights)  # z1: reset
+        if not (math.isfinite(tr) and math.isfinite(tl)):
+            raise ValueError(
+                f"measurement {pose} and reference {ref} give non-finite torques "
+                "(overflow): the state is left as it was"
+            )
         self._t = t
-        return float(tr[0]), float(tl[0])
+        self._t0 = None
+        self._ref = np.array(ref)
+        return tr, tl
+
+    def _check_time(self, t: float, rediscretise: bool) -> None:
+        ts = self.sample_period
+        expected = self._t0 if self._t is None else self._t + ts
+        assert expected is not None
+        if abs(t - expected) <= TIME_TOLERANCE * ts:
+            if rediscretise and self.gains is not None:
+                self._set_gains(self.ad, self.bd)
+            return
+        if self._t is None:
+            raise ValueError(
+                f"t must be the reset time {expected} for the first step; got {t}"
+            )
+        if not rediscretise:
+            raise ValueError(
+                f"t must increase by the sample period {ts} from step to step: got {t} "
+                f"after {self._t} (pass rediscretise=True to step an observer discretised "
+                "for this interval)"
+            )
+        dt = t - self._t
+        if not dt > 0.0:
+            raise ValueError(f"t must increase from step to step; got {t} after {self._t}")
+        if self.gains is None:
+            raise ValueError("rediscretise needs the observer gains (build with from_scenario)")
+        from eeso.observers import continuous_matrices
+
+        a, b = continuous_matrices(self.gains.beta1, self.gains.beta2, self.gains.beta3)
+        self._set_gains(*discretise(a, b, dt, self.discretisation))  # type: ignore[arg-type]
 
     def __repr__(self) -> str:
         return (
@@ -330,4 +437,15 @@ class Controller:
         )
 
 
-__all__ = ["EMBEDDABLE", "Controller", "Sample"]
+def _finite(values: Any, size: int, name: str, shape: str) -> tuple[float, ...]:
+    """``values`` as ``size`` finite floats, or ``ValueError`` naming ``name``."""
+    try:
+        out = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        out = ()
+    if len(out) != size or not all(math.isfinite(v) for v in out):
+        raise ValueError(f"{name} must be {size} finite numbers {shape}; got {values!r}")
+    return out
+
+
+__all__ = ["EMBEDDABLE", "TIME_TOLERANCE", "Controller", "Sample"]

@@ -34,35 +34,11 @@ METRIC_NAMES = (
     "disturbance_estimate_rms_error",
     "diverged",
     "diverged_at",
+    "converged",
 )
 
 SETTLING_BAND = 0.02
-
-
-def _time_sum(f: FloatArray) -> FloatArray:
-    """Sum over time of a ``(T, N)`` array, in an order that does not depend on ``N``.
-
-    NumPy sums a contiguous axis pairwise but a strided one sequentially, so summing
-    ``axis=0`` directly would give a lone robot different last bits than a batch.
-    """
-    return np.ascontiguousarray(f.T).sum(axis=1)
-
-
-def _trapezoid(f: FloatArray, valid: np.ndarray, dt: float) -> FloatArray:
-    g = np.where(valid, f, 0.0)
-    n_valid = valid.sum(axis=0)
-    last = np.take_along_axis(g, np.maximum(n_valid - 1, 0)[None, :], axis=0)[0]
-    return dt * (_time_sum(g) - 0.5 * (g[0] + last))
-
-
-def _masked(f: FloatArray, mask: np.ndarray, how: str) -> FloatArray:
-    count = mask.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        if how == "rms":
-            out = np.sqrt(_time_sum(np.where(mask, f * f, 0.0)) / count)
-        else:
-            out = np.where(mask, f, -np.inf).max(axis=0)
-    return np.where(count > 0, out, np.nan)
+CONVERGENCE_TOLERANCE = 0.5  # [m] default of simulation.convergence_tolerance
 
 
 def heading_error(trace: Trace) -> FloatArray:
@@ -77,45 +53,37 @@ def orientation_error(trace: Trace) -> FloatArray:
     return wrap_angle(trace.state[..., 2] - phi_r)
 
 
-def metric_arrays(trace: Trace, steady_state_from: float) -> dict[str, FloatArray]:
-    """Every metric as an ``(N,)`` array (NaN where undefined)."""
+def metric_arrays(
+    trace: Trace, steady_state_from: float, convergence_tolerance: float = CONVERGENCE_TOLERANCE
+) -> dict[str, FloatArray]:
+    """Every metric as an ``(N,)`` array (NaN where undefined) for a stored trace.
+
+    The samples are folded one by one through the same accumulator the engines stream
+    (:func:`eeso.sim.streaming.fold`), so a stored trace and a streamed run give the same
+    numbers by the same code.
+    """
+    from eeso.sim import streaming as ST
+
     t = trace.t
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
-    valid = trace.valid
-    steady = valid & (t >= steady_state_from - 1e-12)[:, None]
-    e = heading_error(trace)
-    n_valid = valid.sum(axis=0)
-    last = np.maximum(n_valid - 1, 0)
-
-    band = SETTLING_BAND * e[0]
-    outside = valid & (e > band[None, :])
-    idx = np.arange(t.size)[:, None]
-    last_out = np.where(outside, idx, -1).max(axis=0)
-    settle_idx = last_out + 1
-    settling = np.where(settle_idx < n_valid, t[np.minimum(settle_idx, t.size - 1)], np.nan)
-
-    tau2 = (trace.tau**2).sum(axis=-1)
-    interval = valid & (idx < (n_valid - 1)[None, :])
-    est_err = np.linalg.norm(trace.observer[..., 4:6] - trace.estimate_target, axis=-1)
-    tau_abs = np.abs(trace.tau).max(axis=-1)
-
-    return {
-        "rms_error": _masked(e, steady, "rms"),
-        "max_error": _masked(e, steady, "max"),
-        "final_error": np.where(
-            n_valid > 0, np.take_along_axis(e, last[None, :], axis=0)[0], np.nan
-        ),
-        "iae": _trapezoid(e, valid, dt),
-        "ise": _trapezoid(e * e, valid, dt),
-        "itae": _trapezoid(t[:, None] * e, valid, dt),
-        "settling_time": settling,
-        "max_torque": _masked(tau_abs, valid, "max"),
-        "control_energy": dt * _time_sum(np.where(interval, tau2, 0.0)),
-        "orientation_rms_error": _masked(orientation_error(trace), steady, "rms"),
-        "disturbance_estimate_rms_error": _masked(est_err, steady & np.isfinite(est_err), "rms"),
-        "diverged": trace.diverged.astype(float),
-        "diverged_at": np.where(trace.diverged, t[np.maximum(trace.diverged_step, 0)], np.nan),
-    }
+    d = trace.heading - trace.reference[..., :2]
+    e2 = np.ascontiguousarray(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])
+    est = trace.observer[..., 4:6] - trace.estimate_target
+    args = (
+        e2,
+        np.ascontiguousarray(trace.tau[..., 0]),
+        np.ascontiguousarray(trace.tau[..., 1]),
+        np.ascontiguousarray(est[..., 0]),
+        np.ascontiguousarray(est[..., 1]),
+        np.ascontiguousarray(orientation_error(trace)),
+        np.ascontiguousarray(t, dtype=float),
+        np.asarray(trace.diverged_step, dtype=np.int64),
+        float(steady_state_from),
+    )
+    A = ST.new_accumulators(e2.shape[1])
+    with np.errstate(all="ignore"):
+        ST.fold_all(A, *args)
+    return ST.finalize(A, trace.diverged_step, dt, convergence_tolerance)
 
 
 def metrics_row(arrays: dict[str, FloatArray], i: int) -> dict[str, Any]:
@@ -123,7 +91,7 @@ def metrics_row(arrays: dict[str, FloatArray], i: int) -> dict[str, Any]:
     row: dict[str, Any] = {}
     for name in METRIC_NAMES:
         value = float(arrays[name][i])
-        if name == "diverged":
+        if name in ("diverged", "converged"):
             row[name] = bool(value)
         else:
             row[name] = value if np.isfinite(value) else None

@@ -1,4 +1,4 @@
-"""A differential-drive robot in MuJoCo, driven by the embedded :class:`eeso.Controller`.
+"""A differential-drive robot in MuJoCo, closed by the simulator's own sampled loop.
 
 The MJCF model (:func:`robot_mjcf`) is generated from the scenario's ``[robot]``
 values: a box chassis whose frame origin is the axle midpoint (the point ``(x, y)`` of
@@ -30,14 +30,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from eeso.embedded import EMBEDDABLE, Controller
+from eeso.controllers import ObserverController
+from eeso.embedded import EMBEDDABLE
 from eeso.metrics import metric_arrays, metrics_row
-from eeso.model import RobotParams, apply_pi, heading_point, lumped_disturbance
+from eeso.model import RobotParams, apply_pi, lumped_disturbance
 from eeso.scenario import Scenario
+from eeso.sim import layout as L
 from eeso.sim.inputs import InputStream
 from eeso.sim.plan import build_plan
 from eeso.sim.result import Result
-from eeso.sim.trace import Trace
+from eeso.sim.trace_build import finish_trace
 
 if TYPE_CHECKING:
     import mujoco
@@ -293,9 +295,6 @@ def _heading_acceleration(
     )
 
 
-N_ROWS = 28
-
-
 def simulate_mujoco(
     sc: Scenario,
     *,
@@ -304,26 +303,36 @@ def simulate_mujoco(
 ) -> Result:
     """Run scenario ``sc`` on the MuJoCo robot and return the same :class:`~eeso.sim.result.Result`.
 
-    The embedded :class:`~eeso.embedded.Controller` is stepped every
-    ``controller.sample_period``; MuJoCo takes ``sample_period / h`` steps of
-    ``h = simulation.dt / simulation.substeps`` in between with the torque held. The
-    pose is read from the chassis' free joint (through the scenario's sensor delay and
-    noise, as on the built-in plant), the wheel speeds from the hinges (for
-    ``actuator.wheel_speed_limit``). ``d_v``, ``d_w`` act as the force ``m d_v`` along
-    the heading and the torque ``j d_w`` on the chassis, updated every MuJoCo step; slip
-    factors scale the motor torques.
+    A thin shell over the simulator's own sampled loop (:mod:`eeso.sim.loop`): every
+    ``controller.sample_period`` the compiled controller sample and supervision
+    (:func:`eeso.sim.compiled.plant_sample`) run on the pose read from the chassis' free
+    joint (through the scenario's sensor delay and noise, as on the built-in plant); MuJoCo
+    then takes ``sample_period / h`` steps of ``h = simulation.dt / simulation.substeps``
+    with the torque held, in place of the RK4 steps. ``d_v``, ``d_w`` act as the force
+    ``m d_v`` along the heading and the torque ``j d_w`` on the chassis, updated every
+    MuJoCo step; slip factors scale the motor torques. ``actuator.wheel_speed_limit`` acts
+    on the wheel speeds the chassis motion implies (as on the built-in plant).
 
     ``disturbance`` in the result is the lumped ``D = p'' - Pi(phi) tau`` actually
     felt (MuJoCo's heading-point acceleration at each sample minus what the paper's
     model attributes to the torque), so it includes wheel inertia, contact and slip;
     ``estimate_target`` is ``p'' - U_observer - w_out r''``, what ``z3`` should track.
-    Metrics are computed by :func:`eeso.metrics.metric_arrays` as for the built-in plant.
+    Metrics are computed by :func:`eeso.metrics.metric_arrays` from that trace. MuJoCo's
+    warnings are caught while it runs (nothing is written to ``MUJOCO_LOG.TXT``); a run
+    that MuJoCo finds unstable is reported as diverged.
 
     Parameters
     ----------
-    sc : the scenario.
-    controller : ``eeso``, ``eso`` or ``eso-ff`` (default the scenario's); ``ideal`` is refused.
-    options : :class:`MujocoOptions` or a mapping of its fields (friction, wheel_mass, ...).
+    sc : Scenario
+        The scenario.
+    controller : str, optional
+        ``eeso``, ``eso`` or ``eso-ff`` (default the scenario's); ``ideal`` is refused.
+    options : MujocoOptions or mapping, optional
+        :class:`MujocoOptions` or a mapping of its fields (friction, wheel_mass, ...).
+
+    Returns
+    -------
+    Result
 
     Examples
     --------
@@ -335,6 +344,8 @@ def simulate_mujoco(
     >>> simulate_mujoco(sc).metrics["rms_error"] < 0.01  # doctest: +SKIP
     True
     """
+    from eeso.sim.compiled import plant_sample
+
     name = controller or sc.controller.type
     if name not in EMBEDDABLE:
         raise ValueError(
@@ -345,121 +356,95 @@ def simulate_mujoco(
     )
     mj = _mujoco()
     plan = build_plan([sc], name)
-    ctrl = Controller.from_scenario(sc, name)
+    law = plan.controller
+    assert isinstance(law, ObserverController)
+    weights = (*law.weights, plan.observer_applied)
     model = build_model(sc, opts)
     data = mj.MjData(model)
     hd = _handles(model)
-    robot = sc.robot.build()
-    m, j = float(robot.m), float(robot.j)
+    m, j = float(plan.robot.m), float(plan.robot.j)
     nom_l = float(plan.model.l)
-    w_out = ctrl.law.weights[0]
     set_state(model, data, *(float(a) for a in plan.initial[0]))
 
     n_t = plan.n_steps + 1
-    rec = np.full((n_t, N_ROWS), np.nan)
+    W = L.work_array(plan)
+    rec = np.full((n_t, L.N_RECORD), np.nan)
+    acc = np.full((n_t, 2), np.nan)  # heading-point acceleration p'' over each interval
     ref_rec = np.full((n_t, 6), np.nan)
     diverged_step = -1
     thr2 = plan.divergence_threshold**2
     s = read_state(data)
-    poses = np.repeat(np.asarray(s[:3])[None], plan.delay + 1, axis=0)
-    stop = False
-    for chunk in InputStream(plan).chunks():
-        ref_rec[chunk.k0 : chunk.k0 + chunk.size] = chunk.ref[:, :, 0]
-        for c in range(chunk.size):
-            k = chunk.k0 + c
-            x, y, phi, v, w = s
-            poses[k % (plan.delay + 1)] = (x, y, phi)
-            meas = poses[(k - plan.delay) % (plan.delay + 1)] if k >= plan.delay else poses[0]
-            pose = meas + chunk.noise[c, :, 0]
-            ref = chunk.ref[c, :, 0]
-            t = k * plan.ts
-            if k == 0:
-                ctrl.reset(t, pose, ref)
-            wheels = (float(data.qvel[hd.dof_wheels[0]]), float(data.qvel[hd.dof_wheels[1]]))
-            tr, tl = ctrl.step(t, pose, ref, wheel_speeds=wheels)
-            last = ctrl.last
-            assert last is not None
-            row = rec[k]
-            row[0:5] = s
-            row[5:8] = pose
-            row[8:10] = last.u
-            row[10:12] = last.u_observer
-            row[12:14] = tr, tl
-            row[14:20] = last.z
-            row[20:22] = chunk.slip[c, :, 0]
-            row[22], row[23] = chunk.dv[c, 0, 0], chunk.dw[c, 0, 0]
-            px, py = heading_point(x, y, phi, nom_l)
-            ex, ey = px - ref[0], py - ref[1]
-            if not ex * ex + ey * ey < thr2:
-                diverged_step = k
-                rec[k] = np.nan
-                break
-            if k == plan.n_steps:
-                # the last sample's p'' is that of the held torque over the next interval
-                data.ctrl[:] = (tr * row[20], tl * row[21])
-                mj.mj_forward(model, data)
-                row[24:26] = _heading_acceleration(data, phi, w, nom_l)
-                stop = True
-                break
-            data.ctrl[:] = (tr * row[20], tl * row[21])
-            for i in range(plan.plant_steps):
-                heading = math.atan2(data.xmat[hd.chassis, 3], data.xmat[hd.chassis, 0])
-                f = m * float(chunk.dv[c, 2 * i, 0])
-                data.xfrc_applied[hd.chassis] = (
-                    f * math.cos(heading), f * math.sin(heading), 0.0,
-                    0.0, 0.0, j * float(chunk.dw[c, 2 * i, 0]),
-                )  # fmt: skip
-                mj.mj_step(model, data)
-                if i == 0:
-                    row[24:26] = _heading_acceleration(data, phi, w, nom_l)
-            s = read_state(data, phi)
-            if data.warning[mj.mjtWarning.mjWARN_BADQACC].number > 0 or not all(
-                math.isfinite(a) for a in s
-            ):  # MuJoCo resets an unstable simulation: report it as diverged instead
-                diverged_step = k + 1
-                stop = True
-                break
-        if stop or diverged_step >= 0:
+    ring = np.repeat(np.asarray(s[:3])[None, :, None], plan.delay + 1, axis=0)
+    warnings: list[str] = []
+    previous = mj.get_mju_user_warning()
+    mj.set_mju_user_warning(warnings.append)  # no MUJOCO_LOG.TXT in the user's folder
+    try:
+        for chunk in InputStream(plan).chunks():
+            ref_rec[chunk.k0 : chunk.k0 + chunk.size] = chunk.ref[:, :, 0]
+            for c in range(chunk.size):
+                k = chunk.k0 + c
+                tk = k * plan.ts
+                W[L.W_S : L.W_S + 5, 0] = s
+                chunk.load(W, c, ring, k, plan.delay)
+                init = k == 0 and plan.z1_from_measurement
+                steady = tk >= plan.steady_state_from - 1e-12
+                bad = plant_sample(W, k, tk, steady, thr2, init, *weights)
+                rec[k] = W[L.W_OUT : L.W_OUT + L.N_RECORD, 0]
+                if bad:
+                    diverged_step = k
+                    break
+                tau = W[L.W_S + L.S_TAU : L.W_S + L.S_TAU + 2, 0] * chunk.slip[c, :, 0]
+                data.ctrl[:] = tau
+                if k == plan.n_steps:
+                    # the last sample's p'' is that of the held torque over the next interval
+                    mj.mj_forward(model, data)
+                    acc[k] = _heading_acceleration(data, s[2], s[4], nom_l)
+                    break
+                for i in range(plan.plant_steps):
+                    heading = math.atan2(data.xmat[hd.chassis, 3], data.xmat[hd.chassis, 0])
+                    f = m * float(chunk.dv[c, 2 * i, 0])
+                    data.xfrc_applied[hd.chassis] = (
+                        f * math.cos(heading), f * math.sin(heading), 0.0,
+                        0.0, 0.0, j * float(chunk.dw[c, 2 * i, 0]),
+                    )  # fmt: skip
+                    mj.mj_step(model, data)
+                    if i == 0:
+                        acc[k] = _heading_acceleration(data, s[2], s[4], nom_l)
+                s = read_state(data, s[2])
+                if data.warning[mj.mjtWarning.mjWARN_BADQACC].number > 0 or not all(
+                    math.isfinite(a) for a in s
+                ):  # MuJoCo resets an unstable simulation: report it as diverged instead
+                    diverged_step = k + 1
+                    break
+            else:
+                continue
             break
-    return _result(plan, rec, ref_rec, diverged_step, name, w_out)
+    finally:
+        mj.set_mju_user_warning(previous)
+    return _result(plan, rec, acc, ref_rec, diverged_step, name, float(weights[0]))
 
 
 def _result(
-    plan: Any, rec: np.ndarray, ref_rec: np.ndarray, diverged_step: int, name: str, w_out: float
+    plan: Any,
+    rec: np.ndarray,
+    acc: np.ndarray,
+    ref_rec: np.ndarray,
+    diverged_step: int,
+    name: str,
+    w_out: float,
 ) -> Result:
     rob, nom_l = plan.robot, float(plan.model.l)
-    x, y, phi = rec[:, 0], rec[:, 1], rec[:, 2]
-    tr_p, tl_p = rec[:, 12] * rec[:, 20], rec[:, 13] * rec[:, 21]
-    pi_x, pi_y = apply_pi(phi, tr_p, tl_p, rob.m, rob.j, rob.r, rob.R, nom_l)
-    acc = rec[:, 24:26]
+    R = L.RECORD
+    phi, tau, slip, uo = rec[:, 2], rec[:, R["tau"]], rec[:, R["slip"]], rec[:, R["u_observer"]]
+    tau_p = tau * slip
+    pi_x, pi_y = apply_pi(phi, tau_p[:, 0], tau_p[:, 1], rob.m, rob.j, rob.r, rob.R, nom_l)
     d = np.stack([acc[:, 0] - pi_x, acc[:, 1] - pi_y], axis=1)
-    target = np.stack(
-        [
-            acc[:, 0] - rec[:, 10] - w_out * ref_rec[:, 4],
-            acc[:, 1] - rec[:, 11] - w_out * ref_rec[:, 5],
-        ],
-        axis=1,
-    )
-    heading = np.stack(heading_point(x, y, phi, nom_l), axis=1)
-
-    def tn(a: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(a[:, None, :])
-
-    trace = Trace(
-        t=np.arange(plan.n_steps + 1) * plan.ts,
-        state=tn(rec[:, 0:5]),
-        measurement=tn(rec[:, 5:8]),
-        reference=tn(ref_rec),
-        heading=tn(heading),
-        u=tn(rec[:, 8:10]),
-        u_observer=tn(rec[:, 10:12]),
-        tau=tn(rec[:, 12:14]),
-        observer=tn(rec[:, 14:20]),
-        disturbance=tn(d),
-        estimate_target=tn(target),
-        diverged_step=np.array([diverged_step], dtype=np.int64),
-    )
-    arrays = metric_arrays(trace, plan.steady_state_from)
+    target = acc - uo - w_out * ref_rec[:, 4:6]
+    trace = finish_trace(
+        plan, rec[:, :, None], ref_rec[:, :, None], np.array([diverged_step], dtype=np.int64),
+        disturbance=d[:, :, None], estimate_target=target[:, :, None],
+    )  # fmt: skip
+    arrays = metric_arrays(trace, plan.steady_state_from, plan.convergence_tolerance)
     return Result.from_trace(trace, 0, metrics_row(arrays, 0), name)
 
 

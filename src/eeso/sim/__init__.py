@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from eeso.metrics import METRIC_NAMES, metric_arrays, metrics_row
+from eeso.metrics import METRIC_NAMES, metrics_row
 from eeso.scenario import Scenario, ScenarioError, with_overrides
-from eeso.sim.backends import BACKENDS, METRICS_BACKENDS, SERIES_BACKENDS, get_backend, resolve
+from eeso.sim.backends import BACKENDS, get_backend, resolve
+from eeso.sim.external import run_external
 from eeso.sim.plan import Plan, build_plan, vary_plan
 from eeso.sim.result import BatchResult, Result
 from eeso.sim.trace import Trace
@@ -46,6 +48,7 @@ def simulate(
     """
     from eeso.plants import check_plant  # lazy: eeso.plants.mujoco imports eeso.sim
 
+    check_scenario(scenario)
     if check_plant(plant or scenario.plant.type) == "mujoco":
         if backend != "auto":
             raise ValueError(
@@ -57,9 +60,34 @@ def simulate(
     if scenario.plant.options():
         raise ValueError("plant: MuJoCo options need plant 'mujoco'")
     plan = build_plan([scenario], controller)
-    trace = get_backend(backend)(plan)
-    arrays = metric_arrays(trace, plan.steady_state_from)
+    trace, arrays = get_backend(backend)(plan, 1, True)
+    assert trace is not None
     return Result.from_trace(trace, 0, metrics_row(arrays, 0), plan.controller.name)
+
+
+def check_scenario(scenario: Any) -> Scenario:
+    """``scenario`` if it is a :class:`Scenario`, else ``ValueError`` saying what is expected.
+
+    Examples
+    --------
+    >>> check_scenario("paper.toml")
+    Traceback (most recent call last):
+    ...
+    ValueError: scenario must be a Scenario (from eeso.load_scenario); got str 'paper.toml': load a file with eeso.load_scenario('paper.toml')
+    """
+    if isinstance(scenario, Scenario):
+        return scenario
+    hint = (
+        f": load a file with eeso.load_scenario({scenario!r})"
+        if isinstance(scenario, (str, os.PathLike))
+        else ": build one with eeso.load_scenario(overrides={...})"
+        if isinstance(scenario, Mapping)
+        else ""
+    )
+    raise ValueError(
+        f"scenario must be a Scenario (from eeso.load_scenario); got "
+        f"{type(scenario).__name__} {scenario!r}"[:200] + hint
+    )
 
 
 def expand_vary(scenario: Scenario, vary: Mapping[str, Sequence[Any]]) -> list[Scenario]:
@@ -158,6 +186,7 @@ def simulate_batch(
     """
     import pandas as pd
 
+    check_scenario(scenario)
     if keep not in ("metrics", "series"):
         raise ValueError(f"keep must be 'metrics' or 'series'; got {keep!r}")
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
@@ -166,20 +195,11 @@ def simulate_batch(
     name = resolve(backend)
     columns = _columns(vary) if vary else {}
     plan = _batch_plan(scenario, vary, columns, controller)
-    trace: Trace | None = None
-    if keep == "metrics" and name in METRICS_BACKENDS:
-        arrays = METRICS_BACKENDS[name](plan)
-    elif keep == "series" and name in SERIES_BACKENDS:
-        trace, arrays = SERIES_BACKENDS[name](plan, int(every))
-    else:
-        trace = BACKENDS[name](plan)
-        arrays = metric_arrays(trace, plan.steady_state_from)
-        if every > 1:
-            trace = decimate(trace, int(every))
+    trace, arrays = BACKENDS[name](plan, int(every), keep == "series")
     table: dict[str, Any] = dict(columns)
     table["controller"] = [plan.controller.name] * plan.n
     for name in METRIC_NAMES:
-        table[name] = arrays[name].astype(bool) if name == "diverged" else arrays[name]
+        table[name] = arrays[name].astype(bool) if name in ("diverged", "converged") else arrays[name]
     df = pd.DataFrame(table)
     if keep == "metrics":
         return df
@@ -208,9 +228,11 @@ __all__ = [
     "Trace",
     "batch_plan",
     "build_plan",
+    "check_scenario",
     "decimate",
     "expand_vary",
     "plain_value",
+    "run_external",
     "simulate",
     "simulate_batch",
 ]

@@ -36,11 +36,40 @@ class Chunk:
     def size(self) -> int:
         return int(self.ref.shape[0])
 
+    def load(self, W: FloatArray, c: int, ring: FloatArray, k: int, delay: int) -> None:
+        """Write sample ``c`` (global sample ``k``) of this chunk into the input rows of the
+        work array ``W`` (``(W_ROWS, N)``, :mod:`eeso.sim.layout`), as every Python shell of
+        the loop does: the true pose enters the delay line ``ring`` (``(delay + 1, 3, N)``)
+        and the measured pose is the one ``delay`` samples back plus noise; then the
+        reference, its orientation, the slip factors and the disturbances of the first RK4
+        step's stages."""
+        from eeso.sim import layout as L
 
-def chunk_length(plan: Plan) -> int:
-    """Samples per chunk: bounded so per-robot inputs stay within ``CHUNK_BUDGET`` floats."""
+        d1 = delay + 1
+        ring[k % d1] = W[L.W_S : L.W_S + 3]
+        W[L.W_M : L.W_M + 3] = ring[(k - delay) % d1 if k >= delay else 0]
+        W[L.W_M : L.W_M + 3] += self.noise[c]
+        W[L.W_REF : L.W_REF + 6] = self.ref[c]
+        W[L.W_PHIR] = np.arctan2(self.ref[c, 3], self.ref[c, 2])
+        W[L.W_SLIP : L.W_SLIP + 2] = self.slip[c]
+        self.load_stage(W, c, 0)
+
+    def load_stage(self, W: FloatArray, c: int, p: int) -> None:
+        """``d_v, d_w`` at the three stage times of RK4 step ``p`` of sample ``c`` into ``W``."""
+        from eeso.sim import layout as L
+
+        W[L.W_D : L.W_D + 3] = self.dv[c, 2 * p : 2 * p + 3]
+        W[L.W_D + 3 : L.W_D + 6] = self.dw[c, 2 * p : 2 * p + 3]
+
+
+def chunk_length(plan: Plan, width: int | None = None) -> int:
+    """Samples per chunk: bounded so the inputs stay within ``CHUNK_BUDGET`` floats.
+
+    ``width`` is the inputs' robot axis (1 when the whole batch shares them; default N).
+    """
     rows = 6 + 2 * (2 * plan.plant_steps + 1) + 5
-    return int(np.clip(CHUNK_BUDGET // (plan.n * rows), 8, MAX_CHUNK))
+    width = plan.n if width is None else width
+    return int(np.clip(CHUNK_BUDGET // (width * rows), 8, MAX_CHUNK))
 
 
 class InputStream:
@@ -120,6 +149,8 @@ class InputStream:
     def chunks(self):  # type: ignore[no-untyped-def]
         """All chunks covering samples ``0 .. n_steps``."""
         total = self.plan.n_steps + 1
-        step = chunk_length(self.plan)
+        probe = InputStream(self.plan).chunk(0, 1)  # a copy: this stream's RNGs stay put
+        width = max(a.shape[-1] for a in (probe.ref, probe.dv, probe.dw, probe.noise, probe.slip))
+        step = chunk_length(self.plan, width)
         for k0 in range(0, total, step):
             yield self.chunk(k0, min(step, total - k0))

@@ -18,6 +18,7 @@ from pydantic import BaseModel
 from eeso._types import FloatArray
 from eeso.controllers import Controller, get_controller
 from eeso.disturbances import DisturbanceSet, Sum
+from eeso.metrics import CONVERGENCE_TOLERANCE
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains
 from eeso.references import Reference
@@ -56,6 +57,7 @@ class Plan:
     observer_applied: float  # 1: observer told the applied input, 0: the commanded U
     steady_state_from: float
     divergence_threshold: float
+    convergence_tolerance: float = CONVERGENCE_TOLERANCE
 
     @property
     def h(self) -> float:
@@ -195,6 +197,10 @@ def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan
         ),
         divergence_threshold=_shared(
             [s.divergence_threshold for s in sims], "simulation.divergence_threshold"
+        ),
+        convergence_tolerance=_shared(
+            [getattr(s, "convergence_tolerance", CONVERGENCE_TOLERANCE) for s in sims],
+            "simulation.convergence_tolerance",
         ),
     )
 

@@ -1,0 +1,256 @@
+"""The compiled shells of the sampled loop: :mod:`eeso.sim.loop` compiled by Numba.
+
+- :data:`ADVANCE`: the batch engine. Robots are cut in blocks of :data:`BLOCK`, run in
+  parallel (``prange``) over the cores for large batches. Each block is copied into one
+  local work array ``W`` (``W_ROWS x BLOCK``) whose row stride is a compile-time constant,
+  so LLVM can prove that the branch-free loops over the robots of a block (gather the
+  inputs, one controller sample, the RK4 steps) carry no memory dependence and vectorises
+  them (packed ``*pd`` instructions).
+- :func:`controller_sample`: one sample of :class:`eeso.Controller` (``sample`` only).
+- :func:`plant_sample`: ``sample`` and ``supervise`` for one robot, for a plant stepped
+  outside (MuJoCo).
+- :func:`fold_robots`: the streamed metrics of a stored trace.
+
+The controller kind (``ideal`` or observer-based) is uniform over a batch and a literal
+argument (``numba.literally``): one compiled copy of the sample loop per kind, no per-robot
+branch. Compiled code is cached on disk; the functions' names carry a stamp of every
+kernel source they inline (Numba's cache only watches this file), so an edited kernel
+compiles afresh instead of loading stale machine code.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import types
+from typing import Any
+
+import numba
+import numpy as np
+from numba import njit, prange
+from numba.extending import overload
+
+from eeso.sim import layout as L
+from eeso.sim import loop, streaming
+from eeso.sim.jit import FASTMATH, rebound, scalar
+
+BLOCK = 32  # robots per parallel work item
+
+sample = scalar(loop.sample)
+supervise = scalar(loop.supervise)
+advance = scalar(loop.advance)
+fold = scalar(streaming.fold)
+
+# ---------------------------------------------------------------------------------------
+# input access: shared inputs have no robot axis (one compiled variant per combination)
+def _fill(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
+    """``W[row, :nb] = a[c, q]`` (shared input) or ``a[c, q, i0 : i0 + nb]`` (per robot)."""
+
+
+@overload(_fill, inline="always")
+def _fill_ol(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
+    if a.ndim == 2:
+
+        def shared(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
+            value = a[c, q]
+            for i in range(nb):
+                W[row, i] = value
+
+        return shared
+
+    def per_robot(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
+        for i in range(nb):
+            W[row, i] = a[c, q, i0 + i]
+
+    return per_robot
+
+
+def _fill1(W, row, nb, a, c, i0):  # type: ignore[no-untyped-def]
+    """:func:`_fill` for an input without a component axis (``(C,)`` or ``(C, n)``)."""
+
+
+@overload(_fill1, inline="always")
+def _fill1_ol(W, row, nb, a, c, i0):  # type: ignore[no-untyped-def]
+    if a.ndim == 1:
+
+        def shared(W, row, nb, a, c, i0):  # type: ignore[no-untyped-def]
+            value = a[c]
+            for i in range(nb):
+                W[row, i] = value
+
+        return shared
+
+    def per_robot(W, row, nb, a, c, i0):  # type: ignore[no-untyped-def]
+        for i in range(nb):
+            W[row, i] = a[c, i0 + i]
+
+    return per_robot
+
+
+def _advance_py(  # type: ignore[no-untyped-def]
+    k0, size, G, ring, rec, rows, ref, dv, dw, noise, slip, phir, flags, n_steps, ts, h,
+    plant_steps, delay, thr2, steady_from, ideal,
+):  # fmt: skip
+    """Advance every robot of the work array ``G`` over samples ``k0 .. k0 + size - 1``.
+
+    ``rows[c]`` is the record row of sample ``c`` (the last row of ``rec`` is scratch: not
+    kept); ``flags = (z1_from_measurement, w_out, w_vel, w_ff, applied)``. Each block of
+    robots is copied into its work array ``W``, stepped there and copied back.
+    """
+    z1_meas = flags[0] > 0.5
+    w_out, w_vel, w_ff, applied = flags[1], flags[2], flags[3], flags[4]
+    n = G.shape[1]
+    nblocks = (n + BLOCK - 1) // BLOCK
+    d1 = delay + 1
+    scratch = rec.shape[0] - 1
+    for b in prange(nblocks):
+        i0 = b * BLOCK
+        nb = min(n, i0 + BLOCK) - i0
+        W = np.empty((L.W_ROWS, BLOCK + 8))  # padded: rows spread over the cache sets
+        alive = 0
+        for q in range(L.W_ROWS):
+            for i in range(nb):
+                W[q, i] = G[q, i0 + i]
+        for i in range(nb):
+            alive += W[L.W_DIV, i] < 0
+        for c in range(size if alive > 0 else 0):
+            k = k0 + c
+            slot = k % d1
+            ms = (k - delay) % d1 if k >= delay else 0
+            init = z1_meas and (k == 0)
+            tk = k * ts
+            steady = tk >= steady_from - 1e-12
+            # gather this sample's inputs into W (loops that touch W and one input only)
+            if delay == 0:
+                for q in range(3):
+                    _fill(W, L.W_M + q, nb, noise, c, q, i0)
+                for q in range(3):
+                    for i in range(nb):
+                        W[L.W_M + q, i] += W[L.W_S + q, i]
+            else:
+                for q in range(3):
+                    for i in range(nb):
+                        ring[slot, q, i0 + i] = W[L.W_S + q, i]
+                for q in range(3):
+                    _fill(W, L.W_M + q, nb, noise, c, q, i0)
+                    for i in range(nb):
+                        W[L.W_M + q, i] += ring[ms, q, i0 + i]
+            for q in range(6):
+                _fill(W, L.W_REF + q, nb, ref, c, q, i0)
+            _fill1(W, L.W_PHIR, nb, phir, c, i0)
+            _fill(W, L.W_SLIP, nb, slip, c, 0, i0)
+            _fill(W, L.W_SLIP + 1, nb, slip, c, 1, i0)
+            for q in range(3):
+                _fill(W, L.W_D + q, nb, dv, c, q, i0)
+                _fill(W, L.W_D + 3 + q, nb, dw, c, q, i0)
+            for i in range(nb):
+                sample(W, i, init, ideal, w_out, w_vel, w_ff, applied)
+                supervise(W, i, k, tk, steady, thr2, w_out)
+            row = rows[c]
+            if row != scratch:
+                for q in range(L.N_RECORD):
+                    for i in range(nb):
+                        rec[row, q, i0 + i] = W[L.W_OUT + q, i]
+            if k == n_steps:
+                break
+            for p in range(plant_steps):
+                if p > 0:
+                    for q in range(3):
+                        _fill(W, L.W_D + q, nb, dv, c, 2 * p + q, i0)
+                        _fill(W, L.W_D + 3 + q, nb, dw, c, 2 * p + q, i0)
+                for i in range(nb):
+                    advance(W, i, h)
+            alive = 0
+            for i in range(nb):
+                alive += W[L.W_DIV, i] < 0
+            if alive == 0:
+                break  # every robot of the block diverged: the rest of its record stays NaN
+        for q in range(L.W_ROWS):
+            for i in range(nb):
+                G[q, i0 + i] = W[q, i]
+
+
+def _controller_sample_py(  # type: ignore[no-untyped-def]
+    W, mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, v, w, init, w_out, w_vel, w_ff, applied
+):  # fmt: skip
+    """One :class:`eeso.Controller` sample: inputs into ``W``, :func:`~eeso.sim.loop.sample`,
+    the held torque out. A sample whose torques or observer state are not finite is undone
+    (state as before) and returns NaN torques."""
+    s0 = L.W_S + L.S_Z
+    keep = W[s0 : s0 + 8, 0].copy()  # z and the held torque
+    W[L.W_M, 0], W[L.W_M + 1, 0], W[L.W_M + 2, 0] = mx, my, mphi
+    W[L.W_REF, 0], W[L.W_REF + 1, 0], W[L.W_REF + 2, 0] = rx, ry, rdx
+    W[L.W_REF + 3, 0], W[L.W_REF + 4, 0], W[L.W_REF + 5, 0] = rdy, rddx, rddy
+    W[L.W_S + 3, 0], W[L.W_S + 4, 0] = v, w
+    sample(W, 0, init, False, w_out, w_vel, w_ff, applied)
+    if not np.all(np.isfinite(W[s0 : s0 + 8, 0])):
+        W[s0 : s0 + 8, 0] = keep
+        return np.nan, np.nan
+    return W[L.W_OUT + L.R_TAU, 0], W[L.W_OUT + L.R_TAU + 1, 0]
+
+
+def _plant_sample_py(  # type: ignore[no-untyped-def]
+    W, k, tk, steady, thr2, init, w_out, w_vel, w_ff, applied
+):  # fmt: skip
+    """:func:`~eeso.sim.loop.sample` then :func:`~eeso.sim.loop.supervise` for one robot
+    whose state and inputs the caller (a plant stepped elsewhere) wrote into ``W``."""
+    sample(W, 0, init, False, w_out, w_vel, w_ff, applied)
+    supervise(W, 0, k, tk, steady, thr2, w_out)
+    return W[L.W_DIV, 0] >= 0
+
+
+def _external_sample_py(W, k, tk, steady, thr2, tr, tl):  # type: ignore[no-untyped-def]
+    """:func:`~eeso.sim.loop.supervise` for one robot whose torque ``tr, tl`` came from a
+    controller outside the loop (:func:`eeso.sim.external.run_external`); the record rows
+    the controller does not report are NaN."""
+    o = L.W_OUT
+    for q in range(L.R_U, L.R_U + 2):
+        W[o + q, 0] = np.nan
+    for q in range(L.R_UO, L.R_Z + 6):
+        W[o + q, 0] = np.nan
+    for q in range(3):
+        W[o + L.R_MEAS + q, 0] = W[L.W_M + q, 0]
+    W[o + L.R_TAU, 0], W[o + L.R_TAU + 1, 0] = tr, tl
+    W[L.W_S + L.S_TAU, 0], W[L.W_S + L.S_TAU + 1, 0] = tr, tl
+    supervise(W, 0, k, tk, steady, thr2, 0.0)
+    return W[L.W_DIV, 0] >= 0
+
+
+def _plant_advance_py(W, h):  # type: ignore[no-untyped-def]
+    """:func:`~eeso.sim.loop.advance` for one robot."""
+    advance(W, 0, h)
+
+
+def _fold_robots_py(A, e2, tr, tl, est_x, est_y, ori, t, div, steady_from):  # type: ignore[no-untyped-def]
+    """:func:`eeso.sim.streaming.fold` for every robot of a stored trace."""
+    for i in range(A.shape[1]):
+        fold(A, i, e2, tr, tl, est_x, est_y, ori, t, div, steady_from)
+
+
+def _source_stamp() -> str:
+    """Hash of every kernel source the compiled shells inline, and of Numba's version."""
+    h = hashlib.sha256(numba.__version__.encode())
+    for fn in rebound():
+        h.update(inspect.getsource(fn).encode())
+    return h.hexdigest()[:12]
+
+
+STAMP = _source_stamp()
+
+
+def compile_cached(fn: Any, parallel: bool = False, tag: str = "") -> Any:
+    """``fn`` compiled (cached on disk under a name carrying :data:`STAMP`)."""
+    copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__)
+    copy.__qualname__ = f"{fn.__qualname__}{tag}_{STAMP}"
+    return njit(parallel=parallel, cache=True, fastmath=FASTMATH, error_model="numpy")(copy)
+
+
+ADVANCE = {"serial": compile_cached(_advance_py), "parallel": compile_cached(_advance_py, True, "_par")}
+controller_sample = compile_cached(_controller_sample_py)
+plant_sample = compile_cached(_plant_sample_py)
+external_sample = compile_cached(_external_sample_py)
+plant_advance = compile_cached(_plant_advance_py)
+fold_robots = compile_cached(_fold_robots_py)
+
+__all__ = ["ADVANCE", "BLOCK", "STAMP", "compile_cached", "controller_sample", "external_sample", "fold_robots",
+           "plant_advance", "plant_sample"]

@@ -1,0 +1,104 @@
+"""The closed loop with a controller that lives outside the simulator (compiled C, a user's own).
+
+:func:`run_external` steps the built-in plant (RK4, the scenario's inputs, sensor delay and
+noise) with any object that has ``reset(t0, pose, ref)`` and
+``step(t, pose, ref) -> (tau_r, tau_l)``, such as :class:`eeso.Controller` or
+:class:`eeso.export.CController`. The loop is the simulator's own (:mod:`eeso.sim.loop`):
+``supervise`` and ``advance`` run as in every engine; only ``sample`` is replaced by the
+external controller's step, whose torque is held over the sample.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+
+from eeso.metrics import metrics_row
+from eeso.scenario import Scenario
+from eeso.sim import layout as L
+from eeso.sim import streaming as ST
+from eeso.sim.inputs import InputStream
+from eeso.sim.plan import build_plan
+from eeso.sim.result import Result
+from eeso.sim.trace_build import finish_trace
+
+
+class StepController(Protocol):
+    """What :func:`run_external` drives."""
+
+    def reset(self, t0: float, measurement: Any, reference: Any = None) -> None: ...
+
+    def step(self, t: float, measurement: Any, reference: Any = None) -> tuple[float, float]: ...
+
+
+def run_external(
+    scenario: Scenario, controller: StepController, *, name: str | None = None
+) -> Result:
+    """Simulate ``scenario`` with ``controller`` computing the torques at every sample.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its plant, inputs, sample period and metrics settings).
+    controller : StepController
+        Reset at ``t = 0`` with the first measured pose and reference, then stepped once per
+        ``controller.sample_period`` with the measured pose and the reference sample.
+    name : str, optional
+        The controller name the result carries (default ``scenario.controller.type``);
+        also selects which observer output the estimate-error metric compares against.
+
+    Returns
+    -------
+    Result
+        The observer rows and ``U`` are NaN (the external controller does not report them);
+        ``disturbance_estimate_rms_error`` is therefore undefined.
+
+    Examples
+    --------
+    >>> import eeso
+    >>> from eeso.sim.external import run_external
+    >>> sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
+    >>> res = run_external(sc, eeso.Controller.from_scenario(sc))
+    >>> abs(res.metrics["rms_error"] / eeso.simulate(sc).metrics["rms_error"] - 1) < 1e-9
+    True
+    """
+    from eeso.sim.compiled import external_sample, plant_advance
+
+    plan = build_plan([scenario], name)
+    n_t, h = plan.n_steps + 1, plan.h
+    W = L.work_array(plan)
+    rec = np.full((n_t, L.N_RECORD, 1), np.nan)
+    ref_rec = np.full((n_t, 6, 1), np.nan)
+    ring = np.repeat(plan.initial.T[None, :3], plan.delay + 1, axis=0)
+    thr2 = plan.divergence_threshold**2
+    done = False
+    for chunk in InputStream(plan).chunks():
+        ref_rec[chunk.k0 : chunk.k0 + chunk.size] = chunk.ref
+        for c in range(chunk.size):
+            k = chunk.k0 + c
+            tk = k * plan.ts
+            chunk.load(W, c, ring, k, plan.delay)
+            pose = W[L.W_M : L.W_M + 3, 0].tolist()
+            ref = W[L.W_REF : L.W_REF + 6, 0].tolist()
+            if k == 0:
+                controller.reset(tk, pose, ref)
+            tr, tl = controller.step(tk, pose, ref)
+            steady = tk >= plan.steady_state_from - 1e-12
+            bad = external_sample(W, k, tk, steady, thr2, float(tr), float(tl))
+            rec[k] = W[L.W_OUT : L.W_OUT + L.N_RECORD]
+            if bad or k == plan.n_steps:
+                done = True
+                break
+            for p in range(plan.plant_steps):
+                chunk.load_stage(W, c, p)
+                plant_advance(W, h)
+        if done:
+            break
+    div = W[L.W_DIV].astype(np.int64)
+    metrics = ST.finalize(W[: ST.N_ACC], div, plan.ts, plan.convergence_tolerance)
+    trace = finish_trace(plan, rec, ref_rec, div)
+    return Result.from_trace(trace, 0, metrics_row(metrics, 0), plan.controller.name)
+
+
+__all__ = ["StepController", "run_external"]

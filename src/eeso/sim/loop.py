@@ -1,0 +1,237 @@
+"""The sampled closed loop, written once: what happens at each controller sample and between.
+
+Three ``jitable`` kernels over the work array ``W`` (rows in :mod:`eeso.sim.layout`) and a
+robot index ``i`` (an integer in the compiled engine and the embedded controller, a slice
+over the whole batch in the NumPy engine):
+
+1. :func:`sample` - the controller (the block diagram of SPEC §4): the measured pose and
+   the reference (input rows), the law ``U`` and ``tau = Pi^-1 U``, the actuator limits,
+   the input the observer is told, the record of what the controller saw and did, and the
+   observer update ``z <- Ad z + Bd [U; y]``; the torque is then held.
+2. :func:`supervise` - the simulator's side of the same sample: record the true state and
+   inputs, the divergence check (a diverged robot's record and state become NaN), and the
+   streaming metrics (:func:`eeso.sim.streaming.accumulate`).
+3. :func:`advance` - one RK4 step of the plant with the held torque (times the slip
+   factors) and the disturbance at the stage times.
+
+Every engine is a shell that fills the input rows, calls ``sample`` then ``supervise``,
+copies the record out and calls ``advance`` ``plant_steps`` times: the NumPy engine, the
+compiled engine (one robot and many), :class:`eeso.Controller` (``sample`` only) and the
+MuJoCo plant (``sample`` and ``supervise``, MuJoCo in place of ``advance``).
+
+``ideal`` (the exact-linearisation controller, which reads the true state and ``D``) and
+``init`` (``z1`` from this measurement) are uniform over a batch: Python booleans here,
+compile-time constants in each compiled copy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from eeso._jit import jitable
+from eeso.model import heading_point, wrap_angle
+from eeso.sim.kernels import (
+    actuate,
+    estimate_target,
+    ideal_control,
+    observer_control,
+    observer_input,
+    rk4_step,
+)
+from eeso.sim.layout import (
+    P_AD,
+    P_BD,
+    P_KD,
+    P_KP,
+    P_LIMIT,
+    P_MODEL,
+    P_SPEED,
+    P_STEP,
+    R_DV,
+    R_DW,
+    R_MEAS,
+    R_SLIP,
+    R_STATE,
+    R_TAU,
+    R_U,
+    R_UO,
+    R_Z,
+    S_TAU,
+    S_Z,
+    W_D,
+    W_DIV,
+    W_M,
+    W_OUT,
+    W_P,
+    W_PHIR,
+    W_REF,
+    W_S,
+    W_SLIP,
+)
+from eeso.sim.streaming import accumulate
+
+
+@jitable
+def _obs_row(W, r, i, z0, z1, z2, z3, z4, z5, u0, u1, u2, u3):  # type: ignore[no-untyped-def]
+    """Row ``r`` of ``Ad z + Bd [U; y]`` (``Ad``, ``Bd`` row-major in the parameter rows),
+    summed left to right in every engine."""
+    a = W_P + P_AD + 6 * r
+    b = W_P + P_BD + 4 * r
+    return (
+        W[a, i] * z0 + W[a + 1, i] * z1 + W[a + 2, i] * z2 + W[a + 3, i] * z3
+        + W[a + 4, i] * z4 + W[a + 5, i] * z5
+        + W[b, i] * u0 + W[b + 1, i] * u1 + W[b + 2, i] * u2 + W[b + 3, i] * u3
+    )  # fmt: skip
+
+
+@jitable
+def sample(W, i, init, ideal, w_out, w_vel, w_ff, applied):  # type: ignore[no-untyped-def]
+    """One controller sample of robot(s) ``i``: law, limits, observer input, record, update.
+
+    Reads the measured pose ``W_M``, the reference ``W_REF``, the observer state and held
+    torque (``W_S``; ``v, w`` there feed the wheel-speed limit) and the parameters; writes
+    the controller's record rows (measurement, ``U``, the observer's ``U``, ``tau``, the ``z``
+    the law used), the updated ``z`` and the new held torque. ``w_out, w_vel, w_ff`` are the
+    law's weights (:attr:`eeso.controllers.ObserverController.weights`); ``applied`` = 1
+    tells the observer the applied input, 0 the commanded ``U``.
+    """
+    p = W_P
+    nm, nj, nr, nR, nl = (
+        W[p + P_MODEL, i], W[p + P_MODEL + 1, i], W[p + P_MODEL + 2, i],
+        W[p + P_MODEL + 3, i], W[p + P_MODEL + 4, i],
+    )  # fmt: skip
+    kp, kd = W[p + P_KP, i], W[p + P_KD, i]
+    mx, my, mphi = W[W_M, i], W[W_M + 1, i], W[W_M + 2, i]
+    rx, ry = W[W_REF, i], W[W_REF + 1, i]
+    rdx, rdy = W[W_REF + 2, i], W[W_REF + 3, i]
+    rddx, rddy = W[W_REF + 4, i], W[W_REF + 5, i]
+    v, w = W[W_S + 3, i], W[W_S + 4, i]
+    zs = W_S + S_Z
+    z0, z1, z2, z3, z4, z5 = (
+        W[zs, i], W[zs + 1, i], W[zs + 2, i], W[zs + 3, i], W[zs + 4, i], W[zs + 5, i],
+    )  # fmt: skip
+    if ideal:
+        ux, uy, tr, tl = ideal_control(
+            W[W_S, i], W[W_S + 1, i], W[W_S + 2, i], v, w, W[W_D, i], W[W_D + 3, i],
+            rx, ry, rdx, rdy, rddx, rddy, kp, kd, W[p, i], W[p + 1, i], W[p + 2, i],
+            W[p + 3, i], nl,
+        )  # fmt: skip
+        yx = yy = 0.0
+    else:
+        if init:
+            pmx, pmy = heading_point(mx, my, mphi, nl)
+            z0 = pmx - w_out * rx
+            z1 = pmy - w_out * ry
+        ux, uy, tr, tl, yx, yy = observer_control(
+            mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, z2, z3, z4, z5,
+            kp, kd, w_out, w_vel, w_ff, nm, nj, nr, nR, nl,
+        )  # fmt: skip
+    tr, tl = actuate(
+        tr, tl, W[W_S + S_TAU, i], W[W_S + S_TAU + 1, i], v, w, W[p + P_STEP, i],
+        W[p + P_LIMIT, i], W[p + P_SPEED, i], W[p + 2, i], W[p + 3, i],
+    )  # fmt: skip
+    o = W_OUT
+    W[o + R_MEAS, i] = mx
+    W[o + R_MEAS + 1, i] = my
+    W[o + R_MEAS + 2, i] = mphi
+    W[o + R_U, i] = ux
+    W[o + R_U + 1, i] = uy
+    W[o + R_TAU, i] = tr
+    W[o + R_TAU + 1, i] = tl
+    W[W_S + S_TAU, i] = tr
+    W[W_S + S_TAU + 1, i] = tl
+    if ideal:
+        for q in range(8):
+            W[o + R_UO + q, i] = np.nan  # no observer: U_observer and z are NaN
+    else:
+        uox, uoy = observer_input(mphi, tr, tl, ux, uy, applied, nm, nj, nr, nR, nl)
+        W[o + R_UO, i] = uox
+        W[o + R_UO + 1, i] = uoy
+        W[o + R_Z, i] = z0
+        W[o + R_Z + 1, i] = z1
+        W[o + R_Z + 2, i] = z2
+        W[o + R_Z + 3, i] = z3
+        W[o + R_Z + 4, i] = z4
+        W[o + R_Z + 5, i] = z5
+        n0 = _obs_row(W, 0, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
+        n1 = _obs_row(W, 1, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
+        n2 = _obs_row(W, 2, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
+        n3 = _obs_row(W, 3, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
+        n4 = _obs_row(W, 4, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
+        n5 = _obs_row(W, 5, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
+        W[zs, i] = n0
+        W[zs + 1, i] = n1
+        W[zs + 2, i] = n2
+        W[zs + 3, i] = n3
+        W[zs + 4, i] = n4
+        W[zs + 5, i] = n5
+
+
+@jitable
+def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
+    """The simulator's part of sample ``k`` (time ``tk``) after :func:`sample`.
+
+    Records the true state, slip factors and ``d_v, d_w``; checks divergence (``|p - r|^2``
+    not below ``thr2``, the tracked point using the controller's ``l``): a robot diverging
+    here gets ``W_DIV = k`` and NaN in its record, state and observer, so later samples
+    stay NaN; folds the sample into the streaming metrics (``steady``: ``tk`` is in the
+    steady-state window).
+    """
+    p = W_P
+    m, j, r, R, nl = W[p, i], W[p + 1, i], W[p + 2, i], W[p + 3, i], W[p + P_MODEL + 4, i]
+    x, y, phi, v, w = W[W_S, i], W[W_S + 1, i], W[W_S + 2, i], W[W_S + 3, i], W[W_S + 4, i]
+    o = W_OUT
+    W[o + R_STATE, i] = x
+    W[o + R_STATE + 1, i] = y
+    W[o + R_STATE + 2, i] = phi
+    W[o + R_STATE + 3, i] = v
+    W[o + R_STATE + 4, i] = w
+    s0, s1 = W[W_SLIP, i], W[W_SLIP + 1, i]
+    dv0, dw0 = W[W_D, i], W[W_D + 3, i]
+    W[o + R_SLIP, i] = s0
+    W[o + R_SLIP + 1, i] = s1
+    W[o + R_DV, i] = dv0
+    W[o + R_DW, i] = dw0
+    tr, tl = W[o + R_TAU, i], W[o + R_TAU + 1, i]
+    px, py = heading_point(x, y, phi, nl)
+    ex, ey = px - W[W_REF, i], py - W[W_REF + 1, i]
+    e2 = ex * ex + ey * ey
+    d_old = W[W_DIV, i]
+    bad = np.logical_and(np.logical_not(e2 < thr2), d_old < 0.0)
+    W[W_DIV, i] = np.where(bad, 1.0 * k, d_old)
+    valid = np.logical_and(d_old < 0.0, np.logical_not(bad))
+    tx, ty = estimate_target(
+        phi, v, w, tr * s0, tl * s1, dv0, dw0, W[o + R_UO, i], W[o + R_UO + 1, i],
+        W[W_REF + 4, i], W[W_REF + 5, i], w_out, m, j, r, R, nl,
+    )  # fmt: skip
+    accumulate(
+        W, i, k, tk, valid, bad, steady, e2, tr, tl, W[o + R_Z + 4, i] - tx,
+        W[o + R_Z + 5, i] - ty, wrap_angle(phi - W[W_PHIR, i]),
+    )  # fmt: skip
+    dead = np.logical_not(valid)  # diverged now or before: nothing of it is recorded
+    for q in range(24):
+        W[o + q, i] = np.where(dead, np.nan, W[o + q, i])
+    for q in range(S_TAU):
+        W[W_S + q, i] = np.where(dead, np.nan, W[W_S + q, i])
+
+
+@jitable
+def advance(W, i, h):  # type: ignore[no-untyped-def]
+    """One RK4 step of length ``h``: the held torque times the slip factors, ``d_v, d_w`` at
+    the stage times ``t, t + h/2, t + h`` from ``W_D``."""
+    p = W_P
+    s = W_S
+    x, y, phi, v, w = rk4_step(
+        W[s, i], W[s + 1, i], W[s + 2, i], W[s + 3, i], W[s + 4, i],
+        W[s + S_TAU, i] * W[W_SLIP, i], W[s + S_TAU + 1, i] * W[W_SLIP + 1, i],
+        W[W_D, i], W[W_D + 1, i], W[W_D + 2, i], W[W_D + 3, i], W[W_D + 4, i], W[W_D + 5, i],
+        h, W[p, i], W[p + 1, i], W[p + 2, i], W[p + 3, i],
+    )  # fmt: skip
+    W[s, i] = x
+    W[s + 1, i] = y
+    W[s + 2, i] = phi
+    W[s + 3, i] = v
+    W[s + 4, i] = w
+
+
+__all__ = ["advance", "sample", "supervise"]
