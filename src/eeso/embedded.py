@@ -169,7 +169,10 @@ class Controller:
         self._set_gains(ad, bd)
         self._t: float | None = None  # time of the last step
         self._t0: float | None = None  # time of the reset, before the first step
-        self._ref: FloatArray | None = None
+        self._ref: tuple[float, ...] | None = None
+        from eeso.sim.compiled import controller_sample  # imports Numba: the first use compiles
+
+        self._sample = controller_sample
         self._zero_state()
 
     def _set_gains(self, ad: FloatArray, bd: FloatArray) -> None:
@@ -272,7 +275,7 @@ class Controller:
         return Sample(
             t=self._t,
             measurement=readonly(o[R["measurement"]]),
-            reference=readonly(self._ref),
+            reference=readonly(np.array(self._ref)),
             z=readonly(o[R["observer"]]),
             u=readonly(o[R["u"]]),
             u_observer=readonly(o[R["u_observer"]]),
@@ -347,6 +350,8 @@ class Controller:
     ) -> tuple[float, float]:
         """One sample: the torques ``(tau_r, tau_l)`` to hold until the next step.
 
+        A first step without :meth:`reset` resets at ``t`` from ``measurement``.
+
         Parameters
         ----------
         t : float
@@ -374,24 +379,22 @@ class Controller:
         ValueError
             For a non-finite or malformed input, a time that is not one sample period after
             the last step (or the reset time for the first), or torques that overflow.
-
-        A first step without :meth:`reset` resets at ``t`` from ``measurement``.
         """
-        from eeso.sim.compiled import controller_sample
-
-        t = self._time(t)
+        t = float(t)
         pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
         ref = self._reference(t, reference)
         if self._t is None and self._t0 is None:
             self.reset(t, pose, ref)
-        self._check_time(t, rediscretise)
+        expected = self._t0 if self._t is None else self._t + self.sample_period
+        if rediscretise or not abs(t - expected) <= TIME_TOLERANCE * self.sample_period:  # type: ignore[operator]
+            self._check_time(self._time(t), rediscretise)
         if wheel_speeds is None:
             v = w = 0.0  # zero wheel speed: the speed limit never binds
         else:
             wr, wl = _finite(wheel_speeds, 2, "wheel_speeds", "(omega_r, omega_l)")
             nr, nR = self._nominal[2], self._nominal[3]
             v, w = 0.5 * nr * (wr + wl), 0.5 * nr * (wr - wl) / nR
-        tr, tl = controller_sample(self._W, *pose, *ref, v, w, False, *self._weights)  # z1: reset
+        tr, tl = self._sample(self._W, *pose, *ref, v, w, False, *self._weights)  # z1: reset
         if not (math.isfinite(tr) and math.isfinite(tl)):
             raise ValueError(
                 f"measurement {pose} and reference {ref} give non-finite torques "
@@ -399,7 +402,7 @@ class Controller:
             )
         self._t = t
         self._t0 = None
-        self._ref = np.array(ref)
+        self._ref = ref
         return tr, tl
 
     def _check_time(self, t: float, rediscretise: bool) -> None:
@@ -440,10 +443,10 @@ class Controller:
 def _finite(values: Any, size: int, name: str, shape: str) -> tuple[float, ...]:
     """``values`` as ``size`` finite floats, or ``ValueError`` naming ``name``."""
     try:
-        out = tuple(float(v) for v in values)
+        out = tuple(map(float, values))
     except (TypeError, ValueError):
         out = ()
-    if len(out) != size or not all(math.isfinite(v) for v in out):
+    if len(out) != size or not all(map(math.isfinite, out)):
         raise ValueError(f"{name} must be {size} finite numbers {shape}; got {values!r}")
     return out
 
