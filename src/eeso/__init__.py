@@ -11,6 +11,7 @@ from eeso.controllers import CONTROLLERS, get_controller
 from eeso.embedded import Controller
 from eeso.metrics import METRIC_NAMES
 from eeso.model import RobotParams
+from eeso.response import ResponseInfo, response_info
 from eeso.scenario import Scenario, ScenarioError, load_scenario, with_overrides
 from eeso.sim import BatchResult, Result, simulate, simulate_batch
 
@@ -21,6 +22,7 @@ __all__ = [
     "METRIC_NAMES",
     "BatchResult",
     "Controller",
+    "ResponseInfo",
     "Result",
     "RobotParams",
     "Scenario",
@@ -28,6 +30,7 @@ __all__ = [
     "__version__",
     "get_controller",
     "load_scenario",
+    "response_info",
     "simulate",
     "simulate_batch",
     "with_overrides",

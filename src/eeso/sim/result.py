@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import html
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -17,6 +18,7 @@ from eeso.sim.trace import Trace
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.figure import Figure
 
 COLUMNS = {
     "state": ("x", "y", "phi", "v", "w"),
@@ -31,6 +33,17 @@ COLUMNS = {
     "disturbance": ("dx", "dy"),
     "estimate_target": ("target_x", "target_y"),
 }
+
+#: metrics shown by ``repr`` and the notebook view, with their units
+UNITS = {
+    "rms_error": "m",
+    "max_error": "m",
+    "settling_time": "s",
+    "max_torque": "N m",
+    "control_energy": "N^2 m^2 s",
+    "diverged": "",
+}
+HEADLINE = tuple(UNITS)
 
 
 @dataclass(frozen=True)
@@ -71,20 +84,94 @@ class Result:
 
     @property
     def disturbance_estimate(self) -> FloatArray:
+        """The observer's disturbance estimate ``z3``, ``(T, 2)`` (NaN for ``ideal``)."""
         return self.observer[:, 4:6]
 
     @property
     def phi_ref(self) -> FloatArray:
+        """The orientation reference ``atan2(r_y', r_x')`` [rad], ``(T,)``."""
         return np.arctan2(self.reference[:, 3], self.reference[:, 2])
 
     @property
     def diverged(self) -> bool:
+        """Whether the run diverged (its series then stop at ``metrics["diverged_at"]``)."""
         return bool(self.metrics["diverged"])
+
+    def __repr__(self) -> str:
+        return (
+            f"Result(controller={self.controller!r}, samples={self.t.size}, "
+            f"t=[{_num(self.t[0] if self.t.size else None)}, "
+            f"{_num(self.t[-1] if self.t.size else None)}] s, "
+            + ", ".join(f"{k}={_num(self.metrics.get(k))}" for k in HEADLINE)
+            + ")"
+        )
+
+    def _repr_html_(self) -> str:
+        rows = "".join(
+            f"<tr><td>{k}</td><td>{_num(self.metrics.get(k))}</td><td>{UNITS[k]}</td></tr>"
+            for k in HEADLINE
+        )
+        return (
+            f"<div><b>eeso.Result</b> &mdash; controller <code>{html.escape(self.controller)}"
+            f"</code>, {self.t.size} samples, t = {_num(self.t[0] if self.t.size else None)}"
+            f" .. {_num(self.t[-1] if self.t.size else None)} s"
+            f"<table><tr><th>metric</th><th>value</th><th>unit</th></tr>{rows}</table></div>"
+        )
+
+    def plot(self, panels: str | Sequence[str] | None = None) -> Figure:
+        """Draw the run against time (see :mod:`eeso.plotting.result`).
+
+        Parameters
+        ----------
+        panels : str or sequence of str, optional
+            Any of ``"tracking"``, ``"errors"``, ``"torques"``, ``"estimates"``, top to
+            bottom; default all four.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            One axes per panel, sharing the time axis.
+
+        Raises
+        ------
+        ValueError
+            If ``panels`` names an unknown panel.
+
+        Examples
+        --------
+        >>> import eeso
+        >>> res = eeso.simulate(eeso.load_scenario(overrides={"simulation.duration": 0.5,
+        ...                     "simulation.steady_state_from": 0.1}))
+        >>> fig = res.plot(["errors", "torques"])
+        >>> len(fig.axes)
+        2
+        """
+        from eeso.plotting.result import plot_result
+
+        return plot_result(self, panels)
 
     @classmethod
     def from_trace(
         cls, trace: Trace, i: int, metrics: Mapping[str, Any], controller: str
     ) -> Result:
+        """Robot ``i`` of a batch trace, cut at its divergence step.
+
+        Parameters
+        ----------
+        trace : Trace
+            The ``(T, N, C)`` series a backend returned.
+        i : int
+            Robot index in ``0..N-1``.
+        metrics : mapping
+            That robot's metrics (SPEC §6).
+        controller : str
+            Name of the controller that ran.
+
+        Returns
+        -------
+        Result
+            Read-only ``(T, C)`` arrays.
+        """
         stop = int(trace.diverged_step[i]) if trace.diverged_step[i] >= 0 else trace.t.size
         sl = slice(0, stop)
         e_vec = trace.heading[sl, i] - trace.reference[sl, i, :2]
@@ -108,7 +195,14 @@ class Result:
         )
 
     def to_pandas(self) -> pd.DataFrame:
-        """The time series as a DataFrame, one row per sample, indexed by nothing but ``t``."""
+        """The time series as a DataFrame, one row per sample.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``t``, then the component names of :data:`COLUMNS`, then
+            ``heading_error``, ``phi_ref``, ``orientation_error``; a plain range index.
+        """
         import pandas as pd
 
         cols: dict[str, FloatArray] = {"t": self.t}
@@ -122,26 +216,110 @@ class Result:
         return pd.DataFrame(cols)
 
     def to_csv(self, path: str | Path) -> None:
-        """Write the time series as CSV (columns as in :meth:`to_pandas`)."""
+        """Write the time series as CSV (columns as in :meth:`to_pandas`).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            File to write (overwritten).
+        """
         self.to_pandas().to_csv(path, index=False, float_format="%.10g")
 
     def metrics_json(self) -> str:
-        """The metrics as a JSON document."""
+        """The metrics as a JSON document.
+
+        Returns
+        -------
+        str
+            Indented JSON; undefined metrics are ``null``.
+        """
         return json.dumps(dict(self.metrics), indent=2)
 
 
 @dataclass(frozen=True)
 class BatchResult:
-    """A batch run: the raw ``(T, N, C)`` trace and one metrics row per robot."""
+    """A batch run: the raw ``(T, N, C)`` trace and one metrics row per robot.
+
+    Examples
+    --------
+    >>> import eeso
+    >>> sc = eeso.load_scenario(overrides={"simulation.duration": 0.5,
+    ...                         "simulation.steady_state_from": 0.1})
+    >>> batch = eeso.simulate_batch(sc, vary={"initial.x": [0.0, 3.0]}, keep="series")
+    >>> batch
+    BatchResult(controller='eeso', robots=2, samples=501, diverged=0, ...)
+    >>> batch.result(1).state[0, 0]
+    np.float64(3.0)
+    """
 
     controller: str
     trace: Trace
     metrics: pd.DataFrame
 
+    def __repr__(self) -> str:
+        n = int(self.trace.state.shape[1])
+        rms = self.metrics["rms_error"] if "rms_error" in self.metrics else None
+        median = None if rms is None or rms.dropna().empty else float(rms.median())
+        return (
+            f"BatchResult(controller={self.controller!r}, robots={n}, "
+            f"samples={self.trace.t.size}, diverged={int(self.trace.diverged.sum())}, "
+            f"median rms_error={_num(median)})"
+        )
+
+    def _repr_html_(self) -> str:
+        return f"<div><b>eeso.BatchResult</b> &mdash; {html.escape(repr(self))}</div>" + (
+            self.metrics.describe().T.to_html(float_format=lambda v: f"{v:.4g}")
+        )
+
+    def plot(
+        self, panels: str | Sequence[str] | None = None, *, robots: Sequence[int] | None = None
+    ) -> Figure:
+        """Draw several robots on shared axes (see :mod:`eeso.plotting.result`).
+
+        Parameters
+        ----------
+        panels : str or sequence of str, optional
+            Any of ``"tracking"``, ``"errors"``, ``"torques"``, ``"estimates"``; default all.
+        robots : sequence of int, optional
+            Robots to draw; default the first 20.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            One axes per panel, one shade of the controller colour per robot.
+
+        Raises
+        ------
+        ValueError
+            If ``panels`` or ``robots`` is out of range.
+        """
+        from eeso.plotting.result import plot_batch
+
+        return plot_batch(self, panels, robots=robots)
+
     def result(self, i: int) -> Result:
-        """Robot ``i`` as a :class:`Result`."""
+        """Robot ``i`` as a :class:`Result`.
+
+        Parameters
+        ----------
+        i : int
+            Robot index, ``0..N-1``.
+
+        Returns
+        -------
+        Result
+            Its series and metrics.
+        """
         row = {k: self.metrics.iloc[i][k] for k in self.metrics.columns}
         return Result.from_trace(self.trace, i, _clean(row), self.controller)
+
+
+def _num(v: Any) -> str:
+    if v is None:
+        return "None"
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v))
+    return f"{float(v):.4g}"
 
 
 def _clean(row: dict[str, Any]) -> dict[str, Any]:
