@@ -1,24 +1,76 @@
-"""``eeso run``: simulate one scenario, write its series and metrics."""
+"""``eeso run``: simulate one scenario; with ``--out``, write its series, metrics and scenario."""
 
 from __future__ import annotations
 
+import json
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import click
 
 from eeso.cli.common import (
     EXIT_DIVERGED,
     backend_option,
+    converged,
+    convergence_tolerance,
     fail,
+    force_option,
+    progress_option,
     scenario_from_cli,
     scenario_options,
-    write_atomic,
 )
+from eeso.cli.outputs import OutFolder
+from eeso.cli.progress import Progress
+from eeso.cli.provenance import provenance, scenario_toml
 from eeso.controllers import CONTROLLERS
 from eeso.plants import PLANTS
 from eeso.plants.mujoco import INTEGRATORS
+from eeso.scenario import Scenario
 from eeso.sim import simulate
+
+#: standard gravity [m/s^2], for the tyre-force estimate of the MuJoCo hint
+GRAVITY = 9.81
+#: default wheel-ground friction of the MuJoCo plant (eeso.plants.mujoco.MujocoOptions)
+MUJOCO_FRICTION = 1.5
+MUJOCO_LOG = "mujoco_log.txt"
+
+
+@contextmanager
+def mujoco_warnings(enabled: bool) -> Iterator[list[str]]:
+    """Collect MuJoCo's warnings instead of printing them and writing ``MUJOCO_LOG.TXT``."""
+    messages: list[str] = []
+    if not enabled:
+        yield messages
+        return
+    import mujoco
+
+    old = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(messages.append)
+    try:
+        yield messages
+    finally:
+        mujoco.set_mju_user_warning(old)
+
+
+def mujoco_hint(sc: Scenario, res: Any) -> str:
+    """Why a MuJoCo run is lost, most often: the start torque is more than the tyres transmit.
+
+    The paper's gains ask for tens of N m at t = 0; a wheel transmits about
+    ``friction * m g / 2 * r`` before it slips (less when the casters carry weight).
+    """
+    mu = float(getattr(sc.plant, "friction", None) or MUJOCO_FRICTION)
+    per_wheel = mu * float(sc.robot.m) * GRAVITY / 2.0 * float(sc.robot.r)
+    start = float(abs(res.tau[0]).max()) if len(res.tau) else float("nan")
+    suggest = float(f"{0.8 * per_wheel:.1g}")
+    return (
+        f"hint: on the MuJoCo plant the first torque command is {start:.3g} N m per wheel, "
+        f"while a tyre transmits about {per_wheel:.2g} N m (friction {mu:g} x m g / 2 x r) "
+        "before it slips; the wheels spin and the loop loses the reference. Limit the "
+        f"torque, e.g. --set actuator.torque_limit={suggest:g}, or lower the gains."
+    )
 
 
 @click.command()
@@ -33,8 +85,10 @@ from eeso.sim import simulate
     "--out",
     type=click.Path(file_okay=False),
     default=None,
-    help="Write series.csv and metrics.json here.",
+    help="Write series.csv, metrics.json and scenario.toml (the resolved scenario) here. "
+    "Without --out nothing is written.",
 )
+@force_option
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
 @click.option(
     "--animate",
@@ -45,6 +99,7 @@ from eeso.sim import simulate
     help="Also write an animated GIF of the run (6 s at 20 frames/s, whatever dt).",
 )
 @backend_option("Simulation engine (ideal plant only).")
+@progress_option
 @click.option(
     "--plant",
     type=click.Choice(list(PLANTS)),
@@ -76,9 +131,11 @@ def run(
     sets: tuple[str, ...],
     controller: str | None,
     out: str | None,
+    force: bool,
     as_json: bool,
     animate_to: str | None,
     backend: str,
+    no_progress: bool,
     plant: str | None,
     friction: float | None,
     wheel_mass: float | None,
@@ -86,13 +143,20 @@ def run(
 ) -> None:
     """Simulate SCENARIO (a TOML file; default: the paper scenario).
 
-    Writes OUT/series.csv (one row per sample) and OUT/metrics.json. Exit status 0 on
-    success, 2 on bad input (nothing written), 3 if the simulation diverged (metrics
-    still written).
+    Prints the steady errors and whether the run converged (not diverged, steady max
+    error <= simulation.convergence_tolerance). With --out, writes OUT/series.csv (one row
+    per sample), OUT/metrics.json (the metrics, converged, and a provenance block: eeso
+    version, backend, command line, resolved scenario) and OUT/scenario.toml (rerun it
+    with eeso run OUT/scenario.toml); without --out nothing is written. Files of OUT that
+    eeso did not write are not overwritten without --force.
+
+    Exit status 0 on success, 2 on bad input (nothing written), 3 if the simulation
+    diverged (metrics still written), 130/143 when interrupted (nothing written).
 
     --plant mujoco runs the same embedded controller (eeso.Controller) on a MuJoCo
     differential-drive robot built from [robot] (eeso.plants.mujoco); --friction,
     --wheel-mass and --integrator set that robot and are refused on the ideal plant.
+    MuJoCo's warnings go to OUT/mujoco_log.txt (or nowhere), not to MUJOCO_LOG.TXT.
     """
     sc = scenario_from_cli(
         scenario,
@@ -105,36 +169,76 @@ def run(
             "plant.integrator": integrator,
         },
     )
-    if out is not None and Path(out).exists() and not Path(out).is_dir():
-        fail(f"--out: {out} exists and is not a directory")
-    if animate_to is not None and not animate_to.lower().endswith(".gif"):
-        fail(f"--animate: the file name must end in .gif; got {animate_to!r}")
-    try:
-        res = simulate(sc, backend=backend)
-    except (ValueError, ModuleNotFoundError) as err:
-        fail(str(err))
+    folder = OutFolder(out, force=force) if out is not None else None
+    if folder is not None:
+        folder.check(["series.csv", "metrics.json", "scenario.toml"])
     if animate_to is not None:
-        from eeso.plotting.animation import animate
+        if not animate_to.lower().endswith(".gif") or not Path(animate_to).name[:-4]:
+            fail(f"--animate: the file name must end in .gif; got {animate_to!r}")
+        gif_dir = Path(animate_to).parent
+        if gif_dir.exists() and not gif_dir.is_dir():
+            fail(f"--animate: {gif_dir} is not a folder")
+        if Path(animate_to).exists() and not force:
+            fail(f"--animate: {animate_to} exists; pass --force to overwrite it")
+    on_mujoco = sc.plant.type == "mujoco"
+    show = not no_progress and (animate_to is not None or on_mujoco)
+    frames = _frame_count(sc) if animate_to is not None else 0
+    sim_weight = max(1, frames // 3)  # a run costs about a third of its animation
+    with Progress("eeso run", sim_weight + frames, unit="%", enabled=show) as bar:
+        bar.update(0, label="simulating")
+        with mujoco_warnings(on_mujoco) as warnings:
+            try:
+                res = simulate(sc, backend=backend)
+            except (ValueError, ModuleNotFoundError) as err:
+                fail(str(err))
+        bar.update(sim_weight, label="simulated")
+        metrics = dict(res.metrics)
+        metrics["converged"] = converged(metrics, convergence_tolerance(sc))
+        doc = {**metrics, "provenance": provenance(backend, sc)}
+        text = json.dumps(doc, indent=2, allow_nan=False)
+        if folder is not None:
+            with folder.staging() as stage:
+                res.to_csv(stage / "series.csv")
+                (stage / "metrics.json").write_text(text + "\n")
+                (stage / "scenario.toml").write_text(
+                    scenario_toml(sc, doc["provenance"]["command"])
+                )
+                if warnings:
+                    (stage / MUJOCO_LOG).write_text("\n".join(warnings) + "\n")
+        if animate_to is not None:
+            from eeso.plotting.animation import animate
 
-        animate(res, animate_to, sc.robot.build())
-    text = res.metrics_json()
-    if out is not None:
-        folder = Path(out)
-        write_atomic(folder / "series.csv", res.to_csv)
-        write_atomic(folder / "metrics.json", lambda p: None if p.write_text(text + "\n") else None)
+            def frame_done(k: int, n: int) -> None:
+                bar.update(sim_weight + k, label=f"GIF frame {k}/{n}")
+
+            animate(res, animate_to, sc.robot.build(), progress=frame_done)
     if as_json:
         click.echo(text)
     else:
-        m = res.metrics
-        if m["diverged"]:
-            click.echo(f"{res.controller}: DIVERGED at t = {m['diverged_at']:.3f} s", err=True)
-        else:
-            click.echo(
-                f"{res.controller}: steady RMS error {m['rms_error']:.3e} m, "
-                f"max {m['max_error']:.3e} m, peak torque {m['max_torque']:.3g} N m"
-            )
+        _summary(res, metrics, convergence_tolerance(sc))
+    if on_mujoco and not metrics["converged"]:
+        click.echo(mujoco_hint(sc, res), err=True)
     if res.diverged:
         sys.exit(EXIT_DIVERGED)
 
 
-__all__ = ["run"]
+def _frame_count(sc: Scenario) -> int:
+    import numpy as np
+
+    from eeso.plotting.animation import frame_indices
+
+    return int(frame_indices(np.zeros(sc.simulation.n_steps + 1)).size)
+
+
+def _summary(res: Any, m: dict[str, Any], tol: float) -> None:
+    if m["diverged"]:
+        click.echo(f"{res.controller}: DIVERGED at t = {m['diverged_at']:.3f} s", err=True)
+        return
+    verdict = "converged" if m["converged"] else f"NOT CONVERGED (steady max error > {tol:g} m)"
+    click.echo(
+        f"{res.controller}: {verdict}; steady RMS error {m['rms_error']:.3e} m, "
+        f"max {m['max_error']:.3e} m, peak torque {m['max_torque']:.3g} N m"
+    )
+
+
+__all__ = ["mujoco_hint", "mujoco_warnings", "run"]

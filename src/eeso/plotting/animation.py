@@ -1,4 +1,4 @@
-"""Animated GIF of a run: the robot moving along the reference (matplotlib.animation + pillow).
+"""Animated GIF of a run: the robot moving along the reference (matplotlib blitting + pillow).
 
 The animation lasts ``seconds`` at ``fps`` frames per second whatever the simulation step:
 frames are samples spread evenly over the run (:func:`frame_indices`), so a 20 s run at
@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.artist import Artist
+from matplotlib.figure import Figure
 
 from eeso._types import FloatArray
 from eeso.model import RobotParams
@@ -23,6 +24,7 @@ from eeso.sim.result import Result
 
 DEFAULT_FPS = 20
 DEFAULT_SECONDS = 6.0
+DEFAULT_DPI = 100
 
 
 def frame_indices(
@@ -52,13 +54,34 @@ def animate(
     *,
     fps: int = DEFAULT_FPS,
     seconds: float = DEFAULT_SECONDS,
-    dpi: int = 80,
+    dpi: int = DEFAULT_DPI,
+    progress: Callable[[int, int], None] | None = None,
 ) -> int:
     """Write an animated GIF of ``result`` to ``path``; return the number of frames.
 
     Each frame shows the reference (dashed), the trail of the heading point and of the
     body, the robot with its wheels, the heading point ``p`` and the reference point
-    ``r(t)``. The file is written through a temporary file and renamed into place.
+    ``r(t)``; the title and the clock sit inside the axes, the legend below them. The
+    figure is drawn once; each frame restores that background and draws only the moving
+    artists (blitting), so a frame costs a fraction of a full redraw. The file (mode
+    0644) is written through a temporary file and renamed into place.
+
+    Parameters
+    ----------
+    result : Result
+        The run to animate.
+    path : str or Path
+        Output ``.gif`` file.
+    robot : RobotParams
+        Dimensions of the robot drawn.
+    fps : int
+        Frames per second of the GIF.
+    seconds : float
+        Length of the GIF; the frames are spread evenly over the run.
+    dpi : int
+        Pixels per inch of the 6.4 x 6.4 inch frame (100: 640 x 640 pixels).
+    progress : callable or None
+        ``progress(frames_done, frames_total)`` after each frame.
 
     Examples
     --------
@@ -67,36 +90,86 @@ def animate(
     >>> animate(res, "paper.gif", eeso.load_scenario().robot.build())  # doctest: +SKIP
     120
     """
+    from PIL import Image
+
     path = Path(path)
     if path.suffix.lower() != ".gif":
         raise ValueError(f"animation file must end in .gif; got {path.name!r}")
     idx = frame_indices(result.t, fps, seconds)
+    fig, update, moving = _scene(result, robot, dpi)
+    canvas = fig.canvas
+    canvas.draw()  # the static background, laid out once
+    fig.set_layout_engine("none")
+    background = canvas.copy_from_bbox(fig.bbox)  # type: ignore[attr-defined]
+    frames = []
+    for k, i in enumerate(idx):
+        canvas.restore_region(background)  # type: ignore[attr-defined]
+        update(int(i))
+        for artist in moving:
+            fig.draw_artist(artist)
+        rgba = np.asarray(canvas.buffer_rgba())  # type: ignore[attr-defined]
+        frames.append(Image.fromarray(rgba[..., :3].copy()).quantize(colors=128))
+        if progress is not None:
+            progress(k + 1, int(idx.size))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.name}.eeso{os.getpid()}.", suffix=".tmp"
+    )
+    os.close(fd)
+    try:
+        frames[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=frames[1:],
+            duration=int(round(1000 / fps)),
+            loop=0,
+        )
+        os.chmod(tmp, 0o644)  # mkstemp files are owner-only; a GIF is shared like the PNGs
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return int(idx.size)
+
+
+def _scene(
+    result: Result, robot: RobotParams, dpi: int
+) -> tuple[Figure, Callable[[int], None], list[Artist]]:
+    """The figure, an ``update(sample)`` that moves the artists, and the moving artists."""
     color = controller_color(result.controller)
-    fig = new_figure(5.0, 5.0)
+    fig = new_figure(6.4, 6.4)
+    fig.set_dpi(dpi)
     ax = fig.add_subplot()
     ref, p, body = result.reference[:, :2], result.heading, result.state[:, :2]
-    ax.plot(*ref.T, "--", color=REFERENCE_COLOR, lw=1.0, label="reference r")
+    (ref_line,) = ax.plot(*ref.T, "--", color=REFERENCE_COLOR, lw=1.2, label="reference r")
     allxy = np.concatenate([ref, p, body])
     lo, hi = allxy.min(axis=0) - 0.8, allxy.max(axis=0) + 0.8
+    hi[1] += 0.12 * (hi[1] - lo[1])  # room for the title and clock inside the axes
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    (trail_p,) = ax.plot([], [], color=color, lw=1.4, label="heading point p")
-    (trail_b,) = ax.plot([], [], color=color, lw=0.7, alpha=0.5, label="body (x, y)")
-    (ref_pt,) = ax.plot([], [], "x", color=REFERENCE_COLOR, ms=8, mew=2, label="r(t)")
+    (trail_p,) = ax.plot([], [], color=color, lw=1.6, label="heading point p")
+    (trail_b,) = ax.plot([], [], color=color, lw=0.8, alpha=0.5, label="body (x, y)")
+    (ref_pt,) = ax.plot([], [], "x", color=REFERENCE_COLOR, ms=9, mew=2, label="r(t)")
     parts = draw_robot(ax, *pose(result, 0), robot, color)
     body_patch, wheel_r, wheel_l, stick, head = parts
-    label = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9)
-    ax.set_title(f"{result.controller}")
-    fig.legend(loc="outside lower center", ncol=4, fontsize=7)
-
+    ax.text(
+        0.5, 0.985, f"{result.controller}: heading-point tracking", transform=ax.transAxes,
+        ha="center", va="top", fontsize=12, fontweight="bold",
+    )  # fmt: skip
+    clock = ax.text(0.5, 0.93, "", transform=ax.transAxes, ha="center", va="top", fontsize=10)
+    fig.legend(loc="outside lower center", ncol=4, fontsize=10)
+    # the dashed reference is redrawn after the trails so it stays visible on top of them
+    moving: list[Artist] = [trail_p, trail_b, ref_line, ref_pt, *parts, clock]
+    for artist in moving:
+        artist.set_animated(True)
     # trails drawn from at most ~2000 samples: finer than the pixels, and fast to render
     stride = max(1, result.t.size // 2000)
 
-    def update(k: int) -> list[Artist]:
-        i = int(idx[k])
+    def update(i: int) -> None:
         trail_p.set_data(np.append(p[:i:stride, 0], p[i, 0]), np.append(p[:i:stride, 1], p[i, 1]))
         trail_b.set_data(
             np.append(body[:i:stride, 0], body[i, 0]), np.append(body[:i:stride, 1], body[i, 1])
@@ -108,23 +181,9 @@ def animate(
         wheel_l.set_xy(o["wheel_left"])
         stick.set_data(*o["stick"].T)
         head.set_data(*o["heading"].T)
-        label.set_text(f"t = {result.t[i]:5.2f} s   |p - r| = {result.heading_error[i]:.2e} m")
-        return [trail_p, trail_b, ref_pt, body_patch, wheel_r, wheel_l, stick, head, label]
+        clock.set_text(f"t = {result.t[i]:5.2f} s   |p - r| = {result.heading_error[i]:.2e} m")
 
-    # lay the figure out once; re-running the constrained layout on every frame triples the cost
-    fig.canvas.draw()
-    fig.set_layout_engine("none")
-    anim = FuncAnimation(fig, update, frames=idx.size, blit=False, repeat=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".gif")
-    os.close(fd)
-    try:
-        anim.save(tmp, writer=PillowWriter(fps=fps), dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return int(idx.size)
+    return fig, update, moving
 
 
-__all__ = ["DEFAULT_FPS", "DEFAULT_SECONDS", "animate", "frame_indices"]
+__all__ = ["DEFAULT_DPI", "DEFAULT_FPS", "DEFAULT_SECONDS", "animate", "frame_indices"]

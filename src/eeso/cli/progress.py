@@ -1,0 +1,217 @@
+"""Progress reporting for every long command: a live bar on a terminal, plain lines elsewhere.
+
+On a terminal (``stream.isatty()``) a rich bar is drawn and refreshed by rich itself. On
+anything else (CI logs, pipes, notebooks) a heartbeat thread prints one plain line at
+least every ``interval`` seconds, even while one long step runs::
+
+    eeso sweep: 120/1000 runs (12 %), elapsed 0:00:04, ETA 0:00:29 - chunk done
+
+The ETA is time-based: elapsed time x (work left / work done), with the work counted in
+the caller's units (runs, frames, or steps weighted by their expected cost), so a slow
+last step does not show ``0:00:00`` while it runs.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, TextIO
+
+DEFAULT_INTERVAL = 2.0
+
+
+def clock_text(seconds: float | None) -> str:
+    """``h:mm:ss`` (``"?"`` for an unknown duration).
+
+    Examples
+    --------
+    >>> clock_text(3725.2)
+    '1:02:05'
+    >>> clock_text(None)
+    '?'
+    """
+    if seconds is None or seconds != seconds or seconds < 0:
+        return "?"
+    s = int(round(seconds))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
+def eta_seconds(elapsed: float, done: float, total: float) -> float | None:
+    """Time left from the rate so far: ``elapsed * (total - done) / done`` (``None`` before any work).
+
+    Examples
+    --------
+    >>> eta_seconds(10.0, 25.0, 100.0)
+    30.0
+    >>> eta_seconds(1.0, 0.0, 100.0) is None
+    True
+    """
+    if done <= 0 or total <= 0:
+        return None
+    return max(0.0, elapsed * (total - done) / done)
+
+
+class Progress:
+    """Progress of one command: ``with Progress("eeso sweep", 1000, unit="runs") as p: p.update(10)``.
+
+    Parameters
+    ----------
+    what : str
+        What is running, the start of every line (``"eeso sweep"``).
+    total : float
+        Total work, in ``unit``.
+    unit : str
+        Name of the work unit (``"runs"``, ``"frames"``, ``"steps"``).
+    enabled : bool
+        ``False`` prints nothing (``--no-progress``, ``--json``).
+    stream : TextIO or None
+        Where to report; default ``sys.stderr``.
+    interval : float
+        Seconds between the plain lines when ``stream`` is not a terminal.
+    live : bool or None
+        Force the live bar (``True``) or the plain lines (``False``); default
+        ``stream.isatty()``.
+
+    Examples
+    --------
+    >>> import io
+    >>> buf = io.StringIO()
+    >>> with Progress("demo", 4, unit="runs", stream=buf, interval=60) as p:
+    ...     p.update(4, label="all done")
+    >>> buf.getvalue().splitlines()[-1].startswith("demo: 4/4 runs (100 %)")
+    True
+    """
+
+    def __init__(
+        self,
+        what: str,
+        total: float,
+        *,
+        unit: str = "steps",
+        enabled: bool = True,
+        stream: TextIO | None = None,
+        interval: float = DEFAULT_INTERVAL,
+        live: bool | None = None,
+    ) -> None:
+        self.what, self.total, self.unit = what, float(total), unit
+        self.enabled = enabled
+        self.stream = stream if stream is not None else sys.stderr
+        self.interval = interval
+        self.live = bool(self.stream.isatty()) if live is None else live
+        self.done = 0.0
+        self.label = ""
+        self._t0 = time.monotonic()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._bar: Any = None
+        self._task: Any = None
+        self._last_line = ""
+
+    # -- lifecycle -------------------------------------------------------------------------
+    def __enter__(self) -> Progress:
+        self._t0 = time.monotonic()
+        if not self.enabled:
+            return self
+        if self.live:
+            self._start_bar()
+        else:
+            self._thread = threading.Thread(target=self._beat, name="eeso-progress", daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close(finished=exc[0] is None)
+
+    def close(self, finished: bool = True) -> None:
+        """Stop the bar or the heartbeat; a finished run prints its last line."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+            self._thread = None
+            if finished:
+                self._emit(force=True)
+        if self._bar is not None:
+            self._bar.stop()
+            self._bar = None
+
+    # -- reporting -------------------------------------------------------------------------
+    def update(self, done: float, total: float | None = None, label: str | None = None) -> None:
+        """Set the work done so far (and optionally the total and what runs now)."""
+        with self._lock:
+            self.done = float(done)
+            if total is not None:
+                self.total = float(total)
+            if label is not None:
+                self.label = label
+        if self._bar is not None:
+            self._bar.update(
+                self._task, completed=self.done, total=self.total, label=self.label or ""
+            )
+
+    def advance(self, amount: float = 1.0, label: str | None = None) -> None:
+        """Add ``amount`` to the work done."""
+        self.update(self.done + amount, label=label)
+
+    def callback(self) -> Callable[..., None]:
+        """``progress(done, total, label="")``: the signature the library functions call."""
+
+        def progress(done: float, total: float | None = None, label: str = "") -> None:
+            self.update(done, total, label or None)
+
+        return progress
+
+    def line(self) -> str:
+        """The plain status line: what, done/total, percentage, elapsed, ETA, current step."""
+        with self._lock:
+            done, total, label = self.done, self.total, self.label
+        elapsed = time.monotonic() - self._t0
+        pct = 100.0 * done / total if total > 0 else 0.0
+        amount = f"{done:.0f}/{total:.0f}" if self.unit != "%" else f"{pct:.0f}"
+        text = (
+            f"{self.what}: {amount} {self.unit} ({pct:.0f} %), elapsed {clock_text(elapsed)}, "
+            f"ETA {clock_text(eta_seconds(elapsed, done, total))}"
+        )
+        return f"{text} - {label}" if label else text
+
+    def _emit(self, force: bool = False) -> None:
+        text = self.line()
+        if force or text != self._last_line:
+            self._last_line = text
+            print(text, file=self.stream, flush=True)
+
+    def _beat(self) -> None:
+        self._emit(force=True)
+        while not self._stop.wait(self.interval):
+            self._emit(force=True)
+
+    def _start_bar(self) -> None:
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+        from rich.progress import Progress as RichProgress
+
+        self._bar = RichProgress(
+            TextColumn(self.what),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn(self.unit),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            TextColumn("{task.fields[label]}"),
+            console=Console(file=self.stream),
+            transient=False,
+        )
+        self._bar.start()
+        self._task = self._bar.add_task(self.what, total=self.total, label="")
+
+
+__all__ = ["DEFAULT_INTERVAL", "Progress", "clock_text", "eta_seconds"]
