@@ -1,54 +1,43 @@
-"""Scenario files (TOML, SPEC §6): schema, defaults (the paper scenario) and validation.
+"""The scenario schema (SPEC §6-§8): one pydantic model per section, defaults = the paper.
 
-Everything a user writes passes through :func:`load_scenario`, which refuses unknown
-keys, wrong types, non-finite and out-of-range values with a :class:`ScenarioError`
-naming the key and the allowed values, before anything is simulated.
+Every key has a type and a finite documented range (:mod:`eeso.scenario.types`); the
+models refuse anything else, and :mod:`eeso.scenario.loading` turns the refusals into
+messages that name the key.
 """
 
 from __future__ import annotations
 
-import tomllib
-import typing
+import math
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import (
-    BaseModel,
-    BeforeValidator,
-    ConfigDict,
-    Field,
-    ValidationError,
-    ValidationInfo,
-    field_validator,
-    model_validator,
-)
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from eeso import disturbances as dist
 from eeso import references as refs
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
+from eeso.scenario.types import (
+    MAX_GAIN,
+    MAX_POINTS,
+    MAX_STEPS,
+    MAX_TERMS,
+    TRACE_BYTES_PER_STEP,
+    Fixed,
+    Gain,
+    NonNegative,
+    ObserverGain,
+    Period,
+    Positive,
+    Real,
+    Section,
+    Seed,
+    Time,
+    human_bytes,
+)
 
-
-def _tuples(value: Any) -> Any:
-    """TOML has arrays, not tuples: accept lists where a fixed-length tuple is expected."""
-    if isinstance(value, list):
-        return tuple(_tuples(v) for v in value)
-    return value
-
-
-T = typing.TypeVar("T")
-Fixed = Annotated[T, BeforeValidator(_tuples)]
-Positive = Annotated[float, Field(gt=0.0)]
-NonNegative = Annotated[float, Field(ge=0.0)]
-
-
-class ScenarioError(ValueError):
-    """A scenario (file, override or ``vary`` value) was refused; the message names the key."""
-
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+_Section = Section
 
 
 class Robot(_Section):
@@ -72,14 +61,14 @@ class Robot(_Section):
 class Initial(_Section):
     """``[initial]``: robot state at t = 0 (the paper's Fig. 2 start ``(3, 1, 0)``)."""
 
-    x: float = 3.0
-    y: float = 1.0
-    phi: float = 0.0
-    v: float = 0.0
-    w: float = 0.0
+    x: Real = 3.0
+    y: Real = 1.0
+    phi: Real = 0.0
+    v: Real = 0.0
+    w: Real = 0.0
 
 
-Point = Fixed[tuple[float, float]]
+Point = Fixed[tuple[Real, Real]]
 
 
 class CircleRef(_Section):
@@ -87,9 +76,9 @@ class CircleRef(_Section):
 
     type: Literal["circle"] = "circle"
     radius: Positive = 5.0
-    omega: float = 1.0
+    omega: Real = 1.0
     center: Point = (0.0, 0.0)
-    phase: float = 0.0
+    phase: Real = 0.0
 
     def build(self) -> refs.Circle:
         return refs.Circle(self.radius, self.omega, self.center[0], self.center[1], self.phase)
@@ -100,7 +89,7 @@ class LemniscateRef(_Section):
 
     type: Literal["lemniscate"]
     amplitude: Positive = 5.0
-    omega: float = 0.5
+    omega: Real = 0.5
     center: Point = (0.0, 0.0)
 
     def build(self) -> refs.Lemniscate:
@@ -112,7 +101,7 @@ class LineRef(_Section):
 
     type: Literal["line"]
     start: Point = (0.0, 0.0)
-    heading: float = 0.0
+    heading: Real = 0.0
     speed: Positive = 1.0
 
     def build(self) -> refs.Line:
@@ -123,7 +112,7 @@ class WaypointsRef(_Section):
     """Cubic spline through timed waypoints ``points = [[t, x, y], ...]`` (times increasing)."""
 
     type: Literal["waypoints"]
-    points: list[Fixed[tuple[float, float, float]]]
+    points: Annotated[list[Fixed[tuple[Time, Real, Real]]], Field(max_length=MAX_POINTS)]
 
     @field_validator("points")
     @classmethod
@@ -150,7 +139,12 @@ class CsvRef(_Section):
         p = Path(path)
         if not p.is_absolute() and base is not None:
             p = Path(base) / p
-        refs.read_csv_trajectory(p)
+        if p.is_dir():
+            raise ValueError(f"{p} is a directory; give a CSV file with columns t, x, y")
+        try:
+            refs.read_csv_trajectory(p)
+        except OSError as err:
+            raise ValueError(f"cannot read {p}: {err.strerror or err}") from None
         return str(p.resolve())
 
     def build(self) -> refs.Spline:
@@ -164,7 +158,7 @@ ReferenceSpec = Annotated[
 
 class ConstantDist(_Section):
     type: Literal["constant"]
-    value: float = 0.0
+    value: Real = 0.0
 
     def build(self) -> dist.Constant:
         return dist.Constant(self.value)
@@ -172,9 +166,9 @@ class ConstantDist(_Section):
 
 class SineDist(_Section):
     type: Literal["sine"]
-    amplitude: float = 0.0
-    omega: float = 1.0
-    phase: float = 0.0
+    amplitude: Real = 0.0
+    omega: Real = 1.0
+    phase: Real = 0.0
 
     def build(self) -> dist.Sine:
         return dist.Sine(self.amplitude, self.omega, self.phase)
@@ -182,8 +176,8 @@ class SineDist(_Section):
 
 class StepDist(_Section):
     type: Literal["step"]
-    amplitude: float = 0.0
-    time: NonNegative = 0.0
+    amplitude: Real = 0.0
+    time: Time = 0.0
 
     def build(self) -> dist.Step:
         return dist.Step(self.amplitude, self.time)
@@ -195,7 +189,7 @@ class OUDist(_Section):
     type: Literal["ou"]
     std: NonNegative = 0.0
     tau: Positive = 1.0
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Seed = 0
 
     def build(self) -> dist.OU:
         return dist.OU(self.std, self.tau, self.seed)
@@ -206,8 +200,8 @@ class SlipDist(_Section):
 
     type: Literal["slip"]
     wheel: Literal["left", "right"] = "left"
-    start: NonNegative = 0.0
-    stop: NonNegative = 0.0
+    start: Time = 0.0
+    stop: Time = 0.0
     fraction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
 
     @model_validator(mode="after")
@@ -228,8 +222,12 @@ TermSpec = Annotated[
 class Disturbance(_Section):
     """``[disturbance]``: ``v`` and ``w`` are one term or a list of terms (summed); ``[]`` is none."""
 
-    v: list[TermSpec] = [SineDist(type="sine", amplitude=1.5, omega=1.0)]
-    w: list[TermSpec] = [SineDist(type="sine", amplitude=-1.5, omega=1.0)]
+    v: Annotated[list[TermSpec], Field(max_length=MAX_TERMS)] = [
+        SineDist(type="sine", amplitude=1.5, omega=1.0)
+    ]
+    w: Annotated[list[TermSpec], Field(max_length=MAX_TERMS)] = [
+        SineDist(type="sine", amplitude=-1.5, omega=1.0)
+    ]
 
     @field_validator("v", "w", mode="before")
     @classmethod
@@ -250,13 +248,19 @@ class Disturbance(_Section):
         )
 
 
-GainSpec = Fixed[Union[float, tuple[float, float], tuple[tuple[float, float], tuple[float, float]]]]
+GainSpec = Fixed[
+    Union[
+        ObserverGain,
+        tuple[ObserverGain, ObserverGain],
+        tuple[tuple[ObserverGain, ObserverGain], tuple[ObserverGain, ObserverGain]],
+    ]
+]
 
 
 class Observer(_Section):
     """``[observer]``: ``bandwidth`` (w_o, poles at -w_o) or explicit ``beta1..3``."""
 
-    bandwidth: Annotated[float, Field(gt=0.0, le=1e6)] | None = None
+    bandwidth: Positive | None = None
     beta1: GainSpec | None = None
     beta2: GainSpec | None = None
     beta3: GainSpec | None = None
@@ -302,9 +306,9 @@ class ControllerSection(_Section):
     """``[controller]``: law, gains (poles of ``s^2 + kd s + kp``), sample period, nominal model."""
 
     type: Literal["eeso", "eso", "eso-ff", "ideal"] = "eeso"
-    kp: Positive = 103.0
-    kd: Positive = 20.0
-    sample_period: Positive | None = None
+    kp: Gain = 103.0
+    kd: Gain = 20.0
+    sample_period: Period | None = None
     model: NominalModel = NominalModel()
 
 
@@ -312,9 +316,9 @@ class Sensor(_Section):
     """``[sensor]``: pose measurement ``(x, y, phi)`` noise (seeded Gaussian), bias and delay."""
 
     noise_std: Fixed[tuple[NonNegative, NonNegative, NonNegative]] = (0.0, 0.0, 0.0)
-    bias: Fixed[tuple[float, float, float]] = (0.0, 0.0, 0.0)
+    bias: Fixed[tuple[Real, Real, Real]] = (0.0, 0.0, 0.0)
     delay_samples: Annotated[int, Field(ge=0, le=10_000)] = 0
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Seed = 0
 
 
 class Actuator(_Section):
@@ -325,9 +329,9 @@ class Actuator(_Section):
     the input really applied (anti-windup); ``"commanded"`` the unsaturated ``U``.
     """
 
-    torque_limit: Positive | None = None
-    torque_rate_limit: Positive | None = None
-    wheel_speed_limit: Positive | None = None
+    torque_limit: Gain | None = None
+    torque_rate_limit: Gain | None = None
+    wheel_speed_limit: Gain | None = None
     observer_input: Literal["applied", "commanded"] = "applied"
 
 
@@ -358,13 +362,20 @@ class PlantSection(_Section):
 
 
 class Simulation(_Section):
-    """``[simulation]``: horizon, controller sample period, RK4 sub-steps, metrics window."""
+    """``[simulation]``: horizon, step, RK4 sub-steps, metrics window, divergence and convergence.
 
-    duration: Positive = 20.0
-    dt: Positive = 1e-3
+    ``convergence_tolerance`` [m] (default 0.5) decides the ``converged`` metric: not
+    diverged and steady max error at most this (SPEC §8). A run may take at most
+    ``MAX_STEPS`` integration steps (``duration / dt * substeps``).
+    """
+
+    duration: Period = 20.0
+    dt: Period = 1e-3
     substeps: Annotated[int, Field(ge=1, le=1000)] = 1
-    steady_state_from: NonNegative = 5.0
-    divergence_threshold: Positive = 1e3
+    steady_state_from: Time = 5.0
+    divergence_threshold: Gain = 1e3
+    convergence_tolerance: Annotated[float, Field(gt=0.0, le=MAX_GAIN)] = 0.5
+    """[m]: a run that did not diverge has converged when its steady max error is at most this."""
 
     @model_validator(mode="after")
     def _consistent(self) -> Simulation:
@@ -373,6 +384,16 @@ class Simulation(_Section):
                 f"simulation.dt ({self.dt}) must not exceed simulation.duration ({self.duration})"
             )
         steps = self.duration / self.dt
+        work = steps * self.substeps
+        if not math.isfinite(work) or work > MAX_STEPS:
+            memory = human_bytes(min(steps, 1e300) * TRACE_BYTES_PER_STEP)
+            raise ValueError(
+                f"simulation.duration / simulation.dt = {steps:.3g} steps"
+                + (f" x {self.substeps} substeps" if self.substeps > 1 else "")
+                + f" is more than the {MAX_STEPS:.0e} integration steps one run may take "
+                f"(its recorded time series alone would need about {memory} of memory); "
+                "shorten simulation.duration or raise simulation.dt"
+            )
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise ValueError("simulation.duration must be a whole multiple of simulation.dt")
         if self.steady_state_from >= self.duration:
@@ -419,6 +440,11 @@ class Scenario(_Section):
     def _sample_period(self) -> Scenario:
         ts = self.controller.sample_period
         if ts is not None:
+            if ts > self.simulation.duration:
+                raise ValueError(
+                    f"controller.sample_period ({ts}) must not exceed simulation.duration "
+                    f"({self.simulation.duration})"
+                )
             ratio = ts / self.simulation.dt
             if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
                 raise ValueError(
@@ -444,171 +470,3 @@ class Scenario(_Section):
     def _hurwitz(cls, obs: Observer) -> Observer:
         obs.build(1e-3)  # raises ValueError naming the eigenvalue when A_o is not Hurwitz
         return obs
-
-
-_TAGGED: dict[str, Any] = {}  # discriminator tag -> section model, filled below
-
-
-def _allowed_keys(loc: tuple[Any, ...]) -> list[str]:
-    """Keys allowed in the section that ``loc`` (without its last part) points to."""
-    model: Any = Scenario
-    for part in loc[:-1]:
-        if isinstance(part, int):
-            continue
-        if part in _TAGGED:
-            model = _TAGGED[part]
-            continue
-        field = getattr(model, "model_fields", {}).get(part)
-        if field is None:
-            return []
-        model = field.annotation
-        args = [a for a in getattr(model, "__args__", ()) if hasattr(a, "model_fields")]
-        model = args[0] if args else model
-    return list(getattr(model, "model_fields", {}))
-
-
-_TAGGED.update(
-    {
-        typing.get_args(m.model_fields["type"].annotation)[0]: m
-        for m in (
-            CircleRef,
-            LemniscateRef,
-            LineRef,
-            WaypointsRef,
-            CsvRef,
-            ConstantDist,
-            SineDist,
-            StepDist,
-            OUDist,
-            SlipDist,
-        )
-    }
-)
-
-
-def _format_error(err: ValidationError) -> str:
-    lines = []
-    for e in err.errors():
-        loc = ""
-        for p in e["loc"]:
-            if isinstance(p, int):
-                loc += f"[{p}]"
-            elif p not in _TAGGED:
-                loc += f".{p}" if loc else str(p)
-        loc = loc or "scenario"
-        msg = e["msg"].removeprefix("Value error, ")
-        if e["type"] == "extra_forbidden":
-            allowed = _allowed_keys(tuple(e["loc"]))
-            msg = "unknown key" + (f"; allowed keys: {', '.join(allowed)}" if allowed else "")
-        if loc == "robot.l":
-            msg += " (l = 0 makes Pi singular)"
-        given = e.get("input")
-        shown = "" if isinstance(given, (dict, list)) else f" (got {given!r})"
-        lines.append(f"{loc}: {msg}{shown}")
-    return "invalid scenario:\n  " + "\n  ".join(lines)
-
-
-def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set ``data["a"]["b"] = value`` for ``key = "a.b"``, creating sections on the way.
-
-    A list (the terms of a disturbance) is indexed by a number (``disturbance.v.0.amplitude``);
-    a list of one term may be addressed without it (``disturbance.v.amplitude``).
-    """
-    parts = key.split(".")
-    node: Any = data
-    for i, p in enumerate(parts[:-1]):
-        node = _child(node, p, key, create=True)
-        if isinstance(node, list) and not parts[i + 1].isdigit():
-            if len(node) != 1:
-                raise ScenarioError(f"{key}: '{p}' holds {len(node)} terms; name one by index")
-            node = node[0]
-    last = parts[-1]
-    if isinstance(node, list):
-        if not last.isdigit() or int(last) >= len(node):
-            raise ScenarioError(f"{key}: no term {last!r} in a list of {len(node)}")
-        node[int(last)] = value
-    elif isinstance(node, dict):
-        node[last] = value
-    else:
-        raise ScenarioError(f"{key}: '{parts[-2]}' is a value, not a section")
-
-
-def _child(node: Any, part: str, key: str, create: bool) -> Any:
-    if isinstance(node, list):
-        if not part.isdigit() or int(part) >= len(node):
-            raise ScenarioError(f"{key}: no term {part!r} in a list of {len(node)}")
-        return node[int(part)]
-    if not isinstance(node, dict):
-        raise ScenarioError(f"{key}: '{part}' is inside a value, not a section")
-    if part not in node and create:
-        node[part] = {}
-    return node[part]
-
-
-def parse_value(text: str) -> Any:
-    """Parse a ``--set`` value as TOML (``1.5``, ``[0.1, 0.2]``, ``"eeso"``); bare words are strings."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def validate(data: dict[str, Any], base_dir: str | Path | None = None) -> Scenario:
-    """Validate a scenario mapping, raising :class:`ScenarioError` with every offending key.
-
-    ``base_dir`` resolves relative file paths in the scenario (``reference.path``).
-    """
-    try:
-        return Scenario.model_validate(data, context={"base_dir": base_dir})
-    except ValidationError as err:
-        raise ScenarioError(_format_error(err)) from None
-
-
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """Read a scenario file as a mapping; a missing or malformed file is a :class:`ScenarioError`."""
-    p = Path(path)
-    try:
-        with p.open("rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise ScenarioError(f"scenario file not found: {p}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"scenario file {p} is not valid TOML: {err}") from None
-
-
-def load_scenario(
-    path: str | Path | None = None, overrides: dict[str, Any] | None = None
-) -> Scenario:
-    """Load and validate a scenario; no path gives the paper scenario.
-
-    Parameters
-    ----------
-    path : TOML scenario file, or None for the defaults (paper scenario, SPEC §5).
-    overrides : dotted keys to values, applied on top of the file (``{"robot.l": 0.8}``).
-
-    Examples
-    --------
-    >>> load_scenario(overrides={"robot.l": 0.8}).robot.l
-    0.8
-    """
-    data = read_toml(path) if path is not None else {}
-    for key, value in (overrides or {}).items():
-        set_dotted(data, key, value)
-    return validate(data, Path(path).parent if path is not None else None)
-
-
-def with_overrides(sc: Scenario, overrides: dict[str, Any]) -> Scenario:
-    """A copy of ``sc`` with dotted-key overrides applied and validated."""
-    data = sc.model_dump(exclude_none=True)
-    for key, value in overrides.items():
-        _check_key(key)
-        set_dotted(data, key, value)
-    return validate(data)
-
-
-def _check_key(key: str) -> None:
-    section = key.split(".")[0]
-    if section not in Scenario.model_fields:
-        raise ScenarioError(
-            f"{key}: unknown section {section!r}; allowed: {sorted(Scenario.model_fields)}"
-        )

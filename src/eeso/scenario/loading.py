@@ -1,0 +1,447 @@
+"""Reading scenario files, applying dotted-key overrides and explaining refusals.
+
+Everything a user writes passes through :func:`load_scenario` (or :func:`with_overrides`),
+which refuses unreadable files, unknown keys, wrong types, non-finite and out-of-range
+values with a :class:`ScenarioError` naming the key (as the user typed it) and the
+allowed values, before anything is simulated.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import os
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from eeso.scenario import schema as S
+from eeso.scenario.types import ScenarioError
+
+Loc = tuple[str | int, ...]
+
+# discriminator tag -> section model: pydantic puts the tag into an error's location
+_TAGGED: dict[str, type[BaseModel]] = {
+    typing.get_args(m.model_fields["type"].annotation)[0]: m
+    for m in (
+        S.CircleRef,
+        S.LemniscateRef,
+        S.LineRef,
+        S.WaypointsRef,
+        S.CsvRef,
+        S.ConstantDist,
+        S.SineDist,
+        S.StepDist,
+        S.OUDist,
+        S.SlipDist,
+    )
+}
+_LIST_KEYS = {("disturbance", "v"), ("disturbance", "w")}  # one term or a list of terms
+_NUMERIC_ERRORS = {
+    "float_type",
+    "float_parsing",
+    "int_type",
+    "int_parsing",
+    "int_from_float",
+    "finite_number",
+    "greater_than",
+    "greater_than_equal",
+    "less_than",
+    "less_than_equal",
+}
+_SHOWN_CHARS = 60  # a 400-digit value is shown cut, not in full
+
+
+def _section_model(annotation: Any) -> type[BaseModel] | None:
+    """The first pydantic model inside ``annotation`` (``Robot``, ``list[TermSpec]`` -> first term)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in typing.get_args(annotation):
+        found = _section_model(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _walk(loc: Loc) -> tuple[Loc, Any]:
+    """An error location without pydantic's union/tag parts, and the leaf field's info."""
+    model: type[BaseModel] | None = S.Scenario
+    clean: list[str | int] = []
+    info = None
+    for i, part in enumerate(loc):
+        if isinstance(part, int):
+            clean.append(part)
+        elif part in _TAGGED:
+            model, info = _TAGGED[part], None
+        elif model is not None and part in model.model_fields:
+            clean.append(part)
+            info = model.model_fields[part]
+            model = _section_model(info.annotation)
+        elif i == len(loc) - 1 and model is not None:
+            clean.append(part)  # an unknown key of a section
+            info = None
+        # anything else names a member of a union (``tuple[float, float]``): not a key
+    return tuple(clean), info
+
+
+def _constraints(info: Any) -> tuple[dict[str, float], set[type]]:
+    """Bounds (``gt``, ``ge``, ``lt``, ``le``) and base types of a field, through unions."""
+    bounds: dict[str, float] = {}
+    kinds: set[type] = set()
+
+    def visit(node: Any) -> None:
+        for meta in getattr(node, "metadata", ()) or ():
+            for name in ("gt", "ge", "lt", "le"):
+                if getattr(meta, name, None) is not None:
+                    bounds.setdefault(name, getattr(meta, name))
+        if node in (int, float):
+            kinds.add(node)
+        for arg in typing.get_args(node):
+            visit(arg)
+
+    visit(info)
+    visit(getattr(info, "annotation", None))
+    return bounds, kinds
+
+
+def _describe(info: Any) -> str | None:
+    """``"a number in (0, 1e+06]"`` for a numeric field, None for anything else."""
+    bounds, kinds = _constraints(info)
+    if not kinds:
+        return None
+    what = "an integer" if kinds == {int} else "a finite number"
+    if _is_gain(getattr(info, "annotation", None)):
+        what = "a gain (a number, [g1, g2] or [[a, b], [c, d]]) with entries"
+
+    def show(v: float) -> str:
+        return str(v) if isinstance(v, int) else f"{v:g}"
+
+    lo = (
+        "(" + show(bounds["gt"])
+        if "gt" in bounds
+        else "[" + show(bounds["ge"])
+        if "ge" in bounds
+        else None
+    )
+    hi = (
+        show(bounds["lt"]) + ")"
+        if "lt" in bounds
+        else show(bounds["le"]) + "]"
+        if "le" in bounds
+        else None
+    )
+    if lo is None and hi is None:
+        return what
+    return f"{what} in {lo or '(-inf'}, {hi or 'inf)'}"
+
+
+def _is_gain(annotation: Any) -> bool:
+    """Whether a field takes a number *or* a tuple (an observer gain: scalar, diagonal, matrix)."""
+    members: list[Any] = []
+
+    def flatten(node: Any) -> None:
+        origin = typing.get_origin(node)
+        if origin is typing.Annotated:
+            flatten(typing.get_args(node)[0])
+        elif origin in (typing.Union, types.UnionType):
+            for a in typing.get_args(node):
+                flatten(a)
+        else:
+            members.append(node)
+
+    flatten(annotation)
+    return any(typing.get_origin(m) is tuple for m in members) and float in members
+
+
+def _dotted(parts: Loc) -> str:
+    out = ""
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out
+
+
+def _show_loc(clean: Loc, names: Mapping[Loc, str]) -> str:
+    """The key as the user typed it, with the term it resolved to where they differ."""
+    full = _dotted(clean) or "scenario"
+    for cut in range(len(clean), 0, -1):
+        if clean[:cut] in names:
+            rest = clean[cut:]
+            typed = names[clean[:cut]] + "".join(
+                f"[{p}]" if isinstance(p, int) else f".{p}" for p in rest
+            )
+            return typed if typed == full else f"{typed} ({full})"
+    return full
+
+
+def format_error(err: ValidationError, names: Mapping[Loc, str] | None = None) -> str:
+    """One line per refused value: the key (as typed where ``names`` maps it), why, what was given."""
+    lines: dict[str, str] = {}  # one line per key: a union's members each report an error
+    for e in err.errors():
+        clean, info = _walk(tuple(e["loc"]))
+        if info is not None and _is_gain(info.annotation):
+            while clean and isinstance(clean[-1], int):
+                clean = clean[:-1]  # one message for the whole gain
+        loc = _show_loc(clean, names or {})
+        if loc in lines:
+            continue
+        msg = e["msg"].removeprefix("Value error, ")
+        given = e.get("input")
+        if e["type"] == "extra_forbidden":
+            allowed = _allowed_keys(tuple(e["loc"]))
+            msg = "unknown key" + (f"; allowed keys: {', '.join(allowed)}" if allowed else "")
+        elif e["type"] in _NUMERIC_ERRORS and info is not None and _describe(info):
+            msg = f"{msg}; expects {_describe(info)}"
+        shown = "" if isinstance(given, (dict, list)) else f" (got {_cut(repr(given))})"
+        if clean[-1:] == ("l",) and isinstance(given, (int, float)) and given <= 0:
+            shown += "; l = 0 makes Pi singular"
+        lines[loc] = f"{loc}: {msg}{shown}"
+    return "invalid scenario:\n  " + "\n  ".join(lines.values())
+
+
+def _cut(text: str) -> str:
+    if len(text) <= _SHOWN_CHARS:
+        return text
+    return f"{text[: _SHOWN_CHARS // 2]}...{text[-10:]} ({len(text)} characters)"
+
+
+def _allowed_keys(loc: Loc) -> list[str]:
+    """Keys allowed in the section that ``loc`` (without its last part) points to."""
+    model: Any = S.Scenario
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue
+        if part in _TAGGED:
+            model = _TAGGED[part]
+            continue
+        field = getattr(model, "model_fields", {}).get(part)
+        if field is None:
+            return []
+        model = _section_model(field.annotation) or field.annotation
+    return list(getattr(model, "model_fields", {}))
+
+
+@functools.cache
+def _defaults() -> dict[str, Any]:
+    return S.Scenario().model_dump(exclude_none=True)
+
+
+def set_dotted(data: dict[str, Any], key: str, value: Any) -> Loc:
+    """Set ``data["a"]["b"] = value`` for ``key = "a.b"``, creating sections on the way.
+
+    A list (the terms of a disturbance) is indexed by a number (``disturbance.v.0.amplitude``);
+    a list of one term may be addressed without it (``disturbance.v.amplitude``). A term
+    list that ``data`` does not hold (or holds as one table) is taken from the defaults
+    first, so both spellings work whatever form the file used.
+
+    Returns
+    -------
+    tuple
+        The resolved location (``("disturbance", "v", 0, "amplitude")``).
+
+    Examples
+    --------
+    >>> data = {}
+    >>> set_dotted(data, "disturbance.v.amplitude", 2.0)
+    ('disturbance', 'v', 0, 'amplitude')
+    >>> data["disturbance"]["v"][0]["amplitude"], data["disturbance"]["v"][0]["type"]
+    (2.0, 'sine')
+    """
+    if not isinstance(key, str) or not key or any(not p.strip() for p in key.split(".")):
+        raise ScenarioError(f"{key!r}: expected a dotted key such as 'robot.l'")
+    parts = key.split(".")
+    node: Any = data
+    default: Any = _defaults()
+    path: list[str | int] = []
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not part.isdigit():
+                if len(node) != 1:
+                    where = ".".join(parts[:i])
+                    raise ScenarioError(
+                        f"{key}: {where} holds {len(node)} terms; name one by index "
+                        f"({where}.0.{'.'.join(parts[i:])})"
+                    )
+                node, default, path = node[0], _at(default, 0), [*path, 0]
+            else:
+                index = int(part)
+                if index >= len(node):
+                    where = ".".join(parts[:i])
+                    held = {0: "no terms", 1: "one term (0)"}.get(
+                        len(node), f"terms 0..{len(node) - 1}"
+                    )
+                    raise ScenarioError(f"{key}: there is no term {index}; {where} has {held}")
+                if last:
+                    node[index] = value
+                    return (*path, index)
+                node, default, path = node[index], _at(default, index), [*path, index]
+                continue
+        if not isinstance(node, dict):
+            raise ScenarioError(f"{key}: {'.'.join(parts[:i])} is a value, not a section")
+        path.append(part)
+        if last:
+            node[part] = value
+            return tuple(path)
+        if part not in node:
+            fill = default.get(part) if isinstance(default, dict) else None
+            node[part] = copy.deepcopy(fill) if isinstance(fill, list) else {}
+        if tuple(path) in _LIST_KEYS and isinstance(node[part], dict):
+            node[part] = [node[part]]  # one table: the list of one term it stands for
+        node = node[part]
+        default = default.get(part) if isinstance(default, dict) else None
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _at(default: Any, index: int) -> Any:
+    return default[index] if isinstance(default, list) and index < len(default) else None
+
+
+def parse_value(text: str) -> Any:
+    """Parse a ``--set`` value as TOML (``1.5``, ``[0.1, 0.2]``, ``"eeso"``); bare words are strings.
+
+    Examples
+    --------
+    >>> parse_value("1.5"), parse_value("[1, 2]"), parse_value("eeso"), parse_value(str(2**64))
+    (1.5, [1, 2], 'eeso', 18446744073709551616)
+    """
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def validate(
+    data: dict[str, Any],
+    base_dir: str | Path | None = None,
+    names: Mapping[Loc, str] | None = None,
+) -> S.Scenario:
+    """Validate a scenario mapping, raising :class:`ScenarioError` with every offending key.
+
+    ``base_dir`` resolves relative file paths in the scenario (``reference.path``);
+    ``names`` maps resolved locations to the keys as the user typed them.
+    """
+    try:
+        return S.Scenario.model_validate(data, context={"base_dir": base_dir})
+    except ValidationError as err:
+        raise ScenarioError(format_error(err, names)) from None
+
+
+def read_toml(path: str | Path, what: str = "scenario file") -> dict[str, Any]:
+    """Read a TOML file as a mapping; a missing, unreadable, non-UTF-8 or malformed file is a
+    :class:`ScenarioError` saying so (``what`` names the file's role)."""
+    p = Path(path)
+    if p.is_dir():
+        raise ScenarioError(f"{what} {p} is a directory; give a TOML file")
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(f"{what} not found: {p}") from None
+    except OSError as err:
+        raise ScenarioError(f"{what} {p} cannot be read: {err.strerror or err}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(
+            f"{what} {p} is not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start}); "
+            "save it as UTF-8"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{what} {p} is not valid TOML: {err}") from None
+
+
+def _overrides(overrides: Any) -> Mapping[str, Any]:
+    if overrides is None:
+        return {}
+    if not isinstance(overrides, Mapping):
+        raise ScenarioError(
+            "overrides: expected a mapping of dotted keys to values, such as "
+            f"{{'robot.l': 0.8}}; got {type(overrides).__name__}"
+        )
+    for key in overrides:
+        if not isinstance(key, str):
+            raise ScenarioError(
+                f"overrides: keys are dotted strings such as 'robot.l'; got {key!r}"
+            )
+    return overrides
+
+
+def load_scenario(
+    path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
+) -> S.Scenario:
+    """Load and validate a scenario; no path gives the paper scenario.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path or None
+        TOML scenario file, or None for the defaults (paper scenario, SPEC §5).
+    overrides : mapping of str to value, optional
+        Dotted keys to values, applied on top of the file (``{"robot.l": 0.8}``).
+
+    Returns
+    -------
+    Scenario
+        The validated, frozen scenario.
+
+    Raises
+    ------
+    ScenarioError
+        A ``ValueError`` naming every refused key (as typed) and its allowed values; also
+        for a missing, unreadable or non-UTF-8 file or a directory.
+
+    Examples
+    --------
+    >>> load_scenario(overrides={"robot.l": 0.8}).robot.l
+    0.8
+    >>> load_scenario(overrides={"disturbance.v.0.omega": 2.0}).disturbance.v[0].omega
+    2.0
+    """
+    if path is not None and not isinstance(path, (str, os.PathLike)):
+        raise ScenarioError(
+            f"path: expected a TOML file path (str or pathlib.Path) or None; got {type(path).__name__}"
+        )
+    items = _overrides(overrides)
+    data = read_toml(path) if path is not None else {}
+    names = {set_dotted(data, key, value): key for key, value in items.items()}
+    return validate(data, Path(path).parent if path is not None else None, names)
+
+
+def with_overrides(sc: S.Scenario, overrides: Mapping[str, Any]) -> S.Scenario:
+    """A copy of ``sc`` with dotted-key overrides applied and validated.
+
+    Examples
+    --------
+    >>> with_overrides(load_scenario(), {"controller.kp": 50.0}).controller.kp
+    50.0
+    """
+    data = sc.model_dump(exclude_none=True)
+    names = {}
+    for key, value in _overrides(overrides).items():
+        _check_key(key)
+        names[set_dotted(data, key, value)] = key
+    return validate(data, names=names)
+
+
+def _check_key(key: str) -> None:
+    section = key.split(".")[0]
+    if section not in S.Scenario.model_fields:
+        raise ScenarioError(
+            f"{key}: unknown section {section!r}; allowed: {sorted(S.Scenario.model_fields)}"
+        )
+
+
+__all__ = [
+    "format_error",
+    "load_scenario",
+    "parse_value",
+    "read_toml",
+    "set_dotted",
+    "validate",
+    "with_overrides",
+]
