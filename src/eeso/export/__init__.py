@@ -1,0 +1,48 @@
+"""Export the controller as dependency-free C99 code for a robot (SPEC §8, issue 17).
+
+:func:`generate_c` prints ``eeso_controller.h``/``.c`` from the same kernels the Python
+engines run; :class:`CController` compiles and loads them behind the interface of
+:class:`eeso.Controller`; :func:`lockstep` checks the two against each other.
+
+Examples
+--------
+>>> import eeso
+>>> from eeso.export import generate_c
+>>> code = generate_c(eeso.load_scenario(), "eeso", precision="single")
+>>> sorted(code.files)
+['eeso_controller.c', 'eeso_controller.h']
+>>> "typedef float eeso_real;" in code.header
+True
+"""
+
+from __future__ import annotations
+
+from eeso.export.build import (
+    STRICT_FLAGS,
+    CController,
+    CompilerError,
+    StepError,
+    compile_code,
+    find_compiler,
+    undefined_symbols,
+)
+from eeso.export.codegen import PRECISIONS, CCode, generate_c
+from eeso.export.templates import ERROR_CODES
+from eeso.export.verify import DOUBLE_TOLERANCE, LockstepReport, lockstep
+
+__all__ = [
+    "DOUBLE_TOLERANCE",
+    "ERROR_CODES",
+    "PRECISIONS",
+    "STRICT_FLAGS",
+    "CCode",
+    "CController",
+    "CompilerError",
+    "LockstepReport",
+    "StepError",
+    "compile_code",
+    "find_compiler",
+    "generate_c",
+    "lockstep",
+    "undefined_symbols",
+]

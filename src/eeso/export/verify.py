@@ -1,0 +1,176 @@
+"""Lockstep check: the compiled C controller against :class:`eeso.Controller`.
+
+Both controllers get the same measurements and references, those of a closed-loop run
+of the scenario (``eeso.simulate``), sample by sample; the largest torque difference is
+reported relative to the largest torque. Double precision must agree to
+:data:`DOUBLE_TOLERANCE`. Where ``eeso.sim.run_external`` is available the check also
+closes the loop with each controller and compares the steady tracking error, which is
+how the single-precision code is judged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from eeso.embedded import Controller
+from eeso.export.build import CController
+from eeso.export.codegen import generate_c
+from eeso.scenario import Scenario
+
+#: Largest torque difference (relative to the largest torque) allowed in double precision.
+DOUBLE_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class LockstepReport:
+    """What :func:`lockstep` measured.
+
+    Parameters
+    ----------
+    controller : str
+        Controller name.
+    precision : str
+        ``"double"`` or ``"single"``.
+    steps : int
+        Samples compared.
+    max_abs_diff : float
+        Largest ``|tau_C - tau_Python|`` over both wheels [N m].
+    max_torque : float
+        Largest ``|tau_Python|`` [N m].
+    tolerance : float or None
+        Relative tolerance the check must meet (None: reported only, single precision).
+    closed_loop : dict or None
+        ``{"rms_error_python", "rms_error_c", "rms_error_rel_diff"}`` from closed-loop runs
+        with each controller, or None where ``eeso.sim.run_external`` is not available.
+    """
+
+    controller: str
+    precision: str
+    steps: int
+    max_abs_diff: float
+    max_torque: float
+    tolerance: float | None
+    closed_loop: dict[str, float] | None
+
+    @property
+    def max_rel_diff(self) -> float:
+        """``max_abs_diff / max_torque``."""
+        return self.max_abs_diff / self.max_torque if self.max_torque > 0 else self.max_abs_diff
+
+    @property
+    def passed(self) -> bool:
+        """Within ``tolerance`` (always True when there is none, single precision)."""
+        if self.tolerance is None:
+            return math.isfinite(self.max_abs_diff)
+        ok = self.max_rel_diff <= self.tolerance
+        if self.closed_loop is not None:
+            ok = ok and self.closed_loop["rms_error_rel_diff"] <= self.tolerance
+        return bool(ok)
+
+    def lines(self) -> list[str]:
+        """The report as text lines."""
+        tol = "reported only" if self.tolerance is None else f"tolerance {self.tolerance:.0e}"
+        out = [
+            f"lockstep {self.controller} ({self.precision}): {self.steps} samples, largest torque "
+            f"difference {self.max_abs_diff:.3e} N m = {self.max_rel_diff:.3e} of the largest "
+            f"torque {self.max_torque:.4g} N m ({tol})",
+        ]
+        if self.closed_loop is None:
+            out.append("closed loop: not run (needs eeso.sim.run_external)")
+        else:
+            cl = self.closed_loop
+            out.append(
+                f"closed loop: steady RMS error Python {cl['rms_error_python']:.6e} m, "
+                f"C {cl['rms_error_c']:.6e} m (relative change {cl['rms_error_rel_diff']:.3e})"
+            )
+        out.append("PASS" if self.passed else "FAIL")
+        return out
+
+
+def lockstep(
+    scenario: Scenario,
+    controller: str | None = None,
+    *,
+    precision: str = "double",
+    backend: str = "numpy",
+    closed_loop: bool = True,
+    c_controller: CController | None = None,
+) -> LockstepReport:
+    """Drive the C code and :class:`eeso.Controller` with the same samples; compare torques.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario whose closed-loop run (``eeso.simulate``) supplies the measurements.
+    controller : str, optional
+        ``"eeso"``, ``"eso"`` or ``"eso-ff"``; default the scenario's.
+    precision : str
+        Precision of the generated code.
+    backend : str
+        Engine of the run that supplies the measurements.
+    closed_loop : bool
+        Also compare closed-loop metrics when ``eeso.sim.run_external`` exists.
+    c_controller : CController, optional
+        An already compiled controller for this scenario (default: generate and compile).
+
+    Returns
+    -------
+    LockstepReport
+    """
+    from eeso.sim import simulate
+
+    res = simulate(scenario, controller=controller, backend=backend)
+    c = c_controller or CController(
+        generate_c(scenario, controller, precision=precision), scenario.reference.build()
+    )
+    py = Controller.from_scenario(scenario, controller)
+    t, meas, ref = res.t, res.measurement, res.reference
+    c.reset(t[0], meas[0], ref[0])
+    py.reset(t[0], meas[0], ref[0])
+    tau_c = np.empty((t.size, 2))
+    tau_py = np.empty((t.size, 2))
+    for k in range(t.size):
+        tau_c[k] = c.step(t[k], meas[k], ref[k])
+        tau_py[k] = py.step(t[k], meas[k], ref[k])
+    diff = float(np.max(np.abs(tau_c - tau_py))) if t.size else 0.0
+    cl = _closed_loop(scenario, controller, c) if closed_loop else None
+    return LockstepReport(
+        controller=py.name,
+        precision=c.code.precision,
+        steps=int(t.size),
+        max_abs_diff=diff,
+        max_torque=float(np.max(np.abs(tau_py))) if t.size else 0.0,
+        tolerance=DOUBLE_TOLERANCE if c.code.precision == "double" else None,
+        closed_loop=cl,
+    )
+
+
+def _closed_loop(
+    scenario: Scenario, controller: str | None, c: CController
+) -> dict[str, float] | None:
+    import eeso.sim
+
+    run_external: Any = getattr(eeso.sim, "run_external", None)
+    if run_external is None:
+        return None
+    ref = run_external(scenario, Controller.from_scenario(scenario, controller))
+    got = run_external(scenario, c)
+    a, b = ref.metrics["rms_error"], got.metrics["rms_error"]
+    if a is None or b is None:
+        return {
+            "rms_error_python": math.nan,
+            "rms_error_c": math.nan,
+            "rms_error_rel_diff": math.inf,
+        }
+    return {
+        "rms_error_python": float(a),
+        "rms_error_c": float(b),
+        "rms_error_rel_diff": abs(b - a) / abs(a) if a else abs(b - a),
+    }
+
+
+__all__ = ["DOUBLE_TOLERANCE", "LockstepReport", "lockstep"]
