@@ -62,10 +62,10 @@ OVERSHOOT_BAND = 0.02
 PHI_BAND = 0.02
 FORMATS = ("png", "svg", "pdf")
 
-Progress = Callable[[int, int, str], None]
+Progress = Callable[[float, int, str], None]
 
 
-def _no_progress(done: int, total: int, label: str) -> None:
+def _no_progress(done: float, total: int, label: str) -> None:
     return None
 
 
@@ -776,7 +776,8 @@ def reproduce(
     animation : also write the GIF.
     report_name : file name of the Markdown report (``"reproduction.md"`` for the docs).
     backend : simulation engine.
-    progress : ``progress(done, total, label)`` after each step.
+    progress : ``progress(done, total, label)`` after each step (``done`` goes up in
+        fractions of a step while the animation's frames are drawn).
     """
     from eeso.plotting.animation import animate
 
@@ -801,7 +802,12 @@ def reproduce(
     if animation:
         gif = out / "figures" / "animation_eeso.gif"
         fps, secs = (10, 2.0) if quick else (20, 6.0)
-        frames = animate(rep.result("eeso"), gif, rep.robot, fps=fps, seconds=secs)
+        start = done
+
+        def frame(k: int, n: int) -> None:  # the GIF is the longest step: report its frames
+            progress(start + k / n, total, f"animation frame {k}/{n}")
+
+        frames = animate(rep.result("eeso"), gif, rep.robot, fps=fps, seconds=secs, progress=frame)
         rel["animation"] = gif.relative_to(out).as_posix()
         tick("animation")
     claims = tuple(check_claims(rep))

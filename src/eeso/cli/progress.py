@@ -169,9 +169,11 @@ class Progress:
             done, total, label = self.done, self.total, self.label
         elapsed = time.monotonic() - self._t0
         pct = 100.0 * done / total if total > 0 else 0.0
-        amount = f"{done:.0f}/{total:.0f}" if self.unit != "%" else f"{pct:.0f}"
+        amount = f"{pct:.0f} %" if self.unit == "%" else f"{done:.0f}/{total:.0f} {self.unit}"
+        if self.unit != "%":
+            amount += f" ({pct:.0f} %)"
         text = (
-            f"{self.what}: {amount} {self.unit} ({pct:.0f} %), elapsed {clock_text(elapsed)}, "
+            f"{self.what}: {amount}, elapsed {clock_text(elapsed)}, "
             f"ETA {clock_text(eta_seconds(elapsed, done, total))}"
         )
         return f"{text} - {label}" if label else text
