@@ -27,132 +27,27 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import ValidationError
 
 from eeso.controllers import CONTROLLERS
 from eeso.scenario import Scenario, ScenarioError, load_scenario, read_toml, with_overrides
 from eeso.sim import plain_value as _plain
+from eeso.sweep.schema import (
+    MAX_SWEEP_SEED,
+    GridRange,
+    Normal,
+    SweepFile,
+    Uniform,
+    check_size,
+    format_sweep_error,
+)
 
 SWEEP_FORMAT = 1
 FULL_CHECK_LIMIT = 2000  # grids up to this many points are validated point by point
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
-
-
-class GridRange(_Strict):
-    """``{start, stop, num}``: ``num`` evenly spaced values, both ends included."""
-
-    start: float
-    stop: float
-    num: int
-
-    @model_validator(mode="after")
-    def _not_empty(self) -> GridRange:
-        if self.num < 1:
-            raise ValueError(f"empty range: num must be >= 1 (got {self.num})")
-        if self.num > 1 and self.start == self.stop:
-            raise ValueError(f"empty range: start == stop ({self.start}) with num = {self.num}")
-        return self
-
-    def values(self) -> list[float]:
-        return [float(v) for v in np.linspace(self.start, self.stop, self.num)]
-
-
-class Uniform(_Strict):
-    """``{dist = "uniform", low, high}``: uniform on ``[low, high)``."""
-
-    dist: Literal["uniform"]
-    low: float
-    high: float
-
-    @model_validator(mode="after")
-    def _ordered(self) -> Uniform:
-        if not self.low < self.high:
-            raise ValueError(f"empty range: low ({self.low}) must be below high ({self.high})")
-        return self
-
-    def draw(self, rng: np.random.Generator, n: int) -> NDArray[np.float64]:
-        return rng.uniform(self.low, self.high, n)
-
-
-class Normal(_Strict):
-    """``{dist = "normal", mean, std}``: Gaussian, ``std > 0``."""
-
-    dist: Literal["normal"]
-    mean: float = 0.0
-    std: Annotated[float, Field(gt=0.0)]
-
-    def draw(self, rng: np.random.Generator, n: int) -> NDArray[np.float64]:
-        return rng.normal(self.mean, self.std, n)
-
-
-Draw = Annotated[Uniform | Normal, Field(discriminator="dist")]
-
-
-class SweepFile(_Strict):
-    """The sweep file as written (see the module docstring)."""
-
-    base: str | None = None
-    controllers: list[str] = ["eeso"]
-    seed: Annotated[int, Field(ge=0)] = 0
-    samples: Annotated[int, Field(ge=1)] | None = None
-    grid: dict[str, GridRange | list[Any]] = {}
-    random: dict[str, Draw] = {}
-
-    @field_validator("controllers")
-    @classmethod
-    def _known_controllers(cls, names: list[str]) -> list[str]:
-        if not names:
-            raise ValueError(f"empty list; give one or more of {sorted(CONTROLLERS)}")
-        for name in names:
-            if name not in CONTROLLERS:
-                raise ValueError(f"unknown controller {name!r}; allowed: {sorted(CONTROLLERS)}")
-        if len(set(names)) != len(names):
-            raise ValueError("a controller is listed twice")
-        return names
-
-    @field_validator("grid")
-    @classmethod
-    def _lists_not_empty(cls, grid: dict[str, Any]) -> dict[str, Any]:
-        for key, spec in grid.items():
-            if isinstance(spec, list) and not spec:
-                raise ValueError(f'"{key}": empty range (an empty list)')
-        return grid
-
-    @model_validator(mode="after")
-    def _consistent(self) -> SweepFile:
-        both = sorted(set(self.grid) & set(self.random))
-        if both:
-            raise ValueError(f"{both[0]!r} is both in [grid] and in [random]; keep one")
-        if self.random and self.samples is None:
-            raise ValueError("samples: required when [random] is present (number of draws)")
-        if self.samples is not None and not self.random:
-            raise ValueError("samples: only meaningful with a [random] section")
-        return self
-
-
-def _format(err: ValidationError, where: str) -> str:
-    lines = []
-    for e in err.errors():
-        parts = [str(p) if "." not in str(p) else f'"{p}"' for p in e["loc"]]
-        # pydantic adds the union member tried ("list[any]", "GridRange", "uniform"); drop it
-        parts = [p for p in parts if p not in {"GridRange", "list[any]", "uniform", "normal"}]
-        loc = ".".join(parts) or "sweep"
-        msg = e["msg"].removeprefix("Value error, ")
-        if e["type"] == "extra_forbidden":
-            msg = "unknown key"
-            if len(parts) == 1:
-                msg += f"; allowed keys: {', '.join(SweepFile.model_fields)}"
-        given = e.get("input")
-        shown = "" if isinstance(given, (dict, list)) else f" (got {given!r})"
-        lines.append(f"{loc}: {msg}{shown}")
-    return f"invalid sweep file {where}:\n  " + "\n  ".join(dict.fromkeys(lines))
 
 
 def _stable_int(text: str) -> int:
@@ -268,11 +163,11 @@ def load_sweep(path: str | Path) -> Sweep:
     3
     """
     p = Path(path)
-    data = read_toml(p)
+    data = read_toml(p, "sweep file")
     try:
         model = SweepFile.model_validate(data)
     except ValidationError as err:
-        raise ScenarioError(_format(err, str(p))) from None
+        raise ScenarioError(format_sweep_error(err, str(p))) from None
     base_path = None
     if model.base is not None:
         base_path = Path(model.base)
@@ -282,6 +177,14 @@ def load_sweep(path: str | Path) -> Sweep:
         base = load_scenario(base_path)
     except ScenarioError as err:
         raise ScenarioError(f"invalid sweep file {p}: base = {model.base!r}: {err}") from None
+    sizes = [v.num if isinstance(v, GridRange) else len(v) for v in model.grid.values()]
+    check_size(
+        len(model.controllers),
+        sizes,
+        model.samples if model.random else None,
+        len(model.grid) + len(model.random),
+        f"sweep file {p}",
+    )
     grid = {k: v.values() if isinstance(v, GridRange) else list(v) for k, v in model.grid.items()}
     return build_sweep(
         base,
@@ -326,6 +229,17 @@ def build_sweep(
     if random and samples is None:
         raise ScenarioError(f"invalid {where}: samples: required when [random] is present")
     samples = samples if random else None
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SWEEP_SEED:
+        raise ScenarioError(
+            f"invalid {where}: seed: expects an integer in [0, 2**63 - 1] (got {seed!r})"
+        )
+    if samples is not None and (
+        isinstance(samples, bool) or not isinstance(samples, int) or samples < 1
+    ):
+        raise ScenarioError(f"invalid {where}: samples: expects an integer >= 1 (got {samples!r})")
+    check_size(
+        len(controllers), [len(v) for v in grids.values()], samples, len(grids) + len(random), where
+    )
     for key, vals in grids.items():
         if not vals:
             raise ScenarioError(f'invalid {where}: grid."{key}": empty range')
@@ -420,6 +334,7 @@ __all__ = [
     "SweepFile",
     "Uniform",
     "build_sweep",
+    "check_size",
     "draw_samples",
     "load_sweep",
 ]
