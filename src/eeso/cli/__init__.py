@@ -7,6 +7,7 @@ import click
 from eeso import __version__
 from eeso.cli.analyze import analyze
 from eeso.cli.explore import explore
+from eeso.cli.export import export_group
 from eeso.cli.map import map_command
 from eeso.cli.reproduce import reproduce
 from eeso.cli.run import run
@@ -38,6 +39,7 @@ cli.add_command(map_command)
 cli.add_command(tune)
 cli.add_command(reproduce)
 cli.add_command(explore)
+cli.add_command(export_group)
 
 
 def main() -> None:

@@ -1,0 +1,107 @@
+"""``eeso export c``: the scenario's controller as dependency-free C99 code (SPEC §8)."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import tempfile
+from pathlib import Path
+
+import click
+
+from eeso.cli.common import fail, scenario_from_cli, scenario_options, write_atomic
+
+EXIT_VERIFY_FAILED = 4
+EMBEDDABLE = ("eeso", "eso", "eso-ff")
+
+
+@click.group(name="export")
+def export_group() -> None:
+    """Export the controller for a robot (c: C99 source generated from the control law)."""
+
+
+@export_group.command(name="c")
+@scenario_options
+@click.option(
+    "--controller",
+    type=click.Choice(list(EMBEDDABLE)),
+    default=None,
+    help="Controller to export (overrides controller.type; 'ideal' needs the true state).",
+)
+@click.option(
+    "--precision",
+    type=click.Choice(["double", "single"]),
+    default="double",
+    show_default=True,
+    help="Arithmetic and interface type: double, or float for an FPU without doubles.",
+)
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    required=True,
+    help="Folder for eeso_controller.h and eeso_controller.c.",
+)
+@click.option(
+    "--verify",
+    is_flag=True,
+    help="Compile with the system C compiler ($CC, default cc), run it in lockstep with "
+    "eeso.Controller over the scenario and report the largest torque difference.",
+)
+def export_c(
+    scenario: str | None,
+    sets: tuple[str, ...],
+    controller: str | None,
+    precision: str,
+    out: str,
+    verify: bool,
+) -> None:
+    """Write OUT/eeso_controller.h and OUT/eeso_controller.c for SCENARIO (C99).
+
+    The code (eeso.export.generate_c) is printed by sympy from the kernels the
+    simulator runs, with the scenario's gains, observer discretisation, sample period,
+    nominal model ([controller.model]) and actuator limits as constants. It uses no
+    heap, no I/O, no mutable globals and from libm only sin, cos, sqrt and fabs.
+
+    --verify compiles it (eeso.export.CController), drives it and eeso.Controller with
+    the measurements of a simulated run of the scenario and reports the largest torque
+    difference; double precision must agree to 1e-9 of the largest torque. Nothing is
+    written unless the check passes.
+
+    Exit status: 0 written, 2 bad input or no compiler for --verify, 4 the lockstep
+    check failed (nothing written in either case).
+    """
+    from eeso.export import CompilerError, find_compiler, generate_c, lockstep
+
+    sc = scenario_from_cli(scenario, sets, **{"controller.type": controller})
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        fail(f"--out: {out} exists and is not a directory")
+    words = ["eeso", "export", "c", *([scenario] if scenario else [])]
+    words += [w for s in sets for w in ("--set", s)]
+    words += [*(["--controller", controller] if controller else []), "--precision", precision]
+    try:
+        code = generate_c(sc, precision=precision, command=shlex.join([*words, "--out", out]))
+    except ValueError as err:
+        fail(str(err))
+    if verify:
+        try:
+            find_compiler()
+            with tempfile.TemporaryDirectory(prefix="eeso-export-") as tmp:
+                from eeso.export import CController
+
+                report = lockstep(
+                    sc, c_controller=CController(code, sc.reference.build(), folder=tmp)
+                )
+        except CompilerError as err:
+            fail(f"--verify: {err}")
+        for line in report.lines():
+            click.echo(line)
+        if not report.passed:
+            click.echo("error: lockstep check failed; nothing written", err=True)
+            sys.exit(EXIT_VERIFY_FAILED)
+    for name, text in code.files.items():
+        write_atomic(folder / name, lambda p, text=text: None if p.write_text(text) else None)
+        click.echo(f"wrote {folder / name}")
+
+
+__all__ = ["export_group"]
