@@ -1,0 +1,99 @@
+"""``eeso explore``: serve the live tuning page (Bokeh) on 127.0.0.1."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import click
+
+from eeso.cli.common import EXIT_BAD_INPUT, backend_option, fail, parse_sets, scenario_options
+from eeso.scenario import ScenarioError
+
+EXIT_SIGINT = 130
+
+
+@click.command()
+@scenario_options
+@click.option(
+    "--port",
+    type=click.IntRange(1, 65535),
+    default=8765,
+    show_default=True,
+    help="TCP port to serve on (the address is 127.0.0.1 unless --address says otherwise).",
+)
+@click.option(
+    "--address",
+    default="127.0.0.1",
+    show_default=True,
+    help="Address to bind; the default keeps the page on this machine.",
+)
+@click.option("--no-browser", is_flag=True, help="Do not open a browser tab; just serve.")
+@click.option(
+    "--map-points",
+    type=click.IntRange(2, 40),
+    default=12,
+    show_default=True,
+    help="Grid points per axis of the start-up l x w_o stability map (per controller).",
+)
+@backend_option("Simulation engine for every re-simulation and the map.")
+def explore(
+    scenario: str | None,
+    sets: tuple[str, ...],
+    port: int,
+    address: str,
+    no_browser: bool,
+    map_points: int,
+    backend: str,
+) -> None:
+    """Tune the loop live in the browser: a local web app over SCENARIO (default: the paper's).
+
+    Controls: controller (eeso / eso / eso-ff / ideal), kp, kd, w_o (observer.bandwidth),
+    l, the disturbance amplitudes, sensor noise, torque limit, controller period, and any
+    other key as section.key=value lines. Views: the trajectory with the robot, the
+    heading-point error (log scale) of every controller, the torques, the disturbance
+    estimate against the truth, the headline metrics and the current point on an l x w_o
+    stability map (computed once at start, at the start values). Every change re-simulates
+    with eeso.simulate; values that eeso run would refuse are refused in the page with the
+    same message. The page downloads the current scenario as TOML (loadable by eeso run)
+    and the figures as PNG files.
+
+    Needs the explore extra: pip install 'eeso[explore]'. Stop with Ctrl-C (exit 130).
+    """
+    from eeso.explore.core import Explorer
+
+    try:
+        import bokeh  # noqa: F401
+    except ModuleNotFoundError:
+        fail("eeso explore needs Bokeh: pip install 'eeso[explore]'")
+    try:
+        ex = Explorer(scenario, parse_sets(sets), backend=backend)
+    except ScenarioError as err:
+        fail(str(err))
+    except ValueError as err:
+        fail(str(err))
+    from eeso.explore.server import serve
+
+    t0 = time.perf_counter()
+    click.echo("eeso explore: compiling the engine and computing the stability map ...", err=True)
+    ex.warm_up()
+    ex.compute_maps(map_points)
+    note = ex.map_error or f"{map_points} x {map_points} points per controller"
+    click.echo(f"eeso explore: ready in {time.perf_counter() - t0:.1f} s (map: {note})", err=True)
+
+    def ready(url: str) -> None:
+        click.echo(f"eeso explore: serving {url} (Ctrl-C to stop)", err=True)
+
+    try:
+        serve(ex, port=port, address=address, open_browser=not no_browser, on_ready=ready)
+    except KeyboardInterrupt:
+        click.echo("eeso explore: interrupted by SIGINT; stopped serving", err=True)
+        sys.exit(EXIT_SIGINT)
+    except OSError as err:
+        click.echo(
+            f"error: --port {port}: cannot serve on {address}: {err.strerror or err}", err=True
+        )
+        sys.exit(EXIT_BAD_INPUT)
+
+
+__all__ = ["explore"]

@@ -1,0 +1,412 @@
+"""What the explorer computes, without a browser: its controls, the scenario they give, the runs.
+
+The page (:mod:`eeso.explore.app`) is a thin shell over :class:`Explorer`: every control
+value becomes a dotted override, the scenario is validated by :func:`eeso.load_scenario`
+exactly as ``eeso run --set ...`` validates it (so a refused value shows the CLI's message),
+and it is simulated by :func:`eeso.simulate`.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import shlex
+import zipfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from eeso.controllers import CONTROLLERS
+from eeso.scenario import Scenario, ScenarioError, load_scenario, parse_value
+from eeso.sim import simulate
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from eeso.sim.result import Result
+
+CONTROLLER_NAMES = ("eeso", "eso", "eso-ff", "ideal")
+MAP_X, MAP_Y = "robot.l", "observer.bandwidth"
+
+
+@dataclass(frozen=True)
+class Slider:
+    """One numeric control: its range on the page and the scenario key it sets.
+
+    ``scale`` converts the shown unit to the scenario's (milliseconds to seconds for the
+    controller period); ``zero_is_none`` makes 0 mean "not set" (no torque limit).
+    """
+
+    name: str
+    label: str
+    key: str
+    start: float
+    end: float
+    step: float
+    scale: float = 1.0
+    zero_is_none: bool = False
+
+
+SLIDERS: tuple[Slider, ...] = (
+    Slider("kp", "k_p (controller.kp)", "controller.kp", 1.0, 1000.0, 1.0),
+    Slider("kd", "k_d (controller.kd)", "controller.kd", 0.5, 200.0, 0.5),
+    Slider("w_o", "w_o [rad/s] (observer.bandwidth)", "observer.bandwidth", 2.0, 300.0, 1.0),
+    Slider("l", "l [m] (robot.l)", "robot.l", 0.05, 2.5, 0.05),
+    Slider("d_v", "d_v amplitude [m/s^2]", "disturbance.v.amplitude", -5.0, 5.0, 0.1),
+    Slider("d_w", "d_w amplitude [rad/s^2]", "disturbance.w.amplitude", -5.0, 5.0, 0.1),
+    Slider("noise_xy", "sensor noise std x, y [m]", "sensor.noise_std", 0.0, 0.05, 0.001),
+    Slider("noise_phi", "sensor noise std phi [rad]", "sensor.noise_std", 0.0, 0.05, 0.001),
+    Slider(
+        "torque_limit",
+        "torque limit [N m] (0 = none)",
+        "actuator.torque_limit",
+        0.0,
+        100.0,
+        0.5,
+        zero_is_none=True,
+    ),
+    Slider(
+        "period_ms",
+        "controller period [ms]",
+        "controller.sample_period",
+        1.0,
+        20.0,
+        1.0,
+        scale=1e-3,
+    ),
+)
+SLIDER_BY_NAME = {s.name: s for s in SLIDERS}
+
+
+def _amplitude(terms: Sequence[Any]) -> float | None:
+    """The amplitude of a disturbance made of one sine or step term, else None (no slider)."""
+    if len(terms) == 1 and hasattr(terms[0], "amplitude"):
+        return float(terms[0].amplitude)
+    return None
+
+
+def control_values(sc: Scenario) -> dict[str, float | None]:
+    """The slider values that describe ``sc``; None where a slider does not apply.
+
+    ``w_o`` does not apply to explicit observer gains, the amplitudes only to a single
+    sine or step term.
+
+    Examples
+    --------
+    >>> import eeso
+    >>> v = control_values(eeso.load_scenario())
+    >>> v["w_o"], v["kp"], v["d_v"], v["torque_limit"], v["period_ms"]
+    (30.0, 103.0, 1.5, 0.0, 1.0)
+    """
+    obs = sc.observer
+    noise = sc.sensor.noise_std
+    return {
+        "kp": sc.controller.kp,
+        "kd": sc.controller.kd,
+        "w_o": None if obs.beta1 is not None else (obs.bandwidth or 30.0),
+        "l": sc.robot.l,
+        "d_v": _amplitude(sc.disturbance.v),
+        "d_w": _amplitude(sc.disturbance.w),
+        "noise_xy": float(noise[0]) if noise[0] == noise[1] else None,
+        "noise_phi": float(noise[2]) if noise[0] == noise[1] else None,
+        "torque_limit": sc.actuator.torque_limit or 0.0,
+        "period_ms": sc.sample_period * 1e3,
+    }
+
+
+def slider_range(s: Slider, value: float | None, dt: float) -> tuple[float, float, float]:
+    """``(start, end, step)`` of slider ``s``, widened to hold ``value``.
+
+    The controller-period slider steps by ``simulation.dt`` (a period must be a whole
+    multiple of it).
+    """
+    step = dt * 1e3 if s.name == "period_ms" else s.step
+    start, end = s.start, s.end
+    if s.name == "period_ms":
+        start = step
+    if value is not None:
+        start, end = min(start, value), max(end, value)
+    return start, end, step
+
+
+def _clean_number(x: float) -> float | int:
+    """A slider float as the value a user would type (``31.0`` stays a float)."""
+    return float(f"{x:.12g}")
+
+
+def overrides_for(values: Mapping[str, Any], start: Mapping[str, Any]) -> dict[str, Any]:
+    """Dotted overrides for the controls that differ from ``start`` (both by slider name).
+
+    ``values`` may also hold ``"controller"`` (the controller type).
+
+    Examples
+    --------
+    >>> overrides_for({"w_o": 40.0, "kp": 103.0}, {"w_o": 30.0, "kp": 103.0})
+    {'observer.bandwidth': 40.0}
+    >>> overrides_for({"torque_limit": 0.0, "period_ms": 2.0}, {"torque_limit": 50.0, "period_ms": 1.0})
+    {'actuator.torque_limit': None, 'controller.sample_period': 0.002}
+    """
+    out: dict[str, Any] = {}
+    for name, value in values.items():
+        if name == "controller":
+            if value != start.get("controller"):
+                out["controller.type"] = value
+            continue
+        if value is None or value == start.get(name) or name.startswith("noise_"):
+            continue
+        s = SLIDER_BY_NAME[name]
+        if s.zero_is_none and value == 0:
+            out[s.key] = None
+        else:
+            out[s.key] = _clean_number(value * s.scale)
+    noise = [values.get("noise_xy"), values.get("noise_phi")]
+    if None not in noise and noise != [start.get("noise_xy"), start.get("noise_phi")]:
+        xy, phi = (_clean_number(float(v)) for v in noise)  # type: ignore[arg-type]
+        out["sensor.noise_std"] = [xy, xy, phi]
+    return out
+
+
+def parse_overrides(text: str) -> dict[str, Any]:
+    """``section.key=value`` lines (blank lines and ``#`` comments skipped), values as TOML.
+
+    The same syntax and value parsing as ``eeso run --set``.
+
+    Examples
+    --------
+    >>> parse_overrides("robot.l = 0.8\\n# a comment\\ncontroller.type=eso")
+    {'robot.l': 0.8, 'controller.type': 'eso'}
+    """
+    out: dict[str, Any] = {}
+    for line in text.splitlines():
+        item = line.strip()
+        if not item or item.startswith("#"):
+            continue
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ScenarioError(f"expected section.key=value; got {item!r}")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def _set_value(value: Any) -> str:
+    """``value`` spelled as a ``--set`` value (parsed back as TOML by :func:`parse_value`)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_set_value(v) for v in value) + "]"
+    if isinstance(value, str):
+        return value if value.replace("-", "").replace("_", "").isalnum() else json.dumps(value)
+    return repr(value)
+
+
+def command_line(path: str | None, overrides: Mapping[str, Any]) -> str:
+    """The ``eeso run`` command that simulates the same scenario.
+
+    An override to "not set" (None) has no ``--set`` spelling and is left out; the TOML
+    download carries it.
+
+    Examples
+    --------
+    >>> command_line(None, {"observer.bandwidth": 40.0, "controller.type": "eso"})
+    'eeso run --set observer.bandwidth=40.0 --set controller.type=eso'
+    """
+    parts = ["eeso", "run"] + ([shlex.quote(path)] if path else [])
+    for key, value in overrides.items():
+        if value is not None:
+            parts += ["--set", shlex.quote(f"{key}={_set_value(value)}")]
+    return " ".join(parts)
+
+
+def scenario_toml(sc: Scenario) -> str:
+    """``sc`` as a TOML scenario file that :func:`eeso.load_scenario` reads back to ``sc``.
+
+    Examples
+    --------
+    >>> import eeso
+    >>> sc = eeso.load_scenario(overrides={"robot.l": 0.8})
+    >>> "l = 0.8" in scenario_toml(sc)
+    True
+    """
+    import tomli_w
+
+    return tomli_w.dumps(sc.model_dump(exclude_none=True))
+
+
+def decimate(n: int, most: int) -> np.ndarray:
+    """Indices of at most ``most`` + 1 evenly strided samples of ``n``, the last one included.
+
+    Examples
+    --------
+    >>> decimate(10, 4).tolist()
+    [0, 3, 6, 9]
+    """
+    stride = max(1, math.ceil(n / most))
+    idx = np.arange(0, n, stride)
+    if n and idx[-1] != n - 1:
+        idx = np.append(idx, n - 1)
+    return idx
+
+
+def stability_axes(sc: Scenario, num: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """The coarse ``l`` (linear) and ``w_o`` (geometric) grid of the start-up map.
+
+    It spans 0.1..2 m and 5..300 rad/s, widened to hold the scenario's own values.
+    """
+    v = control_values(sc)
+    l_hi = max(2.0, 1.1 * float(v["l"] or 0.0))
+    w = float(v["w_o"] or 30.0)
+    ls = np.linspace(min(0.1, float(v["l"] or 0.1)), l_hi, num)
+    ws = np.geomspace(min(5.0, w), max(300.0, w), num)
+    return ls, ws
+
+
+def map_classes(df: pd.DataFrame) -> np.ndarray:
+    """``"diverged"``, ``"not converged"`` or ``"converged"`` for each map cell (SPEC §8)."""
+    from eeso.analysis.maps import converged
+
+    ok = df["converged"].to_numpy(dtype=bool) if "converged" in df else converged(df)
+    div = df["diverged"].to_numpy(dtype=bool)
+    return np.where(div, "diverged", np.where(ok, "converged", "not converged"))
+
+
+def figures_zip(results: Mapping[str, Result], sc: Scenario, chosen: str) -> bytes:
+    """The current runs drawn as the paper's matplotlib figures, PNG files in a ZIP archive.
+
+    ``trajectory.png`` (the ``chosen`` controller), ``errors.png`` and ``torques.png`` (every
+    controller), ``disturbance.png`` (EESO and ESO estimates against the truth).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from eeso.plotting import paper
+    from eeso.plotting.style import use_style
+
+    use_style()
+    figures = {
+        "trajectory.png": paper.plot_trajectory(results[chosen], sc.robot.build()),
+        "errors.png": paper.plot_error_comparison(results),
+        "torques.png": paper.plot_torques(results),
+    }
+    if "eeso" in results and "eso" in results:
+        figures["disturbance.png"] = paper.plot_disturbance_estimates(
+            results["eeso"], results["eso"]
+        )
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, fig in figures.items():
+            png = io.BytesIO()
+            fig.savefig(png, format="png")
+            zf.writestr(name, png.getvalue())
+    return buf.getvalue()
+
+
+class Explorer:
+    """The explorer's state shared by every open page: the start scenario and its map.
+
+    Parameters
+    ----------
+    path : str or None
+        Scenario file (None: the paper scenario).
+    overrides : mapping or None
+        Dotted overrides applied to the file first (``eeso explore --set``).
+    backend : str
+        Engine for :func:`eeso.simulate` (``"auto"``: the compiled one when installed).
+
+    Examples
+    --------
+    >>> ex = Explorer(overrides={"simulation.duration": 6.0})
+    >>> sc = ex.scenario({"w_o": 40.0})
+    >>> sc.observer.bandwidth, ex.overrides({"w_o": 40.0})
+    (40.0, {'simulation.duration': 6.0, 'observer.bandwidth': 40.0})
+    """
+
+    def __init__(
+        self,
+        path: str | Path | None = None,
+        overrides: Mapping[str, Any] | None = None,
+        *,
+        backend: str = "auto",
+    ) -> None:
+        self.path = None if path is None else str(path)
+        self.base_overrides = dict(overrides or {})
+        self.backend = backend
+        self.start = load_scenario(self.path, self.base_overrides)
+        self.start_values: dict[str, Any] = {
+            **control_values(self.start),
+            "controller": self.start.controller.type,
+        }
+        self.maps: dict[str, pd.DataFrame] = {}
+        self.map_error: str | None = None
+
+    def overrides(self, values: Mapping[str, Any], extra: str = "") -> dict[str, Any]:
+        """Every override, in the order applied: ``--set`` at start, the controls, ``extra``."""
+        out = dict(self.base_overrides)
+        out.update(overrides_for(values, self.start_values))
+        out.update(parse_overrides(extra))
+        return out
+
+    def scenario(self, values: Mapping[str, Any], extra: str = "") -> Scenario:
+        """The validated scenario of the controls; :class:`ScenarioError` as ``eeso run`` gives."""
+        return load_scenario(self.path, self.overrides(values, extra))
+
+    def command(self, values: Mapping[str, Any], extra: str = "") -> str:
+        """The equivalent ``eeso run`` command line."""
+        return command_line(self.path, self.overrides(values, extra))
+
+    def run(self, sc: Scenario, controller: str | None = None) -> Result:
+        """:func:`eeso.simulate` on the explorer's backend."""
+        return simulate(sc, controller=controller, backend=self.backend)
+
+    def warm_up(self) -> None:
+        """Compile (or load) the engine for every controller with a short run."""
+        short = load_scenario(
+            self.path,
+            {
+                **self.base_overrides,
+                "simulation.duration": 10 * self.start.sample_period,
+                "simulation.steady_state_from": 0.0,
+            },
+        )
+        for name in CONTROLLER_NAMES:
+            if name in CONTROLLERS:
+                self.run(short, name)
+
+    def compute_maps(self, num: int = 12) -> None:
+        """The ``l`` x ``w_o`` map of each controller at the start values (metrics only)."""
+        from eeso.analysis.maps import Axis, stability_map
+
+        ls, ws = stability_axes(self.start, num)
+        try:
+            for name in CONTROLLER_NAMES:
+                self.maps[name] = stability_map(
+                    self.start,
+                    Axis(MAP_X, ls),
+                    Axis(MAP_Y, ws),
+                    controller=name,
+                    backend=self.backend,
+                )
+        except (ScenarioError, ValueError) as err:
+            self.maps.clear()
+            self.map_error = str(err)
+
+
+__all__ = [
+    "CONTROLLER_NAMES",
+    "SLIDERS",
+    "Explorer",
+    "Slider",
+    "command_line",
+    "control_values",
+    "decimate",
+    "figures_zip",
+    "map_classes",
+    "overrides_for",
+    "parse_overrides",
+    "scenario_toml",
+    "slider_range",
+    "stability_axes",
+]
