@@ -20,15 +20,25 @@ from eeso._types import ArrayLike
 class RobotParams:
     """Physical parameters of the robot (paper §2.1).
 
+    Every field may be a float or an array with a batch axis (one value per robot).
+
     Parameters
     ----------
-    m : mass [kg]
-    j : yaw moment of inertia [kg m^2]
-    r : wheel radius [m]
-    R : half of the track width (the paper's tread is ``2R``) [m]
-    l : look-ahead distance of the heading point [m]; ``l = 0`` makes ``Pi`` singular.
+    m : float or ndarray, default 10.0
+        Mass [kg].
+    j : float or ndarray, default 0.5
+        Yaw moment of inertia [kg m^2].
+    r : float or ndarray, default 0.05
+        Wheel radius [m].
+    R : float or ndarray, default 0.25
+        Half of the track width (the paper's tread is ``2R``) [m].
+    l : float or ndarray, default 1.0
+        Look-ahead distance of the heading point [m]; ``l = 0`` makes ``Pi`` singular.
 
-    Fields may be floats or arrays with a batch axis (one value per robot).
+    Raises
+    ------
+    ValueError
+        If a field is not finite and positive (the message names it).
 
     Examples
     --------
@@ -54,7 +64,21 @@ class RobotParams:
 def plant_rhs(x, y, phi, v, w, tau_r, tau_l, d_v, d_w, m, j, r, R):  # type: ignore[no-untyped-def]
     """Right-hand side of the kinematics (eq. 1) and dynamics (eq. 4).
 
-    Returns ``(x', y', phi', v', w')``.
+    Parameters
+    ----------
+    x, y, phi, v, w : float or ndarray
+        State: position [m], heading [rad], forward speed [m/s], yaw rate [rad/s].
+    tau_r, tau_l : float or ndarray
+        Right and left wheel torques [N m].
+    d_v, d_w : float or ndarray
+        Acceleration-level disturbances on ``v`` [m/s^2] and ``w`` [rad/s^2].
+    m, j, r, R : float or ndarray
+        Robot parameters (see :class:`RobotParams`).
+
+    Returns
+    -------
+    tuple of float or ndarray
+        ``(x', y', phi', v', w')``.
 
     Examples
     --------
@@ -74,13 +98,55 @@ def plant_rhs(x, y, phi, v, w, tau_r, tau_l, d_v, d_w, m, j, r, R):  # type: ign
 
 @jitable
 def heading_point(x, y, phi, l):  # type: ignore[no-untyped-def]
-    """Heading point ``p = (x + l cos phi, y + l sin phi)`` (eq. 5)."""
+    """Heading point ``p = (x + l cos phi, y + l sin phi)`` (eq. 5).
+
+    Parameters
+    ----------
+    x, y : float or ndarray
+        Body position [m].
+    phi : float or ndarray
+        Heading [rad].
+    l : float or ndarray
+        Look-ahead distance [m].
+
+    Returns
+    -------
+    tuple of float or ndarray
+        ``(p_x, p_y)`` [m].
+
+    Examples
+    --------
+    >>> heading_point(1.0, 2.0, 0.0, 0.5)
+    (np.float64(1.5), np.float64(2.0))
+    """
     return x + l * np.cos(phi), y + l * np.sin(phi)
 
 
 @jitable
 def heading_velocity(phi, v, w, l):  # type: ignore[no-untyped-def]
-    """Heading-point velocity ``p'``."""
+    """Heading-point velocity ``p' = (v cos phi - l w sin phi, v sin phi + l w cos phi)``.
+
+    Parameters
+    ----------
+    phi : float or ndarray
+        Heading [rad].
+    v, w : float or ndarray
+        Forward speed [m/s] and yaw rate [rad/s].
+    l : float or ndarray
+        Look-ahead distance [m].
+
+    Returns
+    -------
+    tuple of float or ndarray
+        ``(p_x', p_y')`` [m/s].
+
+    Examples
+    --------
+    Turning on the spot, the heading point moves sideways at ``l w``:
+
+    >>> heading_velocity(0.0, 0.0, 2.0, 0.5)
+    (np.float64(0.0), np.float64(1.0))
+    """
     c = np.cos(phi)
     s = np.sin(phi)
     return v * c - l * w * s, v * s + l * w * c
@@ -88,7 +154,26 @@ def heading_velocity(phi, v, w, l):  # type: ignore[no-untyped-def]
 
 @jitable
 def pi_matrix(phi, m, j, r, R, l):  # type: ignore[no-untyped-def]
-    """Entries ``(a11, a12, a21, a22)`` of ``Pi(phi)`` (eq. 8), ``p'' = Pi tau + D``."""
+    """Entries ``(a11, a12, a21, a22)`` of ``Pi(phi)`` (eq. 8), ``p'' = Pi tau + D``.
+
+    Parameters
+    ----------
+    phi : float or ndarray
+        Heading [rad].
+    m, j, r, R, l : float or ndarray
+        Robot parameters (see :class:`RobotParams`).
+
+    Returns
+    -------
+    tuple of float or ndarray
+        ``(a11, a12, a21, a22)``, row by row; ``det Pi = -2 l R / (m j r^2)``.
+
+    Examples
+    --------
+    >>> a11, a12, a21, a22 = pi_matrix(0.0, 10.0, 0.5, 0.05, 0.25, 1.0)
+    >>> round(float(a11 * a22 - a12 * a21), 9), round(-2 * 1.0 * 0.25 / (10.0 * 0.5 * 0.05**2), 9)
+    (-40.0, -40.0)
+    """
     a = np.cos(phi) / (m * r)
     b = np.sin(phi) / (m * r)
     c = l * R * np.cos(phi) / (j * r)
@@ -98,7 +183,22 @@ def pi_matrix(phi, m, j, r, R, l):  # type: ignore[no-untyped-def]
 
 @jitable
 def apply_pi(phi, tau_r, tau_l, m, j, r, R, l):  # type: ignore[no-untyped-def]
-    """``U = Pi(phi) tau`` (eq. 9)."""
+    """``U = Pi(phi) tau`` (eq. 9): the heading-point acceleration the torques give.
+
+    Parameters
+    ----------
+    phi : float or ndarray
+        Heading [rad].
+    tau_r, tau_l : float or ndarray
+        Wheel torques [N m].
+    m, j, r, R, l : float or ndarray
+        Robot parameters (see :class:`RobotParams`).
+
+    Returns
+    -------
+    tuple of float or ndarray
+        ``(U_x, U_y)`` [m/s^2].
+    """
     a11, a12, a21, a22 = pi_matrix(phi, m, j, r, R, l)
     return a11 * tau_r + a12 * tau_l, a21 * tau_r + a22 * tau_l
 
@@ -109,6 +209,27 @@ def apply_pi_inverse(phi, ux, uy, m, j, r, R, l):  # type: ignore[no-untyped-def
 
     ``U`` split into its component along the heading (``u_f``) and across it
     (``u_n``): ``tau_{r,l} = m r u_f / 2 +- j r u_n / (2 l R)``.
+
+    Parameters
+    ----------
+    phi : float or ndarray
+        Heading [rad].
+    ux, uy : float or ndarray
+        Desired heading-point acceleration ``U`` [m/s^2].
+    m, j, r, R, l : float or ndarray
+        Robot parameters (see :class:`RobotParams`).
+
+    Returns
+    -------
+    tuple of float or ndarray
+        ``(tau_r, tau_l)`` [N m].
+
+    Examples
+    --------
+    Straight ahead, both wheels push equally: ``tau = m r U_x / 2``.
+
+    >>> apply_pi_inverse(0.0, 2.0, 0.0, 10.0, 0.5, 0.05, 0.25, 1.0)
+    (np.float64(0.5), np.float64(0.5))
     """
     c = np.cos(phi)
     s = np.sin(phi)
@@ -121,7 +242,31 @@ def apply_pi_inverse(phi, ux, uy, m, j, r, R, l):  # type: ignore[no-untyped-def
 
 @jitable
 def lumped_disturbance(phi, v, w, d_v, d_w, l):  # type: ignore[no-untyped-def]
-    """True lumped disturbance ``D`` of ``p'' = Pi tau + D`` (SPEC §1, paper eq. 7 corrected)."""
+    """True lumped disturbance ``D`` of ``p'' = Pi tau + D`` (SPEC §1, paper eq. 7 corrected).
+
+    Parameters
+    ----------
+    phi : float or ndarray
+        Heading [rad].
+    v, w : float or ndarray
+        Forward speed [m/s] and yaw rate [rad/s].
+    d_v, d_w : float or ndarray
+        Acceleration-level disturbances [m/s^2], [rad/s^2].
+    l : float or ndarray
+        Look-ahead distance [m].
+
+    Returns
+    -------
+    tuple of float or ndarray
+        ``(D_x, D_y)`` [m/s^2].
+
+    Examples
+    --------
+    At rest, facing x, ``D = (d_v, l d_w)``:
+
+    >>> lumped_disturbance(0.0, 0.0, 0.0, 1.5, -1.5, 1.0)
+    (np.float64(1.5), np.float64(-1.5))
+    """
     c = np.cos(phi)
     s = np.sin(phi)
     return (
@@ -132,5 +277,21 @@ def lumped_disturbance(phi, v, w, d_v, d_w, l):  # type: ignore[no-untyped-def]
 
 @jitable
 def wrap_angle(a):  # type: ignore[no-untyped-def]
-    """Wrap an angle to ``(-pi, pi]``."""
+    """Wrap an angle to ``(-pi, pi]``.
+
+    Parameters
+    ----------
+    a : float or ndarray
+        Angle [rad].
+
+    Returns
+    -------
+    float or ndarray
+        ``a + 2 pi k`` in ``(-pi, pi]``.
+
+    Examples
+    --------
+    >>> float(wrap_angle(3 * np.pi / 2)), float(wrap_angle(np.pi))
+    (-1.5707963267948966, 3.141592653589793)
+    """
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
