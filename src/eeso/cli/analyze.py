@@ -98,21 +98,27 @@ def report_text(d: dict[str, Any]) -> str:
 
 
 def write_bode(an: Any, sc: Any, path: Path) -> None:
-    """The Bode magnitude plot of ``|D -> e|`` and ``|r'' -> e|`` for the EESO and the ESO."""
-    from eeso.analysis.frequency import disturbance_response
-    from eeso.plotting.maps import bode_magnitude, save
+    """Bode plot (dB and phase, x channel) of ``D -> e`` and ``r'' -> e`` for the EESO and the ESO."""
+    from eeso.analysis.frequency import transfer
+    from eeso.analysis.l1 import error_system
+    from eeso.plotting.maps import bode, save
 
     omega = np.logspace(-2, 3, 400)
     b1, b2, b3 = sc.observer.gains()
-    args = (b1, b2, b3, sc.controller.kp, sc.controller.kd, omega)
-    eeso_r = disturbance_response("eeso", *args)
-    eso_r = disturbance_response("eso", *args)
+
+    def channel(ctrl: str, name: str) -> Any:
+        g = transfer(
+            error_system(ctrl, b1, b2, b3, sc.controller.kp, sc.controller.kd), name, omega
+        )
+        return g[:, 0, 0] * (1j * omega if name == "h" else 1.0)  # e / D = s G_h(s)
+
+    d_e = channel("eeso", "h")
     curves = {
-        "EESO, D -> e (= ESO, ESO-ff)": (omega, eeso_r["D"], "eeso"),
-        "EESO, r'' -> e": (omega, eeso_r["r_ddot"], "eeso"),
-        "ESO, r'' -> e (no feed-forward)": (omega, eso_r["r_ddot"], "eso"),
+        "EESO, D -> e (= ESO, ESO-ff)": (omega, d_e, "eeso"),
+        "EESO, r'' -> e (same magnitude, opposite sign)": (omega, -d_e, "eeso"),
+        "ESO, r'' -> e (no feed-forward)": (omega, channel("eso", "r_ddot"), "eso"),
     }
-    fig = bode_magnitude(curves, title="disturbance -> tracking error (ESO-ff cancels r'')")
+    fig = bode(curves, title="disturbance -> tracking error (ESO-ff cancels r'')")
     write_atomic(path, lambda p: save(fig, p))
 
 

@@ -3,26 +3,38 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from typing import Any
 
 import click
 import numpy as np
 
 from eeso.analysis.maps import (
-    DEFAULT_TOLERANCE,
     DEFAULT_X,
     DEFAULT_Y,
+    SAMPLE_BUDGET,
     Axis,
     map_summary,
     stability_map,
 )
-from eeso.cli.common import fail, scenario_from_cli, scenario_options, write_atomic
+from eeso.cli.common import (
+    backend_option,
+    converged,
+    convergence_tolerance,
+    fail,
+    force_option,
+    outcome_codes,
+    progress_option,
+    scenario_from_cli,
+    scenario_options,
+)
+from eeso.cli.outputs import OutFolder
+from eeso.cli.progress import Progress
+from eeso.cli.provenance import provenance, scenario_toml
 from eeso.controllers import CONTROLLERS
 from eeso.metrics import METRIC_NAMES
 from eeso.scenario import Scenario, ScenarioError
 
-NUMERIC_METRICS = [m for m in METRIC_NAMES if m != "diverged"]
+NUMERIC_METRICS = [m for m in METRIC_NAMES if m not in ("diverged", "converged")]
 
 
 def _current(sc: Scenario, key: str) -> float | None:
@@ -44,6 +56,7 @@ def _grid_on_dask(
     controller: str | None,
     scheduler: str | None,
     workers: int | None,
+    backend: str = "auto",
 ) -> Any:
     try:
         from eeso.sweep import grid_on_dask  # type: ignore[attr-defined]
@@ -62,6 +75,7 @@ def _grid_on_dask(
             controller=controller or sc.controller.type,
             scheduler=scheduler,
             workers=workers,
+            backend=backend,
         )
     except (OSError, TimeoutError) as err:
         fail(f"--scheduler {scheduler}: cannot run the grid on Dask: {err}")
@@ -101,17 +115,18 @@ def _grid_on_dask(
 @click.option(
     "--tolerance",
     type=click.FloatRange(min=0.0, min_open=True),
-    default=DEFAULT_TOLERANCE,
-    show_default=True,
-    help="Cells whose steady max error exceeds this [m] count as not converged (light red).",
+    default=None,
+    help="Cells whose steady max error exceeds this [m] count as not converged (light red). "
+    "[default: simulation.convergence_tolerance of the scenario, 0.5 m]",
 )
 @click.option(
     "--out",
     type=click.Path(file_okay=False),
     default="map",
     show_default=True,
-    help="Write map.png and map.csv here.",
+    help="Write map.png, map.csv, map.json (summary, provenance) and scenario.toml here.",
 )
+@force_option
 @click.option(
     "--scheduler",
     default=None,
@@ -127,6 +142,8 @@ def _grid_on_dask(
 @click.option(
     "--json", "as_json", is_flag=True, help="Print the summary (cells, diverged, boundary) as JSON."
 )
+@backend_option()
+@progress_option
 def map_command(
     scenario: str | None,
     sets: tuple[str, ...],
@@ -134,37 +151,50 @@ def map_command(
     y_text: str,
     controller: str | None,
     metric: str,
-    tolerance: float,
+    tolerance: float | None,
     out: str,
+    force: bool,
     scheduler: str | None,
     workers: int | None,
     as_json: bool,
+    backend: str,
+    no_progress: bool,
 ) -> None:
     """Stability map of SCENARIO over two scenario keys (default: the paper scenario).
 
-    Simulates the whole grid in one batched simulation (or on Dask with --scheduler or
-    --workers) and writes OUT/map.csv (one row per cell: the two keys, controller and
-    every metric) and OUT/map.png (heat map of --metric, log colour scale, diverged
-    cells in dark red, cells above --tolerance in light red). The default shows where the paper's gains stop converging as
-    robot.l shrinks. Exit status 0 on success, 2 on bad input (nothing written).
+    Simulates the grid in batched simulations (or on Dask with --scheduler or --workers)
+    and writes OUT/map.csv (one row per cell: the two keys, controller, every metric and
+    converged), OUT/map.png (the three classes: converged cells coloured by --metric on a
+    log scale, not-converged cells light red, diverged cells dark red), OUT/map.json (the
+    summary and a provenance block) and OUT/scenario.toml. The default shows where the
+    paper's gains stop converging as robot.l shrinks. Exit status 0 on success, 2 on bad
+    input (nothing written), 130/143 when interrupted (nothing written).
     """
     sc = scenario_from_cli(scenario, sets)
-    try:
-        x, y = Axis.parse(x_text), Axis.parse(y_text)
-    except ValueError as err:
-        fail(str(err))
+    axes = []
+    for opt, text in (("--x", x_text), ("--y", y_text)):
+        try:
+            axes.append(Axis.parse(text))
+        except ValueError as err:
+            fail(f"{opt}: {str(err).removeprefix('axis ')}")
+    x, y = axes
     if x.key == y.key:
         fail(f"--x and --y must be different keys; both are {x.key!r}")
-    folder = Path(out)
-    if folder.exists() and not folder.is_dir():
-        fail(f"--out: {out} exists and is not a directory")
+    if scheduler is not None and workers is not None:
+        fail("--workers sizes a local Dask cluster; it cannot be combined with --scheduler")
+    tol = tolerance if tolerance is not None else convergence_tolerance(sc)
+    folder = OutFolder(out, force=force)
+    folder.check(["map.png", "map.csv", "map.json", "scenario.toml"])
+    n = x.values.size * y.values.size
     try:
-        if scheduler is not None or workers is not None:
-            df = _grid_on_dask(sc, x, y, controller, scheduler, workers)
-        else:
-            df = stability_map(sc, x, y, controller=controller)
+        with Progress("eeso map", n, unit="cells", enabled=not no_progress) as bar:
+            if scheduler is not None or workers is not None:
+                df = _grid_on_dask(sc, x, y, controller, scheduler, workers, backend)
+            else:
+                df = _grid(sc, x, y, controller, backend, bar)
     except (ScenarioError, ValueError) as err:
-        fail(str(err))
+        fail(f"--x {x.key} / --y {y.key}: {err}" if "map over" not in str(err) else str(err))
+    df["converged"] = converged(df, tol)
     name = str(df["controller"].iloc[0]) if len(df) else (controller or sc.controller.type)
 
     from eeso.plotting.maps import heat_map, save
@@ -178,29 +208,37 @@ def map_command(
         metric=metric,
         title=f"{name}: {metric}",
         marker=marker,
-        tolerance=tolerance,
+        tolerance=tol,
+        classes=outcome_codes(df, tol),
     )
-    write_atomic(folder / "map.csv", lambda p: df.to_csv(p, index=False, float_format="%.10g"))
-    write_atomic(folder / "map.png", lambda p: save(fig, p))
-    summary = map_summary(df, x.key, y.key, tolerance)
+    summary = map_summary(df, x.key, y.key, tol)
+    counts = _counts(df, tol)
+    doc = {
+        "controller": name,
+        "x": x.key,
+        "y": y.key,
+        **{k: v for k, v in summary.items() if k != "boundary"},
+        **counts,
+        "tolerance": tol,
+        "boundary": [[k, v] for k, v in summary["boundary"].items()],
+    }
+    text = json.dumps(doc, indent=2)
+    prov = provenance(
+        backend, sc, x=x_text, y=y_text, metric=metric, tolerance=tol, controller=name
+    )
+    with folder.staging() as stage:
+        df.to_csv(stage / "map.csv", index=False, float_format="%.10g")
+        save(fig, stage / "map.png")
+        (stage / "map.json").write_text(json.dumps({**doc, "provenance": prov}, indent=2) + "\n")
+        (stage / "scenario.toml").write_text(scenario_toml(sc, prov["command"]))
     if as_json:
-        click.echo(
-            json.dumps(
-                {
-                    "controller": name,
-                    "x": x.key,
-                    "y": y.key,
-                    **{k: v for k, v in summary.items() if k != "boundary"},
-                    "boundary": [[k, v] for k, v in summary["boundary"].items()],
-                },
-                indent=2,
-            )
-        )
+        click.echo(text)
         return
     click.echo(
-        f"{name}: {summary['cells']} cells over {x.key} x {y.key}, {summary['diverged']} diverged, "
-        f"{summary['not_converged']} not converged (steady max error > {tolerance:g} m); "
-        f"wrote {folder / 'map.png'} and {folder / 'map.csv'}"
+        f"{name}: {summary['cells']} cells over {x.key} x {y.key}: {counts['converged']} converged, "
+        f"{counts['not_converged']} not converged (steady max error > {tol:g} m), "
+        f"{counts['diverged']} diverged; wrote {folder.path / 'map.png'} and "
+        f"{folder.path / 'map.csv'}"
     )
     shown = list(summary["boundary"].items())
     step = max(1, len(shown) // 8)
@@ -209,6 +247,31 @@ def map_command(
         click.echo(f"  {y.key} = {yv:.4g}: {edge}")
     if not np.isfinite(df[metric].to_numpy(dtype=float)).any():
         click.echo(f"  (no finite {metric} anywhere on the grid)")
+
+
+def _counts(df: Any, tol: float) -> dict[str, int]:
+    codes = outcome_codes(df, tol)
+    return {
+        "diverged": int((codes == 0).sum()),
+        "not_converged": int((codes == 1).sum()),
+        "converged": int((codes == 2).sum()),
+    }
+
+
+def _grid(
+    sc: Scenario, x: Axis, y: Axis, controller: str | None, backend: str, bar: Progress
+) -> Any:
+    """:func:`stability_map` a few rows of ``y`` at a time, so the progress moves."""
+    import pandas as pd
+
+    per_call = max(1, SAMPLE_BUDGET // (sc.simulation.n_steps + 1))
+    rows = max(1, min(per_call // x.values.size, -(-y.values.size // 8)))
+    parts = []
+    for start in range(0, y.values.size, rows):
+        part = Axis(y.key, y.values[start : start + rows])
+        parts.append(stability_map(sc, x, part, controller=controller, backend=backend))
+        bar.update(x.values.size * min(y.values.size, start + rows), label=f"{y.key} rows done")
+    return pd.concat(parts, ignore_index=True)
 
 
 __all__ = ["map_command"]

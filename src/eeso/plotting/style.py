@@ -11,6 +11,77 @@ CONTROLLER_COLORS: dict[str, str] = {
     "ideal": "#666666",
 }
 REFERENCE_COLOR = "#000000"
+#: the three outcome classes of a run, drawn alike in ``eeso map`` and the sweep heat map
+#: (converged cells show their metric on the viridis scale instead of a flat colour)
+DIVERGED_COLOR = "#b2182b"
+UNCONVERGED_COLOR = "#f4a582"
+#: one colour per initial condition (or other run index): Okabe-Ito, colour-blind safe
+RUN_COLORS = ("#0072b2", "#e69f00", "#009e73", "#cc79a7", "#56b4e9", "#d55e00", "#f0e442")
+
+#: units of the scenario keys that maps and sweeps put on axes
+KEY_UNITS: dict[str, str] = {
+    "robot.m": "kg",
+    "robot.j": "kg m^2",
+    "robot.r": "m",
+    "robot.R": "m",
+    "robot.l": "m",
+    "initial.x": "m",
+    "initial.y": "m",
+    "initial.phi": "rad",
+    "initial.v": "m/s",
+    "initial.w": "rad/s",
+    "observer.bandwidth": "rad/s",
+    "controller.sample_period": "s",
+    "simulation.dt": "s",
+    "actuator.torque_limit": "N m",
+    "actuator.torque_rate_limit": "N m/s",
+    "actuator.wheel_speed_limit": "rad/s",
+    "sensor.delay_samples": "samples",
+    "plant.friction": "-",
+    "plant.wheel_mass": "kg",
+    "reference.radius": "m",
+    "reference.omega": "rad/s",
+}
+#: units of the SPEC §6 metrics
+METRIC_UNITS: dict[str, str] = {
+    "rms_error": "m",
+    "max_error": "m",
+    "final_error": "m",
+    "iae": "m s",
+    "ise": "m^2 s",
+    "itae": "m s^2",
+    "settling_time": "s",
+    "max_torque": "N m",
+    "control_energy": "N^2 m^2 s",
+    "orientation_rms_error": "rad",
+    "disturbance_estimate_rms_error": "m/s^2",
+    "diverged_at": "s",
+}
+
+
+def key_label(key: str) -> str:
+    """Axis label of a scenario key with its unit: ``"robot.l [m]"``.
+
+    Examples
+    --------
+    >>> key_label("observer.bandwidth")
+    'observer.bandwidth [rad/s]'
+    >>> key_label("disturbance.v.0.amplitude")
+    'disturbance.v.0.amplitude'
+    """
+    if key in KEY_UNITS:
+        return f"{key} [{KEY_UNITS[key]}]"
+    if key.startswith("disturbance.") and key.endswith((".omega", ".phase")):
+        return f"{key} [{'rad/s' if key.endswith('omega') else 'rad'}]"
+    if key.startswith("controller.k"):
+        return f"{key} [1/s^{2 if key.endswith('kp') else 1}]"
+    return key
+
+
+def metric_label(metric: str) -> str:
+    """Label of a metric with its unit: ``"rms_error [m]"``."""
+    unit = METRIC_UNITS.get(metric)
+    return f"{metric} [{unit}]" if unit else metric
 
 
 def controller_color(name: str) -> str:
