@@ -28,8 +28,9 @@ TABLE_METRICS = ("rms_error", "max_error", "settling_time", "max_torque", "contr
     "--scheduler",
     metavar="ADDRESS",
     default=None,
+    callback=lambda ctx, param, value: _scheduler(value),
     help="Run on the Dask scheduler at ADDRESS (tcp://host:port); default: an embedded "
-    "LocalCluster.",
+    "LocalCluster (its scratch space in a private temp folder, removed at exit).",
 )
 @click.option(
     "--workers",
@@ -65,8 +66,11 @@ def sweep(
     OUT/figures/heatmap_rms_error.png. Rerun the same command to resume after a crash:
     finished chunks are kept, the rest is run. A changed sweep file is refused.
 
-    Exit status 0 on success (diverged runs are results), 2 on a bad sweep file or option
-    (nothing written), 1 when a chunk failed on the cluster, 130 when interrupted.
+    Exit status 0 on success (diverged runs are results), 2 on a bad sweep file or option,
+    or a resume with another --backend (nothing written), 1 when a chunk failed on the
+    cluster or the output could not be written (disk full), 130 when interrupted. On
+    resume each chunk file is checked against its sha256; one that fails (changed,
+    copied in, duplicate) is set aside, not deleted, and its runs are computed again.
     """
     from eeso.sweep import SweepError, SweepStore, load_sweep, run_sweep
 
@@ -74,7 +78,7 @@ def sweep(
         fail("--workers sizes the embedded cluster; it cannot be combined with --scheduler")
     try:
         sw = load_sweep(sweep_file)
-        SweepStore(out).check(sw)
+        SweepStore(out).check(sw, backend)
     except ScenarioError as err:
         fail(str(err))
 
@@ -100,12 +104,34 @@ def sweep(
             "interrupted: finished chunks are kept; rerun the same command to resume", err=True
         )
         sys.exit(EXIT_INTERRUPTED)
+    for message in report.set_aside:
+        click.echo(f"warning: {message}", err=True)
     click.echo(
         f"{report.n_runs} runs: {report.done_before} kept from earlier sessions, "
         f"{report.computed} computed in {report.chunks} chunks in {report.seconds:.1f} s",
         err=True,
     )
-    _finish(sw, Path(out), figures=not no_figures)
+    try:
+        _finish(sw, Path(out), figures=not no_figures)
+    except OSError as err:
+        click.echo(
+            f"error: cannot write the summary ({err.filename or out}): {err.strerror or err}; "
+            "the results are complete: free space and rerun to write it",
+            err=True,
+        )
+        sys.exit(EXIT_FAILED)
+
+
+def _scheduler(value: str | None) -> str | None:
+    """``--scheduler`` checked before any work: a typo fails at once, exit 2."""
+    from eeso.sweep.runner import check_scheduler_address
+
+    if value is None:
+        return None
+    try:
+        return check_scheduler_address(value)
+    except ValueError as err:
+        raise click.BadParameter(str(err).removeprefix("scheduler: ")) from None
 
 
 class _ProgressBar:

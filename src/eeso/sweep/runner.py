@@ -5,13 +5,18 @@ Each task is one chunk (:class:`~eeso.sweep.plan.Chunk`) run through a single
 client keeps at most ``2 x`` (worker threads) chunks in flight, takes results as they
 complete, and writes each one (atomically) before submitting more, so memory stays flat,
 the progress bar moves chunk by chunk, and a crash loses at most the chunks in flight.
+
+An embedded cluster keeps its scratch space (``dask-scratch-space``: spill files, locks)
+in a private temporary folder removed when the sweep ends, never in the shared temp folder.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import tempfile
 import time
+import urllib.parse
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -33,6 +38,7 @@ if TYPE_CHECKING:
 
 Progress = Callable[[int, int], None]
 CONNECT_TIMEOUT_S = 20.0
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
 
 
 class SweepError(RuntimeError):
@@ -51,6 +57,48 @@ class SweepReport:
     chunk_size: int
     seconds: float
     resumed: bool
+    set_aside: tuple[str, ...] = ()
+    """Chunk files that failed their checks on resume: what, why and where they were put."""
+
+
+def check_scheduler_address(address: str) -> str:
+    """A Dask scheduler address (``tcp://host:port``; ``host:port`` means tcp), or ValueError.
+
+    Checked before any connection is tried, so a typo fails at once instead of after the
+    connection timeout.
+
+    Examples
+    --------
+    >>> check_scheduler_address("localhost:8786")
+    'tcp://localhost:8786'
+    >>> check_scheduler_address("not a url")
+    Traceback (most recent call last):
+    ...
+    ValueError: scheduler: 'not a url' is not a Dask scheduler address; expected SCHEME://HOST:PORT with SCHEME one of tcp, tls, ws, wss, ucx, inproc (such as tcp://127.0.0.1:8786)
+    """
+    text = address.strip() if isinstance(address, str) else ""
+    full = text if "://" in text else f"tcp://{text}"
+    parts = urllib.parse.urlsplit(full)
+    try:
+        port = parts.port
+    except ValueError:
+        port = -1
+    ok = (
+        bool(text)
+        and not any(c.isspace() for c in text)
+        and parts.scheme in SCHEDULER_SCHEMES
+        and (parts.scheme == "inproc" or bool(parts.hostname))
+        and port != -1
+        and not parts.query
+        and parts.path in ("", "/")
+    )
+    if not ok:
+        raise ValueError(
+            f"scheduler: {address!r} is not a Dask scheduler address; expected "
+            f"SCHEME://HOST:PORT with SCHEME one of {', '.join(SCHEDULER_SCHEMES)} "
+            "(such as tcp://127.0.0.1:8786)"
+        )
+    return full
 
 
 def simulate_chunk(
@@ -87,6 +135,7 @@ def connect(
         yield scheduler
         return
     if scheduler is not None:
+        scheduler = check_scheduler_address(scheduler)
         if workers is not None:
             raise ValueError(
                 "--workers sizes the embedded cluster; with --scheduler the cluster has "
@@ -105,14 +154,19 @@ def connect(
         finally:
             client.close()
         return
+    import dask
+
     n = workers or os.cpu_count() or 1
     with (
+        tempfile.TemporaryDirectory(prefix="eeso-dask-", ignore_cleanup_errors=True) as scratch,
+        dask.config.set({"temporary-directory": scratch}),
         LocalCluster(
             n_workers=n,
             threads_per_worker=1,
             processes=processes,
             dashboard_address=":0",  # a free port: the scheduler serves HTTP even so
             silence_logs=logging.ERROR,
+            local_directory=scratch,
         ) as cluster,
         Client(cluster, set_as_default=False) as client,
     ):
@@ -216,14 +270,32 @@ def run_sweep(
     """
     if chunk_size is not None and chunk_size < 1:
         raise ValueError(f"--chunk-size must be >= 1; got {chunk_size}")
+    if isinstance(scheduler, str):
+        scheduler = check_scheduler_address(scheduler)  # before anything is written
     t0 = time.perf_counter()
     store = SweepStore(out)
-    store.check(sweep)
+    store.check(sweep, backend)
     schema = arrow_schema(sweep)
-    with store.lock():
-        return _run_locked(
-            sweep, store, schema, t0, scheduler, workers, chunk_size, backend, processes, progress
-        )
+    try:
+        with store.lock():
+            return _run_locked(
+                sweep,
+                store,
+                schema,
+                t0,
+                scheduler,
+                workers,
+                chunk_size,
+                backend,
+                processes,
+                progress,
+            )
+    except OSError as err:  # disk full, read-only or vanished folder: say so, keep what is done
+        where = err.filename or store.out
+        raise SweepError(
+            f"cannot write the sweep's output ({where}): {err.strerror or err}; the chunks "
+            "finished before are kept, free space (or fix the folder) and rerun to resume"
+        ) from err
 
 
 def _run_locked(
@@ -238,9 +310,11 @@ def _run_locked(
     processes: bool,
     progress: Progress | None,
 ) -> SweepReport:
-    resumed = store.open(sweep)
+    resumed = store.open(sweep, backend)
     all_ids = np.arange(sweep.n_runs, dtype=np.int64)
-    done = np.intersect1d(store.done_run_ids(), all_ids)
+    done = np.intersect1d(store.done_run_ids(sweep.n_runs), all_ids)
+    for message in store.set_aside:
+        store.log("set_aside", message=message)
     todo = np.setdiff1d(all_ids, done)
     n_done = int(done.size)
     if progress:
@@ -281,6 +355,7 @@ def _run_locked(
         chunk_size=size,
         seconds=seconds,
         resumed=resumed,
+        set_aside=tuple(store.set_aside),
     )
 
 
@@ -353,6 +428,7 @@ def grid_on_dask(
 __all__ = [
     "SweepError",
     "SweepReport",
+    "check_scheduler_address",
     "connect",
     "execute",
     "grid_on_dask",

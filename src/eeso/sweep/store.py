@@ -2,20 +2,27 @@
 
 Layout of ``OUT``::
 
-    manifest.json          sweep digest, run count, columns; written before any chunk
+    manifest.json          sweep digest, run count, columns, backend; written before any chunk
     sweep.toml             a copy of the sweep file of the first run
+    digests.jsonl          one line per chunk file: its name, sha256, rows and run ids
     results/part-*.parquet one file per finished chunk (a Parquet dataset: read the folder)
     log.jsonl              one line per session start, chunk written and session end
 
 A chunk file appears by ``os.replace`` of a fully written, fsynced temporary file whose
 name starts with ``.`` (Parquet readers skip such names), so a reader or a resumed run
-sees a chunk whole or not at all. On resume the run ids already in ``results/`` are
-kept and never recomputed; a chunk that was in flight when the process died has no file
-and is simply run again. An ``OUT`` made by a different sweep (another digest) is refused.
+sees a chunk whole or not at all; its sha256 is recorded (and fsynced) in
+``digests.jsonl`` before the rename. On resume every chunk file is checked against its
+digest: one whose bytes changed, one with no digest (a copied or foreign file), and one
+that repeats run ids of another are *set aside* (renamed ``.part-....parquet.<why>``,
+never deleted) and their runs computed again; the runs of the good files are kept and
+never recomputed. A chunk that was in flight when the process died has no file and is
+simply run again. An ``OUT`` made by a different sweep (another digest) or with another
+backend is refused.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
@@ -38,7 +45,8 @@ from eeso.sweep.spec import Sweep
 MANIFEST = "manifest.json"
 RESULTS = "results"
 LOG = "log.jsonl"
-STORE_FORMAT = 1
+DIGESTS = "digests.jsonl"
+STORE_FORMAT = 2  # 2: digests.jsonl and the backend in the manifest
 META_COLUMNS = ("controller", "seed", "sample")
 
 
@@ -83,12 +91,14 @@ class SweepStore:
         self.out = Path(out)
         self.results = self.out / RESULTS
         self.session = 0
+        self.set_aside: list[str] = []
 
     # -- opening -----------------------------------------------------------------------
-    def check(self, sweep: Sweep) -> bool:
-        """Refuse an ``OUT`` that belongs to another sweep; True if it is a resume.
+    def check(self, sweep: Sweep, backend: str | None = None) -> bool:
+        """Refuse an ``OUT`` that belongs to another sweep or backend; True if it is a resume.
 
         Writes nothing; raises :class:`~eeso.scenario.ScenarioError` on a mismatch.
+        ``backend`` (when given) must be the one recorded in the manifest.
         """
         if self.out.exists() and not self.out.is_dir():
             raise ScenarioError(f"--out: {self.out} exists and is not a directory")
@@ -111,11 +121,18 @@ class SweepStore:
                 f"base scenario changed since the first run from {first}); refusing to mix "
                 "them: give a new --out, or restore the original sweep file"
             )
+        first_backend = info.get("backend")
+        if backend is not None and first_backend is not None and backend != first_backend:
+            raise ScenarioError(
+                f"--backend: {self.out} was started with backend {first_backend!r}; "
+                f"resume it with --backend {first_backend} (results of two engines are not "
+                "mixed in one sweep), or give a new --out"
+            )
         return True
 
-    def open(self, sweep: Sweep) -> bool:
+    def open(self, sweep: Sweep, backend: str | None = None) -> bool:
         """:meth:`check`, then create the folder and manifest if new; True if resuming."""
-        resuming = self.check(sweep)
+        resuming = self.check(sweep, backend)
         if not resuming:  # the manifest comes first: a folder holding anything else has one
             manifest = {
                 "format": STORE_FORMAT,
@@ -123,6 +140,8 @@ class SweepStore:
                 "sweep_file": str(sweep.source) if sweep.source else None,
                 "n_runs": sweep.n_runs,
                 "columns": arrow_schema(sweep).names,
+                "backend": backend,
+                "digests": DIGESTS,
                 "sweep": sweep.spec,
                 "eeso_version": _version(),
             }
@@ -164,17 +183,82 @@ class SweepStore:
     def chunk_files(self) -> list[Path]:
         return sorted(self.results.glob("part-*.parquet")) if self.results.exists() else []
 
-    def done_run_ids(self) -> NDArray[np.int64]:
-        """Run ids of every finished chunk; an unreadable chunk file is set aside and rerun."""
-        ids = []
+    def done_run_ids(self, n_runs: int | None = None) -> NDArray[np.int64]:
+        """Run ids of every chunk file that passes its checks; the others are set aside.
+
+        See :meth:`verify`; the files set aside, with the reason, are in :attr:`set_aside`.
+        """
+        ids, problems = self.verify(n_runs)
+        for path, why in problems:
+            target = _free_name(path.with_name(f".{path.name}.{why.split(':')[0]}"))
+            path.rename(target)
+            self.set_aside.append(f"{path.name}: {why}; set aside as {target.name}, rerun")
+        return ids
+
+    def verify(self, n_runs: int | None = None) -> tuple[NDArray[np.int64], list[tuple[Path, str]]]:
+        """Check every chunk file; returns the run ids of the good ones and ``(file, why)``
+        for the others, changing nothing.
+
+        A file fails when it has no recorded digest (``foreign``: copied in, or written by
+        another folder), when its sha256 differs from the recorded one (``corrupt``), when
+        it cannot be read (``unreadable``), or when its run ids repeat another file's, its
+        own, or fall outside ``0..n_runs-1`` (``duplicate``). A folder of the first format
+        (no ``digests.jsonl``) is checked for duplicates only.
+        """
+        ledger = self._ledger()
+        legacy = ledger is None
+        taken = np.zeros(n_runs or 0, dtype=bool)  # run ids held by the good files so far
+        good: list[NDArray[np.int64]] = []
+        problems: list[tuple[Path, str]] = []
         for path in self.chunk_files():
+            entry = None if legacy else (ledger or {}).get(path.name)
+            if not legacy and entry is None:
+                problems.append((path, "foreign: no digest recorded for it in " + DIGESTS))
+                continue
+            if entry is not None and _sha256(path) != entry.get("sha256"):
+                problems.append((path, "corrupt: its content does not match its sha256"))
+                continue
             try:
-                ids.append(pq.read_table(path, columns=["run_id"])["run_id"].to_numpy())
+                ids = pq.read_table(path, columns=["run_id"])["run_id"].to_numpy()
             except (OSError, pa.ArrowException):
-                path.rename(path.with_name(f".{path.name}.unreadable"))
-        if not ids:
-            return np.zeros(0, dtype=np.int64)
-        return np.concatenate(ids).astype(np.int64)
+                problems.append((path, "unreadable: not a Parquet file of this sweep"))
+                continue
+            ids = ids.astype(np.int64)
+            rows = entry.get("rows", ids.size) if entry is not None else ids.size
+            outside = ids.size and (ids.min() < 0 or (n_runs is not None and ids.max() >= n_runs))
+            if outside or rows != ids.size:
+                problems.append((path, "foreign: its run ids or row count are not this sweep's"))
+                continue
+            if ids.size and ids.max() >= taken.size:
+                taken = np.concatenate([taken, np.zeros(int(ids.max()) + 1 - taken.size, bool)])
+            if np.unique(ids).size != ids.size or taken[ids].any():
+                problems.append((path, "duplicate: it repeats run ids held by another file"))
+                continue
+            taken[ids] = True
+            good.append(ids)
+        if not good:
+            return np.zeros(0, dtype=np.int64), problems
+        return np.concatenate(good), problems
+
+    def _ledger(self) -> dict[str, dict[str, Any]] | None:
+        """File name -> its last digest line; None for a first-format folder without one."""
+        path = self.out / DIGESTS
+        if not path.exists():
+            manifest = self.out / MANIFEST
+            try:
+                fmt = json.loads(manifest.read_text()).get("format", 1)
+            except (OSError, json.JSONDecodeError):
+                fmt = STORE_FORMAT
+            return None if fmt < 2 else {}
+        out: dict[str, dict[str, Any]] = {}
+        for text in path.read_text().splitlines():
+            try:
+                entry = json.loads(text)
+            except json.JSONDecodeError:
+                continue  # a line cut by a crash: its file (if any) fails as foreign
+            if isinstance(entry, dict) and "file" in entry:
+                out[str(entry["file"])] = entry
+        return out
 
     def write_chunk(self, table: pa.Table) -> Path:
         """Write one chunk atomically as ``results/part-<first>-<last>.parquet``."""
@@ -184,6 +268,17 @@ class SweepStore:
         try:
             pq.write_table(table, tmp)
             with tmp.open("rb") as f:
+                os.fsync(f.fileno())
+            entry = {
+                "file": path.name,
+                "sha256": _sha256(tmp),
+                "rows": table.num_rows,
+                "first_run_id": int(ids[0]),
+                "last_run_id": int(ids[-1]),
+            }
+            with (self.out / DIGESTS).open("a") as f:  # recorded before the file appears
+                f.write(json.dumps(entry) + "\n")
+                f.flush()
                 os.fsync(f.fileno())
             os.replace(tmp, path)
         except BaseException:
@@ -220,7 +315,15 @@ def load_results(out: str | Path) -> pd.DataFrame:
     --------
     >>> load_results("runs/sweep").groupby("controller")["rms_error"].median()  # doctest: +SKIP
     """
-    files = SweepStore(out).chunk_files()
+    store = SweepStore(out)
+    _, problems = store.verify()
+    if problems:
+        listed = "; ".join(f"{p.name}: {why}" for p, why in problems)
+        raise ValueError(
+            f"{store.results} holds chunk files that fail their checks ({listed}); rerun the "
+            "sweep on this folder to set them aside and compute their runs again"
+        )
+    files = store.chunk_files()
     if not files:
         return pd.DataFrame()
     table = pa.concat_tables([pq.read_table(p) for p in files])
@@ -240,6 +343,23 @@ def _write_bytes(path: Path, data: bytes) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _free_name(path: Path) -> Path:
+    """``path``, or ``path-2``, ``path-3``, ... : the first name not taken."""
+    candidate, k = path, 1
+    while candidate.exists():
+        k += 1
+        candidate = path.with_name(f"{path.name}-{k}")
+    return candidate
 
 
 def _fsync_dir(path: Path) -> None:
