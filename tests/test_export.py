@@ -1,0 +1,271 @@
+"""C export (issue 17): generated C99 controller, its interface, and lockstep with Python.
+
+Independent references: the first torques and the first observer update are recomputed
+here from the SPEC formulas (``Pi`` of SPEC §1 solved with numpy, the observer matrices
+of SPEC §2 built from ``beta``), not from eeso's kernels. The lockstep tests (C against
+``eeso.Controller``) are consistency checks: both come from the same kernels.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shlex
+import shutil
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import eeso
+from eeso.cli import cli
+from eeso.export import (
+    DOUBLE_TOLERANCE,
+    ERROR_CODES,
+    CController,
+    compile_code,
+    generate_c,
+    lockstep,
+    undefined_symbols,
+)
+
+CC = shlex.split(os.environ.get("CC", "cc"))[0]
+needs_cc = pytest.mark.skipif(
+    shutil.which(CC) is None or shutil.which("nm") is None,
+    reason=f"no C compiler ({CC!r}) or nm on PATH: the generated C cannot be compiled",
+)
+CODES = {name: value for name, value, _ in ERROR_CODES}
+SHORT = {"simulation.duration": 6.0, "simulation.steady_state_from": 3.0}
+
+# the scenarios of the issue's "Done when": paper, lemniscate, 5 ms with a torque limit
+# that binds, a nominal model that differs from the robot
+SCENARIOS = {
+    "paper": {},
+    "lemniscate": {"reference.type": "lemniscate", "initial.x": 1.0, "initial.y": -1.0},
+    "5ms-torque-limit": {
+        "controller.sample_period": 0.005,
+        "actuator.torque_limit": 15.0,
+        "actuator.torque_rate_limit": 2000.0,
+    },
+    "mismatched-model": {
+        "controller.model.m": 12.0,
+        "controller.model.j": 0.4,
+        "controller.model.l": 0.8,
+        "observer.discretisation": "zoh",
+    },
+}
+
+
+def scenario(name: str, **extra: object) -> eeso.Scenario:
+    return eeso.load_scenario(overrides={**SHORT, **SCENARIOS[name], **extra})
+
+
+def pi_matrix_spec(phi: float, m: float, j: float, r: float, big_r: float, l: float) -> np.ndarray:
+    """``Pi(phi)`` as printed in SPEC §1."""
+    c, s = math.cos(phi), math.sin(phi)
+    return (1.0 / r) * np.array(
+        [
+            [c / m - l * big_r * s / j, c / m + l * big_r * s / j],
+            [s / m + l * big_r * c / j, s / m - l * big_r * c / j],
+        ]
+    )
+
+
+# -- generation (no compiler needed) --------------------------------------------------
+
+
+def test_constants_are_the_scenarios() -> None:
+    sc = scenario("mismatched-model", **{"controller.kp": 90.0, "controller.kd": 19.0})
+    src = generate_c(sc, "eso").source
+    assert "static const eeso_real KP = 90.0;" in src
+    assert "static const eeso_real KD = 19.0;" in src
+    assert "static const eeso_real NOM_M = 12.0;" in src
+    assert "static const eeso_real NOM_L = 0.8;" in src
+    assert "TORQUE_LIMIT" not in src  # no limit: sympy folded the limit code away
+
+
+def test_no_heap_io_or_mutable_globals() -> None:
+    for prec in ("double", "single"):
+        code = generate_c(scenario("5ms-torque-limit"), "eeso", precision=prec)
+        text = code.header + code.source
+        for banned in ("malloc", "free(", "printf", "stdio", "stdlib", "sincos(", "pow(", "fmin"):
+            assert banned not in text, banned
+        file_scope = [
+            ln for ln in code.source.splitlines() if ln.startswith(("static", "eeso_real", "int "))
+        ]
+        for ln in file_scope:
+            assert ln.startswith(("static const", "static int", "static eeso_real", "int eeso_")), (
+                ln
+            )
+    assert "#define EESO_SAMPLE_PERIOD 0.005" in generate_c(scenario("5ms-torque-limit")).header
+
+
+def test_bad_arguments_are_refused() -> None:
+    with pytest.raises(ValueError, match="precision must be one of"):
+        generate_c(scenario("paper"), precision="half")
+    with pytest.raises(ValueError, match="controller.type must be one of"):
+        generate_c(scenario("paper"), "ideal")
+
+
+# -- compiled --------------------------------------------------------------------------
+
+
+@needs_cc
+@pytest.mark.parametrize("precision", ["double", "single"])
+def test_object_needs_only_sin_cos_sqrt_fabs(tmp_path, precision: str) -> None:
+    sc = scenario("5ms-torque-limit")
+    allowed = (
+        {"sin", "cos", "sqrt", "fabs"}
+        if precision == "double"
+        else {"sinf", "cosf", "sqrtf", "fabsf"}
+    )
+    for ctrl in ("eeso", "eso", "eso-ff"):
+        obj = compile_code(generate_c(sc, ctrl, precision=precision), tmp_path / ctrl, shared=False)
+        need = undefined_symbols(obj)
+        assert need <= allowed, need - allowed
+        assert {"sin", "cos"} <= need or {"sinf", "cosf"} <= need
+
+
+@needs_cc
+def test_first_steps_match_the_spec_formulas() -> None:
+    """Torque = Pi^-1 U (SPEC §1, §3) and z+ = (I + Ts A) z + Ts B [U; y] (SPEC §2, Euler)."""
+    sc = scenario("mismatched-model", **{"observer.discretisation": "euler"})
+    c = CController.from_scenario(sc, "eeso")
+    nm, nj, nr, nR, nl = 12.0, 0.4, 0.05, 0.25, 0.8
+    kp, kd, ts, wo = 103.0, 20.0, 0.001, 30.0
+    b1, b2, b3 = 3 * wo, 3 * wo**2, wo**3
+    pose = np.array([3.0, 1.0, 0.3])
+    ref = np.array([5.0, 0.2, -0.4, 5.0, -5.0, 0.1])
+    c.reset(0.0, pose, ref)
+    p = pose[:2] + nl * np.array([math.cos(pose[2]), math.sin(pose[2])])
+    z = np.zeros(6)
+    z[0:2] = p - ref[:2]  # z1 from the first measurement, EESO: y = p - r
+    np.testing.assert_allclose(c.z, z, rtol=0, atol=1e-15)
+    for k, (dpose, dref) in enumerate([(0.0, 0.0), (0.01, 0.02)]):
+        pose_k, ref_k = pose + dpose, ref + dref
+        p = pose_k[:2] + nl * np.array([math.cos(pose_k[2]), math.sin(pose_k[2])])
+        u = -kp * (p - ref_k[:2]) - kd * z[2:4] - z[4:6]
+        pi = pi_matrix_spec(pose_k[2], nm, nj, nr, nR, nl)
+        tau = np.linalg.solve(pi, u)
+        got = c.step(k * ts, pose_k, ref_k)
+        np.testing.assert_allclose(got, tau, rtol=1e-12)
+        y = p - ref_k[:2]
+        z1, z2, z3 = z[0:2], z[2:4], z[4:6]
+        e = y - z1
+        z = np.concatenate([z1 + ts * (z2 + b1 * e), z2 + ts * (u + z3 + b2 * e), z3 + ts * b3 * e])
+        np.testing.assert_allclose(c.z, z, rtol=1e-12, atol=1e-12)
+
+
+@needs_cc
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_lockstep_double(name: str) -> None:
+    sc = scenario(name)
+    for ctrl in ("eeso", "eso") if name == "paper" else ("eeso",):
+        report = lockstep(sc, ctrl)
+        assert report.steps == int(round(6.0 / sc.sample_period)) + 1
+        assert report.max_rel_diff <= DOUBLE_TOLERANCE, report.lines()
+        assert report.passed
+    if name == "5ms-torque-limit":  # the limit really binds, so the limit code is exercised
+        assert report.max_torque == pytest.approx(15.0)
+
+
+@needs_cc
+def test_lockstep_single_is_close_not_exact() -> None:
+    report = lockstep(scenario("paper"), "eeso", precision="single", closed_loop=False)
+    assert report.tolerance is None and report.passed
+    assert 1e-9 < report.max_rel_diff < 1e-3  # float rounding shows, but stays small
+
+
+@needs_cc
+def test_error_codes_leave_state_unchanged() -> None:
+    sc = scenario("5ms-torque-limit")
+    c = CController.from_scenario(sc, "eeso")
+    pose, ref = [3.0, 1.0, 0.0], [5.0, 0.0, 0.0, 5.0, -5.0, 0.0]
+    rc, tau = c.raw_step(0.0, pose, ref)
+    assert rc == CODES["EESO_ERR_NOT_INITIALISED"] and tau == (0.0, 0.0)
+    with pytest.raises(ValueError, match="finite"):
+        c.reset(0.0, [math.nan, 1.0, 0.0], ref)
+    assert c.raw_step(0.0, pose, ref)[0] == CODES["EESO_ERR_NOT_INITIALISED"]
+
+    c.reset(0.0, pose, ref)
+    assert c.raw_step(0.0, pose, ref)[0] == CODES["EESO_OK"]
+    z, tau_prev = c.z, c.tau
+    ts = sc.sample_period
+    bad = [
+        (CODES["EESO_ERR_INPUT"], ts, [3.0, math.nan, 0.0], ref),
+        (CODES["EESO_ERR_INPUT"], ts, pose, [5.0, 0.0, math.inf, 5.0, -5.0, 0.0]),
+        (CODES["EESO_ERR_INPUT"], math.nan, pose, ref),
+        (CODES["EESO_ERR_TIMING"], 2 * ts, pose, ref),  # a missed sample
+        (CODES["EESO_ERR_TIMING"], 0.0, pose, ref),  # the same sample again
+        (CODES["EESO_ERR_TIMING"], ts * 1.2, pose, ref),  # beyond the 10 % tolerance
+        (CODES["EESO_ERR_NUMERIC"], ts, [1e307, 1.0, 0.0], ref),  # k_p e overflows
+    ]
+    for code, t, p, r in bad:
+        rc, tau = c.raw_step(t, p, r)
+        assert rc == code, (t, p, r)
+        assert tau == (0.0, 0.0)
+        np.testing.assert_array_equal(c.z, z)
+        assert c.tau == tau_prev
+    assert c.raw_step(ts * 1.05, pose, ref)[0] == CODES["EESO_OK"]  # within the tolerance
+    assert c.step(ts * 2.05, [1e307, 1.0, 0.0], ref) == (pytest.approx(math.nan, nan_ok=True),) * 2
+    assert c.last_code == CODES["EESO_ERR_NUMERIC"]
+    with pytest.raises(ValueError, match="EESO_ERR_TIMING"):
+        c.step(ts * 9, pose, ref)
+
+
+# -- CLI -------------------------------------------------------------------------------
+
+
+def test_cli_writes_both_files(tmp_path) -> None:
+    out = tmp_path / "c"
+    res = CliRunner().invoke(
+        cli, ["export", "c", "--controller", "eso", "--precision", "single", "--out", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in out.iterdir()) == ["eeso_controller.c", "eeso_controller.h"]
+    header = (out / "eeso_controller.h").read_text()
+    assert "typedef float eeso_real;" in header
+    assert '#define EESO_CONTROLLER_NAME "eso"' in header
+    assert "--controller eso --precision single" in header  # how to regenerate
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--set", "controller.type=ideal"], "controller.type must be one of"),
+        (["--set", "robot.l=0"], "robot.l"),
+        (["--precision", "half"], "--precision"),
+    ],
+)
+def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, args: list[str], message: str) -> None:
+    out = tmp_path / "c"
+    res = CliRunner().invoke(cli, ["export", "c", *args, "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert message in res.output
+    assert not out.exists()
+
+
+def test_cli_out_must_be_a_folder(tmp_path) -> None:
+    f = tmp_path / "file"
+    f.write_text("x")
+    res = CliRunner().invoke(cli, ["export", "c", "--out", str(f)])
+    assert res.exit_code == 2 and "--out" in res.output and "is a file" in res.output
+    assert f.read_text() == "x"
+
+
+@needs_cc
+def test_cli_verify_reports_and_passes(tmp_path) -> None:
+    out = tmp_path / "c"
+    sets = [w for k, v in SHORT.items() for w in ("--set", f"{k}={v}")]
+    res = CliRunner().invoke(cli, ["export", "c", *sets, "--verify", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "largest torque difference" in res.output and "PASS" in res.output
+    assert (out / "eeso_controller.c").exists()
+
+
+def test_cli_verify_without_compiler_exits_2(tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("CC", "no-such-compiler-eeso")
+    out = tmp_path / "c"
+    res = CliRunner().invoke(cli, ["export", "c", "--verify", "--out", str(out)])
+    assert res.exit_code == 2 and "no C compiler" in res.output
+    assert not out.exists()
