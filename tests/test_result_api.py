@@ -99,7 +99,8 @@ def test_plot_refuses_unknown_panels(short_run: eeso.Result, bad: object) -> Non
 
 def test_ideal_has_no_estimate_lines() -> None:
     res = eeso.simulate(eeso.load_scenario(overrides=SHORT), controller="ideal", backend="numpy")
-    assert res.plot("estimates").axes[0].get_lines() == []
+    ax = res.plot("estimates").axes[0]
+    assert ax.get_lines() == [] and [t.get_text() for t in ax.texts] == ["no observer"]
     assert to_hex(res.plot("errors").axes[0].get_lines()[0].get_color()) == controller_color(
         "ideal"
     )
@@ -193,3 +194,35 @@ def test_response_info_refuses_bad_options(
 ) -> None:
     with pytest.raises(ValueError, match=field):
         eeso.response_info(short_run, **kwargs)
+
+
+# --- eeso run --plot --------------------------------------------------------------------
+
+
+def test_run_plot_writes_the_standard_figures(tmp_path: pytest.TempPathFactory) -> None:
+    from click.testing import CliRunner
+    from PIL import Image
+
+    from eeso.cli import cli
+
+    out = tmp_path / "run"  # type: ignore[operator]
+    sets = ["--set", "simulation.duration=1.0", "--set", "simulation.steady_state_from=0.5"]
+    args = ["run", *sets, "--backend", "numpy", "--out", str(out), "--plot"]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    names = sorted(p.name for p in (out / "figures").iterdir())
+    assert names == sorted(["overview.png", *(f"{p}.png" for p in PANELS)])
+    with Image.open(out / "figures" / "overview.png") as im:
+        overview_height = im.size[1]
+    with Image.open(out / "figures" / "errors.png") as im:
+        assert im.format == "PNG" and im.size[1] < overview_height  # one panel against four
+
+
+def test_run_plot_needs_out(tmp_path: pytest.TempPathFactory) -> None:
+    from click.testing import CliRunner
+
+    from eeso.cli import cli
+
+    result = CliRunner().invoke(cli, ["run", "--plot", "--set", "simulation.duration=6.0"])
+    assert result.exit_code == 2
+    assert "--plot: needs --out" in result.output

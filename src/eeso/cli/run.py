@@ -28,6 +28,7 @@ from eeso.cli.provenance import provenance, scenario_toml
 from eeso.controllers import CONTROLLERS
 from eeso.plants import PLANTS
 from eeso.plants.mujoco import INTEGRATORS
+from eeso.plotting.result import PANELS
 from eeso.scenario import Scenario
 from eeso.sim import simulate
 
@@ -36,6 +37,8 @@ GRAVITY = 9.81
 #: default wheel-ground friction of the MuJoCo plant (eeso.plants.mujoco.MujocoOptions)
 MUJOCO_FRICTION = 1.5
 MUJOCO_LOG = "mujoco_log.txt"
+#: what --plot writes under --out (the panels of eeso.plotting.result.PANELS)
+FIGURES = ("figures/overview.png", *(f"figures/{p}.png" for p in PANELS))
 
 
 @contextmanager
@@ -91,6 +94,12 @@ def mujoco_hint(sc: Scenario, res: Any) -> str:
 @force_option
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
 @click.option(
+    "--plot",
+    is_flag=True,
+    help="With --out: also write the standard figures of eeso.Result.plot under OUT/figures/ "
+    "(overview.png with every panel, and tracking.png, errors.png, torques.png, estimates.png).",
+)
+@click.option(
     "--animate",
     "animate_to",
     type=click.Path(dir_okay=False),
@@ -133,6 +142,7 @@ def run(
     out: str | None,
     force: bool,
     as_json: bool,
+    plot: bool,
     animate_to: str | None,
     backend: str,
     no_progress: bool,
@@ -170,8 +180,10 @@ def run(
         },
     )
     folder = OutFolder(out, force=force) if out is not None else None
+    if plot and folder is None:
+        fail("--plot: needs --out DIR (the figures are written under DIR/figures/)")
     if folder is not None:
-        folder.check(["series.csv", "metrics.json", "scenario.toml"])
+        folder.check(["series.csv", "metrics.json", "scenario.toml", *(FIGURES if plot else ())])
     if animate_to is not None:
         if not animate_to.lower().endswith(".gif") or not Path(animate_to).name[:-4]:
             fail(f"--animate: the file name must end in .gif; got {animate_to!r}")
@@ -205,6 +217,8 @@ def run(
                 )
                 if warnings:
                     (stage / MUJOCO_LOG).write_text("\n".join(warnings) + "\n")
+                if plot:
+                    _write_figures(res, stage)
         if animate_to is not None:
             from eeso.plotting.animation import animate
 
@@ -220,6 +234,13 @@ def run(
         click.echo(mujoco_hint(sc, res), err=True)
     if res.diverged:
         sys.exit(EXIT_DIVERGED)
+
+
+def _write_figures(res: Any, stage: Path) -> None:
+    (stage / "figures").mkdir()
+    res.plot().savefig(stage / FIGURES[0])
+    for panel in PANELS:
+        res.plot(panel).savefig(stage / "figures" / f"{panel}.png")
 
 
 def _frame_count(sc: Scenario) -> int:

@@ -177,7 +177,10 @@ def plot_result(result: Result, panels: str | Sequence[str] | None = None) -> Fi
     if "estimates" in axes:
         _robust_ylim(axes["estimates"], [result.estimate_target])
     for ax in axes.values():
-        ax.legend(loc="upper right", fontsize=7, ncol=2)
+        if ax.get_lines():
+            ax.legend(loc="upper right", fontsize=7, ncol=2)
+        else:
+            ax.text(0.5, 0.5, "no observer", transform=ax.transAxes, ha="center", color="0.4")
     fig.suptitle(f"{result.controller}: {_headline(result)}", fontsize=10)
     return fig
 
@@ -228,7 +231,8 @@ def plot_batch(
         _robust_ylim(axes["estimates"], targets)
     if len(idx) <= 4:
         for ax in axes.values():
-            ax.legend(loc="upper right", fontsize=7, ncol=2)
+            if ax.get_lines():
+                ax.legend(loc="upper right", fontsize=7, ncol=2)
     fig.suptitle(f"{batch.controller}: {len(idx)} of {n} robots", fontsize=10)
     return fig
 
