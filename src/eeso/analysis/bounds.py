@@ -13,7 +13,9 @@ with decay rates ``gamma1 = l_min(P) (1 - a) / l_max(M)`` and
 Notes on the paper's algebra, kept as printed here: eq. (39) divides by
 ``l_min(N) b`` where (41) divides by ``l_min(Q) b``; and from (38) the threshold should
 carry a factor 2 (``2 |N B_u| |e_o| / (l_min(Q) b)``). Either is immaterial next to the
-bound's looseness (about eight orders of magnitude on the paper scenario).
+bound's looseness: on the paper scenario (a = b = 0.5, P = Q = I) bound (47) is about ten
+orders of magnitude above the simulated steady max error (measured with ``eeso analyze``:
+10^10.7 for the EESO and ESO-ff, 10^10.0 for the ESO).
 
 ``h_bar`` (Assumption 2) is taken as ``sup_t |h(t)|_2`` of the derivative of what the
 observer estimates (``D - r''`` for the EESO, ``D`` for the ESO). A Euclidean bound

@@ -1,8 +1,15 @@
-"""One scenario's full analysis: eigenvalues, Lyapunov solutions, both bounds, the simulated error."""
+"""One scenario's full analysis: eigenvalues, Lyapunov solutions, the bounds, the simulated error.
+
+Three bounds on the steady tracking error sit side by side: the paper's (eq. 47), the L1
+bound of the continuous-time error system (``l1_bound_continuous``) and the L1 bound of the
+loop as simulated (``l1_bound``: sampled controller, held torque, the observer's
+discretisation; :mod:`eeso.analysis.sampled`), with the assumptions it rests on and the
+ways the scenario breaks them (:mod:`eeso.analysis.validity`).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -19,7 +26,15 @@ from eeso.analysis.lyapunov import (
     observer_matrix,
     require_hurwitz,
 )
+from eeso.analysis.sampled import SampledBound, SignalBounds, sampled_bound, sampled_loop
 from eeso.analysis.tuning import controller_bandwidth, observer_bandwidth
+from eeso.analysis.validity import (
+    ASSUMPTIONS,
+    run_violations,
+    scenario_violations,
+    signal_bounds,
+    transient_violation,
+)
 from eeso.observers import gain_matrix
 from eeso.scenario import Scenario
 from eeso.sim import Result
@@ -28,6 +43,17 @@ H_BAR_SOURCES = {
     "given": "given by the user",
     "simulation": "estimated from a simulation: sup of |h(t)|_2 over t >= {t0:g} s",
 }
+
+
+def h_bar_source(source: str, t0: float) -> str:
+    """The text of :data:`H_BAR_SOURCES` for ``source``, its placeholder filled with ``t0``.
+
+    Examples
+    --------
+    >>> h_bar_source("simulation", 5.0)
+    'estimated from a simulation: sup of |h(t)|_2 over t >= 5 s'
+    """
+    return H_BAR_SOURCES[source].format(t0=t0)
 
 
 def sample_period(sc: Scenario) -> float:
@@ -79,6 +105,16 @@ class Analysis:
     l1_bound: float | None
     simulated: dict[str, Any] | None
     system: ErrorSystem = field(repr=False)
+    l1_bound_continuous: float | None = None
+    sampled: SampledBound | None = None
+    signals: SignalBounds | None = None
+    violations: tuple[str, ...] = ()
+    discretisation: str = "euler"
+
+    @property
+    def bound_holds(self) -> bool:
+        """Whether the scenario meets every assumption of ``l1_bound`` (:data:`ASSUMPTIONS`)."""
+        return not self.violations
 
     @property
     def ratios(self) -> dict[str, float | None]:
@@ -91,6 +127,7 @@ class Analysis:
         return {
             "paper_over_simulated": ratio(paper, sim),
             "l1_over_simulated": ratio(self.l1_bound, sim),
+            "l1_continuous_over_simulated": ratio(self.l1_bound_continuous, sim),
             "paper_over_l1": ratio(paper, self.l1_bound),
         }
 
@@ -115,6 +152,7 @@ class Analysis:
             "A_o": {"eigenvalues": eig(self.eig_observer), "hurwitz": True},
             "A_c": {"eigenvalues": eig(self.eig_controller), "hurwitz": True},
             "combined": {"eigenvalues": eig(self.eig_combined), "hurwitz": True},
+            "observer_discretisation": self.discretisation,
             "sampled_loop": {
                 "sample_period": self.sample_period,
                 "spectral_radius": self.sampled_spectral_radius,
@@ -128,6 +166,19 @@ class Analysis:
             "paper_bounds": None if self.paper is None else self.paper.to_dict(),
             "l1_gains": self.l1_gains,
             "l1_bound": self.l1_bound,
+            "l1_bound_continuous": self.l1_bound_continuous,
+            "l1_bound_sampled": None if self.sampled is None else self.sampled.to_dict(),
+            "signal_bounds": None if self.signals is None else asdict(self.signals),
+            "assumptions": {
+                "l1_bound": list(ASSUMPTIONS),
+                "l1_bound_continuous": [
+                    "the continuous-time loop: controller and observer not sampled",
+                    *ASSUMPTIONS[:1],
+                    *ASSUMPTIONS[2:],
+                ],
+                "violations": list(self.violations),
+                "holds": self.bound_holds,
+            },
             "simulated": self.simulated,
             "ratios": self.ratios,
         }
@@ -228,6 +279,7 @@ def analyze(
     gains = l1_gains(system)
 
     simulated = None
+    res = None
     r_ddot_bar = None
     source = "given"
     h_value = h_bar
@@ -254,15 +306,34 @@ def analyze(
     if name == "eso" and r_ddot_bar is None and h_value is not None:
         r_ddot_bar = _reference_acceleration_bound(sc)
 
-    paper = l1 = None
+    paper = l1 = l1_cont = None
+    sampled = signals = None
+    violations = scenario_violations(sc)
     if h_value is not None:
         b_r = system.inputs["r_ddot"][:4] if name == "eso" else None
         paper = paper_bounds(
             m, n, coupling_matrix(kd), h_value, a=a, b=b, b_r=b_r, r_ddot_bar=r_ddot_bar
         )
-        l1 = gains["h"] * h_value + (
+        l1_cont = gains["h"] * h_value + (
             gains["r_ddot"] * (r_ddot_bar or 0.0) if name == "eso" else 0.0
         )
+        loop = sampled_loop(name, b1, b2, b3, kp, kd, ts, sc.observer.discretisation)
+        if res is not None and res.metrics["diverged"]:
+            res = None
+        if res is not None:
+            signals = signal_bounds(sc, name, res)
+            if h_bar is not None:
+                signals = replace(signals, h_dot=float(h_bar))
+            violations += run_violations(sc, res)
+        else:
+            signals = _reference_signals(sc, name, float(h_value))
+            violations.append(
+                "no simulation: the hold term (sup|w| sup|U|) is not measured and left out"
+            )
+        sampled = sampled_bound(loop, signals)
+        l1 = sampled.bound
+        if res is not None:
+            violations += transient_violation(sc, res, loop.decay_rate, l1)
     return Analysis(
         controller=name,
         gains=_gains(sc),
@@ -274,7 +345,7 @@ def analyze(
         m=m,
         n=n,
         h_bar=h_value,
-        h_bar_source=H_BAR_SOURCES[source]
+        h_bar_source=h_bar_source(source, sc.simulation.steady_state_from)
         if h_value is not None
         else "unavailable (the run diverged)",
         r_ddot_bar=r_ddot_bar,
@@ -283,6 +354,34 @@ def analyze(
         l1_bound=l1,
         simulated=simulated,
         system=system,
+        l1_bound_continuous=l1_cont,
+        sampled=sampled,
+        signals=signals,
+        violations=tuple(violations),
+        discretisation=sc.observer.discretisation,
+    )
+
+
+def _reference_signals(sc: Scenario, controller: str, h_bar: float) -> SignalBounds:
+    """Signal bounds without a run: ``h_bar`` given, the reference's sups, no hold term."""
+    if controller == "eeso":
+        return SignalBounds(h=float("inf"), h_dot=h_bar, hold=0.0)
+    ref = sc.reference.build()
+    t = np.arange(sc.simulation.n_steps + 1) * sc.simulation.dt
+    sample = ref.evaluate(t)
+    t0 = sc.simulation.steady_state_from
+
+    def pair(a: Any, b: Any) -> FloatArray:
+        return np.stack(np.broadcast_arrays(a, b), axis=1)
+
+    acc = pair(sample.ddx, sample.ddy)
+    return SignalBounds(
+        h=float("inf"),
+        h_dot=h_bar,
+        hold=0.0,
+        r_dot=sup_norm(t, pair(sample.dx, sample.dy), t0),
+        r_ddot=sup_norm(t, acc, t0),
+        r_dddot=sup_derivative(t, acc, t0),
     )
 
 
@@ -295,4 +394,11 @@ def _reference_acceleration_bound(sc: Scenario) -> float:
     return sup_norm(t, acc, sc.simulation.steady_state_from)
 
 
-__all__ = ["H_BAR_SOURCES", "Analysis", "NotHurwitzError", "analyze", "sampled_loop_matrix"]
+__all__ = [
+    "H_BAR_SOURCES",
+    "Analysis",
+    "NotHurwitzError",
+    "analyze",
+    "h_bar_source",
+    "sampled_loop_matrix",
+]

@@ -87,13 +87,32 @@ def report_text(d: dict[str, Any]) -> str:
             lines.append(f"{'simulated':30s} DIVERGED at t = {sim['diverged_at']:.3f} s")
         else:
             lines.append(f"{'simulated max':30s} {sim['max_error']:12.4e} {1.0:12.3g}")
-    ratio_l1 = "" if r["l1_over_simulated"] is None else f"{r['l1_over_simulated']:12.3g}"
-    ratio_p = "" if r["paper_over_simulated"] is None else f"{r['paper_over_simulated']:12.3g}"
+    def ratio(key: str) -> str:
+        return "" if r[key] is None else f"{r[key]:12.3g}"
+
     lines += [
-        f"{'L1 bound (peak-to-peak gain)':30s} {d['l1_bound']:12.4e} {ratio_l1}",
-        f"{'paper bound (47)':30s} {pb['tracking_error']:12.4e} {ratio_p}",
+        f"{'L1 bound, loop as simulated':30s} {d['l1_bound']:12.4e} {ratio('l1_over_simulated')}",
+        f"{'L1 bound, continuous time':30s} {d['l1_bound_continuous']:12.4e} "
+        f"{ratio('l1_continuous_over_simulated')}",
+        f"{'paper bound (47)':30s} {pb['tracking_error']:12.4e} {ratio('paper_over_simulated')}",
         f"paper bound / L1 bound = {r['paper_over_l1']:.3g}",
     ]
+    sampled = d["l1_bound_sampled"]
+    if sampled is not None:
+        ts = d["sampled_loop"]["sample_period"]
+        parts = ", ".join(f"{k} {v:.3g}" for k, v in sampled["parts"].items())
+        lines.append(
+            f"  (sampled at Ts = {ts:g} s, {d['observer_discretisation']} observer, torque held; "
+            f"parts [m]: {parts})"
+        )
+    lines += ["", "the loop-as-simulated bound assumes:"]
+    lines += [f"  - {a}" for a in d["assumptions"]["l1_bound"]]
+    violations = d["assumptions"]["violations"]
+    if violations:
+        lines.append("NOT A BOUND for this scenario, which breaks the assumptions:")
+        lines += [f"  ! {v}" for v in violations]
+    else:
+        lines.append("this scenario meets every assumption")
     return "\n".join(lines)
 
 
@@ -194,6 +213,12 @@ def analyze(
     the sampled loop as simulated; M, N solving eqs. (24), (36); the paper's bounds
     (31), (41), (44)-(47); and the L1 (peak-to-peak) bound of the linear tracking-error
     system, beside the simulated steady-state maximum error and the ratios.
+
+    l1_bound bounds the loop as simulated (sampled controller, torque held, the
+    observer's euler/zoh discretisation, plus the error between samples);
+    l1_bound_continuous is the continuous-time one. Both list their assumptions;
+    the report says when the scenario breaks one (a binding actuator limit, a
+    mismatched [controller.model], sensor noise, ...).
 
     Exit status 0 on success, 2 on bad input or unstable gains (the message names the
     eigenvalue), 3 if the simulation diverged.
