@@ -62,10 +62,14 @@ def _median(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
 
 def _check(name: str, rel: float) -> None:
     if not rel <= TOLERANCE:
-        raise SystemExit(f"{name} disagrees with eeso: relative rms difference {rel:.3e} > {TOLERANCE:g}")
+        raise SystemExit(
+            f"{name} disagrees with eeso: relative rms difference {rel:.3e} > {TOLERANCE:g}"
+        )
 
 
-def episode_table(paper: Paper, control_paper: Paper, repeats: int, skip: set[str]) -> list[dict[str, Any]]:
+def episode_table(
+    paper: Paper, control_paper: Paper, repeats: int, skip: set[str]
+) -> list[dict[str, Any]]:
     """One paper episode by every route; rows of seconds, ratio and rms_error."""
     sc = _scenario(paper)
     warm = _scenario(paper.with_(duration=0.1, steady_from=0.0))
@@ -109,7 +113,13 @@ def _row(name: str, sec: float, base: float, rms: float, ref: float, gated: bool
     if gated:
         _check(name, rel)
     print(f"  {name:44s} {sec:10.4f} {sec / base:9.1f}  {rms:13.6e}  {rel:8.1e}", flush=True)
-    return {"case": name, "seconds": sec, "ratio": sec / base, "rms_error": rms, "relative_to_eeso": rel}
+    return {
+        "case": name,
+        "seconds": sec,
+        "ratio": sec / base,
+        "rms_error": rms,
+        "relative_to_eeso": rel,
+    }
 
 
 def batch_table(paper: Paper, n: int, skip: set[str], block: int = 8) -> list[dict[str, Any]]:
@@ -118,7 +128,9 @@ def batch_table(paper: Paper, n: int, skip: set[str], block: int = 8) -> list[di
     sc = _scenario(paper)
     vary = {"initial.x": x0, "initial.y": y0, "initial.phi": phi0}
     small = {k: v[:4] for k, v in vary.items()}
-    eeso.simulate_batch(_scenario(paper.with_(duration=0.1, steady_from=0.0)), vary=small, backend="numba")
+    eeso.simulate_batch(
+        _scenario(paper.with_(duration=0.1, steady_from=0.0)), vary=small, backend="numba"
+    )
     compile_s = numba_loop.warmup()
     print(f"batched, metrics only: N = {n}, {paper.duration:g} s ({paper.n_steps} steps); "
           f"Numba anchor compiled in {compile_s:.1f} s")  # fmt: skip
@@ -143,10 +155,20 @@ def batch_table(paper: Paper, n: int, skip: set[str], block: int = 8) -> list[di
                 res = min((kernel.run(x0, y0, phi0, paper, threads) for _ in range(3)),
                           key=lambda r: r.seconds)  # fmt: skip
                 omp = "OpenMP" if kernel.openmp else "no OpenMP"
-                runs.append((f"C ceiling ({label}, {omp}, block {kernel.block})", res.seconds, res.rms_error))
+                runs.append(
+                    (
+                        f"C ceiling ({label}, {omp}, block {kernel.block})",
+                        res.seconds,
+                        res.rms_error,
+                    )
+                )
     steps = n * paper.n_steps
-    ceiling_rate = max((steps / s for name, s, _ in runs if name.startswith("C ceiling")), default=math.nan)
-    print(f"  {'case':44s} {'robot-steps/s':>14s} {'x Numba':>8s} {'of ceiling':>10s}  {'rms vs Numba':>12s}")
+    ceiling_rate = max(
+        (steps / s for name, s, _ in runs if name.startswith("C ceiling")), default=math.nan
+    )
+    print(
+        f"  {'case':44s} {'robot-steps/s':>14s} {'x Numba':>8s} {'of ceiling':>10s}  {'rms vs Numba':>12s}"
+    )
     rows = []
     for name, sec, rms in runs:
         rate = steps / sec
@@ -180,7 +202,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         a.duration, a.repeats, a.n, a.batch_duration = 2.0, 1, 1_000, 0.5
     skip = {s for s in a.skip.split(",") if s}
     if not skip <= set(SKIPPABLE):
-        ap.error(f"--skip takes {', '.join(SKIPPABLE)}; got {', '.join(sorted(skip - set(SKIPPABLE)))}")
+        ap.error(
+            f"--skip takes {', '.join(SKIPPABLE)}; got {', '.join(sorted(skip - set(SKIPPABLE)))}"
+        )
     if a.repeats < 1 or a.n < 1 or not 1 <= a.block <= 1024:
         ap.error("--repeats and --n must be >= 1, --block in 1..1024")
     try:
@@ -190,7 +214,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         batch_paper = PAPER.with_(duration=a.batch_duration, steady_from=0.0)
     except ValueError as err:
         ap.error(str(err))
-    print(f"eeso vs the hand-written anchors  (cpus: {os.cpu_count()}, load: {os.getloadavg()[0]:.1f})")
+    print(
+        f"eeso vs the hand-written anchors  (cpus: {os.cpu_count()}, load: {os.getloadavg()[0]:.1f})"
+    )
     out = {
         "episodes": episode_table(paper, control_paper, a.repeats, skip),
         "batches": batch_table(batch_paper, a.n, skip, a.block),

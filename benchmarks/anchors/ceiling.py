@@ -73,7 +73,9 @@ class Ceiling:
         """
         x0, y0, phi0 = (np.ascontiguousarray(a, dtype=np.float64) for a in (x0, y0, phi0))
         if not x0.shape == y0.shape == phi0.shape or x0.ndim != 1:
-            raise ValueError(f"x0, y0, phi0 must be 1-D of one length; got {x0.shape}, {y0.shape}, {phi0.shape}")
+            raise ValueError(
+                f"x0, y0, phi0 must be 1-D of one length; got {x0.shape}, {y0.shape}, {phi0.shape}"
+            )
         n = x0.size
         p = np.array(paper.params(), dtype=np.float64)
         rms, max_e = np.empty(n), np.empty(n)
@@ -124,7 +126,18 @@ def build(extra_flags: tuple[str, ...] = (), block: int = 8) -> Ceiling:
         return _built[key]
     folder = Path(tempfile.mkdtemp(prefix="eeso-ceiling-"))
     out = folder / "loop.so"
-    base = [cc, *FLAGS, *extra_flags, f"-DBLOCK={block}", "-shared", "-fPIC", str(SOURCE), "-o", str(out), "-lm"]
+    base = [
+        cc,
+        *FLAGS,
+        *extra_flags,
+        f"-DBLOCK={block}",
+        "-shared",
+        "-fPIC",
+        str(SOURCE),
+        "-o",
+        str(out),
+        "-lm",
+    ]
     wide = ("-mprefer-vector-width=512",) if platform.machine() in ("x86_64", "AMD64") else ()
     err = ""
     for options in (("-fopenmp", *wide), ("-fopenmp",), ()):  # the most the compiler takes

@@ -41,7 +41,9 @@ def _compile() -> Any:
             max_e = np.empty(n)
             diverged = np.empty(n, dtype=np.int64)
             for i in numba.prange(n):
-                s, c, m, d = episode(p, n_steps, first_steady, thr2, x0[i], y0[i], phi0[i], 0.0, 0.0)
+                s, c, m, d = episode(
+                    p, n_steps, first_steady, thr2, x0[i], y0[i], phi0[i], 0.0, 0.0
+                )
                 rms[i] = math.sqrt(s / c) if c > 0 else math.nan
                 max_e[i] = math.sqrt(m) if c > 0 else math.nan
                 diverged[i] = d
@@ -98,7 +100,9 @@ def warmup() -> float:
     return time.perf_counter() - t0
 
 
-def run_batch(x0: np.ndarray, y0: np.ndarray, phi0: np.ndarray, paper: Paper = PAPER) -> BatchResult:
+def run_batch(
+    x0: np.ndarray, y0: np.ndarray, phi0: np.ndarray, paper: Paper = PAPER
+) -> BatchResult:
     """One paper episode per robot from ``(x0[i], y0[i], phi0[i])``, at rest.
 
     Examples
@@ -109,7 +113,9 @@ def run_batch(x0: np.ndarray, y0: np.ndarray, phi0: np.ndarray, paper: Paper = P
     """
     x0, y0, phi0 = (np.ascontiguousarray(a, dtype=np.float64) for a in (x0, y0, phi0))
     if not x0.shape == y0.shape == phi0.shape or x0.ndim != 1:
-        raise ValueError(f"x0, y0, phi0 must be 1-D of one length; got {x0.shape}, {y0.shape}, {phi0.shape}")
+        raise ValueError(
+            f"x0, y0, phi0 must be 1-D of one length; got {x0.shape}, {y0.shape}, {phi0.shape}"
+        )
     kernel = _compile()
     t0 = time.perf_counter()
     rms, max_e, div = kernel(paper.params(), paper.n_steps, paper.first_steady,

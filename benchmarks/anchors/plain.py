@@ -66,7 +66,7 @@ def control_step(p, t, mx, my, mphi, z):  # type: ignore[no-untyped-def]
     >>> round(tr, 3), round(tl, 3), e2
     (20.6, 30.9, 2.0)
     """
-    m, j, r, R, l, kp, kd, b1, b2, b3, dt = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[13]
+    m, j, r, R, l, kp, kd, b1, b2, b3, _, _, _, dt = p
     z1x, z1y, z2x, z2y, z3x, z3y = z
     ex, ey, c, s = tracking_error(p, t, mx, my, mphi)
     ux = -kp * ex - kd * z2x - z3x
@@ -105,8 +105,10 @@ def plant_rk4(p, t, x, y, phi, v, w, tr, tl):  # type: ignore[no-untyped-def]
 
     Examples
     --------
-    >>> plant_rk4(PAPER.params(), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[0]
-    0.0
+    From rest without torque only ``d_v = 1.5 sin t`` acts: ``v(Ts) = 1.5 (1 - cos Ts)``.
+
+    >>> round(plant_rk4(PAPER.params(), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[3], 12)
+    7.5e-07
     """
     amp, h = p[12], p[13]
     hh = 0.5 * h
@@ -114,9 +116,15 @@ def plant_rk4(p, t, x, y, phi, v, w, tr, tl):  # type: ignore[no-untyped-def]
     d1 = amp * math.sin(t + hh)
     d2 = amp * math.sin(t + h)
     a = plant_rhs(p, x, y, phi, v, w, tr, tl, d0)
-    b = plant_rhs(p, x + hh * a[0], y + hh * a[1], phi + hh * a[2], v + hh * a[3], w + hh * a[4], tr, tl, d1)
-    c = plant_rhs(p, x + hh * b[0], y + hh * b[1], phi + hh * b[2], v + hh * b[3], w + hh * b[4], tr, tl, d1)
-    d = plant_rhs(p, x + h * c[0], y + h * c[1], phi + h * c[2], v + h * c[3], w + h * c[4], tr, tl, d2)
+    b = plant_rhs(
+        p, x + hh * a[0], y + hh * a[1], phi + hh * a[2], v + hh * a[3], w + hh * a[4], tr, tl, d1
+    )
+    c = plant_rhs(
+        p, x + hh * b[0], y + hh * b[1], phi + hh * b[2], v + hh * b[3], w + hh * b[4], tr, tl, d1
+    )
+    d = plant_rhs(
+        p, x + h * c[0], y + h * c[1], phi + h * c[2], v + h * c[3], w + h * c[4], tr, tl, d2
+    )
     h6 = h / 6.0
     return (
         x + h6 * (a[0] + 2.0 * (b[0] + c[0]) + d[0]),
