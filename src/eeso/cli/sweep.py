@@ -2,16 +2,34 @@
 
 from __future__ import annotations
 
+import _thread
+import json
+import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import click
+import pandas as pd
 
-from eeso.cli.common import backend_option, fail, write_atomic
-from eeso.scenario import ScenarioError
+from eeso.cli.common import (
+    EXIT_FAILED,
+    backend_option,
+    convergence_tolerance,
+    fail,
+    outcome_codes,
+    progress_option,
+    write_atomic,
+    write_text,
+)
+from eeso.cli.progress import Progress
+from eeso.cli.provenance import provenance, scenario_toml
+from eeso.cli.signals import exit_code, interrupted_message
+from eeso.scenario import Scenario, ScenarioError
 
-EXIT_FAILED, EXIT_INTERRUPTED = 1, 130
 TABLE_METRICS = ("rms_error", "max_error", "settling_time", "max_torque", "control_energy")
 
 
@@ -45,7 +63,7 @@ TABLE_METRICS = ("rms_error", "max_error", "settling_time", "max_torque", "contr
     help="Runs per engine call (one Dask task). [default: ~4 chunks per worker, <= 512]",
 )
 @backend_option()
-@click.option("--no-progress", is_flag=True, help="No progress bar.")
+@progress_option
 @click.option("--no-figures", is_flag=True, help="Skip the figures.")
 def sweep(
     sweep_file: str,
@@ -60,17 +78,22 @@ def sweep(
     """Run the sweep SWEEP.toml (grids, seeded random draws, controllers) on Dask.
 
     Writes one Parquet row per run under OUT/results/ (run_id, the varied keys, controller,
-    seed, sample and every metric), chunk by chunk, each chunk atomically; then prints a
-    table of metric statistics per controller (also OUT/summary.csv) and draws
-    OUT/figures/steady_error_distribution.png and, for a two-key grid,
-    OUT/figures/heatmap_rms_error.png. Rerun the same command to resume after a crash:
-    finished chunks are kept, the rest is run. A changed sweep file is refused.
+    seed, sample and every metric), chunk by chunk, each chunk atomically; then prints the
+    runs per controller in three classes (diverged / not converged / converged: steady max
+    error above or within simulation.convergence_tolerance), a table of metric statistics
+    (also OUT/summary.csv), and draws OUT/figures/steady_error_distribution.png and, for a
+    two-key grid, OUT/figures/heatmap_rms_error.png (first grid key across, second up,
+    the classes coloured as in eeso map). OUT/scenario.toml is the resolved base scenario,
+    OUT/provenance.json the eeso version, backend and command line. Rerun the same command
+    to resume after a crash or an interrupt: finished chunks are kept, the rest is run. A
+    changed sweep file is refused.
 
-    Exit status 0 on success (diverged runs are results), 2 on a bad sweep file or option,
+    Exit status 0 on success (diverged runs are results), 2 on a bad sweep file or option
     or a resume with another --backend (nothing written), 1 when a chunk failed on the
-    cluster or the output could not be written (disk full), 130 when interrupted. On
-    resume each chunk file is checked against its sha256; one that fails (changed,
-    copied in, duplicate) is set aside, not deleted, and its runs are computed again.
+    cluster or the output could not be written (disk full), 130 / 143 when interrupted
+    (SIGINT / SIGTERM; finished chunks kept). On resume each chunk file is checked
+    against its sha256; one that fails (changed, copied in, duplicate) is set aside, not
+    deleted, and its runs are computed again.
     """
     from eeso.sweep import SweepError, SweepStore, load_sweep, run_sweep
 
@@ -82,9 +105,9 @@ def sweep(
     except ScenarioError as err:
         fail(str(err))
 
-    bar = _ProgressBar(enabled=not no_progress)
+    bar = Progress("eeso sweep", sw.n_runs, unit="runs", enabled=not no_progress)
     try:
-        with bar:
+        with bar, sigint_here_only():
             report = run_sweep(
                 sw,
                 out,
@@ -92,18 +115,17 @@ def sweep(
                 workers=workers,
                 chunk_size=chunk_size,
                 backend=backend,
-                progress=bar.update,
+                progress=lambda done, total: bar.update(done, total),
             )
     except ScenarioError as err:
         fail(str(err))
     except SweepError as err:
         click.echo(f"error: {err}\nfinished chunks are kept; rerun to resume", err=True)
         sys.exit(EXIT_FAILED)
-    except KeyboardInterrupt:
-        click.echo(
-            "interrupted: finished chunks are kept; rerun the same command to resume", err=True
-        )
-        sys.exit(EXIT_INTERRUPTED)
+    except KeyboardInterrupt as err:
+        note = "finished chunks are kept; rerun the same command to resume"
+        click.echo(interrupted_message("eeso sweep", err, note), err=True)
+        sys.exit(exit_code(err))
     for message in report.set_aside:
         click.echo(f"warning: {message}", err=True)
     click.echo(
@@ -111,8 +133,14 @@ def sweep(
         f"{report.computed} computed in {report.chunks} chunks in {report.seconds:.1f} s",
         err=True,
     )
+    base = getattr(sw, "base", None)
+    folder = Path(out)
     try:
-        _finish(sw, Path(out), figures=not no_figures)
+        prov = provenance(backend, base if isinstance(base, Scenario) else None)
+        write_text(folder / "provenance.json", json.dumps(prov, indent=2) + "\n")
+        if isinstance(base, Scenario):
+            write_text(folder / "scenario.toml", scenario_toml(base, prov["command"]))
+        _finish(sw, folder, figures=not no_figures, tolerance=convergence_tolerance(base))
     except OSError as err:
         click.echo(
             f"error: cannot write the summary ({err.filename or out}): {err.strerror or err}; "
@@ -134,65 +162,69 @@ def _scheduler(value: str | None) -> str | None:
         raise click.BadParameter(str(err).removeprefix("scheduler: ")) from None
 
 
-class _ProgressBar:
-    """A rich progress bar on stderr: runs done / total, rate (runs/s), elapsed, time left."""
+@contextmanager
+def sigint_here_only() -> Iterator[None]:
+    """Keep Ctrl-C away from the embedded cluster's worker processes.
 
-    def __init__(self, enabled: bool) -> None:
-        self.enabled = enabled
-        self.progress: Any = None
-        self.task: Any = None
+    Ctrl-C sends SIGINT to every process of the terminal's group, and each Dask worker
+    would print its own ``KeyboardInterrupt`` traceback. SIGINT is blocked here, so the
+    threads and processes Dask starts inherit the block; one thread waits for it
+    (``sigwait``) and hands it to the main thread, which stops the sweep with one line.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    blocked = {signal.SIGINT}
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
+    finished = threading.Event()
 
-    def __enter__(self) -> _ProgressBar:
-        if self.enabled:
-            from rich.console import Console
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
+    def watch() -> None:
+        signum = signal.sigwait(blocked)
+        if not finished.is_set():
+            _thread.interrupt_main(signum)
 
-            self.progress = Progress(
-                TextColumn("sweep"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("runs"),
-                TextColumn("{task.fields[rate]}"),
-                TimeElapsedColumn(),
-                TextColumn("left"),
-                TimeRemainingColumn(),
-                console=Console(stderr=True),
-            )
-            self.progress.start()
-        return self
-
-    def update(self, done: int, total: int) -> None:
-        if self.progress is None:
-            return
-        if self.task is None:
-            self.task = self.progress.add_task("sweep", total=total, completed=done, rate="")
-            return
-        self.progress.update(self.task, completed=done)
-        speed = self.progress.tasks[0].speed
-        self.progress.update(self.task, rate=f"{speed:.1f} runs/s" if speed else "")
-
-    def __exit__(self, *exc: object) -> None:
-        if self.progress is not None:
-            self.progress.stop()
+    watcher = threading.Thread(target=watch, name="eeso-sigint", daemon=True)
+    watcher.start()
+    try:
+        yield
+    finally:
+        finished.set()
+        if watcher.is_alive() and watcher.ident is not None:
+            signal.pthread_kill(watcher.ident, signal.SIGINT)  # wakes the watcher
+            watcher.join(timeout=1.0)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def _finish(sw: Any, out: Path, figures: bool) -> None:
-    """Summary table (stdout and OUT/summary.csv) and figures of the finished sweep."""
+def _finish(sw: Any, out: Path, figures: bool, tolerance: float) -> None:
+    """Class counts, summary table (stdout and OUT/summary.csv) and figures of the sweep."""
     from rich.console import Console
     from rich.table import Table
 
     from eeso.sweep import load_results, summarize
 
     df = load_results(out)
+    codes = outcome_codes(df, tolerance)
+    counts = (
+        pd.DataFrame({"controller": df["controller"].to_numpy(), "code": codes})
+        .groupby("controller", sort=False)["code"]
+        .agg(
+            diverged=lambda c: int((c == 0).sum()),
+            not_converged=lambda c: int((c == 1).sum()),
+            converged=lambda c: int((c == 2).sum()),
+        )
+        .reset_index()
+    )
     summary = summarize(df)
-    write_atomic(out / "summary.csv", lambda p: summary.to_csv(p, index=False))
+    if "converged" not in summary.columns:
+        summary = summary.merge(
+            counts[["controller", "not_converged", "converged"]], on="controller", how="left"
+        )
+    write_text(out / "summary.csv", summary.to_csv(index=False))
+    for row in counts.itertuples(index=False):
+        click.echo(
+            f"{row.controller}: {row.converged} converged, {row.not_converged} not converged "
+            f"(steady max error > {tolerance:g} m), {row.diverged} diverged"
+        )
     table = Table(title=f"{len(df)} runs: statistics over the runs that did not diverge")
     for col in ("controller", "metric", "runs", "diverged", "mean", "median", "p95", "max"):
         table.add_column(col, justify="left" if col in ("controller", "metric") else "right")
@@ -210,14 +242,14 @@ def _finish(sw: Any, out: Path, figures: bool) -> None:
     from eeso.plotting.sweeps import grid_heatmap, steady_error_distribution
 
     made = []
-    fig = steady_error_distribution(df)
+    fig = steady_error_distribution(df, tolerance=tolerance)
     path = out / "figures" / "steady_error_distribution.png"
     write_atomic(path, lambda p: fig.savefig(p, format="png"))
     made.append(path)
     numeric = [k for k, vals in sw.grid if all(isinstance(v, (int, float)) for v in vals)]
     if len(sw.grid) == 2 and len(numeric) == 2:
-        y_key, x_key = numeric
-        fig = grid_heatmap(df, x_key, y_key, controllers=list(sw.controllers))
+        x_key, y_key = numeric  # as eeso map: the first key across, the second up
+        fig = grid_heatmap(df, x_key, y_key, controllers=list(sw.controllers), tolerance=tolerance)
         path = out / "figures" / "heatmap_rms_error.png"
         write_atomic(path, lambda p: fig.savefig(p, format="png"))
         made.append(path)

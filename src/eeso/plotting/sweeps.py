@@ -7,41 +7,34 @@ a matplotlib :class:`~matplotlib.figure.Figure` (no pyplot, no display needed).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 import pandas as pd
-from matplotlib import colormaps
-from matplotlib.colors import LogNorm, Normalize
+from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
-from eeso.plotting.style import controller_color, use_style
-
-DIVERGED_COLOR = "#bbbbbb"
+from eeso.plotting.style import controller_color, key_label, metric_label, use_style
 
 
-def _edges(values: np.ndarray) -> np.ndarray:
-    """Cell edges around sorted centre values (midpoints; half a step beyond the ends)."""
-    v = np.asarray(values, dtype=float)
-    if v.size == 1:
-        return np.array([v[0] - 0.5, v[0] + 0.5])
-    mid = 0.5 * (v[1:] + v[:-1])
-    return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
-
-
-def steady_error_distribution(df: pd.DataFrame, *, metric: str = "rms_error") -> Figure:
+def steady_error_distribution(
+    df: pd.DataFrame, *, metric: str = "rms_error", tolerance: float = 0.5
+) -> Figure:
     """Histogram (log-spaced bins) of ``metric`` per controller over the runs that did not
-    diverge; the legend gives each controller's run count and diverged count.
+    diverge; the legend counts each controller's runs in the three classes (converged, not
+    converged: steady max error above ``tolerance`` [m], diverged). Counts are whole
+    numbers, so are the ticks.
 
     Examples
     --------
     >>> df = pd.DataFrame({"controller": ["eeso", "eso"], "rms_error": [1e-3, 5e-2],
-    ...                    "diverged": [False, False]})
+    ...                    "max_error": [2e-3, 0.1], "diverged": [False, False]})
     >>> steady_error_distribution(df).axes[0].get_xscale()
     'log'
     """
+    from matplotlib.ticker import MaxNLocator
+
     use_style()
-    fig = Figure(figsize=(6.4, 3.8))
+    fig = Figure(figsize=(6.4, 3.8), layout="constrained")
     ax = fig.add_subplot()
     ok = df[~df["diverged"].astype(bool)]
     x = ok[metric].to_numpy(dtype=float)
@@ -52,10 +45,15 @@ def steady_error_distribution(df: pd.DataFrame, *, metric: str = "rms_error") ->
             lo, hi = lo / 1.5, hi * 1.5
         bins = np.geomspace(lo, hi, max(10, min(60, int(np.sqrt(x.size)) * 2)))
     for name, group in df.groupby("controller", sort=False):
-        div = int(group["diverged"].astype(bool).sum())
-        vals = group.loc[~group["diverged"].astype(bool), metric].to_numpy(dtype=float)
+        div = group["diverged"].astype(bool).to_numpy()
+        err = group["max_error"].to_numpy(dtype=float)
+        conv = ~div & np.isfinite(err) & (err <= tolerance)
+        vals = group.loc[~div, metric].to_numpy(dtype=float)
         vals = vals[np.isfinite(vals) & (vals > 0)]
-        label = f"{name} ({len(group)} runs, {div} diverged)"
+        label = (
+            f"{name}: {int(conv.sum())} converged, {int((~div & ~conv).sum())} not converged, "
+            f"{int(div.sum())} diverged"
+        )
         if vals.size and x.size:
             ax.hist(
                 vals,
@@ -68,10 +66,11 @@ def steady_error_distribution(df: pd.DataFrame, *, metric: str = "rms_error") ->
         else:
             ax.plot([], [], color=controller_color(str(name)), label=label)
     ax.set_xscale("log")
-    ax.set_xlabel(f"{metric} [m]" if metric.endswith("_error") else metric)
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel(metric_label(metric))
     ax.set_ylabel("runs")
-    ax.set_title(f"Distribution of {metric} per controller")
-    ax.legend(loc="best")
+    ax.set_title(f"Distribution of {metric} per controller (runs that did not diverge)")
+    ax.legend(loc="best", fontsize=8)
     return fig
 
 
@@ -82,54 +81,56 @@ def grid_heatmap(
     *,
     metric: str = "rms_error",
     controllers: Sequence[str] | None = None,
+    tolerance: float = 0.5,
 ) -> Figure:
-    """Heat map of ``metric`` over a two-key grid, one panel per controller.
+    """Heat map of ``metric`` over a two-key grid, one panel per controller, drawn as ``eeso map``.
 
-    A cell shows the median over its runs (random samples) with diverged runs counted as
-    infinite, so a cell where half or more of the runs diverged is grey, as in the
-    stability map. Colours are logarithmic when every value is positive.
+    ``x_key`` across, ``y_key`` up; each cell takes the class of at least half its runs
+    (random samples) and the median ``metric`` of its converged runs
+    (:func:`eeso.plotting.maps.outcome_grid`); classes and colours are those of the
+    stability map (:func:`eeso.plotting.maps.draw_outcomes`), one colour scale for all panels.
 
     Examples
     --------
     >>> df = pd.DataFrame({"robot.l": [0.5, 1.0, 0.5, 1.0], "observer.bandwidth": [10, 10, 20, 20],
     ...                    "controller": "eeso", "rms_error": [1e-2, 1e-3, 5e-3, 5e-4],
+    ...                    "max_error": [1e3, 2e-3, 1e-2, 1e-3],
     ...                    "diverged": [True, False, False, False]})
     >>> len(grid_heatmap(df, "robot.l", "observer.bandwidth").axes)  # panel + colour bar
     2
     """
+    from eeso.plotting.maps import CONVERGED, DIVERGED, NOT_CONVERGED, draw_outcomes, outcome_grid
+
     use_style()
     names = list(controllers) if controllers is not None else list(dict.fromkeys(df["controller"]))
-    value = df[metric].to_numpy(dtype=float).copy()
-    value[df["diverged"].astype(bool).to_numpy()] = np.inf
-    data = df.assign(_value=value)
-    xs = np.sort(data[x_key].unique().astype(float))
-    ys = np.sort(data[y_key].unique().astype(float))
+    div = df["diverged"].to_numpy(dtype=bool)
+    err = df["max_error"].to_numpy(dtype=float)
+    codes = np.where(div, DIVERGED, np.where(err <= tolerance, CONVERGED, NOT_CONVERGED))
     grids = {}
     for name in names:
-        sub = data[data["controller"] == name]
-        table = sub.pivot_table(index=y_key, columns=x_key, values="_value", aggfunc="median")
-        grids[name] = table.reindex(index=ys, columns=xs).to_numpy(dtype=float)
-    finite = np.concatenate([g[np.isfinite(g)] for g in grids.values()]) if grids else np.zeros(0)
-    norm: Any
-    if finite.size and finite.min() > 0:
+        sel = (df["controller"] == name).to_numpy()
+        grids[name] = outcome_grid(df[sel], x_key, y_key, metric, codes[sel])
+    vals = [g[2][g[3] == CONVERGED] for g in grids.values()]
+    finite = np.concatenate([v[np.isfinite(v) & (v > 0)] for v in vals]) if vals else np.zeros(0)
+    norm = None
+    if finite.size:
         lo, hi = float(finite.min()), float(finite.max())
         norm = LogNorm(vmin=lo, vmax=hi if hi > lo else lo * 10)
-    else:
-        norm = Normalize(*(float(finite.min()), float(finite.max())) if finite.size else (0, 1))
-    cmap = colormaps["viridis"].with_extremes(bad=DIVERGED_COLOR)
-    fig = Figure(figsize=(4.2 * len(names) + 1.2, 3.8), layout="constrained")
+    fig = Figure(figsize=(4.2 * len(names) + 1.4, 4.4), layout="constrained")
     axes = fig.subplots(1, len(names), squeeze=False)[0]
-    mesh = None
+    mesh, handles = None, []
     for ax, name in zip(axes, names, strict=True):
-        g = np.ma.masked_invalid(grids[name])
-        mesh = ax.pcolormesh(_edges(xs), _edges(ys), g, norm=norm, cmap=cmap, shading="flat")
-        ax.set_facecolor(DIVERGED_COLOR)
-        ax.set_xlabel(x_key)
-        ax.set_ylabel(y_key)
+        xs, ys, values, cls = grids[name]
+        m, h = draw_outcomes(ax, xs, ys, values, cls, norm=norm, tolerance=tolerance)
+        mesh = mesh or m
+        handles += [p for p in h if p.get_label() not in {q.get_label() for q in handles}]
+        ax.set_xlabel(key_label(x_key))
+        ax.set_ylabel(key_label(y_key))
         ax.set_title(f"{name}: median {metric}")
-        ax.grid(False)
     if mesh is not None:
-        fig.colorbar(mesh, ax=list(axes), label=f"{metric} (grey: diverged)")
+        fig.colorbar(mesh, ax=list(axes), label=f"{metric_label(metric)}, converged cells")
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
     return fig
 
 
