@@ -1,0 +1,193 @@
+"""The documentation site's sources: generated references complete, nav whole, README a front door."""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+import pytest
+import yaml
+from pydantic import BaseModel
+
+import eeso
+from eeso.cli import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+sys.path.insert(0, str(DOCS / "gen"))
+
+from cli_reference import cli_markdown  # noqa: E402
+from scenario_reference import _unit, keys, scenario_markdown  # noqa: E402
+
+SCHEMA = eeso.Scenario.model_json_schema()
+
+
+def _tables(markdown: str) -> dict[str, dict[str, list[str]]]:
+    """``{section heading: {key: [type, default, unit, allowed]}}`` from the generated page."""
+    out: dict[str, dict[str, list[str]]] = {}
+    head = ""
+    for line in markdown.splitlines():
+        if line.startswith("## "):
+            head = line[3:]
+            out[head] = {}
+        m = re.match(r"^\| `([^`]+)` \| (.*) \|$", line)
+        if m and head:
+            out[head][m.group(1)] = [c.strip() for c in m.group(2).split(" | ")]
+    return out
+
+
+def _sections() -> dict[str, type[BaseModel]]:
+    """Plain (non-union) scenario sections, walked through pydantic's ``model_fields``."""
+    out: dict[str, type[BaseModel]] = {}
+
+    def walk(prefix: str, model: type[BaseModel]) -> None:
+        out[prefix] = model
+        for name, field in model.model_fields.items():
+            ann = field.annotation
+            if isinstance(ann, type) and issubclass(ann, BaseModel):
+                walk(f"{prefix}.{name}", ann)
+
+    for name, field in eeso.Scenario.model_fields.items():
+        ann = field.annotation
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            walk(name, ann)
+    return out
+
+
+def test_scenario_reference_lists_every_key_with_its_default() -> None:
+    tables = _tables(scenario_markdown(SCHEMA))
+    defaults = eeso.Scenario().model_dump(mode="json")
+    sections = _sections()
+    assert {"robot", "initial", "observer", "controller", "controller.model", "simulation"} <= set(
+        sections
+    )
+    for section, model in sections.items():
+        table = tables[f"`[{section}]`"]
+        leaves = {
+            k
+            for k, f in model.model_fields.items()
+            if not (isinstance(f.annotation, type) and issubclass(f.annotation, BaseModel))
+        }
+        assert set(table) == leaves, section
+        value: Any = defaults
+        for part in section.split("."):
+            value = value[part]
+        for key in leaves:
+            shown = table[key][1]
+            expected = "unset" if value[key] is None else None
+            if expected is None and not isinstance(value[key], (list, dict)):
+                expected = f"`{value[key]!r}`".replace("'", '"')
+            if expected is not None:
+                assert shown == expected, f"{section}.{key}: {shown} != {expected}"
+
+
+def test_scenario_reference_ranges_match_what_validation_refuses() -> None:
+    table = _tables(scenario_markdown(SCHEMA))
+    assert table["`[robot]`"]["l"][3] == "(0, 1e6]"
+    assert table["`[simulation]`"]["substeps"][3] == "[1, 1000]"
+    assert table["`[observer]`"]["discretisation"][3] == '`"euler"`, `"zoh"`'
+    # the boundaries shown are the ones the schema enforces
+    for good, bad in (
+        ({"robot.l": 1e6}, {"robot.l": 0.0}),
+        ({"simulation.substeps": 1000}, {"simulation.substeps": 1001}),
+    ):
+        eeso.load_scenario(overrides=good)
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            eeso.load_scenario(overrides=bad)
+
+
+def test_every_scenario_key_has_a_unit() -> None:
+    missing = [
+        dotted for dotted, model, field, node in keys(SCHEMA) if _unit(model, field, node) is None
+    ]
+    assert missing == [], f"add the unit of {missing} to docs/gen/scenario_reference.py UNITS"
+    units = _tables(scenario_markdown(SCHEMA))
+    assert units["`[robot]`"]["j"][2] == "kg m²"
+    assert units["`[simulation]`"]["dt"][2] == "s"
+
+
+def _commands(group: click.Group, prefix: str) -> dict[str, click.Command]:
+    out: dict[str, click.Command] = {}
+    for name, cmd in group.commands.items():
+        out[f"{prefix} {name}"] = cmd
+        if isinstance(cmd, click.Group):
+            out.update(_commands(cmd, f"{prefix} {name}"))
+    return out
+
+
+def test_cli_reference_has_every_command_and_option() -> None:
+    page = cli_markdown(cli)
+    commands = _commands(cli, "eeso")
+    assert {"eeso run", "eeso sweep", "eeso reproduce", "eeso analyze"} <= set(commands)
+    for path, cmd in commands.items():
+        section = page.split(f"## `{path}`\n", 1)[1].split("\n## ", 1)[0]
+        for param in cmd.params:
+            if isinstance(param, click.Option) and not param.hidden:
+                assert max(param.opts, key=len) in section, f"{path} {param.opts}"
+    assert "--plot" in page.split("## `eeso run`", 1)[1].split("\n## ", 1)[0]
+
+
+def _nav_files(node: Any) -> list[str]:
+    if isinstance(node, str):
+        return [node]
+    if isinstance(node, list):
+        return [f for item in node for f in _nav_files(item)]
+    if isinstance(node, dict):
+        return [f for value in node.values() for f in _nav_files(value)]
+    return []
+
+
+def test_nav_pages_exist_or_are_generated() -> None:
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text())
+    generated = {"reference/scenario.md", "reference/cli.md", "benchmarks.md"}
+    from hooks import PENDING
+
+    nav = _nav_files(config["nav"])
+    assert {"reference/api.md", "reference/scenario.md", "reference/cli.md"} <= set(nav)
+    for page in nav:
+        assert (DOCS / page).is_file() or page in generated | set(PENDING), page
+    python = config["plugins"][2]["mkdocstrings"]["handlers"]["python"]
+    assert python["options"]["docstring_style"] == "numpy"
+
+
+def test_api_page_documents_the_entry_points() -> None:
+    page = (DOCS / "reference" / "api.md").read_text()
+    for name in (
+        "simulate",
+        "simulate_batch",
+        "Controller",
+        "load_scenario",
+        "Result",
+        "BatchResult",
+    ):
+        assert f"::: eeso.{name}\n" in page
+        assert hasattr(eeso, name)
+
+
+def test_readme_is_a_front_door() -> None:
+    text = (ROOT / "README.md").read_text()
+    assert len(text.encode()) <= 12 * 1024
+    assert "pip install . && eeso reproduce --out reproduction" in text
+    assert 'pip install ".[test]" && python -m pytest' in text
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "python -m pytest\n" in ci and "mkdocs build --strict" in ci
+    for target in re.findall(r"\]\(((?!https?://)[^)#]+)\)", text):
+        assert (ROOT / target).exists(), target
+
+
+def test_example_notebook_runs_and_shows_the_headline() -> None:
+    nbclient = pytest.importorskip("nbclient", reason="needs the docs extra")
+    import nbformat
+
+    nb = nbformat.read(DOCS / "notebooks" / "headline.ipynb", as_version=4)
+    nbclient.NotebookClient(nb, timeout=300, kernel_name="python3").execute()
+    text = "".join(
+        o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+    )
+    ratio = float(re.search(r"ESO / EESO: ([0-9.]+)x", text).group(1))  # type: ignore[union-attr]
+    assert 10.0 < ratio < 20.0  # README: 15x
+    images = [o for c in nb.cells for o in c.get("outputs", []) if "image/png" in o.get("data", {})]
+    assert len(images) == 2
