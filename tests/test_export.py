@@ -269,3 +269,21 @@ def test_cli_verify_without_compiler_exits_2(tmp_path, monkeypatch) -> None:
     res = CliRunner().invoke(cli, ["export", "c", "--verify", "--out", str(out)])
     assert res.exit_code == 2 and "no C compiler" in res.output
     assert not out.exists()
+
+
+@needs_cc
+def test_docs_loop_example_compiles(tmp_path) -> None:
+    """The 1 kHz loop and the reference function of docs/c_export.md compile against the header."""
+    import re
+    import subprocess
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "c_export.md").read_text()
+    blocks = re.findall(r"```c\n(.*?)```", doc, flags=re.S)
+    loop = next(b for b in blocks if "control_tick" in b)
+    ref = next(b for b in blocks if b.lstrip().startswith("void reference_at"))
+    generate_c(scenario("paper")).write(tmp_path)
+    (tmp_path / "loop.c").write_text(loop + "\n#include <math.h>\n" + ref)
+    cmd = [CC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", "loop.c"]
+    proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
