@@ -9,6 +9,7 @@ Series are decimated for drawing; the metrics shown are those of the full run.
 from __future__ import annotations
 
 import base64
+import html
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -19,6 +20,7 @@ from bokeh.models.widgets import Button, Div, Select, Slider, TextAreaInput
 from bokeh.palettes import Viridis256
 from bokeh.plotting import figure
 
+from eeso.cli.provenance import scenario_toml
 from eeso.explore.core import (
     CONTROLLER_NAMES,
     SLIDERS,
@@ -26,7 +28,6 @@ from eeso.explore.core import (
     control_values,
     decimate,
     figures_zip,
-    scenario_toml,
     slider_range,
 )
 from eeso.explore.views import (
@@ -83,7 +84,7 @@ class Page:
                 css_classes=[f"eeso-slider-{s.name}"],
             )
         self.extra = TextAreaInput(
-            title="more overrides, one section.key=value a line (as eeso run --set)",
+            title="more keys: section.key=value lines",
             value="",
             rows=3,
             width=280,
@@ -104,7 +105,7 @@ class Page:
             ),
             width=300,
         )
-        self.toml = ColumnDataSource(data={"text": [scenario_toml(ex.start)]})
+        self.toml = ColumnDataSource(data={"text": [scenario_toml(ex.start, ex.command({}))]})
         self.toml_button = Button(
             label="Download scenario (TOML)", width=280, css_classes=["eeso-toml"]
         )
@@ -301,7 +302,7 @@ class Page:
             sc = self.ex.scenario(values, extra)
             res = self.ex.run(sc)
         except (ScenarioError, ValueError) as err:
-            self.error.text = f'<pre data-role="error" style="color:{DIVERGED_COLOR};white-space:pre-wrap">error: {err}</pre>'
+            self.error.text = f'<pre data-role="error" style="color:{DIVERGED_COLOR};white-space:pre-wrap">{html.escape(f"error: {err}")}</pre>'
             self.toml_button.disabled = True
             self.status.text = '<span data-role="status" data-state="refused">value refused; showing the last valid run</span>'
             return
@@ -312,7 +313,9 @@ class Page:
         chosen = res.controller
         self.results = {chosen: res}  # the others' lines stay until their new runs replace them
         self._draw_chosen(res, sc)
-        self.command.text = f"<code>{self.ex.command(values, extra)}</code>"
+        cmd = self.ex.command(values, extra)
+        self.command.text = f"<code>{html.escape(cmd)}</code>"
+        self.toml.data = {"text": [scenario_toml(sc, cmd)]}
         self.runs += 1
         self.status.text = (
             f'<span data-role="status" data-state="ok" data-run="{self.runs}" '
@@ -391,7 +394,6 @@ class Page:
         self.here_src.data = {"x": [sc.robot.l], "y": [w]} if w is not None else {"x": [], "y": []}
         self.robot_t.end = float(res.t[-1]) if res.t.size else 0.0
         self.robot_t.value = min(self.robot_t.value, self.robot_t.end)
-        self.toml.data = {"text": [scenario_toml(sc)]}
         self._draw_robot()
 
     def _draw_robot(self) -> None:

@@ -151,11 +151,8 @@ def overrides_for(values: Mapping[str, Any], start: Mapping[str, Any]) -> dict[s
     {'actuator.torque_limit': None, 'controller.sample_period': 0.002}
     """
     out: dict[str, Any] = {}
-    for name, value in values.items():
-        if name == "controller":
-            if value != start.get("controller"):
-                out["controller.type"] = value
-            continue
+    for name in [s.name for s in SLIDERS if s.name in values]:  # one order, whatever the caller's
+        value = values[name]
         if value is None or value == start.get(name) or name.startswith("noise_"):
             continue
         s = SLIDER_BY_NAME[name]
@@ -163,10 +160,12 @@ def overrides_for(values: Mapping[str, Any], start: Mapping[str, Any]) -> dict[s
             out[s.key] = None
         else:
             out[s.key] = _clean_number(value * s.scale)
-    noise = [values.get("noise_xy"), values.get("noise_phi")]
+    noise = [values.get(k, start.get(k)) for k in ("noise_xy", "noise_phi")]
     if None not in noise and noise != [start.get("noise_xy"), start.get("noise_phi")]:
         xy, phi = (_clean_number(float(v)) for v in noise)  # type: ignore[arg-type]
         out["sensor.noise_std"] = [xy, xy, phi]
+    if "controller" in values and values["controller"] != start.get("controller"):
+        out["controller.type"] = values["controller"]
     return out
 
 
@@ -219,21 +218,6 @@ def command_line(path: str | None, overrides: Mapping[str, Any]) -> str:
         if value is not None:
             parts += ["--set", shlex.quote(f"{key}={_set_value(value)}")]
     return " ".join(parts)
-
-
-def scenario_toml(sc: Scenario) -> str:
-    """``sc`` as a TOML scenario file that :func:`eeso.load_scenario` reads back to ``sc``.
-
-    Examples
-    --------
-    >>> import eeso
-    >>> sc = eeso.load_scenario(overrides={"robot.l": 0.8})
-    >>> "l = 0.8" in scenario_toml(sc)
-    True
-    """
-    import tomli_w
-
-    return tomli_w.dumps(sc.model_dump(exclude_none=True))
 
 
 def decimate(n: int, most: int) -> np.ndarray:
@@ -406,7 +390,6 @@ __all__ = [
     "map_classes",
     "overrides_for",
     "parse_overrides",
-    "scenario_toml",
     "slider_range",
     "stability_axes",
 ]

@@ -1,0 +1,349 @@
+"""``eeso explore``: the controls-to-scenario logic, and the page driven in headless Chromium.
+
+The browser test starts ``eeso explore --no-browser`` on a free port, moves the ``w_o``
+slider with the keyboard and checks the steady RMS error shown against what
+``eeso run --set observer.bandwidth=...`` prints (a separate process through the CLI), that
+a value ``eeso run`` refuses is refused with the same message, that the TOML download runs
+under ``eeso run`` to the same numbers, and that the console stays free of errors. It
+saves the screenshot the docs show (docs/figures/explorer.png).
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import socket
+import subprocess
+import sys
+import threading
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import eeso
+from eeso.cli.provenance import scenario_toml
+from eeso.explore.core import (
+    Explorer,
+    command_line,
+    control_values,
+    decimate,
+    figures_zip,
+    map_classes,
+    overrides_for,
+    parse_overrides,
+)
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+SCREENSHOT = Path(__file__).resolve().parents[1] / "docs" / "figures" / "explorer.png"
+SHORT = {"simulation.duration": 6.0}  # the logic tests need no 20 s runs
+
+
+def eeso_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    """``eeso ARGS`` in a fresh process, as a user runs it."""
+    code = "import sys; from eeso.cli import main; sys.argv[0] = 'eeso'; main()"
+    return subprocess.run(
+        [sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def printed_rms(stdout: str) -> str:
+    """The steady RMS error text of ``eeso run``'s summary line."""
+    m = re.search(r"steady RMS error (\S+) m", stdout)
+    assert m, stdout
+    return m.group(1)
+
+
+# ---------------------------------------------------------------- controls -> scenario
+
+
+def test_control_values_read_the_paper_scenario() -> None:
+    v = control_values(eeso.load_scenario())
+    assert v == {
+        "kp": 103.0,
+        "kd": 20.0,
+        "w_o": 30.0,
+        "l": 1.0,
+        "d_v": 1.5,
+        "d_w": -1.5,
+        "noise_xy": 0.0,
+        "noise_phi": 0.0,
+        "torque_limit": 0.0,
+        "period_ms": 1.0,
+    }
+
+
+def test_sliders_that_do_not_apply_are_none() -> None:
+    sc = eeso.load_scenario(
+        overrides={
+            "observer.beta1": 90.0,
+            "observer.beta2": 2700.0,
+            "observer.beta3": 27000.0,
+            "disturbance.v": [],
+        }
+    )
+    v = control_values(sc)
+    assert v["w_o"] is None and v["d_v"] is None and v["d_w"] == -1.5
+
+
+def test_overrides_only_for_changed_controls() -> None:
+    start = {**control_values(eeso.load_scenario()), "controller": "eeso"}
+    moved = {**start, "w_o": 41.0, "noise_xy": 0.01, "torque_limit": 25.0, "controller": "eso"}
+    assert overrides_for(moved, start) == {
+        "observer.bandwidth": 41.0,
+        "actuator.torque_limit": 25.0,
+        "sensor.noise_std": [0.01, 0.01, 0.0],
+        "controller.type": "eso",
+    }
+    assert overrides_for(start, start) == {}
+
+
+def test_parse_overrides_matches_set_syntax() -> None:
+    assert parse_overrides("robot.l=0.8\n\n# note\nsensor.noise_std = [0.1, 0.1, 0.0]") == {
+        "robot.l": 0.8,
+        "sensor.noise_std": [0.1, 0.1, 0.0],
+    }
+    with pytest.raises(eeso.ScenarioError, match="section.key=value"):
+        parse_overrides("robot.l 0.8")
+
+
+def test_refused_values_give_the_cli_message() -> None:
+    ex = Explorer(overrides=SHORT)
+    with pytest.raises(eeso.ScenarioError) as page:
+        ex.scenario({"period_ms": 7.0})
+    cli = eeso_cli(
+        "run", "--set", "simulation.duration=6.0", "--set", "controller.sample_period=0.007"
+    )
+    assert cli.returncode == 2
+    assert cli.stderr.strip() == f"error: {page.value}"
+    assert "controller.sample_period (0.007)" in cli.stderr
+
+
+def test_command_line_reruns_the_same_scenario() -> None:
+    """The shown ``eeso run`` command, run through the CLI, gives the page's metrics."""
+    ex = Explorer(overrides=SHORT)
+    values = {"w_o": 45.0, "kp": 150.0, "controller": "eso-ff"}
+    cmd = ex.command(values)
+    assert cmd == (
+        "eeso run --set simulation.duration=6.0 --set controller.kp=150.0 "
+        "--set observer.bandwidth=45.0 --set controller.type=eso-ff"
+    )
+    res = ex.run(ex.scenario(values))
+    out = eeso_cli(*cmd.split()[1:])
+    assert out.returncode == 0, out.stderr
+    assert printed_rms(out.stdout) == f"{res.metrics['rms_error']:.3e}"
+    assert out.stdout.startswith("eso-ff:")
+
+
+def test_command_line_quotes_and_skips_unset() -> None:
+    assert command_line("my file.toml", {"actuator.torque_limit": None, "robot.l": 0.5}) == (
+        "eeso run 'my file.toml' --set robot.l=0.5"
+    )
+
+
+def test_downloaded_toml_loads_back_to_the_same_scenario(tmp_path: Path) -> None:
+    ex = Explorer(overrides=SHORT)
+    sc = ex.scenario({"w_o": 55.0, "l": 0.7, "torque_limit": 40.0, "noise_xy": 0.002})
+    path = tmp_path / "scenario.toml"
+    path.write_text(scenario_toml(sc, ex.command({"w_o": 55.0})))
+    back = eeso.load_scenario(path)
+    assert back.observer.bandwidth == 55.0 and back.robot.l == 0.7
+    assert back.actuator.torque_limit == 40.0 and back.sensor.noise_std == (0.002, 0.002, 0.0)
+    assert eeso.simulate(back).metrics == eeso.simulate(sc).metrics
+
+
+def test_decimate_keeps_first_and_last() -> None:
+    idx = decimate(20001, 1500)
+    assert idx[0] == 0 and idx[-1] == 20000 and len(idx) <= 1501
+    assert np.all(np.diff(idx) > 0)
+    assert decimate(5, 100).tolist() == [0, 1, 2, 3, 4]
+
+
+def test_map_classes_three_outcomes() -> None:
+    df = pd.DataFrame({"diverged": [True, False, False], "max_error": [np.nan, 2.0, 1e-3]})
+    assert map_classes(df).tolist() == ["diverged", "not converged", "converged"]
+
+
+def test_start_map_marks_the_paper_point_converged_and_small_l_not() -> None:
+    """SPEC §1: with the paper's gains l = 1 converges, l = 0.2 and below does not."""
+    ex = Explorer(overrides=SHORT)
+    ex.compute_maps(num=3)
+    assert set(ex.maps) == {"eeso", "eso", "eso-ff", "ideal"} and ex.map_error is None
+    df = ex.maps["eeso"]
+    assert sorted(df["robot.l"].unique()) == [0.1, 1.05, 2.0]
+    assert np.allclose(sorted(df["observer.bandwidth"].unique()), [5.0, np.sqrt(1500.0), 300.0])
+    cells = zip(df["robot.l"], df["observer.bandwidth"].round(3), strict=True)
+    cls = dict(zip(cells, map_classes(df), strict=True))
+    assert cls[(1.05, round(np.sqrt(1500.0), 3))] == "converged"
+    # at the paper's observer speed and below, l = 0.1 loses the reference
+    assert all(c != "converged" for (l, w), c in cls.items() if l == 0.1 and w < 50.0)
+
+
+def test_figures_zip_holds_the_paper_figures() -> None:
+    from PIL import Image
+
+    sc = eeso.load_scenario(overrides=SHORT)
+    results = {name: eeso.simulate(sc, controller=name) for name in ("eeso", "eso", "ideal")}
+    data = figures_zip(results, sc, "eeso")
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        assert sorted(zf.namelist()) == [
+            "disturbance.png",
+            "errors.png",
+            "torques.png",
+            "trajectory.png",
+        ]
+        w, h = Image.open(io.BytesIO(zf.read("errors.png"))).size
+    assert w > 400 and h > 250
+
+
+# ---------------------------------------------------------------- the page in Chromium
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def server() -> object:
+    """``eeso explore --no-browser`` on a free port; yields the URL."""
+    if not CHROMIUM.exists():
+        pytest.skip("no Chromium at /usr/bin/chromium (apt-get install chromium; .ci/run does)")
+    pytest.importorskip("playwright.sync_api", reason="playwright is not installed (eeso[test])")
+    pytest.importorskip("bokeh", reason="bokeh is not installed (eeso[explore])")
+    port = _free_port()
+    code = "import sys; from eeso.cli import main; sys.argv[0] = 'eeso'; main()"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            code,
+            "explore",
+            "--no-browser",
+            "--port",
+            str(port),
+            "--map-points",
+            "8",
+        ],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        text=True,
+    )
+    lines: list[str] = []
+    ready = threading.Event()
+
+    def read() -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            lines.append(line)
+            if "serving http" in line:
+                ready.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    try:
+        if not ready.wait(180):
+            pytest.fail("eeso explore did not start:\n" + "".join(lines))
+        assert f"serving http://127.0.0.1:{port}/" in "".join(lines)
+        yield f"http://127.0.0.1:{port}/"
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
+def _slider_title(page: object, name: str) -> str:
+    return page.locator(f".eeso-slider-{name} .bk-slider-title").inner_text()  # type: ignore[attr-defined]
+
+
+def test_page_in_chromium(server: str, tmp_path: Path) -> None:
+    from playwright.sync_api import sync_playwright
+
+    console: list[str] = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1460, "height": 660}, accept_downloads=True)
+            page.on("console", lambda m: console.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: console.append(f"pageerror: {e}"))
+            page.goto(server)
+            status = page.locator("[data-role=status][data-state=ok]")
+            status.wait_for(timeout=30_000)
+            rms = page.locator("[data-metric=rms_error]")
+            start_value = float(rms.get_attribute("data-value"))
+
+            # move the w_o slider five steps with the keyboard, as a user would
+            handle = page.locator(".eeso-slider-w_o .noUi-handle")
+            handle.focus()
+            t0 = time.perf_counter()
+            for _ in range(5):
+                handle.press("ArrowRight")
+            page.locator(".eeso-command", has_text="observer.bandwidth=35.0").wait_for(
+                timeout=10_000
+            )
+            round_trip = time.perf_counter() - t0
+            assert _slider_title(page, "w_o").endswith("35")
+            shown = rms.inner_text()
+            value = float(rms.get_attribute("data-value"))
+
+            # consistency with the CLI (a separate process): the number eeso run prints
+            out = eeso_cli("run", "--set", "observer.bandwidth=35.0")
+            assert out.returncode == 0, out.stderr
+            assert shown == printed_rms(out.stdout)
+            # and physics: a faster observer tracks better (SPEC §2, estimation error ~ 1/w_o)
+            assert value < start_value
+            assert round_trip < 5.0, f"the page took {round_trip:.2f} s to update"
+            sim_ms = float(page.locator("[data-role=status]").get_attribute("data-sim-ms"))
+            assert sim_ms < 1000.0
+
+            # a period eeso run refuses (20 s is no whole multiple of 3 ms): same message
+            period = page.locator(".eeso-slider-period_ms .noUi-handle")
+            period.focus()
+            period.press("ArrowRight")
+            period.press("ArrowRight")
+            error = page.locator("[data-role=error]")
+            error.wait_for(timeout=10_000)
+            refused = eeso_cli(
+                "run", "--set", "observer.bandwidth=35.0", "--set", "controller.sample_period=0.003"
+            )
+            assert refused.returncode == 2
+            assert error.inner_text().strip() == refused.stderr.strip()
+            assert page.locator("[data-role=status]").get_attribute("data-state") == "refused"
+            assert page.locator(".eeso-toml button").is_disabled()
+            period.press("ArrowLeft")
+            period.press("ArrowLeft")
+            error.wait_for(state="detached", timeout=10_000)
+            page.locator(".eeso-command", has_text="sample_period").wait_for(
+                state="detached", timeout=10_000
+            )
+            assert rms.inner_text() == shown  # back at 1 ms: the same run, bit for bit
+
+            # the TOML download runs under eeso run to the numbers shown
+            page.locator("[data-role=status][data-state=ok]").wait_for(timeout=10_000)
+            with page.expect_download() as dl:
+                page.locator(".eeso-toml button").click()
+            toml_path = tmp_path / "scenario.toml"
+            dl.value.save_as(toml_path)
+            rerun = eeso_cli("run", str(toml_path))
+            assert rerun.returncode == 0, rerun.stderr
+            assert printed_rms(rerun.stdout) == shown
+
+            # every controller's error curve is drawn beside the chosen one
+            page.wait_for_timeout(500)
+            SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+            page.screenshot(path=str(SCREENSHOT))
+        finally:
+            browser.close()
+    assert console == [], console
