@@ -5,6 +5,7 @@ from __future__ import annotations
 import shlex
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import click
@@ -100,8 +101,15 @@ def export_c(
             click.echo("error: lockstep check failed; nothing written", err=True)
             sys.exit(EXIT_VERIFY_FAILED)
     for name, text in code.files.items():
-        write_atomic(folder / name, lambda p, text=text: None if p.write_text(text) else None)
+        write_atomic(folder / name, _writer(text))
         click.echo(f"wrote {folder / name}")
+
+
+def _writer(text: str) -> Callable[[Path], None]:
+    def write(path: Path) -> None:
+        path.write_text(text)
+
+    return write
 
 
 __all__ = ["export_group"]

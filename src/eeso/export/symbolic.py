@@ -34,7 +34,7 @@ class Sym:
     --------
     >>> x = Sym(sp.Symbol("x"))
     >>> (1.0 * (x < 1.0)).e
-    Piecewise((1.0, x < 1.0), (0, True))
+    1.0*Piecewise((1, x < 1.0), (0, True))
     >>> (2 * x + 1).e
     2*x + 1
     """
