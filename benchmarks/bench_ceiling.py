@@ -122,8 +122,14 @@ def _row(name: str, sec: float, base: float, rms: float, ref: float, gated: bool
     }
 
 
-def batch_table(paper: Paper, n: int, skip: set[str], block: int = 8) -> list[dict[str, Any]]:
-    """Batched metrics-only throughput of eeso, the Numba anchor and the C ceiling."""
+def batch_table(
+    paper: Paper, n: int, skip: set[str], block: int = 8, repeats: int = 3
+) -> list[dict[str, Any]]:
+    """Batched metrics-only throughput of eeso, the Numba anchor and the C ceiling.
+
+    The cases run in turn ``repeats`` times (round robin, so a burst of load from
+    elsewhere hits them alike) and each keeps its best run.
+    """
     x0, y0, phi0 = numba_loop.initial_conditions(n)
     sc = _scenario(paper)
     vary = {"initial.x": x0, "initial.y": y0, "initial.phi": phi0}
@@ -132,15 +138,21 @@ def batch_table(paper: Paper, n: int, skip: set[str], block: int = 8) -> list[di
         _scenario(paper.with_(duration=0.1, steady_from=0.0)), vary=small, backend="numba"
     )
     compile_s = numba_loop.warmup()
-    print(f"batched, metrics only: N = {n}, {paper.duration:g} s ({paper.n_steps} steps); "
-          f"Numba anchor compiled in {compile_s:.1f} s")  # fmt: skip
-    t0 = time.perf_counter()
-    df = eeso.simulate_batch(sc, vary=vary, backend="numba", keep="metrics")
-    eeso_s = time.perf_counter() - t0
-    anchor = numba_loop.run_batch(x0, y0, phi0, paper)
-    runs: list[tuple[str, float, np.ndarray]] = [
-        ("eeso simulate_batch (compiled)", eeso_s, df["rms_error"].to_numpy()),
-        ("plain Numba prange loop (anchor)", anchor.seconds, anchor.rms_error),
+    print(f"batched, metrics only: N = {n}, {paper.duration:g} s ({paper.n_steps} steps), "
+          f"best of {repeats}; Numba anchor compiled in {compile_s:.1f} s")  # fmt: skip
+
+    def run_eeso() -> tuple[float, np.ndarray]:
+        t0 = time.perf_counter()
+        df = eeso.simulate_batch(sc, vary=vary, backend="numba", keep="metrics")
+        return time.perf_counter() - t0, df["rms_error"].to_numpy()
+
+    def run_anchor() -> tuple[float, np.ndarray]:
+        res = numba_loop.run_batch(x0, y0, phi0, paper)
+        return res.seconds, res.rms_error
+
+    cases: list[tuple[str, Callable[[], tuple[float, np.ndarray]]]] = [
+        ("eeso simulate_batch (compiled)", run_eeso),
+        ("plain Numba prange loop (anchor)", run_anchor),
     ]
     if "c" not in skip:
         from anchors import ceiling
@@ -150,34 +162,39 @@ def batch_table(paper: Paper, n: int, skip: set[str], block: int = 8) -> list[di
         except ceiling.CompilerNotFound as err:
             print(f"  C ceiling skipped: {err}")
         else:
+            omp = "OpenMP" if kernel.openmp else "no OpenMP"
             for threads, label in ((0, "all cores"), (1, "one core")):
-                kernel.run(x0[:64], y0[:64], phi0[:64], paper, threads)  # warm the pages
-                res = min((kernel.run(x0, y0, phi0, paper, threads) for _ in range(3)),
-                          key=lambda r: r.seconds)  # fmt: skip
-                omp = "OpenMP" if kernel.openmp else "no OpenMP"
-                runs.append(
-                    (
-                        f"C ceiling ({label}, {omp}, block {kernel.block})",
-                        res.seconds,
-                        res.rms_error,
-                    )
-                )
+
+                def run_c(threads: int = threads) -> tuple[float, np.ndarray]:
+                    res = kernel.run(x0, y0, phi0, paper, threads)
+                    return res.seconds, res.rms_error
+
+                cases.append((f"C ceiling ({label}, {omp}, block {kernel.block})", run_c))
+    best: dict[str, tuple[float, np.ndarray]] = {}
+    for _ in range(repeats):
+        for name, fn in cases:
+            sec, rms = fn()
+            if name not in best or sec < best[name][0]:
+                best[name] = (sec, rms)
     steps = n * paper.n_steps
+    numba_rate = steps / best["plain Numba prange loop (anchor)"][0]
+    ref = best["plain Numba prange loop (anchor)"][1]
     ceiling_rate = max(
-        (steps / s for name, s, _ in runs if name.startswith("C ceiling")), default=math.nan
+        (steps / s for name, (s, _) in best.items() if name.startswith("C ceiling")),
+        default=math.nan,
     )
     print(
         f"  {'case':44s} {'robot-steps/s':>14s} {'x Numba':>8s} {'of ceiling':>10s}  {'rms vs Numba':>12s}"
     )
     rows = []
-    for name, sec, rms in runs:
+    for name, (sec, rms) in best.items():
         rate = steps / sec
-        rel = float(np.max(np.abs(rms - anchor.rms_error) / anchor.rms_error))
+        rel = float(np.max(np.abs(rms - ref) / ref))
         _check(name, rel)
         rows.append({"case": name, "seconds": sec, "robot_steps_per_s": rate,
-                     "ratio_to_numba": rate / anchor.robot_steps_per_s,
+                     "ratio_to_numba": rate / numba_rate,
                      "fraction_of_ceiling": rate / ceiling_rate, "max_relative_rms_difference": rel})  # fmt: skip
-        print(f"  {name:44s} {rate:14.3e} {rate / anchor.robot_steps_per_s:8.2f} "
+        print(f"  {name:44s} {rate:14.3e} {rate / numba_rate:8.2f} "
               f"{rate / ceiling_rate:10.2f}  {rel:12.1e}", flush=True)  # fmt: skip
     return rows
 
@@ -191,22 +208,23 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--duration", type=float, default=20.0, help="episode length [s]")
     ap.add_argument("--control-duration", type=float, default=None,
                     help="python-control run length [s] (default: --duration; it is slow)")  # fmt: skip
-    ap.add_argument("--repeats", type=int, default=5, help="runs per fast case (median)")
+    ap.add_argument("--repeats", type=int, default=5, help="runs per fast episode case (median)")
     ap.add_argument("--n", type=int, default=10_000, help="robots in the batched table")
     ap.add_argument("--batch-duration", type=float, default=2.0, help="batched horizon [s]")
+    ap.add_argument("--batch-repeats", type=int, default=3, help="batched runs per case (best)")
     ap.add_argument("--block", type=int, default=8, help="robots per SIMD block of the C kernel")
     ap.add_argument("--skip", default="", help=f"comma-separated of {', '.join(SKIPPABLE)}")
     ap.add_argument("--json", dest="json_path", default=None, help="also write the numbers here")
     a = ap.parse_args(argv)
     if a.quick:
-        a.duration, a.repeats, a.n, a.batch_duration = 2.0, 1, 1_000, 0.5
+        a.duration, a.repeats, a.n, a.batch_duration, a.batch_repeats = 2.0, 1, 1_000, 0.5, 1
     skip = {s for s in a.skip.split(",") if s}
     if not skip <= set(SKIPPABLE):
         ap.error(
             f"--skip takes {', '.join(SKIPPABLE)}; got {', '.join(sorted(skip - set(SKIPPABLE)))}"
         )
-    if a.repeats < 1 or a.n < 1 or not 1 <= a.block <= 1024:
-        ap.error("--repeats and --n must be >= 1, --block in 1..1024")
+    if min(a.repeats, a.batch_repeats, a.n) < 1 or not 1 <= a.block <= 1024:
+        ap.error("--repeats, --batch-repeats and --n must be >= 1, --block in 1..1024")
     try:
         paper = PAPER.with_(duration=a.duration, steady_from=min(PAPER.steady_from, a.duration / 4))
         cd = a.control_duration or a.duration
@@ -219,7 +237,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     )
     out = {
         "episodes": episode_table(paper, control_paper, a.repeats, skip),
-        "batches": batch_table(batch_paper, a.n, skip, a.block),
+        "batches": batch_table(batch_paper, a.n, skip, a.block, a.batch_repeats),
         "n": a.n,
         "load": os.getloadavg(),
     }
