@@ -19,7 +19,26 @@ _registered: set[Callable[..., Any]] = set()
 
 
 def jitable(fn: F) -> F:
-    """Mark ``fn`` as a shared kernel and return it unchanged."""
+    """Mark ``fn`` as a shared kernel and return it unchanged.
+
+    Parameters
+    ----------
+    fn : callable
+        An elementwise function of floats or arrays.
+
+    Returns
+    -------
+    callable
+        ``fn`` itself, listed in :data:`KERNELS`.
+
+    Examples
+    --------
+    >>> @jitable
+    ... def twice(x):
+    ...     return 2.0 * x
+    >>> twice(1.5), twice in KERNELS
+    (3.0, True)
+    """
     KERNELS.append(fn)
     return fn
 

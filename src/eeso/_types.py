@@ -18,7 +18,24 @@ ArrayLike = Union[float, FloatArray]
 
 
 def readonly(values: ArrayLike | list[float] | tuple[float, ...]) -> FloatArray:
-    """A read-only float copy of ``values`` (what frozen results hold)."""
+    """A read-only float copy of ``values`` (what frozen results hold).
+
+    Parameters
+    ----------
+    values : float, ndarray, list or tuple
+        Anything :func:`numpy.array` turns into floats.
+
+    Returns
+    -------
+    ndarray of float
+        A new array with ``writeable = False``; ``values`` is not changed.
+
+    Examples
+    --------
+    >>> a = readonly([1, 2])
+    >>> a.dtype, a.flags.writeable
+    (dtype('float64'), False)
+    """
     a = np.array(values, dtype=float)
     a.setflags(write=False)
     return a

@@ -16,7 +16,17 @@ from eeso._types import ArrayLike, FloatArray
 
 @dataclass(frozen=True)
 class OU:
-    """Ornstein-Uhlenbeck disturbance with stationary ``std`` and correlation time ``tau`` [s]."""
+    """Ornstein-Uhlenbeck disturbance with stationary ``std`` and correlation time ``tau`` [s].
+
+    Parameters
+    ----------
+    std : float or ndarray, default 0.0
+        Stationary standard deviation [m/s^2 on ``d_v``, rad/s^2 on ``d_w``].
+    tau : float or ndarray, default 1.0
+        Correlation time [s].
+    seed : int or ndarray, default 0
+        Seed of the sample path (:class:`OUPath`).
+    """
 
     std: ArrayLike = 0.0
     tau: ArrayLike = 1.0
@@ -28,6 +38,25 @@ class OUPath:
 
     Values depend only on the seed, ``tau`` and the grid spacing, never on how the
     horizon is cut into chunks.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the path.
+    tau : float
+        Correlation time [s].
+    spacing : float
+        Grid spacing [s].
+
+    Examples
+    --------
+    Cut anywhere, the path is the same:
+
+    >>> import numpy as np
+    >>> whole = OUPath(7, 0.5, 0.01).next(100)
+    >>> a = OUPath(7, 0.5, 0.01)
+    >>> bool(np.allclose(np.concatenate([a.next(30), a.next(70)]), whole, rtol=0, atol=1e-15))
+    True
     """
 
     def __init__(self, seed: int, tau: float, spacing: float) -> None:
@@ -37,7 +66,18 @@ class OUPath:
         self._last: float | None = None
 
     def next(self, count: int) -> FloatArray:
-        """The next ``count`` grid values."""
+        """The next ``count`` grid values.
+
+        Parameters
+        ----------
+        count : int
+            How many values.
+
+        Returns
+        -------
+        ndarray of float, shape (count,)
+            Unit-variance OU values (scale by ``std``).
+        """
         from scipy.signal import lfilter  # imported here: scipy.signal is slow to import
 
         xi = self._rng.standard_normal(count)

@@ -10,7 +10,22 @@ from eeso._types import ArrayLike
 
 
 class RefSample(NamedTuple):
-    """Reference ``r`` and its analytic derivatives, component by component."""
+    """Reference ``r`` and its analytic derivatives, component by component.
+
+    Attributes
+    ----------
+    x, y : float or ndarray
+        Position ``r`` [m].
+    dx, dy : float or ndarray
+        Velocity ``r'`` [m/s].
+    ddx, ddy : float or ndarray
+        Acceleration ``r''`` [m/s^2].
+
+    Examples
+    --------
+    >>> RefSample(0.0, 0.0, 0.0, 2.0, 0.0, 0.0).heading
+    np.float64(1.5707963267948966)
+    """
 
     x: ArrayLike
     y: ArrayLike
@@ -26,6 +41,9 @@ class RefSample(NamedTuple):
 
 
 class Reference(Protocol):
-    """A reference: ``evaluate(t)`` returns ``r(t), r'(t), r''(t)`` analytically."""
+    """A reference: ``evaluate(t)`` returns ``r(t), r'(t), r''(t)`` analytically.
+
+    Any object with this method can be used where eeso takes a reference.
+    """
 
     def evaluate(self, t: ArrayLike) -> RefSample: ...

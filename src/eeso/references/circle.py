@@ -13,7 +13,26 @@ from eeso.references.base import RefSample
 
 @jitable
 def circle(t, radius, omega, cx, cy, phase):  # type: ignore[no-untyped-def]
-    """``r = c + radius (cos(omega t + phase), sin(omega t + phase))`` and derivatives."""
+    """``r = c + radius (cos(omega t + phase), sin(omega t + phase))`` and derivatives.
+
+    Parameters
+    ----------
+    t : float or ndarray
+        Time [s].
+    radius : float or ndarray
+        Radius [m].
+    omega : float or ndarray
+        Angular rate [rad/s] (positive: counter-clockwise).
+    cx, cy : float or ndarray
+        Centre [m].
+    phase : float or ndarray
+        Angle at ``t = 0`` [rad].
+
+    Returns
+    -------
+    tuple of float or ndarray
+        ``(r_x, r_y, r_x', r_y', r_x'', r_y'')`` [m, m/s, m/s^2].
+    """
     a = omega * t + phase
     c = np.cos(a)
     s = np.sin(a)
@@ -25,6 +44,17 @@ def circle(t, radius, omega, cx, cy, phase):  # type: ignore[no-untyped-def]
 @dataclass(frozen=True)
 class Circle:
     """Circle of ``radius`` about ``(cx, cy)`` run at angular rate ``omega`` [rad/s].
+
+    Parameters
+    ----------
+    radius : float or ndarray, default 5.0
+        Radius [m] (the paper's).
+    omega : float or ndarray, default 1.0
+        Angular rate [rad/s].
+    cx, cy : float or ndarray, default 0.0
+        Centre [m].
+    phase : float or ndarray, default 0.0
+        Angle at ``t = 0`` [rad].
 
     Examples
     --------
@@ -39,4 +69,16 @@ class Circle:
     phase: ArrayLike = 0.0
 
     def evaluate(self, t: ArrayLike) -> RefSample:
+        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s].
+
+        Parameters
+        ----------
+        t : float or ndarray
+            Time [s].
+
+        Returns
+        -------
+        RefSample
+            Position, velocity and acceleration of the reference.
+        """
         return RefSample(*circle(t, self.radius, self.omega, self.cx, self.cy, self.phase))

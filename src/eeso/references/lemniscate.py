@@ -13,7 +13,24 @@ from eeso.references.base import RefSample
 
 @jitable
 def lemniscate(t, amplitude, omega, cx, cy):  # type: ignore[no-untyped-def]
-    """``r = c + a (sin(omega t), sin(2 omega t) / 2)`` and derivatives."""
+    """``r = c + a (sin(omega t), sin(2 omega t) / 2)`` and derivatives.
+
+    Parameters
+    ----------
+    t : float or ndarray
+        Time [s].
+    amplitude : float or ndarray
+        Half-width ``a`` [m].
+    omega : float or ndarray
+        Angular rate [rad/s]; the period is ``2 pi / omega``.
+    cx, cy : float or ndarray
+        Centre [m].
+
+    Returns
+    -------
+    tuple of float or ndarray
+        ``(r_x, r_y, r_x', r_y', r_x'', r_y'')`` [m, m/s, m/s^2].
+    """
     a1 = omega * t
     s1 = np.sin(a1)
     c1 = np.cos(a1)
@@ -35,6 +52,15 @@ def lemniscate(t, amplitude, omega, cx, cy):  # type: ignore[no-untyped-def]
 class Lemniscate:
     """Figure eight of half-width ``amplitude`` about ``(cx, cy)``, period ``2 pi / omega``.
 
+    Parameters
+    ----------
+    amplitude : float or ndarray, default 5.0
+        Half-width [m].
+    omega : float or ndarray, default 0.5
+        Angular rate [rad/s].
+    cx, cy : float or ndarray, default 0.0
+        Centre [m].
+
     Examples
     --------
     >>> float(Lemniscate(amplitude=4.0).evaluate(0.0).dx)
@@ -47,4 +73,16 @@ class Lemniscate:
     cy: ArrayLike = 0.0
 
     def evaluate(self, t: ArrayLike) -> RefSample:
+        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s].
+
+        Parameters
+        ----------
+        t : float or ndarray
+            Time [s].
+
+        Returns
+        -------
+        RefSample
+            Position, velocity and acceleration of the reference.
+        """
         return RefSample(*lemniscate(t, self.amplitude, self.omega, self.cx, self.cy))

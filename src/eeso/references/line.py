@@ -13,7 +13,24 @@ from eeso.references.base import RefSample
 
 @jitable
 def line(t, x0, y0, heading, speed):  # type: ignore[no-untyped-def]
-    """``r = r0 + speed t (cos heading, sin heading)``; ``r'' = 0``."""
+    """``r = r0 + speed t (cos heading, sin heading)``; ``r'' = 0``.
+
+    Parameters
+    ----------
+    t : float or ndarray
+        Time [s].
+    x0, y0 : float or ndarray
+        Start ``r0`` [m].
+    heading : float or ndarray
+        Direction [rad].
+    speed : float or ndarray
+        Speed [m/s].
+
+    Returns
+    -------
+    tuple of float or ndarray
+        ``(r_x, r_y, r_x', r_y', r_x'', r_y'')`` [m, m/s, m/s^2].
+    """
     vx = speed * np.cos(heading)
     vy = speed * np.sin(heading)
     zero = 0.0 * t
@@ -23,6 +40,15 @@ def line(t, x0, y0, heading, speed):  # type: ignore[no-untyped-def]
 @dataclass(frozen=True)
 class Line:
     """Straight line from ``(x0, y0)`` along ``heading`` [rad] at ``speed`` [m/s].
+
+    Parameters
+    ----------
+    x0, y0 : float or ndarray, default 0.0
+        Start [m].
+    heading : float or ndarray, default 0.0
+        Direction [rad].
+    speed : float or ndarray, default 1.0
+        Speed [m/s].
 
     Examples
     --------
@@ -36,4 +62,16 @@ class Line:
     speed: ArrayLike = 1.0
 
     def evaluate(self, t: ArrayLike) -> RefSample:
+        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s].
+
+        Parameters
+        ----------
+        t : float or ndarray
+            Time [s].
+
+        Returns
+        -------
+        RefSample
+            Position, velocity and acceleration of the reference.
+        """
         return RefSample(*line(t, self.x0, self.y0, self.heading, self.speed))

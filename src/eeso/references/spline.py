@@ -20,7 +20,20 @@ MIN_POINTS = 2
 
 
 def check_samples(t: FloatArray, x: FloatArray, y: FloatArray, what: str) -> None:
-    """Refuse too few points, NaN/inf and times that are not strictly increasing."""
+    """Refuse too few points, NaN/inf and times that are not strictly increasing.
+
+    Parameters
+    ----------
+    t, x, y : ndarray of float
+        Sample times [s] and positions [m].
+    what : str
+        What the samples are, for the message (a scenario key).
+
+    Raises
+    ------
+    ValueError
+        Naming ``what``, the column and the row at fault.
+    """
     if t.size < MIN_POINTS:
         raise ValueError(f"{what}: needs at least {MIN_POINTS} points; got {t.size}")
     for name, a in (("t", t), ("x", x), ("y", y)):
@@ -36,7 +49,23 @@ def check_samples(t: FloatArray, x: FloatArray, y: FloatArray, what: str) -> Non
 
 
 def read_csv_trajectory(path: str | Path) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Read columns ``t, x, y`` (header row required, other columns ignored) from ``path``."""
+    """Read columns ``t, x, y`` (header row required, other columns ignored) from ``path``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The CSV file.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(t, x, y)``.
+
+    Raises
+    ------
+    ValueError
+        If the file is missing or unreadable, lacks a column, or fails :func:`check_samples`.
+    """
     import pandas as pd
 
     p = Path(path)
@@ -65,6 +94,21 @@ def read_csv_trajectory(path: str | Path) -> tuple[FloatArray, FloatArray, Float
 class Spline:
     """Cubic-spline reference through samples ``(t, x, y)``.
 
+    A natural cubic spline (zero ``r''`` at the ends); outside ``[t[0], t[-1]]`` the
+    reference holds its end point with zero velocity and acceleration.
+
+    Parameters
+    ----------
+    t : ndarray of float
+        Sample times [s], strictly increasing, at least two.
+    x, y : ndarray of float
+        Positions [m] at those times.
+
+    Raises
+    ------
+    ValueError
+        If the samples fail :func:`check_samples`.
+
     Examples
     --------
     >>> import numpy as np
@@ -86,6 +130,18 @@ class Spline:
         object.__setattr__(self, "_splines", CubicSpline(self.t, xy, bc_type="natural"))
 
     def evaluate(self, t: ArrayLike) -> RefSample:
+        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s].
+
+        Parameters
+        ----------
+        t : float or ndarray
+            Time [s].
+
+        Returns
+        -------
+        RefSample
+            Position, velocity and acceleration of the reference.
+        """
         tt = np.asarray(t, dtype=float)
         inside = ((tt >= self.t[0]) & (tt <= self.t[-1])).astype(float)
         tc = np.clip(tt, self.t[0], self.t[-1])
