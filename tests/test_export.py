@@ -287,3 +287,18 @@ def test_docs_loop_example_compiles(tmp_path) -> None:
     cmd = [CC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", "loop.c"]
     proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
+
+
+@needs_cc
+def test_benchmark_harness_runs() -> None:
+    """benchmarks/bench_export.py at tiny size: three timings, the C loop the cheapest."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_export.py"
+    spec = importlib.util.spec_from_file_location("bench_export", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = bench.main(["--tiny"])
+    assert 0 < out["c_ns"] < out["ctypes_ns"] < out["python_ns"]
