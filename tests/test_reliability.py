@@ -374,3 +374,12 @@ def test_embedded_cluster_leaves_no_scratch_space_in_the_temp_folder(
         inside = [p.name for p in temp.iterdir()]
         assert len(inside) == 1 and inside[0].startswith("eeso-dask-")
     assert list(temp.iterdir()) == []
+
+
+def test_sweep_base_folder_and_non_utf8_sweep_file_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match=r"base = '\.'.*is a directory"):
+        load_sweep(sweep_file(tmp_path, 'base = "."\n'))
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfeseed = 1\n")
+    with pytest.raises(ScenarioError, match=r"sweep file .* is not UTF-8 text \(byte 0xff"):
+        load_sweep(binary)
