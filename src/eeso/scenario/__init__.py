@@ -1,7 +1,8 @@
 """Scenario files (TOML, SPEC §6-§8): schema, defaults (the paper scenario) and validation.
 
 - :mod:`eeso.scenario.types`: value types, the documented limits and :class:`ScenarioError`;
-- :mod:`eeso.scenario.schema`: one model per section, :class:`Scenario`;
+- :mod:`eeso.scenario.schema`: one model per section, :class:`Scenario`
+  (:mod:`eeso.scenario.reference_specs`: the ``[reference]`` types);
 - :mod:`eeso.scenario.loading`: :func:`load_scenario`, dotted-key overrides, error messages.
 """
 
@@ -14,22 +15,25 @@ from eeso.scenario.loading import (
     validate,
     with_overrides,
 )
+from eeso.scenario.reference_specs import (
+    CircleRef,
+    CsvRef,
+    LemniscateRef,
+    LineRef,
+    ReferenceSpec,
+    WaypointsRef,
+)
 from eeso.scenario.schema import (
     Actuator,
-    CircleRef,
     ConstantDist,
     ControllerSection,
-    CsvRef,
     Disturbance,
     GainSpec,
     Initial,
-    LemniscateRef,
-    LineRef,
     NominalModel,
     Observer,
     OUDist,
     PlantSection,
-    ReferenceSpec,
     Robot,
     Scenario,
     Sensor,
@@ -38,7 +42,6 @@ from eeso.scenario.schema import (
     SlipDist,
     StepDist,
     TermSpec,
-    WaypointsRef,
 )
 from eeso.scenario.types import (
     MAX_DURATION,

@@ -20,6 +20,7 @@ from typing import Any
 
 from pydantic import BaseModel, ValidationError
 
+from eeso.scenario import reference_specs as R
 from eeso.scenario import schema as S
 from eeso.scenario.types import ScenarioError
 
@@ -29,11 +30,11 @@ Loc = tuple[str | int, ...]
 _TAGGED: dict[str, type[BaseModel]] = {
     typing.get_args(m.model_fields["type"].annotation)[0]: m
     for m in (
-        S.CircleRef,
-        S.LemniscateRef,
-        S.LineRef,
-        S.WaypointsRef,
-        S.CsvRef,
+        R.CircleRef,
+        R.LemniscateRef,
+        R.LineRef,
+        R.WaypointsRef,
+        R.CsvRef,
         S.ConstantDist,
         S.SineDist,
         S.StepDist,
