@@ -7,6 +7,12 @@
 - ``tuning``: bandwidth parameterisation both ways; :func:`tune` (``eeso tune``).
 - ``maps``: stability maps over any two scenario keys in one batched simulation.
 - ``frequency``: ``|D -> e|`` and ``|r'' -> e|`` for the EESO and the ESO.
+- ``sampled``: the loop as simulated (sampled controller, held torque, discretised
+  observer) and its peak-to-peak bound, ``l1_bound`` of ``eeso analyze``.
+- ``validity``: the assumptions of that bound and the ways a scenario breaks them.
+- ``study``: the bound against the simulation on random scenarios (``docs/bounds.md``).
+- ``matching``: matched performance, the gains with which ``eso``/``eso-ff`` reach the
+  EESO's steady error, and their energy (``eeso analyze --match``).
 - ``report``: :func:`analyze`, everything ``eeso analyze`` prints.
 """
 
@@ -25,7 +31,15 @@ from eeso.analysis.lyapunov import (
     require_hurwitz,
 )
 from eeso.analysis.maps import Axis, boundary, grid_arrays, stability_map
+from eeso.analysis.matching import Match, MatchResult, match_performance
 from eeso.analysis.report import Analysis, analyze, sampled_loop_matrix
+from eeso.analysis.sampled import (
+    SampledBound,
+    SampledLoop,
+    SignalBounds,
+    sampled_bound,
+    sampled_loop,
+)
 from eeso.analysis.tuning import (
     TuneResult,
     controller_bandwidth,
@@ -42,8 +56,13 @@ __all__ = [
     "Axis",
     "ErrorSystem",
     "LyapunovSolution",
+    "Match",
+    "MatchResult",
     "NotHurwitzError",
     "PaperBounds",
+    "SampledBound",
+    "SampledLoop",
+    "SignalBounds",
     "TuneResult",
     "analyze",
     "boundary",
@@ -62,11 +81,14 @@ __all__ = [
     "l1_gains",
     "l1_norm",
     "lyapunov",
+    "match_performance",
     "observer_bandwidth",
     "observer_gains",
     "observer_matrix",
     "paper_bounds",
     "require_hurwitz",
+    "sampled_bound",
+    "sampled_loop",
     "sampled_loop_matrix",
     "stability_map",
     "sup_derivative",

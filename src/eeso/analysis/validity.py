@@ -112,9 +112,7 @@ def run_violations(sc: Scenario, res: Result) -> list[str]:
     return out
 
 
-def transient_violation(
-    sc: Scenario, res: Result, decay_rate: float, bound: float
-) -> list[str]:
+def transient_violation(sc: Scenario, res: Result, decay_rate: float, bound: float) -> list[str]:
     """``["transient ..."]`` when the initial error, decayed at ``decay_rate`` to
     ``steady_state_from``, is still above 1 % of ``bound`` (a generous ``(1 + s t)^3``
     allows for repeated poles)."""

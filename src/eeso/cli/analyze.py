@@ -87,6 +87,7 @@ def report_text(d: dict[str, Any]) -> str:
             lines.append(f"{'simulated':30s} DIVERGED at t = {sim['diverged_at']:.3f} s")
         else:
             lines.append(f"{'simulated max':30s} {sim['max_error']:12.4e} {1.0:12.3g}")
+
     def ratio(key: str) -> str:
         return "" if r[key] is None else f"{r[key]:12.3g}"
 
@@ -189,6 +190,21 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
 )
 @click.option("--no-sim", is_flag=True, help="Do not simulate (then --h-bar is required).")
 @click.option(
+    "--match",
+    "match",
+    is_flag=True,
+    help="Matched performance: tune eso and eso-ff (controller bandwidth, observer bandwidth) "
+    "to reach the EESO's steady max error and compare energy and peak torque.",
+)
+@click.option(
+    "--match-target",
+    "match_target",
+    type=float,
+    default=None,
+    metavar="METRES",
+    help="Steady max error for --match (default: the EESO's with the scenario's gains).",
+)
+@click.option(
     "--out",
     type=click.Path(file_okay=False),
     default=None,
@@ -205,6 +221,8 @@ def analyze(
     p_text: str | None,
     q_text: str | None,
     no_sim: bool,
+    match: bool,
+    match_target: float | None,
     out: str | None,
 ) -> None:
     """Stability and bounds of SCENARIO's gains (default: the paper scenario).
@@ -220,6 +238,9 @@ def analyze(
     the report says when the scenario breaks one (a binding actuator limit, a
     mismatched [controller.model], sensor noise, ...).
 
+    --match adds the matched-performance comparison: the gains with which eso and
+    eso-ff reach the EESO's steady max error, and their energy and peak torque.
+
     Exit status 0 on success, 2 on bad input or unstable gains (the message names the
     eigenvalue), 3 if the simulation diverged.
     """
@@ -230,6 +251,10 @@ def analyze(
         fail("--no-sim needs --h-bar (there is no simulation to estimate h_bar from)")
     if h_bar is not None and not (np.isfinite(h_bar) and h_bar >= 0.0):
         fail(f"--h-bar must be finite and >= 0; got {h_bar}")
+    if match_target is not None and not match:
+        fail("--match-target needs --match")
+    if match_target is not None and not (np.isfinite(match_target) and match_target > 0.0):
+        fail(f"--match-target must be finite and > 0 (metres); got {match_target}")
     if out is not None and Path(out).exists() and not Path(out).is_dir():
         fail(f"--out: {out} exists and is not a directory")
     try:
@@ -243,9 +268,16 @@ def analyze(
             q=_weight(q_text, "--Q"),
             simulate=not no_sim,
         )
+        matched = None
+        if match:
+            from eeso.analysis.matching import match_performance
+
+            matched = match_performance(sc, target=match_target)
     except (ValueError, ScenarioError) as err:
         fail(str(err))
     d = an.to_dict()
+    if matched is not None:
+        d["matched_performance"] = matched.to_dict()
     text = json.dumps(d, indent=2)
     if out is not None:
         folder = Path(out)
@@ -253,7 +285,14 @@ def analyze(
             folder / "analysis.json", lambda p: None if p.write_text(text + "\n") else None
         )
         write_bode(an, sc, folder / "bode.png")
-    click.echo(text if as_json else report_text(d))
+    if as_json:
+        click.echo(text)
+    else:
+        click.echo(report_text(d))
+        if matched is not None:
+            from eeso.analysis.matching import match_table_text
+
+            click.echo("\n" + match_table_text(matched))
     if d["simulated"] is not None and d["simulated"]["diverged"]:
         sys.exit(EXIT_DIVERGED)
 
