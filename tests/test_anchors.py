@@ -11,7 +11,7 @@ as its input, polynomial sin/cos in C), so they differ by rounding, about ``1e-1
 operation. The paper loop is contracting, so the differences stay near ``1e-14`` in
 rms_error (measured); ``REL = 1e-9`` leaves room for other compilers and libms and still
 fails on any modelling difference (``test_tolerance_discriminates``: a 1 % change of the
-disturbance moves rms_error by ~1e-3).
+disturbance moves rms_error by 2e-4, 0.1 % of ``k_p`` by 2e-3).
 """
 
 from __future__ import annotations
@@ -129,10 +129,13 @@ def test_python_loop_matches_simulate(short_eeso: dict[str, eeso.Result], backen
 
 
 def test_tolerance_discriminates(short_eeso: dict[str, eeso.Result]) -> None:
-    """A 1 % change of the disturbance is far outside ``REL``: the check can fail."""
-    res = plain.run_episode(SHORT.with_(d_amplitude=1.01 * PAPER.d_amplitude))
-    rel = abs(res.rms_error / short_eeso["numba"].metrics["rms_error"] - 1.0)
-    assert rel > 1e3 * REL
+    """A 1 % change of the disturbance or 0.1 % of ``k_p`` is far outside ``REL``."""
+    ref = short_eeso["numba"].metrics["rms_error"]
+    for changed in (
+        SHORT.with_(d_amplitude=1.01 * PAPER.d_amplitude),
+        SHORT.with_(kp=1.001 * PAPER.kp),
+    ):
+        assert abs(plain.run_episode(changed).rms_error / ref - 1.0) > 1e4 * REL
 
 
 def test_controller_step_anchor_is_the_same_step() -> None:
