@@ -10,8 +10,9 @@ Two tables, measured side by side in one run on the paper scenario (EESO, 1 kHz)
 2. Batched, metrics only, N robots from differing initial conditions: eeso
    (``simulate_batch(..., keep="metrics")``), a plain Numba ``prange`` loop
    (:mod:`anchors.numba_loop`) and the hand-written C kernel (:mod:`anchors.ceiling`,
-   built now with the system compiler) on every core and on one. Robot-steps/s, ratio
-   to the Numba loop, fraction of the ceiling, and the rms agreement with the Numba loop.
+   built now with the system compiler) on every core and on one, and the same kernel with
+   libm's sin/cos instead of its polynomial. Robot-steps/s, ratio to the Numba loop,
+   fraction of the ceiling, and the rms agreement with the Numba loop.
 
 The anchors must reproduce eeso's numbers (the sampled loops to ``TOLERANCE`` in
 rms_error, relative): the run stops with an error otherwise.
@@ -163,13 +164,16 @@ def batch_table(
             print(f"  C ceiling skipped: {err}")
         else:
             omp = "OpenMP" if kernel.openmp else "no OpenMP"
-            for threads, label in ((0, "all cores"), (1, "one core")):
+            libm = ceiling.build(("-DEESO_LIBM_TRIG",), block=block)
+            for k, threads, label in ((kernel, 0, "all cores"), (kernel, 1, "one core"),
+                                      (libm, 0, "all cores, libm sin/cos")):  # fmt: skip
 
-                def run_c(threads: int = threads) -> tuple[float, np.ndarray]:
-                    res = kernel.run(x0, y0, phi0, paper, threads)
+                def run_c(k: Any = k, threads: int = threads) -> tuple[float, np.ndarray]:
+                    res = k.run(x0, y0, phi0, paper, threads)
                     return res.seconds, res.rms_error
 
-                cases.append((f"C ceiling ({label}, {omp}, block {kernel.block})", run_c))
+                name = f"C {'kernel' if k is libm else 'ceiling'} ({label}, {omp}, block {k.block})"
+                cases.append((name, run_c))
     best: dict[str, tuple[float, np.ndarray]] = {}
     for _ in range(repeats):
         for name, fn in cases:

@@ -213,6 +213,19 @@ def test_ceiling_matches_simulate_batch(kernel, short_batch: dict[str, np.ndarra
     np.testing.assert_allclose(res.max_error, short_batch["max"], rtol=REL)
 
 
+def test_ceiling_libm_build_matches(short_batch: dict[str, np.ndarray]) -> None:
+    from anchors import ceiling
+
+    try:
+        libm = ceiling.build(("-DEESO_LIBM_TRIG",))
+    except ceiling.CompilerNotFound as err:
+        pytest.skip(str(err))
+    x = np.linspace(-30.0, 30.0, 1001)
+    assert np.array_equal(libm.sincos(x)[0], [math.sin(v) for v in x])  # the C library's sin
+    res = libm.run(*_initial(13), SHORT)
+    np.testing.assert_allclose(res.rms_error, short_batch["rms"], rtol=REL)
+
+
 def test_ceiling_result_independent_of_batch_and_threads(kernel) -> None:  # type: ignore[no-untyped-def]
     """Every robot takes the same vector path: its result does not depend on its place."""
     x0, y0, phi0 = _initial(13)

@@ -10,7 +10,8 @@
  * (Cody-Waite reduction by pi/2 with FMA, Taylor polynomials to degree 15/16 on
  * [-pi/4, pi/4]: error below 1e-16 there), robot-independent inputs (reference and
  * disturbance at each sample) computed once per run, blocks spread over threads with
- * OpenMP. Built by benchmarks/anchors/ceiling.py with the system compiler.
+ * OpenMP. Built by benchmarks/anchors/ceiling.py with the system compiler;
+ * -DEESO_LIBM_TRIG builds the same loop with libm's sin/cos instead, for comparison.
  *
  * p[14] = (m, j, r, R, l, kp, kd, beta1, beta2, beta3, radius, omega, d_amplitude, dt).
  */
@@ -31,6 +32,14 @@
 #define PIO2_LO -1.4973849048591698e-33
 #define TWO_OVER_PI 0.6366197723675814
 
+#ifdef EESO_LIBM_TRIG
+/* the comparison build: libm's scalar sin/cos (the lane loop then does not vectorise) */
+static inline void sincos_poly(double x, double *s, double *c)
+{
+    *s = sin(x);
+    *c = cos(x);
+}
+#else
 #pragma omp declare simd notinbranch
 static inline void sincos_poly(double x, double *s, double *c)
 {
@@ -62,6 +71,7 @@ static inline void sincos_poly(double x, double *s, double *c)
     *s = (quadrant & 2) ? -sw : sw;
     *c = ((quadrant + 1) & 2) ? -cw : cw;
 }
+#endif
 
 /* sin and cos of n angles (for the accuracy test). */
 void eeso_sincos(const double *x, double *s, double *c, int64_t n)
