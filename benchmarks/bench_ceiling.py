@@ -166,13 +166,17 @@ def batch_table(
             omp = "OpenMP" if kernel.openmp else "no OpenMP"
             libm = ceiling.build(("-DEESO_LIBM_TRIG",), block=block)
             for k, threads, label in ((kernel, 0, "all cores"), (kernel, 1, "one core"),
-                                      (libm, 0, "all cores, libm sin/cos")):  # fmt: skip
+                                      (libm, 0, "libm")):  # fmt: skip
 
                 def run_c(k: Any = k, threads: int = threads) -> tuple[float, np.ndarray]:
                     res = k.run(x0, y0, phi0, paper, threads)
                     return res.seconds, res.rms_error
 
-                name = f"C {'kernel' if k is libm else 'ceiling'} ({label}, {omp}, block {k.block})"
+                name = (
+                    f"C, libm sin/cos ({omp}, all cores)"
+                    if k is libm
+                    else f"C ceiling ({label}, {omp}, block {k.block})"
+                )
                 cases.append((name, run_c))
     best: dict[str, tuple[float, np.ndarray]] = {}
     for _ in range(repeats):
