@@ -50,7 +50,8 @@ def _poses(n: int) -> tuple[list[float], list[tuple[float, float, float]], Any]:
     return times, poses, eeso.load_scenario()
 
 
-def _refs(sc: Any, times: list[float]) -> list[tuple[float, ...]]:
+def _refs(times: list[float]) -> list[tuple[float, ...]]:
+    """``(r, r', r'')`` of the paper circle at ``times``, for the explicit-reference calls."""
     a = [PAPER.omega * t for t in times]
     rad, om = PAPER.radius, PAPER.omega
     return [(rad * math.cos(x), rad * math.sin(x), -rad * om * math.sin(x), rad * om * math.cos(x),
@@ -118,7 +119,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             f"observer {observer:.3e} > {TOLERANCE:g}"
         )
     times, poses, sc = _poses(a.steps)
-    refs = _refs(sc, times)
+    refs = _refs(times)
     ctrl = eeso.Controller.from_scenario(sc)
 
     def run_eeso() -> None:
