@@ -340,8 +340,17 @@ def test_page_in_chromium(server: str, tmp_path: Path) -> None:
             assert rerun.returncode == 0, rerun.stderr
             assert printed_rms(rerun.stdout) == shown
 
-            # every controller's error curve is drawn beside the chosen one
-            page.wait_for_timeout(500)
+            # the figures download: the paper's PNG figures of the current runs
+            with page.expect_download() as dl:
+                page.locator(".eeso-figures button").click()
+            with zipfile.ZipFile(dl.value.path()) as zf:
+                assert sorted(zf.namelist()) == [
+                    "disturbance.png",
+                    "errors.png",
+                    "torques.png",
+                    "trajectory.png",
+                ]
+                assert zf.read("errors.png")[:8] == b"\x89PNG\r\n\x1a\n"
             SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=str(SCREENSHOT))
         finally:

@@ -10,8 +10,6 @@ import click
 from eeso.cli.common import EXIT_BAD_INPUT, backend_option, fail, parse_sets, scenario_options
 from eeso.scenario import ScenarioError
 
-EXIT_SIGINT = 130
-
 
 @click.command()
 @scenario_options
@@ -58,7 +56,7 @@ def explore(
     same message. The page downloads the current scenario as TOML (loadable by eeso run)
     and the figures as PNG files.
 
-    Needs the explore extra: pip install 'eeso[explore]'. Stop with Ctrl-C (exit 130).
+    Needs the explore extra: pip install 'eeso[explore]'. Stop with Ctrl-C (exit 130) or SIGTERM (143).
     """
     from eeso.explore.core import Explorer
 
@@ -84,11 +82,8 @@ def explore(
     def ready(url: str) -> None:
         click.echo(f"eeso explore: serving {url} (Ctrl-C to stop)", err=True)
 
-    try:
+    try:  # Ctrl-C / SIGTERM: the eeso group prints one line and exits 130 / 143
         serve(ex, port=port, address=address, open_browser=not no_browser, on_ready=ready)
-    except KeyboardInterrupt:
-        click.echo("eeso explore: interrupted by SIGINT; stopped serving", err=True)
-        sys.exit(EXIT_SIGINT)
     except OSError as err:
         click.echo(
             f"error: --port {port}: cannot serve on {address}: {err.strerror or err}", err=True

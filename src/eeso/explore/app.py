@@ -51,6 +51,9 @@ if TYPE_CHECKING:
     from eeso.sim.result import Result
 
 
+OTHERS_DELAY_MS = 40  # [ms]
+
+
 class Page:
     """One browser tab: its widgets, figures and the runs currently shown."""
 
@@ -146,6 +149,7 @@ class Page:
             self.command,
         )
         doc.add_root(row(controls, grid))
+        doc.add_root(self.payload)  # not drawn, so a root of its own, or it would not sync
         doc.title = "eeso explore"
         self.refresh()
 
@@ -323,7 +327,8 @@ class Page:
             f"run {self.runs}: {chosen} simulated in {sim_ms:.0f} ms</span>"
         )
         generation = self.generation
-        self.doc.add_next_tick_callback(lambda: self._others(generation))
+        # a short pause lets the chosen controller's redraw leave before the others are run
+        self.doc.add_timeout_callback(lambda: self._others(generation), OTHERS_DELAY_MS)
 
     def _others(self, generation: int) -> None:
         if generation != self.generation:
