@@ -31,6 +31,7 @@ from eeso.reproduce import (
     Reproduction,
     check_claims,
     figure_list,
+    match_paper,
     overshoot,
     paper_scenario,
     run_paper,
@@ -48,6 +49,12 @@ def invoke(*args: str):  # type: ignore[no-untyped-def]
 def full() -> Reproduction:
     """The full paper scenario (20 s), all controllers from all five starts."""
     return run_paper()
+
+
+@pytest.fixture(scope="module")
+def matched():  # type: ignore[no-untyped-def]
+    """Matched performance on the full paper scenario."""
+    return match_paper()
 
 
 @pytest.fixture(scope="module")
@@ -89,7 +96,7 @@ def test_frame_count_independent_of_dt() -> None:
 
 def test_reproduce_writes_every_file(quick_out: Path) -> None:
     names = [f.name for f in figure_list()]
-    assert len(names) == 11
+    assert len(names) == 12
     for name in names:
         with Image.open(quick_out / "figures" / f"{name}.png") as im:
             assert im.format == "PNG" and min(im.size) > 300
@@ -106,6 +113,21 @@ def test_reproduce_writes_every_file(quick_out: Path) -> None:
         "eso_more_energy",
     }
     assert not list(quick_out.rglob(".*tmp")) and not list(quick_out.rglob(".*.gif"))
+    # matched performance: table in the report, numbers in metrics.json
+    assert "## Matched performance" in report and "`eeso analyze SCENARIO --match`" in report
+    mp = doc["matched_performance"]
+    assert {(m["controller"], m["knob"]) for m in mp["matches"]} == {
+        ("eso", "controller"), ("eso", "observer"), ("eso-ff", "controller"),
+        ("eso-ff", "observer"),
+    }  # fmt: skip
+    for m in mp["matches"]:
+        if m["reached"]:
+            assert m["error"] <= mp["target"]
+    # every claim: quoted, its figure named, both verdicts labelled
+    for c in doc["claims"]:
+        assert f'**"{c["paper"]}"** ({c["figure"]})' in report
+        assert f"*Paper's conditions ({c['conditions']}):* **{c['verdict']}**" in report
+        assert f"*Broader ({c['broader_conditions']}):* **{c['broader_verdict']}**" in report
 
 
 def _report_rows(report: str) -> dict[tuple[str, str], list[str]]:
@@ -223,12 +245,15 @@ def test_independent_reference_values(full: Reproduction) -> None:
 
 
 @pytest.mark.slow
-def test_claims_on_full_scenario(full: Reproduction) -> None:
-    claims = {c.key: c for c in check_claims(full)}
+def test_claims_on_full_scenario(full: Reproduction, matched) -> None:  # type: ignore[no-untyped-def]
+    claims = {c.key: c for c in check_claims(full, matched)}
     q5 = PAPER_INITIAL_CONDITIONS[PAPER_START][0]
-    ov = claims["no_overshoot"].numbers["overshoot_fraction"]
-    assert ov[q5] < 0.02  # from the paper's start: no overshoot to speak of
-    assert claims["no_overshoot"].verdict in ("holds", "partly holds")
+    over = claims["no_overshoot"]
+    assert over.figure == "Fig. 3" and "q5" in over.conditions
+    assert over.numbers["overshoot_fraction"][q5] < 0.02  # Fig. 3's start: no overshoot
+    assert over.verdict == "holds"
+    assert over.broader_verdict == "partly holds"  # q4 passes by 3.5 % of its initial error
+    assert max(over.numbers["overshoot_fraction"].values()) > 0.02
     conv = claims["errors_converge"]
     assert conv.verdict == "partly holds"  # x_e, y_e settle fast but not to 0; phi_e not to 0
     assert max(conv.numbers["settling_time_s"].values()) < 1.0
@@ -237,12 +262,27 @@ def test_claims_on_full_scenario(full: Reproduction) -> None:
     larger = claims["eso_errors_larger"]
     assert larger.holds and min(larger.numbers["rms_ratio_eso_over_eeso"].values()) > 10
     energy = claims["eso_more_energy"]
-    e_ee, e_es = energy.numbers["control_energy_eeso"], energy.numbers["control_energy_eso"]
-    assert e_es[q5] < e_ee[q5]  # 34.9 < 36.3: the ESO needs *less* energy from (3, 1, 0)
-    assert energy.verdict == "does not hold"
-    assert energy.numbers["steady_energy_eso_at_start"] == pytest.approx(
-        energy.numbers["steady_energy_eeso_at_start"], rel=0.01
-    )
+    e_ee, e_es = energy.numbers["equal_gains_energy_eeso"], energy.numbers["equal_gains_energy_eso"]
+    assert e_es < e_ee  # 34.9 < 36.3 with equal gains: not the claim's condition
+    # at equal performance the paper's ESO needs far more energy: the claim holds as worded
+    assert energy.verdict == "holds"
+    eso = next(m for m in matched.matches if (m.controller, m.knob) == ("eso", "controller"))
+    assert eso.reached and eso.control_energy > 10 * matched.reference.control_energy
+    # independent reference: with z3 ~ D the ESO's error floor is a w^2 / |kp - w^2 + j kd w|;
+    # the kp that puts the floor at the target is a lower bound on the matched kp (the
+    # observer's lag adds error on top)
+    zeta = 20.0 / (2.0 * math.sqrt(103.0))
+    w_c = next(
+        w for w in np.linspace(10.0, 80.0, 70001)
+        if 5.0 / abs(complex(w * w - 1.0, 2.0 * zeta * w)) <= matched.target
+    )  # fmt: skip
+    assert w_c**2 <= eso.kp <= 1.5 * w_c**2
+    observer = next(m for m in matched.matches if (m.controller, m.knob) == ("eso", "observer"))
+    assert not observer.reached  # the floor of the missing r'' feed-forward
+    # a fair ESO (eso-ff) reaches it by a faster observer for less energy than the EESO
+    fair = next(m for m in matched.matches if (m.controller, m.knob) == ("eso-ff", "observer"))
+    assert fair.reached and fair.control_energy < matched.reference.control_energy
+    assert energy.broader_verdict == "partly holds"
 
 
 @pytest.mark.slow

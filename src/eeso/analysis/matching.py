@@ -20,11 +20,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from eeso.scenario import Scenario, with_overrides
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 KNOBS = ("controller", "observer")
 #: default searches: (controller, knob)
@@ -249,6 +252,47 @@ def match_table_text(result: MatchResult) -> str:
     return "\n".join(lines)
 
 
+def plot_matched(result: MatchResult) -> Figure:
+    """Bars of control energy and peak torque relative to the EESO, one pair per search.
+
+    Searches that do not reach the target are drawn hatched and labelled so; the dashed
+    line is the EESO (1). Log scale: the ratios span two decades on the paper scenario.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    rows = result.table()[1:]
+    labels = [
+        f"{r['controller']}\n{r['knob']} bw" + ("" if r["reached"] else "\n(not reached)")
+        for r in rows
+    ]
+    x = np.arange(len(rows))
+    fig = Figure(figsize=(8.0, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    for off, key, name, colour in (
+        (-0.2, "energy_ratio", "control energy", "tab:orange"),
+        (0.2, "torque_ratio", "peak torque", "tab:purple"),
+    ):
+        bars = ax.bar(x + off, [r[key] for r in rows], width=0.4, color=colour, label=name)
+        for bar, r in zip(bars, rows, strict=True):
+            if not r["reached"]:
+                bar.set_hatch("//")
+                bar.set_alpha(0.5)
+    ax.axhline(1.0, color="black", linestyle="--", linewidth=1.0, label="EESO (paper's gains)")
+    ax.set_yscale("log")
+    ax.set_xticks(x, labels, fontsize=8)
+    ax.set_ylabel("relative to the EESO")
+    ax.set_title(
+        f"ESOs tuned to the EESO's steady {result.metric.replace('_', ' ')} "
+        f"({1e3 * result.target:.3g} mm)",
+        fontsize=10,
+    )
+    ax.legend(fontsize=8)
+    return fig
+
+
 __all__ = [
     "DEFAULT_SEARCHES",
     "KNOBS",
@@ -256,4 +300,5 @@ __all__ = [
     "MatchResult",
     "match_performance",
     "match_table_text",
+    "plot_matched",
 ]

@@ -1,0 +1,429 @@
+"""The paper's claims about its simulation (§4), judged as the paper words them.
+
+Each :class:`Claim` quotes the paper, names the figure the sentence is about, and gives
+its verdict and numbers first under the paper's own conditions (the figure's start, the
+paper's controllers and gains) and then, labelled, under broader ones (every start of
+Fig. 5, the fair ``eso-ff`` baseline). :func:`check_claims` checks the four claims
+against a :class:`~eeso.reproduce.Reproduction` and, for the energy claim, a
+matched-performance comparison (:func:`eeso.analysis.match_performance`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from eeso.scenario import Scenario
+from eeso.sim import Result
+
+if TYPE_CHECKING:
+    from eeso.analysis.matching import MatchResult
+    from eeso.reproduce import Reproduction
+
+#: the five initial conditions of the paper's Fig. 5, ``(label, x, y, phi)``; q5 is the
+#: start of Figs. 2-4 and 6-8
+PAPER_INITIAL_CONDITIONS: tuple[tuple[str, float, float, float], ...] = (
+    ("q1", -2.0, 0.0, 0.0),
+    ("q2", 0.0, -2.0, math.pi / 2),
+    ("q3", 0.0, 0.0, 0.0),
+    ("q4", 0.0, 2.0, -math.pi / 2),
+    ("q5", 3.0, 1.0, 0.0),
+)
+PAPER_START = 4
+#: an overshoot below this fraction of the initial error counts as "no overshoot"
+#: (the same 2 % band as the settling time of SPEC §6)
+OVERSHOOT_BAND = 0.02
+#: band [rad] around its geometric steady value within which phi counts as settled
+PHI_BAND = 0.02
+VERDICTS = ("holds", "partly holds", "does not hold")
+
+
+# --- quantities the claims need (beyond the SPEC §6 metrics) -----------------------------
+
+
+def overshoot(result: Result) -> float:
+    """How far [m] the heading point passes the reference, along the initial error direction.
+
+    ``max(0, -min_t e(t) . e(0)/|e(0)|)`` with ``e = p - r``: zero for an error that
+    shrinks to the reference from one side.
+
+    Examples
+    --------
+    >>> import types
+    >>> e = np.array([[-1.0, 0.0], [-0.5, 0.0], [0.1, 0.0], [0.0, 0.0]])
+    >>> overshoot(types.SimpleNamespace(error=e))
+    0.1
+    """
+    e = np.asarray(result.error)
+    n0 = float(np.linalg.norm(e[0]))
+    if n0 == 0.0:
+        return 0.0
+    s = e @ (e[0] / n0)
+    return float(max(0.0, -s.min()))
+
+
+def phi_overshoot(result: Result, offset: float) -> float:
+    """How far [rad] ``phi_e`` passes its steady value ``offset``, opposite to where it started."""
+    d = np.asarray(result.orientation_error) - offset
+    if d[0] == 0.0:
+        return 0.0
+    return float(max(0.0, (-np.sign(d[0]) * d).max()))
+
+
+def phi_settling_time(result: Result, offset: float, band: float = PHI_BAND) -> float | None:
+    """First time after which ``|phi_e - offset| <= band`` for good (``None`` if never)."""
+    out = np.abs(np.asarray(result.orientation_error) - offset) > band
+    if not out.any():
+        return 0.0
+    last = int(np.nonzero(out)[0].max())
+    return None if last + 1 >= result.t.size else float(result.t[last + 1])
+
+
+def window_energy(result: Result, start: float) -> float:
+    """``integral of tau . tau`` over ``t >= start`` (held torque, as ``control_energy``)."""
+    t = np.asarray(result.t)
+    dt = float(t[1] - t[0])
+    tau2 = (np.asarray(result.tau) ** 2).sum(axis=1)
+    sel = (t >= start - 1e-12)[:-1]
+    return float(dt * tau2[:-1][sel].sum())
+
+
+def geometric_heading_offset(sc: Scenario) -> float | None:
+    """``-asin(l / radius)`` for a circle reference (``None`` for other references)."""
+    from eeso.plotting.paper import heading_offset
+
+    radius = getattr(sc.reference, "radius", None)
+    if getattr(sc.reference, "type", None) != "circle" or radius is None:
+        return None
+    return heading_offset(float(radius), float(sc.robot.l))
+
+
+def eso_error_floor(sc: Scenario) -> float | None:
+    """Steady error [m] of ``eso`` from its missing ``r''`` feed-forward, on a circle.
+
+    With ``z3 ~ D`` the ``eso`` loop is ``e'' + kd e' + kp e = -r''``; on a circle of
+    radius ``a`` at rate ``w`` that leaves ``|e| = a w^2 / |kp - w^2 + j kd w|``.
+    """
+    ref = sc.reference
+    if getattr(ref, "type", None) != "circle":
+        return None
+    a, w = float(ref.radius), float(ref.omega)  # type: ignore[union-attr]
+    kp, kd = float(sc.controller.kp), float(sc.controller.kd)
+    return a * w * w / abs(complex(kp - w * w, kd * w))
+
+
+# --- claims --------------------------------------------------------------------------------
+
+
+def _mm(v: float) -> str:
+    return f"{1e3 * v:.3g} mm"
+
+
+def _span(values: Sequence[float], digits: int = 3) -> str:
+    """``"a to b"`` (or ``"a"`` when they agree to ``digits`` significant digits)."""
+    lo, hi = f"{min(values):.{digits}g}", f"{max(values):.{digits}g}"
+    return lo if lo == hi else f"{lo} to {hi}"
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One of the paper's claims, judged.
+
+    ``paper`` quotes the claim, ``figure`` names what it is about; ``verdict`` and
+    ``detail`` hold under the paper's own conditions (``conditions``), ``broader_verdict``
+    and ``broader`` under the broader ones (``broader_conditions``). Verdicts are
+    "holds", "partly holds" or "does not hold".
+    """
+
+    key: str
+    paper: str
+    figure: str
+    conditions: str
+    verdict: str
+    detail: str
+    broader_conditions: str
+    broader_verdict: str
+    broader: str
+    numbers: Mapping[str, Any]
+
+    @property
+    def holds(self) -> bool:
+        """Whether the claim holds under the paper's own conditions."""
+        return self.verdict == "holds"
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "key": self.key,
+            "paper": self.paper,
+            "figure": self.figure,
+            "conditions": self.conditions,
+            "verdict": self.verdict,
+            "holds": self.holds,
+            "detail": self.detail,
+            "broader_conditions": self.broader_conditions,
+            "broader_verdict": self.broader_verdict,
+            "broader": self.broader,
+            "numbers": dict(self.numbers),
+        }
+
+    def markdown(self) -> str:
+        """The report's bullet: the quote, the figure, both verdicts with their numbers."""
+        return (
+            f'- **"{self.paper}"** ({self.figure}).\n'
+            f"  - *Paper's conditions ({self.conditions}):* **{self.verdict}**. {self.detail}\n"
+            f"  - *Broader ({self.broader_conditions}):* **{self.broader_verdict}**. "
+            f"{self.broader}"
+        )
+
+
+def _matched(matched: MatchResult | None, controller: str, knob: str) -> Any:
+    if matched is None:
+        return None
+    for m in matched.matches:
+        if m.controller == controller and m.knob == knob:
+            return m
+    return None
+
+
+def check_claims(rep: Reproduction, matched: MatchResult | None = None) -> list[Claim]:
+    """The paper's four claims about its simulation (§4), judged against ``rep``.
+
+    ``matched`` (from :func:`eeso.analysis.match_performance` on the paper scenario) is
+    what the energy claim is about ("to achieve the same control performance"); without
+    it that claim is judged "does not hold" for lack of evidence only if equal gains
+    disprove it, and says so.
+    """
+    labels = [ic[0] for ic in PAPER_INITIAL_CONDITIONS]
+    n_ic = len(labels)
+    ee = [rep.result("eeso", i) for i in range(n_ic)]
+    es = [rep.result("eso", i) for i in range(n_ic)]
+    ff = [rep.result("eso-ff", i) for i in range(n_ic)]
+    offset = geometric_heading_offset(rep.scenario) or 0.0
+    start = labels[PAPER_START]
+    at_start = f"EESO from {start} = (3, 1, 0), the start of Figs. 2-4"
+    five = "all five starts q1-q5 of Fig. 5"
+    claims = []
+
+    # 1. Fig. 3: "the WMR can track the given trajectory fast without any overshoot"
+    ov = [overshoot(r) for r in ee]
+    ov_rel = [o / float(np.linalg.norm(r.error[0])) for o, r in zip(ov, ee, strict=True)]
+    ph = phi_overshoot(ee[PAPER_START], offset)
+    worst = int(np.argmax(ov_rel))
+    n_ok = sum(o <= OVERSHOOT_BAND for o in ov_rel)
+    claims.append(
+        Claim(
+            key="no_overshoot",
+            paper="The x, y, and phi tracking results in Fig. 3 show that the WMR can track the "
+            "given trajectory fast without any overshoot",
+            figure="Fig. 3",
+            conditions=at_start,
+            verdict="holds" if ov_rel[PAPER_START] <= OVERSHOOT_BAND else "does not hold",
+            detail=(
+                f"the heading point passes the reference by {_mm(ov[PAPER_START])} "
+                f"({100 * ov_rel[PAPER_START]:.2g} % of the initial error, inside the "
+                f"{100 * OVERSHOOT_BAND:g} % band) and phi passes its steady value by "
+                f"{ph:.2g} rad; it enters the 2 % band in "
+                f"{ee[PAPER_START].metrics['settling_time']:.2g} s."
+            ),
+            broader_conditions=f"{five}, which the paper does not claim it for",
+            broader_verdict="holds" if n_ok == n_ic else "partly holds",
+            broader=(
+                f"{n_ok} of {n_ic} starts stay inside {100 * OVERSHOOT_BAND:g} %; the largest "
+                f"overshoot is {_mm(ov[worst])} ({100 * ov_rel[worst]:.2g} % of the initial "
+                f"error, from {labels[worst]})."
+            ),
+            numbers={
+                "overshoot_m": dict(zip(labels, ov, strict=True)),
+                "overshoot_fraction": dict(zip(labels, ov_rel, strict=True)),
+                "phi_overshoot_rad_at_start": ph,
+                "band": OVERSHOOT_BAND,
+            },
+        )
+    )
+
+    # 2. Fig. 4: "all the error signals converge to 0 in a short time"
+    ts = [r.metrics["settling_time"] for r in ee]
+    tphi = [phi_settling_time(r, offset) for r in ee]
+    rms = ee[PAPER_START].metrics["rms_error"]
+    ts_max = max((v for v in ts if v is not None), default=float("nan"))
+    tphi_max = max((v for v in tphi if v is not None), default=float("nan"))
+    settled = all(v is not None for v in ts)
+    claims.append(
+        Claim(
+            key="errors_converge",
+            paper="The tracking errors x_e, y_e, and phi_e are plotted in Fig. 4, and all the "
+            "error signals converge to 0 in a short time",
+            figure="Fig. 4",
+            conditions=at_start,
+            verdict="partly holds" if ts[PAPER_START] is not None else "does not hold",
+            detail=(
+                f"x_e and y_e enter the 2 % band of their initial size in "
+                f"{_sec(ts[PAPER_START])} but settle on a residual of {_mm(rms)} RMS, not 0 "
+                "(ultimately bounded, as eq. (47) states; z3 lags the time-varying D - r''); "
+                f"phi_e settles in {_sec(tphi[PAPER_START])} on {offset:.3f} rad = "
+                "-asin(l/radius), the geometry of heading-point control, not on 0."
+            ),
+            broader_conditions=five,
+            broader_verdict="partly holds" if settled else "does not hold",
+            broader=(
+                f"x_e and y_e settle within {ts_max:.2g} s and phi_e within {tphi_max:.2g} s "
+                f"(band {PHI_BAND} rad) from every start, on the same residual and offset."
+            ),
+            numbers={
+                "settling_time_s": dict(zip(labels, ts, strict=True)),
+                "steady_rms_error_m": rms,
+                "phi_settling_time_s": dict(zip(labels, tphi, strict=True)),
+                "phi_steady_offset_rad": offset,
+            },
+        )
+    )
+
+    # 3. Figs. 6-8: "the controlled errors of x and y of the ESO based controller are greater"
+    def ratios(a: list[Result], b: list[Result], key: str) -> list[float]:
+        return [y.metrics[key] / x.metrics[key] for x, y in zip(a, b, strict=True)]
+
+    rms_ratio, iae_ratio = ratios(ee, es, "rms_error"), ratios(ee, es, "iae")
+    ff_ratio = ratios(ee, ff, "rms_error")
+    bigger_all = all(r > 1 for r in rms_ratio + iae_ratio)
+    claims.append(
+        Claim(
+            key="eso_errors_larger",
+            paper="The controlled errors of x and y of the ESO based controller are greater "
+            "than the proposed method",
+            figure="Figs. 6-8 against Figs. 2-4",
+            conditions=f"the paper's ESO (`eso`, no r'' feed-forward) and the EESO from {start}, "
+            "same gains",
+            verdict="holds" if rms_ratio[PAPER_START] > 1 else "does not hold",
+            detail=(
+                f"the ESO's steady RMS error is {rms_ratio[PAPER_START]:.3g} times the EESO's "
+                f"({_mm(es[PAPER_START].metrics['rms_error'])} against {_mm(rms)}), its IAE "
+                f"{iae_ratio[PAPER_START]:.2g} times."
+            ),
+            broader_conditions=f"{five}; and `eso-ff`, an ESO given r''",
+            broader_verdict="holds" if bigger_all and min(ff_ratio) > 1 else "partly holds",
+            broader=(
+                f"steady RMS error {_span(rms_ratio)} times and IAE {_span(iae_ratio, 2)} times "
+                f"the EESO's on every start. Most of the gap is the missing r'' feed-forward, "
+                f"yet `eso-ff` still has {_span(ff_ratio, 2)} times the EESO's steady error."
+            ),
+            numbers={
+                "rms_ratio_eso_over_eeso": dict(zip(labels, rms_ratio, strict=True)),
+                "iae_ratio_eso_over_eeso": dict(zip(labels, iae_ratio, strict=True)),
+                "rms_ratio_esoff_over_eeso": dict(zip(labels, ff_ratio, strict=True)),
+            },
+        )
+    )
+    claims.append(_energy_claim(rep, ee, es, matched))
+    return claims
+
+
+def _energy_claim(
+    rep: Reproduction, ee: list[Result], es: list[Result], matched: MatchResult | None
+) -> Claim:
+    """4. §4 text: "To achieve the same control performance, the ESO needs more energy"."""
+    start = PAPER_INITIAL_CONDITIONS[PAPER_START][0]
+    e_ee, e_es = (
+        ee[PAPER_START].metrics["control_energy"],
+        es[PAPER_START].metrics["control_energy"],
+    )
+    t_ss = float(rep.scenario.simulation.steady_state_from)
+    err_ratio = es[PAPER_START].metrics["rms_error"] / ee[PAPER_START].metrics["rms_error"]
+    equal_gains = (
+        f"With equal gains (not equal performance) the ESO uses {e_es / e_ee:.3g} times the "
+        f"EESO's energy ({e_es:.3g} against {e_ee:.3g} N² m² s; from t = {t_ss:g} s on "
+        f"{window_energy(es[PAPER_START], t_ss):.4g} against "
+        f"{window_energy(ee[PAPER_START], t_ss):.4g}) at {err_ratio:.3g} times its steady "
+        "RMS error."
+    )
+    numbers: dict[str, Any] = {
+        "equal_gains_energy_eeso": e_ee,
+        "equal_gains_energy_eso": e_es,
+    }
+    paper_eso = _matched(matched, "eso", "controller")
+    fair = _matched(matched, "eso-ff", "observer")
+    fair_c = _matched(matched, "eso-ff", "controller")
+    if matched is None or paper_eso is None:
+        return Claim(
+            key="eso_more_energy",
+            paper="To achieve the same control performance, the ESO needs more energy than the EESO",
+            figure="no figure: §4 text after Figs. 6-8 (here: figure matched_performance)",
+            conditions=f"the paper's ESO tuned to the EESO's steady error, from {start}",
+            verdict="not judged",
+            detail="no matched-performance comparison was run. " + equal_gains,
+            broader_conditions="`eso-ff` tuned to the same error",
+            broader_verdict="not judged",
+            broader="no matched-performance comparison was run.",
+            numbers=numbers,
+        )
+    ref = matched.reference
+    numbers["matched"] = matched.to_dict()
+    r_paper = paper_eso.control_energy / ref.control_energy
+    verdict = "holds" if paper_eso.reached and r_paper > 1.0 else "does not hold"
+    detail = (
+        f"to reach the EESO's steady max error of {_mm(matched.target)} the paper's ESO needs "
+        f"kp = {paper_eso.kp:.4g}, kd = {paper_eso.kd:.3g} (controller bandwidth at the "
+        f"paper's damping) and then {paper_eso.control_energy:.4g} N² m² s, {r_paper:.3g} "
+        f"times the EESO's {ref.control_energy:.3g}, with a peak torque of "
+        f"{paper_eso.max_torque:.4g} N m against {ref.max_torque:.3g}. Raising its observer "
+        "bandwidth instead cannot reach the target: the missing r'' feed-forward sets the "
+        f"floor. {equal_gains}"
+    )
+    parts = []
+    broader_verdict = "holds"
+    for m, what in ((fair, "observer bandwidth"), (fair_c, "controller bandwidth")):
+        if m is None:
+            continue
+        r = m.control_energy / ref.control_energy
+        if not m.reached:
+            parts.append(f"`eso-ff` does not reach the target by its {what}")
+            continue
+        if r <= 1.0:
+            broader_verdict = "does not hold"
+        parts.append(
+            f"`eso-ff` reaches it with {what} "
+            + (f"w_o = {m.observer_bandwidth:.3g}" if what.startswith("observer") else
+               f"kp = {m.kp:.4g}, kd = {m.kd:.3g}")
+            + f" for {r:.3g} times the EESO's energy (peak torque {m.max_torque:.3g} N m)"
+        )  # fmt: skip
+    if broader_verdict == "does not hold" and any(
+        m is not None and m.reached and m.control_energy > ref.control_energy
+        for m in (fair, fair_c)
+    ):
+        broader_verdict = "partly holds"
+    return Claim(
+        key="eso_more_energy",
+        paper="To achieve the same control performance, the ESO needs more energy than the EESO",
+        figure="no figure: §4 text after Figs. 6-8 (here: figure matched_performance)",
+        conditions=f"the paper's ESO (`eso`) tuned to the EESO's steady max error, from {start}",
+        verdict=verdict,
+        detail=detail,
+        broader_conditions="an ESO with full feed-forward (`eso-ff`) tuned to the same error",
+        broader_verdict=broader_verdict,
+        broader="; ".join(parts) + ".",
+        numbers=numbers,
+    )
+
+
+def _sec(v: float | None) -> str:
+    return "never" if v is None else f"{v:.2g} s"
+
+
+__all__ = [
+    "OVERSHOOT_BAND",
+    "PAPER_INITIAL_CONDITIONS",
+    "PAPER_START",
+    "PHI_BAND",
+    "VERDICTS",
+    "Claim",
+    "check_claims",
+    "eso_error_floor",
+    "geometric_heading_offset",
+    "overshoot",
+    "phi_overshoot",
+    "phi_settling_time",
+    "window_energy",
+]
