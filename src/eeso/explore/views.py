@@ -65,6 +65,13 @@ def metrics_html(res: Result) -> str:
 
     ``data-metric`` names the metric and ``data-value`` holds ``repr`` of the float, so a
     test reads exactly what was computed; the text is formatted as ``eeso run`` prints it.
+
+    Examples
+    --------
+    >>> import eeso
+    >>> res = eeso.simulate(eeso.load_scenario(overrides={"simulation.duration": 6.0}))
+    >>> f'data-metric="rms_error" data-value="{res.metrics["rms_error"]!r}"' in metrics_html(res)
+    True
     """
     m = res.metrics
     rows = []
