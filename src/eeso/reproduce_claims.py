@@ -172,11 +172,15 @@ class Claim:
 
     def markdown(self) -> str:
         """The report's bullet: the quote, the figure, both verdicts with their numbers."""
+        def cap(text: str) -> str:
+            return text[:1].upper() + text[1:]
+
         return (
             f'- **"{self.paper}"** ({self.figure}).\n'
-            f"  - *Paper's conditions ({self.conditions}):* **{self.verdict}**. {self.detail}\n"
+            f"  - *Paper's conditions ({self.conditions}):* **{self.verdict}**. "
+            f"{cap(self.detail)}\n"
             f"  - *Broader ({self.broader_conditions}):* **{self.broader_verdict}**. "
-            f"{self.broader}"
+            f"{cap(self.broader)}"
         )
 
 
@@ -350,7 +354,7 @@ def _energy_claim(
         return Claim(
             key="eso_more_energy",
             paper="To achieve the same control performance, the ESO needs more energy than the EESO",
-            figure="no figure: §4 text after Figs. 6-8 (here: figure matched_performance)",
+            figure="§4 text after Figs. 6-8, no figure; here: the matched_performance figure",
             conditions=f"the paper's ESO tuned to the EESO's steady error, from {start}",
             verdict="not judged",
             detail="no matched-performance comparison was run. " + equal_gains,
@@ -397,7 +401,7 @@ def _energy_claim(
     return Claim(
         key="eso_more_energy",
         paper="To achieve the same control performance, the ESO needs more energy than the EESO",
-        figure="no figure: §4 text after Figs. 6-8 (here: figure matched_performance)",
+        figure="§4 text after Figs. 6-8, no figure; here: the matched_performance figure",
         conditions=f"the paper's ESO (`eso`) tuned to the EESO's steady max error, from {start}",
         verdict=verdict,
         detail=detail,
