@@ -87,32 +87,58 @@ def report_text(d: dict[str, Any]) -> str:
             lines.append(f"{'simulated':30s} DIVERGED at t = {sim['diverged_at']:.3f} s")
         else:
             lines.append(f"{'simulated max':30s} {sim['max_error']:12.4e} {1.0:12.3g}")
-    ratio_l1 = "" if r["l1_over_simulated"] is None else f"{r['l1_over_simulated']:12.3g}"
-    ratio_p = "" if r["paper_over_simulated"] is None else f"{r['paper_over_simulated']:12.3g}"
+
+    def ratio(key: str) -> str:
+        return "" if r[key] is None else f"{r[key]:12.3g}"
+
     lines += [
-        f"{'L1 bound (peak-to-peak gain)':30s} {d['l1_bound']:12.4e} {ratio_l1}",
-        f"{'paper bound (47)':30s} {pb['tracking_error']:12.4e} {ratio_p}",
+        f"{'L1 bound, loop as simulated':30s} {d['l1_bound']:12.4e} {ratio('l1_over_simulated')}",
+        f"{'L1 bound, continuous time':30s} {d['l1_bound_continuous']:12.4e} "
+        f"{ratio('l1_continuous_over_simulated')}",
+        f"{'paper bound (47)':30s} {pb['tracking_error']:12.4e} {ratio('paper_over_simulated')}",
         f"paper bound / L1 bound = {r['paper_over_l1']:.3g}",
     ]
+    sampled = d["l1_bound_sampled"]
+    if sampled is not None:
+        ts = d["sampled_loop"]["sample_period"]
+        parts = ", ".join(f"{k} {v:.3g}" for k, v in sampled["parts"].items())
+        lines.append(
+            f"  (sampled at Ts = {ts:g} s, {d['observer_discretisation']} observer, torque held; "
+            f"parts [m]: {parts})"
+        )
+    lines += ["", "the loop-as-simulated bound assumes:"]
+    lines += [f"  - {a}" for a in d["assumptions"]["l1_bound"]]
+    violations = d["assumptions"]["violations"]
+    if violations:
+        lines.append("NOT A BOUND for this scenario, which breaks the assumptions:")
+        lines += [f"  ! {v}" for v in violations]
+    else:
+        lines.append("this scenario meets every assumption")
     return "\n".join(lines)
 
 
 def write_bode(an: Any, sc: Any, path: Path) -> None:
-    """The Bode magnitude plot of ``|D -> e|`` and ``|r'' -> e|`` for the EESO and the ESO."""
-    from eeso.analysis.frequency import disturbance_response
-    from eeso.plotting.maps import bode_magnitude, save
+    """Bode plot (dB and phase, x channel) of ``D -> e`` and ``r'' -> e`` for the EESO and the ESO."""
+    from eeso.analysis.frequency import transfer
+    from eeso.analysis.l1 import error_system
+    from eeso.plotting.maps import bode, save
 
     omega = np.logspace(-2, 3, 400)
     b1, b2, b3 = sc.observer.gains()
-    args = (b1, b2, b3, sc.controller.kp, sc.controller.kd, omega)
-    eeso_r = disturbance_response("eeso", *args)
-    eso_r = disturbance_response("eso", *args)
+
+    def channel(ctrl: str, name: str) -> Any:
+        g = transfer(
+            error_system(ctrl, b1, b2, b3, sc.controller.kp, sc.controller.kd), name, omega
+        )
+        return g[:, 0, 0] * (1j * omega if name == "h" else 1.0)  # e / D = s G_h(s)
+
+    d_e = channel("eeso", "h")
     curves = {
-        "EESO, D -> e (= ESO, ESO-ff)": (omega, eeso_r["D"], "eeso"),
-        "EESO, r'' -> e": (omega, eeso_r["r_ddot"], "eeso"),
-        "ESO, r'' -> e (no feed-forward)": (omega, eso_r["r_ddot"], "eso"),
+        "EESO, D -> e (= ESO, ESO-ff)": (omega, d_e, "eeso"),
+        "EESO, r'' -> e (same magnitude, opposite sign)": (omega, -d_e, "eeso"),
+        "ESO, r'' -> e (no feed-forward)": (omega, channel("eso", "r_ddot"), "eso"),
     }
-    fig = bode_magnitude(curves, title="disturbance -> tracking error (ESO-ff cancels r'')")
+    fig = bode(curves, title="disturbance -> tracking error (ESO-ff cancels r'')")
     write_atomic(path, lambda p: save(fig, p))
 
 
@@ -164,6 +190,21 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
 )
 @click.option("--no-sim", is_flag=True, help="Do not simulate (then --h-bar is required).")
 @click.option(
+    "--match",
+    "match",
+    is_flag=True,
+    help="Matched performance: tune eso and eso-ff (controller bandwidth, observer bandwidth) "
+    "to reach the EESO's steady max error and compare energy and peak torque.",
+)
+@click.option(
+    "--match-target",
+    "match_target",
+    type=float,
+    default=None,
+    metavar="METRES",
+    help="Steady max error for --match (default: the EESO's with the scenario's gains).",
+)
+@click.option(
     "--out",
     type=click.Path(file_okay=False),
     default=None,
@@ -180,6 +221,8 @@ def analyze(
     p_text: str | None,
     q_text: str | None,
     no_sim: bool,
+    match: bool,
+    match_target: float | None,
     out: str | None,
 ) -> None:
     """Stability and bounds of SCENARIO's gains (default: the paper scenario).
@@ -188,6 +231,15 @@ def analyze(
     the sampled loop as simulated; M, N solving eqs. (24), (36); the paper's bounds
     (31), (41), (44)-(47); and the L1 (peak-to-peak) bound of the linear tracking-error
     system, beside the simulated steady-state maximum error and the ratios.
+
+    l1_bound bounds the loop as simulated (sampled controller, torque held, the
+    observer's euler/zoh discretisation, plus the error between samples);
+    l1_bound_continuous is the continuous-time one. Both list their assumptions;
+    the report says when the scenario breaks one (a binding actuator limit, a
+    mismatched [controller.model], sensor noise, ...).
+
+    --match adds the matched-performance comparison: the gains with which eso and
+    eso-ff reach the EESO's steady max error, and their energy and peak torque.
 
     Exit status 0 on success, 2 on bad input or unstable gains (the message names the
     eigenvalue), 3 if the simulation diverged.
@@ -199,6 +251,10 @@ def analyze(
         fail("--no-sim needs --h-bar (there is no simulation to estimate h_bar from)")
     if h_bar is not None and not (np.isfinite(h_bar) and h_bar >= 0.0):
         fail(f"--h-bar must be finite and >= 0; got {h_bar}")
+    if match_target is not None and not match:
+        fail("--match-target needs --match")
+    if match_target is not None and not (np.isfinite(match_target) and match_target > 0.0):
+        fail(f"--match-target must be finite and > 0 (metres); got {match_target}")
     if out is not None and Path(out).exists() and not Path(out).is_dir():
         fail(f"--out: {out} exists and is not a directory")
     try:
@@ -212,9 +268,16 @@ def analyze(
             q=_weight(q_text, "--Q"),
             simulate=not no_sim,
         )
+        matched = None
+        if match:
+            from eeso.analysis.matching import match_performance
+
+            matched = match_performance(sc, target=match_target)
     except (ValueError, ScenarioError) as err:
         fail(str(err))
     d = an.to_dict()
+    if matched is not None:
+        d["matched_performance"] = matched.to_dict()
     text = json.dumps(d, indent=2)
     if out is not None:
         folder = Path(out)
@@ -222,7 +285,14 @@ def analyze(
             folder / "analysis.json", lambda p: None if p.write_text(text + "\n") else None
         )
         write_bode(an, sc, folder / "bode.png")
-    click.echo(text if as_json else report_text(d))
+    if as_json:
+        click.echo(text)
+    else:
+        click.echo(report_text(d))
+        if matched is not None:
+            from eeso.analysis.matching import match_table_text
+
+            click.echo("\n" + match_table_text(matched))
     if d["simulated"] is not None and d["simulated"]["diverged"]:
         sys.exit(EXIT_DIVERGED)
 

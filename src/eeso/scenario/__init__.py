@@ -1,0 +1,101 @@
+"""Scenario files (TOML, SPEC §6-§8): schema, defaults (the paper scenario) and validation.
+
+- :mod:`eeso.scenario.types`: value types, the documented limits and :class:`ScenarioError`;
+- :mod:`eeso.scenario.schema`: one model per section, :class:`Scenario`
+  (:mod:`eeso.scenario.reference_specs`: the ``[reference]`` types);
+- :mod:`eeso.scenario.loading`: :func:`load_scenario`, dotted-key overrides, error messages.
+"""
+
+from eeso.scenario.loading import (
+    format_error,
+    load_scenario,
+    parse_value,
+    read_toml,
+    set_dotted,
+    validate,
+    with_overrides,
+)
+from eeso.scenario.reference_specs import (
+    CircleRef,
+    CsvRef,
+    LemniscateRef,
+    LineRef,
+    ReferenceSpec,
+    WaypointsRef,
+)
+from eeso.scenario.schema import (
+    Actuator,
+    ConstantDist,
+    ControllerSection,
+    Disturbance,
+    GainSpec,
+    Initial,
+    NominalModel,
+    Observer,
+    OUDist,
+    PlantSection,
+    Robot,
+    Scenario,
+    Sensor,
+    Simulation,
+    SineDist,
+    SlipDist,
+    StepDist,
+    TermSpec,
+)
+from eeso.scenario.types import (
+    MAX_DURATION,
+    MAX_GAIN,
+    MAX_MAGNITUDE,
+    MAX_OBSERVER_GAIN,
+    MAX_POINTS,
+    MAX_SEED,
+    MAX_STEPS,
+    MAX_TERMS,
+    TRACE_BYTES_PER_STEP,
+    ScenarioError,
+)
+
+__all__ = [
+    "MAX_DURATION",
+    "MAX_GAIN",
+    "MAX_MAGNITUDE",
+    "MAX_OBSERVER_GAIN",
+    "MAX_POINTS",
+    "MAX_SEED",
+    "MAX_STEPS",
+    "MAX_TERMS",
+    "TRACE_BYTES_PER_STEP",
+    "Actuator",
+    "CircleRef",
+    "ConstantDist",
+    "ControllerSection",
+    "CsvRef",
+    "Disturbance",
+    "GainSpec",
+    "Initial",
+    "LemniscateRef",
+    "LineRef",
+    "NominalModel",
+    "OUDist",
+    "Observer",
+    "PlantSection",
+    "ReferenceSpec",
+    "Robot",
+    "Scenario",
+    "ScenarioError",
+    "Sensor",
+    "Simulation",
+    "SineDist",
+    "SlipDist",
+    "StepDist",
+    "TermSpec",
+    "WaypointsRef",
+    "format_error",
+    "load_scenario",
+    "parse_value",
+    "read_toml",
+    "set_dotted",
+    "validate",
+    "with_overrides",
+]

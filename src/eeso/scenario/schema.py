@@ -1,0 +1,384 @@
+"""The scenario schema (SPEC §6-§8): one pydantic model per section, defaults = the paper.
+
+Every key has a type and a finite documented range (:mod:`eeso.scenario.types`); the
+models refuse anything else, and :mod:`eeso.scenario.loading` turns the refusals into
+messages that name the key.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import Field, field_validator, model_validator
+
+from eeso import disturbances as dist
+from eeso.model import RobotParams
+from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
+from eeso.scenario.reference_specs import (
+    CircleRef,
+    ReferenceSpec,
+)
+from eeso.scenario.types import (
+    MAX_GAIN,
+    MAX_STEPS,
+    MAX_TERMS,
+    TRACE_BYTES_PER_STEP,
+    Fixed,
+    Gain,
+    NonNegative,
+    ObserverGain,
+    Period,
+    Positive,
+    Real,
+    Section,
+    Seed,
+    Time,
+    human_bytes,
+)
+
+_Section = Section
+
+
+class Robot(_Section):
+    """``[robot]``: physical parameters. Defaults: a 10 kg robot with 10 cm wheels.
+
+    The heading-point loop does not depend on ``m, j, r, R`` (they scale the torques);
+    ``l = 1.0`` is chosen because the paper's gains converge from all five initial
+    conditions of Fig. 5 with it (they diverge for ``l = 0.2``, SPEC §1).
+    """
+
+    m: Positive = 10.0
+    j: Positive = 0.5
+    r: Positive = 0.05
+    R: Positive = 0.25
+    l: Positive = 1.0
+
+    def build(self) -> RobotParams:
+        return RobotParams(m=self.m, j=self.j, r=self.r, R=self.R, l=self.l)
+
+
+class Initial(_Section):
+    """``[initial]``: robot state at t = 0 (the paper's Fig. 2 start ``(3, 1, 0)``)."""
+
+    x: Real = 3.0
+    y: Real = 1.0
+    phi: Real = 0.0
+    v: Real = 0.0
+    w: Real = 0.0
+
+
+class ConstantDist(_Section):
+    type: Literal["constant"]
+    value: Real = 0.0
+
+    def build(self) -> dist.Constant:
+        return dist.Constant(self.value)
+
+
+class SineDist(_Section):
+    type: Literal["sine"]
+    amplitude: Real = 0.0
+    omega: Real = 1.0
+    phase: Real = 0.0
+
+    def build(self) -> dist.Sine:
+        return dist.Sine(self.amplitude, self.omega, self.phase)
+
+
+class StepDist(_Section):
+    type: Literal["step"]
+    amplitude: Real = 0.0
+    time: Time = 0.0
+
+    def build(self) -> dist.Step:
+        return dist.Step(self.amplitude, self.time)
+
+
+class OUDist(_Section):
+    """Seeded Ornstein-Uhlenbeck process: stationary ``std``, correlation time ``tau`` [s]."""
+
+    type: Literal["ou"]
+    std: NonNegative = 0.0
+    tau: Positive = 1.0
+    seed: Seed = 0
+
+    def build(self) -> dist.OU:
+        return dist.OU(self.std, self.tau, self.seed)
+
+
+class SlipDist(_Section):
+    """Torque loss ``fraction`` (0..1) on one ``wheel`` for ``start <= t < stop``."""
+
+    type: Literal["slip"]
+    wheel: Literal["left", "right"] = "left"
+    start: Time = 0.0
+    stop: Time = 0.0
+    fraction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+
+    @model_validator(mode="after")
+    def _window(self) -> SlipDist:
+        if self.stop <= self.start:
+            raise ValueError(f"slip stop ({self.stop}) must be after start ({self.start})")
+        return self
+
+    def build(self) -> dist.Slip:
+        return dist.Slip(0 if self.wheel == "right" else 1, self.start, self.stop, self.fraction)
+
+
+TermSpec = Annotated[
+    ConstantDist | SineDist | StepDist | OUDist | SlipDist, Field(discriminator="type")
+]
+
+
+class Disturbance(_Section):
+    """``[disturbance]``: ``v`` and ``w`` are one term or a list of terms (summed); ``[]`` is none."""
+
+    v: Annotated[list[TermSpec], Field(max_length=MAX_TERMS)] = [
+        SineDist(type="sine", amplitude=1.5, omega=1.0)
+    ]
+    w: Annotated[list[TermSpec], Field(max_length=MAX_TERMS)] = [
+        SineDist(type="sine", amplitude=-1.5, omega=1.0)
+    ]
+
+    @field_validator("v", "w", mode="before")
+    @classmethod
+    def _one_or_many(cls, value: Any) -> Any:
+        return [value] if isinstance(value, dict) else value
+
+    def build(self) -> dist.DisturbanceSet:
+        def pick(terms: list[Any], kinds: tuple[type, ...]) -> dist.Sum:
+            return dist.Sum(tuple(t.build() for t in terms if isinstance(t, kinds)))  # type: ignore[attr-defined]
+
+        additive = (ConstantDist, SineDist, StepDist)
+        return dist.DisturbanceSet(
+            v=pick(self.v, additive),
+            w=pick(self.w, additive),
+            ou_v=pick(self.v, (OUDist,)),
+            ou_w=pick(self.w, (OUDist,)),
+            slip=pick([*self.v, *self.w], (SlipDist,)),
+        )
+
+
+GainSpec = Fixed[
+    Union[
+        ObserverGain,
+        tuple[ObserverGain, ObserverGain],
+        tuple[tuple[ObserverGain, ObserverGain], tuple[ObserverGain, ObserverGain]],
+    ]
+]
+
+
+class Observer(_Section):
+    """``[observer]``: ``bandwidth`` (w_o, poles at -w_o) or explicit ``beta1..3``."""
+
+    bandwidth: Positive | None = None
+    beta1: GainSpec | None = None
+    beta2: GainSpec | None = None
+    beta3: GainSpec | None = None
+    discretisation: Literal["euler", "zoh"] = "euler"
+    z1_init: Literal["measurement", "zero"] = "measurement"
+
+    @model_validator(mode="after")
+    def _one_parameterisation(self) -> Observer:
+        betas = [self.beta1, self.beta2, self.beta3]
+        given = sum(b is not None for b in betas)
+        if given and self.bandwidth is not None:
+            raise ValueError("give either observer.bandwidth or observer.beta1..beta3, not both")
+        if given not in (0, 3):
+            raise ValueError("observer.beta1, beta2 and beta3 must be given together")
+        return self
+
+    def gains(self) -> tuple[Any, Any, Any]:
+        if self.beta1 is None:
+            return tuple(gain_matrix(b) for b in bandwidth_gains(self.bandwidth or 30.0))  # type: ignore[return-value]
+        return gain_matrix(self.beta1), gain_matrix(self.beta2), gain_matrix(self.beta3)  # type: ignore[arg-type]
+
+    def build(self, dt: float) -> ObserverGains:
+        return ObserverGains.build(*self.gains(), dt=dt, method=self.discretisation)
+
+
+class NominalModel(_Section):
+    """``[controller.model]``: the robot the controller believes in (default: ``[robot]``)."""
+
+    m: Positive | None = None
+    j: Positive | None = None
+    r: Positive | None = None
+    R: Positive | None = None
+    l: Positive | None = None
+
+    def build(self, robot: Robot) -> RobotParams:
+        values = {k: getattr(self, k) for k in ("m", "j", "r", "R", "l")}
+        return RobotParams(
+            **{k: (v if v is not None else getattr(robot, k)) for k, v in values.items()}
+        )
+
+
+class ControllerSection(_Section):
+    """``[controller]``: law, gains (poles of ``s^2 + kd s + kp``), sample period, nominal model."""
+
+    type: Literal["eeso", "eso", "eso-ff", "ideal"] = "eeso"
+    kp: Gain = 103.0
+    kd: Gain = 20.0
+    sample_period: Period | None = None
+    model: NominalModel = NominalModel()
+
+
+class Sensor(_Section):
+    """``[sensor]``: pose measurement ``(x, y, phi)`` noise (seeded Gaussian), bias and delay."""
+
+    noise_std: Fixed[tuple[NonNegative, NonNegative, NonNegative]] = (0.0, 0.0, 0.0)
+    bias: Fixed[tuple[Real, Real, Real]] = (0.0, 0.0, 0.0)
+    delay_samples: Annotated[int, Field(ge=0, le=10_000)] = 0
+    seed: Seed = 0
+
+
+class Actuator(_Section):
+    """``[actuator]``: wheel torque limit [N m], torque rate limit [N m/s], wheel speed limit [rad/s].
+
+    Limits scale both wheel torques by one factor, so the commanded heading-point
+    acceleration keeps its direction. ``observer_input = "applied"`` feeds the observer
+    the input really applied (anti-windup); ``"commanded"`` the unsaturated ``U``.
+    """
+
+    torque_limit: Gain | None = None
+    torque_rate_limit: Gain | None = None
+    wheel_speed_limit: Gain | None = None
+    observer_input: Literal["applied", "commanded"] = "applied"
+
+
+class PlantSection(_Section):
+    """``[plant]``: which plant runs the scenario, and the MuJoCo robot's extra properties.
+
+    ``type = "ideal"`` is the paper's model (SPEC §1); ``"mujoco"`` a differential-drive
+    robot in MuJoCo built from ``[robot]`` (:mod:`eeso.plants.mujoco`).
+    """
+
+    type: Literal["ideal", "mujoco"] = "ideal"
+    friction: Positive | None = None
+    wheel_mass: Positive | None = None
+    integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] | None = None
+
+    @model_validator(mode="after")
+    def _mujoco_only(self) -> PlantSection:
+        given = [
+            k for k in ("friction", "wheel_mass", "integrator") if getattr(self, k) is not None
+        ]
+        if self.type == "ideal" and given:
+            raise ValueError(f"plant.{given[0]}: only for plant.type = 'mujoco'")
+        return self
+
+    def options(self) -> dict[str, Any]:
+        """The MuJoCo options that were given."""
+        return {k: v for k, v in self.model_dump().items() if k != "type" and v is not None}
+
+
+class Simulation(_Section):
+    """``[simulation]``: horizon, step, RK4 sub-steps, metrics window, divergence and convergence.
+
+    ``convergence_tolerance`` [m] (default 0.5) decides the ``converged`` metric: not
+    diverged and steady max error at most this (SPEC §8). A run may take at most
+    ``MAX_STEPS`` integration steps (``duration / dt * substeps``).
+    """
+
+    duration: Period = 20.0
+    dt: Period = 1e-3
+    substeps: Annotated[int, Field(ge=1, le=1000)] = 1
+    steady_state_from: Time = 5.0
+    divergence_threshold: Gain = 1e3
+    convergence_tolerance: Annotated[float, Field(gt=0.0, le=MAX_GAIN)] = 0.5
+    """[m]: a run that did not diverge has converged when its steady max error is at most this."""
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Simulation:
+        if self.dt > self.duration:
+            raise ValueError(
+                f"simulation.dt ({self.dt}) must not exceed simulation.duration ({self.duration})"
+            )
+        steps = self.duration / self.dt
+        work = steps * self.substeps
+        if not math.isfinite(work) or work > MAX_STEPS:
+            memory = human_bytes(min(steps, 1e300) * TRACE_BYTES_PER_STEP)
+            raise ValueError(
+                f"simulation.duration / simulation.dt = {steps:.3g} steps"
+                + (f" x {self.substeps} substeps" if self.substeps > 1 else "")
+                + f" is more than the {MAX_STEPS:.0e} integration steps one run may take "
+                f"(its recorded time series alone would need about {memory} of memory); "
+                "shorten simulation.duration or raise simulation.dt"
+            )
+        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise ValueError("simulation.duration must be a whole multiple of simulation.dt")
+        if self.steady_state_from >= self.duration:
+            raise ValueError(
+                f"simulation.steady_state_from ({self.steady_state_from}) must be below "
+                f"simulation.duration ({self.duration})"
+            )
+        return self
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+
+class Scenario(_Section):
+    """A whole scenario; every section optional, defaults = the paper scenario (SPEC §5).
+
+    Examples
+    --------
+    >>> Scenario().controller.kp
+    103.0
+    """
+
+    robot: Robot = Robot()
+    initial: Initial = Initial()
+    reference: ReferenceSpec = CircleRef()
+    disturbance: Disturbance = Disturbance()
+    observer: Observer = Observer()
+    controller: ControllerSection = ControllerSection()
+    sensor: Sensor = Sensor()
+    actuator: Actuator = Actuator()
+    plant: PlantSection = PlantSection()
+    simulation: Simulation = Simulation()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _default_reference_type(cls, data: Any) -> Any:
+        ref = data.get("reference") if isinstance(data, dict) else None
+        if isinstance(ref, dict) and "type" not in ref:
+            data = {**data, "reference": {"type": "circle", **ref}}
+        return data
+
+    @model_validator(mode="after")
+    def _sample_period(self) -> Scenario:
+        ts = self.controller.sample_period
+        if ts is not None:
+            if ts > self.simulation.duration:
+                raise ValueError(
+                    f"controller.sample_period ({ts}) must not exceed simulation.duration "
+                    f"({self.simulation.duration})"
+                )
+            ratio = ts / self.simulation.dt
+            if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
+                raise ValueError(
+                    f"controller.sample_period ({ts}) must be a whole multiple of simulation.dt "
+                    f"({self.simulation.dt})"
+                )
+            count = self.simulation.duration / ts
+            if abs(count - round(count)) > 1e-6 * max(1.0, count):
+                raise ValueError(
+                    f"simulation.duration ({self.simulation.duration}) must be a whole multiple of "
+                    f"controller.sample_period ({ts})"
+                )
+            self.observer.build(ts)
+        return self
+
+    @property
+    def sample_period(self) -> float:
+        """Controller sample period ``Ts`` (``controller.sample_period``, default ``simulation.dt``)."""
+        return self.controller.sample_period or self.simulation.dt
+
+    @field_validator("observer")
+    @classmethod
+    def _hurwitz(cls, obs: Observer) -> Observer:
+        obs.build(1e-3)  # raises ValueError naming the eigenvalue when A_o is not Hurwitz
+        return obs
