@@ -262,9 +262,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         a.duration, a.repeats, a.sizes, a.batch_duration = 0.2, 1, "1,300", 0.05
     sizes = [int(s) for s in a.sizes.split(",") if s]
     skip = {s for s in a.skip.split(",") if s}
+    import numba
+
     from eeso.sim import numba_engine
 
-    print(f"eeso engine benchmark  (cpus: {os.cpu_count()}, threads: {numba_engine.numba.get_num_threads()}, "
+    print(f"eeso engine benchmark  (cpus: {os.cpu_count()}, threads: {numba.get_num_threads()}, "
           f"load: {os.getloadavg()[0]:.1f})")  # fmt: skip
     compile_s = numba_engine.warmup()
     print(f"compile / cache load: {compile_s:.2f} s")

@@ -166,7 +166,8 @@ class Controller:
         P[L.P_KP], P[L.P_KD] = self.kp, self.kd
         P[L.P_STEP] = self.torque_rate_limit * self.sample_period
         P[L.P_LIMIT], P[L.P_SPEED] = self.torque_limit, self.wheel_speed_limit
-        self._set_gains(ad, bd)
+        P[L.P_AD : L.P_AD + 36] = ad.ravel()
+        P[L.P_BD : L.P_BD + 24] = bd.ravel()
         self._t: float | None = None  # time of the last step
         self._t0: float | None = None  # time of the reset, before the first step
         self._ref: tuple[float, ...] | None = None
@@ -174,11 +175,6 @@ class Controller:
 
         self._sample = controller_sample
         self._zero_state()
-
-    def _set_gains(self, ad: FloatArray, bd: FloatArray) -> None:
-        P = self._W[L.W_P : L.W_P + L.N_PARAMS, 0]
-        P[L.P_AD : L.P_AD + 36] = ad.ravel()
-        P[L.P_BD : L.P_BD + 24] = bd.ravel()
 
     def _zero_state(self) -> None:
         self._W[L.W_S : L.W_S + L.N_STATE, 0] = 0.0
@@ -327,8 +323,6 @@ class Controller:
         t0 = self._time(t0)
         pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
         ref = self._reference(t0, reference)
-        if self.gains is not None:
-            self._set_gains(self.ad, self.bd)
         self._zero_state()
         if self.z1_from_measurement:
             w_out = self._weights[0]
@@ -366,8 +360,9 @@ class Controller:
             Measured wheel speeds ``(omega_r, omega_l)`` [rad/s]; only needed for
             ``actuator.wheel_speed_limit`` (without them that limit is not applied).
         rediscretise : bool
-            Accept an interval other than ``sample_period`` since the last step: the
-            observer is discretised for it (needs the gains, as from :meth:`from_scenario`).
+            Accept an interval other than ``sample_period`` since the last step: the last
+            step's observer update is redone over the real interval (needs the gains, as
+            from :meth:`from_scenario`). The torque rate limit stays per sample.
 
         Returns
         -------
@@ -410,8 +405,6 @@ class Controller:
         expected = self._t0 if self._t is None else self._t + ts
         assert expected is not None
         if abs(t - expected) <= TIME_TOLERANCE * ts:
-            if rediscretise and self.gains is not None:
-                self._set_gains(self.ad, self.bd)
             return
         if self._t is None:
             raise ValueError(
@@ -430,8 +423,13 @@ class Controller:
             raise ValueError("rediscretise needs the observer gains (build with from_scenario)")
         from eeso.observers import continuous_matrices
 
+        # the last step advanced z over Ts; redo that update over the real interval dt
+        last = self.last
+        assert last is not None
         a, b = continuous_matrices(self.gains.beta1, self.gains.beta2, self.gains.beta3)
-        self._set_gains(*discretise(a, b, dt, self.discretisation))  # type: ignore[arg-type]
+        ad, bd = discretise(a, b, dt, self.discretisation)  # type: ignore[arg-type]
+        z = ad @ last.z + bd @ np.concatenate([last.u_observer, last.y])
+        self._W[L.W_S + L.S_Z : L.W_S + L.S_Z + 6, 0] = z
 
     def __repr__(self) -> str:
         return (

@@ -3,15 +3,23 @@
 from __future__ import annotations
 
 from eeso.controllers.base import IdealController, ObserverController, tracking_law
-from eeso.controllers.eeso import EESO_CONTROLLER
-from eeso.controllers.eso import ESO_CONTROLLER
-from eeso.controllers.eso_ff import ESO_FF_CONTROLLER
-from eeso.controllers.ideal import IDEAL_CONTROLLER
+from eeso.observers import EESO, ESO
 
 Controller = ObserverController | IdealController
 
+#: The controllers of SPEC §3, by name: the paper's (eq. 32: EESO on ``p - r``,
+#: ``U = -k_p e - k_d z2 - z3``), the paper's comparison (ESO on ``p``,
+#: ``U = -k_p e - k_d (z2 - r') - z3``, no ``r''``), the fair baseline with full
+#: feed-forward (``U = r'' - k_p e - k_d (z2 - r') - z3``) and the ideal lower bound (true
+#: state and true ``D``, exact feedback linearisation).
 CONTROLLERS: dict[str, Controller] = {
-    c.name: c for c in (EESO_CONTROLLER, ESO_CONTROLLER, ESO_FF_CONTROLLER, IDEAL_CONTROLLER)
+    c.name: c
+    for c in (
+        ObserverController("eeso", EESO, subtract_reference_velocity=False, feedforward=False),
+        ObserverController("eso", ESO, subtract_reference_velocity=True, feedforward=False),
+        ObserverController("eso-ff", ESO, subtract_reference_velocity=True, feedforward=True),
+        IdealController(),
+    )
 }
 
 

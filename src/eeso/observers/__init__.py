@@ -8,14 +8,15 @@ from eeso.observers.base import (
     continuous_matrices,
     discretise,
     gain_matrix,
-    observer_step,
+    EESO,
+    ESO,
+    MeasuredOutput,
 )
-from eeso.observers.eeso import EESO
-from eeso.observers.eso import ESO
 
 __all__ = [
     "EESO",
     "ESO",
+    "MeasuredOutput",
     "Observer",
     "ObserverGains",
     "bandwidth_gains",
@@ -23,5 +24,4 @@ __all__ = [
     "continuous_matrices",
     "discretise",
     "gain_matrix",
-    "observer_step",
 ]

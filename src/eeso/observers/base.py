@@ -110,18 +110,6 @@ class ObserverGains:
         return cls(beta1, beta2, beta3, ad, bd)
 
 
-def observer_step(z: FloatArray, uy: FloatArray, ad: FloatArray, bd: FloatArray) -> FloatArray:
-    """One discrete observer step ``z+ = Ad z + Bd [U; y]`` for a batch.
-
-    ``z (N, 6)``, ``uy (N, 4)``; ``ad (6, 6)``/``bd (6, 4)`` shared or ``(N, 6, 6)``/``(N, 6, 4)``.
-    """
-    # einsum, not BLAS: each row is summed in the same order whatever the batch size, so a
-    # robot's result does not depend on the batch it runs in
-    if ad.ndim == 2:
-        return np.einsum("ij,nj->ni", ad, z) + np.einsum("ij,nj->ni", bd, uy)
-    return np.einsum("nij,nj->ni", ad, z) + np.einsum("nij,nj->ni", bd, uy)
-
-
 class Observer(Protocol):
     """What an observer measures: ``y = p - reference_weight * r``.
 
@@ -134,3 +122,19 @@ class Observer(Protocol):
 
     @property
     def reference_weight(self) -> float: ...
+
+
+@dataclass(frozen=True)
+class MeasuredOutput:
+    """An observer of ``y = p - reference_weight * r`` (the :class:`Observer` protocol)."""
+
+    name: str
+    reference_weight: float
+
+
+EESO = MeasuredOutput("eeso", 1.0)
+"""Enhanced ESO (eq. 20) on ``y = p - r``: ``z1 -> p - r``, ``z2 -> p' - r'``, ``z3 -> D - r''``
+(the paper's negative disturbance: total minus the favourable ``D_r = r''`` of eq. 17); no
+derivative of ``r`` is needed."""
+ESO = MeasuredOutput("eso", 0.0)
+"""Conventional ESO (eq. 16) on ``y = p``: ``z1 -> p``, ``z2 -> p'``, ``z3 -> D``."""

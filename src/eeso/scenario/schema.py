@@ -8,7 +8,7 @@ messages that name the key.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import Field, field_validator, model_validator
 
@@ -115,6 +115,7 @@ class SlipDist(_Section):
     start: Time = 0.0
     stop: Time = 0.0
     fraction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    cross_field: ClassVar[frozenset[str]] = frozenset({"start", "stop"})
 
     @model_validator(mode="after")
     def _window(self) -> SlipDist:
@@ -178,6 +179,8 @@ class Observer(_Section):
     beta3: GainSpec | None = None
     discretisation: Literal["euler", "zoh"] = "euler"
     z1_init: Literal["measurement", "zero"] = "measurement"
+    # one parameterisation; the Hurwitz rule reads the betas (bandwidth: poles at -w_o)
+    cross_field: ClassVar[frozenset[str]] = frozenset({"beta1", "beta2", "beta3"})
 
     @model_validator(mode="after")
     def _one_parameterisation(self) -> Observer:
@@ -258,6 +261,9 @@ class PlantSection(_Section):
     friction: Positive | None = None
     wheel_mass: Positive | None = None
     integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] | None = None
+    cross_field: ClassVar[frozenset[str]] = frozenset(
+        {"type", "friction", "wheel_mass", "integrator"}
+    )
 
     @model_validator(mode="after")
     def _mujoco_only(self) -> PlantSection:
@@ -288,6 +294,9 @@ class Simulation(_Section):
     divergence_threshold: Gain = 1e3
     convergence_tolerance: Annotated[float, Field(gt=0.0, le=MAX_GAIN)] = 0.5
     """[m]: a run that did not diverge has converged when its steady max error is at most this."""
+    cross_field: ClassVar[frozenset[str]] = frozenset(
+        {"duration", "dt", "substeps", "steady_state_from"}
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> Simulation:
@@ -339,6 +348,10 @@ class Scenario(_Section):
     actuator: Actuator = Actuator()
     plant: PlantSection = PlantSection()
     simulation: Simulation = Simulation()
+    cross_field: ClassVar[frozenset[str]] = frozenset(
+        {"reference.type", "controller.sample_period", "simulation.dt", "simulation.duration",
+         "observer.beta1", "observer.beta2", "observer.beta3"}
+    )  # fmt: skip
 
     @model_validator(mode="before")
     @classmethod

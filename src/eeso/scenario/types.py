@@ -8,7 +8,7 @@ amount of work; the limits are far beyond any wheeled robot's needs.
 from __future__ import annotations
 
 import typing
-from typing import Annotated, Any
+from typing import Annotated, Any, ClassVar
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field
 
@@ -39,9 +39,17 @@ class ScenarioError(ValueError):
 
 
 class Section(BaseModel):
-    """Base of every scenario section: unknown keys, coercions and NaN/inf refused."""
+    """Base of every scenario section: unknown keys, coercions and NaN/inf refused.
+
+    ``cross_field`` names the fields that a validator of the section reads together with
+    another field (dotted paths for :class:`Scenario`'s own rules). Every other field is
+    valid exactly when its annotation accepts it, which lets a batch validate a column of
+    values in one call (:func:`eeso.sim.plan.vary_plan`): a new rule that reads a field
+    must list it here.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+    cross_field: ClassVar[frozenset[str]] = frozenset()
 
 
 def _tuples(value: Any) -> Any:

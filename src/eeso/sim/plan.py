@@ -210,16 +210,10 @@ def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan
 # ``vary_plan`` builds the same Plan as ``build_plan(expand_vary(base, vary))`` without one
 # Scenario per robot, for the numeric keys below. Each key's values are validated in one
 # call by pydantic against the very field annotation and config the scenario loader uses;
-# a key is taken only when no cross-field rule reads it (checked against the schema's
-# validators at run time), so a row is valid exactly when each of its values is. Anything
+# a key is taken only when no cross-field rule reads it (the schema declares those fields:
+# ``Section.cross_field``), so a row is valid exactly when each of its values is. Anything
 # else returns None and the caller takes the per-scenario route.
 
-# validators known not to read the fields handled here; a new one disables the fast path
-_KNOWN_VALIDATORS: dict[str, set[str]] = {
-    "Scenario": {"_default_reference_type", "_sample_period", "_hurwitz"},
-    "Observer": {"_one_parameterisation"},  # bandwidth handled explicitly (betas absent)
-    "SlipDist": {"_window"},  # reads start/stop only
-}
 _ROBOT_FIELDS = ("m", "j", "r", "R", "l")
 _INITIAL_FIELDS = ("x", "y", "phi", "v", "w")
 _REFERENCE_FIELDS = {
@@ -245,12 +239,9 @@ class _Leaf:
     target: tuple[Any, ...]
 
 
-def _validators_known(model: type[BaseModel]) -> bool:
-    dec = model.__pydantic_decorators__
-    names = set(dec.model_validators) | set(dec.field_validators)
-    if model.__name__ == "Disturbance":
-        return names <= {"_one_or_many"}  # reshapes v/w, reads no value
-    return names <= _KNOWN_VALIDATORS.get(model.__name__, set())
+def _independent(model: type[BaseModel], field: str) -> bool:
+    """Whether ``field`` of ``model`` is valid by its annotation alone (SPEC schema contract)."""
+    return field not in getattr(model, "cross_field", frozenset())
 
 
 def _resolve(base: Scenario, key: str) -> _Leaf | None:
@@ -280,7 +271,7 @@ def _resolve(base: Scenario, key: str) -> _Leaf | None:
         leaf = _Leaf(type(base.reference), last, ("reference", last))
     elif len(head) in (2, 3) and head[0] == "disturbance" and head[1] in ("v", "w"):
         leaf = _term_leaf(base, head[1], head[2:], last)
-    if leaf is None or not _validators_known(leaf.model):
+    if leaf is None or not _independent(leaf.model, leaf.field) or key in Scenario.cross_field:
         return None
     return leaf
 
@@ -311,8 +302,6 @@ def _term_leaf(base: Scenario, side: str, index: list[str], last: str) -> _Leaf 
         group, kinds = "slip", (S.SlipDist,)
         before = [*base.disturbance.v, *terms[:i]] if side == "w" else before
     pos = sum(isinstance(t, kinds) for t in before)
-    if not _validators_known(S.Disturbance):
-        return None
     return _Leaf(type(term), last, ("disturbance", group, pos, last))
 
 
@@ -407,7 +396,7 @@ def vary_plan(
     if not columns:
         return None
     n = len(next(iter(columns.values())))
-    if n == 0 or not _validators_known(Scenario) or not _validators_known(type(base.observer)):
+    if n == 0:
         return None
     leaves = {}
     for key in columns:
