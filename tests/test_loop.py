@@ -123,3 +123,18 @@ def test_controller_rediscretise_matches_a_controller_built_for_that_period() ->
     tau_b = b.step(0.002, pose2, ref, rediscretise=True)
     np.testing.assert_allclose(tau_b, tau_a, rtol=1e-12)
     np.testing.assert_allclose(b.last.z, a.last.z, rtol=1e-12)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_ideal_first_torque_from_the_spec_formulas(backend: str) -> None:
+    # independent: SPEC §1/§3 by hand at t = 0 (v = w = 0, d = 0, so D = 0), Pi solved by LAPACK
+    sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
+    res = eeso.simulate(sc, controller="ideal", backend=backend)
+    rb = sc.robot
+    x, y, l = sc.initial.x, sc.initial.y, rb.l
+    e = np.array([x + l - 5.0, y - 0.0])  # p - r, phi = 0
+    de = np.array([0.0, 0.0]) - np.array([0.0, 5.0])  # p' - r'
+    u = np.array([-5.0, 0.0]) - sc.controller.kp * e - sc.controller.kd * de
+    pi = np.array([[1 / rb.m, 1 / rb.m], [l * rb.R / rb.j, -l * rb.R / rb.j]]) / rb.r
+    np.testing.assert_allclose(res.tau[0], np.linalg.solve(pi, u), rtol=1e-12)
+    assert np.isfinite(res.tau).all() and res.metrics["max_torque"] > 0

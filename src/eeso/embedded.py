@@ -376,6 +376,8 @@ class Controller:
             the last step (or the reset time for the first), or torques that overflow.
         """
         t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"t must be finite; got {t}")
         pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
         ref = self._reference(t, reference)
         if self._t is None and self._t0 is None:

@@ -37,6 +37,7 @@ METRIC_NAMES = (
     "converged",
 )
 
+BOOL_METRICS = ("diverged", "converged")  # stored as booleans (JSON true/false, Parquet bool)
 SETTLING_BAND = 0.02
 CONVERGENCE_TOLERANCE = 0.5  # [m] default of simulation.convergence_tolerance
 
@@ -91,7 +92,7 @@ def metrics_row(arrays: dict[str, FloatArray], i: int) -> dict[str, Any]:
     row: dict[str, Any] = {}
     for name in METRIC_NAMES:
         value = float(arrays[name][i])
-        if name in ("diverged", "converged"):
+        if name in BOOL_METRICS:
             row[name] = bool(value)
         else:
             row[name] = value if np.isfinite(value) else None

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from eeso.metrics import METRIC_NAMES, metrics_row
+from eeso.metrics import BOOL_METRICS, METRIC_NAMES, metrics_row
 from eeso.scenario import Scenario, ScenarioError, with_overrides
 from eeso.sim.backends import BACKENDS, get_backend, resolve
 from eeso.sim.external import run_external
@@ -199,7 +199,7 @@ def simulate_batch(
     table: dict[str, Any] = dict(columns)
     table["controller"] = [plan.controller.name] * plan.n
     for name in METRIC_NAMES:
-        table[name] = arrays[name].astype(bool) if name in ("diverged", "converged") else arrays[name]
+        table[name] = arrays[name].astype(bool) if name in BOOL_METRICS else arrays[name]
     df = pd.DataFrame(table)
     if keep == "metrics":
         return df

@@ -140,9 +140,11 @@ def sample(W, i, init, ideal, w_out, w_vel, w_ff, applied):  # type: ignore[no-u
     W[o + R_TAU + 1, i] = tl
     W[W_S + S_TAU, i] = tr
     W[W_S + S_TAU + 1, i] = tl
-    if ideal:
-        for q in range(8):
-            W[o + R_UO + q, i] = np.nan  # no observer: U_observer and z are NaN
+    if ideal:  # no observer: U_observer and z are NaN
+        W[o + R_UO, i] = np.nan
+        W[o + R_UO + 1, i] = np.nan
+        for q in range(6):
+            W[o + R_Z + q, i] = np.nan
     else:
         uox, uoy = observer_input(mphi, tr, tl, ux, uy, applied, nm, nj, nr, nR, nl)
         W[o + R_UO, i] = uox

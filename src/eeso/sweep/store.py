@@ -37,7 +37,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
-from eeso.metrics import METRIC_NAMES
+from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import ScenarioError
 from eeso.sweep.plan import Chunk
 from eeso.sweep.spec import Sweep
@@ -65,7 +65,7 @@ def arrow_schema(sweep: Sweep) -> pa.Schema:
         pa.field("seed", pa.int64()),
         pa.field("sample", pa.int64()),
     ]
-    fields += [pa.field(m, pa.bool_() if m == "diverged" else pa.float64()) for m in METRIC_NAMES]
+    fields += [pa.field(m, pa.bool_() if m in BOOL_METRICS else pa.float64()) for m in METRIC_NAMES]
     return pa.schema(fields)
 
 
@@ -80,7 +80,7 @@ def chunk_table(sweep: Sweep, chunk: Chunk, metrics: pd.DataFrame, schema: pa.Sc
     cols["seed"] = np.full(chunk.n, sweep.seed, dtype=np.int64)
     cols["sample"] = s
     for m in METRIC_NAMES:
-        cols[m] = metrics[m].to_numpy(dtype=bool if m == "diverged" else float)
+        cols[m] = metrics[m].to_numpy(dtype=bool if m in BOOL_METRICS else float)
     return pa.table(cols, schema=schema)
 
 

@@ -7,9 +7,9 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from eeso.metrics import METRIC_NAMES
+from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 
-SUMMARY_METRICS = tuple(m for m in METRIC_NAMES if m not in ("diverged", "diverged_at"))
+SUMMARY_METRICS = tuple(m for m in METRIC_NAMES if m not in (*BOOL_METRICS, "diverged_at"))
 STATISTICS = ("mean", "std", "min", "median", "p95", "max")
 
 
