@@ -222,7 +222,12 @@ def test_analyze_cli_json_and_out(tmp_path) -> None:  # type: ignore[no-untyped-
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
     assert d["h_bar_source"] == "given by the user"
-    assert d["l1_bound"] == pytest.approx(2 * 4500 / (103 * 27000), rel=1e-3)
+    closed_form = 2 * 4500 / (103 * 27000)  # h_bar (kd b1 + b2) / (kp b3)
+    assert d["l1_bound_continuous"] == pytest.approx(closed_form, rel=1e-3)
+    # the sampled loop (forward Euler, 1 ms) has the same slope gain and adds the error
+    # between samples; without a run the hold term is left out, and the output says so
+    assert closed_form < d["l1_bound"] < 1.01 * closed_form
+    assert any("no simulation" in v for v in d["assumptions"]["violations"])
     eig_c = sorted(complex(*z).imag for z in d["A_c"]["eigenvalues"])
     assert eig_c[-1] == pytest.approx(np.sqrt(3.0), rel=1e-9)  # s^2 + 20 s + 103
     assert d["M"]["identity_residual"] < 1e-9

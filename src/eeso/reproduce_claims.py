@@ -172,6 +172,7 @@ class Claim:
 
     def markdown(self) -> str:
         """The report's bullet: the quote, the figure, both verdicts with their numbers."""
+
         def cap(text: str) -> str:
             return text[:1].upper() + text[1:]
 

@@ -155,7 +155,7 @@ def _search(sc: Scenario, controller: str, knob: str, target: float, metric: str
     values = start * np.geomspace(1.0, SPAN[knob], GRID)
     for fine in (False, True):
         vary = _vary(sc, knob, values)
-        df = simulate_batch(sc, vary, controller=controller, backend=backend, keep="metrics")
+        df: Any = simulate_batch(sc, vary, controller=controller, backend=backend, keep="metrics")
         err = np.where(df["diverged"].to_numpy(bool), np.inf, df[metric].to_numpy(float))
         ok = np.nonzero(err <= target)[0]
         if ok.size == 0:
