@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import _thread
 import json
+import logging
 import signal
 import sys
 import threading
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -107,7 +105,9 @@ def sweep(
 
     bar = Progress("eeso sweep", sw.n_runs, unit="runs", enabled=not no_progress)
     try:
-        with bar, sigint_here_only():
+        if scheduler is None:
+            quiet_local_workers()
+        with bar:
             report = run_sweep(
                 sw,
                 out,
@@ -162,37 +162,30 @@ def _scheduler(value: str | None) -> str | None:
         raise click.BadParameter(str(err).removeprefix("scheduler: ")) from None
 
 
-@contextmanager
-def sigint_here_only() -> Iterator[None]:
-    """Keep Ctrl-C away from the embedded cluster's worker processes.
+def quiet_local_workers() -> None:
+    """Start the embedded cluster's workers so that Ctrl-C reaches only this process.
 
     Ctrl-C sends SIGINT to every process of the terminal's group, and each Dask worker
-    would print its own ``KeyboardInterrupt`` traceback. SIGINT is blocked here, so the
-    threads and processes Dask starts inherit the block; one thread waits for it
-    (``sigwait``) and hands it to the main thread, which stops the sweep with one line.
+    would print its own ``KeyboardInterrupt`` traceback. Workers are forked from a fork
+    server started here with SIGINT ignored (an ignored signal stays ignored in the
+    processes it forks, and Python keeps it so); this process handles SIGINT as before
+    and stops the sweep with one line. Needs Dask to pick its multiprocessing method
+    after this call (it reads it when ``distributed`` is first imported).
     """
-    if threading.current_thread() is not threading.main_thread():
-        yield
+    import multiprocessing.forkserver
+
+    import dask
+
+    if threading.current_thread() is not threading.main_thread() or "distributed" in sys.modules:
         return
-    blocked = {signal.SIGINT}
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
-    finished = threading.Event()
-
-    def watch() -> None:
-        signum = signal.sigwait(blocked)
-        if not finished.is_set():
-            _thread.interrupt_main(signum)
-
-    watcher = threading.Thread(target=watch, name="eeso-sigint", daemon=True)
-    watcher.start()
+    dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"})
+    # an interrupted cluster's scratch folder may be gone before Dask removes it: not news
+    logging.getLogger("distributed.diskutils").setLevel(logging.CRITICAL)
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        yield
+        multiprocessing.forkserver.ensure_running()
     finally:
-        finished.set()
-        if watcher.is_alive() and watcher.ident is not None:
-            signal.pthread_kill(watcher.ident, signal.SIGINT)  # wakes the watcher
-            watcher.join(timeout=1.0)
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        signal.signal(signal.SIGINT, handler)
 
 
 def _finish(sw: Any, out: Path, figures: bool, tolerance: float) -> None:
