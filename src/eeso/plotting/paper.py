@@ -26,11 +26,13 @@ from matplotlib.patches import Polygon
 
 from eeso._types import FloatArray
 from eeso.model import RobotParams
-from eeso.plotting.style import REFERENCE_COLOR, controller_color, use_style
+from eeso.plotting.style import REFERENCE_COLOR, RUN_COLORS, controller_color, use_style
 from eeso.sim.result import Result
 
 #: smallest drawn wheel length [m]: real 10 cm wheels vanish on a 12 m wide plot
 MIN_WHEEL_LENGTH = 0.3
+#: the dashed reference is drawn above the paths (lines default to zorder 2)
+REFERENCE_ZORDER = 4
 
 
 def new_figure(width: float = 6.4, height: float = 4.8) -> Figure:
@@ -148,7 +150,11 @@ def plot_trajectory(
     fig = new_figure(5.6, 5.2)
     ax = fig.add_subplot()
     color = controller_color(result.controller)
-    ax.plot(*result.reference[:, :2].T, "--", color=REFERENCE_COLOR, lw=1.2, label="reference r")
+    # the dashed reference is drawn above the path (zorder) so it stays visible where p tracks it
+    ax.plot(
+        *result.reference[:, :2].T, "--", color=REFERENCE_COLOR, lw=1.3, label="reference r",
+        zorder=REFERENCE_ZORDER,
+    )  # fmt: skip
     ax.plot(*result.heading.T, color=color, label="heading point p")
     ax.plot(*result.state[:, :2].T, color=color, lw=0.8, alpha=0.6, label="body (x, y)")
     stop = min(float(result.t[-1]), body_until)
@@ -175,6 +181,21 @@ def _unwrapped_pair(result: Result) -> tuple[FloatArray, FloatArray]:
     return phi, phi_r - 2 * np.pi * k
 
 
+def wrap_for_plot(angle: FloatArray) -> FloatArray:
+    """``angle`` wrapped to ``(-pi, pi]`` with NaN where it wraps (no vertical jump lines).
+
+    Examples
+    --------
+    >>> np.round(wrap_for_plot(np.array([3.0, 3.2, 3.4])), 3).tolist()
+    [3.0, nan, -2.883]
+    """
+    a = np.asarray(angle, dtype=float)
+    w = np.angle(np.exp(1j * a))
+    jump = np.abs(np.diff(w)) > np.pi
+    w[1:][jump] = np.nan
+    return w
+
+
 def plot_tracking(
     result: Result, *, phi_offset: float | None = None, title: str | None = None
 ) -> Figure:
@@ -189,7 +210,10 @@ def plot_tracking(
     color = controller_color(result.controller)
     t = result.t
     for k, (ax, name) in enumerate(zip(axes[:2], ("x", "y"), strict=True)):
-        ax.plot(t, result.reference[:, k], "--", color=REFERENCE_COLOR, label=f"r_{name}")
+        ax.plot(
+            t, result.reference[:, k], "--", color=REFERENCE_COLOR, label=f"r_{name}",
+            zorder=REFERENCE_ZORDER,
+        )  # fmt: skip
         ax.plot(t, result.heading[:, k], color=color, label=f"p_{name} (heading point)")
         ax.set_ylabel(f"{name} [m]")
         lo, hi = ax.get_ylim()
@@ -197,19 +221,26 @@ def plot_tracking(
         ax.legend(loc="upper right", fontsize=8, ncol=2)
     phi, phi_r = _unwrapped_pair(result)
     ax = axes[2]
-    ax.plot(t, phi_r, "--", color=REFERENCE_COLOR, label="phi_r = atan2(r_y', r_x')")
+    # wrapped to (-pi, pi] (broken at the wrap), so a 0.2 rad offset is readable on a
+    # fixed 2 pi scale instead of a ramp that climbs to tens of radians
+    ax.plot(
+        t, wrap_for_plot(phi_r), "--", color=REFERENCE_COLOR,
+        label="phi_r = atan2(r_y', r_x')", zorder=REFERENCE_ZORDER,
+    )  # fmt: skip
     if phi_offset is not None:
         ax.plot(
             t,
-            phi_r + phi_offset,
+            wrap_for_plot(phi_r + phi_offset),
             ":",
             color="0.4",
             label=f"phi_r - asin(l/radius) ({phi_offset:+.3f})",
         )
-    ax.plot(t, phi, color=color, label="phi (body)")
-    ax.set_ylabel("phi [rad]")
+    ax.plot(t, wrap_for_plot(phi), color=color, label="phi (body)")
+    ax.set_ylim(-np.pi - 0.3, np.pi + 1.6)  # headroom for the legend
+    ax.set_yticks([-np.pi, -np.pi / 2, 0.0, np.pi / 2, np.pi], ["-π", "-π/2", "0", "π/2", "π"])
+    ax.set_ylabel("phi [rad], wrapped")
     ax.set_xlabel("t [s]")
-    ax.legend(loc="upper left", fontsize=8)
+    ax.legend(loc="upper left", fontsize=8, ncol=2)
     fig.suptitle(title or f"{result.controller}: tracking of x, y, phi")
     return fig
 
@@ -263,19 +294,22 @@ def plot_initial_conditions(
 ) -> Figure:
     """Heading-point paths from several initial conditions (paper Fig. 5).
 
-    Each run gets a shade of the controller's colour; the robot is drawn at its start.
+    Each run gets its own colour (:data:`~eeso.plotting.style.RUN_COLORS`, colour-blind
+    safe); the robot is drawn at its start in that colour; the reference is on top.
     """
     if len(results) != len(labels):
         raise ValueError(f"labels: need one per result ({len(results)}); got {len(labels)}")
     fig = new_figure(5.6, 5.2)
     ax = fig.add_subplot()
     ref = results[0].reference
-    ax.plot(*ref[:, :2].T, "--", color=REFERENCE_COLOR, lw=1.2, label="reference r")
-    base = controller_color(results[0].controller)
+    ax.plot(
+        *ref[:, :2].T, "--", color=REFERENCE_COLOR, lw=1.3, label="reference r",
+        zorder=REFERENCE_ZORDER,
+    )  # fmt: skip
     for k, (res, lab) in enumerate(zip(results, labels, strict=True)):
-        c = shade(base, k, len(results))
-        ax.plot(*res.heading.T, color=c, lw=1.2, label=lab)
-        draw_robot(ax, *pose(res, 0), robot, base)
+        c = RUN_COLORS[k % len(RUN_COLORS)]
+        ax.plot(*res.heading.T, color=c, lw=1.3, label=lab)
+        draw_robot(ax, *pose(res, 0), robot, c)
         ax.annotate(
             lab.split()[0],
             (float(res.state[0, 0]), float(res.state[0, 1])),
@@ -291,15 +325,32 @@ def plot_initial_conditions(
     return fig
 
 
-def plot_torques(results: Mapping[str, Result], *, title: str | None = None) -> Figure:
-    """Wheel torques ``tau_r``, ``tau_l`` of each controller (not in the paper)."""
+def plot_torques(
+    results: Mapping[str, Result], *, steady_from: float = 1.0, title: str | None = None
+) -> Figure:
+    """Wheel torques ``tau_r``, ``tau_l`` of each controller (not in the paper).
+
+    The vertical range follows the torques from ``steady_from`` [s] on: the start-up
+    peak (tens of N m for the paper's gains, against about 0.3 N m in steady state) is
+    clipped, and its value is written in the panel.
+    """
     fig = new_figure(6.4, 4.8)
     axes = fig.subplots(2, 1, sharex=True)
     for name, res in results.items():
         for k, ax in enumerate(axes):
             ax.plot(res.t, res.tau[:, k], color=controller_color(name), lw=1.1, label=name)
-    for ax, wheel in zip(axes, ("tau_r (right)", "tau_l (left)"), strict=True):
+    for k, (ax, wheel) in enumerate(zip(axes, ("tau_r (right)", "tau_l (left)"), strict=True)):
         ax.set_ylabel(f"{wheel} [N m]")
+        series = [r.tau[:, k][r.t >= steady_from] for r in results.values()]
+        if any(s.size for s in series):
+            lo, hi = _robust_limits(*series)
+            ax.set_ylim(lo, hi + 0.3 * (hi - lo))  # headroom for the legend
+            peak = max(float(np.nanmax(np.abs(r.tau[:, k]))) for r in results.values())
+            if peak > max(abs(lo), abs(hi)):
+                ax.text(
+                    0.1, 0.03, f"start-up peak {peak:.3g} N m clipped (t < {steady_from:g} s)",
+                    transform=ax.transAxes, fontsize=7, color="0.35",
+                )  # fmt: skip
         ax.legend(loc="upper right", fontsize=8, ncol=len(results))
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title or "wheel torques")
@@ -349,7 +400,7 @@ def plot_disturbance_estimates(
                     fontsize=7,
                     color="0.35",
                 )
-            ax.set_ylabel(f"{comp} [m/s^2]")
+            ax.set_ylabel(f"{comp} component of {target} [m/s²]", fontsize=8)
             if k == 0:
                 ax.set_title(head, fontsize=9)
                 ax.legend(loc="upper right", fontsize=7)
@@ -388,4 +439,5 @@ __all__ = [
     "pose",
     "robot_outline",
     "shade",
+    "wrap_for_plot",
 ]
