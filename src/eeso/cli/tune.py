@@ -3,11 +3,21 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
+import math
 
 import click
 
-from eeso.cli.common import fail, scenario_from_cli, scenario_options, write_atomic
+from eeso.cli.common import (
+    backend_option,
+    fail,
+    force_option,
+    progress_option,
+    scenario_from_cli,
+    scenario_options,
+)
+from eeso.cli.outputs import OutFolder
+from eeso.cli.progress import Progress
+from eeso.cli.provenance import provenance, scenario_toml
 from eeso.scenario import ScenarioError
 
 
@@ -18,9 +28,12 @@ def _range(text: str | None, name: str) -> tuple[float, float] | None:
     try:
         if not sep:
             raise ValueError
-        return float(lo), float(hi)
+        low, high = float(lo), float(hi)
     except ValueError:
         fail(f"{name} expects LOW:HIGH in rad/s (e.g. 10:120); got {text!r}")
+    if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low < high):
+        fail(f"{name}: need 0 < LOW < HIGH (finite, rad/s); got {text!r}")
+    return low, high
 
 
 @click.command()
@@ -87,8 +100,12 @@ def _range(text: str | None, name: str) -> tuple[float, float] | None:
     "--out",
     type=click.Path(file_okay=False),
     default=None,
-    help="Write tuned.toml (the fragment) and tune.json (costs, metrics) here.",
+    help="Write tuned.toml (the fragment), tune.json (costs, metrics, provenance) and "
+    "scenario.toml (the scenario tuned on) here.",
 )
+@force_option
+@backend_option()
+@progress_option
 def tune(
     scenario: str | None,
     sets: tuple[str, ...],
@@ -103,6 +120,9 @@ def tune(
     popsize: int,
     seed: int,
     out: str | None,
+    force: bool,
+    backend: str,
+    no_progress: bool,
 ) -> None:
     """Tune observer and controller bandwidths of SCENARIO (default: the paper scenario).
 
@@ -115,30 +135,42 @@ def tune(
     from eeso.analysis.tuning import tune as run_tune
 
     sc = scenario_from_cli(scenario, sets)
-    if out is not None and Path(out).exists() and not Path(out).is_dir():
-        fail(f"--out: {out} exists and is not a directory")
-    try:
-        res = run_tune(
-            sc,
-            controller=controller,
-            weight=weight,
-            torque_limit=torque_limit,
-            observer_range=_range(wo_range, "--wo-range"),
-            controller_range=_range(wc_range, "--wc-range"),
-            observer_damping=observer_damping,
-            controller_damping=controller_damping,
-            maxiter=maxiter,
-            popsize=popsize,
-            seed=seed,
-        )
-    except (ValueError, ScenarioError) as err:
-        fail(str(err))
+    folder = OutFolder(out, force=force) if out is not None else None
+    if folder is not None:
+        folder.check(["tuned.toml", "tune.json", "scenario.toml"])
+    wo, wc = _range(wo_range, "--wo-range"), _range(wc_range, "--wc-range")
+    # the search reports no progress of its own: elapsed time and a heartbeat line
+    with Progress("eeso tune", 1, unit="searches", enabled=not no_progress) as bar:
+        bar.update(0, label=f"differential evolution, {maxiter} generations")
+        try:
+            res = run_tune(
+                sc,
+                controller=controller,
+                weight=weight,
+                torque_limit=torque_limit,
+                observer_range=wo,
+                controller_range=wc,
+                observer_damping=observer_damping,
+                controller_damping=controller_damping,
+                maxiter=maxiter,
+                popsize=popsize,
+                seed=seed,
+                backend=backend,
+            )
+        except (ValueError, ScenarioError) as err:
+            fail(str(err))
+        bar.update(1, label="done")
     fragment = res.fragment()
-    if out is not None:
-        folder = Path(out)
-        write_atomic(folder / "tuned.toml", lambda p: None if p.write_text(fragment) else None)
-        text = json.dumps(res.to_dict(), indent=2)
-        write_atomic(folder / "tune.json", lambda p: None if p.write_text(text + "\n") else None)
+    if folder is not None:
+        prov = provenance(
+            backend, sc, weight=weight, torque_limit=torque_limit, maxiter=maxiter,
+            popsize=popsize, seed=seed, wo_range=wo, wc_range=wc,
+        )  # fmt: skip
+        with folder.staging() as stage:
+            (stage / "tuned.toml").write_text(fragment)
+            doc = {**res.to_dict(), "provenance": prov}
+            (stage / "tune.json").write_text(json.dumps(doc, indent=2) + "\n")
+            (stage / "scenario.toml").write_text(scenario_toml(sc, prov["command"]))
     click.echo(fragment, nl=False)
 
 
