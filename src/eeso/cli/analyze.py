@@ -10,7 +10,14 @@ from typing import Any
 import click
 import numpy as np
 
-from eeso.cli.common import EXIT_DIVERGED, fail, scenario_from_cli, scenario_options, write_atomic
+from eeso.cli.common import (
+    EXIT_DIVERGED,
+    backend_option,
+    fail,
+    scenario_from_cli,
+    scenario_options,
+    write_atomic,
+)
 from eeso.scenario import ScenarioError, parse_value
 
 
@@ -210,6 +217,7 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
     default=None,
     help="Write analysis.json and bode.png (|D -> e|, |r'' -> e| for EESO and ESO) here.",
 )
+@backend_option()
 def analyze(
     scenario: str | None,
     sets: tuple[str, ...],
@@ -224,6 +232,7 @@ def analyze(
     match: bool,
     match_target: float | None,
     out: str | None,
+    backend: str,
 ) -> None:
     """Stability and bounds of SCENARIO's gains (default: the paper scenario).
 
@@ -247,6 +256,9 @@ def analyze(
     from eeso.analysis.report import analyze as run_analysis
 
     sc = scenario_from_cli(scenario, sets)
+    for opt, value in (("--a", a), ("--b", b)):
+        if not 0.0 < value < 1.0:
+            fail(f"{opt}: a number in (0, 1) (open interval); got {value:g}")
     if no_sim and h_bar is None:
         fail("--no-sim needs --h-bar (there is no simulation to estimate h_bar from)")
     if h_bar is not None and not (np.isfinite(h_bar) and h_bar >= 0.0):
@@ -267,6 +279,7 @@ def analyze(
             p=_weight(p_text, "--P"),
             q=_weight(q_text, "--Q"),
             simulate=not no_sim,
+            backend=backend,
         )
         matched = None
         if match:
