@@ -105,7 +105,9 @@ def test_divergence_exit_3_metrics_written(tmp_path: Path) -> None:
     assert "NaN" not in text and "Infinity" not in text
     m = json.loads(text)
     assert m["diverged"] is True and 0 < m["diverged_at"] < 20
-    assert all(v is None or isinstance(v, bool) or math.isfinite(v) for v in m.values())
+    metrics = {k: v for k, v in m.items() if k != "provenance"}
+    assert all(v is None or isinstance(v, bool) or math.isfinite(v) for v in metrics.values())
+    assert m["converged"] is False
 
 
 def test_installed_command_runs_paper_scenario() -> None:
@@ -118,3 +120,113 @@ def test_installed_command_runs_paper_scenario() -> None:
     help_text = subprocess.run([str(exe), "run", "--help"], capture_output=True, text=True).stdout
     for option in ("--controller", "--set", "--out", "--json", "--backend"):
         assert option in help_text
+
+
+def test_out_holds_a_scenario_that_reruns_exactly(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    args = ["--set", "robot.l=0.8", "--set", "observer.bandwidth=40"]
+    r = invoke("run", *SHORT, *args, "--out", str(out), "--json")
+    assert r.exit_code == 0, r.output
+    first = json.loads((out / "metrics.json").read_text())
+    prov = first.pop("provenance")
+    assert prov["eeso_version"] and prov["backend"] == "auto" and prov["backend_resolved"]
+    assert "run" in prov["command"]
+    # the values used, defaults included (SPEC §8: no nulls for defaults)
+    assert prov["scenario"]["controller"]["sample_period"] == 0.001
+    assert prov["scenario"]["controller"]["model"]["l"] == 0.8
+    assert "null" not in json.dumps(prov["scenario"])
+    again = invoke("run", str(out / "scenario.toml"), "--json")
+    assert again.exit_code == 0, again.output
+    second = json.loads(again.stdout)
+    second.pop("provenance")
+    assert second == first  # bit-identical metrics from the written scenario
+    assert first["converged"] is True
+
+
+def test_run_without_out_writes_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert invoke("run", *SHORT).exit_code == 0
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_empty_or_folder_scenario_exit_2(tmp_path: Path) -> None:
+    for arg in ("", str(tmp_path)):
+        r = invoke("run", arg)
+        assert r.exit_code == 2 and "SCENARIO" in r.stderr and "Traceback" not in r.output
+
+
+def test_out_refuses_foreign_files_unless_force(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "metrics.json").write_text("mine")
+    r = invoke("run", *SHORT, "--out", str(out))
+    assert r.exit_code == 2 and "--force" in r.stderr
+    assert (out / "metrics.json").read_text() == "mine"
+    assert invoke("run", *SHORT, "--out", str(out), "--force").exit_code == 0
+    assert json.loads((out / "metrics.json").read_text())["diverged"] is False
+    # a rerun may replace what eeso wrote itself
+    assert invoke("run", *SHORT, "--out", str(out)).exit_code == 0
+
+
+def test_stale_temporary_files_are_cleaned(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    stage = out / ".eeso-staging-999999999"
+    stage.mkdir(parents=True)
+    (stage / "series.csv").write_text("half")
+    stale = out / ".metrics.json.eeso999999999.abc.tmp"
+    stale.write_text("half")
+    keep = out / "notes.txt"
+    keep.write_text("user file")
+    assert invoke("run", *SHORT, "--out", str(out)).exit_code == 0
+    assert not stage.exists() and not stale.exists() and keep.read_text() == "user file"
+
+
+def test_full_disk_one_line_exit_1(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import errno
+    import os
+
+    def full(src, dst):  # type: ignore[no-untyped-def]
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", full)
+    out = tmp_path / "out"
+    r = invoke("run", *SHORT, "--out", str(out))
+    assert r.exit_code == 1, r.output
+    assert "no space" in r.stderr.lower() or "No space" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists() or not [p for p in out.rglob("*") if p.is_file()]
+
+
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [
+        (["analyze", "--a", "1.5"], "--a"),
+        (["tune", "--wo-range", "50:10"], "--wo-range"),
+        (["map", "--x", "robot.l=0.1:2.0"], "--x"),
+        (["map", "--y", "robot.l=0.1:2.0:0"], "--y"),
+    ],
+)
+def test_messages_name_the_option_as_typed(args: list[str], option: str) -> None:
+    r = invoke(*args)
+    assert r.exit_code == 2
+    assert r.stderr.startswith(f"error: {option}")
+
+
+def test_help_lists_each_command_once() -> None:
+    text = invoke("--help").output
+    for name in ("run", "sweep", "analyze", "map", "tune", "reproduce"):
+        assert sum(line.split()[:1] == [name] for line in text.splitlines()) == 1, name
+    for name in ("run", "reproduce", "map", "tune", "sweep", "analyze"):
+        assert "--backend" in invoke(name, "--help").output, name
+
+
+def test_mujoco_divergence_names_cause_and_key(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("mujoco")
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "out"
+    r = invoke("run", "--plant", "mujoco", "--out", str(out))
+    assert r.exit_code == 3
+    assert "actuator.torque_limit" in r.stderr and "tyre" in r.stderr
+    assert "WARNING" not in r.output
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    assert "QACC" in (out / "mujoco_log.txt").read_text()

@@ -47,8 +47,9 @@ def clean_stale(folder: Path) -> list[Path]:
     removed: list[Path] = []
     if not folder.is_dir():
         return removed
-    for sub in (folder, *(p for p in folder.iterdir() if p.is_dir() and not p.is_symlink())):
-        for p in sub.iterdir():
+    subs = [p for p in folder.iterdir() if p.is_dir() and not p.is_symlink()]
+    for sub in (folder, *(p for p in subs if not p.name.startswith(STAGING_PREFIX))):
+        for p in list(sub.iterdir()):
             if sub is folder and p.name.startswith(STAGING_PREFIX) and p.is_dir():
                 pid = p.name[len(STAGING_PREFIX) :]
                 if pid.isdigit() and not _alive(int(pid)):

@@ -122,8 +122,20 @@ def scenario_toml(sc: Scenario, command: str | None = None) -> str:
 
 
 def command_line(argv: list[str] | None = None) -> str:
-    """The command line as typed, shell-quoted (``eeso run --set robot.l=0.8``)."""
-    args = list(sys.argv if argv is None else argv)
+    """The command line as typed, shell-quoted (``eeso run --set robot.l=0.8``).
+
+    Default: the arguments the ``eeso`` group parsed (also under ``CliRunner``), else
+    ``sys.argv``.
+    """
+    if argv is None:
+        import click
+
+        from eeso.cli.signals import ARGV_KEY
+
+        ctx = click.get_current_context(silent=True)
+        given = ctx.find_root().meta.get(ARGV_KEY) if ctx is not None else None
+        argv = ["eeso", *given] if given is not None else list(sys.argv)
+    args = list(argv)
     if args and args[0].endswith(("eeso", "__main__.py")):
         args[0] = "eeso"
     return shlex.join(args)

@@ -23,6 +23,8 @@ import click
 from eeso.cli.common import EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM, OutputError
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: where :class:`EesoGroup` keeps the arguments it was given (``click.Context.meta``)
+ARGV_KEY = "eeso.argv"
 
 
 class Interrupted(KeyboardInterrupt):
@@ -68,6 +70,10 @@ def interrupted_message(command: str, err: BaseException, note: str = "") -> str
 
 class EesoGroup(click.Group):
     """The ``eeso`` command group: clean exits on signals and write errors."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        ctx.meta[ARGV_KEY] = list(args)  # the command line as typed, for provenance
+        return super().parse_args(ctx, args)
 
     def invoke(self, ctx: click.Context) -> Any:
         with signals_raise():
