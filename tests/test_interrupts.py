@@ -1,0 +1,82 @@
+"""SIGINT -> exit 130, SIGTERM -> 143: one line on stderr, no traceback, no partial output."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXE = str(Path(sys.executable).with_name("eeso"))
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def interrupt(args: list[str], when: str, sig: int, cwd: Path) -> tuple[int, list[str]]:
+    """Run ``eeso ARGS``, send ``sig`` to its process group once a stderr line contains
+    ``when``; return the exit status and the stderr lines that are not progress lines."""
+    p = subprocess.Popen(
+        [EXE, *args], cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        text=True, start_new_session=True,
+    )  # fmt: skip
+    assert p.stderr is not None
+    lines = []
+    for line in p.stderr:
+        lines.append(line.rstrip("\n"))
+        if when in line:
+            os.killpg(p.pid, sig)  # as Ctrl-C does: every process of the group
+            break
+    rest = p.stderr.read()
+    rc = p.wait(timeout=120)
+    lines += rest.splitlines()
+    return rc, [ln for ln in lines if " elapsed " not in ln]
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_run_animate_interrupted(tmp_path: Path, sig: int, code: int) -> None:
+    gif = tmp_path / "a.gif"
+    out = tmp_path / "out"
+    args = ["run", "--out", str(out), "--animate", str(gif)]
+    rc, err = interrupt(args, "GIF frame", sig, tmp_path)
+    assert rc == code
+    assert err == [
+        f"eeso run: interrupted by {signal.Signals(sig).name}; no partial output was written"
+    ]
+    assert not gif.exists() and not list(tmp_path.glob(".*"))
+
+
+def test_reproduce_interrupted_leaves_no_figures(tmp_path: Path) -> None:
+    out = tmp_path / "rep"
+    rc, err = interrupt(
+        ["reproduce", "--quick", "--out", str(out)], "figure ", signal.SIGINT, tmp_path
+    )
+    assert rc == 130 and len(err) == 1 and "Traceback" not in err[0]
+    assert not out.exists() or not any(out.rglob("*.png"))
+
+
+@pytest.mark.slow
+def test_sweep_interrupted_without_worker_tracebacks(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(
+        f'base = "{EXAMPLES / "sweep_base.toml"}"\ncontrollers = ["eeso", "eso"]\n[grid]\n'
+        '"robot.l" = { start = 0.3, stop = 1.5, num = 40 }\n'
+        '"observer.bandwidth" = [10.0, 15.0, 20.0, 30.0, 45.0, 60.0]\n'
+    )
+    args = [
+        "sweep",
+        str(sweep),
+        "--out",
+        str(tmp_path / "sw"),
+        "--workers",
+        "2",
+        "--chunk-size",
+        "2",
+    ]
+    rc, err = interrupt(args, "runs (", signal.SIGINT, tmp_path)
+    assert rc == 130
+    assert err == [
+        "eeso sweep: interrupted by SIGINT; finished chunks are kept; rerun the same command "
+        "to resume"
+    ]

@@ -1,0 +1,60 @@
+"""Progress: a plain line at least every few seconds when stderr is not a terminal."""
+
+from __future__ import annotations
+
+import io
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from eeso.cli.progress import Progress, clock_text, eta_seconds
+
+LINE = re.compile(r"^(?P<what>eeso \w+): .*elapsed (\d+:\d\d:\d\d), ETA (\d+:\d\d:\d\d|\?)")
+
+
+def test_eta_is_time_based() -> None:
+    # a quarter of the work in 10 s leaves 30 s, whatever the number of steps
+    assert eta_seconds(10.0, 25.0, 100.0) == 30.0
+    assert eta_seconds(10.0, 0.0, 100.0) is None
+    assert clock_text(61.0) == "0:01:01"
+
+
+def test_heartbeat_lines_while_one_step_runs() -> None:
+    buf = io.StringIO()
+    with Progress("eeso demo", 10, unit="runs", stream=buf, interval=0.2, live=False) as p:
+        p.update(5, label="half")
+        time.sleep(0.9)  # one long step: the heartbeat still prints
+    lines = buf.getvalue().splitlines()
+    assert len(lines) >= 4
+    assert lines[-2].startswith("eeso demo: 5/10 runs (50 %)") and lines[-2].endswith("- half")
+    eta = lines[-2].split("ETA ")[1].split(" ")[0]
+    assert eta != "0:00:00"  # half done after ~1 s: about 1 s left
+
+
+def test_disabled_prints_nothing() -> None:
+    buf = io.StringIO()
+    with Progress("eeso demo", 3, stream=buf, enabled=False, live=False) as p:
+        p.update(3)
+    assert buf.getvalue() == ""
+
+
+def test_run_animate_reports_progress_off_terminal(tmp_path: Path) -> None:
+    exe = Path(sys.executable).with_name("eeso")
+    gif = tmp_path / "run.gif"
+    t0 = time.monotonic()
+    r = subprocess.run(
+        [str(exe), "run", "--set", "simulation.duration=6.0", "--animate", str(gif)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    wall = time.monotonic() - t0
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if LINE.match(ln)]
+    assert lines and lines[-1].startswith("eeso run: 100 %")
+    assert any("GIF frame" in ln for ln in lines)
+    # at least one line per DEFAULT_INTERVAL (2 s) of the run, plus the first and last
+    assert len(lines) >= int(wall // 2.5)
+    assert gif.stat().st_mode & 0o777 == 0o644
