@@ -220,7 +220,9 @@ def test_help_lists_each_command_once() -> None:
         assert "--backend" in invoke(name, "--help").output, name
 
 
-def test_mujoco_divergence_names_cause_and_key(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_mujoco_divergence_names_cause_and_key(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     pytest.importorskip("mujoco")
     monkeypatch.chdir(tmp_path)
     out = tmp_path / "out"

@@ -23,7 +23,7 @@ def test_eta_is_time_based() -> None:
 
 def test_heartbeat_lines_while_one_step_runs() -> None:
     buf = io.StringIO()
-    with Progress("eeso demo", 10, unit="runs", stream=buf, interval=0.2, live=False) as p:
+    with Progress("eeso demo", 10, unit="runs", stream=buf, interval=0.2, live=False, delay=0) as p:
         p.update(5, label="half")
         time.sleep(0.9)  # one long step: the heartbeat still prints
     lines = buf.getvalue().splitlines()

@@ -73,12 +73,14 @@ class Progress:
     live : bool or None
         Force the live bar (``True``) or the plain lines (``False``); default
         ``stream.isatty()``.
+    delay : float
+        Seconds before the first plain line: a command done sooner prints none.
 
     Examples
     --------
     >>> import io
     >>> buf = io.StringIO()
-    >>> with Progress("demo", 4, unit="runs", stream=buf, interval=60) as p:
+    >>> with Progress("demo", 4, unit="runs", stream=buf, interval=60, delay=0) as p:
     ...     p.update(4, label="all done")
     >>> buf.getvalue().splitlines()[-1].startswith("demo: 4/4 runs (100 %)")
     True
@@ -94,11 +96,14 @@ class Progress:
         stream: TextIO | None = None,
         interval: float = DEFAULT_INTERVAL,
         live: bool | None = None,
+        delay: float = 1.0,
     ) -> None:
         self.what, self.total, self.unit = what, float(total), unit
         self.enabled = enabled
         self.stream = stream if stream is not None else sys.stderr
         self.interval = interval
+        self.delay = delay
+        self._printed = False
         self.live = bool(self.stream.isatty()) if live is None else live
         self.done = 0.0
         self.label = ""
@@ -131,7 +136,7 @@ class Progress:
         if self._thread is not None:
             self._thread.join(timeout=1.0)
             self._thread = None
-            if finished:
+            if finished and self._printed:
                 self._emit(force=True)
         if self._bar is not None:
             self._bar.stop()
@@ -182,9 +187,12 @@ class Progress:
         text = self.line()
         if force or text != self._last_line:
             self._last_line = text
+            self._printed = True
             print(text, file=self.stream, flush=True)
 
     def _beat(self) -> None:
+        if self._stop.wait(self.delay):
+            return
         self._emit(force=True)
         while not self._stop.wait(self.interval):
             self._emit(force=True)

@@ -134,7 +134,7 @@ class ProgressWeights:
     --------
     >>> w = ProgressWeights(17, animation_weight=12)
     >>> w.total, w.units(15), w.units(15.5), w.units(16), w.units(17)
-    (28, 15, 21.0, 27, 28)
+    (28, 15, 21.0, 27.0, 28.0)
     """
 
     def __init__(self, steps: int, animation_weight: int) -> None:

@@ -142,7 +142,7 @@ def _scene(
     fig.set_dpi(dpi)
     ax = fig.add_subplot()
     ref, p, body = result.reference[:, :2], result.heading, result.state[:, :2]
-    (ref_line,) = ax.plot(*ref.T, "--", color=REFERENCE_COLOR, lw=1.2, label="reference r")
+    (ref_line,) = ax.plot(*ref.T, "--", color=REFERENCE_COLOR, lw=1.6, label="reference r")
     allxy = np.concatenate([ref, p, body])
     lo, hi = allxy.min(axis=0) - 0.8, allxy.max(axis=0) + 0.8
     hi[1] += 0.12 * (hi[1] - lo[1])  # room for the title and clock inside the axes
@@ -151,8 +151,8 @@ def _scene(
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    (trail_p,) = ax.plot([], [], color=color, lw=1.6, label="heading point p")
-    (trail_b,) = ax.plot([], [], color=color, lw=0.8, alpha=0.5, label="body (x, y)")
+    (trail_p,) = ax.plot([], [], color=color, lw=2.2, label="heading point p")
+    (trail_b,) = ax.plot([], [], color=color, lw=1.2, alpha=0.6, label="body (x, y)")
     (ref_pt,) = ax.plot([], [], "x", color=REFERENCE_COLOR, ms=9, mew=2, label="r(t)")
     parts = draw_robot(ax, *pose(result, 0), robot, color)
     body_patch, wheel_r, wheel_l, stick, head = parts
