@@ -8,6 +8,7 @@ of SPEC §2 built from ``beta``), not from eeso's kernels. The lockstep tests (C
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import shlex
@@ -303,3 +304,28 @@ def test_benchmark_harness_runs() -> None:
     spec.loader.exec_module(bench)
     out = bench.main(["--tiny"])
     assert all(out[k] > 0 for k in ("c_ns", "ctypes_ns", "python_ns"))
+
+
+@needs_cc
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_closed_loop_c_metrics_equal_python(name: str) -> None:
+    """The generated C in the closed loop (eeso.sim.run_external) gives the Python metrics."""
+    from eeso.sim import run_external
+
+    sc = scenario(name)
+    c = run_external(sc, CController.from_scenario(sc))
+    py = eeso.simulate(sc)
+    assert c.metrics["rms_error"] == pytest.approx(py.metrics["rms_error"], rel=1e-9)
+    assert c.metrics["control_energy"] == pytest.approx(py.metrics["control_energy"], rel=1e-9)
+
+
+@needs_cc
+def test_run_controller_impl_c(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from eeso.cli import cli
+
+    sets = ["--set", "simulation.duration=6.0"]
+    a = CliRunner().invoke(cli, ["run", *sets, "--json", "--controller-impl", "c"])
+    b = CliRunner().invoke(cli, ["run", *sets, "--json"])
+    assert a.exit_code == 0 and b.exit_code == 0, a.output + b.output
+    ma, mb = json.loads(a.output), json.loads(b.output)
+    assert ma["rms_error"] == pytest.approx(mb["rms_error"], rel=1e-9)

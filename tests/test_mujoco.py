@@ -163,6 +163,7 @@ def test_cli_runs_on_mujoco(tmp_path) -> None:  # type: ignore[no-untyped-def]
     res = CliRunner().invoke(cli, args)
     assert res.exit_code == 0, res.output
     metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics.pop("provenance")["backend_resolved"]  # the rest: the metrics themselves
     sc = eeso.load_scenario(
         overrides={
             "simulation.duration": 1.0,

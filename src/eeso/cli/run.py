@@ -108,6 +108,15 @@ def mujoco_hint(sc: Scenario, res: Any) -> str:
     help="Also write an animated GIF of the run (6 s at 20 frames/s, whatever dt).",
 )
 @backend_option("Simulation engine (ideal plant only).")
+@click.option(
+    "--controller-impl",
+    type=click.Choice(["python", "c"]),
+    default="python",
+    show_default=True,
+    help="c: close the loop with the generated C controller (eeso export c), compiled with the "
+    "system compiler, in place of the built-in one: the metrics of the code you would flash "
+    "(ideal plant; eeso, eso or eso-ff).",
+)
 @progress_option
 @click.option(
     "--plant",
@@ -145,6 +154,7 @@ def run(
     plot: bool,
     animate_to: str | None,
     backend: str,
+    controller_impl: str,
     no_progress: bool,
     plant: str | None,
     friction: float | None,
@@ -200,12 +210,11 @@ def run(
         bar.update(0, label="simulating")
         with mujoco_warnings(on_mujoco) as warnings:
             try:
-                res = simulate(sc, backend=backend)
+                res = _simulate(sc, backend, controller_impl)
             except (ValueError, ModuleNotFoundError) as err:
                 fail(str(err))
         bar.update(sim_weight, label="simulated")
         metrics = dict(res.metrics)
-        metrics["converged"] = converged(metrics, convergence_tolerance(sc))
         doc = {**metrics, "provenance": provenance(backend, sc)}
         text = json.dumps(doc, indent=2, allow_nan=False)
         if folder is not None:
@@ -234,6 +243,22 @@ def run(
         click.echo(mujoco_hint(sc, res), err=True)
     if res.diverged:
         sys.exit(EXIT_DIVERGED)
+
+
+def _simulate(sc: Any, backend: str, impl: str) -> Any:
+    """The run: the built-in loop, or the loop closed by the generated C controller."""
+    if impl == "python":
+        return simulate(sc, backend=backend)
+    from eeso.export import CController, CompilerError
+    from eeso.sim import run_external
+
+    if sc.plant.type != "ideal":
+        fail("--controller-impl c: runs on the ideal plant only (plant.type = 'ideal')")
+    try:
+        ctrl = CController.from_scenario(sc)
+    except CompilerError as err:
+        fail(f"--controller-impl c: {err}")
+    return run_external(sc, ctrl)
 
 
 def _write_figures(res: Any, stage: Path) -> None:

@@ -318,8 +318,8 @@ def simulate_mujoco(
     model attributes to the torque), so it includes wheel inertia, contact and slip;
     ``estimate_target`` is ``p'' - U_observer - w_out r''``, what ``z3`` should track.
     Metrics are computed by :func:`eeso.metrics.metric_arrays` from that trace. MuJoCo's
-    warnings are caught while it runs (nothing is written to ``MUJOCO_LOG.TXT``); a run
-    that MuJoCo finds unstable is reported as diverged.
+    warnings go to the caller's handler (``mujoco.set_mju_user_warning``) or nowhere, never
+    to ``MUJOCO_LOG.TXT``; a run that MuJoCo finds unstable is reported as diverged.
 
     Parameters
     ----------
@@ -375,9 +375,9 @@ def simulate_mujoco(
     thr2 = plan.divergence_threshold**2
     s = read_state(data)
     ring = np.repeat(np.asarray(s[:3])[None, :, None], plan.delay + 1, axis=0)
-    warnings: list[str] = []
     previous = mj.get_mju_user_warning()
-    mj.set_mju_user_warning(warnings.append)  # no MUJOCO_LOG.TXT in the user's folder
+    if previous is None:  # no MUJOCO_LOG.TXT in the user's folder; a caller's handler stays
+        mj.set_mju_user_warning(lambda message: None)
     try:
         for chunk in InputStream(plan).chunks():
             ref_rec[chunk.k0 : chunk.k0 + chunk.size] = chunk.ref[:, :, 0]
