@@ -12,9 +12,10 @@ from click.testing import CliRunner
 
 import eeso
 from eeso.analysis import Axis, stability_map, tune
-from eeso.analysis.maps import boundary, converged, sampled_cells
+from eeso.analysis.maps import boundary, map_summary, sampled_cells
 from eeso.analysis.tuning import cost_of
 from eeso.cli import cli
+from eeso.metrics import CONVERGED, DIVERGED, NOT_CONVERGED, outcomes
 
 SHORT = [
     "--set",
@@ -86,18 +87,68 @@ def test_map_cells_agree_with_single_runs(small_map: tuple[pd.DataFrame, str], c
         assert metrics["max_error"] == pytest.approx(row["max_error"], rel=1e-6)
 
 
-def test_boundary_and_converged_criterion() -> None:
+def test_boundary_and_classes_read_the_converged_metric() -> None:
     df = pd.DataFrame(
         {
             "a": [0.1, 0.5, 1.0, 0.1, 0.5, 1.0],
             "b": [1.0, 1.0, 1.0, 2.0, 2.0, 2.0],
             "diverged": [True, False, False, True, True, True],
-            "max_error": [np.nan, 3.0, 0.01, np.nan, np.nan, np.nan],
-            "rms_error": [np.nan, 2.0, 0.01, np.nan, np.nan, np.nan],
+            "converged": [False, False, True, False, False, False],
+            # deliberately inconsistent with `converged`: nothing may recompute it from here
+            "max_error": [np.nan, 1e-3, 9.0, np.nan, np.nan, np.nan],
         }
     )
-    assert converged(df, 0.5).tolist() == [False, False, True, False, False, False]
-    assert boundary(df, "a", "b", 0.5) == {1.0: 1.0, 2.0: None}
+    assert outcomes(df).tolist() == [DIVERGED, NOT_CONVERGED, CONVERGED, 0, 0, 0]
+    assert boundary(df, "a", "b") == {1.0: 1.0, 2.0: None}
+    summary = map_summary(df, "a", "b")
+    assert (summary["diverged"], summary["not_converged"], summary["converged"]) == (4, 1, 1)
+    with pytest.raises(ValueError, match="converged"):
+        outcomes(df.drop(columns="converged"))
+
+
+def test_outcomes_agree_with_the_series() -> None:
+    """Independent route: the class from each run's own time series (error |p - r| after
+    steady_state_from against simulation.convergence_tolerance), not from the metrics code."""
+    tol = 0.05
+    sc = eeso.load_scenario(
+        overrides={
+            "simulation.duration": 6.0,
+            "simulation.steady_state_from": 3.0,
+            "simulation.divergence_threshold": 20.0,
+            "simulation.convergence_tolerance": tol,
+        }
+    )
+    ls = [0.15, 0.3, 1.0]
+    want = []
+    for length in ls:
+        res = eeso.simulate(eeso.with_overrides(sc, {"robot.l": length}), backend="numpy")
+        ts = res.to_pandas()
+        steady = ts[ts["t"] >= 3.0 - 1e-12]
+        err = np.hypot(steady["px"] - steady["rx"], steady["py"] - steady["ry"]).to_numpy()
+        if res.metrics["diverged"]:
+            want.append(DIVERGED)
+        else:
+            want.append(CONVERGED if np.nanmax(err) <= tol else NOT_CONVERGED)
+        assert outcomes(res.metrics) == want[-1]
+    df = eeso.simulate_batch(sc, {"robot.l": ls}, backend="numpy")
+    assert outcomes(df).tolist() == want
+    assert CONVERGED in want and len(set(want)) >= 2  # the case discriminates
+
+
+def test_map_tolerance_sets_the_scenario_key(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "m"
+    args = ["map", "--x", "robot.l=0.6:1.0:2", "--y", "observer.bandwidth=30:30:1",
+            "--tolerance", "1e-4", "--out", str(out), *SHORT]  # fmt: skip
+    res = CliRunner().invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    df = pd.read_csv(out / "map.csv")
+    # steady errors of millimetres: above 0.1 mm, so no cell converged at this tolerance
+    assert (df["max_error"] > 1e-4).all() and not df["diverged"].any()
+    assert not df["converged"].any()
+    doc = json.loads((out / "map.json").read_text())
+    assert (doc["converged"], doc["not_converged"], doc["tolerance"]) == (0, 2, 1e-4)
+    assert eeso.load_scenario(out / "scenario.toml").simulation.convergence_tolerance == 1e-4
+    assert "steady max error > 0.0001 m" in res.output
 
 
 def test_map_split_into_batches_matches_one_batch() -> None:

@@ -25,7 +25,7 @@ import pandas as pd
 import pytest
 
 import eeso
-from eeso.cli.provenance import scenario_toml
+from eeso.scenario import scenario_toml
 from eeso.explore.core import (
     Explorer,
     command_line,
@@ -173,7 +173,7 @@ def test_decimate_keeps_first_and_last() -> None:
 
 
 def test_map_classes_three_outcomes() -> None:
-    df = pd.DataFrame({"diverged": [True, False, False], "max_error": [np.nan, 2.0, 1e-3]})
+    df = pd.DataFrame({"diverged": [True, False, False], "converged": [False, False, True]})
     assert map_classes(df).tolist() == ["diverged", "not converged", "converged"]
 
 

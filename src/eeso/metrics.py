@@ -40,6 +40,9 @@ METRIC_NAMES = (
 BOOL_METRICS = ("diverged", "converged")  # stored as booleans (JSON true/false, Parquet bool)
 SETTLING_BAND = 0.02
 CONVERGENCE_TOLERANCE = 0.5  # [m] default of simulation.convergence_tolerance
+#: the three outcome classes of a run, worst first; a class's index is its code
+OUTCOMES = ("diverged", "not converged", "converged")
+DIVERGED, NOT_CONVERGED, CONVERGED = 0, 1, 2
 
 
 def heading_error(trace: Trace) -> FloatArray:
@@ -85,6 +88,51 @@ def metric_arrays(
     with np.errstate(all="ignore"):
         ST.fold_all(A, *args)
     return ST.finalize(A, trace.diverged_step, dt, convergence_tolerance)
+
+
+def outcomes(runs: Any) -> Any:
+    """Outcome class of runs: 0 diverged, 1 not converged, 2 converged (:data:`OUTCOMES`).
+
+    The one reading of the engine's ``diverged`` and ``converged`` metrics (``converged``
+    already holds ``simulation.convergence_tolerance``: nothing is recomputed here).
+
+    Parameters
+    ----------
+    runs : mapping or DataFrame
+        One run's metrics (``Result.metrics``, a metrics.json) or a table with one row per
+        run (:func:`eeso.simulate_batch`, sweep results): anything indexable by
+        ``"diverged"`` and ``"converged"``.
+
+    Returns
+    -------
+    int or ndarray of int8
+        The class code of the run, or one per row.
+
+    Raises
+    ------
+    ValueError
+        If ``runs`` has no ``converged`` (metrics written before the metric existed).
+
+    Examples
+    --------
+    >>> outcomes({"diverged": False, "converged": True})
+    2
+    >>> import pandas as pd
+    >>> df = pd.DataFrame({"diverged": [True, False, False], "converged": [False, False, True]})
+    >>> outcomes(df).tolist(), [OUTCOMES[c] for c in outcomes(df)]
+    ([0, 1, 2], ['diverged', 'not converged', 'converged'])
+    """
+    try:
+        div, conv = runs["diverged"], runs["converged"]
+    except KeyError as err:
+        raise ValueError(
+            f"runs: need the metrics 'diverged' and 'converged'; {err} is missing "
+            "(results written by an older eeso: simulate them again)"
+        ) from None
+    div = np.asarray(div, dtype=bool)
+    conv = np.asarray(conv, dtype=bool)
+    codes = np.where(div, DIVERGED, np.where(conv, CONVERGED, NOT_CONVERGED)).astype(np.int8)
+    return int(codes) if codes.ndim == 0 else codes
 
 
 def metrics_row(arrays: dict[str, FloatArray], i: int) -> dict[str, Any]:

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from eeso.cli.common import write_atomic
+from eeso._io import write_atomic
 from eeso.model import RobotParams
 from eeso.reproduce_claims import (
     OVERSHOOT_BAND,

@@ -1,4 +1,9 @@
-"""Stability maps: the closed loop over a grid of two scenario keys, in one batched simulation."""
+"""Stability maps: the closed loop over a grid of two scenario keys, in one batched simulation.
+
+A cell's class (diverged / not converged / converged) is the engine's own, read by
+:func:`eeso.metrics.outcomes`; the tolerance is the scenario's
+``simulation.convergence_tolerance``.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from eeso._types import FloatArray
+from eeso.metrics import CONVERGED, DIVERGED, NOT_CONVERGED, outcomes
 from eeso.scenario import Scenario, ScenarioError
 
 if TYPE_CHECKING:
@@ -16,7 +22,6 @@ if TYPE_CHECKING:
 
 DEFAULT_X = "robot.l=0.1:2.0:40"
 DEFAULT_Y = "observer.bandwidth=10:200:40"
-DEFAULT_TOLERANCE = 0.5  # [m] steady max error above which a cell has not converged
 SAMPLE_BUDGET = 4_000_000  # cells x samples per engine call (the engine keeps every series)
 
 
@@ -89,8 +94,8 @@ def stability_map(
     >>> sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
     >>> x, y = Axis.parse("robot.l=0.2:1.0:2"), Axis.parse("observer.bandwidth=30:30:1")
     >>> df = stability_map(sc, x, y)
-    >>> [bool(e > 0.5) for e in df["max_error"]]  # l = 0.2 has lost the reference, l = 1 tracks
-    [True, False]
+    >>> df["converged"].tolist()  # l = 0.2 has lost the reference, l = 1 tracks
+    [False, True]
     """
     import pandas as pd
 
@@ -107,16 +112,6 @@ def stability_map(
     except ScenarioError as err:
         raise ScenarioError(f"map over {x.key} x {y.key}: {err}") from None
     return pd.concat(parts, ignore_index=True) if len(parts) > 1 else parts[0]  # type: ignore[return-value]
-
-
-def converged(df: pd.DataFrame, tolerance: float = DEFAULT_TOLERANCE) -> np.ndarray:
-    """Cells that did not diverge and whose steady max error is at most ``tolerance`` [m].
-
-    A loop that has lost the reference can take longer than the run to cross the
-    divergence threshold (1000 m), so ``diverged`` alone under-reports the failures.
-    """
-    err = df["max_error"].to_numpy(dtype=float)
-    return ~df["diverged"].to_numpy(dtype=bool) & np.isfinite(err) & (err <= tolerance)
 
 
 def grid_arrays(
@@ -141,11 +136,22 @@ def grid_arrays(
     return xs, ys, values, diverged
 
 
-def boundary(
-    df: pd.DataFrame, x_key: str, y_key: str, tolerance: float = DEFAULT_TOLERANCE
-) -> dict[float, float | None]:
-    """For each ``y``, the smallest ``x`` from which every larger cell converged (None if none)."""
-    xs, ys, _, div = grid_arrays(df, x_key, y_key, flag=~converged(df, tolerance))
+def boundary(df: pd.DataFrame, x_key: str, y_key: str) -> dict[float, float | None]:
+    """For each ``y``, the smallest ``x`` from which every larger cell converged (None if none).
+
+    A loop that has lost the reference can take longer than the run to cross the
+    divergence threshold, so the edge is drawn by ``converged``, not ``diverged`` alone.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> df = pd.DataFrame({"l": [0.2, 0.5, 1.0], "w": 30.0, "diverged": [True, False, False],
+    ...                    "converged": [False, False, True]})
+    >>> boundary(df, "l", "w")
+    {30.0: 1.0}
+    """
+    lost = outcomes(df) != CONVERGED
+    xs, ys, _, div = grid_arrays(df, x_key, y_key, metric="converged", flag=lost)
     out: dict[float, float | None] = {}
     for j, yv in enumerate(ys):
         bad = np.flatnonzero(div[j])
@@ -164,27 +170,33 @@ def sampled_cells(n: int, count: int, seed: int = 0) -> Sequence[int]:
     return sorted(rng.choice(n, size=min(count, n), replace=False).tolist())
 
 
-def map_summary(
-    df: pd.DataFrame, x_key: str, y_key: str, tolerance: float = DEFAULT_TOLERANCE
-) -> dict[str, Any]:
-    """Counts and the convergence boundary of a map, for printing."""
+def map_summary(df: pd.DataFrame, x_key: str, y_key: str) -> dict[str, Any]:
+    """Cells in each of the three classes and the convergence boundary of a map.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> df = pd.DataFrame({"l": [0.2, 0.5, 1.0], "w": 30.0, "diverged": [True, False, False],
+    ...                    "converged": [False, False, True]})
+    >>> map_summary(df, "l", "w")
+    {'cells': 3, 'diverged': 1, 'not_converged': 1, 'converged': 1, 'boundary': {30.0: 1.0}}
+    """
+    codes = outcomes(df)
     return {
         "cells": int(len(df)),
-        "diverged": int(df["diverged"].sum()),
-        "not_converged": int((~converged(df, tolerance)).sum()),
-        "tolerance": tolerance,
-        "boundary": boundary(df, x_key, y_key, tolerance),
+        "diverged": int((codes == DIVERGED).sum()),
+        "not_converged": int((codes == NOT_CONVERGED).sum()),
+        "converged": int((codes == CONVERGED).sum()),
+        "boundary": boundary(df, x_key, y_key),
     }
 
 
 __all__ = [
-    "DEFAULT_TOLERANCE",
     "DEFAULT_X",
     "DEFAULT_Y",
     "SAMPLE_BUDGET",
     "Axis",
     "boundary",
-    "converged",
     "grid_arrays",
     "grid_vary",
     "map_summary",

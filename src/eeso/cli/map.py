@@ -18,11 +18,8 @@ from eeso.analysis.maps import (
 )
 from eeso.cli.common import (
     backend_option,
-    converged,
-    convergence_tolerance,
     fail,
     force_option,
-    outcome_codes,
     progress_option,
     scenario_from_cli,
     scenario_options,
@@ -31,10 +28,10 @@ from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
 from eeso.controllers import CONTROLLERS
-from eeso.metrics import METRIC_NAMES
+from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import Scenario, ScenarioError
 
-NUMERIC_METRICS = [m for m in METRIC_NAMES if m not in ("diverged", "converged")]
+NUMERIC_METRICS = [m for m in METRIC_NAMES if m not in BOOL_METRICS]
 
 
 def _current(sc: Scenario, key: str) -> float | None:
@@ -116,8 +113,8 @@ def _grid_on_dask(
     "--tolerance",
     type=click.FloatRange(min=0.0, min_open=True),
     default=None,
-    help="Cells whose steady max error exceeds this [m] count as not converged (light red). "
-    "[default: simulation.convergence_tolerance of the scenario, 0.5 m]",
+    help="Set simulation.convergence_tolerance [m]: cells whose steady max error exceeds it "
+    "have not converged (light red). [default: the scenario's, 0.5 m]",
 )
 @click.option(
     "--out",
@@ -170,7 +167,8 @@ def map_command(
     paper's gains stop converging as robot.l shrinks. Exit status 0 on success, 2 on bad
     input (nothing written), 130/143 when interrupted (nothing written).
     """
-    sc = scenario_from_cli(scenario, sets)
+    # the engine's converged metric carries the tolerance: set it before simulating
+    sc = scenario_from_cli(scenario, sets, **{"simulation.convergence_tolerance": tolerance})
     axes = []
     for opt, text in (("--x", x_text), ("--y", y_text)):
         try:
@@ -182,7 +180,7 @@ def map_command(
         fail(f"--x and --y must be different keys; both are {x.key!r}")
     if scheduler is not None and workers is not None:
         fail("--workers sizes a local Dask cluster; it cannot be combined with --scheduler")
-    tol = tolerance if tolerance is not None else convergence_tolerance(sc)
+    tol = sc.simulation.convergence_tolerance  # for the labels only
     folder = OutFolder(out, force=force)
     folder.check(["map.png", "map.csv", "map.json", "scenario.toml"])
     n = x.values.size * y.values.size
@@ -194,7 +192,6 @@ def map_command(
                 df = _grid(sc, x, y, controller, backend, bar)
     except (ScenarioError, ValueError) as err:
         fail(f"--x {x.key} / --y {y.key}: {err}" if "map over" not in str(err) else str(err))
-    df["converged"] = converged(df, tol)
     name = str(df["controller"].iloc[0]) if len(df) else (controller or sc.controller.type)
 
     from eeso.plotting.maps import heat_map, save
@@ -209,16 +206,13 @@ def map_command(
         title=f"{name}: {metric}",
         marker=marker,
         tolerance=tol,
-        classes=outcome_codes(df, tol),
     )
-    summary = map_summary(df, x.key, y.key, tol)
-    counts = _counts(df, tol)
+    summary = map_summary(df, x.key, y.key)
     doc = {
         "controller": name,
         "x": x.key,
         "y": y.key,
         **{k: v for k, v in summary.items() if k != "boundary"},
-        **counts,
         "tolerance": tol,
         "boundary": [[k, v] for k, v in summary["boundary"].items()],
     }
@@ -235,9 +229,9 @@ def map_command(
         click.echo(text)
         return
     click.echo(
-        f"{name}: {summary['cells']} cells over {x.key} x {y.key}: {counts['converged']} converged, "
-        f"{counts['not_converged']} not converged (steady max error > {tol:g} m), "
-        f"{counts['diverged']} diverged; wrote {folder.path / 'map.png'} and "
+        f"{name}: {summary['cells']} cells over {x.key} x {y.key}: {summary['converged']} converged, "
+        f"{summary['not_converged']} not converged (steady max error > {tol:g} m), "
+        f"{summary['diverged']} diverged; wrote {folder.path / 'map.png'} and "
         f"{folder.path / 'map.csv'}"
     )
     shown = list(summary["boundary"].items())
@@ -247,15 +241,6 @@ def map_command(
         click.echo(f"  {y.key} = {yv:.4g}: {edge}")
     if not np.isfinite(df[metric].to_numpy(dtype=float)).any():
         click.echo(f"  (no finite {metric} anywhere on the grid)")
-
-
-def _counts(df: Any, tol: float) -> dict[str, int]:
-    codes = outcome_codes(df, tol)
-    return {
-        "diverged": int((codes == 0).sum()),
-        "not_converged": int((codes == 1).sum()),
-        "converged": int((codes == 2).sum()),
-    }
 
 
 def _grid(

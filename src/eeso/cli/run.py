@@ -14,8 +14,6 @@ import click
 from eeso.cli.common import (
     EXIT_DIVERGED,
     backend_option,
-    converged,
-    convergence_tolerance,
     fail,
     force_option,
     progress_option,
@@ -26,6 +24,7 @@ from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
 from eeso.controllers import CONTROLLERS
+from eeso.metrics import CONVERGED, DIVERGED, outcomes
 from eeso.plants import PLANTS
 from eeso.plants.mujoco import INTEGRATORS
 from eeso.plotting.result import PANELS
@@ -238,8 +237,8 @@ def run(
     if as_json:
         click.echo(text)
     else:
-        _summary(res, metrics, convergence_tolerance(sc))
-    if on_mujoco and not metrics["converged"]:
+        _summary(res, metrics, sc.simulation.convergence_tolerance)
+    if on_mujoco and outcomes(metrics) != CONVERGED:
         click.echo(mujoco_hint(sc, res), err=True)
     if res.diverged:
         sys.exit(EXIT_DIVERGED)
@@ -277,10 +276,13 @@ def _frame_count(sc: Scenario) -> int:
 
 
 def _summary(res: Any, m: dict[str, Any], tol: float) -> None:
-    if m["diverged"]:
+    outcome = outcomes(m)
+    if outcome == DIVERGED:
         click.echo(f"{res.controller}: DIVERGED at t = {m['diverged_at']:.3f} s", err=True)
         return
-    verdict = "converged" if m["converged"] else f"NOT CONVERGED (steady max error > {tol:g} m)"
+    verdict = (
+        "converged" if outcome == CONVERGED else f"NOT CONVERGED (steady max error > {tol:g} m)"
+    )
     click.echo(
         f"{res.controller}: {verdict}; steady RMS error {m['rms_error']:.3e} m, "
         f"max {m['max_error']:.3e} m, peak torque {m['max_torque']:.3g} N m"

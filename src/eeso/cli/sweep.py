@@ -16,9 +16,7 @@ import pandas as pd
 from eeso.cli.common import (
     EXIT_FAILED,
     backend_option,
-    convergence_tolerance,
     fail,
-    outcome_codes,
     progress_option,
     write_atomic,
     write_text,
@@ -26,6 +24,7 @@ from eeso.cli.common import (
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
 from eeso.cli.signals import exit_code, interrupted_message
+from eeso.metrics import CONVERGED, CONVERGENCE_TOLERANCE, DIVERGED, NOT_CONVERGED, outcomes
 from eeso.scenario import Scenario, ScenarioError
 
 TABLE_METRICS = ("rms_error", "max_error", "settling_time", "max_torque", "control_energy")
@@ -140,7 +139,8 @@ def sweep(
         write_text(folder / "provenance.json", json.dumps(prov, indent=2) + "\n")
         if isinstance(base, Scenario):
             write_text(folder / "scenario.toml", scenario_toml(base, prov["command"]))
-        _finish(sw, folder, figures=not no_figures, tolerance=convergence_tolerance(base))
+        tol = base.simulation.convergence_tolerance if isinstance(base, Scenario) else None
+        _finish(sw, folder, figures=not no_figures, tolerance=tol)
     except OSError as err:
         click.echo(
             f"error: cannot write the summary ({err.filename or out}): {err.strerror or err}; "
@@ -188,22 +188,27 @@ def quiet_local_workers() -> None:
         signal.signal(signal.SIGINT, handler)
 
 
-def _finish(sw: Any, out: Path, figures: bool, tolerance: float) -> None:
-    """Class counts, summary table (stdout and OUT/summary.csv) and figures of the sweep."""
+def _finish(sw: Any, out: Path, figures: bool, tolerance: float | None) -> None:
+    """Class counts, summary table (stdout and OUT/summary.csv) and figures of the sweep.
+
+    The classes are the runs' own ``converged`` / ``diverged`` metrics
+    (:func:`eeso.metrics.outcomes`); ``tolerance`` (the base scenario's
+    ``simulation.convergence_tolerance``) only labels them.
+    """
     from rich.console import Console
     from rich.table import Table
 
     from eeso.sweep import load_results, summarize
 
     df = load_results(out)
-    codes = outcome_codes(df, tolerance)
+    codes = outcomes(df)
     counts = (
         pd.DataFrame({"controller": df["controller"].to_numpy(), "code": codes})
         .groupby("controller", sort=False)["code"]
         .agg(
-            diverged=lambda c: int((c == 0).sum()),
-            not_converged=lambda c: int((c == 1).sum()),
-            converged=lambda c: int((c == 2).sum()),
+            diverged=lambda c: int((c == DIVERGED).sum()),
+            not_converged=lambda c: int((c == NOT_CONVERGED).sum()),
+            converged=lambda c: int((c == CONVERGED).sum()),
         )
         .reset_index()
     )
@@ -213,10 +218,15 @@ def _finish(sw: Any, out: Path, figures: bool, tolerance: float) -> None:
             counts[["controller", "not_converged", "converged"]], on="controller", how="left"
         )
     write_text(out / "summary.csv", summary.to_csv(index=False))
+    if "simulation.convergence_tolerance" in df.columns:  # varied by the sweep
+        limit, tolerance = "each run's simulation.convergence_tolerance", None
+    else:
+        tolerance = CONVERGENCE_TOLERANCE if tolerance is None else tolerance
+        limit = f"{tolerance:g} m"
     for row in counts.itertuples(index=False):
         click.echo(
             f"{row.controller}: {row.converged} converged, {row.not_converged} not converged "
-            f"(steady max error > {tolerance:g} m), {row.diverged} diverged"
+            f"(steady max error > {limit}), {row.diverged} diverged"
         )
     table = Table(title=f"{len(df)} runs: statistics over the runs that did not diverge")
     for col in ("controller", "metric", "runs", "diverged", "mean", "median", "p95", "max"):

@@ -20,7 +20,6 @@ from bokeh.models.widgets import Button, Div, Select, Slider, TextAreaInput
 from bokeh.palettes import Viridis256
 from bokeh.plotting import figure
 
-from eeso.cli.provenance import scenario_toml
 from eeso.explore.core import (
     CONTROLLER_NAMES,
     SLIDERS,
@@ -43,7 +42,7 @@ from eeso.explore.views import (
 from eeso.plotting.maps import DIVERGED_COLOR, UNCONVERGED_COLOR
 from eeso.plotting.paper import robot_outline
 from eeso.plotting.style import REFERENCE_COLOR, controller_color
-from eeso.scenario import ScenarioError
+from eeso.scenario import ScenarioError, scenario_toml
 
 if TYPE_CHECKING:
     from bokeh.document import Document

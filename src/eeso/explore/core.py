@@ -249,12 +249,13 @@ def stability_axes(sc: Scenario, num: int = 12) -> tuple[np.ndarray, np.ndarray]
 
 
 def map_classes(df: pd.DataFrame) -> np.ndarray:
-    """``"diverged"``, ``"not converged"`` or ``"converged"`` for each map cell (SPEC §8)."""
-    from eeso.analysis.maps import converged
+    """``"diverged"``, ``"not converged"`` or ``"converged"`` for each map cell (SPEC §8).
 
-    ok = df["converged"].to_numpy(dtype=bool) if "converged" in df else converged(df)
-    div = df["diverged"].to_numpy(dtype=bool)
-    return np.where(div, "diverged", np.where(ok, "converged", "not converged"))
+    The names of :data:`eeso.metrics.OUTCOMES` for :func:`eeso.metrics.outcomes` of ``df``.
+    """
+    from eeso.metrics import OUTCOMES, outcomes
+
+    return np.asarray(OUTCOMES)[outcomes(df)]
 
 
 def figures_zip(results: Mapping[str, Result], sc: Scenario, chosen: str) -> bytes:

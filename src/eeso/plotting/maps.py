@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from eeso._types import FloatArray
+from eeso.metrics import CONVERGED, DIVERGED, NOT_CONVERGED, outcomes
 from eeso.plotting.style import (
     DIVERGED_COLOR,
     UNCONVERGED_COLOR,
@@ -28,9 +29,6 @@ if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
-
-#: class codes of :func:`eeso.cli.common.outcome_codes`
-DIVERGED, NOT_CONVERGED, CONVERGED = 0, 1, 2
 
 
 def _edges(v: FloatArray) -> FloatArray:
@@ -134,7 +132,7 @@ def heat_map(
     metric: str = "rms_error",
     title: str | None = None,
     marker: tuple[float, float] | None = None,
-    tolerance: float = 0.5,
+    tolerance: float | None = None,
     classes: np.ndarray | None = None,
 ) -> Figure:
     """Heat map of ``metric`` over the grid with the three outcome classes (:func:`draw_outcomes`).
@@ -142,7 +140,7 @@ def heat_map(
     Parameters
     ----------
     df : DataFrame
-        One row per cell: ``x_key``, ``y_key``, ``diverged``, ``max_error``, ``metric``.
+        One row per cell: ``x_key``, ``y_key``, ``diverged``, ``converged``, ``metric``.
     x_key, y_key : str
         Scenario keys of the horizontal and vertical axes (labelled with their units).
     metric : str
@@ -151,18 +149,17 @@ def heat_map(
         Figure title.
     marker : (float, float) or None
         Draws a star there (e.g. the scenario's own values).
-    tolerance : float
-        Steady max error [m] above which a cell has not converged.
+    tolerance : float or None
+        ``simulation.convergence_tolerance`` of the runs [m], named in the legend (a label
+        only: the classes come from the runs' ``converged`` metric).
     classes : ndarray or None
-        Class codes per row (default computed from ``diverged`` and ``max_error``).
+        Class codes per row (default :func:`eeso.metrics.outcomes` of ``df``).
     """
     from matplotlib.figure import Figure
 
     use_style()
     if classes is None:
-        err = df["max_error"].to_numpy(dtype=float)
-        div = df["diverged"].to_numpy(dtype=bool)
-        classes = np.where(div, DIVERGED, np.where(err <= tolerance, CONVERGED, NOT_CONVERGED))
+        classes = outcomes(df)
     xs, ys, values, grid = outcome_grid(df, x_key, y_key, metric, classes)
     fig = Figure(figsize=(6.4, 5.2), layout="constrained")
     ax = fig.add_subplot()

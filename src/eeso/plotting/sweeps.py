@@ -13,21 +13,23 @@ import pandas as pd
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
+from eeso.metrics import CONVERGED, DIVERGED, NOT_CONVERGED, outcomes
 from eeso.plotting.style import controller_color, key_label, metric_label, use_style
 
 
 def steady_error_distribution(
-    df: pd.DataFrame, *, metric: str = "rms_error", tolerance: float = 0.5
+    df: pd.DataFrame, *, metric: str = "rms_error", tolerance: float | None = None
 ) -> Figure:
     """Histogram (log-spaced bins) of ``metric`` per controller over the runs that did not
-    diverge; the legend counts each controller's runs in the three classes (converged, not
-    converged: steady max error above ``tolerance`` [m], diverged). Counts are whole
-    numbers, so are the ticks.
+    diverge; the legend counts each controller's runs in the three classes
+    (:func:`eeso.metrics.outcomes`: converged, not converged, diverged), naming
+    ``tolerance`` [m], the runs' ``simulation.convergence_tolerance``, when given. Counts are
+    whole numbers, so are the ticks.
 
     Examples
     --------
     >>> df = pd.DataFrame({"controller": ["eeso", "eso"], "rms_error": [1e-3, 5e-2],
-    ...                    "max_error": [2e-3, 0.1], "diverged": [False, False]})
+    ...                    "diverged": [False, False], "converged": [True, True]})
     >>> steady_error_distribution(df).axes[0].get_xscale()
     'log'
     """
@@ -44,15 +46,15 @@ def steady_error_distribution(
         if hi <= lo:
             lo, hi = lo / 1.5, hi * 1.5
         bins = np.geomspace(lo, hi, max(10, min(60, int(np.sqrt(x.size)) * 2)))
+    lost = "not converged" if tolerance is None else f"not converged (> {tolerance:g} m)"
     for name, group in df.groupby("controller", sort=False):
-        div = group["diverged"].astype(bool).to_numpy()
-        err = group["max_error"].to_numpy(dtype=float)
-        conv = ~div & np.isfinite(err) & (err <= tolerance)
+        codes = outcomes(group)
+        div = codes == DIVERGED
         vals = group.loc[~div, metric].to_numpy(dtype=float)
         vals = vals[np.isfinite(vals) & (vals > 0)]
         label = (
-            f"{name}: {int(conv.sum())} converged, {int((~div & ~conv).sum())} not converged, "
-            f"{int(div.sum())} diverged"
+            f"{name}: {int((codes == CONVERGED).sum())} converged, "
+            f"{int((codes == NOT_CONVERGED).sum())} {lost}, {int(div.sum())} diverged"
         )
         if vals.size and x.size:
             ax.hist(
@@ -81,7 +83,7 @@ def grid_heatmap(
     *,
     metric: str = "rms_error",
     controllers: Sequence[str] | None = None,
-    tolerance: float = 0.5,
+    tolerance: float | None = None,
 ) -> Figure:
     """Heat map of ``metric`` over a two-key grid, one panel per controller, drawn as ``eeso map``.
 
@@ -89,23 +91,22 @@ def grid_heatmap(
     (random samples) and the median ``metric`` of its converged runs
     (:func:`eeso.plotting.maps.outcome_grid`); classes and colours are those of the
     stability map (:func:`eeso.plotting.maps.draw_outcomes`), one colour scale for all panels.
+    ``tolerance`` [m] (the runs' ``simulation.convergence_tolerance``) only labels the legend.
 
     Examples
     --------
     >>> df = pd.DataFrame({"robot.l": [0.5, 1.0, 0.5, 1.0], "observer.bandwidth": [10, 10, 20, 20],
     ...                    "controller": "eeso", "rms_error": [1e-2, 1e-3, 5e-3, 5e-4],
-    ...                    "max_error": [1e3, 2e-3, 1e-2, 1e-3],
-    ...                    "diverged": [True, False, False, False]})
+    ...                    "diverged": [True, False, False, False],
+    ...                    "converged": [False, True, True, True]})
     >>> len(grid_heatmap(df, "robot.l", "observer.bandwidth").axes)  # panel + colour bar
     2
     """
-    from eeso.plotting.maps import CONVERGED, DIVERGED, NOT_CONVERGED, draw_outcomes, outcome_grid
+    from eeso.plotting.maps import draw_outcomes, outcome_grid
 
     use_style()
     names = list(controllers) if controllers is not None else list(dict.fromkeys(df["controller"]))
-    div = df["diverged"].to_numpy(dtype=bool)
-    err = df["max_error"].to_numpy(dtype=float)
-    codes = np.where(div, DIVERGED, np.where(err <= tolerance, CONVERGED, NOT_CONVERGED))
+    codes = outcomes(df)
     grids = {}
     for name in names:
         sel = (df["controller"] == name).to_numpy()

@@ -3,7 +3,8 @@
 - :mod:`eeso.scenario.types`: value types, the documented limits and :class:`ScenarioError`;
 - :mod:`eeso.scenario.schema`: one model per section, :class:`Scenario`
   (:mod:`eeso.scenario.reference_specs`: the ``[reference]`` types);
-- :mod:`eeso.scenario.loading`: :func:`load_scenario`, dotted-key overrides, error messages.
+- :mod:`eeso.scenario.loading`: :func:`load_scenario`, dotted-key overrides, error messages;
+- :mod:`eeso.scenario.toml`: :func:`scenario_toml`, the resolved scenario as a loadable file.
 """
 
 from eeso.scenario.loading import (
@@ -43,6 +44,7 @@ from eeso.scenario.schema import (
     StepDist,
     TermSpec,
 )
+from eeso.scenario.toml import resolved_scenario, scenario_toml, to_toml
 from eeso.scenario.types import (
     MAX_DURATION,
     MAX_GAIN,
@@ -95,7 +97,10 @@ __all__ = [
     "load_scenario",
     "parse_value",
     "read_toml",
+    "resolved_scenario",
+    "scenario_toml",
     "set_dotted",
+    "to_toml",
     "validate",
     "with_overrides",
 ]

@@ -13,6 +13,7 @@ from typing import Annotated, Any, ClassVar, Literal, Union
 from pydantic import Field, field_validator, model_validator
 
 from eeso import disturbances as dist
+from eeso.metrics import CONVERGENCE_TOLERANCE
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
 from eeso.scenario.reference_specs import (
@@ -282,7 +283,7 @@ class PlantSection(_Section):
 class Simulation(_Section):
     """``[simulation]``: horizon, step, RK4 sub-steps, metrics window, divergence and convergence.
 
-    ``convergence_tolerance`` [m] (default 0.5) decides the ``converged`` metric: not
+    ``convergence_tolerance`` [m] (default :data:`eeso.metrics.CONVERGENCE_TOLERANCE`, 0.5) decides the ``converged`` metric: not
     diverged and steady max error at most this (SPEC §8). A run may take at most
     ``MAX_STEPS`` integration steps (``duration / dt * substeps``).
     """
@@ -292,7 +293,7 @@ class Simulation(_Section):
     substeps: Annotated[int, Field(ge=1, le=1000)] = 1
     steady_state_from: Time = 5.0
     divergence_threshold: Gain = 1e3
-    convergence_tolerance: Annotated[float, Field(gt=0.0, le=MAX_GAIN)] = 0.5
+    convergence_tolerance: Annotated[float, Field(gt=0.0, le=MAX_GAIN)] = CONVERGENCE_TOLERANCE
     """[m]: a run that did not diverge has converged when its steady max error is at most this."""
     cross_field: ClassVar[frozenset[str]] = frozenset(
         {"duration", "dt", "substeps", "steady_state_from"}
