@@ -409,9 +409,7 @@ class Controller:
         if abs(t - expected) <= TIME_TOLERANCE * ts:
             return
         if self._t is None:
-            raise ValueError(
-                f"t must be the reset time {expected} for the first step; got {t}"
-            )
+            raise ValueError(f"t must be the reset time {expected} for the first step; got {t}")
         if not rediscretise:
             raise ValueError(
                 f"t must increase by the sample period {ts} from step to step: got {t} "

@@ -65,6 +65,64 @@ def simulate(
     return Result.from_trace(trace, 0, metrics_row(arrays, 0), plan.controller.name)
 
 
+def simulate_to_csv(
+    scenario: Scenario,
+    path: str | os.PathLike[str],
+    *,
+    controller: str | None = None,
+    backend: str = "auto",
+    every: int = 1,
+) -> dict[str, Any]:
+    """Simulate one scenario and write its time series to CSV as it is computed.
+
+    The series goes to ``path`` chunk by chunk (at most a few thousand samples in memory,
+    whatever the horizon: a 1e7-step run needs megabytes, not gigabytes); the columns are
+    those of :meth:`Result.to_csv`, every ``every``-th sample. Metrics are streamed over
+    every sample.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario (ideal plant).
+    path : str or os.PathLike
+        The CSV file to write (overwritten).
+    controller, backend : str, optional
+        As in :func:`simulate`.
+    every : int
+        Keep every ``every``-th sample in the file.
+
+    Returns
+    -------
+    dict
+        The metrics, as :attr:`Result.metrics`.
+
+    Examples
+    --------
+    >>> import eeso, tempfile, pathlib
+    >>> sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "series.csv"
+    >>> m = simulate_to_csv(sc, path)
+    >>> m["rms_error"] == eeso.simulate(sc).metrics["rms_error"]
+    True
+    >>> len(path.read_text().splitlines())  # header + 6001 samples
+    6002
+    """
+    check_scenario(scenario)
+    if scenario.plant.type != "ideal":
+        raise ValueError("simulate_to_csv: the ideal plant only (plant.type = 'ideal')")
+    plan = build_plan([scenario], controller)
+    with open(path, "w", newline="") as f:
+        first = [True]
+
+        def sink(trace: Trace) -> None:
+            part = Result.from_trace(trace, 0, {}, plan.controller.name).to_pandas()
+            part.to_csv(f, header=first[0], index=False, float_format="%.10g")
+            first[0] = False
+
+        _, arrays = get_backend(backend)(plan, int(every), True, sink)
+    return metrics_row(arrays, 0)
+
+
 def check_scenario(scenario: Any) -> Scenario:
     """``scenario`` if it is a :class:`Scenario`, else ``ValueError`` saying what is expected.
 
@@ -86,7 +144,8 @@ def check_scenario(scenario: Any) -> Scenario:
     )
     raise ValueError(
         f"scenario must be a Scenario (from eeso.load_scenario); got "
-        f"{type(scenario).__name__} {scenario!r}"[:200] + hint
+        f"{type(scenario).__name__} {scenario!r}"[:200]
+        + hint
     )
 
 
@@ -235,4 +294,5 @@ __all__ = [
     "run_external",
     "simulate",
     "simulate_batch",
+    "simulate_to_csv",
 ]

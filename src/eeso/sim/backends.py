@@ -2,7 +2,8 @@
 
 Every engine runs the same sampled loop (:mod:`eeso.sim.loop`) and returns the trace at
 every ``every``-th sample (None when ``record`` is false: metrics only, memory independent
-of the number of steps) and the metrics streamed over every sample. ``"numba"`` (the
+of the number of steps; None too when a ``sink`` receives the trace chunk by chunk) and the
+metrics streamed over every sample. ``"numba"`` (the
 compiled engine, :mod:`eeso.sim.numba_engine`, imported on first use) is registered when
 Numba is installed; ``"auto"`` takes the first registered name of :data:`PREFERENCE`.
 """
@@ -17,16 +18,19 @@ from eeso.sim.numpy_engine import run_numpy_full
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
 
-Engine = Callable[[Plan, int, bool], tuple[Trace | None, dict[str, FloatArray]]]
+Engine = Callable[..., tuple[Trace | None, dict[str, FloatArray]]]
+"""``engine(plan, every, record, sink=None)``: see :func:`eeso.sim.numpy_engine.run_numpy_full`."""
 
 BACKENDS: dict[str, Engine] = {"numpy": run_numpy_full}
 if importlib.util.find_spec("numba") is not None:
     # imported on first use: Numba and the engine's kernel set-up take a second or two
 
-    def _run_numba(plan: Plan, every: int, record: bool) -> tuple[Trace | None, dict[str, FloatArray]]:
+    def _run_numba(
+        plan: Plan, every: int, record: bool, sink: Callable[[Trace], None] | None = None
+    ) -> tuple[Trace | None, dict[str, FloatArray]]:
         from eeso.sim.numba_engine import run
 
-        return run(plan, every, record)
+        return run(plan, every, record, sink)
 
     BACKENDS["numba"] = _run_numba
 PREFERENCE = ("numba", "numpy")  # fastest first; "auto" takes the first registered

@@ -41,6 +41,7 @@ supervise = scalar(loop.supervise)
 advance = scalar(loop.advance)
 fold = scalar(streaming.fold)
 
+
 # ---------------------------------------------------------------------------------------
 # input access: shared inputs have no robot axis (one compiled variant per combination)
 def _fill(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
@@ -245,12 +246,24 @@ def compile_cached(fn: Any, parallel: bool = False, tag: str = "") -> Any:
     return njit(parallel=parallel, cache=True, fastmath=FASTMATH, error_model="numpy")(copy)
 
 
-ADVANCE = {"serial": compile_cached(_advance_py), "parallel": compile_cached(_advance_py, True, "_par")}
+ADVANCE = {
+    "serial": compile_cached(_advance_py),
+    "parallel": compile_cached(_advance_py, True, "_par"),
+}
 controller_sample = compile_cached(_controller_sample_py)
 plant_sample = compile_cached(_plant_sample_py)
 external_sample = compile_cached(_external_sample_py)
 plant_advance = compile_cached(_plant_advance_py)
 fold_robots = compile_cached(_fold_robots_py)
 
-__all__ = ["ADVANCE", "BLOCK", "STAMP", "compile_cached", "controller_sample", "external_sample", "fold_robots",
-           "plant_advance", "plant_sample"]
+__all__ = [
+    "ADVANCE",
+    "BLOCK",
+    "STAMP",
+    "compile_cached",
+    "controller_sample",
+    "external_sample",
+    "fold_robots",
+    "plant_advance",
+    "plant_sample",
+]

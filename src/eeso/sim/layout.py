@@ -23,7 +23,17 @@ if TYPE_CHECKING:
     from eeso.sim.plan import Plan
 
 # parameter rows (offsets inside the block of W_P)
-P_ROBOT, P_MODEL, P_KP, P_KD, P_STEP, P_LIMIT, P_SPEED, P_AD, P_BD = 0, 5, 10, 11, 12, 13, 14, 15, 51
+P_ROBOT, P_MODEL, P_KP, P_KD, P_STEP, P_LIMIT, P_SPEED, P_AD, P_BD = (
+    0,
+    5,
+    10,
+    11,
+    12,
+    13,
+    14,
+    15,
+    51,
+)
 N_PARAMS = 75
 # state rows (offsets inside the block of W_S): plant x, y, phi, v, w; observer z (6);
 # the held torque tau (2)
@@ -59,7 +69,6 @@ W_SLIP = W_PHIR + 1  # slip factors (2) of the right and left wheel
 W_D = W_SLIP + 2  # d_v at the 3 stage times of one RK4 step, then d_w (6)
 W_OUT = W_D + 6  # the N_RECORD record values of the sample
 W_ROWS = W_OUT + N_RECORD
-
 
 
 def work_array(plan: Plan, pad: int = 0) -> FloatArray:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -19,17 +20,24 @@ from eeso._types import FloatArray
 from eeso.controllers import ObserverController
 from eeso.sim import layout as L
 from eeso.sim import streaming as ST
+from eeso.sim import trig
 from eeso.sim.compiled import ADVANCE, BLOCK
 from eeso.sim.inputs import InputStream
+from eeso.sim.jit import scalar
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
-from eeso.sim.trace_build import finish_trace
-from eeso.sim import trig
-from eeso.sim.jit import scalar
+from eeso.sim.trace_build import Recorder
 
 
-def run(plan: Plan, every: int = 1, record: bool = True) -> tuple[Trace | None, dict[str, FloatArray]]:
-    n, n_t = plan.n, plan.n_steps + 1
+def run(
+    plan: Plan,
+    every: int = 1,
+    record: bool = True,
+    sink: Callable[[Trace], None] | None = None,
+) -> tuple[Trace | None, dict[str, FloatArray]]:
+    """Simulate ``plan``: the trace (every ``every``-th sample; None when not ``record`` or
+    when each chunk's trace goes to ``sink``) and the metrics streamed over every sample."""
+    n = plan.n
     ctrl = plan.controller
     ideal = ctrl.observer is None
     w_out, w_vel, w_ff = ctrl.weights if isinstance(ctrl, ObserverController) else (0.0, 0.0, 0.0)
@@ -37,35 +45,22 @@ def run(plan: Plan, every: int = 1, record: bool = True) -> tuple[Trace | None, 
     G = L.work_array(plan)
     ring = np.empty((plan.delay + 1, 3, n))
     ring[:] = plan.initial.T[None, :3]
-    n_rec = (n_t - 1) // every + 1 if record else 0
-    rec = np.full((n_rec + 1, L.N_RECORD, n), np.nan)
-    ref_rec = np.empty((n_rec, 6, n)) if record else None
+    recorder = Recorder(plan, every, record, sink)
     advance = ADVANCE["parallel" if n > BLOCK else "serial"]
     args = (plan.n_steps, plan.ts, plan.h, plan.plant_steps, plan.delay)
     thr2 = plan.divergence_threshold**2
     for k0, ref, dv, dw, noise, slip, phir in _chunks(plan):
-        size = ref.shape[0]
-        k = np.arange(k0, k0 + size)
-        keep = (k % every == 0) if record else np.zeros(size, dtype=bool)
-        rows = np.where(keep, k // every, n_rec).astype(np.int64)
-        if ref_rec is not None:
-            ref_rec[rows[keep]] = ref[keep] if ref.ndim == 3 else ref[keep][:, :, None]
+        rec, rows = recorder.chunk(k0, ref)
         advance(
-            k0, size, G, ring, rec, rows, ref, dv, dw, noise, slip, phir, flags,
+            k0, ref.shape[0], G, ring, rec, rows, ref, dv, dw, noise, slip, phir, flags,
             *args, thr2, plan.steady_state_from, ideal,
         )  # fmt: skip
-        if np.all(G[L.W_DIV] >= 0) and k0 + size <= plan.n_steps:
+        recorder.flush(G[L.W_DIV].astype(np.int64))
+        if np.all(G[L.W_DIV] >= 0) and k0 + ref.shape[0] <= plan.n_steps:
             break  # every robot diverged: the NumPy engine stops here too
     div = G[L.W_DIV].astype(np.int64)
     metrics = ST.finalize(G[: ST.N_ACC], div, plan.ts, plan.convergence_tolerance)
-    if not record:
-        return None, metrics
-    if np.all(div >= 0):  # samples after the last divergence were never simulated
-        rec[int(div.max()) // every + 1 : n_rec] = np.nan
-    t = np.arange(n_rec) * every * plan.ts
-    div_rec = np.where(div >= 0, -(-div // every), -1)
-    assert ref_rec is not None
-    return finish_trace(plan, rec[:n_rec], ref_rec, div_rec, t), metrics
+    return recorder.trace(div), metrics
 
 
 # the engine's trigonometry, callable from user njit code (and from Python)

@@ -10,6 +10,7 @@ record out and calls :func:`~eeso.sim.loop.advance` per RK4 step. The kernels ru
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -23,7 +24,7 @@ from eeso.sim.inputs import InputStream
 from eeso.sim.layout import N_RECORD, W_DIV, W_OUT, work_array
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
-from eeso.sim.trace_build import finish_trace
+from eeso.sim.trace_build import Recorder
 from eeso.sim.trig import numpy_namespace
 
 
@@ -39,26 +40,28 @@ def _kernels() -> tuple[Any, Any, Any]:
 
 
 def run_numpy_full(
-    plan: Plan, every: int = 1, record: bool = True
+    plan: Plan,
+    every: int = 1,
+    record: bool = True,
+    sink: Callable[[Trace], None] | None = None,
 ) -> tuple[Trace | None, dict[str, FloatArray]]:
     """Simulate ``plan``: its :class:`Trace` (every ``every``-th sample; None when not
-    ``record``) and the streamed metrics of the full-rate run."""
+    ``record`` or when each chunk's trace goes to ``sink``, see
+    :class:`~eeso.sim.trace_build.Recorder`) and the streamed metrics of the full-rate run."""
     sample, supervise, advance = _kernels()
-    n, n_t, h = plan.n, plan.n_steps + 1, plan.h
+    n, h = plan.n, plan.h
     ctrl = plan.controller
     ideal = ctrl.observer is None
     w_out, w_vel, w_ff = ctrl.weights if isinstance(ctrl, ObserverController) else (0.0, 0.0, 0.0)
     thr2 = plan.divergence_threshold**2
     W = work_array(plan)
-    rec = np.full((n_t if record else 1, N_RECORD, n), np.nan)
-    ref_rec = np.full((n_t if record else 1, 6, n), np.nan)
+    recorder = Recorder(plan, every, record, sink)
     ring = np.repeat(plan.initial.T[None, :3], plan.delay + 1, axis=0)
     batch = slice(0, n)  # every robot at once
     done = False
     with np.errstate(all="ignore"):
         for chunk in InputStream(plan).chunks():
-            if record:
-                ref_rec[chunk.k0 : chunk.k0 + chunk.size] = chunk.ref
+            rec, rows = recorder.chunk(chunk.k0, chunk.ref)
             for c in range(chunk.size):
                 k = chunk.k0 + c
                 tk = k * plan.ts
@@ -67,23 +70,19 @@ def run_numpy_full(
                 sample(W, batch, init, ideal, w_out, w_vel, w_ff, plan.observer_applied)
                 steady = tk >= plan.steady_state_from - 1e-12
                 supervise(W, batch, k, tk, steady, thr2, w_out)
-                rec[k if record else 0] = W[W_OUT : W_OUT + N_RECORD]
+                rec[rows[c]] = W[W_OUT : W_OUT + N_RECORD]
                 if k == plan.n_steps or np.all(W[W_DIV] >= 0):
                     done = True
                     break
                 for p in range(plan.plant_steps):
                     chunk.load_stage(W, c, p)
                     advance(W, batch, h)
+            recorder.flush(W[W_DIV].astype(np.int64))
             if done:
                 break
     div = W[W_DIV].astype(np.int64)
     metrics = ST.finalize(W[: ST.N_ACC], div, plan.ts, plan.convergence_tolerance)
-    if not record:
-        return None, metrics
-    keep = slice(None, None, every)
-    div_rec = np.where(div >= 0, -(-div // every), -1)
-    t = np.arange(n_t)[keep] * plan.ts
-    return finish_trace(plan, rec[keep], ref_rec[keep], div_rec, t), metrics
+    return recorder.trace(div), metrics
 
 
 def run_numpy(plan: Plan) -> Trace:

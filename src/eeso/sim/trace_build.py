@@ -5,12 +5,14 @@ Shared by every shell of the loop (NumPy engine, compiled engine, MuJoCo plant).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from eeso._types import FloatArray
 from eeso.model import heading_point, lumped_disturbance
 from eeso.sim import kernels as K
-from eeso.sim.layout import RECORD
+from eeso.sim.layout import N_RECORD, RECORD
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
 
@@ -72,4 +74,67 @@ def finish_trace(
     )
 
 
-__all__ = ["finish_trace"]
+class Recorder:
+    """Where an engine's shell records the samples: every ``every``-th one, into one record for
+    the whole run, or (with a ``sink``) into one record per chunk of inputs handed to
+    ``sink(trace)`` as soon as the chunk is done, so memory stays bounded by a chunk.
+
+    ``record = False`` keeps nothing (metrics only). Every shell asks :meth:`chunk` for the
+    record array and the row of each sample (the last row is scratch: not kept), writes the
+    record rows there, then calls :meth:`flush`; :meth:`trace` assembles the whole run.
+    """
+
+    def __init__(
+        self,
+        plan: Plan,
+        every: int = 1,
+        record: bool = True,
+        sink: Callable[[Trace], None] | None = None,
+    ) -> None:
+        self.plan, self.every, self.sink = plan, int(every), sink
+        self.record = record or sink is not None
+        n_t = plan.n_steps + 1
+        self.n_rec = (n_t - 1) // self.every + 1 if self.record and sink is None else 0
+        self.rec = np.full((self.n_rec + 1, N_RECORD, plan.n), np.nan)
+        self.ref = np.full((self.n_rec, 6, plan.n), np.nan)
+        self._kept: np.ndarray = np.empty(0, dtype=np.int64)
+
+    def chunk(self, k0: int, ref: FloatArray) -> tuple[FloatArray, np.ndarray]:
+        """``(rec, rows)`` for samples ``k0 .. k0 + C - 1`` whose references are ``ref``
+        (``(C, 6, N)``, or ``(C, 6)`` when shared)."""
+        k = np.arange(k0, k0 + ref.shape[0])
+        keep = (k % self.every == 0) if self.record else np.zeros(k.size, dtype=bool)
+        ref3 = ref if ref.ndim == 3 else ref[:, :, None]
+        if self.sink is None:
+            rows = np.where(keep, k // self.every, self.n_rec).astype(np.int64)
+            self.ref[rows[keep]] = ref3[keep]
+            return self.rec, rows
+        m = int(keep.sum())
+        self.rec = np.full((m + 1, N_RECORD, self.plan.n), np.nan)
+        self.ref = np.broadcast_to(ref3[keep], (m, 6, self.plan.n)).copy()
+        self._kept = k[keep]
+        return self.rec, np.where(keep, np.cumsum(keep) - 1, m).astype(np.int64)
+
+    def flush(self, diverged_step: np.ndarray) -> None:
+        """Hand the chunk just recorded to the sink (nothing without one)."""
+        if self.sink is None or self._kept.size == 0:
+            return
+        kept = self._kept
+        local = np.where(diverged_step >= 0, np.searchsorted(kept, diverged_step), -1)
+        m = kept.size
+        self.sink(finish_trace(self.plan, self.rec[:m], self.ref, local, kept * self.plan.ts))
+        self._kept = np.empty(0, dtype=np.int64)
+
+    def trace(self, diverged_step: np.ndarray) -> Trace | None:
+        """The whole run's :class:`Trace` (None when metrics only or streamed to a sink)."""
+        if not self.record or self.sink is not None:
+            return None
+        every, n_rec = self.every, self.n_rec
+        if np.all(diverged_step >= 0):  # samples after the last divergence were never simulated
+            self.rec[int(diverged_step.max()) // every + 1 : n_rec] = np.nan
+        t = np.arange(n_rec) * every * self.plan.ts
+        div = np.where(diverged_step >= 0, -(-diverged_step // every), -1)
+        return finish_trace(self.plan, self.rec[:n_rec], self.ref, div, t)
+
+
+__all__ = ["Recorder", "finish_trace"]
