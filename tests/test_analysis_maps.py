@@ -275,3 +275,55 @@ def test_tune_bad_input_exit_2() -> None:
     assert res.exit_code == 2 and "weight" in res.output
     res = CliRunner().invoke(cli, ["tune", "--wo-range", "50"])
     assert res.exit_code == 2 and "LOW:HIGH" in res.output
+
+
+def test_tune_reports_progress_per_batched_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
+    import eeso.analysis.tuning as tuning
+
+    batches = []
+    real = tuning.evaluate_gains
+
+    def counted(*args, **kwargs):  # type: ignore[no-untyped-def]
+        batches.append(len(np.atleast_1d(args[1])))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(tuning, "evaluate_gains", counted)
+    sc = eeso.load_scenario(
+        overrides={"simulation.duration": 2.0, "simulation.steady_state_from": 1.0}
+    )
+    calls: list[tuple[int, int]] = []
+    res = tune(sc, maxiter=2, popsize=2, seed=1, progress=lambda d, t: calls.append((d, t)))
+    # one report per batched simulation, counting up to maxiter + 2 (first population,
+    # two generations, the final check of the best against the scenario's gains)
+    assert len(calls) == len(batches) == 4 and sum(batches) == res.evaluations
+    assert calls == [(1, 4), (2, 4), (3, 4), (4, 4)]
+
+
+def test_tune_cli_progress_lines(monkeypatch: pytest.MonkeyPatch, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from eeso.cli.progress import Progress
+
+    tune_cli = sys.modules["eeso.cli.tune"]  # the package's `tune` attribute is the command
+
+    updates: list[tuple[float, float, str]] = []
+
+    class Recording(Progress):
+        def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+            super().__init__(*args, **{**kwargs, "delay": 0.0, "live": False})
+
+        def update(self, done, total=None, label=None) -> None:  # type: ignore[no-untyped-def]
+            super().update(done, total, label)
+            updates.append((self.done, self.total, self.label))
+
+    monkeypatch.setattr(tune_cli, "Progress", Recording)
+    args = ["tune", "--set", "simulation.duration=2.0", "--set", "simulation.steady_state_from=1.0",
+            "--maxiter", "2", "--popsize", "2"]  # fmt: skip
+    res = CliRunner().invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    assert [u[:2] for u in updates[1:]] == [(1, 4), (2, 4), (3, 4), (4, 4)]
+    assert [u[2] for u in updates[1:3]] == [
+        "first population simulated",
+        "generation 1/2 simulated",
+    ]
+    last = res.stderr.strip().splitlines()[-1]
+    assert last.startswith("eeso tune: 4/4 batches (100 %)"), res.stderr
+    assert "[observer]" in res.stdout

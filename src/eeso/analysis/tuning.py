@@ -19,6 +19,7 @@ differential evolution evaluating each generation as one batched simulation.
 from __future__ import annotations
 
 import inspect
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -262,6 +263,7 @@ def tune(
     popsize: int = 8,
     seed: int = 0,
     backend: str = "auto",
+    progress: Callable[[int, int], None] | None = None,
 ) -> TuneResult:
     """Search observer and controller bandwidths minimising the cost (see module docstring).
 
@@ -276,6 +278,10 @@ def tune(
     observer_damping, controller_damping : kept fixed; default the scenario's own.
     maxiter, popsize, seed : differential-evolution settings (one batched simulation
         of ``2 * popsize`` runs per generation; ``seed`` makes the search repeatable).
+    backend : the simulation engine (``"auto"``, ``"numba"``, ``"numpy"``).
+    progress : called as ``progress(done, total)`` after each batched simulation:
+        ``total = maxiter + 2`` (the initial population, ``maxiter`` generations, the
+        final side-by-side run); a search that converges early jumps to ``total``.
 
     The scenario's own gains seed the population and differential evolution keeps its
     best member, so the result never costs more than the scenario's gains.
@@ -315,14 +321,18 @@ def tune(
     if zo == zo0 and zc == zc0 and lo_o <= wo0 <= hi_o and lo_c <= wc0 <= hi_c:
         x0 = np.log10([wo0, wc0])
 
-    evaluations = 0
+    evaluations, batches, total = 0, 0, maxiter + 2
 
-    def batch(wo: Any, wc: Any) -> Any:
-        nonlocal evaluations
+    def batch(wo: Any, wc: Any, last: bool = False) -> Any:
+        nonlocal evaluations, batches
         evaluations += len(np.atleast_1d(wo))
-        return evaluate_gains(
+        df = evaluate_gains(
             sc, wo, wc, observer_damping=zo, controller_damping=zc, controller=name, backend=backend
         )
+        batches = total if last else min(batches + 1, total - 1)
+        if progress is not None:
+            progress(batches, total)
+        return df
 
     def objective(x: Any) -> Any:
         x = np.asarray(x, dtype=float)
@@ -347,7 +357,7 @@ def tune(
     )
     best = 10.0 ** np.asarray(opt.x, dtype=float)
     # Re-evaluate the best and the scenario's own gains side by side (deterministic engine).
-    final = batch([best[0], wo0], [best[1], wc0])
+    final = batch([best[0], wo0], [best[1], wc0], last=True)
     costs = np.asarray(cost_of(final, weight, torque_limit), dtype=float)
     rows = final.to_dict(orient="records")
     if costs[1] < costs[0] and zo == zo0 and zc == zc0:

@@ -129,8 +129,9 @@ def tune(
     Minimises steady RMS error + W x control energy, with the peak torque limited, over
     (w_o, w_c) at fixed dampings, by differential evolution whose every generation is one
     batched simulation; the scenario's own gains seed the search, so the result never
-    costs more. Prints a TOML fragment to paste into a scenario file. Exit status 0 on
-    success, 2 on bad input (nothing written).
+    costs more. Prints a TOML fragment to paste into a scenario file; progress (one
+    batched simulation per generation) goes to stderr. Exit status 0 on success, 2 on bad
+    input (nothing written).
     """
     from eeso.analysis.tuning import tune as run_tune
 
@@ -139,8 +140,19 @@ def tune(
     if folder is not None:
         folder.check(["tuned.toml", "tune.json", "scenario.toml"])
     wo, wc = _range(wo_range, "--wo-range"), _range(wc_range, "--wc-range")
-    # the search reports no progress of its own: elapsed time and a heartbeat line
-    with Progress("eeso tune", 1, unit="searches", enabled=not no_progress) as bar:
+    # one batched simulation per generation, plus the first population and the final check
+    with Progress("eeso tune", maxiter + 2, unit="batches", enabled=not no_progress) as bar:
+        report = bar.callback()
+
+        def progress(done: int, total: int) -> None:
+            if done == 1:
+                step = "first population simulated"
+            elif done < total:
+                step = f"generation {done - 1}/{maxiter} simulated"
+            else:
+                step = "best and scenario gains checked"
+            report(done, total, step)
+
         bar.update(0, label=f"differential evolution, {maxiter} generations")
         try:
             res = run_tune(
@@ -156,10 +168,10 @@ def tune(
                 popsize=popsize,
                 seed=seed,
                 backend=backend,
+                progress=progress,
             )
         except (ValueError, ScenarioError) as err:
             fail(str(err))
-        bar.update(1, label="done")
     fragment = res.fragment()
     if folder is not None:
         prov = provenance(
