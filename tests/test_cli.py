@@ -232,3 +232,40 @@ def test_mujoco_divergence_names_cause_and_key(
     assert "WARNING" not in r.output
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
     assert "QACC" in (out / "mujoco_log.txt").read_text()
+
+
+def test_layers_point_down_nothing_below_the_cli_imports_it() -> None:
+    """STYLE.md: the CLI is the top layer; library modules import eeso._io, eeso.scenario."""
+    import ast
+
+    src = Path(__file__).resolve().parents[1] / "src" / "eeso"
+    offenders = []
+    for path in sorted(src.rglob("*.py")):
+        if (src / "cli") in path.parents:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            offenders += [
+                f"{path.relative_to(src)}:{node.lineno} {n}"
+                for n in names
+                if n == "eeso.cli" or n.startswith("eeso.cli.")
+            ]
+    assert offenders == []
+    assert len(list(src.rglob("*.py"))) > 50  # the walk saw the package
+
+
+def test_outcome_and_write_helpers_have_one_home() -> None:
+    import eeso._io
+    import eeso.cli.common as common
+    import eeso.cli.provenance as provenance
+    import eeso.scenario
+
+    assert common.write_atomic is eeso._io.write_atomic
+    assert common.OutputError is eeso._io.OutputError
+    assert provenance.scenario_toml is eeso.scenario.scenario_toml
+    for gone in ("converged", "outcome_codes", "DEFAULT_CONVERGENCE_TOLERANCE"):
+        assert not hasattr(common, gone)
