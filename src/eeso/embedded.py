@@ -31,6 +31,7 @@ from eeso.sim.plan import build_plan
 
 EMBEDDABLE = ("eeso", "eso", "eso-ff")
 TIME_TOLERANCE = 1e-6  # a step's time may differ from t_prev + Ts by this fraction of Ts
+REF_BLOCK = 1024  # scenario reference samples evaluated at once
 
 
 @dataclass(frozen=True)
@@ -170,6 +171,9 @@ class Controller:
         P[L.P_BD : L.P_BD + 24] = bd.ravel()
         self._t: float | None = None  # time of the last step
         self._t0: float | None = None  # time of the reset, before the first step
+        self._origin: float | None = None  # time of the reset (the grid of the samples)
+        self._k = -1
+        self._ref_block: tuple[int, list[list[float]]] = (0, [])
         self._ref: tuple[float, ...] | None = None
         from eeso.sim.compiled import controller_sample  # imports Numba: the first use compiles
 
@@ -283,14 +287,25 @@ class Controller:
 
     def _reference(self, t: float, reference: Sequence[float] | None) -> tuple[float, ...]:
         if reference is None:
-            if self.reference is None:
-                raise ValueError(
-                    "reference: none given and the controller has no scenario reference"
-                )
+            return self._scenario_reference(t)
+        return _finite(reference, 6, "reference", "(r_x, r_y, r_x', r_y', r_x'', r_y'')")
+
+    def _scenario_reference(self, t: float, k: int | None = None) -> tuple[float, ...]:
+        """The scenario's reference at ``t``, sample ``k`` after the reset: looked up in a
+        block of samples on the grid ``t_reset + k Ts`` (evaluated :data:`REF_BLOCK` at a
+        time, as the simulator's inputs are); evaluated at ``t`` itself off the grid."""
+        if self.reference is None:
+            raise ValueError("reference: none given and the controller has no scenario reference")
+        if k is None or self._origin is None:
             sample = self.reference.evaluate(np.array([t]))
             return tuple(float(np.asarray(v).reshape(-1)[0]) for v in sample)
-        ref = _finite(reference, 6, "reference", "(r_x, r_y, r_x', r_y', r_x'', r_y'')")
-        return ref
+        k0, block = self._ref_block
+        if not 0 <= k - k0 < len(block):
+            k0 = k
+            times = self._origin + (k0 + np.arange(REF_BLOCK)) * self.sample_period
+            block = np.stack(np.broadcast_arrays(*self.reference.evaluate(times)), axis=1).tolist()
+            self._ref_block = (k0, block)
+        return tuple(block[k - k0])
 
     @staticmethod
     def _time(t: float) -> float:
@@ -331,7 +346,10 @@ class Controller:
             self._W[z, 0], self._W[z + 1, 0] = px - w_out * ref[0], py - w_out * ref[1]
         self._t = None
         self._t0 = t0
+        self._origin = t0
+        self._k = -1  # the sample index of the last step (-2: off the grid)
         self._ref = None
+        self._ref_block: tuple[int, list[list[float]]] = (0, [])
 
     def step(
         self,
@@ -379,12 +397,17 @@ class Controller:
         if not math.isfinite(t):
             raise ValueError(f"t must be finite; got {t}")
         pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
-        ref = self._reference(t, reference)
         if self._t is None and self._t0 is None:
-            self.reset(t, pose, ref)
+            self.reset(t, pose, reference)
         expected = self._t0 if self._t is None else self._t + self.sample_period
+        k = self._k + 1
         if rediscretise or not abs(t - expected) <= TIME_TOLERANCE * self.sample_period:  # type: ignore[operator]
             self._check_time(self._time(t), rediscretise)
+            k = -1  # off the sample grid from here on
+        if reference is not None:
+            ref = _finite(reference, 6, "reference", "(r_x, r_y, r_x', r_y', r_x'', r_y'')")
+        else:
+            ref = self._scenario_reference(t, k if self._k >= -1 and k >= 0 else None)
         if wheel_speeds is None:
             v = w = 0.0  # zero wheel speed: the speed limit never binds
         else:
@@ -400,6 +423,7 @@ class Controller:
         self._t = t
         self._t0 = None
         self._ref = ref
+        self._k = k if k >= 0 else -2
         return tr, tl
 
     def _check_time(self, t: float, rediscretise: bool) -> None:
@@ -444,7 +468,8 @@ def _finite(values: Any, size: int, name: str, shape: str) -> tuple[float, ...]:
         out = tuple(map(float, values))
     except (TypeError, ValueError):
         out = ()
-    if len(out) != size or not all(map(math.isfinite, out)):
+    # sum() is the fast check; a finite sum of huge values can overflow, hence the second test
+    if len(out) != size or (not math.isfinite(sum(out)) and not all(map(math.isfinite, out))):
         raise ValueError(f"{name} must be {size} finite numbers {shape}; got {values!r}")
     return out
 
