@@ -254,8 +254,10 @@ def _finite(obj: Any) -> Any:
 
 
 def _figure_writer(fig: Any, fmt: str) -> Callable[[Path], None]:
+    from eeso.plotting.paper import save_figure
+
     def write(path: Path) -> None:
-        fig.savefig(path, format=fmt)
+        save_figure(fig, path, fmt)
 
     return write
 

@@ -7,8 +7,6 @@ frames are samples spread evenly over the run (:func:`frame_indices`), so a 20 s
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -16,6 +14,7 @@ import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.figure import Figure
 
+from eeso._io import write_atomic
 from eeso._types import FloatArray
 from eeso.model import RobotParams
 from eeso.plotting.paper import draw_robot, new_figure, pose, robot_outline
@@ -25,6 +24,8 @@ from eeso.sim.result import Result
 DEFAULT_FPS = 20
 DEFAULT_SECONDS = 6.0
 DEFAULT_DPI = 100
+#: colours of the GIF's shared palette
+PALETTE_COLORS = 128
 
 
 def frame_indices(
@@ -63,8 +64,9 @@ def animate(
     body, the robot with its wheels, the heading point ``p`` and the reference point
     ``r(t)``; the title and the clock sit inside the axes, the legend below them. The
     figure is drawn once; each frame restores that background and draws only the moving
-    artists (blitting), so a frame costs a fraction of a full redraw. The file (mode
-    0644) is written through a temporary file and renamed into place.
+    artists (blitting), so a frame costs a fraction of a full redraw. Every frame is
+    mapped onto one palette of :data:`PALETTE_COLORS` colours taken from the first and
+    the last frame. The file (mode 0644) is written atomically (:func:`eeso._io.write_atomic`).
 
     Parameters
     ----------
@@ -101,22 +103,30 @@ def animate(
     canvas.draw()  # the static background, laid out once
     fig.set_layout_engine("none")
     background = canvas.copy_from_bbox(fig.bbox)  # type: ignore[attr-defined]
-    frames = []
-    for k, i in enumerate(idx):
+
+    def render(i: int) -> Image.Image:
         canvas.restore_region(background)  # type: ignore[attr-defined]
-        update(int(i))
+        update(i)
         for artist in moving:
             fig.draw_artist(artist)
         rgba = np.asarray(canvas.buffer_rgba())  # type: ignore[attr-defined]
-        frames.append(Image.fromarray(rgba[..., :3].copy()).quantize(colors=128))
+        return Image.fromarray(rgba).convert("RGB")  # a copy: the canvas buffer is reused
+
+    # one palette for every frame, from the first and the last (which between them hold
+    # every colour drawn): mapping a frame onto it is ~15x faster than a median cut per
+    # frame, and a shared palette lets the GIF encoder store only what changed
+    first, last = render(int(idx[0])), render(int(idx[-1]))
+    both = Image.new("RGB", (first.width, 2 * first.height))
+    both.paste(first, (0, 0))
+    both.paste(last, (0, first.height))
+    palette = both.quantize(colors=PALETTE_COLORS)
+    frames = []
+    for k, i in enumerate(idx):
+        frames.append(render(int(i)).quantize(palette=palette, dither=Image.Dither.NONE))
         if progress is not None:
             progress(k + 1, int(idx.size))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(
-        dir=path.parent, prefix=f".{path.name}.eeso{os.getpid()}.", suffix=".tmp"
-    )
-    os.close(fd)
-    try:
+
+    def write(tmp: Path) -> None:
         frames[0].save(
             tmp,
             format="GIF",
@@ -125,11 +135,8 @@ def animate(
             duration=int(round(1000 / fps)),
             loop=0,
         )
-        os.chmod(tmp, 0o644)  # mkstemp files are owner-only; a GIF is shared like the PNGs
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    write_atomic(path, write)  # mode 0644, no partial file left behind
     return int(idx.size)
 
 
@@ -142,7 +149,10 @@ def _scene(
     fig.set_dpi(dpi)
     ax = fig.add_subplot()
     ref, p, body = result.reference[:, :2], result.heading, result.state[:, :2]
-    (ref_line,) = ax.plot(*ref.T, "--", color=REFERENCE_COLOR, lw=1.6, label="reference r")
+    # lines drawn from at most ~2000 samples: finer than the pixels, and fast to render
+    stride = max(1, result.t.size // 2000)
+    thin = np.concatenate([ref[:-1:stride], ref[-1:]])
+    (ref_line,) = ax.plot(*thin.T, "--", color=REFERENCE_COLOR, lw=1.6, label="reference r")
     allxy = np.concatenate([ref, p, body])
     lo, hi = allxy.min(axis=0) - 0.8, allxy.max(axis=0) + 0.8
     hi[1] += 0.12 * (hi[1] - lo[1])  # room for the title and clock inside the axes
@@ -166,8 +176,6 @@ def _scene(
     moving: list[Artist] = [trail_p, trail_b, ref_line, ref_pt, *parts, clock]
     for artist in moving:
         artist.set_animated(True)
-    # trails drawn from at most ~2000 samples: finer than the pixels, and fast to render
-    stride = max(1, result.t.size // 2000)
 
     def update(i: int) -> None:
         trail_p.set_data(np.append(p[:i:stride, 0], p[i, 0]), np.append(p[:i:stride, 1], p[i, 1]))
@@ -186,4 +194,11 @@ def _scene(
     return fig, update, moving
 
 
-__all__ = ["DEFAULT_DPI", "DEFAULT_FPS", "DEFAULT_SECONDS", "animate", "frame_indices"]
+__all__ = [
+    "DEFAULT_DPI",
+    "DEFAULT_FPS",
+    "DEFAULT_SECONDS",
+    "PALETTE_COLORS",
+    "animate",
+    "frame_indices",
+]

@@ -15,6 +15,7 @@ geometric value is drawn beside ``phi_r`` (:func:`heading_offset`).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -41,6 +42,54 @@ def new_figure(width: float = 6.4, height: float = 4.8) -> Figure:
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
     return fig
+
+
+def save_figure(
+    fig: Figure, path: str | Path, fmt: str = "png", *, dpi: float | None = None
+) -> None:
+    """Save ``fig`` to ``path`` as ``fmt`` at its full size (no ``bbox_inches="tight"`` crop).
+
+    A PNG is drawn once on an Agg canvas and its pixels written with Pillow:
+    ``savefig`` would lay the figure out in a dry draw first and draw it again, which
+    costs about a quarter more for the same pixels. SVG and PDF go through ``savefig``.
+
+    Parameters
+    ----------
+    fig : Figure
+        The figure (its layout engine, e.g. constrained, runs during the draw).
+    path : str or Path
+        Output file.
+    fmt : str
+        ``"png"``, ``"svg"`` or ``"pdf"``.
+    dpi : float, optional
+        Pixels per inch; default ``savefig.dpi`` of eeso's style (150).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> fig = new_figure(2.0, 1.0)
+    >>> path = Path(tempfile.mkdtemp()) / "f.png"
+    >>> save_figure(fig, path, dpi=100)
+    >>> from PIL import Image
+    >>> Image.open(path).size
+    (200, 100)
+    """
+    import matplotlib
+    from PIL import Image
+
+    if fmt not in ("png", "svg", "pdf"):
+        raise ValueError(f"fmt: one of ['png', 'svg', 'pdf']; got {fmt!r}")
+    if dpi is None:
+        rc = matplotlib.rcParams["savefig.dpi"]
+        dpi = float(fig.dpi if rc == "figure" else rc)
+    if fmt != "png":
+        with matplotlib.rc_context({"savefig.bbox": "standard"}):
+            fig.savefig(path, format=fmt, dpi=dpi)
+        return
+    canvas = FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    canvas.draw()
+    Image.fromarray(np.asarray(canvas.buffer_rgba())).save(path, format="PNG", dpi=(dpi, dpi))
 
 
 def shade(color: str, k: int, n: int) -> tuple[float, float, float]:
@@ -438,6 +487,7 @@ __all__ = [
     "plot_trajectory",
     "pose",
     "robot_outline",
+    "save_figure",
     "shade",
     "wrap_for_plot",
 ]
