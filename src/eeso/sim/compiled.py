@@ -31,7 +31,7 @@ from numba import njit, prange
 from numba.extending import overload
 
 from eeso.sim import layout as L
-from eeso.sim import loop, streaming
+from eeso.sim import loop, streaming, trig
 from eeso.sim.jit import FASTMATH, rebound, scalar
 
 BLOCK = 32  # robots per parallel work item
@@ -40,6 +40,7 @@ sample = scalar(loop.sample)
 supervise = scalar(loop.supervise)
 advance = scalar(loop.advance)
 fold = scalar(streaming.fold)
+_sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
 
 
 # ---------------------------------------------------------------------------------------
@@ -228,6 +229,22 @@ def _fold_robots_py(A, e2, tr, tl, est_x, est_y, ori, t, div, steady_from):  # t
         fold(A, i, e2, tr, tl, est_x, est_y, ori, t, div, steady_from)
 
 
+def _sin_array_py(x):  # type: ignore[no-untyped-def]
+    """The engine's sine over a 1-D array (the NumPy engine's ``np.sin``)."""
+    out = np.empty(x.shape)
+    for i in range(x.size):
+        out[i] = _sin(x[i])
+    return out
+
+
+def _cos_array_py(x):  # type: ignore[no-untyped-def]
+    """The engine's cosine over a 1-D array (the NumPy engine's ``np.cos``)."""
+    out = np.empty(x.shape)
+    for i in range(x.size):
+        out[i] = _cos(x[i])
+    return out
+
+
 def _source_stamp() -> str:
     """Hash of every kernel source the compiled shells inline, and of Numba's version."""
     h = hashlib.sha256(numba.__version__.encode())
@@ -255,6 +272,8 @@ plant_sample = compile_cached(_plant_sample_py)
 external_sample = compile_cached(_external_sample_py)
 plant_advance = compile_cached(_plant_advance_py)
 fold_robots = compile_cached(_fold_robots_py)
+sin_array = compile_cached(_sin_array_py)
+cos_array = compile_cached(_cos_array_py)
 
 __all__ = [
     "ADVANCE",

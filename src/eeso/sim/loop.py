@@ -210,11 +210,11 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
         W, i, k, tk, valid, bad, steady, e2, tr, tl, W[o + R_Z + 4, i] - tx,
         W[o + R_Z + 5, i] - ty, wrap_angle(phi - W[W_PHIR, i]),
     )  # fmt: skip
-    dead = np.logical_not(valid)  # diverged now or before: nothing of it is recorded
+    keep = np.where(valid, 1.0, np.nan)  # diverged now or before: nothing of it is recorded
     for q in range(24):
-        W[o + q, i] = np.where(dead, np.nan, W[o + q, i])
+        W[o + q, i] = W[o + q, i] * keep  # x * 1 is x exactly (a select per row costs more)
     for q in range(S_TAU):
-        W[W_S + q, i] = np.where(dead, np.nan, W[W_S + q, i])
+        W[W_S + q, i] = W[W_S + q, i] * keep
 
 
 @jitable

@@ -7,8 +7,8 @@ kernels below, so the NumPy engine and the compiled engine evaluate the same ari
 (Numba from PyPI has no SVML, so a library ``sin`` would keep LLVM from vectorising the
 compiled loop across robots; the polynomial is within 1 ulp of ``np.sin`` on ``|x| < 1e5``).
 
-- :func:`numpy_namespace`: for the NumPy engine; ``sin``/``cos`` are NumPy ufuncs (compiled
-  from :func:`fast_sin`/:func:`fast_cos` by Numba when it is installed, otherwise the same
+- :func:`numpy_namespace`: for the NumPy engine; ``sin``/``cos`` map :func:`fast_sin`/
+  :func:`fast_cos` over arrays (compiled by Numba when it is installed, otherwise the same
   polynomial in NumPy), ``where`` is ``np.where``.
 - :func:`eeso.sim.jit.jit_namespace`: for the compiled engine; the same functions inlined,
   ``where`` a scalar select.
@@ -111,20 +111,22 @@ def numpy_namespace() -> types.ModuleType:
 
 
 def _ufuncs() -> tuple[Any, Any]:
-    """``fast_sin``/``fast_cos`` as NumPy ufuncs: compiled by Numba when it is installed
-    (one call instead of some thirty array operations), else the NumPy polynomial."""
+    """``fast_sin``/``fast_cos`` over arrays: compiled by Numba when it is installed
+    (:func:`eeso.sim.compiled.sin_array`: one call instead of some thirty array operations),
+    else the NumPy polynomial. Both give the same bits."""
     try:
-        import numba
+        from eeso.sim.compiled import cos_array, sin_array
     except ImportError:  # pragma: no cover - numba is a dependency
         return fast_sin, fast_cos
-    from eeso.sim.jit import scalar
 
-    sig = ["float64(float64)"]
-    opts = {"cache": True, "nopython": True}
-    return (
-        numba.vectorize(sig, **opts)(scalar(fast_sin)),
-        numba.vectorize(sig, **opts)(scalar(fast_cos)),
-    )
+    def over(compiled: Any) -> Any:
+        def call(x: Any) -> Any:
+            a = np.asarray(x, dtype=float)
+            return compiled(a) if a.ndim == 1 else compiled(a.ravel()).reshape(a.shape)
+
+        return call
+
+    return over(sin_array), over(cos_array)
 
 
 __all__ = ["PLAIN_NAMES", "fast_cos", "fast_mod", "fast_sin", "numpy_namespace"]
