@@ -1,0 +1,238 @@
+"""Every number README.md quotes, checked against what the code produces now.
+
+Each quote is found in the README by a pattern whose groups are the numbers; a test
+recomputes them (simulations of the paper scenario, the analysis, the matched-performance
+search, a small stability map, the bound study) and checks that the printed digits are
+the rounded value. :func:`test_every_number_in_the_readme_is_checked` fails on any digit
+of the README's prose or tables that no pattern covers, so a number added later needs a
+check too. Code blocks are inputs, not quotes, and are left out (the "five lines" of the
+Python example are counted).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import eeso
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+CONTROLLERS = ("ideal", "eeso", "eso-ff", "eso")
+TABLE_ROW = re.compile(r"^\| `([a-z-]+)` \| ([^|]+) \| ([^|]+) \| ([^|]+) \| ([^|]+) \|$", re.M)
+TABLE_COLUMNS = ("rms_error", "max_error", "max_torque", "control_energy")
+
+#: quote patterns: each group is a number the named test checks
+QUOTES = {
+    "headline": r"steady heading-point error \((\S+) mm\) is (\S+)x below the paper's ESO "
+    r"comparison and (\S+)x below an ESO with full feed-forward",
+    "l1": r"within (\d+)-(\d+) % and never below the simulated error in a (\d+)-scenario study, "
+    r"where the continuous-time bound fails in (\d+) ",
+    "edge": r"drops below about (\S+) m \(`eeso map`\)",
+    "overshoot": r"\"Tracks without overshoot \(Fig\. 3\)\" holds from Fig\. 3's start "
+    r"\((\d+) of (\d+) starts of Fig\. 5\)",
+    "energy": r"holds for the paper's ESO \((\S+)x at matched error\) but not for an ESO with "
+    r"feed-forward and a faster observer \((\S+)x;",
+    "start": r"joins the reference circle from \((\S+), (\S+), (\S+)\)\]",
+    "window": r"on the defaults \(steady state from (\d+) s\)",
+    "exit": r"Exit status: `(\d)` success, `(\d)` bad input .{0,100}?, `(\d)` a simulation diverged",
+    # names, not quantities: checked to be what the code uses
+    "names": r"(L1) bound|dependency-free (C99)|on (127\.0\.0\.1)|result file's (sha256)|"
+    r"eqs\. \((6)\)-\((7)\)",
+}
+
+
+def _prose(text: str) -> str:
+    """The README without code blocks, link targets and the numbers table, one line."""
+    text = re.sub(r"^```.*?^```", "", text, flags=re.M | re.S)
+    text = re.sub(r"\]\([^)]*\)", "]", text)
+    text = TABLE_ROW.sub("", text)
+    return " ".join(text.split())
+
+
+PROSE = _prose(README)
+
+
+def quote(name: str) -> tuple[str, ...]:
+    """The numbers of quote ``name`` as printed in the README (fails if it is gone)."""
+    m = re.search(QUOTES[name], PROSE)
+    assert m, f"README no longer says {QUOTES[name]!r}: update tests/test_readme.py"
+    return tuple(g for g in m.groups() if g is not None)
+
+
+def printed(text: str, value: float) -> bool:
+    """Whether ``value`` rounds to ``text`` (``7.3e-6``, ``24.7``, ``15``) at its last digit.
+
+    Examples
+    --------
+    >>> printed("7.3e-6", 7.259e-6), printed("2.6", 2.59), printed("15", 14.2)
+    (True, True, False)
+    """
+    mantissa, _, exp = text.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    half = 0.5 * 10.0 ** (-decimals) * 10.0 ** int(exp or 0)
+    return abs(value - float(text)) <= half * (1 + 1e-9)
+
+
+@pytest.fixture(scope="module")
+def paper() -> dict[str, dict]:  # type: ignore[type-arg]
+    """Metrics of the paper scenario (from (3, 1, 0)) for every controller, as simulated now."""
+    sc = eeso.load_scenario()
+    return {c: dict(eeso.simulate(sc, controller=c).metrics) for c in CONTROLLERS}
+
+
+def test_every_number_in_the_readme_is_checked() -> None:
+    rest = PROSE
+    for name, pattern in QUOTES.items():
+        assert re.search(pattern, rest), f"quote {name!r} not in the README"
+        rest = re.sub(pattern, "", rest)
+    left = [rest[max(0, m.start() - 30) : m.end() + 30] for m in re.finditer(r"\d+", rest)]
+    assert left == [], "numbers in README.md without a check in tests/test_readme.py"
+    rows = TABLE_ROW.findall(README)
+    assert [r[0] for r in rows] == list(CONTROLLERS)
+
+
+def test_numbers_table_is_what_eeso_run_gives(paper: dict[str, dict]) -> None:  # type: ignore[type-arg]
+    for name, *cells in TABLE_ROW.findall(README):
+        for column, cell in zip(TABLE_COLUMNS, cells, strict=True):
+            got = paper[name][column]
+            assert printed(cell.strip(), got), (
+                f"{name} {column}: README {cell.strip()}, now {got:.4g}"
+            )
+
+
+def test_headline_error_and_ratios(paper: dict[str, dict]) -> None:  # type: ignore[type-arg]
+    mm, eso_ratio, ff_ratio = quote("headline")
+    rms = {c: paper[c]["rms_error"] for c in CONTROLLERS}
+    assert printed(mm, 1e3 * rms["eeso"])
+    assert printed(eso_ratio, rms["eso"] / rms["eeso"])
+    assert printed(ff_ratio, rms["eso-ff"] / rms["eeso"])
+    # independent reference for the ESO's floor (missing r'' feed-forward, linear response)
+    sc = eeso.load_scenario()
+    a, w = sc.reference.radius, sc.reference.omega  # type: ignore[union-attr]
+    floor = a * w**2 / abs(complex(sc.controller.kp - w**2, sc.controller.kd * w))
+    assert rms["eso"] == pytest.approx(floor, rel=0.05)
+
+
+def test_l1_bound_margin_and_paper_bound_orders() -> None:
+    from eeso.analysis.report import analyze
+
+    low, high, _, _ = quote("l1")
+    sc = eeso.load_scenario()
+    over = {}
+    for c in ("eeso", "eso", "eso-ff"):
+        an = analyze(sc, controller=c)
+        over[c] = an.ratios["l1_over_simulated"]
+        # "ten orders of magnitude above the observed error"
+        assert math.floor(math.log10(an.ratios["paper_over_simulated"])) == 10, c
+    margins = [100.0 * (r - 1.0) for r in over.values()]
+    assert min(margins) > 0.0  # never below the simulated error here either
+    assert printed(low, min(margins)) and printed(high, max(margins))
+
+
+def test_bound_study_counts_match_docs() -> None:
+    """The study's size and count as the README and docs/bounds.md state them (fast); the
+    slow test below recomputes them."""
+    _, _, n, below = quote("l1")
+    bounds = (ROOT / "docs" / "bounds.md").read_text(encoding="utf-8")
+    assert f"`bound_study({n}, seed=0)`" in bounds
+    assert f"below the observed error in {below} of {n}" in " ".join(bounds.split())
+    from eeso.analysis.study import study_groups
+
+    assert int(n) % len(study_groups()) == 0  # the same number of scenarios in every group
+
+
+@pytest.mark.slow
+def test_bound_study_recomputed() -> None:
+    from eeso.analysis.study import bound_study
+
+    _, _, n, below = quote("l1")
+    df = bound_study(int(n), seed=0)
+    assert len(df) == int(n)
+    assert int((df.l1_bound < df.max_error).sum()) == 0  # "never below the simulated error"
+    assert int((df.ratio_continuous < 1.0).sum()) == int(below)
+
+
+def test_stability_edge_in_l() -> None:
+    (edge,) = quote("edge")
+    sc = eeso.load_scenario()
+    ls = np.round(np.arange(0.15, 0.5001, 0.025), 3)
+    df = eeso.simulate_batch(sc, {"robot.l": ls.tolist()})
+    ok = df["converged"].to_numpy(dtype=bool)
+    assert ok[-1] and not ok[0]
+    first = int(np.flatnonzero(~ok)[-1]) + 1  # every larger l converges
+    assert printed(edge, float(ls[first])), f"converges from l = {ls[first]}"
+
+
+def _overshoot(res: eeso.Result) -> float:
+    """Relative overshoot from the series: how far p passes r against the initial error."""
+    ts = res.to_pandas()
+    e = np.stack([ts["px"] - ts["rx"], ts["py"] - ts["ry"]], axis=1)
+    e0 = np.linalg.norm(e[0])
+    return max(0.0, -float((e @ (e[0] / e0)).min())) / e0
+
+
+def test_overshoot_from_four_of_five_starts() -> None:
+    from eeso.reproduce import PAPER_INITIAL_CONDITIONS, PAPER_START
+
+    ok, n = quote("overshoot")
+    starts = [q[1:] for q in PAPER_INITIAL_CONDITIONS]
+    assert len(starts) == int(n)
+    sc = eeso.load_scenario()
+    rel = []
+    for x, y, phi in starts:
+        over = {"initial.x": x, "initial.y": y, "initial.phi": phi}
+        rel.append(_overshoot(eeso.simulate(eeso.with_overrides(sc, over))))
+    band = 0.02  # the claim's band: 2 % of the initial error
+    assert rel[PAPER_START] <= band  # Fig. 3's start
+    assert sum(r <= band for r in rel) == int(ok)
+
+
+def test_matched_energy_ratios() -> None:
+    from eeso.reproduce import match_paper
+
+    eso, ff = quote("energy")
+    m = match_paper()
+    ref = m.reference.control_energy
+    by = {(x.controller, x.knob): x for x in m.matches}
+    paper_eso, fair = by[("eso", "controller")], by[("eso-ff", "observer")]
+    assert paper_eso.reached and fair.reached
+    assert printed(eso, paper_eso.control_energy / ref)
+    assert printed(ff, fair.control_energy / ref)
+    # they are matched: the same steady max error as the EESO to 1 %
+    assert paper_eso.error == pytest.approx(m.target, rel=0.01)
+    assert fair.error == pytest.approx(m.target, rel=0.01)
+
+
+def test_scenario_defaults_quoted() -> None:
+    sc = eeso.load_scenario()
+    x, y, phi = quote("start")
+    assert (sc.initial.x, sc.initial.y, sc.initial.phi) == (float(x), float(y), float(phi))
+    (window,) = quote("window")
+    assert sc.simulation.steady_state_from == float(window)
+
+
+def test_exit_codes_and_names_quoted() -> None:
+    from eeso.cli.common import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_OK
+    from eeso.explore.server import DEFAULT_ADDRESS
+
+    assert tuple(map(int, quote("exit"))) == (EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED)
+    names = {g for m in re.finditer(QUOTES["names"], PROSE) for g in m.groups() if g}
+    assert names == {"L1", "C99", "127.0.0.1", "sha256", "6", "7"}
+    assert DEFAULT_ADDRESS == "127.0.0.1"
+    assert "C99" in (ROOT / "src" / "eeso" / "export" / "codegen.py").read_text()
+    assert "sha256" in (ROOT / "src" / "eeso" / "sweep" / "spec.py").read_text()
+
+
+def test_python_in_five_lines() -> None:
+    block = re.search(r"## Python in five lines\s+```python\n(.*?)```", README, re.S)
+    assert block
+    lines = [ln for ln in block.group(1).splitlines() if ln.strip()]
+    assert len(lines) == 5
+    namespace: dict = {}  # type: ignore[type-arg]
+    exec(compile(block.group(1), "README.md", "exec"), namespace)  # the example runs
+    assert len(namespace["df"]) == 3 and not namespace["res"].metrics["diverged"]
