@@ -7,6 +7,7 @@ a matplotlib :class:`~matplotlib.figure.Figure` (no pyplot, no display needed).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -119,7 +120,8 @@ def grid_heatmap(
         norm = LogNorm(vmin=lo, vmax=hi if hi > lo else lo * 10)
     fig = Figure(figsize=(4.2 * len(names) + 1.4, 4.4), layout="constrained")
     axes = fig.subplots(1, len(names), squeeze=False)[0]
-    mesh, handles = None, []
+    mesh: Any = None
+    handles: list[Any] = []
     for ax, name in zip(axes, names, strict=True):
         xs, ys, values, cls = grids[name]
         m, h = draw_outcomes(ax, xs, ys, values, cls, norm=norm, tolerance=tolerance)
