@@ -43,6 +43,16 @@ from eeso.reproduce_claims import (
     phi_settling_time,
     window_energy,
 )
+from eeso.reproduce_render import (
+    FIGURE_COST,
+    FORMATS,
+    FRAMES_PER_COST,
+    Job,
+    Report,
+    default_workers,
+    figure_jobs,
+    render,
+)
 from eeso.reproduce_report import (
     CONTROLLERS,
     METRIC_HEADERS,
@@ -65,12 +75,11 @@ if TYPE_CHECKING:
     from eeso.analysis.matching import MatchResult
 
 QUICK_DURATION = 6.0
-FORMATS = ("png", "svg", "pdf")
 
-Progress = Callable[[float, int, str], None]
+Progress = Callable[[float, float, str], None]
 
 
-def _no_progress(done: float, total: int, label: str) -> None:
+def _no_progress(done: float, total: float, label: str) -> None:
     return None
 
 
@@ -136,7 +145,7 @@ def run_paper(
     quick: bool = False,
     backend: str = "auto",
     progress: Progress = _no_progress,
-    total: int | None = None,
+    total: float | None = None,
 ) -> Reproduction:
     """Simulate the paper scenario for every controller from the five initial conditions.
 
@@ -154,7 +163,7 @@ def run_paper(
         "initial.y": [ic[2] for ic in PAPER_INITIAL_CONDITIONS],
         "initial.phi": [ic[3] for ic in PAPER_INITIAL_CONDITIONS],
     }
-    n = total if total is not None else len(CONTROLLERS) + 1
+    n = total if total is not None else float(len(CONTROLLERS) + 1)
     batches: dict[str, BatchResult] = {}
     for k, c in enumerate(CONTROLLERS):
         batch = simulate_batch(sc, vary, controller=c, backend=backend, keep="series")
@@ -188,53 +197,22 @@ def write_figures(
     *,
     progress: Callable[[str], None] = lambda label: None,
     matched: MatchResult | None = None,
+    workers: int = 1,
 ) -> dict[str, Path]:
     """Write every figure of :func:`figure_list` as ``folder/NAME.fmt``; return name -> path.
 
-    ``matched_performance`` is drawn only when ``matched`` is given.
+    ``matched_performance`` is drawn only when ``matched`` is given; ``progress(label)``
+    after each figure; ``workers=2`` draws them on two processes
+    (:func:`eeso.reproduce_render.render`).
     """
-    from eeso.plotting import paper as pp
+    jobs = figure_jobs(rep, folder, fmt, matched=matched)
 
-    if fmt not in FORMATS:
-        raise ValueError(f"format: one of {list(FORMATS)}; got {fmt!r}")
-    robot = rep.robot
-    offset = geometric_heading_offset(rep.scenario)
-    labels = [pose_label(*ic) for ic in PAPER_INITIAL_CONDITIONS]
-    at_start = {c: rep.result(c) for c in CONTROLLERS}
+    def done(name: str, fraction: float) -> None:
+        if fraction >= 1.0:
+            progress(f"figure {name}")
 
-    def build(name: str) -> Any:
-        if name.startswith("trajectory_"):
-            return pp.plot_trajectory(rep.result(name.split("_", 1)[1]), robot)
-        if name.startswith("tracking_"):
-            return pp.plot_tracking(rep.result(name.split("_", 1)[1]), phi_offset=offset)
-        if name.startswith("errors_"):
-            return pp.plot_errors(rep.result(name.split("_", 1)[1]), phi_offset=offset)
-        if name.startswith("initial_conditions_"):
-            c = name.rsplit("_", 1)[1]
-            runs = [rep.result(c, i) for i in range(len(PAPER_INITIAL_CONDITIONS))]
-            return pp.plot_initial_conditions(runs, labels, robot)
-        if name == "error_comparison":
-            return pp.plot_error_comparison({**at_start, "ideal": rep.ideal})
-        if name == "torques":
-            return pp.plot_torques(at_start)
-        if name == "disturbance_estimates":
-            return pp.plot_disturbance_estimates(at_start["eeso"], at_start["eso"])
-        if name == "matched_performance" and matched is not None:
-            from eeso.analysis.matching import plot_matched
-
-            return plot_matched(matched)
-        raise ValueError(f"unknown figure {name!r}")
-
-    paths: dict[str, Path] = {}
-    for fig_spec in figure_list():
-        if fig_spec.name == "matched_performance" and matched is None:
-            continue
-        fig = build(fig_spec.name)
-        path = folder / f"{fig_spec.name}.{fmt}"
-        write_atomic(path, _figure_writer(fig, fmt))
-        paths[fig_spec.name] = path
-        progress(f"figure {fig_spec.name}")
-    return paths
+    render(jobs, done, workers=workers)
+    return {j.name: folder / f"{j.name}.{fmt}" for j in jobs}
 
 
 def _json_default(v: Any) -> Any:
@@ -251,15 +229,6 @@ def _finite(obj: Any) -> Any:
     if isinstance(obj, list | tuple):
         return [_finite(v) for v in obj]
     return obj
-
-
-def _figure_writer(fig: Any, fmt: str) -> Callable[[Path], None]:
-    from eeso.plotting.paper import save_figure
-
-    def write(path: Path) -> None:
-        save_figure(fig, path, fmt)
-
-    return write
 
 
 def _text_writer(text: str) -> Callable[[Path], None]:
@@ -281,9 +250,28 @@ class Written:
     claims: tuple[Claim, ...]
 
 
-def step_count(animation: bool = True) -> int:
-    """Number of progress steps :func:`reproduce` reports."""
-    return len(CONTROLLERS) + 1 + 1 + len(figure_list()) + int(animation) + 1
+#: (frames per second, seconds) of the GIF: full and ``quick``
+ANIMATION = (20, 6.0)
+QUICK_ANIMATION = (10, 2.0)
+
+
+def work_units(animation: bool = True, *, quick: bool = False) -> float:
+    """The ``total`` :func:`reproduce` reports progress against, in figures' worth of work.
+
+    A simulation, the matched-performance search and the report count 1 each, every
+    figure its :data:`FIGURE_COST`, the animation one per :data:`FRAMES_PER_COST` frames.
+
+    Examples
+    --------
+    >>> work_units(animation=False)
+    20.0
+    >>> work_units() - work_units(animation=False), work_units(quick=True) - 20.0
+    (6.0, 1.0)
+    """
+    figures = sum(FIGURE_COST.get(f.name, 1.0) for f in figure_list())
+    fps, secs = QUICK_ANIMATION if quick else ANIMATION
+    gif = fps * secs / FRAMES_PER_COST if animation else 0.0
+    return float(len(CONTROLLERS) + 1 + 1 + figures + gif + 1)
 
 
 def reproduce(
@@ -295,12 +283,14 @@ def reproduce(
     report_name: str = "report.md",
     backend: str = "auto",
     progress: Progress = _no_progress,
+    workers: int | None = None,
 ) -> Written:
     """Run the reproduction and write every file under ``out``.
 
     Writes ``out/figures/*.{fmt}``, ``out/REPORT_NAME`` (default ``report.md``),
     ``out/metrics.json`` and, with ``animation``, ``out/figures/animation_eeso.gif``
-    (the EESO from (3, 1, 0)). Each file is written atomically.
+    (the EESO from (3, 1, 0)). Each file is written atomically; the files do not
+    depend on ``workers``.
 
     Parameters
     ----------
@@ -310,43 +300,59 @@ def reproduce(
     animation : also write the GIF.
     report_name : file name of the Markdown report (``"reproduction.md"`` for the docs).
     backend : simulation engine.
-    progress : ``progress(done, total, label)`` after each step (``done`` goes up in
-        fractions of a step while the animation's frames are drawn).
+    progress : ``progress(done, total, label)`` as the work advances, in the units of
+        :func:`work_units` (``done`` goes up frame by frame while the GIF is drawn).
+    workers : processes drawing the figures and the GIF: 1, or 2 (this one and a forked
+        one, :mod:`eeso.reproduce_render`); default 2 where ``fork`` and two CPUs exist.
     """
-    from eeso.plotting.animation import animate
+    from eeso.plotting.animation import animate, frame_indices
 
     if fmt not in FORMATS:
         raise ValueError(f"format: one of {list(FORMATS)}; got {fmt!r}")
     if not report_name.endswith(".md") or "/" in report_name or report_name.startswith("."):
         raise ValueError(f"report_name: a plain file name ending in .md; got {report_name!r}")
+    if workers not in (None, 1, 2):
+        raise ValueError(f"workers: 1, 2 or None (automatic); got {workers!r}")
     out = Path(out)
-    total = step_count(animation)
+    total = work_units(animation, quick=quick)
     rep = run_paper(quick=quick, backend=backend, progress=progress, total=total)
-    done = len(CONTROLLERS) + 1
+    done = float(len(CONTROLLERS) + 1)
     matched = match_paper(rep.scenario, backend=backend)
     done += 1
     progress(done, total, "matched performance")
-
-    def tick(label: str) -> None:
-        nonlocal done
-        done += 1
-        progress(done, total, label)
-
-    fig_paths = write_figures(rep, out / "figures", fmt, progress=tick, matched=matched)
+    for c in CONTROLLERS:  # split the batches once, before a drawing process is forked
+        for i in range(len(PAPER_INITIAL_CONDITIONS)):
+            rep.result(c, i)
+    jobs = figure_jobs(rep, out / "figures", fmt, matched=matched)
+    fig_paths = {j.name: out / "figures" / f"{j.name}.{fmt}" for j in jobs}
     rel = {name: p.relative_to(out).as_posix() for name, p in fig_paths.items()}
     gif: Path | None = None
     frames = 0
     if animation:
         gif = out / "figures" / "animation_eeso.gif"
-        fps, secs = (10, 2.0) if quick else (20, 6.0)
-        start = done
+        fps, secs = QUICK_ANIMATION if quick else ANIMATION
+        run = rep.result("eeso")
+        frames = int(frame_indices(run.t, fps, secs).size)
 
-        def frame(k: int, n: int) -> None:  # the GIF is the longest step: report its frames
-            progress(start + k / n, total, f"animation frame {k}/{n}")
+        def write_gif(report: Report) -> None:
+            animate(run, gif, rep.robot, fps=fps, seconds=secs, progress=lambda k, n: report(k / n))
 
-        frames = animate(rep.result("eeso"), gif, rep.robot, fps=fps, seconds=secs, progress=frame)
+        jobs.append(Job("animation", fps * secs / FRAMES_PER_COST, write_gif))
         rel["animation"] = gif.relative_to(out).as_posix()
-        tick("animation")
+    cost = {j.name: j.cost for j in jobs}
+    share = dict.fromkeys(cost, 0.0)
+
+    def advance(name: str, fraction: float) -> None:
+        before, share[name] = share[name], fraction
+        if name != "animation":
+            label = f"figure {name}"
+        elif fraction < 1.0 or before < 1.0:  # the longest job: report its frames
+            label = f"animation frame {round(fraction * frames)}/{frames}"
+        else:
+            label = "animation written"
+        progress(done + sum(cost[n] * f for n, f in share.items()), total, label)
+
+    render(jobs, advance, workers=default_workers() if workers is None else workers)
     claims = tuple(check_claims(rep, matched))
     text = report_markdown(rep, claims, rel, matched)
     doc = _finite(metrics_document(rep, claims, rel, matched))
@@ -355,7 +361,7 @@ def reproduce(
     write_atomic(report, _text_writer(text + "\n"))
     body = json.dumps(doc, indent=2, default=_json_default, allow_nan=False) + "\n"
     write_atomic(metrics, _text_writer(body))
-    tick("report and metrics")
+    progress(total, total, "report and metrics")
     return Written(report, metrics, fig_paths, gif, frames, claims)
 
 
@@ -390,6 +396,8 @@ __all__ = [
     "report_markdown",
     "reproduce",
     "run_paper",
-    "step_count",
+    "work_units",
+    "write_figures",
+    "figure_jobs",
     "window_energy",
 ]

@@ -47,6 +47,13 @@ from eeso.cli.provenance import provenance, scenario_toml
     show_default=True,
     help="Also write figures/animation_eeso.gif.",
 )
+@click.option(
+    "--workers",
+    type=click.IntRange(1, 2),
+    default=None,
+    help="Processes that draw the figures and the GIF, 1 or 2 (the files are the same) "
+    "[default: 2 where fork and two CPUs are available, else 1].",
+)
 @backend_option()
 @force_option
 @progress_option
@@ -56,6 +63,7 @@ def reproduce(
     quick: bool,
     report_name: str,
     animation: bool,
+    workers: int | None,
     backend: str,
     force: bool,
     no_progress: bool,
@@ -72,12 +80,14 @@ def reproduce(
     Everything is written into a staging folder first and moved into OUT only when the
     reproduction has finished: an interrupted run (exit 130 / 143) leaves no partial
     figures/. Files of OUT that eeso did not write are not overwritten without --force.
+    The figures and the GIF are drawn on two processes where two CPUs are free (--workers);
+    the GIF's frames are blitted (the figure is drawn once) and counted in the progress.
 
     \b
     Example:
       eeso reproduce --out docs --report reproduction.md
     """
-    from eeso.reproduce import figure_list, paper_scenario, step_count
+    from eeso.reproduce import figure_list, paper_scenario, work_units
     from eeso.reproduce import reproduce as run_reproduction
 
     if not report_name.endswith(".md") or "/" in report_name or report_name.startswith("."):
@@ -88,15 +98,15 @@ def reproduce(
     if animation:
         names.append("figures/animation_eeso.gif")
     folder.check(names)
-    steps = step_count(animation)
-    weights = ProgressWeights(steps, animation_weight=(2 if quick else 12) if animation else 0)
     with (
-        Progress("eeso reproduce", weights.total, unit="%", enabled=not no_progress) as bar,
+        Progress(
+            "eeso reproduce", work_units(animation, quick=quick), unit="%", enabled=not no_progress
+        ) as bar,
         folder.staging() as stage,
     ):
 
-        def progress(done: float, total: int, label: str) -> None:
-            bar.update(weights.units(done), label=label)
+        def progress(done: float, total: float, label: str) -> None:
+            bar.update(done, label=label)
 
         written = run_reproduction(
             stage,
@@ -106,6 +116,7 @@ def reproduce(
             report_name=report_name,
             backend=backend,
             progress=progress,
+            workers=workers,
         )
         sc = paper_scenario(quick=quick)
         doc = json.loads(written.metrics.read_text())
@@ -122,33 +133,6 @@ def reproduce(
         click.echo(f"wrote {gif} ({written.animation_frames} frames)")
     for c in written.claims:
         click.echo(f"  {c.verdict:>13}: {c.paper}")
-
-
-class ProgressWeights:
-    """Steps of ``eeso reproduce`` -> work units: the animation weighs as much as ~12 steps.
-
-    Measured: a figure or a simulation takes 0.1-0.4 s, the 120-frame GIF about 5 s, so
-    counting steps alone would show a 0:00:00 ETA during the longest step.
-
-    Examples
-    --------
-    >>> w = ProgressWeights(17, animation_weight=12)
-    >>> w.total, w.units(15), w.units(15.5), w.units(16), w.units(17)
-    (28, 15, 21.0, 27.0, 28.0)
-    """
-
-    def __init__(self, steps: int, animation_weight: int) -> None:
-        self.anim = animation_weight
-        # the animation is the step before the last one (report and metrics)
-        self.before = steps - 2 if animation_weight else steps
-        self.total = steps - 1 + animation_weight if animation_weight else steps
-
-    def units(self, done: float) -> float:
-        """Work units for ``done`` steps (fractional inside the animation)."""
-        if not self.anim or done <= self.before:
-            return done
-        inside = min(done - self.before, 1.0) * self.anim
-        return self.before + inside + max(0.0, done - self.before - 1.0)
 
 
 __all__ = ["reproduce"]
