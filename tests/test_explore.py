@@ -25,7 +25,6 @@ import pandas as pd
 import pytest
 
 import eeso
-from eeso.scenario import scenario_toml
 from eeso.explore.core import (
     Explorer,
     command_line,
@@ -36,6 +35,7 @@ from eeso.explore.core import (
     overrides_for,
     parse_overrides,
 )
+from eeso.scenario import scenario_toml
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = [
