@@ -192,48 +192,55 @@ FIGURE_COST = {"errors_eeso": 1.5, "errors_eso": 1.5, "disturbance_estimates": 2
 FRAMES_PER_COST = 20
 
 
-def figure_jobs(
-    rep: Reproduction, folder: Path, fmt: str = "png", *, matched: MatchResult | None = None
-) -> list[Job]:
-    """One :class:`~eeso.reproduce_render.Job` per figure of :func:`figure_list`.
+def build_figure(rep: Reproduction, name: str, *, matched: MatchResult | None = None) -> Any:
+    """The figure ``name`` of :func:`figure_list`, drawn from the runs of ``rep``.
 
-    Each writes ``folder/NAME.fmt``; ``matched_performance`` only when ``matched`` is given.
+    ``matched_performance`` needs ``matched``; an unknown name is a ``ValueError``.
     """
     from eeso.plotting import paper as pp
 
-    if fmt not in FORMATS:
-        raise ValueError(f"format: one of {list(FORMATS)}; got {fmt!r}")
     robot = rep.robot
     offset = geometric_heading_offset(rep.scenario)
-    labels = [pose_label(*ic) for ic in PAPER_INITIAL_CONDITIONS]
+    at_start = {c: rep.result(c) for c in CONTROLLERS}
+    if name.startswith("trajectory_"):
+        return pp.plot_trajectory(rep.result(name.split("_", 1)[1]), robot)
+    if name.startswith("tracking_"):
+        return pp.plot_tracking(rep.result(name.split("_", 1)[1]), phi_offset=offset)
+    if name.startswith("errors_"):
+        return pp.plot_errors(rep.result(name.split("_", 1)[1]), phi_offset=offset)
+    if name.startswith("initial_conditions_"):
+        c = name.rsplit("_", 1)[1]
+        runs = [rep.result(c, i) for i in range(len(PAPER_INITIAL_CONDITIONS))]
+        return pp.plot_initial_conditions(
+            runs, [pose_label(*ic) for ic in PAPER_INITIAL_CONDITIONS], robot
+        )
+    if name == "error_comparison":
+        return pp.plot_error_comparison({**at_start, "ideal": rep.ideal})
+    if name == "torques":
+        return pp.plot_torques(at_start)
+    if name == "disturbance_estimates":
+        return pp.plot_disturbance_estimates(at_start["eeso"], at_start["eso"])
+    if name == "matched_performance" and matched is not None:
+        from eeso.analysis.matching import plot_matched
 
-    def build(name: str) -> Any:
-        at_start = {c: rep.result(c) for c in CONTROLLERS}
-        if name.startswith("trajectory_"):
-            return pp.plot_trajectory(rep.result(name.split("_", 1)[1]), robot)
-        if name.startswith("tracking_"):
-            return pp.plot_tracking(rep.result(name.split("_", 1)[1]), phi_offset=offset)
-        if name.startswith("errors_"):
-            return pp.plot_errors(rep.result(name.split("_", 1)[1]), phi_offset=offset)
-        if name.startswith("initial_conditions_"):
-            c = name.rsplit("_", 1)[1]
-            runs = [rep.result(c, i) for i in range(len(PAPER_INITIAL_CONDITIONS))]
-            return pp.plot_initial_conditions(runs, labels, robot)
-        if name == "error_comparison":
-            return pp.plot_error_comparison({**at_start, "ideal": rep.ideal})
-        if name == "torques":
-            return pp.plot_torques(at_start)
-        if name == "disturbance_estimates":
-            return pp.plot_disturbance_estimates(at_start["eeso"], at_start["eso"])
-        if name == "matched_performance" and matched is not None:
-            from eeso.analysis.matching import plot_matched
+        return plot_matched(matched)
+    raise ValueError(f"figure: one of {[f.name for f in figure_list()]}; got {name!r}")
 
-            return plot_matched(matched)
-        raise ValueError(f"unknown figure {name!r}")
+
+def figure_jobs(
+    rep: Reproduction, folder: Path, fmt: str = "png", *, matched: MatchResult | None = None
+) -> list[Job]:
+    """One :class:`Job` per figure of :func:`figure_list`: :func:`build_figure`, then save.
+
+    Each writes ``folder/NAME.fmt``; ``matched_performance`` only when ``matched`` is given.
+    """
+    if fmt not in FORMATS:
+        raise ValueError(f"format: one of {list(FORMATS)}; got {fmt!r}")
 
     def job(name: str) -> Job:
         def run(report: Report) -> None:
-            write_atomic(folder / f"{name}.{fmt}", _figure_writer(build(name), fmt))
+            fig = build_figure(rep, name, matched=matched)
+            write_atomic(folder / f"{name}.{fmt}", _figure_writer(fig, fmt))
 
         return Job(name, FIGURE_COST.get(name, 1.0), run)
 
@@ -258,6 +265,7 @@ __all__ = [
     "Job",
     "JobProgress",
     "Report",
+    "build_figure",
     "default_workers",
     "figure_jobs",
     "render",
