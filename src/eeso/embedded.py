@@ -349,7 +349,7 @@ class Controller:
         self._origin = t0
         self._k = -1  # the sample index of the last step (-2: off the grid)
         self._ref = None
-        self._ref_block: tuple[int, list[list[float]]] = (0, [])
+        self._ref_block = (0, [])
 
     def step(
         self,

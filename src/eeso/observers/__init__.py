@@ -1,6 +1,9 @@
 """Extended state observers: the conventional ESO and the enhanced ESO (EESO)."""
 
 from eeso.observers.base import (
+    EESO,
+    ESO,
+    MeasuredOutput,
     Observer,
     ObserverGains,
     bandwidth_gains,
@@ -8,9 +11,6 @@ from eeso.observers.base import (
     continuous_matrices,
     discretise,
     gain_matrix,
-    EESO,
-    ESO,
-    MeasuredOutput,
 )
 
 __all__ = [
