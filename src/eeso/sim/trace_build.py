@@ -45,7 +45,8 @@ def finish_trace(
         target = estimate_target
         if target is None and obs is None:
             target = d
-        elif target is None and obs is not None:
+        elif target is None:
+            assert obs is not None
             target = np.stack(
                 K.estimate_target(
                     phi, v, w, tau[:, 0] * slip[:, 0], tau[:, 1] * slip[:, 1], dv, dw,
