@@ -14,24 +14,39 @@ EXE = str(Path(sys.executable).with_name("eeso"))
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def interrupt(args: list[str], when: str, sig: int, cwd: Path) -> tuple[int, list[str]]:
+def interrupt(
+    args: list[str], when: str, sig: int, cwd: Path, after: int = 0
+) -> tuple[int, list[str]]:
     """Run ``eeso ARGS``, send ``sig`` to its process group once a stderr line contains
-    ``when``; return the exit status and the stderr lines that are not progress lines."""
+    ``when`` (and, with ``after``, reports at least that much work done: the middle of a run,
+    not its start-up); return the exit status and the stderr lines that are not progress lines.
+    Progress lines come every 0.1 s (``EESO_PROGRESS_INTERVAL``), so a fast command is still
+    caught in the act."""
+    env = {**os.environ, "EESO_PROGRESS_INTERVAL": "0.1", "EESO_PROGRESS_DELAY": "0"}
     p = subprocess.Popen(
         [EXE, *args], cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-        text=True, start_new_session=True,
+        text=True, start_new_session=True, env=env,
     )  # fmt: skip
     assert p.stderr is not None
     lines = []
     for line in p.stderr:
         lines.append(line.rstrip("\n"))
-        if when in line:
+        if when in line and _done(line) >= after:
             os.killpg(p.pid, sig)  # as Ctrl-C does: every process of the group
             break
     rest = p.stderr.read()
     rc = p.wait(timeout=120)
     lines += rest.splitlines()
     return rc, [ln for ln in lines if " elapsed " not in ln]
+
+
+def _done(line: str) -> float:
+    """The work done in a progress line (``what: 12/480 runs (...)``), 0 if it has none."""
+    head = line.split(": ", 1)[-1].split("/", 1)[0].split(" ")[0]
+    try:
+        return float(head)
+    except ValueError:
+        return 0.0
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
@@ -74,7 +89,7 @@ def test_sweep_interrupted_without_worker_tracebacks(tmp_path: Path) -> None:
         "--chunk-size",
         "2",
     ]
-    rc, err = interrupt(args, "runs (", signal.SIGINT, tmp_path)
+    rc, err = interrupt(args, "runs (", signal.SIGINT, tmp_path, after=20)
     assert rc == 130
     assert err == [
         "eeso sweep: interrupted by SIGINT; finished chunks are kept; rerun the same command "

@@ -13,6 +13,7 @@ last step does not show ``0:00:00`` while it runs.
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -20,6 +21,18 @@ from collections.abc import Callable
 from typing import Any, TextIO
 
 DEFAULT_INTERVAL = 2.0
+
+
+def _seconds(variable: str, default: float, given: float | None) -> float:
+    """``given``, else the environment variable ``variable`` (seconds >= 0), else ``default``."""
+    if given is not None:
+        return float(given)
+    text = os.environ.get(variable)
+    try:
+        value = float(text) if text is not None else default
+    except ValueError:
+        value = default
+    return value if value >= 0.0 else default
 
 
 def clock_text(seconds: float | None) -> str:
@@ -68,13 +81,15 @@ class Progress:
         ``False`` prints nothing (``--no-progress``, ``--json``).
     stream : TextIO or None
         Where to report; default ``sys.stderr``.
-    interval : float
-        Seconds between the plain lines when ``stream`` is not a terminal.
+    interval : float, optional
+        Seconds between the plain lines when ``stream`` is not a terminal; default the
+        environment variable ``EESO_PROGRESS_INTERVAL``, else 2.
     live : bool or None
         Force the live bar (``True``) or the plain lines (``False``); default
         ``stream.isatty()``.
-    delay : float
-        Seconds before the first plain line: a command done sooner prints none.
+    delay : float, optional
+        Seconds before the first plain line: a command done sooner prints none; default
+        ``EESO_PROGRESS_DELAY``, else 1.
 
     Examples
     --------
@@ -94,15 +109,15 @@ class Progress:
         unit: str = "steps",
         enabled: bool = True,
         stream: TextIO | None = None,
-        interval: float = DEFAULT_INTERVAL,
+        interval: float | None = None,
         live: bool | None = None,
-        delay: float = 1.0,
+        delay: float | None = None,
     ) -> None:
         self.what, self.total, self.unit = what, float(total), unit
         self.enabled = enabled
         self.stream = stream if stream is not None else sys.stderr
-        self.interval = interval
-        self.delay = delay
+        self.interval = _seconds("EESO_PROGRESS_INTERVAL", DEFAULT_INTERVAL, interval)
+        self.delay = _seconds("EESO_PROGRESS_DELAY", 1.0, delay)
         self._printed = False
         self.live = bool(self.stream.isatty()) if live is None else live
         self.done = 0.0
