@@ -8,6 +8,8 @@ is marked slow.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -36,8 +38,12 @@ def test_bound_study_full() -> None:
     df = bound_study(204, seed=0)
     _check(df, 204)
     assert float(df.ratio.median()) <= 1.3
-    # the continuous-time bound is what the issue found violated: the study must show it
-    assert (df.ratio_continuous < 1.0).sum() > 0
+    # the continuous-time bound is what the issue found violated: the study must show it,
+    # as often as docs/bounds.md (and the README) say
+    below = int((df.ratio_continuous < 1.0).sum())
+    assert below > 0
+    docs = " ".join((Path(__file__).parents[1] / "docs" / "bounds.md").read_text().split())
+    assert f"below the observed error in {below} of 204" in docs
 
 
 def test_bound_study_figure_draws_the_ratios() -> None:

@@ -135,8 +135,8 @@ def test_l1_bound_margin_and_paper_bound_orders() -> None:
 
 
 def test_bound_study_counts_match_docs() -> None:
-    """The study's size and count as the README and docs/bounds.md state them (fast); the
-    slow test below recomputes them."""
+    """The study's size and count as the README and docs/bounds.md state them (fast);
+    tests/test_bounds_study.py::test_bound_study_full recomputes them (slow)."""
     _, _, n, below = quote("l1")
     bounds = (ROOT / "docs" / "bounds.md").read_text(encoding="utf-8")
     assert f"`bound_study({n}, seed=0)`" in bounds
@@ -144,17 +144,6 @@ def test_bound_study_counts_match_docs() -> None:
     from eeso.analysis.study import study_groups
 
     assert int(n) % len(study_groups()) == 0  # the same number of scenarios in every group
-
-
-@pytest.mark.slow
-def test_bound_study_recomputed() -> None:
-    from eeso.analysis.study import bound_study
-
-    _, _, n, below = quote("l1")
-    df = bound_study(int(n), seed=0)
-    assert len(df) == int(n)
-    assert int((df.l1_bound < df.max_error).sum()) == 0  # "never below the simulated error"
-    assert int((df.ratio_continuous < 1.0).sum()) == int(below)
 
 
 def test_stability_edge_in_l() -> None:
