@@ -49,3 +49,17 @@ def test_streamed_memory_does_not_grow_with_the_horizon(tmp_path: Path) -> None:
     short, long = peak(10.0), peak(100.0)  # 1e4 and 1e5 samples (the full trace: 58 MB)
     assert long < 1.2 * short and long < 30e6
     assert len((tmp_path / "100.0.csv").read_text().splitlines()) == 100_002
+
+
+def test_eeso_run_out_streams_the_same_series(tmp_path: Path) -> None:
+    # eeso run --out writes the series as it is computed: the file Result.to_csv writes
+    from click.testing import CliRunner
+
+    from eeso.cli import cli
+
+    sets = ["--set", "simulation.duration=6.0"]
+    r = CliRunner().invoke(cli, ["run", *sets, "--out", str(tmp_path / "o")])
+    assert r.exit_code == 0, r.output
+    sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
+    eeso.simulate(sc).to_csv(tmp_path / "ref.csv")
+    assert (tmp_path / "o" / "series.csv").read_text() == (tmp_path / "ref.csv").read_text()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +29,7 @@ from eeso.plants import PLANTS
 from eeso.plants.mujoco import INTEGRATORS
 from eeso.plotting.result import PANELS
 from eeso.scenario import Scenario
-from eeso.sim import simulate
+from eeso.sim import simulate, simulate_metrics, simulate_to_csv
 
 #: standard gravity [m/s^2], for the tyre-force estimate of the MuJoCo hint
 GRAVITY = 9.81
@@ -205,43 +205,67 @@ def run(
     show = not no_progress and (animate_to is not None or on_mujoco)
     frames = _frame_count(sc) if animate_to is not None else 0
     sim_weight = max(1, frames // 3)  # a run costs about a third of its animation
+    # without figures, an animation, MuJoCo or the C controller, no series is held in memory:
+    # it streams to OUT/series.csv as it is computed (or is not kept at all without --out)
+    streamed = not (plot or animate_to is not None or on_mujoco or controller_impl == "c")
+    res: Any = None
     with Progress("eeso run", sim_weight + frames, unit="%", enabled=show) as bar:
         bar.update(0, label="simulating")
-        with mujoco_warnings(on_mujoco) as warnings:
-            try:
-                res = _simulate(sc, backend, controller_impl)
-            except (ValueError, ModuleNotFoundError) as err:
-                fail(str(err))
-        bar.update(sim_weight, label="simulated")
-        metrics = dict(res.metrics)
-        doc = {**metrics, "provenance": provenance(backend, sc)}
-        text = json.dumps(doc, indent=2, allow_nan=False)
-        if folder is not None:
-            with folder.staging() as stage:
-                res.to_csv(stage / "series.csv")
-                (stage / "metrics.json").write_text(text + "\n")
-                (stage / "scenario.toml").write_text(
-                    scenario_toml(sc, doc["provenance"]["command"])
-                )
-                if warnings:
-                    (stage / MUJOCO_LOG).write_text("\n".join(warnings) + "\n")
-                if plot:
-                    _write_figures(res, stage)
+        if streamed:
+            with folder.staging() if folder is not None else nullcontext() as stage:
+                try:
+                    if stage is None:
+                        metrics = simulate_metrics(sc, backend=backend)
+                    else:
+                        metrics = simulate_to_csv(sc, stage / "series.csv", backend=backend)
+                except ValueError as err:
+                    fail(str(err))
+                doc = {**metrics, "provenance": provenance(backend, sc)}
+                text = json.dumps(doc, indent=2, allow_nan=False)
+                if stage is not None:
+                    _write_records(stage, sc, doc, text, [])
+        else:
+            with mujoco_warnings(on_mujoco) as warnings:
+                try:
+                    res = _simulate(sc, backend, controller_impl)
+                except (ValueError, ModuleNotFoundError) as err:
+                    fail(str(err))
+            bar.update(sim_weight, label="simulated")
+            metrics = dict(res.metrics)
+            doc = {**metrics, "provenance": provenance(backend, sc)}
+            text = json.dumps(doc, indent=2, allow_nan=False)
+            if folder is not None:
+                with folder.staging() as stage:
+                    res.to_csv(stage / "series.csv")
+                    _write_records(stage, sc, doc, text, warnings)
+                    if plot:
+                        _write_figures(res, stage)
         if animate_to is not None:
             from eeso.plotting.animation import animate
 
             def frame_done(k: int, n: int) -> None:
                 bar.update(sim_weight + k, label=f"GIF frame {k}/{n}")
 
+            assert res is not None  # an animation needs the series: never streamed
             animate(res, animate_to, sc.robot.build(), progress=frame_done)
     if as_json:
         click.echo(text)
     else:
-        _summary(res, metrics, sc.simulation.convergence_tolerance)
+        _summary(sc.controller.type, metrics, sc.simulation.convergence_tolerance)
     if on_mujoco and outcomes(metrics) != CONVERGED:
         click.echo(mujoco_hint(sc, res), err=True)
-    if res.diverged:
+    if metrics["diverged"]:
         sys.exit(EXIT_DIVERGED)
+
+
+def _write_records(
+    stage: Path, sc: Any, doc: dict[str, Any], text: str, warnings: list[str]
+) -> None:
+    """metrics.json, scenario.toml (and MuJoCo's log) into the staging folder."""
+    (stage / "metrics.json").write_text(text + "\n")
+    (stage / "scenario.toml").write_text(scenario_toml(sc, doc["provenance"]["command"]))
+    if warnings:
+        (stage / MUJOCO_LOG).write_text("\n".join(warnings) + "\n")
 
 
 def _simulate(sc: Any, backend: str, impl: str) -> Any:
@@ -275,16 +299,16 @@ def _frame_count(sc: Scenario) -> int:
     return int(frame_indices(np.zeros(sc.simulation.n_steps + 1)).size)
 
 
-def _summary(res: Any, m: dict[str, Any], tol: float) -> None:
+def _summary(name: str, m: dict[str, Any], tol: float) -> None:
     outcome = outcomes(m)
     if outcome == DIVERGED:
-        click.echo(f"{res.controller}: DIVERGED at t = {m['diverged_at']:.3f} s", err=True)
+        click.echo(f"{name}: DIVERGED at t = {m['diverged_at']:.3f} s", err=True)
         return
     verdict = (
         "converged" if outcome == CONVERGED else f"NOT CONVERGED (steady max error > {tol:g} m)"
     )
     click.echo(
-        f"{res.controller}: {verdict}; steady RMS error {m['rms_error']:.3e} m, "
+        f"{name}: {verdict}; steady RMS error {m['rms_error']:.3e} m, "
         f"max {m['max_error']:.3e} m, peak torque {m['max_torque']:.3g} N m"
     )
 

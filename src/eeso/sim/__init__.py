@@ -65,6 +65,27 @@ def simulate(
     return Result.from_trace(trace, 0, metrics_row(arrays, 0), plan.controller.name)
 
 
+def simulate_metrics(
+    scenario: Scenario, *, controller: str | None = None, backend: str = "auto"
+) -> dict[str, Any]:
+    """The metrics of one run, streamed: no time series is kept (memory independent of the
+    number of steps). Same numbers as ``simulate(...).metrics`` (ideal plant).
+
+    Examples
+    --------
+    >>> import eeso
+    >>> sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
+    >>> simulate_metrics(sc) == dict(eeso.simulate(sc).metrics)
+    True
+    """
+    check_scenario(scenario)
+    if scenario.plant.type != "ideal":
+        raise ValueError("simulate_metrics: the ideal plant only (plant.type = 'ideal')")
+    plan = build_plan([scenario], controller)
+    _, arrays = get_backend(backend)(plan, 1, False)
+    return metrics_row(arrays, 0)
+
+
 def simulate_to_csv(
     scenario: Scenario,
     path: str | os.PathLike[str],
@@ -294,5 +315,6 @@ __all__ = [
     "run_external",
     "simulate",
     "simulate_batch",
+    "simulate_metrics",
     "simulate_to_csv",
 ]
