@@ -120,14 +120,13 @@ def bound_study(
     per_group = [n // len(groups) + (i < n % len(groups)) for i in range(len(groups))]
     rows: list[dict[str, Any]] = []
     for g, ((controller, ts, disc), count) in enumerate(zip(groups, per_group, strict=True)):
-        base = eeso.load_scenario(
-            overrides={
-                "controller.sample_period": ts,
-                "observer.discretisation": disc,
-                "simulation.duration": DURATION,
-                "simulation.steady_state_from": STEADY_FROM,
-            }
-        )
+        fixed = {
+            "controller.sample_period": ts,
+            "observer.discretisation": disc,
+            "simulation.duration": DURATION,
+            "simulation.steady_state_from": STEADY_FROM,
+        }
+        base = eeso.load_scenario(overrides=fixed)
         draws = [_draw(rng, ts, disc, controller) for _ in range(count)]
         vary = {k: [d[k] for d in draws] for k in draws[0]}
         batch = cast(
@@ -135,15 +134,7 @@ def bound_study(
             eeso.simulate_batch(base, vary, controller=controller, backend=backend, keep="series"),
         )
         for i, d in enumerate(draws):
-            sc = eeso.load_scenario(
-                overrides={
-                    "controller.sample_period": ts,
-                    "observer.discretisation": disc,
-                    "simulation.duration": DURATION,
-                    "simulation.steady_state_from": STEADY_FROM,
-                    **d,
-                }
-            )
+            sc = eeso.load_scenario(overrides={**fixed, **d})
             an = analyze(sc, controller=controller, result=batch.result(i))
             sim = an.simulated or {}
             rows.append(
