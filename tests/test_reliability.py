@@ -6,13 +6,12 @@ from __future__ import annotations
 
 import errno
 import json
-import logging
 import math
 import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -24,6 +23,9 @@ from eeso.cli import cli
 from eeso.scenario import MAX_SEED, ScenarioError, load_scenario
 from eeso.sweep import SweepError, load_results, load_sweep, run_sweep
 from eeso.sweep.runner import connect
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 # --- scenario keys -----------------------------------------------------------------------
 
@@ -185,31 +187,17 @@ def sweep_file(folder: Path, text: str | None = None, seed: int = 3) -> Path:
 
 
 @pytest.fixture(scope="module")
-def client() -> Iterator[object]:
-    from distributed import Client, LocalCluster
-
-    scratch = tempfile.TemporaryDirectory(prefix="eeso-test-dask-")
-    with (
-        scratch as where,
-        LocalCluster(
-            n_workers=1,
-            threads_per_worker=1,
-            processes=False,
-            dashboard_address=":0",
-            silence_logs=logging.ERROR,
-            local_directory=where,
-        ) as cluster,
-        Client(cluster, set_as_default=False) as c,
-    ):
+def client() -> Iterator[Client]:
+    with connect(workers=1, processes=False) as c:
         yield c
 
 
 @pytest.fixture(scope="module")
-def clean(tmp_path_factory: pytest.TempPathFactory, client: object) -> Any:
+def clean(tmp_path_factory: pytest.TempPathFactory, client: Client) -> Any:
     """The 80-run sweep computed once, untouched: what every faulty folder must end up with."""
     folder = tmp_path_factory.mktemp("clean")
     sw = load_sweep(sweep_file(folder))
-    run_sweep(sw, folder / "out", scheduler=client, chunk_size=20, backend="numpy")  # type: ignore[arg-type]
+    run_sweep(sw, folder / "out", scheduler=client, chunk_size=20, backend="numpy")
     df = load_results(folder / "out")
     assert len(df) == 80 and df["run_id"].tolist() == list(range(80))
     return df
@@ -222,13 +210,13 @@ def test_uniform_on_the_whole_float_range_is_refused(tmp_path: Path) -> None:
 
 
 def test_seed_beyond_int64_is_refused_and_the_largest_is_kept_exactly(
-    tmp_path: Path, client: object
+    tmp_path: Path, client: Client
 ) -> None:
     with pytest.raises(ScenarioError, match="seed"):
         load_sweep(sweep_file(tmp_path / "a", seed=2**64))
     text = SWEEP.format(seed=2**63 - 1).replace("num = 10", "num = 1").replace("samples = 4", "samples = 1")  # fmt: skip
     sw = load_sweep(sweep_file(tmp_path / "b", text))
-    run_sweep(sw, tmp_path / "b" / "out", scheduler=client, backend="numpy")  # type: ignore[arg-type]
+    run_sweep(sw, tmp_path / "b" / "out", scheduler=client, backend="numpy")
     assert load_results(tmp_path / "b" / "out")["seed"].tolist() == [2**63 - 1] * 2
 
 
@@ -254,7 +242,7 @@ def test_bad_scheduler_address_fails_fast_with_exit_2(tmp_path: Path) -> None:
 
 
 def test_full_disk_is_a_clear_error_and_a_rerun_completes(
-    tmp_path: Path, client: object, clean: Any, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, client: Client, clean: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     sw = load_sweep(sweep_file(tmp_path))
     out = tmp_path / "out"
@@ -269,11 +257,11 @@ def test_full_disk_is_a_clear_error_and_a_rerun_completes(
 
     monkeypatch.setattr(pq, "write_table", full_after_two)
     with pytest.raises(SweepError, match="No space left on device.*rerun to resume"):
-        run_sweep(sw, out, scheduler=client, chunk_size=20, backend="numpy")  # type: ignore[arg-type]
+        run_sweep(sw, out, scheduler=client, chunk_size=20, backend="numpy")
     assert len(list((out / "results").glob("part-*.parquet"))) == 2
     assert not list((out / "results").glob(".*.tmp"))
     monkeypatch.setattr(pq, "write_table", real)
-    report = run_sweep(sw, out, scheduler=client, chunk_size=20, backend="numpy")  # type: ignore[arg-type]
+    report = run_sweep(sw, out, scheduler=client, chunk_size=20, backend="numpy")
     assert (report.done_before, report.computed) == (40, 40)
     assert load_results(out).equals(clean)
 
@@ -296,11 +284,11 @@ def test_cli_full_disk_exits_1_with_a_message(
 
 
 def test_changed_bytes_in_a_part_are_caught_set_aside_and_recomputed(
-    tmp_path: Path, client: object, clean: Any
+    tmp_path: Path, client: Client, clean: Any
 ) -> None:
     sw = load_sweep(sweep_file(tmp_path))
     out = tmp_path / "out"
-    run_sweep(sw, out, scheduler=client, chunk_size=20, backend="numpy")  # type: ignore[arg-type]
+    run_sweep(sw, out, scheduler=client, chunk_size=20, backend="numpy")
     part = sorted((out / "results").glob("part-*.parquet"))[1]
     meta = pq.ParquetFile(part).metadata
     col = meta.schema.names.index("rms_error")
@@ -312,53 +300,53 @@ def test_changed_bytes_in_a_part_are_caught_set_aside_and_recomputed(
     assert data[-4:] == b"PAR1"  # footer intact
     with pytest.raises(ValueError, match="corrupt"):
         load_results(out)
-    report = run_sweep(sw, out, scheduler=client, chunk_size=20, backend="numpy")  # type: ignore[arg-type]
+    report = run_sweep(sw, out, scheduler=client, chunk_size=20, backend="numpy")
     assert report.computed == 20 and any("corrupt" in m for m in report.set_aside)
     assert (out / "results" / f".{part.name}.corrupt").exists()  # kept, not deleted
     assert load_results(out).equals(clean)
 
 
 def test_copied_part_is_set_aside_not_counted_twice(
-    tmp_path: Path, client: object, clean: Any
+    tmp_path: Path, client: Client, clean: Any
 ) -> None:
     sw = load_sweep(sweep_file(tmp_path))
     out = tmp_path / "out"
-    run_sweep(sw, out, scheduler=client, chunk_size=40, backend="numpy")  # type: ignore[arg-type]
+    run_sweep(sw, out, scheduler=client, chunk_size=40, backend="numpy")
     first = sorted((out / "results").glob("part-*.parquet"))[0]
     copy = first.with_name("part-9999999999-copy.parquet")
     copy.write_bytes(first.read_bytes())
     with pytest.raises(ValueError, match="foreign"):
         load_results(out)
-    report = run_sweep(sw, out, scheduler=client, chunk_size=40, backend="numpy")  # type: ignore[arg-type]
+    report = run_sweep(sw, out, scheduler=client, chunk_size=40, backend="numpy")
     assert report.computed == 0 and any("foreign" in m for m in report.set_aside)
     df = load_results(out)
     assert len(df) == 80 and df.equals(clean)
 
 
 def test_duplicate_part_with_a_digest_is_set_aside(
-    tmp_path: Path, client: object, clean: Any
+    tmp_path: Path, client: Client, clean: Any
 ) -> None:
     sw = load_sweep(sweep_file(tmp_path))
     out = tmp_path / "out"
-    run_sweep(sw, out, scheduler=client, chunk_size=40, backend="numpy")  # type: ignore[arg-type]
+    run_sweep(sw, out, scheduler=client, chunk_size=40, backend="numpy")
     first = sorted((out / "results").glob("part-*.parquet"))[0]
     twin = first.with_name("part-zz-twin.parquet")
     twin.write_bytes(first.read_bytes())
     with (out / "digests.jsonl").open("a") as f:  # as if it had been written by this sweep
         line = json.loads((out / "digests.jsonl").read_text().splitlines()[0])
         f.write(json.dumps({**line, "file": twin.name}) + "\n")
-    report = run_sweep(sw, out, scheduler=client, chunk_size=40, backend="numpy")  # type: ignore[arg-type]
+    report = run_sweep(sw, out, scheduler=client, chunk_size=40, backend="numpy")
     assert any("duplicate" in m for m in report.set_aside)
     assert load_results(out).equals(clean)
 
 
-def test_resume_with_another_backend_is_refused(tmp_path: Path, client: object) -> None:
+def test_resume_with_another_backend_is_refused(tmp_path: Path, client: Client) -> None:
     path = sweep_file(tmp_path)
     out = tmp_path / "out"
-    run_sweep(load_sweep(path), out, scheduler=client, chunk_size=40, backend="numpy")  # type: ignore[arg-type]
+    run_sweep(load_sweep(path), out, scheduler=client, chunk_size=40, backend="numpy")
     assert json.loads((out / "manifest.json").read_text())["backend"] == "numpy"
     with pytest.raises(ScenarioError, match="--backend"):
-        run_sweep(load_sweep(path), out, scheduler=client, backend="numba")  # type: ignore[arg-type]
+        run_sweep(load_sweep(path), out, scheduler=client, backend="numba")
     res = CliRunner().invoke(cli, ["sweep", str(path), "--out", str(out), "--backend", "numba"])
     assert res.exit_code == 2 and "--backend numpy" in res.output
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 import importlib
 import itertools
 import json
-import logging
 import math
 import os
 import signal
@@ -16,6 +15,7 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -32,7 +32,11 @@ from eeso.sweep import (
     make_chunks,
     run_sweep,
 )
+from eeso.sweep.runner import connect
 from eeso.sweep.spec import Normal, Uniform
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 BASE = "[simulation]\nduration = 1.5\ndt = 2e-3\nsteady_state_from = 1.0\n"
 # 2 x 2 grid x 2 samples x 2 controllers = 16 runs of 750 steps
@@ -65,29 +69,18 @@ def invoke(*args: str):  # type: ignore[no-untyped-def]
 
 
 @pytest.fixture(scope="module")
-def client() -> Iterator[object]:
+def client() -> Iterator[Client]:
     """One in-process cluster (2 single-threaded workers) for the whole module."""
-    from distributed import Client, LocalCluster
-
-    with (
-        LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=False,
-            dashboard_address=":0",
-            silence_logs=logging.ERROR,
-        ) as cluster,
-        Client(cluster, set_as_default=False) as c,
-    ):
+    with connect(workers=2, processes=False) as c:
         yield c
 
 
 @pytest.fixture(scope="module")
-def main_run(tmp_path_factory: pytest.TempPathFactory, client: object) -> tuple[Path, pd.DataFrame]:
+def main_run(tmp_path_factory: pytest.TempPathFactory, client: Client) -> tuple[Path, pd.DataFrame]:
     """The main sweep run once on the module cluster, chunk size 3."""
     folder = tmp_path_factory.mktemp("main")
     path = write_sweep(folder)
-    report = run_sweep(load_sweep(path), folder / "out", scheduler=client, chunk_size=3)  # type: ignore[arg-type]
+    report = run_sweep(load_sweep(path), folder / "out", scheduler=client, chunk_size=3)
     assert (report.computed, report.chunks) == (N_MAIN, 6)  # per controller 8 runs: 3 + 3 + 2
     return path, load_results(folder / "out")
 
@@ -283,30 +276,19 @@ def test_parquet_rows_equal_single_runs(main_run: tuple[Path, pd.DataFrame]) -> 
 
 
 def test_same_results_whatever_chunk_size_or_workers(
-    tmp_path: Path, main_run: tuple[Path, pd.DataFrame], client: object
+    tmp_path: Path, main_run: tuple[Path, pd.DataFrame], client: Client
 ) -> None:
-    from distributed import Client, LocalCluster
-
     path, ref = main_run
     sw = load_sweep(path)
     for size in (1, 16):
-        run_sweep(sw, tmp_path / f"c{size}", scheduler=client, chunk_size=size)  # type: ignore[arg-type]
+        run_sweep(sw, tmp_path / f"c{size}", scheduler=client, chunk_size=size)
         pd.testing.assert_frame_equal(load_results(tmp_path / f"c{size}"), ref, check_exact=True)
-    with (
-        LocalCluster(
-            n_workers=1,
-            threads_per_worker=1,
-            processes=False,
-            dashboard_address=":0",
-            silence_logs=logging.ERROR,
-        ) as one,
-        Client(one, set_as_default=False) as c1,
-    ):
+    with connect(workers=1, processes=False) as c1:
         run_sweep(sw, tmp_path / "w1", scheduler=c1)  # default chunk size for 1 worker: 4
     pd.testing.assert_frame_equal(load_results(tmp_path / "w1"), ref, check_exact=True)
 
 
-def test_grid_on_dask_equals_simulate_batch(client: object) -> None:
+def test_grid_on_dask_equals_simulate_batch(client: Client) -> None:
     sc = eeso.load_scenario(
         overrides={
             "simulation.duration": 1.5,
@@ -324,7 +306,7 @@ def test_grid_on_dask_equals_simulate_batch(client: object) -> None:
     )
     pd.testing.assert_frame_equal(got, want, check_exact=True)
     # simulation.dt cannot vary within one engine batch: the cells are grouped by it
-    got = grid_on_dask(sc, "robot.l", [0.8, 1.2], "simulation.dt", [2e-3, 3e-3], scheduler=client)  # type: ignore[arg-type]
+    got = grid_on_dask(sc, "robot.l", [0.8, 1.2], "simulation.dt", [2e-3, 3e-3], scheduler=client)
     parts = [
         eeso.simulate_batch(
             eeso.with_overrides(sc, {"simulation.dt": dt}), vary={"robot.l": [0.8, 1.2]}
@@ -337,12 +319,12 @@ def test_grid_on_dask_equals_simulate_batch(client: object) -> None:
 
 
 def test_changed_sweep_file_is_refused_and_summary_written(
-    tmp_path: Path, main_run: tuple[Path, pd.DataFrame], client: object
+    tmp_path: Path, main_run: tuple[Path, pd.DataFrame], client: Client
 ) -> None:
     ref = main_run[1]
     path = write_sweep(tmp_path)
     out = tmp_path / "out"
-    run_sweep(load_sweep(path), out, scheduler=client, chunk_size=8)  # type: ignore[arg-type]
+    run_sweep(load_sweep(path), out, scheduler=client, chunk_size=8)
     files = {p: p.stat().st_mtime_ns for p in (out / "results").iterdir()}
     # a comment does not change the sweep: nothing to do, so no cluster is even needed
     path.write_text(MAIN + "# a comment\n")
