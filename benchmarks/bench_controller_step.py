@@ -69,14 +69,16 @@ def agreement(n: int) -> tuple[float, float, float]:
     terms; reported, not gated).
     """
     times, poses, sc = _poses(n)
+    refs = _refs(times)  # the anchor's own reference (math.cos), given to eeso too: the
+    # controllers are compared; NumPy's vectorised cos may differ from math.cos by an ulp
     synced, free = PlainController(), PlainController()
     ctrl = eeso.Controller.from_scenario(sc)
-    ctrl.reset(times[0], poses[0])
+    ctrl.reset(times[0], poses[0], refs[0])
     torque = observer = drift = 0.0
-    for t, pose in zip(times, poses, strict=True):
+    for t, pose, ref in zip(times, poses, refs, strict=True):
         if synced.z is not None:
             synced.z = tuple(float(v) for v in ctrl.z)
-        a = ctrl.step(t, pose)
+        a = ctrl.step(t, pose, ref)
         b = synced.step(t, pose)
         c = free.step(t, pose)
         norm = max(math.hypot(*a), 1e-300)
