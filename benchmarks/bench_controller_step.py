@@ -2,7 +2,7 @@
 
 Both controllers are fed the same measured poses (those of the paper episode as eeso
 simulates it) at the same sample times; the run first checks that they return the same
-torques (to ``1e-12`` relative to ``|tau|`` at every step), then times each over the
+torques (to ``1e-11`` relative to ``|tau|`` at every step), then times each over the
 sequence and prints microseconds per call and the ratio. The anchor is
 :class:`anchors.plain.PlainController`: the step written in floats with ``math.sin``/``cos``.
 
@@ -29,7 +29,10 @@ from anchors.plain import PlainController  # noqa: E402
 
 import eeso  # noqa: E402
 
-TOLERANCE = 1e-12
+# eeso's sine and cosine are the engines' polynomial (eeso.sim.trig, within 1 ulp of libm's),
+# the anchor's are math.sin/cos: an ulp in phi's cosine moves tau by ~1e-12 of |tau| where
+# U = -k_p e - k_d z2 - z3 cancels to a small sum of large terms
+TOLERANCE = 1e-11
 
 
 def _poses(n: int) -> tuple[list[float], list[tuple[float, float, float]], Any]:

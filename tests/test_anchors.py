@@ -141,7 +141,7 @@ def test_tolerance_discriminates(short_eeso: dict[str, eeso.Result]) -> None:
 def test_controller_step_anchor_is_the_same_step() -> None:
     bench = _bench("bench_controller_step")
     torque, observer, drift = bench.agreement(400)
-    assert torque <= 1e-12 and observer <= 1e-12
+    assert torque <= bench.TOLERANCE and observer <= bench.TOLERANCE
     assert drift < 1e-9  # free-running: rounding drift only
 
 
