@@ -22,7 +22,8 @@ from PIL import Image, ImageSequence
 import eeso
 from eeso.cli import cli
 from eeso.plotting.animation import frame_indices
-from eeso.plotting.paper import heading_offset, robot_outline
+from eeso.plotting.paper import heading_offset
+from eeso.plotting.robot import robot_outline
 from eeso.reproduce import (
     CONTROLLERS,
     PAPER_INITIAL_CONDITIONS,

@@ -40,7 +40,7 @@ from eeso.explore.views import (
     set_title,
 )
 from eeso.plotting.maps import DIVERGED_COLOR, UNCONVERGED_COLOR
-from eeso.plotting.paper import robot_outline
+from eeso.plotting.robot import robot_outline
 from eeso.plotting.style import REFERENCE_COLOR, controller_color
 from eeso.scenario import ScenarioError, scenario_toml
 

@@ -17,7 +17,8 @@ from matplotlib.figure import Figure
 from eeso._io import write_atomic
 from eeso._types import FloatArray
 from eeso.model import RobotParams
-from eeso.plotting.paper import draw_robot, new_figure, pose, robot_outline
+from eeso.plotting.paper import new_figure
+from eeso.plotting.robot import draw_robot, pose, robot_outline
 from eeso.plotting.style import REFERENCE_COLOR, controller_color
 from eeso.sim.result import Result
 

@@ -16,22 +16,18 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
-from matplotlib.patches import Polygon
 
 from eeso._types import FloatArray
 from eeso.model import RobotParams
+from eeso.plotting.robot import draw_robot, pose
 from eeso.plotting.style import REFERENCE_COLOR, RUN_COLORS, controller_color, use_style
 from eeso.sim.result import Result
 
-#: smallest drawn wheel length [m]: real 10 cm wheels vanish on a 12 m wide plot
-MIN_WHEEL_LENGTH = 0.3
 #: the dashed reference is drawn above the paths (lines default to zorder 2)
 REFERENCE_ZORDER = 4
 
@@ -117,64 +113,6 @@ def heading_offset(radius: float, l: float) -> float:
     if not 0.0 < l < radius:
         raise ValueError(f"heading_offset: need 0 < l < radius; got l={l}, radius={radius}")
     return -float(np.arcsin(l / radius))
-
-
-def robot_outline(x: float, y: float, phi: float, robot: RobotParams) -> dict[str, FloatArray]:
-    """Polygons (``(k, 2)`` arrays, world frame) of the robot drawn at pose ``(x, y, phi)``.
-
-    Keys: ``body`` (a square ``2R`` wide), ``wheel_right`` and ``wheel_left`` (at ``+-R``
-    across the axle, ``2r`` long but at least :data:`MIN_WHEEL_LENGTH` so they stay
-    visible), ``stick`` (axle centre to heading point) and ``heading`` (the point ``p``).
-
-    Examples
-    --------
-    >>> o = robot_outline(0.0, 0.0, 0.0, RobotParams())
-    >>> o["heading"].tolist()
-    [[1.0, 0.0]]
-    """
-    half = float(robot.R)
-    wl = max(2.0 * float(robot.r), MIN_WHEEL_LENGTH) / 2.0
-    ww = 0.35 * half / 2.0
-    c, s = np.cos(phi), np.sin(phi)
-    rot = np.array([[c, -s], [s, c]])
-
-    def place(local: FloatArray) -> FloatArray:
-        return np.asarray(local @ rot.T + np.array([x, y]), dtype=float)
-
-    def box(cx: float, cy: float, hx: float, hy: float) -> FloatArray:
-        return np.array(
-            [[cx - hx, cy - hy], [cx + hx, cy - hy], [cx + hx, cy + hy], [cx - hx, cy + hy]]
-        )
-
-    look = float(robot.l)
-    return {
-        "body": place(box(-0.2 * half, 0.0, 0.8 * half, 0.8 * half)),
-        "wheel_right": place(box(0.0, -half, wl, ww)),
-        "wheel_left": place(box(0.0, half, wl, ww)),
-        "stick": place(np.array([[0.0, 0.0], [look, 0.0]])),
-        "heading": place(np.array([[look, 0.0]])),
-    }
-
-
-def draw_robot(
-    ax: Axes, x: float, y: float, phi: float, robot: RobotParams, color: str, alpha: float = 0.9
-) -> list[Any]:
-    """Draw the robot (body, wheels, heading point) on ``ax``; return the artists."""
-    o = robot_outline(x, y, phi, robot)
-    artists: list[Any] = [
-        ax.add_patch(Polygon(o["body"], closed=True, fc=color, ec="k", lw=0.6, alpha=alpha * 0.5)),
-        ax.add_patch(Polygon(o["wheel_right"], closed=True, fc="k", ec="k", lw=0.4, alpha=alpha)),
-        ax.add_patch(Polygon(o["wheel_left"], closed=True, fc="k", ec="k", lw=0.4, alpha=alpha)),
-    ]
-    artists += ax.plot(*o["stick"].T, color="k", lw=0.8, alpha=alpha)
-    artists += ax.plot(*o["heading"].T, "o", ms=3.5, mfc=color, mec="k", mew=0.6, alpha=alpha)
-    return artists
-
-
-def pose(result: Result, i: int) -> tuple[float, float, float]:
-    """``(x, y, phi)`` of ``result`` at sample ``i``."""
-    x, y, phi = (float(v) for v in result.state[i, :3])
-    return x, y, phi
 
 
 def _pose_indices(t: FloatArray, times: Sequence[float]) -> list[int]:
@@ -474,8 +412,6 @@ def plot_error_comparison(results: Mapping[str, Result], *, title: str | None = 
 
 
 __all__ = [
-    "MIN_WHEEL_LENGTH",
-    "draw_robot",
     "heading_offset",
     "new_figure",
     "plot_disturbance_estimates",
@@ -485,8 +421,6 @@ __all__ = [
     "plot_torques",
     "plot_tracking",
     "plot_trajectory",
-    "pose",
-    "robot_outline",
     "save_figure",
     "shade",
     "wrap_for_plot",
