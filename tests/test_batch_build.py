@@ -1,4 +1,4 @@
-"""Building a batch fast (eeso.sim.batch_plan / plan.vary_plan) gives the per-scenario Plan.
+"""Building a batch fast (eeso.sim.batch_plan / fast_plan.vary_plan) gives the per-scenario Plan.
 
 The reference route is the one simulate_batch used before: one validated scenario per robot
 (``expand_vary``, i.e. ``with_overrides``) stacked by ``build_plan``.
@@ -17,7 +17,7 @@ import eeso
 import eeso.sim
 from eeso.observers import bandwidth_gains, check_hurwitz, continuous_matrices, gain_matrix
 from eeso.sim import batch_plan, build_plan, expand_vary
-from eeso.sim.plan import _CERTIFIED, vary_plan
+from eeso.sim.fast_plan import _CERTIFIED, vary_plan
 
 
 def _same(a: Any, b: Any, path: str = "plan") -> None:

@@ -44,7 +44,7 @@ class Section(BaseModel):
     ``cross_field`` names the fields that a validator of the section reads together with
     another field (dotted paths for :class:`Scenario`'s own rules). Every other field is
     valid exactly when its annotation accepts it, which lets a batch validate a column of
-    values in one call (:func:`eeso.sim.plan.vary_plan`): a new rule that reads a field
+    values in one call (:func:`eeso.sim.fast_plan.vary_plan`): a new rule that reads a field
     must list it here.
     """
 

@@ -12,7 +12,8 @@ from eeso.metrics import BOOL_METRICS, METRIC_NAMES, metrics_row
 from eeso.scenario import Scenario, ScenarioError, with_overrides
 from eeso.sim.backends import BACKENDS, get_backend, resolve
 from eeso.sim.external import run_external
-from eeso.sim.plan import Plan, build_plan, vary_plan
+from eeso.sim.fast_plan import vary_plan
+from eeso.sim.plan import Plan, build_plan
 from eeso.sim.result import BatchResult, Result
 from eeso.sim.trace import Trace
 
@@ -206,7 +207,7 @@ def batch_plan(
 ) -> Plan:
     """``build_plan(expand_vary(scenario, vary), controller)``, fast for common numeric keys.
 
-    Keys the fast route handles (:func:`eeso.sim.plan.vary_plan`: robot, initial state,
+    Keys the fast route handles (:func:`eeso.sim.fast_plan.vary_plan`: robot, initial state,
     controller gains and nominal model, observer bandwidth, reference and disturbance-term
     numbers) are validated once per key for the whole batch and written straight into the
     Plan; any other key takes the per-scenario route. Both give the same Plan.
