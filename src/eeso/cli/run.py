@@ -26,15 +26,11 @@ from eeso.cli.provenance import provenance, scenario_toml
 from eeso.controllers import CONTROLLERS
 from eeso.metrics import CONVERGED, DIVERGED, outcomes
 from eeso.plants import PLANTS
-from eeso.plants.mujoco import INTEGRATORS
+from eeso.plants.mujoco import GRAVITY, INTEGRATORS, MujocoOptions
 from eeso.plotting.result import PANELS
 from eeso.scenario import Scenario
 from eeso.sim import simulate, simulate_metrics, simulate_to_csv
 
-#: standard gravity [m/s^2], for the tyre-force estimate of the MuJoCo hint
-GRAVITY = 9.81
-#: default wheel-ground friction of the MuJoCo plant (eeso.plants.mujoco.MujocoOptions)
-MUJOCO_FRICTION = 1.5
 MUJOCO_LOG = "mujoco_log.txt"
 #: what --plot writes under --out (the panels of eeso.plotting.result.PANELS)
 FIGURES = ("figures/overview.png", *(f"figures/{p}.png" for p in PANELS))
@@ -63,7 +59,7 @@ def mujoco_hint(sc: Scenario, res: Any) -> str:
     The paper's gains ask for tens of N m at t = 0; a wheel transmits about
     ``friction * m g / 2 * r`` before it slips (less when the casters carry weight).
     """
-    mu = float(getattr(sc.plant, "friction", None) or MUJOCO_FRICTION)
+    mu = float(getattr(sc.plant, "friction", None) or MujocoOptions().friction)
     per_wheel = mu * float(sc.robot.m) * GRAVITY / 2.0 * float(sc.robot.r)
     start = float(abs(res.tau[0]).max()) if len(res.tau) else float("nan")
     suggest = float(f"{0.8 * per_wheel:.1g}")

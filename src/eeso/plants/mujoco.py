@@ -45,6 +45,7 @@ if TYPE_CHECKING:
     import mujoco
 
 INTEGRATORS = ("Euler", "implicit", "implicitfast", "RK4")
+#: standard gravity [m/s^2] of the MJCF world (and of the CLI's tyre-force hint)
 GRAVITY = 9.81
 
 
