@@ -26,7 +26,7 @@ from eeso.cli.provenance import provenance, scenario_toml
 from eeso.controllers import CONTROLLERS
 from eeso.metrics import CONVERGED, DIVERGED, outcomes
 from eeso.plants import PLANTS
-from eeso.plants.mujoco import GRAVITY, INTEGRATORS, MujocoOptions
+from eeso.plants.mjcf import GRAVITY, INTEGRATORS, MujocoOptions
 from eeso.plotting.result import PANELS
 from eeso.scenario import Scenario
 from eeso.sim import simulate, simulate_metrics, simulate_to_csv
