@@ -12,7 +12,7 @@ is assembled from (:func:`eeso.sim.trace_build.finish_trace`).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -71,6 +71,32 @@ W_OUT = W_D + 6  # the N_RECORD record values of the sample
 W_ROWS = W_OUT + N_RECORD
 
 
+def fill_params(
+    P: FloatArray,
+    robot: Any,
+    model: Any,
+    kp: Any,
+    kd: Any,
+    torque_step: Any,
+    torque_limit: Any,
+    speed_limit: Any,
+    ad: Any,
+    bd: Any,
+) -> None:
+    """Write the parameter rows ``P`` (``(N_PARAMS, N)``): the plant's and the nominal robot's
+    ``m, j, r, R, l``, the gains, the limits (torque step per sample, torque, wheel speed) and
+    the discrete observer ``Ad`` (6 x 6), ``Bd`` (6 x 4), shared or one per robot."""
+    n = P.shape[1]
+    for k in range(5):
+        P[P_ROBOT + k] = robot[k]
+        P[P_MODEL + k] = model[k]
+    P[P_KP], P[P_KD] = kp, kd
+    P[P_STEP], P[P_LIMIT], P[P_SPEED] = torque_step, torque_limit, speed_limit
+    ad, bd = np.asarray(ad, dtype=float), np.asarray(bd, dtype=float)
+    P[P_AD : P_AD + 36] = ad.reshape(36, 1) if ad.ndim == 2 else ad.reshape(n, 36).T
+    P[P_BD : P_BD + 24] = bd.reshape(24, 1) if bd.ndim == 2 else bd.reshape(n, 24).T
+
+
 def work_array(plan: Plan, pad: int = 0) -> FloatArray:
     """The initial work array of ``plan``: ``(W_ROWS, N + pad)``, accumulators fresh, nobody
     diverged, the initial state, ``z = 0`` (NaN without an observer), zero held torque and
@@ -83,19 +109,16 @@ def work_array(plan: Plan, pad: int = 0) -> FloatArray:
     W[W_S : W_S + 5, :n] = plan.initial.T
     W[W_S + S_Z : W_S + S_Z + 6] = np.nan if plan.controller.observer is None else 0.0
     W[W_S + S_TAU : W_S + S_TAU + 2] = 0.0
-    P = W[W_P : W_P + N_PARAMS, :n]
-    for k, name in enumerate(("m", "j", "r", "R", "l")):
-        P[P_ROBOT + k] = getattr(plan.robot, name)
-        P[P_MODEL + k] = getattr(plan.model, name)
-    P[P_KP], P[P_KD] = plan.kp, plan.kd
-    P[P_STEP], P[P_LIMIT] = plan.torque_step, plan.torque_limit
-    P[P_SPEED] = plan.wheel_speed_limit
-    ad, bd = np.asarray(plan.gains.ad, dtype=float), np.asarray(plan.gains.bd, dtype=float)
-    P[P_AD : P_AD + 36] = ad.reshape(36, 1) if ad.ndim == 2 else ad.reshape(n, 36).T
-    P[P_BD : P_BD + 24] = bd.reshape(24, 1) if bd.ndim == 2 else bd.reshape(n, 24).T
+    fill_params(
+        W[W_P : W_P + N_PARAMS, :n],
+        [getattr(plan.robot, k) for k in ("m", "j", "r", "R", "l")],
+        [getattr(plan.model, k) for k in ("m", "j", "r", "R", "l")],
+        plan.kp, plan.kd, plan.torque_step, plan.torque_limit, plan.wheel_speed_limit,
+        plan.gains.ad, plan.gains.bd,
+    )  # fmt: skip
     if pad:  # padding robots copy the last real one (finite arithmetic, results unused)
         W[:, n:] = W[:, n - 1 : n]
     return W
 
 
-__all__ = [name for name in dir() if name.isupper()] + ["work_array"]
+__all__ = [name for name in dir() if name.isupper()] + ["fill_params", "work_array"]

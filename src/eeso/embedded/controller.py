@@ -1,6 +1,6 @@
-"""An embeddable, stateful discrete-time EESO/ESO controller for a user's own loop.
+""":class:`Controller`, the embeddable, stateful discrete-time EESO/ESO controller.
 
-:class:`Controller` is what a ROS node, a hardware loop or another simulator steps once
+It is what a ROS node, a hardware loop or another simulator steps once
 per sample period: it takes the measured pose ``(x, y, phi)`` and returns the wheel
 torques ``(tau_r, tau_l)``. Each step is the simulator's own controller sample,
 :func:`eeso.sim.loop.sample`, compiled for one robot (:func:`eeso.sim.compiled.controller_sample`)
@@ -15,42 +15,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from eeso._types import FloatArray, readonly
 from eeso.controllers import ObserverController
+from eeso.embedded.sample import Sample
+from eeso.embedded.sample import finite as _finite
 from eeso.model import RobotParams, heading_point
 from eeso.observers import ObserverGains, discretise
 from eeso.references import Reference
+from eeso.references.grid import GridReference
 from eeso.scenario import Scenario
 from eeso.sim import layout as L
 from eeso.sim.plan import build_plan
 
 EMBEDDABLE = ("eeso", "eso", "eso-ff")
 TIME_TOLERANCE = 1e-6  # a step's time may differ from t_prev + Ts by this fraction of Ts
-REF_BLOCK = 1024  # scenario reference samples evaluated at once
-
-
-@dataclass(frozen=True)
-class Sample:
-    """What one :meth:`Controller.step` saw and did (all arrays read-only).
-
-    ``z`` is the observer state the control used (the estimate at ``t``, before the
-    update); ``u`` the commanded ``U``; ``u_observer`` the ``U`` the observer was told;
-    ``tau`` the torque returned (after the actuator limits); ``y`` the observer's output.
-    """
-
-    t: float
-    measurement: FloatArray  # (3,) x, y, phi
-    reference: FloatArray  # (6,) r_x, r_y, r_x', r_y', r_x'', r_y''
-    z: FloatArray  # (6,) z1x, z1y, z2x, z2y, z3x, z3y used by the control at t
-    u: FloatArray  # (2,)
-    u_observer: FloatArray  # (2,)
-    tau: FloatArray  # (2,) tau_r, tau_l
-    y: FloatArray  # (2,)
 
 
 class Controller:
@@ -131,13 +112,11 @@ class Controller:
         for name, value in (("sample_period", sample_period), ("kp", kp), ("kd", kd)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0; got {value}")
-        for name, value in (
-            ("actuator.torque_limit", torque_limit),
-            ("actuator.torque_rate_limit", torque_rate_limit),
-            ("actuator.wheel_speed_limit", wheel_speed_limit),
-        ):
+        limits = {"torque_limit": torque_limit, "torque_rate_limit": torque_rate_limit,
+                  "wheel_speed_limit": wheel_speed_limit}  # fmt: skip
+        for name, value in limits.items():
             if not value > 0.0:
-                raise ValueError(f"{name} must be > 0 (inf: unlimited); got {value}")
+                raise ValueError(f"actuator.{name} must be > 0 (inf: unlimited); got {value}")
         ad, bd = np.asarray(ad, dtype=float), np.asarray(bd, dtype=float)
         if ad.shape != (6, 6) or bd.shape != (6, 4):
             raise ValueError(
@@ -161,19 +140,15 @@ class Controller:
         self._nominal = tuple(float(getattr(model, k)) for k in ("m", "j", "r", "R", "l"))
         self._weights = tuple(float(w) for w in law.weights) + (float(observer_applied),)
         self._W = np.full((L.W_ROWS, 1), np.nan)
-        P = self._W[L.W_P : L.W_P + L.N_PARAMS, 0]
-        P[L.P_ROBOT : L.P_ROBOT + 5] = self._nominal  # the wheel-speed limit uses nominal r, R
-        P[L.P_MODEL : L.P_MODEL + 5] = self._nominal
-        P[L.P_KP], P[L.P_KD] = self.kp, self.kd
-        P[L.P_STEP] = self.torque_rate_limit * self.sample_period
-        P[L.P_LIMIT], P[L.P_SPEED] = self.torque_limit, self.wheel_speed_limit
-        P[L.P_AD : L.P_AD + 36] = ad.ravel()
-        P[L.P_BD : L.P_BD + 24] = bd.ravel()
+        L.fill_params(  # the wheel-speed limit uses the nominal r, R: the plant's are unknown
+            self._W[L.W_P : L.W_P + L.N_PARAMS], self._nominal, self._nominal, self.kp, self.kd,
+            self.torque_rate_limit * self.sample_period, self.torque_limit,
+            self.wheel_speed_limit, ad, bd,
+        )  # fmt: skip
         self._t: float | None = None  # time of the last step
         self._t0: float | None = None  # time of the reset, before the first step
-        self._origin: float | None = None  # time of the reset (the grid of the samples)
+        self._grid: GridReference | None = None  # the scenario reference on the sample grid
         self._k = -1
-        self._ref_block: tuple[int, list[list[float]]] = (0, [])
         self._ref: tuple[float, ...] | None = None
         from eeso.sim.compiled import controller_sample  # imports Numba: the first use compiles
 
@@ -291,21 +266,15 @@ class Controller:
         return _finite(reference, 6, "reference", "(r_x, r_y, r_x', r_y', r_x'', r_y'')")
 
     def _scenario_reference(self, t: float, k: int | None = None) -> tuple[float, ...]:
-        """The scenario's reference at ``t``, sample ``k`` after the reset: looked up in a
-        block of samples on the grid ``t_reset + k Ts`` (evaluated :data:`REF_BLOCK` at a
-        time, as the simulator's inputs are); evaluated at ``t`` itself off the grid."""
+        """The scenario's reference at ``t``, sample ``k`` after the reset (looked up on the
+        sample grid, :class:`~eeso.references.grid.GridReference`); evaluated at ``t`` itself
+        off the grid (``k`` None)."""
         if self.reference is None:
             raise ValueError("reference: none given and the controller has no scenario reference")
-        if k is None or self._origin is None:
+        if k is None or self._grid is None:
             sample = self.reference.evaluate(np.array([t]))
             return tuple(float(np.asarray(v).reshape(-1)[0]) for v in sample)
-        k0, block = self._ref_block
-        if not 0 <= k - k0 < len(block):
-            k0 = k
-            times = self._origin + (k0 + np.arange(REF_BLOCK)) * self.sample_period
-            block = np.stack(np.broadcast_arrays(*self.reference.evaluate(times)), axis=1).tolist()
-            self._ref_block = (k0, block)
-        return tuple(block[k - k0])
+        return self._grid.at(k)
 
     @staticmethod
     def _time(t: float) -> float:
@@ -346,10 +315,11 @@ class Controller:
             self._W[z, 0], self._W[z + 1, 0] = px - w_out * ref[0], py - w_out * ref[1]
         self._t = None
         self._t0 = t0
-        self._origin = t0
+        self._grid = (
+            GridReference(self.reference, t0, self.sample_period) if self.reference else None
+        )
         self._k = -1  # the sample index of the last step (-2: off the grid)
         self._ref = None
-        self._ref_block = (0, [])
 
     def step(
         self,
@@ -462,16 +432,4 @@ class Controller:
         )
 
 
-def _finite(values: Any, size: int, name: str, shape: str) -> tuple[float, ...]:
-    """``values`` as ``size`` finite floats, or ``ValueError`` naming ``name``."""
-    try:
-        out = tuple(map(float, values))
-    except (TypeError, ValueError):
-        out = ()
-    # sum() is the fast check; a finite sum of huge values can overflow, hence the second test
-    if len(out) != size or (not math.isfinite(sum(out)) and not all(map(math.isfinite, out))):
-        raise ValueError(f"{name} must be {size} finite numbers {shape}; got {values!r}")
-    return out
-
-
-__all__ = ["EMBEDDABLE", "TIME_TOLERANCE", "Controller", "Sample"]
+__all__ = ["EMBEDDABLE", "TIME_TOLERANCE", "Controller"]
