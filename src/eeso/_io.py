@@ -1,4 +1,4 @@
-"""Atomic file writes: a finished output appears whole or not at all.
+"""Atomic file writes (a finished output appears whole or not at all) and JSON-ready values.
 
 Used by every layer that writes files (the reproduction, the sweep summary, the CLI), so it
 sits below all of them.
@@ -7,10 +7,14 @@ sits below all of them.
 from __future__ import annotations
 
 import errno
+import math
 import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 
 class OutputError(OSError):
@@ -73,10 +77,40 @@ def write_text(path: Path, text: str) -> None:
     write_atomic(path, lambda p: None if p.write_text(text, encoding="utf-8") else None)
 
 
+def json_ready(obj: Any) -> Any:
+    """``obj`` as plain JSON values: NumPy scalars as Python ones, non-finite floats as None.
+
+    Parameters
+    ----------
+    obj : Any
+        A value, or dicts, lists and tuples of values (nested to any depth).
+
+    Returns
+    -------
+    Any
+        The same structure (tuples become lists) that ``json.dumps(..., allow_nan=False)``
+        accepts wherever ``obj`` holds only numbers, strings, booleans and None.
+
+    Examples
+    --------
+    >>> json_ready({"a": np.float64("nan"), "b": (np.int64(2), np.bool_(True), float("inf"))})
+    {'a': None, 'b': [2, True, None]}
+    """
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_ready(v) for v in obj]
+    return obj
+
+
 def _os_message(err: OSError, path: Path) -> str:
     if err.errno in (errno.ENOSPC, errno.EDQUOT):
         return f"no space left on the device writing {path}; free some space and rerun"
     return f"cannot write {path}: {err.strerror or err}"
 
 
-__all__ = ["OutputError", "temp_prefix", "write_atomic", "write_text"]
+__all__ = ["OutputError", "json_ready", "temp_prefix", "write_atomic", "write_text"]

@@ -19,15 +19,12 @@ Examples
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
-import numpy as np
-
-from eeso._io import write_atomic
+from eeso._io import json_ready, write_text
 from eeso.model import RobotParams
 from eeso.reproduce_claims import (
     OVERSHOOT_BAND,
@@ -215,29 +212,6 @@ def write_figures(
     return {j.name: folder / f"{j.name}.{fmt}" for j in jobs}
 
 
-def _json_default(v: Any) -> Any:
-    if isinstance(v, np.generic):
-        return v.item()
-    raise TypeError(f"not JSON serialisable: {type(v)}")
-
-
-def _finite(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    return obj
-
-
-def _text_writer(text: str) -> Callable[[Path], None]:
-    def write(path: Path) -> None:
-        path.write_text(text, encoding="utf-8")
-
-    return write
-
-
 @dataclass(frozen=True)
 class Written:
     """What :func:`reproduce` wrote."""
@@ -355,12 +329,12 @@ def reproduce(
     render(jobs, advance, workers=default_workers() if workers is None else workers)
     claims = tuple(check_claims(rep, matched))
     text = report_markdown(rep, claims, rel, matched)
-    doc = _finite(metrics_document(rep, claims, rel, matched))
+    doc = json_ready(metrics_document(rep, claims, rel, matched))
     report = out / report_name
     metrics = out / "metrics.json"
-    write_atomic(report, _text_writer(text + "\n"))
-    body = json.dumps(doc, indent=2, default=_json_default, allow_nan=False) + "\n"
-    write_atomic(metrics, _text_writer(body))
+    write_text(report, text + "\n")
+    body = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    write_text(metrics, body)
     progress(total, total, "report and metrics")
     return Written(report, metrics, fig_paths, gif, frames, claims)
 

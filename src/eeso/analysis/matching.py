@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from eeso._io import json_ready
 from eeso.scenario import Scenario, with_overrides
 
 if TYPE_CHECKING:
@@ -64,10 +65,7 @@ class Match:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: a non-finite number (the reference's knob value) becomes None."""
-        return {
-            k: None if isinstance(v, float) and not math.isfinite(v) else v
-            for k, v in self.__dict__.items()
-        }
+        return dict(json_ready(self.__dict__))
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from eeso._io import json_ready
 from eeso.scenario import Scenario
 
 PENALTY = 1e3  # cost of a diverged run; torque-limit violations cost PENALTY * (1 + excess)
@@ -386,17 +387,10 @@ def tune(
 
 
 def _clean(row: dict[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in row.items():
-        if k.startswith("observer.") or k.startswith("controller."):
-            continue
-        if isinstance(v, (np.floating, float)):
-            out[k] = float(v) if np.isfinite(v) else None
-        elif isinstance(v, np.bool_):
-            out[k] = bool(v)
-        else:
-            out[k] = v
-    return out
+    """The metrics of a batch row as JSON-ready values, without the varied gain columns."""
+    return json_ready(
+        {k: v for k, v in row.items() if not k.startswith(("observer.", "controller."))}
+    )
 
 
 __all__ = [

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from eeso._io import json_ready
 from eeso._types import FloatArray, readonly
 from eeso.metrics import heading_error, orientation_error
 from eeso.sim.trace import Trace
@@ -311,7 +312,7 @@ class BatchResult:
             Its series and metrics.
         """
         row = {k: self.metrics.iloc[i][k] for k in self.metrics.columns}
-        return Result.from_trace(self.trace, i, _clean(row), self.controller)
+        return Result.from_trace(self.trace, i, json_ready(row), self.controller)
 
 
 def _num(v: Any) -> str:
@@ -320,15 +321,3 @@ def _num(v: Any) -> str:
     if isinstance(v, (bool, np.bool_)):
         return str(bool(v))
     return f"{float(v):.4g}"
-
-
-def _clean(row: dict[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in row.items():
-        if isinstance(v, float) and not np.isfinite(v):
-            out[k] = None
-        elif isinstance(v, (np.floating, np.bool_)):
-            out[k] = v.item()
-        else:
-            out[k] = v
-    return out
