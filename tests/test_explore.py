@@ -5,12 +5,13 @@ slider with the keyboard and checks the steady RMS error shown against what
 ``eeso run --set observer.bandwidth=...`` prints (a separate process through the CLI), that
 a value ``eeso run`` refuses is refused with the same message, that the TOML download runs
 under ``eeso run`` to the same numbers, and that the console stays free of errors. It
-saves the screenshot the docs show (docs/figures/explorer.png).
+saves the screenshot the docs show (docs/figures/explorer.png, with EESO_UPDATE_DOCS=1).
 """
 
 from __future__ import annotations
 
 import io
+import os
 import re
 import socket
 import subprocess
@@ -351,8 +352,10 @@ def test_page_in_chromium(server: str, tmp_path: Path) -> None:
                     "trajectory.png",
                 ]
                 assert zf.read("errors.png")[:8] == b"\x89PNG\r\n\x1a\n"
-            SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
-            page.screenshot(path=str(SCREENSHOT))
+            # the docs' screenshot is rewritten only when asked (EESO_UPDATE_DOCS=1)
+            shot = SCREENSHOT if os.environ.get("EESO_UPDATE_DOCS") else tmp_path / "explorer.png"
+            page.screenshot(path=str(shot))
+            assert shot.stat().st_size > 10_000
         finally:
             browser.close()
     assert console == [], console
