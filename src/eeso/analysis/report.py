@@ -56,12 +56,6 @@ def h_bar_source(source: str, t0: float) -> str:
     return H_BAR_SOURCES[source].format(t0=t0)
 
 
-def sample_period(sc: Scenario) -> float:
-    """The controller's sample period: ``controller.sample_period`` if the scenario has it, else ``dt``."""
-    ts = getattr(sc.controller, "sample_period", None)
-    return float(ts) if ts else float(sc.simulation.dt)
-
-
 def sampled_loop_matrix(sc: Scenario) -> FloatArray:
     """The linear closed loop as simulated: ZOH double integrator, discretised observer.
 
@@ -70,7 +64,7 @@ def sampled_loop_matrix(sc: Scenario) -> FloatArray:
     (``observer.discretisation``) with the applied ``U_k`` and ``y_k``. The homogeneous
     part is the same for the ESO and the EESO (they differ in exogenous inputs only).
     """
-    ts = sample_period(sc)
+    ts = float(sc.sample_period)
     gains = sc.observer.build(ts)
     kp, kd = gain_matrix(sc.controller.kp), gain_matrix(sc.controller.kd)
     eye, zero = np.eye(2), np.zeros((2, 2))
@@ -264,7 +258,7 @@ def analyze(
     eig_o = require_hurwitz(a_o, "observer matrix A_o (eq. 23)")
     eig_c = require_hurwitz(a_c, "controller matrix A_c (eq. 35)")
     system = error_system(name, b1, b2, b3, kp, kd)
-    ts = sample_period(sc)
+    ts = float(sc.sample_period)
     eig_d = eigenvalues(sampled_loop_matrix(sc))
     rho = float(np.abs(eig_d).max())
     if rho >= 1.0:
