@@ -118,7 +118,7 @@ def _term_leaf(base: Scenario, side: str, index: list[str], last: str) -> _Leaf 
 
 
 def _column(values: list[Any]) -> Any:
-    """:func:`eeso.sim.plan._stack` of a list of validated scalars: identical -> the first, else a float array."""
+    """Validated scalars as a Plan field: identical -> the first, else a float array (as ``_stack``)."""
     first = values[0]
     if values.count(first) == len(values):  # == per item (validated values are never NaN)
         return first
