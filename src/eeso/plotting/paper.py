@@ -156,10 +156,6 @@ def plot_trajectory(
     return fig
 
 
-def _dt(result: Result) -> float:
-    return float(result.t[1] - result.t[0]) if result.t.size > 1 else 1.0
-
-
 def _unwrapped_pair(result: Result) -> tuple[FloatArray, FloatArray]:
     """``phi`` and ``phi_r`` unwrapped onto the same branch (``phi_r - phi`` starts in (-pi, pi])."""
     phi = np.unwrap(result.state[:, 2])

@@ -63,12 +63,6 @@ class Plan:
         return self.ts / self.plant_steps
 
     @property
-    def has_actuator_limits(self) -> bool:
-        """Whether any torque, torque-rate or wheel-speed limit is finite."""
-        limits = (self.torque_limit, self.torque_step, self.wheel_speed_limit)
-        return not all(np.all(np.isinf(a)) for a in limits)
-
-    @property
     def noisy(self) -> bool:
         return bool(np.any(np.asarray(self.noise_std) > 0.0))
 
