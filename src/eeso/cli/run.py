@@ -205,37 +205,29 @@ def run(
     # it streams to OUT/series.csv as it is computed (or is not kept at all without --out)
     streamed = not (plot or animate_to is not None or on_mujoco or controller_impl == "c")
     res: Any = None
-    with Progress("eeso run", sim_weight + frames, unit="%", enabled=show) as bar:
+    staging = folder.staging() if folder is not None else nullcontext()
+    with Progress("eeso run", sim_weight + frames, unit="%", enabled=show) as bar, staging as stage:
         bar.update(0, label="simulating")
-        if streamed:
-            with folder.staging() if folder is not None else nullcontext() as stage:
-                try:
-                    if stage is None:
-                        metrics = simulate_metrics(sc, backend=backend)
-                    else:
-                        metrics = simulate_to_csv(sc, stage / "series.csv", backend=backend)
-                except ValueError as err:
-                    fail(str(err))
-                doc = {**metrics, "provenance": provenance(backend, sc)}
-                text = json.dumps(doc, indent=2, allow_nan=False)
-                if stage is not None:
-                    _write_records(stage, sc, doc, text, [])
-        else:
-            with mujoco_warnings(on_mujoco) as warnings:
-                try:
+        with mujoco_warnings(on_mujoco) as warnings:
+            try:
+                if not streamed:
                     res = _simulate(sc, backend, controller_impl)
-                except (ValueError, ModuleNotFoundError) as err:
-                    fail(str(err))
-            bar.update(sim_weight, label="simulated")
-            metrics = dict(res.metrics)
-            doc = {**metrics, "provenance": provenance(backend, sc)}
-            text = json.dumps(doc, indent=2, allow_nan=False)
-            if folder is not None:
-                with folder.staging() as stage:
-                    res.to_csv(stage / "series.csv")
-                    _write_records(stage, sc, doc, text, warnings)
-                    if plot:
-                        _write_figures(res, stage)
+                    metrics = dict(res.metrics)
+                    if stage is not None:
+                        res.to_csv(stage / "series.csv")
+                elif stage is not None:
+                    metrics = simulate_to_csv(sc, stage / "series.csv", backend=backend)
+                else:
+                    metrics = simulate_metrics(sc, backend=backend)
+            except (ValueError, ModuleNotFoundError) as err:
+                fail(str(err))
+        bar.update(sim_weight, label="simulated")
+        doc = {**metrics, "provenance": provenance(backend, sc)}
+        text = json.dumps(doc, indent=2, allow_nan=False)
+        if stage is not None:
+            _write_records(stage, sc, doc, text, warnings)
+            if plot:
+                _write_figures(res, stage)
         if animate_to is not None:
             from eeso.plotting.animation import animate
 
