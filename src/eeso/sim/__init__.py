@@ -32,12 +32,27 @@ def simulate(
 
     Parameters
     ----------
-    scenario : a validated :class:`~eeso.scenario.Scenario` (see :func:`eeso.load_scenario`).
-    controller : ``"eeso"``, ``"eso"``, ``"eso-ff"`` or ``"ideal"``; default the scenario's.
-    backend : ``"numpy"``, ``"numba"`` (compiled) or ``"auto"`` (the fastest available:
-        ``"numba"`` when installed). Applies to the ideal plant.
-    plant : ``"ideal"`` (the paper's model) or ``"mujoco"`` (:mod:`eeso.plants.mujoco`,
-        driven by :class:`eeso.Controller`); default the scenario's ``plant.type``.
+    scenario : Scenario
+        A validated scenario (see :func:`eeso.load_scenario`).
+    controller : str, optional
+        ``"eeso"``, ``"eso"``, ``"eso-ff"`` or ``"ideal"``; default the scenario's.
+    backend : str
+        ``"numpy"``, ``"numba"`` (compiled) or ``"auto"`` (the fastest available: ``"numba"``
+        when installed); both run the same sampled loop, bit for bit. Applies to the ideal
+        plant.
+    plant : str, optional
+        ``"ideal"`` (the paper's model) or ``"mujoco"`` (:mod:`eeso.plants.mujoco`, closed by
+        the same controller sample); default the scenario's ``plant.type``.
+
+    Returns
+    -------
+    Result
+        The frozen time series and metrics.
+
+    Raises
+    ------
+    ValueError
+        For something that is not a :class:`Scenario`, or options the plant does not take.
 
     Examples
     --------
@@ -247,15 +262,24 @@ def simulate_batch(
 
     Parameters
     ----------
-    scenario : the base scenario.
-    vary : dotted scenario keys to equal-length arrays, e.g. ``{"initial.x": xs}``.
-    controller, backend : as in :func:`simulate`.
-    keep : ``"metrics"`` returns a DataFrame (one row per run: the varied keys, then every
-        metric); ``"series"`` returns a :class:`BatchResult` holding the ``(T, N, C)`` trace
-        and that DataFrame. With a compiled backend, ``"metrics"`` streams the metrics
-        (memory independent of the number of steps: no series is stored).
-    every : with ``keep="series"``, keep every ``every``-th sample of the trace (metrics
-        are still computed from every sample); its ``diverged_step`` counts kept samples.
+    scenario : Scenario
+        The base scenario.
+    vary : mapping of str to sequence, optional
+        Dotted scenario keys to equal-length arrays, e.g. ``{"initial.x": xs}``.
+    controller, backend : str, optional
+        As in :func:`simulate`.
+    keep : {"metrics", "series"}
+        ``"metrics"`` returns a DataFrame (one row per run: the varied keys, then every
+        metric), streamed (memory independent of the number of steps: no series is stored);
+        ``"series"`` returns a :class:`BatchResult` holding the ``(T, N, C)`` trace and that
+        DataFrame.
+    every : int
+        With ``keep="series"``, keep every ``every``-th sample of the trace (metrics are still
+        computed from every sample); its ``diverged_step`` counts kept samples.
+
+    Returns
+    -------
+    pandas.DataFrame or BatchResult
 
     Examples
     --------
