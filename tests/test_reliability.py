@@ -345,10 +345,10 @@ def test_resume_with_another_backend_is_refused(tmp_path: Path, client: Client) 
     out = tmp_path / "out"
     run_sweep(load_sweep(path), out, scheduler=client, chunk_size=40, backend="numpy")
     assert json.loads((out / "manifest.json").read_text())["backend"] == "numpy"
-    with pytest.raises(ScenarioError, match="--backend"):
+    with pytest.raises(ScenarioError, match="^backend: .*'numpy'"):  # the library's argument
         run_sweep(load_sweep(path), out, scheduler=client, backend="numba")
     res = CliRunner().invoke(cli, ["sweep", str(path), "--out", str(out), "--backend", "numba"])
-    assert res.exit_code == 2 and "--backend numpy" in res.output
+    assert res.exit_code == 2 and "--backend:" in res.output and "'numpy'" in res.output
 
 
 def test_embedded_cluster_leaves_no_scratch_space_in_the_temp_folder(

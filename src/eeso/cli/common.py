@@ -63,6 +63,27 @@ def scenario_options(f: Callable[..., Any]) -> Callable[..., Any]:
     return click.argument("scenario", required=False, type=click.Path(dir_okay=False))(f)
 
 
+# library arguments that are command-line options of the same name (eeso.sweep, eeso.sim)
+OPTION_ARGUMENTS = ("out", "backend", "workers", "scheduler", "chunk_size")
+
+
+def as_option(message: str) -> str:
+    """A library error in the user's terms: the library names its argument at the start of
+    the message (``"backend: ..."``), the command line names the option (``"--backend: ..."``).
+
+    Examples
+    --------
+    >>> as_option("chunk_size: must be >= 1; got 0")
+    '--chunk-size: must be >= 1; got 0'
+    >>> as_option("robot.l: Input should be a valid number")
+    'robot.l: Input should be a valid number'
+    """
+    head, sep, rest = message.partition(": ")
+    if sep and head in OPTION_ARGUMENTS:
+        return f"--{head.replace('_', '-')}: {rest}"
+    return message
+
+
 def backend_option(help_text: str = "Simulation engine.") -> Callable[..., Any]:
     """``--backend auto|numba|numpy`` (the names registered in :mod:`eeso.sim.backends`)."""
     from eeso.sim.backends import BACKENDS

@@ -15,6 +15,7 @@ import pandas as pd
 
 from eeso.cli.common import (
     EXIT_FAILED,
+    as_option,
     backend_option,
     fail,
     progress_option,
@@ -100,7 +101,7 @@ def sweep(
         sw = load_sweep(sweep_file)
         SweepStore(out).check(sw, backend)
     except ScenarioError as err:
-        fail(str(err))
+        fail(as_option(str(err)))
 
     bar = Progress("eeso sweep", sw.n_runs, unit="runs", enabled=not no_progress)
     try:
@@ -116,10 +117,12 @@ def sweep(
                 backend=backend,
                 progress=lambda done, total: bar.update(done, total),
             )
-    except ScenarioError as err:
-        fail(str(err))
+    except ValueError as err:  # ScenarioError included
+        fail(as_option(str(err)))
     except SweepError as err:
-        click.echo(f"error: {err}\nfinished chunks are kept; rerun to resume", err=True)
+        click.echo(
+            f"error: {as_option(str(err))}\nfinished chunks are kept; rerun to resume", err=True
+        )
         sys.exit(EXIT_FAILED)
     except KeyboardInterrupt as err:
         note = "finished chunks are kept; rerun the same command to resume"

@@ -17,6 +17,7 @@ import os
 import tempfile
 import time
 import urllib.parse
+import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -130,7 +131,7 @@ def connect(
     from distributed import Client, LocalCluster
 
     if workers is not None and workers < 1:
-        raise ValueError(f"--workers must be >= 1; got {workers}")
+        raise ValueError(f"workers: must be >= 1; got {workers}")
     if isinstance(scheduler, Client):
         yield scheduler
         return
@@ -138,18 +139,18 @@ def connect(
         scheduler = check_scheduler_address(scheduler)
         if workers is not None:
             raise ValueError(
-                "--workers sizes the embedded cluster; with --scheduler the cluster has "
+                "workers: sizes the embedded cluster; with a scheduler the cluster has "
                 "the workers started for it"
             )
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as err:
-            raise SweepError(f"--scheduler: cannot connect to {scheduler}: {err}") from None
+            raise SweepError(f"scheduler: cannot connect to {scheduler}: {err}") from None
         try:
             try:
                 client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
             except TimeoutError:
-                raise SweepError(f"--scheduler {scheduler}: no worker connected") from None
+                raise SweepError(f"scheduler: no worker connected to {scheduler}") from None
             yield client
         finally:
             client.close()
@@ -194,12 +195,18 @@ def execute(
     pending = iter(chunks)
     running: dict[Any, Chunk] = {}
     ac = as_completed(loop=client.loop)
+    # task keys unique to this call: a rerun on the same client after a failure must not be
+    # handed the futures this call cancelled (same key, status "cancelled", no exception)
+    attempt = uuid.uuid4().hex[:8]
 
     def submit() -> bool:
         chunk = next(pending, None)
         if chunk is None:
             return False
-        key = f"eeso-chunk-{sweep.digest[:12]}-{chunk.controller}-{chunk.first}-{chunk.n}-{backend}"
+        key = (
+            f"eeso-chunk-{sweep.digest[:12]}-{chunk.controller}-{chunk.first}-{chunk.n}-"
+            f"{backend}-{attempt}"
+        )
         fut = client.submit(
             simulate_chunk,
             sweep.base,
@@ -269,7 +276,7 @@ def run_sweep(
     >>> run_sweep(sw, "runs/mc", workers=2).computed                  # doctest: +SKIP
     """
     if chunk_size is not None and chunk_size < 1:
-        raise ValueError(f"--chunk-size must be >= 1; got {chunk_size}")
+        raise ValueError(f"chunk_size: must be >= 1; got {chunk_size}")
     if isinstance(scheduler, str):
         scheduler = check_scheduler_address(scheduler)  # before anything is written
     t0 = time.perf_counter()

@@ -101,32 +101,32 @@ class SweepStore:
         ``backend`` (when given) must be the one recorded in the manifest.
         """
         if self.out.exists() and not self.out.is_dir():
-            raise ScenarioError(f"--out: {self.out} exists and is not a directory")
+            raise ScenarioError(f"out: {self.out} exists and is not a directory")
         manifest = self.out / MANIFEST
         if not manifest.exists():
             if self.out.exists() and any(not p.name.startswith(".") for p in self.out.iterdir()):
                 raise ScenarioError(
-                    f"--out: {self.out} is not empty and holds no {MANIFEST}: not an eeso "
+                    f"out: {self.out} is not empty and holds no {MANIFEST}: not an eeso "
                     "sweep folder; give a new or empty folder"
                 )
             return False
         try:
             info = json.loads(manifest.read_text())
         except (OSError, json.JSONDecodeError) as err:
-            raise ScenarioError(f"--out: {manifest} is unreadable: {err}") from None
+            raise ScenarioError(f"out: {manifest} is unreadable: {err}") from None
         if info.get("sweep_digest") != sweep.digest:
             first = info.get("sweep_file", "another sweep file")
             raise ScenarioError(
-                f"--out: {self.out} holds results of a different sweep (the sweep file or its "
+                f"out: {self.out} holds results of a different sweep (the sweep file or its "
                 f"base scenario changed since the first run from {first}); refusing to mix "
-                "them: give a new --out, or restore the original sweep file"
+                "them: give a new out folder, or restore the original sweep file"
             )
         first_backend = info.get("backend")
         if backend is not None and first_backend is not None and backend != first_backend:
             raise ScenarioError(
-                f"--backend: {self.out} was started with backend {first_backend!r}; "
-                f"resume it with --backend {first_backend} (results of two engines are not "
-                "mixed in one sweep), or give a new --out"
+                f"backend: {self.out} was started with backend {first_backend!r}; "
+                f"resume it with that backend (results of two engines are not "
+                "mixed in one sweep), or give a new out folder"
             )
         return True
 
@@ -172,7 +172,7 @@ class SweepStore:
                 fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
                 raise ScenarioError(
-                    f"--out: another eeso sweep is writing to {self.out}; wait for it to end"
+                    f"out: another eeso sweep is writing to {self.out}; wait for it to end"
                 ) from None
             try:
                 yield
