@@ -61,7 +61,7 @@ def main() -> None:
     seconds: dict[str, float] = {"ideal": 0.0, "mujoco": 0.0}
     for name in CONTROLLERS:
         t0 = time.perf_counter()
-        results[("ideal", name)] = eeso.simulate(sc, controller=name, backend="numpy")
+        results[("ideal", name)] = eeso.simulate(sc, controller=name)
         t1 = time.perf_counter()
         results[("mujoco", name)] = simulate_mujoco(sc, controller=name, options=opts)
         seconds["ideal"] += t1 - t0
@@ -105,7 +105,7 @@ def main() -> None:
         f"friction {opts.friction}, wheel mass {opts.wheel_mass} kg each (part of m = "
         f"{sc.robot.m} kg), integrator `{opts.integrator}`, timestep "
         f"{sc.simulation.dt / sc.simulation.substeps:g} s, controller every "
-        f"{sc.sample_period:g} s (the embedded `eeso.Controller`). Metrics as in SPEC §6, "
+        f"{sc.sample_period:g} s (the simulator's own controller sample, as `eeso.Controller` runs it). Metrics as in SPEC §6, "
         f"steady state from {sc.simulation.steady_state_from:g} s. Wall time: ideal "
         f"{seconds['ideal']:.1f} s, MuJoCo {seconds['mujoco']:.1f} s for the three controllers.",
         "",

@@ -15,7 +15,7 @@ from eeso.response import ResponseInfo, response_info
 from eeso.scenario import Scenario, ScenarioError, load_scenario, with_overrides
 from eeso.sim import BatchResult, Result, simulate, simulate_batch
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "CONTROLLERS",
