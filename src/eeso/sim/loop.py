@@ -39,6 +39,7 @@ from eeso.sim.kernels import (
     rk4_step,
 )
 from eeso.sim.layout import (
+    N_RECORD,
     P_AD,
     P_BD,
     P_KD,
@@ -211,7 +212,7 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
         W[o + R_Z + 5, i] - ty, wrap_angle(phi - W[W_PHIR, i]),
     )  # fmt: skip
     keep = np.where(valid, 1.0, np.nan)  # diverged now or before: nothing of it is recorded
-    for q in range(24):
+    for q in range(N_RECORD):
         W[o + q, i] = W[o + q, i] * keep  # x * 1 is x exactly (a select per row costs more)
     for q in range(S_TAU):
         W[W_S + q, i] = W[W_S + q, i] * keep
