@@ -138,3 +138,20 @@ def test_ideal_first_torque_from_the_spec_formulas(backend: str) -> None:
     pi = np.array([[1 / rb.m, 1 / rb.m], [l * rb.R / rb.j, -l * rb.R / rb.j]]) / rb.r
     np.testing.assert_allclose(res.tau[0], np.linalg.solve(pi, u), rtol=1e-12)
     assert np.isfinite(res.tau).all() and res.metrics["max_torque"] > 0
+
+
+def test_layers_point_down() -> None:
+    # the loop and its engines import neither the plants beside them nor anything above
+    import ast
+    from pathlib import Path
+
+    import eeso.sim
+
+    above = ("eeso.plants", "eeso.api", "eeso.cli", "eeso.embedded", "eeso.export", "eeso.explore")
+    for path in Path(eeso.sim.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                assert not node.module.startswith(above), f"{path.name} imports {node.module}"
+            if isinstance(node, ast.Import):
+                for alias in node.names:
+                    assert not alias.name.startswith(above), f"{path.name} imports {alias.name}"

@@ -7,13 +7,14 @@ The public API (SPEC §6):
 >>> res = eeso.simulate(sc, controller="eeso")      # frozen Result  # doctest: +SKIP
 """
 
+from eeso.api import simulate
 from eeso.controllers import CONTROLLERS, get_controller
 from eeso.embedded import Controller
 from eeso.metrics import METRIC_NAMES
 from eeso.model import RobotParams
 from eeso.response import ResponseInfo, response_info
 from eeso.scenario import Scenario, ScenarioError, load_scenario, with_overrides
-from eeso.sim import BatchResult, Result, simulate, simulate_batch
+from eeso.sim import BatchResult, Result, simulate_batch
 
 __version__ = "0.2.0"
 

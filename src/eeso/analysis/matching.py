@@ -205,7 +205,7 @@ def match_performance(
     >>> res.matches[0].reached  # doctest: +SKIP
     True
     """
-    from eeso.sim import simulate
+    from eeso.api import simulate
 
     if metric not in METRICS:
         raise ValueError(f"metric must be one of {list(METRICS)}; got {metric!r}")

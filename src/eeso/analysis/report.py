@@ -278,7 +278,7 @@ def analyze(
     source = "given"
     h_value = h_bar
     if simulate:
-        from eeso.sim import simulate as run
+        from eeso.api import simulate as run
 
         res = result if result is not None else run(sc, controller=name, backend=backend)
         met = res.metrics

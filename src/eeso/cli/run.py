@@ -11,6 +11,7 @@ from typing import Any
 
 import click
 
+from eeso.api import simulate
 from eeso.cli.common import (
     EXIT_DIVERGED,
     backend_option,
@@ -29,7 +30,7 @@ from eeso.plants import PLANTS
 from eeso.plants.mjcf import GRAVITY, INTEGRATORS, MujocoOptions
 from eeso.plotting.result import PANELS
 from eeso.scenario import Scenario
-from eeso.sim import simulate, simulate_metrics, simulate_to_csv
+from eeso.sim import simulate_metrics, simulate_to_csv
 
 MUJOCO_LOG = "mujoco_log.txt"
 #: what --plot writes under --out (the panels of eeso.plotting.result.PANELS)

@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from eeso.api import simulate
 from eeso.controllers import CONTROLLERS
 from eeso.scenario import Scenario, ScenarioError, load_scenario, parse_value
-from eeso.sim import simulate
 
 if TYPE_CHECKING:
     import pandas as pd

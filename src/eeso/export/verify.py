@@ -121,7 +121,7 @@ def lockstep(
     -------
     LockstepReport
     """
-    from eeso.sim import simulate
+    from eeso.api import simulate
 
     res = simulate(scenario, controller=controller, backend=backend)
     c = c_controller or CController(

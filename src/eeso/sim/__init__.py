@@ -26,23 +26,19 @@ def simulate(
     *,
     controller: str | None = None,
     backend: str = "auto",
-    plant: str | None = None,
 ) -> Result:
-    """Simulate one scenario and return its frozen :class:`Result`.
+    """Simulate one scenario on the built-in plant (the paper's model) and return its
+    frozen :class:`Result`. :func:`eeso.simulate` dispatches here or to another plant.
 
     Parameters
     ----------
     scenario : Scenario
-        A validated scenario (see :func:`eeso.load_scenario`).
+        A validated scenario with ``plant.type = "ideal"`` (see :func:`eeso.load_scenario`).
     controller : str, optional
         ``"eeso"``, ``"eso"``, ``"eso-ff"`` or ``"ideal"``; default the scenario's.
     backend : str
         ``"numpy"``, ``"numba"`` (compiled) or ``"auto"`` (the fastest available: ``"numba"``
-        when installed); both run the same sampled loop, bit for bit. Applies to the ideal
-        plant.
-    plant : str, optional
-        ``"ideal"`` (the paper's model) or ``"mujoco"`` (:mod:`eeso.plants.mujoco`, closed by
-        the same controller sample); default the scenario's ``plant.type``.
+        when installed); both run the same sampled loop, bit for bit.
 
     Returns
     -------
@@ -52,27 +48,22 @@ def simulate(
     Raises
     ------
     ValueError
-        For something that is not a :class:`Scenario`, or options the plant does not take.
+        For something that is not a :class:`Scenario`, or a scenario for another plant.
 
     Examples
     --------
     >>> import eeso
     >>> sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
-    >>> res = eeso.simulate(sc, controller="eeso")
+    >>> res = simulate(sc, controller="eeso")
     >>> res.metrics["rms_error"] < 1e-2
     True
     """
-    from eeso.plants import check_plant  # lazy: eeso.plants.mujoco imports eeso.sim
-
     check_scenario(scenario)
-    if check_plant(plant or scenario.plant.type) == "mujoco":
-        if backend != "auto":
-            raise ValueError(
-                f"backend applies to the ideal plant only; got {backend!r} with plant 'mujoco'"
-            )
-        from eeso.plants.mujoco import simulate_mujoco
-
-        return simulate_mujoco(scenario, controller=controller)
+    if scenario.plant.type != "ideal":
+        raise ValueError(
+            f"plant.type {scenario.plant.type!r}: eeso.sim.simulate runs the built-in plant; "
+            "eeso.simulate dispatches to the others"
+        )
     if scenario.plant.options():
         raise ValueError("plant: MuJoCo options need plant 'mujoco'")
     plan = build_plan([scenario], controller)
