@@ -155,3 +155,24 @@ def test_layers_point_down() -> None:
             if isinstance(node, ast.Import):
                 for alias in node.names:
                     assert not alias.name.startswith(above), f"{path.name} imports {alias.name}"
+
+
+def test_eeso_map_numpy_and_numba_write_the_same_cells(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import pandas as pd
+    from click.testing import CliRunner
+
+    from eeso.cli import cli
+
+    args = ["map", "--x", "robot.l=0.15:0.6:4", "--y", "observer.bandwidth=10:80:3",
+            "--set", "simulation.duration=6", "--set", "simulation.steady_state_from=3"]  # fmt: skip
+    maps = {}
+    for backend in ("numpy", "numba"):
+        out = tmp_path / backend
+        r = CliRunner().invoke(cli, [*args, "--backend", backend, "--out", str(out)])
+        assert r.exit_code == 0, r.output
+        maps[backend] = pd.read_csv(out / "map.csv")
+    a, b = maps["numpy"], maps["numba"]
+    assert 0 < a["converged"].sum() < len(a)  # the grid crosses the edge
+    assert a["converged"].tolist() == b["converged"].tolist()
+    assert a["diverged"].tolist() == b["diverged"].tolist()
+    pd.testing.assert_series_equal(a["rms_error"], b["rms_error"], rtol=1e-9)
