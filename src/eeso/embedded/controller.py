@@ -384,7 +384,7 @@ class Controller:
             wr, wl = _finite(wheel_speeds, 2, "wheel_speeds", "(omega_r, omega_l)")
             nr, nR = self._nominal[2], self._nominal[3]
             v, w = 0.5 * nr * (wr + wl), 0.5 * nr * (wr - wl) / nR
-        tr, tl = self._sample(self._W, *pose, *ref, v, w, False, *self._weights)  # z1: reset
+        tr, tl = self._sample(self._W, *pose, *ref, v, w, *self._weights)  # z1: reset
         if not (math.isfinite(tr) and math.isfinite(tl)):
             raise ValueError(
                 f"measurement {pose} and reference {ref} give non-finite torques "

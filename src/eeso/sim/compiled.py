@@ -173,7 +173,7 @@ def _advance_py(  # type: ignore[no-untyped-def]
 
 
 def _controller_sample_py(  # type: ignore[no-untyped-def]
-    W, mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, v, w, init, w_out, w_vel, w_ff, applied
+    W, mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, v, w, w_out, w_vel, w_ff, applied
 ):  # fmt: skip
     """One :class:`eeso.Controller` sample: inputs into ``W``, :func:`~eeso.sim.loop.sample`,
     the held torque out. A sample whose torques or observer state are not finite is undone
@@ -184,7 +184,7 @@ def _controller_sample_py(  # type: ignore[no-untyped-def]
     W[L.W_REF, 0], W[L.W_REF + 1, 0], W[L.W_REF + 2, 0] = rx, ry, rdx
     W[L.W_REF + 3, 0], W[L.W_REF + 4, 0], W[L.W_REF + 5, 0] = rdy, rddx, rddy
     W[L.W_S + 3, 0], W[L.W_S + 4, 0] = v, w
-    sample(W, 0, init, False, w_out, w_vel, w_ff, applied)
+    sample(W, 0, False, False, w_out, w_vel, w_ff, applied)  # z1 is set at the reset
     if not np.all(np.isfinite(W[s0 : s0 + 8, 0])):
         W[s0 : s0 + 8, 0] = keep
         return np.nan, np.nan
