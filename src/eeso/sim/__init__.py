@@ -58,15 +58,7 @@ def simulate(
     >>> res.metrics["rms_error"] < 1e-2
     True
     """
-    check_scenario(scenario)
-    if scenario.plant.type != "ideal":
-        raise ValueError(
-            f"plant.type {scenario.plant.type!r}: eeso.sim.simulate runs the built-in plant; "
-            "eeso.simulate dispatches to the others"
-        )
-    if scenario.plant.options():
-        raise ValueError("plant: MuJoCo options need plant 'mujoco'")
-    plan = build_plan([scenario], controller)
+    plan = _ideal_plan(scenario, controller, "eeso.sim.simulate")
     trace, arrays = get_backend(backend)(plan, 1, True)
     assert trace is not None
     return Result.from_trace(trace, 0, metrics_row(arrays, 0), plan.controller.name)
@@ -85,10 +77,7 @@ def simulate_metrics(
     >>> simulate_metrics(sc) == dict(eeso.simulate(sc).metrics)
     True
     """
-    check_scenario(scenario)
-    if scenario.plant.type != "ideal":
-        raise ValueError("simulate_metrics: the ideal plant only (plant.type = 'ideal')")
-    plan = build_plan([scenario], controller)
+    plan = _ideal_plan(scenario, controller, "simulate_metrics")
     _, arrays = get_backend(backend)(plan, 1, False)
     return metrics_row(arrays, 0)
 
@@ -135,10 +124,7 @@ def simulate_to_csv(
     >>> len(path.read_text().splitlines())  # header + 6001 samples
     6002
     """
-    check_scenario(scenario)
-    if scenario.plant.type != "ideal":
-        raise ValueError("simulate_to_csv: the ideal plant only (plant.type = 'ideal')")
-    plan = build_plan([scenario], controller)
+    plan = _ideal_plan(scenario, controller, "simulate_to_csv")
     with open(path, "w", newline="") as f:
         first = [True]
 
@@ -149,6 +135,19 @@ def simulate_to_csv(
 
         _, arrays = get_backend(backend)(plan, int(every), True, sink)
     return metrics_row(arrays, 0)
+
+
+def _ideal_plan(scenario: Any, controller: str | None, what: str) -> Plan:
+    """The one-robot :class:`Plan` of ``scenario`` on the built-in plant, or ``ValueError``."""
+    check_scenario(scenario)
+    if scenario.plant.type != "ideal":
+        raise ValueError(
+            f"plant.type {scenario.plant.type!r}: {what} runs the built-in plant; "
+            "eeso.simulate dispatches to the others"
+        )
+    if scenario.plant.options():
+        raise ValueError("plant: MuJoCo options need plant 'mujoco'")
+    return build_plan([scenario], controller)
 
 
 def check_scenario(scenario: Any) -> Scenario:
