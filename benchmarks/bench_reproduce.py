@@ -79,7 +79,7 @@ def stages(folder: Path, quick: bool) -> list[dict[str, Any]]:
     start = time.perf_counter() - t0
     from eeso import reproduce as R
     from eeso.plotting.animation import animate
-    from eeso.reproduce_render import figure_jobs
+    from eeso.reproduce.render import figure_jobs
 
     rows = [
         {
@@ -112,7 +112,7 @@ def stages(folder: Path, quick: bool) -> list[dict[str, Any]]:
 
     s, _ = _timed(report)
     rows.append({"stage": "claims + report + metrics.json", "s": s})
-    from eeso.reproduce_render import default_workers, render
+    from eeso.reproduce.render import default_workers, render
 
     jobs = figure_jobs(rep, folder / "figures2", matched=matched)
     s, _ = _timed(lambda: render(jobs, lambda n, f: None, workers=default_workers()))
@@ -127,7 +127,7 @@ def anchors(folder: Path, quick: bool) -> list[dict[str, Any]]:
     from eeso import reproduce as R
     from eeso.plotting.animation import _scene, frame_indices
     from eeso.plotting.paper import save_figure
-    from eeso.reproduce_render import build_figure
+    from eeso.reproduce.render import build_figure
 
     rep = R.run_paper(quick=quick)
     matched = R.match_paper(rep.scenario)

@@ -29,7 +29,7 @@ from eeso._io import OutputError
 from eeso.plotting import paper as pp
 from eeso.plotting.animation import PALETTE_COLORS, animate
 from eeso.reproduce import reproduce, work_units
-from eeso.reproduce_render import Job, default_workers, render, split
+from eeso.reproduce.render import Job, default_workers, render, split
 
 needs_fork = pytest.mark.skipif(default_workers() < 2, reason="needs fork and two CPUs")
 

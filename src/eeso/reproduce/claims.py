@@ -4,119 +4,34 @@ Each :class:`Claim` quotes the paper, names the figure the sentence is about, an
 its verdict and numbers first under the paper's own conditions (the figure's start, the
 paper's controllers and gains) and then, labelled, under broader ones (every start of
 Fig. 5, the fair ``eso-ff`` baseline). :func:`check_claims` checks the four claims
-against a :class:`~eeso.reproduce.Reproduction` and, for the energy claim, a
+against a :class:`~eeso.reproduce.runs.Reproduction` and, for the energy claim, a
 matched-performance comparison (:func:`eeso.analysis.match_performance`).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from eeso.scenario import Scenario
+from eeso.reproduce.measures import (
+    OVERSHOOT_BAND,
+    PHI_BAND,
+    geometric_heading_offset,
+    overshoot,
+    phi_overshoot,
+    phi_settling_time,
+    window_energy,
+)
+from eeso.reproduce.runs import PAPER_INITIAL_CONDITIONS, PAPER_START, Reproduction
 from eeso.sim import Result
 
 if TYPE_CHECKING:
     from eeso.analysis.matching import MatchResult
-    from eeso.reproduce import Reproduction
 
-#: the five initial conditions of the paper's Fig. 5, ``(label, x, y, phi)``; q5 is the
-#: start of Figs. 2-4 and 6-8
-PAPER_INITIAL_CONDITIONS: tuple[tuple[str, float, float, float], ...] = (
-    ("q1", -2.0, 0.0, 0.0),
-    ("q2", 0.0, -2.0, math.pi / 2),
-    ("q3", 0.0, 0.0, 0.0),
-    ("q4", 0.0, 2.0, -math.pi / 2),
-    ("q5", 3.0, 1.0, 0.0),
-)
-PAPER_START = 4
-#: an overshoot below this fraction of the initial error counts as "no overshoot"
-#: (the same 2 % band as the settling time of SPEC §6)
-OVERSHOOT_BAND = 0.02
-#: band [rad] around its geometric steady value within which phi counts as settled
-PHI_BAND = 0.02
 VERDICTS = ("holds", "partly holds", "does not hold")
-
-
-# --- quantities the claims need (beyond the SPEC §6 metrics) -----------------------------
-
-
-def overshoot(result: Result) -> float:
-    """How far [m] the heading point passes the reference, along the initial error direction.
-
-    ``max(0, -min_t e(t) . e(0)/|e(0)|)`` with ``e = p - r``: zero for an error that
-    shrinks to the reference from one side.
-
-    Examples
-    --------
-    >>> import types
-    >>> e = np.array([[-1.0, 0.0], [-0.5, 0.0], [0.1, 0.0], [0.0, 0.0]])
-    >>> overshoot(types.SimpleNamespace(error=e))
-    0.1
-    """
-    e = np.asarray(result.error)
-    n0 = float(np.linalg.norm(e[0]))
-    if n0 == 0.0:
-        return 0.0
-    s = e @ (e[0] / n0)
-    return float(max(0.0, -s.min()))
-
-
-def phi_overshoot(result: Result, offset: float) -> float:
-    """How far [rad] ``phi_e`` passes its steady value ``offset``, opposite to where it started."""
-    d = np.asarray(result.orientation_error) - offset
-    if d[0] == 0.0:
-        return 0.0
-    return float(max(0.0, (-np.sign(d[0]) * d).max()))
-
-
-def phi_settling_time(result: Result, offset: float, band: float = PHI_BAND) -> float | None:
-    """First time after which ``|phi_e - offset| <= band`` for good (``None`` if never)."""
-    out = np.abs(np.asarray(result.orientation_error) - offset) > band
-    if not out.any():
-        return 0.0
-    last = int(np.nonzero(out)[0].max())
-    return None if last + 1 >= result.t.size else float(result.t[last + 1])
-
-
-def window_energy(result: Result, start: float) -> float:
-    """``integral of tau . tau`` over ``t >= start`` (held torque, as ``control_energy``)."""
-    t = np.asarray(result.t)
-    dt = float(t[1] - t[0])
-    tau2 = (np.asarray(result.tau) ** 2).sum(axis=1)
-    sel = (t >= start - 1e-12)[:-1]
-    return float(dt * tau2[:-1][sel].sum())
-
-
-def geometric_heading_offset(sc: Scenario) -> float | None:
-    """``-asin(l / radius)`` for a circle reference (``None`` for other references)."""
-    from eeso.plotting.paper import heading_offset
-
-    radius = getattr(sc.reference, "radius", None)
-    if getattr(sc.reference, "type", None) != "circle" or radius is None:
-        return None
-    return heading_offset(float(radius), float(sc.robot.l))
-
-
-def eso_error_floor(sc: Scenario) -> float | None:
-    """Steady error [m] of ``eso`` from its missing ``r''`` feed-forward, on a circle.
-
-    With ``z3 ~ D`` the ``eso`` loop is ``e'' + kd e' + kp e = -r''``; on a circle of
-    radius ``a`` at rate ``w`` that leaves ``|e| = a w^2 / |kp - w^2 + j kd w|``.
-    """
-    ref = sc.reference
-    if getattr(ref, "type", None) != "circle":
-        return None
-    a, w = float(ref.radius), float(ref.omega)  # type: ignore[union-attr]
-    kp, kd = float(sc.controller.kp), float(sc.controller.kd)
-    return a * w * w / abs(complex(kp - w * w, kd * w))
-
-
-# --- claims --------------------------------------------------------------------------------
 
 
 def _mm(v: float) -> str:
@@ -417,18 +332,4 @@ def _sec(v: float | None) -> str:
     return "never" if v is None else f"{v:.2g} s"
 
 
-__all__ = [
-    "OVERSHOOT_BAND",
-    "PAPER_INITIAL_CONDITIONS",
-    "PAPER_START",
-    "PHI_BAND",
-    "VERDICTS",
-    "Claim",
-    "check_claims",
-    "eso_error_floor",
-    "geometric_heading_offset",
-    "overshoot",
-    "phi_overshoot",
-    "phi_settling_time",
-    "window_energy",
-]
+__all__ = ["VERDICTS", "Claim", "check_claims"]

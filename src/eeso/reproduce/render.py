@@ -23,12 +23,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from eeso._io import write_atomic
-from eeso.reproduce_claims import PAPER_INITIAL_CONDITIONS, geometric_heading_offset
-from eeso.reproduce_report import CONTROLLERS, figure_list, pose_label
+from eeso.reproduce.measures import geometric_heading_offset
+from eeso.reproduce.report import figure_list, pose_label
+from eeso.reproduce.runs import CONTROLLERS, PAPER_INITIAL_CONDITIONS, Reproduction
 
 if TYPE_CHECKING:
     from eeso.analysis.matching import MatchResult
-    from eeso.reproduce import Reproduction
 
 FORMATS = ("png", "svg", "pdf")
 

@@ -1,7 +1,7 @@
 """The reproduction's report: figure list, Markdown tables, ``report.md``, ``metrics.json``.
 
 :func:`report_markdown` writes the report of :func:`eeso.reproduce.reproduce` from the
-runs, the judged claims (:mod:`eeso.reproduce_claims`) and the matched-performance
+runs, the judged claims (:mod:`eeso.reproduce.claims`) and the matched-performance
 comparison; :func:`metrics_document` the same numbers as JSON.
 """
 
@@ -13,19 +13,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from eeso import __version__
-from eeso.reproduce_claims import (
-    PAPER_INITIAL_CONDITIONS,
-    PAPER_START,
-    Claim,
-    eso_error_floor,
-    geometric_heading_offset,
-)
+from eeso.reproduce.claims import Claim
+from eeso.reproduce.measures import eso_error_floor, geometric_heading_offset
+from eeso.reproduce.runs import CONTROLLERS, PAPER_INITIAL_CONDITIONS, PAPER_START, Reproduction
 
 if TYPE_CHECKING:
     from eeso.analysis.matching import MatchResult
-    from eeso.reproduce import Reproduction
 
-CONTROLLERS = ("eeso", "eso", "eso-ff")
 TABLE_METRICS = ("rms_error", "max_error", "iae", "settling_time", "max_torque", "control_energy")
 METRIC_HEADERS = {
     "rms_error": "steady RMS error [m]",
@@ -341,7 +335,6 @@ def matched_table_md(matched: MatchResult) -> str:
 
 
 __all__ = [
-    "CONTROLLERS",
     "METRIC_HEADERS",
     "TABLE_METRICS",
     "Figure",
