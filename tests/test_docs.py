@@ -143,6 +143,7 @@ def _nav_files(node: Any) -> list[str]:
 def test_nav_pages_exist_or_are_generated() -> None:
     config = yaml.safe_load((ROOT / "mkdocs.yml").read_text())
     generated = {"reference/scenario.md", "reference/cli.md", "benchmarks.md"}
+    pytest.importorskip("mkdocs", reason="the site's hooks need the docs extra (mkdocs)")
     from hooks import PENDING
 
     nav = _nav_files(config["nav"])
@@ -173,14 +174,39 @@ def test_readme_is_a_front_door() -> None:
     assert "pip install . && eeso reproduce --out reproduction" in text
     assert 'pip install ".[test]" && python -m pytest' in text
     ci = (ROOT / ".ci" / "run").read_text()
-    assert "python -m pytest\n" in ci and "mkdocs build --strict" in ci
+    assert "mkdocs build --strict" in ci
     for target in re.findall(r"\]\(((?!https?://)[^)#]+)\)", text):
         assert (ROOT / target).exists(), target
 
 
+def _readme_commands() -> tuple[str, str]:
+    """The README's set-up and test commands: the one-line bash blocks under "Set up"."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Set up", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```bash\n(.*?)\n```", section, flags=re.S)
+    assert len(blocks) == 2 and all("\n" not in b for b in blocks), blocks
+    return blocks[0], blocks[1]
+
+
+def test_ci_runs_the_readme_commands_as_written_before_anything_else() -> None:
+    setup, tests = _readme_commands()
+    assert setup.startswith("python3 -m venv .venv && ") and "pip install ." in setup
+    assert tests == 'pip install ".[test]" && python -m pytest'
+    lines = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines()]
+    code = [ln for ln in lines if ln and not ln.startswith("#")]
+    assert setup in code and tests in code
+    # nothing pip-installs or makes another environment before the README's two lines
+    first = code.index(setup)
+    assert code.index(tests) == first + 2  # only an echo between them
+    assert not any(re.search(r"\bpip\b|venv", ln) for ln in code[:first])
+    # and they run on a fresh copy, not in a checkout that may hold .venv or reproduction/
+    assert any(ln.startswith("cd \"$WORK\"") for ln in code[:first])
+
+
 def test_example_notebook_runs_and_shows_the_headline() -> None:
     nbclient = pytest.importorskip("nbclient", reason="needs the docs extra")
-    import nbformat
+    nbformat = pytest.importorskip("nbformat", reason="needs the docs extra")
+    pytest.importorskip("ipykernel", reason="needs the docs extra (a Python kernel)")
 
     nb = nbformat.read(DOCS / "notebooks" / "headline.ipynb", as_version=4)
     nbclient.NotebookClient(nb, timeout=300, kernel_name="python3").execute()
