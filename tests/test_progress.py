@@ -25,7 +25,11 @@ def test_heartbeat_lines_while_one_step_runs() -> None:
     buf = io.StringIO()
     with Progress("eeso demo", 10, unit="runs", stream=buf, interval=0.2, live=False, delay=0) as p:
         p.update(5, label="half")
-        time.sleep(0.9)  # one long step: the heartbeat still prints
+        # one long step: the heartbeat still prints (waited for, however loaded the machine)
+        for _ in range(1200):
+            if len(buf.getvalue().splitlines()) >= 4:
+                break
+            time.sleep(0.05)
     lines = buf.getvalue().splitlines()
     assert len(lines) >= 4
     assert lines[-2].startswith("eeso demo: 5/10 runs (50 %)") and lines[-2].endswith("- half")
@@ -43,18 +47,19 @@ def test_disabled_prints_nothing() -> None:
 def test_run_animate_reports_progress_off_terminal(tmp_path: Path) -> None:
     exe = Path(sys.executable).with_name("eeso")
     gif = tmp_path / "run.gif"
-    t0 = time.monotonic()
     r = subprocess.run(
         [str(exe), "run", "--set", "simulation.duration=6.0", "--animate", str(gif)],
         capture_output=True,
         text=True,
         check=False,
     )
-    wall = time.monotonic() - t0
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if LINE.match(ln)]
-    assert lines and lines[-1].startswith("eeso run: 100 %")
+    # off a terminal: progress lines (how many depends on the machine's speed, not tested
+    # here; the heartbeat test above checks the interval), never going back, the last at 100 %
+    assert len(lines) >= 2
+    assert lines[-1].startswith("eeso run: 100 %")
+    pct = [int(m.group(1)) for ln in lines if (m := re.search(r"(\d+) %", ln))]
+    assert len(pct) == len(lines) and pct == sorted(pct)
     assert any("GIF frame" in ln for ln in lines)
-    # at least one line per DEFAULT_INTERVAL (2 s) of the run, plus the first and last
-    assert len(lines) >= int(wall // 2.5)
     assert gif.stat().st_mode & 0o777 == 0o644

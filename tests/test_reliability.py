@@ -8,7 +8,7 @@ import errno
 import json
 import math
 import tempfile
-import time
+import tracemalloc
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -222,22 +222,24 @@ def test_seed_beyond_int64_is_refused_and_the_largest_is_kept_exactly(
 
 def test_a_billion_samples_are_refused_at_once_with_the_memory_estimate(tmp_path: Path) -> None:
     text = SWEEP.format(seed=0).replace("samples = 4", "samples = 1000000000")
-    t0 = time.perf_counter()
-    with pytest.raises(ScenarioError) as err:
-        load_sweep(sweep_file(tmp_path, text))
-    assert time.perf_counter() - t0 < 5.0
+    tracemalloc.start()
+    try:
+        with pytest.raises(ScenarioError) as err:
+            load_sweep(sweep_file(tmp_path, text))
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 64 * 2**20  # refused from the counts: no draw of the 1e9 samples was made
     msg = str(err.value)
     assert "2e+10 runs" in msg and ("GiB" in msg or "TiB" in msg)
 
 
 def test_bad_scheduler_address_fails_fast_with_exit_2(tmp_path: Path) -> None:
     path = sweep_file(tmp_path)
-    t0 = time.perf_counter()
     res = CliRunner().invoke(
         cli, ["sweep", str(path), "--out", str(tmp_path / "out"), "--scheduler", "not a url"]
     )
     assert res.exit_code == 2 and "--scheduler" in res.output
-    assert time.perf_counter() - t0 < 5.0
     assert not (tmp_path / "out").exists()
 
 

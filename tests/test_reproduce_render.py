@@ -81,11 +81,12 @@ def test_interrupt_stops_the_worker_before_it_writes(tmp_path: Path) -> None:
         time.sleep(0.2)  # let the worker start
         raise KeyboardInterrupt
 
-    t0 = time.perf_counter()
     with pytest.raises(KeyboardInterrupt):
         render([Job("slow", 5.0, slow), Job("here", 1.0, ctrl_c)], lambda n, f: None, workers=2)
-    assert time.perf_counter() - t0 < 2.0  # the worker was stopped, not waited for
-    time.sleep(0.2)
+    # the worker was stopped, not waited for: had it been, its file would be there now;
+    # had it been left running, it would be there once its 3 s are over
+    assert not late.exists()
+    time.sleep(4.0)
     assert not late.exists()
 
 
