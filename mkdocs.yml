@@ -78,6 +78,7 @@ nav:
       - C export: c_export.md
       - Explorer: explorer.md
   - Reference:
+      - Contracts: reference/contracts.md
       - Scenario keys: reference/scenario.md
       - CLI: reference/cli.md
       - Python API: reference/api.md

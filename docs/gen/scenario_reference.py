@@ -247,7 +247,7 @@ def scenario_markdown(schema: dict[str, Any]) -> str:
         "",
         "Generated from the scenario schema (`eeso.Scenario.model_json_schema()`) when the site",
         "is built. Every key is optional unless marked *required*; the defaults are the paper",
-        "scenario (SPEC §5). Unknown keys, wrong types and values outside the allowed range",
+        "scenario (paper §4). Unknown keys, wrong types and values outside the allowed range",
         "are refused with a message naming the key; nothing is simulated.",
         "",
     ]

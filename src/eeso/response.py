@@ -15,7 +15,7 @@ reads the error as the step response ``y(t) = e(0) - e(t)`` from 0 to its final 
   (``t >= steady_state_from``), and ``steady_error`` its RMS over that window.
 
 On the paper scenario ``e_ss`` of ``phi_e`` is ``-asin(l / radius)``, not 0: the body points
-inside the circle (SPEC §1), which this summary reports rather than counts as an error.
+inside the circle (docs/reference/contracts.md), which this summary reports rather than counts as an error.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Linear tracking-error systems of the observer-based controllers and their L1 (peak-to-peak) gains.
 
 With ``e = p - r``, ``e_c = (e, e')`` and the observer error ``e_o = z - x`` (``x`` the
-states the observer estimates), every controller of SPEC §3 gives one block-triangular
+states the observer estimates), every controller of docs/reference/contracts.md gives one block-triangular
 system ``xi = (e_c, e_o)``, ``xi' = A xi + sum_i B_i w_i``, ``e = C xi`` with
 
     A = [[A_c, B_u], [0, A_o]]                  (eqs. 23 and 35 combined)
@@ -16,7 +16,7 @@ and its own exogenous inputs ``w_i``:
     cancels the reference acceleration exactly.
 ``eso``
     as ``eso-ff`` plus the reference acceleration itself: ``e'' = ... - r''`` because the
-    law has no ``r''`` feed-forward (SPEC §3). ``r''`` enters the tracking dynamics
+    law has no ``r''`` feed-forward (docs/reference/contracts.md). ``r''`` enters the tracking dynamics
     directly, not through the observer, so neither ``r'''`` nor a second observer input is
     needed: the inputs are ``h = D'`` and ``r''``.
 

@@ -1,6 +1,6 @@
 """Hurwitz checks and the Lyapunov equations of the paper's proofs (eqs. 23-24, 35-36).
 
-Sign conventions follow SPEC §2-3 (gains positive):
+Sign conventions of docs/reference/contracts.md (gains positive):
 
     A_o = [[-b1, I, 0], [-b2, 0, I], [-b3, 0, 0]]          (6 x 6, eq. 23)
     A_c = [[0, I], [-kp, -kd]]                              (4 x 4, eq. 35)

@@ -82,7 +82,7 @@ def stability_map(
     """Every metric over the ``x`` by ``y`` grid, from one :func:`eeso.simulate_batch` call.
 
     Returns a DataFrame with one row per cell: ``x.key``, ``y.key``, ``controller`` and
-    every SPEC §6 metric (``diverged`` marks the cells where the loop blew up).
+    every metric (``diverged`` marks the cells where the loop blew up).
 
     The engine records every run's full series, so a grid whose cells x samples exceed
     :data:`SAMPLE_BUDGET` (about 1 GB of series) is split into as few batched calls as fit

@@ -1,7 +1,7 @@
 """Peak-to-peak bounds on the loop as simulated: sampled controller, held torque, discrete observer.
 
 The continuous-time error system of :mod:`eeso.analysis.l1` is not the loop that runs: the
-controller samples at ``Ts``, holds the torque (SPEC §4) and steps a forward-Euler or ZOH
+controller samples at ``Ts``, holds the torque (zero-order hold) and steps a forward-Euler or ZOH
 observer. This module writes that loop exactly, per sample, in the coordinates
 
     X_k = (e_k, e'_k, zeta_k),   e = p - r,   zeta = z - w (r_k, r'_k, 0)

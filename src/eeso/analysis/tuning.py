@@ -1,11 +1,11 @@
 """Bandwidth parameterisation (both ways) and a cost-minimising tuner (``eeso tune``).
 
-Observer (SPEC §2): characteristic polynomial ``(s + w_o)(s^2 + 2 zeta w_o s + w_o^2)``,
+Observer (docs/reference/contracts.md): characteristic polynomial ``(s + w_o)(s^2 + 2 zeta w_o s + w_o^2)``,
 
     beta1 = (1 + 2 zeta) w_o,   beta2 = (1 + 2 zeta) w_o^2,   beta3 = w_o^3
 
 (``zeta = 1``: all three poles at ``-w_o``, the paper's ``beta = (3 w_o, 3 w_o^2, w_o^3)``).
-Controller (SPEC §3): ``s^2 + kd s + kp = s^2 + 2 zeta w_c s + w_c^2``, so ``kp = w_c^2``,
+Controller (eq. 32, gains positive): ``s^2 + kd s + kp = s^2 + 2 zeta w_c s + w_c^2``, so ``kp = w_c^2``,
 ``kd = 2 zeta w_c`` (the paper's ``kp = 103, kd = 20`` is ``w_c = 10.15``, ``zeta = 0.985``).
 
 :func:`tune` searches ``(w_o, w_c)`` at fixed dampings minimising

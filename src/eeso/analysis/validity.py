@@ -23,13 +23,13 @@ from eeso.sim import Result
 #: what the sampled-loop bound assumes, as stated in ``eeso analyze`` and its ``--json``
 ASSUMPTIONS = (
     "h_bar bounds |d/dt (D - r'')| (eeso) or |d/dt D| (eso, eso-ff) over the steady window; "
-    "D is the lumped disturbance of SPEC §1 along the simulated trajectory",
+    "D is the lumped disturbance of eq. (7) (corrected) along the simulated trajectory",
     "the torque held between samples turns with the heading: |Pi(phi(t)) tau_k - U_k| <= "
     "(t - t_k) sup|w| sup|U| (the hold term)",
     "the controller's model is the plant ([controller.model] = [robot])",
     "no actuator limit binds (torque, torque rate, wheel speed)",
     "the pose is measured exactly and on time (no sensor noise, bias or delay)",
-    "no wheel slip; the ideal plant of SPEC §1 (not MuJoCo)",
+    "no wheel slip; the ideal plant of the paper's §2.1 (not MuJoCo)",
     "the transient has decayed by simulation.steady_state_from (the bound is on the ultimate error)",
 )
 

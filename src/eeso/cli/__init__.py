@@ -1,4 +1,4 @@
-"""The ``eeso`` command line (SPEC §6). Each subcommand lives in its own module."""
+"""The ``eeso`` command line (docs/reference/contracts.md). Each subcommand lives in its own module."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``eeso export c``: the scenario's controller as dependency-free C99 code (SPEC §8)."""
+"""``eeso export c``: the scenario's controller as dependency-free C99 code (docs/c_export.md)."""
 
 from __future__ import annotations
 

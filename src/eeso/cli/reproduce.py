@@ -68,7 +68,7 @@ def reproduce(
     force: bool,
     no_progress: bool,
 ) -> None:
-    """Reproduce the paper's simulation (SPEC §5) for eeso, eso and eso-ff.
+    """Reproduce the paper's simulation (paper §4) for eeso, eso and eso-ff.
 
     Runs the paper scenario from the five initial conditions of its Fig. 5 and writes
     into OUT: figures/ (Figs. 2-8 of the paper for the EESO and the ESO, plus wheel

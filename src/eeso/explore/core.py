@@ -249,7 +249,7 @@ def stability_axes(sc: Scenario, num: int = 12) -> tuple[np.ndarray, np.ndarray]
 
 
 def map_classes(df: pd.DataFrame) -> np.ndarray:
-    """``"diverged"``, ``"not converged"`` or ``"converged"`` for each map cell (SPEC §8).
+    """``"diverged"``, ``"not converged"`` or ``"converged"`` for each map cell (docs/reference/contracts.md).
 
     The names of :data:`eeso.metrics.OUTCOMES` for :func:`eeso.metrics.outcomes` of ``df``.
     """

@@ -99,7 +99,7 @@ def _edges(v: np.ndarray, geometric: bool) -> np.ndarray:
 
 
 def map_data(ex: Explorer, controller: str) -> dict[str, list[Any]]:
-    """Quads of the controller's start-up stability map, coloured by class (SPEC §8)."""
+    """Quads of the controller's start-up stability map, coloured by class (diverged, not converged, converged)."""
     df = ex.maps.get(controller)
     if df is None:
         return {k: [] for k in ("left", "right", "bottom", "top", "color", "cls", "l", "w", "rms")}

@@ -1,4 +1,4 @@
-"""Export the controller as dependency-free C99 code for a robot (SPEC §8, issue 17).
+"""Export the controller as dependency-free C99 code for a robot (docs/c_export.md).
 
 :func:`generate_c` prints ``eeso_controller.h``/``.c`` from the same kernels the Python
 engines run; :class:`CController` compiles and loads them behind the interface of

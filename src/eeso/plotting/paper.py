@@ -6,7 +6,7 @@ no pyplot state), so callers save, show or embed it as they like. One colour per
 black and dashed.
 
 Which reference is plotted: the controller steers the *heading point*
-``p = (x + l cos phi, y + l sin phi)`` onto ``r`` (SPEC §1), so the x/y tracking figures
+``p = (x + l cos phi, y + l sin phi)`` onto ``r`` (docs/reference/contracts.md), so the x/y tracking figures
 compare ``p`` with ``r``. The body ``(x, y)`` runs on a circle of radius
 ``sqrt(radius^2 - l^2)`` and its heading settles at ``phi_r - asin(l / radius)``: that
 geometric value is drawn beside ``phi_r`` (:func:`heading_offset`).

@@ -42,7 +42,7 @@ KEY_UNITS: dict[str, str] = {
     "reference.radius": "m",
     "reference.omega": "rad/s",
 }
-#: units of the SPEC §6 metrics
+#: units of the metrics (docs/reference/contracts.md)
 METRIC_UNITS: dict[str, str] = {
     "rms_error": "m",
     "max_error": "m",

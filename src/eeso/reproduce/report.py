@@ -173,7 +173,7 @@ def report_markdown(
         )
     add("## Scenario and physical parameters\n")
     add(
-        f"Paper scenario (SPEC §5): reference r = ({_fmt(getattr(ref, 'radius', None))} cos t, "
+        f"Paper scenario (paper §4): reference r = ({_fmt(getattr(ref, 'radius', None))} cos t, "
         f"{_fmt(getattr(ref, 'radius', None))} sin t); disturbances d_v = 1.5 sin t, d_w = -1.5 sin t; "
         f"observer bandwidth w_o = {obs_bw:g} (the paper's eps = diag(-90, -2700, -27000)); "
         f"controller gains k_p = {sc.controller.kp:g}, k_d = {sc.controller.kd:g}; "
@@ -202,7 +202,7 @@ def report_markdown(
         )
         + "\n"
     )
-    add("The paper gives none of these values (SPEC §1).\n")
+    add("The paper gives none of these values (its §2.1).\n")
     add("## Results at a glance (start (3, 1, 0))\n")
     add(comparison_table(rep) + "\n")
     add(

@@ -1,4 +1,4 @@
-"""Scenario files (TOML, SPEC §6-§8): schema, defaults (the paper scenario) and validation.
+"""Scenario files (TOML, docs/reference/contracts.md): schema, defaults (the paper scenario) and validation.
 
 - :mod:`eeso.scenario.types`: value types, the documented limits and :class:`ScenarioError`;
 - :mod:`eeso.scenario.schema`: one model per section, :class:`Scenario`

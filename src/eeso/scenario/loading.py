@@ -381,7 +381,7 @@ def load_scenario(
     Parameters
     ----------
     path : str or pathlib.Path or None
-        TOML scenario file, or None for the defaults (paper scenario, SPEC §5).
+        TOML scenario file, or None for the defaults (the paper scenario, its §4).
     overrides : mapping of str to value, optional
         Dotted keys to values, applied on top of the file (``{"robot.l": 0.8}``).
 

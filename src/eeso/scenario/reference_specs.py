@@ -1,5 +1,5 @@
 """Reference sections of the scenario schema: ``[reference]`` with ``type`` circle, lemniscate,
-line, waypoints or csv (SPEC §6-§7)."""
+line, waypoints or csv (docs/reference/contracts.md)."""
 
 from __future__ import annotations
 

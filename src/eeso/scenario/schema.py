@@ -1,4 +1,4 @@
-"""The scenario schema (SPEC §6-§8): one pydantic model per section, defaults = the paper.
+"""The scenario schema (docs/reference/contracts.md): one pydantic model per section, defaults = the paper.
 
 Every key has a type and a finite documented range (:mod:`eeso.scenario.types`); the
 models refuse anything else, and :mod:`eeso.scenario.loading` turns the refusals into
@@ -46,7 +46,7 @@ class Robot(_Section):
 
     The heading-point loop does not depend on ``m, j, r, R`` (they scale the torques);
     ``l = 1.0`` is chosen because the paper's gains converge from all five initial
-    conditions of Fig. 5 with it (they diverge for ``l = 0.2``, SPEC §1).
+    conditions of Fig. 5 with it (they diverge for ``l = 0.2``).
     """
 
     m: Positive = 10.0
@@ -254,7 +254,7 @@ class Actuator(_Section):
 class PlantSection(_Section):
     """``[plant]``: which plant runs the scenario, and the MuJoCo robot's extra properties.
 
-    ``type = "ideal"`` is the paper's model (SPEC §1); ``"mujoco"`` a differential-drive
+    ``type = "ideal"`` is the paper's model (its §2.1); ``"mujoco"`` a differential-drive
     robot in MuJoCo built from ``[robot]`` (:mod:`eeso.plants.mujoco`).
     """
 
@@ -284,7 +284,7 @@ class Simulation(_Section):
     """``[simulation]``: horizon, step, RK4 sub-steps, metrics window, divergence and convergence.
 
     ``convergence_tolerance`` [m] (default :data:`eeso.metrics.CONVERGENCE_TOLERANCE`, 0.5) decides the ``converged`` metric: not
-    diverged and steady max error at most this (SPEC §8). A run may take at most
+    diverged and steady max error at most this. A run may take at most
     ``MAX_STEPS`` integration steps (``duration / dt * substeps``).
     """
 
@@ -331,7 +331,7 @@ class Simulation(_Section):
 
 
 class Scenario(_Section):
-    """A whole scenario; every section optional, defaults = the paper scenario (SPEC §5).
+    """A whole scenario; every section optional, defaults = the paper scenario (paper §4).
 
     Examples
     --------

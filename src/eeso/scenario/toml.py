@@ -14,7 +14,7 @@ from typing import Any
 
 from eeso.scenario.schema import Scenario
 
-#: the observer bandwidth a scenario without ``[observer]`` gains uses (SPEC §2, the paper's)
+#: the observer bandwidth a scenario without ``[observer]`` gains uses (the paper's, w_o = 30)
 DEFAULT_BANDWIDTH = 30.0
 
 
