@@ -1,0 +1,243 @@
+"""N robots of one scenario stepped together: the state behind both environments.
+
+A :class:`Fleet` holds the work array of the sampled loop (:func:`eeso.sim.layout.work_array`,
+one column per robot), each robot's sensor-delay line and the input table its next samples
+are read from, and calls the compiled step (:func:`eeso.gym.kernel.step_robots`) once per
+controller sample for the whole fleet. :class:`eeso.gym.TrackingEnv` is a fleet of one,
+:class:`eeso.gym.TrackingVectorEnv` a fleet of ``num_envs``: both run the same code.
+
+Inputs. Without random inputs (no sensor noise, no OU disturbance) every episode sees the
+same inputs; they are computed once for the whole horizon and shared. Otherwise each robot
+draws its own inputs from an :class:`eeso.sim.inputs.InputStream` seeded for its episode,
+a segment of :data:`SEGMENT` samples at a time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from eeso._types import FloatArray
+from eeso.disturbances import Sum
+from eeso.metrics import metrics_row
+from eeso.scenario import Scenario, with_overrides
+from eeso.sim import layout as L
+from eeso.sim import streaming as ST
+from eeso.sim.inputs import InputStream
+from eeso.sim.plan import Plan, build_plan
+
+from eeso.gym import kernel as K
+
+#: action bound [N m] when the scenario sets no ``actuator.torque_limit``
+DEFAULT_TORQUE_BOUND = 100.0
+SEGMENT = 512  # samples of per-robot inputs generated at a time
+TABLE_BUDGET = 4_000_000  # floats of a shared whole-horizon input table
+EESO_OUTPUT_WEIGHT = 1.0  # the observed EESO's output y = p - 1.0 r
+SEED_HIGH = 2**31  # episode seeds are drawn from [0, SEED_HIGH)
+
+Seeds = tuple[int, tuple[int, ...], tuple[int, ...]]
+"""An episode's seeds: ``sensor.seed`` and the seed of each OU term of ``d_v`` and ``d_w``."""
+
+
+def torque_bound(plan: Plan) -> float:
+    """The action bound: the scenario's torque limit, else :data:`DEFAULT_TORQUE_BOUND`."""
+    limit = float(np.max(plan.torque_limit))
+    return limit if math.isfinite(limit) else DEFAULT_TORQUE_BOUND
+
+
+def table_rows(chunk: Any) -> FloatArray:
+    """The input table rows (columns of :mod:`eeso.gym.kernel`) of a one-robot chunk."""
+    ref = chunk.ref[:, :, 0]
+    return np.concatenate(
+        [
+            ref,
+            np.arctan2(ref[:, 3], ref[:, 2])[:, None],
+            np.broadcast_to(chunk.slip[:, :, 0], (ref.shape[0], 2)),
+            np.broadcast_to(chunk.noise[:, :, 0], (ref.shape[0], 3)),
+            chunk.dv[:, :, 0],
+            chunk.dw[:, :, 0],
+        ],
+        axis=1,
+    )
+
+
+class Fleet:
+    """``n`` robots running ``scenario`` (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario on the ideal plant.
+    n : int
+        Number of robots.
+    observe_eeso : bool
+        Run the scenario's linear observer (as the EESO: ``y = p - r``) on the applied
+        torques and add its state to the observation.
+    torque_penalty, divergence_penalty : float
+        Reward weights (see :mod:`eeso.gym.env`).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        n: int,
+        *,
+        observe_eeso: bool = False,
+        torque_penalty: float = 0.0,
+        divergence_penalty: float = 0.0,
+    ) -> None:
+        if scenario.plant.type != "ideal":
+            raise ValueError(
+                f"plant.type must be 'ideal' for the environment; got {scenario.plant.type!r}"
+            )
+        for name, value in (
+            ("torque_penalty", torque_penalty),
+            ("divergence_penalty", divergence_penalty),
+        ):
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0; got {value!r}")
+        self.scenario = scenario
+        self.plan = plan = build_plan([scenario])
+        self.n = n
+        self.observe = bool(observe_eeso)
+        self.torque_penalty = float(torque_penalty)
+        self.divergence_penalty = float(divergence_penalty)
+        self.bound = torque_bound(plan)
+        self.n_obs = K.N_OBS_BASE + (6 if self.observe else 0)
+        self.W0 = L.work_array(plan)
+        self.W = np.repeat(self.W0, n, axis=1)
+        self.ring = np.zeros((n, plan.delay + 1, 3))
+        d = plan.disturbance
+        self.n_ou = (len(d.ou_v.terms), len(d.ou_w.terms))
+        self.random = bool(plan.noisy or sum(self.n_ou))
+        cols = K.n_columns(plan.plant_steps)
+        total = plan.n_steps + 1
+        self.shared = not self.random and total * cols <= TABLE_BUDGET
+        if self.shared:
+            self.table = np.concatenate([table_rows(c) for c in InputStream(plan).chunks()])
+        else:
+            self.table = np.zeros((n * SEGMENT, cols))
+            self._streams: list[InputStream | None] = [None] * n
+        self.seg_end = np.zeros(n, dtype=np.int64)
+        self.rows = np.zeros(n, dtype=np.int64)
+        self.ks = np.zeros(n, dtype=np.int64)
+        self.mode = np.full(n, K.IDLE, dtype=np.int8)
+        self.seeds: list[Seeds | None] = [None] * n
+        self.obs = np.zeros((n, self.n_obs))
+        self.pose = np.zeros((n, 3))
+        self.ref = np.zeros((n, 6))
+        self.reward = np.zeros(n)
+        self.terminated = np.zeros(n, dtype=np.bool_)
+        self.truncated = np.zeros(n, dtype=np.bool_)
+        self._step = K.step_robots(n)
+        self._ended = np.zeros(n, dtype=np.bool_)
+
+    # -- episodes ---------------------------------------------------------------------
+
+    def draw_seeds(self, rng: np.random.Generator) -> Seeds:
+        """An episode's seeds drawn from ``rng``."""
+        nv, nw = self.n_ou
+        s = [int(x) for x in rng.integers(0, SEED_HIGH, size=1 + nv + nw)]
+        return s[0], tuple(s[1 : 1 + nv]), tuple(s[1 + nv :])
+
+    def _seeded_plan(self, seeds: Seeds | None) -> Plan:
+        if seeds is None:
+            return self.plan
+        sensor, sv, sw = seeds
+        d = self.plan.disturbance
+
+        def reseed(terms: Sum, values: Sequence[int]) -> Sum:
+            return Sum(
+                tuple(dataclasses.replace(t, seed=s) for t, s in zip(terms.terms, values, strict=True))  # type: ignore[type-var]
+            )
+
+        d = dataclasses.replace(d, ou_v=reseed(d.ou_v, sv), ou_w=reseed(d.ou_w, sw))
+        return dataclasses.replace(self.plan, sensor_seed=float(sensor), disturbance=d)
+
+    def start(self, robots: Sequence[int], seeds: Sequence[Seeds | None]) -> None:
+        """Mark ``robots`` to start a new episode (with these seeds; None: the scenario's)
+        at the next :meth:`advance`."""
+        for i, s in zip(robots, seeds, strict=True):
+            self.seeds[i] = s
+            self.mode[i] = K.RESET
+            if self.shared:
+                self.rows[i] = 0
+                continue
+            self._streams[i] = InputStream(self._seeded_plan(s))
+            self._fill(i, 0)
+            self.rows[i] = i * SEGMENT
+
+    def _fill(self, i: int, k0: int, keep: int = 0) -> None:
+        """Robot ``i``'s segment of the table: its stream's next samples from ``k0`` on, after
+        the ``keep`` rows already there (a stream yields each sample once, in order)."""
+        stream = self._streams[i]
+        assert stream is not None
+        start = i * SEGMENT + keep
+        size = min(SEGMENT - keep, self.plan.n_steps + 1 - k0)
+        self.table[start : start + size] = table_rows(stream.chunk(k0, size))
+        self.seg_end[i] = start + size
+
+    def advance(self, actions: FloatArray) -> None:
+        """One controller sample of every robot: those marked by :meth:`start` start their
+        episode (their action is unused), the others apply ``actions`` (``(n, 2)``)."""
+        if not self.shared:
+            need = (self.mode == K.STEP) & (self.ks < self.plan.n_steps)
+            need &= self.rows + 1 >= self.seg_end
+            for i in np.flatnonzero(need):  # the segment restarts at the loaded sample
+                self.table[i * SEGMENT] = self.table[self.rows[i]]
+                self._fill(int(i), int(self.ks[i]) + 1, keep=1)
+                self.rows[i] = i * SEGMENT
+        plan = self.plan
+        self._step(
+            self.W, self.W0, self.ring, self.table, self.rows, self.ks, self.mode,
+            np.ascontiguousarray(actions, dtype=np.float64), self.obs, self.pose, self.ref,
+            self.reward, self.terminated, self.truncated, self.bound, plan.n_steps, plan.ts,
+            plan.h, plan.plant_steps, plan.delay, plan.divergence_threshold**2,
+            plan.steady_state_from, self.observe, plan.z1_from_measurement,
+            EESO_OUTPUT_WEIGHT, self.torque_penalty, self.divergence_penalty,
+        )  # fmt: skip
+        ended = self.terminated | self.truncated
+        self.mode[:] = np.where(ended, K.IDLE, K.STEP)
+
+    # -- what a robot shows -------------------------------------------------------------
+
+    def t(self) -> FloatArray:
+        """Each robot's time of its loaded sample [s]."""
+        return self.ks * self.plan.ts
+
+    def metrics(self, i: int) -> dict[str, Any]:
+        """Robot ``i``'s metrics so far, as ``eeso run --json`` prints them."""
+        arrays = ST.finalize(
+            self.W[: ST.N_ACC, i : i + 1],
+            self.W[L.W_DIV, i : i + 1].astype(np.int64),
+            self.plan.ts,
+            self.plan.convergence_tolerance,
+        )
+        return metrics_row(arrays, 0)
+
+    def true_pose(self, i: int) -> tuple[float, float, float]:
+        """Robot ``i``'s true pose ``(x, y, phi)`` (NaN once diverged)."""
+        x, y, phi = (float(v) for v in self.W[L.W_S : L.W_S + 3, i])
+        return x, y, phi
+
+    def episode_scenario(self, i: int) -> Scenario:
+        """The scenario robot ``i``'s episode runs: its seeds written in (``eeso run`` on it
+        sees the same noise and disturbances)."""
+        seeds = self.seeds[i]
+        if seeds is None:
+            return self.scenario
+        sensor, sv, sw = seeds
+        over: dict[str, Any] = {"sensor.seed": sensor}
+        for channel, values in (("v", sv), ("w", sw)):
+            terms = getattr(self.scenario.disturbance, channel)
+            slots = [j for j, term in enumerate(terms) if term.type == "ou"]
+            for j, s in zip(slots, values, strict=True):
+                over[f"disturbance.{channel}.{j}.seed"] = s
+        return with_overrides(self.scenario, over)
+
+
+__all__ = ["DEFAULT_TORQUE_BOUND", "Fleet", "Seeds", "torque_bound"]
