@@ -95,9 +95,9 @@ def test_no_heap_io_or_mutable_globals() -> None:
             ln for ln in code.source.splitlines() if ln.startswith(("static", "eeso_real", "int "))
         ]
         for ln in file_scope:
-            assert ln.startswith(("static const", "static int", "static eeso_real", "int eeso_")), (
-                ln
-            )
+            assert ln.startswith(
+                ("static const", "static int", "static eeso_real", "static void", "int eeso_")
+            ), ln
     assert "#define EESO_SAMPLE_PERIOD 0.005" in generate_c(scenario("5ms-torque-limit")).header
 
 
@@ -196,9 +196,10 @@ def test_error_codes_leave_state_unchanged() -> None:
         (CODES["EESO_ERR_INPUT"], ts, [3.0, math.nan, 0.0], ref),
         (CODES["EESO_ERR_INPUT"], ts, pose, [5.0, 0.0, math.inf, 5.0, -5.0, 0.0]),
         (CODES["EESO_ERR_INPUT"], math.nan, pose, ref),
-        (CODES["EESO_ERR_TIMING"], 2 * ts, pose, ref),  # a missed sample
-        (CODES["EESO_ERR_TIMING"], 0.0, pose, ref),  # the same sample again
+        (CODES["EESO_ERR_TIME_ORDER"], 0.0, pose, ref),  # the same sample again
+        (CODES["EESO_ERR_TIME_ORDER"], -ts, pose, ref),  # before it
         (CODES["EESO_ERR_TIMING"], ts * 1.2, pose, ref),  # beyond the 10 % tolerance
+        (CODES["EESO_ERR_TIMING"], ts * 1002, pose, ref),  # more than 1000 samples late
         (CODES["EESO_ERR_NUMERIC"], ts, [1e307, 1.0, 0.0], ref),  # k_p e overflows
     ]
     for code, t, p, r in bad:
@@ -211,7 +212,9 @@ def test_error_codes_leave_state_unchanged() -> None:
     assert c.step(ts * 2.05, [1e307, 1.0, 0.0], ref) == (pytest.approx(math.nan, nan_ok=True),) * 2
     assert c.last_code == CODES["EESO_ERR_NUMERIC"]
     with pytest.raises(ValueError, match="EESO_ERR_TIMING"):
-        c.step(ts * 9, pose, ref)
+        c.step(ts * 9.5, pose, ref)
+    with pytest.raises(ValueError, match="EESO_ERR_TIME_ORDER"):
+        c.step(ts * 1.0, pose, ref)
 
 
 # -- CLI -------------------------------------------------------------------------------

@@ -5,12 +5,16 @@ from __future__ import annotations
 import shlex
 import sys
 import tempfile
-from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
-from eeso.cli.common import fail, scenario_from_cli, scenario_options, write_atomic
+from eeso.cli.common import fail, force_option, scenario_from_cli, scenario_options
+
+if TYPE_CHECKING:
+    from eeso.export import CCode
+    from eeso.scenario import Scenario
 
 EXIT_VERIFY_FAILED = 4
 EMBEDDABLE = ("eeso", "eso", "eso-ff")
@@ -48,6 +52,7 @@ def export_group() -> None:
     help="Compile with the system C compiler ($CC, default cc), run it in lockstep with "
     "eeso.Controller over the scenario and report the largest torque difference.",
 )
+@force_option
 def export_c(
     scenario: str | None,
     sets: tuple[str, ...],
@@ -55,61 +60,89 @@ def export_c(
     precision: str,
     out: str,
     verify: bool,
+    force: bool,
 ) -> None:
     """Write OUT/eeso_controller.h and OUT/eeso_controller.c for SCENARIO (C99).
 
     The code (eeso.export.generate_c) is printed by sympy from the kernels the
     simulator runs, with the scenario's gains, observer discretisation, sample period,
     nominal model ([controller.model]) and actuator limits as constants. It uses no
-    heap, no I/O, no mutable globals and from libm only sin, cos, sqrt and fabs.
+    heap, no I/O, no mutable globals and from libm only sin, cos, sqrt and fabs. Every
+    constant must fit the chosen precision (a key whose value does not is refused).
+
+    Both files are written together (staged, then moved in). A file in OUT that this
+    command did not write (its first line is not the eeso marker) is not replaced
+    unless --force is given.
 
     --verify compiles it (eeso.export.CController), drives it and eeso.Controller with
     the measurements of a simulated run of the scenario and reports the largest torque
     difference; double precision must agree to 1e-9 of the largest torque. Nothing is
     written unless the check passes.
 
-    Exit status: 0 written, 2 bad input or no compiler for --verify, 4 the lockstep
-    check failed (nothing written in either case).
+    Exit status: 0 written, 2 bad input, a file in OUT not written by eeso (without
+    --force), or no working compiler for --verify, 4 the lockstep check failed (nothing
+    written in either case).
     """
-    from eeso.export import CompilerError, find_compiler, generate_c, lockstep
+    from eeso.export import generate_c
+    from eeso.export.install import check_folder, install
 
     sc = scenario_from_cli(scenario, sets, **{"controller.type": controller})
     folder = Path(out)
     if folder.exists() and not folder.is_dir():
-        fail(f"--out: {out} exists and is not a directory")
+        fail(f"--out: {out} exists and is not a directory (it is a file)")
     words = ["eeso", "export", "c", *([scenario] if scenario else [])]
     words += [w for s in sets for w in ("--set", s)]
     words += [*(["--controller", controller] if controller else []), "--precision", precision]
     try:
         code = generate_c(sc, precision=precision, command=shlex.join([*words, "--out", out]))
+        check_folder(folder, code.files, force=force)
     except ValueError as err:
-        fail(str(err))
+        fail(_as_option(str(err)))
     if verify:
-        try:
-            find_compiler()
-            with tempfile.TemporaryDirectory(prefix="eeso-export-") as tmp:
-                from eeso.export import CController
-
-                report = lockstep(
-                    sc, c_controller=CController(code, sc.reference.build(), folder=tmp)
-                )
-        except CompilerError as err:
-            fail(f"--verify: {err}")
-        for line in report.lines():
-            click.echo(line)
-        if not report.passed:
-            click.echo("error: lockstep check failed; nothing written", err=True)
-            sys.exit(EXIT_VERIFY_FAILED)
-    for name, text in code.files.items():
-        write_atomic(folder / name, _writer(text))
-        click.echo(f"wrote {folder / name}")
+        _verify(sc, code)
+    try:
+        paths = install(code, folder, force=force)
+    except ValueError as err:
+        fail(_as_option(str(err)))
+    except OSError as err:
+        fail(f"--out: cannot write into {out}: {err.strerror or err}")
+    for path in paths:
+        click.echo(f"wrote {path}")
 
 
-def _writer(text: str) -> Callable[[Path], None]:
-    def write(path: Path) -> None:
-        path.write_text(text)
+def _verify(sc: Scenario, code: CCode) -> None:
+    """--verify: compile, run in lockstep; one line and exit 2 (compiler) or 4 (check)."""
+    from eeso.export import CController, CompilerError, find_compiler, lockstep
 
-    return write
+    try:
+        find_compiler()
+        with tempfile.TemporaryDirectory(prefix="eeso-export-") as tmp:
+            report = lockstep(sc, c_controller=CController(code, sc.reference.build(), folder=tmp))
+    except CompilerError as err:
+        fail(f"--verify: {err}; nothing written")
+    except (ValueError, OSError) as err:  # a library that loads but does not behave
+        msg = " ".join(str(err).split())
+        click.echo(
+            f"error: --verify: the compiled controller failed: {msg}; nothing written", err=True
+        )
+        sys.exit(EXIT_VERIFY_FAILED)
+    for line in report.lines():
+        click.echo(line)
+    if not report.passed:
+        click.echo("error: lockstep check failed; nothing written", err=True)
+        sys.exit(EXIT_VERIFY_FAILED)
+
+
+def _as_option(message: str) -> str:
+    """The library's argument names in the command line's terms."""
+    for lib, cli in (
+        ("folder: ", "--out: "),
+        ("force=True", "--force"),
+        ("precision 'double'", "--precision double"),
+        ("precision 'single'", "--precision single"),
+    ):
+        message = message.replace(lib, cli)
+    return message
 
 
 __all__ = ["export_group"]

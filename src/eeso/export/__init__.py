@@ -1,7 +1,8 @@
 """Export the controller as dependency-free C99 code for a robot (docs/c_export.md).
 
 :func:`generate_c` prints ``eeso_controller.h``/``.c`` from the same kernels the Python
-engines run; :class:`CController` compiles and loads them behind the interface of
+engines run; :func:`install` puts both into a folder together, never over a user's file;
+:class:`CController` compiles and loads them behind the interface of
 :class:`eeso.Controller`; :func:`lockstep` checks the two against each other.
 
 Examples
@@ -26,13 +27,15 @@ from eeso.export.build import (
     find_compiler,
     undefined_symbols,
 )
-from eeso.export.codegen import PRECISIONS, CCode, generate_c
-from eeso.export.templates import ERROR_CODES
+from eeso.export.codegen import PRECISIONS, CCode, check_range, generate_c
+from eeso.export.install import install, is_generated
+from eeso.export.templates import ERROR_CODES, MARKER, c_text
 from eeso.export.verify import DOUBLE_TOLERANCE, LockstepReport, lockstep
 
 __all__ = [
     "DOUBLE_TOLERANCE",
     "ERROR_CODES",
+    "MARKER",
     "PRECISIONS",
     "STRICT_FLAGS",
     "CCode",
@@ -40,9 +43,13 @@ __all__ = [
     "CompilerError",
     "LockstepReport",
     "StepError",
+    "c_text",
+    "check_range",
     "compile_code",
     "find_compiler",
     "generate_c",
+    "install",
+    "is_generated",
     "lockstep",
     "undefined_symbols",
 ]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import numbers
 import os
 import shlex
 import shutil
@@ -32,10 +33,20 @@ STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 _READY = 0x45E5
 _MEANING = {value: f"{name}: {meaning}" for name, value, meaning in ERROR_CODES}
 ERR_NUMERIC = next(v for n, v, _ in ERROR_CODES if n == "EESO_ERR_NUMERIC")
+_CTYPES: dict[str, Any] = {
+    "eeso_time": ctypes.c_double,
+    "long long": ctypes.c_longlong,
+    "int": ctypes.c_int,
+}
 
 
 class CompilerError(RuntimeError):
-    """No usable C compiler, or the generated code did not compile."""
+    """No usable C compiler, the generated code did not compile, or what the compiler made
+    cannot be loaded. ``str(err)`` is one line; ``details`` holds the compiler's output."""
+
+    def __init__(self, message: str, details: str = "") -> None:
+        super().__init__(" ".join(message.split()))
+        self.details = details
 
 
 class StepError(ValueError):
@@ -84,10 +95,23 @@ def compile_code(code: CCode, folder: str | Path, *, shared: bool = True) -> Pat
     # -ffp-contract=off: no fused multiply-add, so the C rounds like the Python reference
     flags = [*STRICT_FLAGS, "-O2", "-ffp-contract=off"]
     link = ["-fPIC", "-shared", str(src), "-lm"] if shared else ["-c", str(src)]
-    cmd = [*find_compiler(), *flags, *link, "-o", str(out)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    cc = find_compiler()
+    cmd = [*cc, *flags, *link, "-o", str(out)]
+    out.unlink(missing_ok=True)
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    except OSError as err:
+        raise CompilerError(f"{cc[0]} could not be run: {err.strerror or err}") from None
+    details = (proc.stderr or proc.stdout or "").strip()
     if proc.returncode != 0:
-        raise CompilerError(f"{shlex.join(cmd)} failed:\n{proc.stderr.strip()}")
+        first = next((ln for ln in details.splitlines() if "error" in ln), "")
+        first = first or (details.splitlines() or [""])[0]
+        raise CompilerError(
+            f"{cc[0]} exited with status {proc.returncode}" + (f": {first}" if first else ""),
+            details,
+        )
+    if not out.is_file():
+        raise CompilerError(f"{cc[0]} exited with status 0 but made no {out.name}", details)
     return out
 
 
@@ -135,18 +159,25 @@ class CController:
 
         class _State(ctypes.Structure):
             _fields_ = [
-                (name, (real if ctype == "eeso_real" else ctypes.c_int) * n if n else
-                 (real if ctype == "eeso_real" else ctypes.c_int))
+                (name, (real if ctype == "eeso_real" else _CTYPES[ctype]) * n if n else
+                 (real if ctype == "eeso_real" else _CTYPES[ctype]))
                 for name, n, ctype, _ in STRUCT_FIELDS
             ]  # fmt: skip
 
-        self._lib = ctypes.CDLL(str(self.library))
+        try:
+            self._lib = ctypes.CDLL(str(self.library))
+            init, step = self._lib.eeso_controller_init, self._lib.eeso_controller_step
+        except (OSError, AttributeError) as err:
+            raise CompilerError(
+                f"the compiler's {self.library.name} cannot be loaded as the controller: {err}"
+            ) from None
         self._state = _State()
         p = ctypes.POINTER(real)
-        self._lib.eeso_controller_init.argtypes = [ctypes.POINTER(_State), real, p, p]
-        self._lib.eeso_controller_init.restype = None
-        self._lib.eeso_controller_step.argtypes = [ctypes.POINTER(_State), real, p, p, p]
-        self._lib.eeso_controller_step.restype = ctypes.c_int
+        time = ctypes.c_double
+        init.argtypes = [ctypes.POINTER(_State), time, p, p]
+        init.restype = ctypes.c_int
+        step.argtypes = [ctypes.POINTER(_State), time, p, p, p]
+        step.restype = ctypes.c_int
         self._pose = (real * 3)()
         self._ref = (real * 6)()
         self._tau = (real * 2)()
@@ -173,6 +204,11 @@ class CController:
     def z(self) -> FloatArray:
         """Observer state ``(z1x, z1y, z2x, z2y, z3x, z3y)`` for the next step (a copy)."""
         return np.array(self._state.z[:], dtype=float)
+
+    @property
+    def missed(self) -> int:
+        """Samples caught up by late steps since the last :meth:`reset` (the overrun policy)."""
+        return int(self._state.missed)
 
     @property
     def tau(self) -> tuple[float, float]:
@@ -212,9 +248,11 @@ class CController:
 
         Raises ``ValueError`` when the C code refused the input (not finite).
         """
+        t0 = _time(t0, "t0")
         self._load(t0, measurement, reference)
-        self._lib.eeso_controller_init(ctypes.byref(self._state), float(t0), self._pose, self._ref)
-        if self._state.ready != _READY:
+        rc = self._lib.eeso_controller_init(ctypes.byref(self._state), t0, self._pose, self._ref)
+        self.last_code = int(rc)
+        if rc != 0 or self._state.ready != _READY:
             raise ValueError(
                 f"eeso_controller_init refused t0={t0!r}, measurement={measurement!r}, "
                 f"reference={reference!r}: every value must be finite"
@@ -227,12 +265,14 @@ class CController:
 
         Raises :class:`StepError` (a ``ValueError``) for a negative code, except
         ``EESO_ERR_NUMERIC`` (the law overflowed), which returns ``(nan, nan)`` so that
-        a closed loop reports divergence instead of crashing; ``last_code`` keeps the code.
+        a closed loop reports divergence instead of crashing; ``last_code`` keeps the code
+        (``EESO_LATE``, 1, for a step that came whole samples late: the torques are valid).
         """
+        t = _time(t, "t")
         self._load(t, measurement, reference)
         rc = int(
             self._lib.eeso_controller_step(
-                ctypes.byref(self._state), float(t), self._pose, self._ref, self._tau
+                ctypes.byref(self._state), t, self._pose, self._ref, self._tau
             )
         )
         self.last_code = rc
@@ -257,6 +297,13 @@ class CController:
 
     def __repr__(self) -> str:
         return f"CController({self.name!r}, precision={self.code.precision!r}, sample_period={self.sample_period})"
+
+
+def _time(t: object, what: str) -> float:
+    """``t`` as a float, if it is a real number (not a string, not a bool)."""
+    if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real):
+        raise ValueError(f"{what} must be a real number [s]; got {type(t).__name__} {t!r}")
+    return float(t)
 
 
 __all__ = [

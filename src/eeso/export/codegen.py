@@ -6,6 +6,11 @@ symbols (:mod:`eeso.export.symbolic`) block by block (law, actuator limits, obse
 input), eliminates common subexpressions and prints each block with sympy's C99 printer.
 Scenario numbers become ``static const`` values; an infinite limit is ``oo``, which sympy
 folds away, so an unlimited controller has no limit code at all.
+
+Every number printed is checked against the range of the chosen precision
+(:func:`check_range`, naming the scenario key it comes from, then :func:`check_literals`
+over the finished text, whatever printed it), and every piece of text goes through
+:func:`eeso.export.templates.c_text`.
 """
 
 from __future__ import annotations
@@ -37,6 +42,12 @@ TIME_TOLERANCE_FRACTION = 0.1
 #: The ``TINY`` of :func:`eeso.sim.kernels.actuate` per precision (1e-300 underflows a float).
 TINY = {"double": K.TINY, "single": 1e-30}
 LIBM = {"double": ("sin", "cos", "sqrt", "fabs"), "single": ("sinf", "cosf", "sqrtf", "fabsf")}
+#: ``(smallest normal, largest)`` magnitude a constant may have per precision (a smaller
+#: nonzero one would be a subnormal or zero in the C type, a larger one infinite).
+RANGES = {
+    "double": (2.2250738585072014e-308, 1.7976931348623157e308),
+    "single": (1.1754943508222875e-38, 3.4028234663852886e38),
+}
 
 
 class _Printer(C99CodePrinter):
@@ -83,9 +94,50 @@ def _printer(precision: str) -> _Printer:
     return _Printer(settings)
 
 
-def _literal(value: float, precision: str) -> str:
-    text = repr(float(value))
+def check_range(value: float, precision: str, key: str) -> float:
+    """``value`` if the C type of ``precision`` holds it (zero, or a normal finite number),
+    else ``ValueError`` naming ``key`` (the scenario key the value comes from).
+
+    Examples
+    --------
+    >>> check_range(1e-300, "double", "controller.model.m")
+    1e-300
+    >>> check_range(1e-300, "single", "controller.model.m")
+    Traceback (most recent call last):
+    ...
+    ValueError: controller.model.m = 1e-300 is outside the range of precision 'single' (float: zero or 1.2e-38 to 3.4e+38 in magnitude); use precision 'double' or a value in that range
+    """
+    lo, hi = RANGES[precision]
+    v = float(value)
+    if v == 0.0 or (math.isfinite(v) and lo <= abs(v) <= hi):
+        return v
+    ctype = "float" if precision == "single" else "double"
+    other = "; use precision 'double' or a value in that range" if precision == "single" else ""
+    raise ValueError(
+        f"{key} = {v!r} is outside the range of precision {precision!r} ({ctype}: zero or "
+        f"{lo:.2g} to {hi:.2g} in magnitude){other or '; use a value in that range'}"
+    )
+
+
+def _literal(value: float, precision: str, key: str) -> str:
+    text = repr(check_range(value, precision, key))
     return text + ("F" if precision == "single" else "")
+
+
+_FLOAT_LITERAL = re.compile(
+    r"(?<![A-Za-z0-9_.])((?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)([fF]?)(?![A-Za-z0-9_.])"
+)
+_COMMENT = re.compile(r"/\*.*?\*/|\"(?:[^\"\\\n]|\\.)*\"", re.S)
+
+
+def check_literals(text: str, precision: str) -> None:
+    """``ValueError`` if a number in the C ``text`` (outside comments and strings) is outside
+    the range of ``precision``: the last check, whatever printed the code."""
+    for m in _FLOAT_LITERAL.finditer(_COMMENT.sub(" ", text)):
+        number = m.group(1)
+        if not any(c in number for c in ".eE"):
+            continue  # an integer: array sizes, indices, codes
+        check_range(float(number), precision, f"the generated constant {number}")
 
 
 @dataclass(frozen=True)
@@ -135,16 +187,18 @@ class _Symbols:
     """Real symbols for inputs and named constants; records the constants' values."""
 
     def __init__(self) -> None:
-        self.values: dict[str, tuple[float, str]] = {}
+        self.values: dict[str, tuple[float, str, str]] = {}
 
     def var(self, name: str) -> Sym:
         return Sym(sp.Symbol(name, real=True))
 
-    def const(self, name: str, value: float, comment: str) -> Sym | float:
-        """A named positive constant, or ``inf`` itself (sympy folds it away)."""
+    def const(self, name: str, value: float, comment: str, key: str) -> Sym | float:
+        """A named positive constant, or ``inf`` itself (sympy folds it away).
+
+        ``key`` names the scenario key(s) the value comes from (for a range error)."""
         if math.isinf(value):
             return math.inf
-        self.values[name] = (float(value), comment)
+        self.values[name] = (float(value), comment, key)
         return Sym(sp.Symbol(name, positive=True))
 
 
@@ -168,7 +222,7 @@ def _inputs(indent: str) -> list[str]:
     sources = {
         **{n: f"pose[{i}]" for i, n in enumerate(("mx", "my", "mphi"))},
         **{n: f"ref[{i}]" for i, n in enumerate(("rx", "ry", "rdx", "rdy", "rddx", "rddy"))},
-        **{n: f"c->z[{i}]" for i, n in enumerate(("z1x", "z1y", "z2x", "z2y", "z3x", "z3y"))},
+        **{n: f"z[{i}]" for i, n in enumerate(("z1x", "z1y", "z2x", "z2y", "z3x", "z3y"))},
         "tau_prev_r": "c->tau_prev[0]",
         "tau_prev_l": "c->tau_prev[1]",
     }
@@ -216,12 +270,19 @@ def generate_c(
     precision : str
         ``"double"`` (default) or ``"single"`` (``float`` arithmetic and interface).
     command : str
-        The command line quoted in the header (how to regenerate).
+        The command line quoted in the header (how to regenerate); escaped, like every
+        piece of text in the files, by :func:`eeso.export.templates.c_text`.
 
     Returns
     -------
     CCode
         The header and source text.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``precision``, or a value outside its range (naming the key, e.g.
+        ``controller.model.m = 1e-300`` with ``precision="single"``).
 
     Examples
     --------
@@ -238,21 +299,27 @@ def generate_c(
     pr = _printer(precision)
     S = _Symbols()
     w_out, w_vel, w_ff = (sp.Integer(int(w)) if w in (0.0, 1.0) else w for w in ctrl.law.weights)
-    kp = S.const("KP", ctrl.kp, "proportional gain k_p (SPEC 3, eq. 32)")
-    kd = S.const("KD", ctrl.kd, "derivative gain k_d (SPEC 3, eq. 32)")
+    kp = S.const("KP", ctrl.kp, "proportional gain k_p (paper eq. 32)", "controller.kp")
+    kd = S.const("KD", ctrl.kd, "derivative gain k_d (paper eq. 32)", "controller.kd")
     model = ctrl.model
+    key = _model_keys(scenario)
     nominal = [
-        S.const("NOM_M", float(model.m), "nominal mass m [kg] ([controller.model])"),
-        S.const("NOM_J", float(model.j), "nominal yaw inertia j [kg m^2]"),
-        S.const("NOM_WHEEL_R", float(model.r), "nominal wheel radius r [m]"),
-        S.const("NOM_HALF_TRACK", float(model.R), "nominal half track width R [m]"),
-        S.const("NOM_L", float(model.l), "look-ahead l of the heading point [m] (eq. 5)"),
+        S.const("NOM_M", float(model.m), "nominal mass m [kg] ([controller.model])", key["m"]),
+        S.const("NOM_J", float(model.j), "nominal yaw inertia j [kg m^2]", key["j"]),
+        S.const("NOM_WHEEL_R", float(model.r), "nominal wheel radius r [m]", key["r"]),
+        S.const("NOM_HALF_TRACK", float(model.R), "nominal half track width R [m]", key["R"]),
+        S.const("NOM_L", float(model.l), "look-ahead l of the heading point [m] (eq. 5)", key["l"]),
     ]
-    tiny = {"TINY": S.const("TINY", TINY[precision], "floor of a divisor in the limits")}
+    tiny = {"TINY": S.const("TINY", TINY[precision], "floor of a divisor in the limits", "TINY")}
     max_step = S.const(
-        "TORQUE_STEP", ctrl.torque_rate_limit * ctrl.sample_period, "torque_rate_limit * Ts [N m]"
+        "TORQUE_STEP",
+        ctrl.torque_rate_limit * ctrl.sample_period,
+        "torque_rate_limit * Ts [N m]",
+        "actuator.torque_rate_limit * controller.sample_period",
     )
-    limit = S.const("TORQUE_LIMIT", ctrl.torque_limit, "actuator.torque_limit [N m]")
+    limit = S.const(
+        "TORQUE_LIMIT", ctrl.torque_limit, "actuator.torque_limit [N m]", "actuator.torque_limit"
+    )
     pose = [S.var(n) for n in ("mx", "my", "mphi")]
     ref = [S.var(n) for n in ("rx", "ry", "rdx", "rdy", "rddx", "rddy")]
     z = [S.var(n) for n in ("z1x", "z1y", "z2x", "z2y", "z3x", "z3y")]
@@ -276,7 +343,7 @@ def generate_c(
     body = [
         f"{ind}/* heading point p (eq. 5), U = w_ff r'' - k_p (p - r) - k_d (z2 - w_vel r') - z3"
     ]
-    body += [f"{ind} * (SPEC 3, eq. 32), tau = Pi(phi)^-1 U (eq. 33): kernels.observer_control */"]
+    body += [f"{ind} * (paper eq. 32), tau = Pi(phi)^-1 U (eq. 33): kernels.observer_control */"]
     body += _block(
         list(zip(("ux", "uy", "tau_r_cmd", "tau_l_cmd", "y_x", "y_y"), law, strict=True)),
         pr,
@@ -304,61 +371,124 @@ def generate_c(
 
     text_used = _identifiers("\n".join(body + init))
     consts = _constants(S.values, text_used, precision)
-    consts.append(_matrix("AD", ctrl.ad, precision, f"Ad: {_observer_eq(scenario, ctrl)}"))
-    consts.append(_matrix("BD", ctrl.bd, precision, "Bd: input [U; y] to the observer"))
-    uses_min_max = bool({"eeso_min", "eeso_max"} & text_used)
-    summary = _summary(scenario, ctrl, precision)
-    version = _version()
-    header = T.HEADER.format(
-        name=NAME,
-        controller=ctrl.name,
-        version=version,
-        summary=summary,
-        command=command,
-        guard="EESO_CONTROLLER_H",
-        ctype="float" if precision == "single" else "double",
-        ts=_literal(ctrl.sample_period, precision),
-        precision=precision,
-        codes=T.error_code_macros(),
-        fields=T.header_fields(),
+    observer_keys = "the observer gains (observer.*) and controller.sample_period"
+    consts.append(
+        _matrix("AD", ctrl.ad, precision, f"Ad: {_observer_eq(scenario, ctrl)}", observer_keys)
     )
-    source = T.SOURCE.format(
-        name=NAME,
-        version=version,
-        summary=summary,
-        libm=", ".join(LIBM[precision]),
-        tol_fraction=_literal(TIME_TOLERANCE_FRACTION, precision),
-        constants="\n".join(consts),
+    consts.append(
+        _matrix("BD", ctrl.bd, precision, "Bd: input [U; y] to the observer", observer_keys)
+    )
+    uses_min_max = bool({"eeso_min", "eeso_max"} & text_used)
+    return assemble(
+        controller=ctrl.name,
+        precision=precision,
+        sample_period=check_range(ctrl.sample_period, "double", "controller.sample_period"),
+        constants=consts,
+        init_body=init,
+        step_body=body,
         helpers=T.TRIG.format(sin=LIBM[precision][0], cos=LIBM[precision][1])
         + (T.MIN_MAX if uses_min_max else ""),
-        init_body="\n".join(init),
-        step_body="\n".join(body),
-        zero=_zero(precision),
-        fabs=LIBM[precision][3],
-        eps="FLT_EPSILON" if precision == "single" else "DBL_EPSILON",
+        summary=_summary(scenario, ctrl, precision),
         observer_eq=_observer_eq(scenario, ctrl),
+        command=command,
     )
-    return CCode(header, source, ctrl.name, precision, ctrl.sample_period, LIBM[precision])
+
+
+def assemble(
+    *,
+    controller: str,
+    precision: str,
+    sample_period: float,
+    constants: Sequence[str],
+    init_body: Sequence[str],
+    step_body: Sequence[str],
+    helpers: str,
+    summary: str,
+    observer_eq: str,
+    command: str,
+) -> CCode:
+    """The two files around an init body and a step body, however those were produced.
+
+    The bodies and ``constants``/``helpers`` are C that eeso printed; ``controller``,
+    ``summary``, ``observer_eq`` and ``command`` are text, escaped by
+    :func:`eeso.export.templates.c_text`. Every number in the finished files is checked
+    against the range of ``precision`` (:func:`check_literals`).
+    """
+    text = {
+        "controller": controller,
+        "version": _version(),
+        "summary": summary,
+        "observer_eq": observer_eq,
+        "command": command,
+        "precision": precision,
+    }
+    header = T.fill(
+        T.HEADER,
+        text={k: text[k] for k in ("controller", "version", "summary", "command", "precision")},
+        code={
+            "marker": T.MARKER,
+            "name": NAME,
+            "guard": "EESO_CONTROLLER_H",
+            "ctype": "float" if precision == "single" else "double",
+            "ts": repr(float(sample_period)),
+            "codes": T.error_code_macros(),
+            "fields": T.header_fields(),
+        },
+    )
+    source = T.fill(
+        T.SOURCE,
+        text={k: text[k] for k in ("version", "summary", "observer_eq")},
+        code={
+            "marker": T.MARKER,
+            "name": NAME,
+            "libm": ", ".join(LIBM[precision]),
+            "tol_fraction": repr(TIME_TOLERANCE_FRACTION),
+            "constants": "\n".join(constants),
+            "helpers": helpers,
+            "init_body": "\n".join(init_body),
+            "step_body": "\n".join(step_body),
+            "zero": _zero(precision),
+        },
+    )
+    check_literals(header, "double")  # the header's numbers are double (EESO_SAMPLE_PERIOD)
+    check_literals(source, precision)
+    return CCode(header, source, controller, precision, float(sample_period), LIBM[precision])
+
+
+def _model_keys(scenario: Scenario) -> dict[str, str]:
+    """The scenario key each nominal parameter comes from: ``controller.model.*`` where set,
+    else the robot's."""
+    model = scenario.controller.model
+    return {
+        n: f"controller.model.{n}" if getattr(model, n, None) is not None else f"robot.{n}"
+        for n in ("m", "j", "r", "R", "l")
+    }
 
 
 def _zero(precision: str) -> str:
     return "0.0F" if precision == "single" else "0.0"
 
 
-def _constants(values: dict[str, tuple[float, str]], used: set[str], precision: str) -> list[str]:
+def _constants(
+    values: dict[str, tuple[float, str, str]], used: set[str], precision: str
+) -> list[str]:
     return [
-        f"static const eeso_real {name} = {_literal(v, precision)}; /* {comment} */"
-        for name, (v, comment) in values.items()
+        f"static const eeso_real {name} = {_literal(v, precision, key)}; /* {T.c_text(comment)} */"
+        for name, (v, comment, key) in values.items()
         if name in used
     ]
 
 
-def _matrix(name: str, a: np.ndarray, precision: str, comment: str) -> str:
+def _matrix(name: str, a: np.ndarray, precision: str, comment: str, key: str) -> str:
     rows = ",\n".join(
-        "    {" + ", ".join(_literal(v, precision) for v in row) + "}" for row in np.asarray(a)
+        "    {" + ", ".join(_literal(v, precision, f"{key} (entry of {name})") for v in row) + "}"
+        for row in np.asarray(a)
     )
     n, m = np.asarray(a).shape
-    return f"/* {comment} */\nstatic const eeso_real {name}[{n}][{m}] = {{\n{rows}\n}};"
+    return (
+        f"/* {T.c_text(comment)} */\n"
+        f"static const eeso_real {name}[{n}][{m}] = {{\n{rows}\n}};"
+    )
 
 
 def _observer_eq(scenario: Scenario, ctrl: Controller) -> str:
@@ -383,4 +513,14 @@ def _version() -> str:
     return str(__version__)
 
 
-__all__ = ["NAME", "PRECISIONS", "TIME_TOLERANCE_FRACTION", "CCode", "generate_c"]
+__all__ = [
+    "NAME",
+    "PRECISIONS",
+    "RANGES",
+    "TIME_TOLERANCE_FRACTION",
+    "CCode",
+    "assemble",
+    "check_literals",
+    "check_range",
+    "generate_c",
+]
