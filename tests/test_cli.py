@@ -1,4 +1,4 @@
-"""`eeso run`: the CLI contract of SPEC §6 (exit codes, outputs, refusals)."""
+"""`eeso run`: the CLI contract (docs/reference/contracts.md: exit codes, outputs, refusals)."""
 
 from __future__ import annotations
 
@@ -108,6 +108,25 @@ def test_divergence_exit_3_metrics_written(tmp_path: Path) -> None:
     metrics = {k: v for k, v in m.items() if k != "provenance"}
     assert all(v is None or isinstance(v, bool) or math.isfinite(v) for v in metrics.values())
     assert m["converged"] is False
+    assert "not converged: diverged at t = " in r.stderr
+
+
+def test_not_converged_exits_3_and_says_why(tmp_path: Path) -> None:
+    # finite but far off (the issue's robot.l = 0.05: hundreds of metres, 1e6 N m), and a
+    # converging run held to a tolerance below its own steady error: both exit 3
+    out = tmp_path / "far"
+    r = invoke("run", "--set", "robot.l=0.05", "--out", str(out))
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["diverged"] is False and m["max_error"] > 0.5  # above the default tolerance
+    assert r.exit_code == 3 and "NOT CONVERGED" in r.stdout
+    assert "above simulation.convergence_tolerance = 0.5 m" in r.stderr
+    sets = ["--set", "simulation.duration=6.0", "--json"]
+    ok = invoke("run", *sets)
+    steady = json.loads(ok.stdout)["max_error"]
+    assert ok.exit_code == 0 and ok.stderr == ""
+    strict = invoke("run", *sets, "--set", f"simulation.convergence_tolerance={steady / 2}")
+    assert strict.exit_code == 3 and json.loads(strict.stdout)["converged"] is False
+    assert f"steady max error {steady:.3g} m is above" in strict.stderr
 
 
 def test_installed_command_runs_paper_scenario() -> None:
@@ -131,7 +150,7 @@ def test_out_holds_a_scenario_that_reruns_exactly(tmp_path: Path) -> None:
     prov = first.pop("provenance")
     assert prov["eeso_version"] and prov["backend"] == "auto" and prov["backend_resolved"]
     assert "run" in prov["command"]
-    # the values used, defaults included (SPEC §8: no nulls for defaults)
+    # the values used, defaults included (no nulls for defaults)
     assert prov["scenario"]["controller"]["sample_period"] == 0.001
     assert prov["scenario"]["controller"]["model"]["l"] == 0.8
     assert "null" not in json.dumps(prov["scenario"])
@@ -235,14 +254,14 @@ def test_mujoco_divergence_names_cause_and_key(
 
 
 def test_layers_point_down_nothing_below_the_cli_imports_it() -> None:
-    """STYLE.md: the CLI is the top layer; library modules import eeso._io, eeso.scenario."""
+    """The CLI is the top layer; library modules import eeso._io, eeso.scenario."""
     import ast
 
     src = Path(__file__).resolve().parents[1] / "src" / "eeso"
     offenders = []
     for path in sorted(src.rglob("*.py")):
-        if (src / "cli") in path.parents:
-            continue
+        if (src / "cli") in path.parents or path == src / "__main__.py":
+            continue  # the command line itself, and python -m eeso, which runs it
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             names = []
             if isinstance(node, ast.ImportFrom) and node.module:

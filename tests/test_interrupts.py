@@ -95,3 +95,46 @@ def test_sweep_interrupted_without_worker_tracebacks(tmp_path: Path) -> None:
         "eeso sweep: interrupted by SIGINT; finished chunks are kept; rerun the same command "
         "to resume"
     ]
+
+
+def test_python_m_eeso_is_the_eeso_command() -> None:
+    r = subprocess.run(
+        [sys.executable, "-m", "eeso", "--version"], capture_output=True, text=True, check=False
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == f"eeso, version {__import__('eeso').__version__}"
+
+
+# Ctrl-C while Python is still importing (before any command runs), made deterministic: an
+# import hook raises the interrupt when the CLI imports its `run` module, as a signal would.
+STARTUP = """
+import sys
+sys.argv[0] = {argv0!r}
+class Interrupt(KeyboardInterrupt):
+    signum = {signum}
+class Finder:
+    def find_spec(self, name, path=None, target=None):
+        if name == "eeso.cli.run":
+            raise Interrupt()
+sys.meta_path.insert(0, Finder())
+from eeso.cli import main
+main()
+"""
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_interrupt_while_starting_is_one_line(sig: int, code: int) -> None:
+    script = STARTUP.format(argv0=EXE, signum=int(sig))
+    r = subprocess.run(
+        [sys.executable, "-c", script, "run"], capture_output=True, text=True, check=False
+    )
+    assert r.returncode == code
+    name = signal.Signals(sig).name
+    assert r.stderr == f"eeso: interrupted by {name} while starting; nothing was written\n"
+
+
+def test_importing_eeso_as_a_library_keeps_python_s_interrupt() -> None:
+    # not the eeso program: the traceback (and Python's own exit) are left alone
+    script = STARTUP.format(argv0="my_script.py", signum=int(signal.SIGINT))
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=False)
+    assert "Traceback" in r.stderr and r.stderr.endswith("Interrupt\n")

@@ -1,20 +1,24 @@
 """eeso: enhanced-extended-state-observer tracking control of wheeled mobile robots.
 
-The public API (SPEC §6):
+The public API (docs/reference/api.md):
 
 >>> import eeso
 >>> sc = eeso.load_scenario()                       # the paper scenario
 >>> res = eeso.simulate(sc, controller="eeso")      # frozen Result  # doctest: +SKIP
 """
 
-from eeso.api import simulate
-from eeso.controllers import CONTROLLERS, get_controller
-from eeso.embedded import Controller
-from eeso.metrics import METRIC_NAMES
-from eeso.model import RobotParams
-from eeso.response import ResponseInfo, response_info
-from eeso.scenario import Scenario, ScenarioError, load_scenario, with_overrides
-from eeso.sim import BatchResult, Result, simulate_batch
+from eeso import _startup
+
+_startup.install()  # the eeso command only: Ctrl-C while importing is one line, exit 130
+
+from eeso.api import simulate  # noqa: E402
+from eeso.controllers import CONTROLLERS, get_controller  # noqa: E402
+from eeso.embedded import Controller  # noqa: E402
+from eeso.metrics import METRIC_NAMES  # noqa: E402
+from eeso.model import RobotParams  # noqa: E402
+from eeso.response import ResponseInfo, response_info  # noqa: E402
+from eeso.scenario import Scenario, ScenarioError, load_scenario, with_overrides  # noqa: E402
+from eeso.sim import BatchResult, Result, simulate_batch  # noqa: E402
 
 __version__ = "0.2.0"
 

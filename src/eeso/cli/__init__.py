@@ -6,6 +6,7 @@ import click
 
 from eeso import __version__
 from eeso.cli.analyze import analyze
+from eeso.cli.bench import bench
 from eeso.cli.explore import explore
 from eeso.cli.export import export_group
 from eeso.cli.map import map_command
@@ -26,9 +27,12 @@ def cli() -> None:
     folders (--out) get the resolved scenario.toml beside the results.
 
     \b
-    Exit status: 0 success, 1 an output could not be written (e.g. disk full),
-    2 bad input, 3 the simulation diverged, 130 interrupted (SIGINT, Ctrl-C),
-    143 terminated (SIGTERM).
+    Exit status: 0 success (eeso run: the run converged), 1 an output could not
+    be written (e.g. disk full), 2 bad input (nothing written), 3 the run did not
+    converge (eeso run: diverged, or steady max error above
+    simulation.convergence_tolerance; eeso analyze: its check run diverged),
+    4 eeso export c --verify: the C controller failed the lockstep check,
+    130 interrupted (SIGINT, Ctrl-C), 143 terminated (SIGTERM).
     """
 
 
@@ -40,6 +44,7 @@ cli.add_command(tune)
 cli.add_command(reproduce)
 cli.add_command(explore)
 cli.add_command(export_group)
+cli.add_command(bench)
 
 
 def main() -> None:

@@ -166,8 +166,10 @@ def run(
     with eeso run OUT/scenario.toml); without --out nothing is written. Files of OUT that
     eeso did not write are not overwritten without --force.
 
-    Exit status 0 on success, 2 on bad input (nothing written), 3 if the simulation
-    diverged (metrics still written), 130/143 when interrupted (nothing written).
+    Exit status 0 only for a converged run; 3 when the run did not converge (it
+    diverged, or its steady max error is above simulation.convergence_tolerance; stderr
+    says which, and the metrics are still written); 2 on bad input (nothing written);
+    130/143 when interrupted (nothing written).
 
     --plant mujoco runs the same embedded controller (eeso.Controller) on a MuJoCo
     differential-drive robot built from [robot] (eeso.plants.mujoco); --friction,
@@ -241,10 +243,16 @@ def run(
         click.echo(text)
     else:
         _summary(sc.controller.type, metrics, sc.simulation.convergence_tolerance)
-    if on_mujoco and outcomes(metrics) != CONVERGED:
+    outcome = outcomes(metrics)
+    if on_mujoco and outcome != CONVERGED:
         click.echo(mujoco_hint(sc, res), err=True)
-    if metrics["diverged"]:
-        sys.exit(EXIT_DIVERGED)
+    if outcome != CONVERGED:  # a script tells success from failure by the status alone
+        if as_json or outcome != DIVERGED:  # (a diverged summary already said so on stderr)
+            click.echo(
+                f"eeso run: {not_converged_reason(metrics, sc.simulation.convergence_tolerance)}",
+                err=True,
+            )
+        sys.exit(EXIT_DIVERGED)  # 3: diverged, or steady max error above the tolerance
 
 
 def _write_records(
@@ -288,6 +296,16 @@ def _frame_count(sc: Scenario) -> int:
     return int(frame_indices(np.zeros(sc.simulation.n_steps + 1)).size)
 
 
+def not_converged_reason(m: dict[str, Any], tol: float) -> str:
+    """Why a run counts as not converged: it diverged, or its steady max error is too large."""
+    if outcomes(m) == DIVERGED:
+        return f"not converged: diverged at t = {m['diverged_at']:.3f} s (exit status 3)"
+    return (
+        f"not converged: steady max error {m['max_error']:.3g} m is above "
+        f"simulation.convergence_tolerance = {tol:g} m (exit status 3)"
+    )
+
+
 def _summary(name: str, m: dict[str, Any], tol: float) -> None:
     outcome = outcomes(m)
     if outcome == DIVERGED:
@@ -302,4 +320,4 @@ def _summary(name: str, m: dict[str, Any], tol: float) -> None:
     )
 
 
-__all__ = ["mujoco_hint", "mujoco_warnings", "run"]
+__all__ = ["mujoco_hint", "mujoco_warnings", "not_converged_reason", "run"]
