@@ -179,7 +179,7 @@ def test_map_classes_three_outcomes() -> None:
 
 
 def test_start_map_marks_the_paper_point_converged_and_small_l_not() -> None:
-    """SPEC §1: with the paper's gains l = 1 converges, l = 0.2 and below does not."""
+    """With the paper's gains l = 1 converges, l = 0.2 and below does not."""
     ex = Explorer(overrides=SHORT)
     ex.compute_maps(num=3)
     assert set(ex.maps) == {"eeso", "eso", "eso-ff", "ideal"} and ex.map_error is None
@@ -301,7 +301,7 @@ def test_page_in_chromium(server: str, tmp_path: Path) -> None:
             out = eeso_cli("run", "--set", "observer.bandwidth=35.0")
             assert out.returncode == 0, out.stderr
             assert shown == printed_rms(out.stdout)
-            # and physics: a faster observer tracks better (SPEC §2, estimation error ~ 1/w_o)
+            # and physics: a faster observer tracks better (estimation error ~ 1/w_o)
             assert value < start_value
             # the page reports how long the simulation took (a number, not a limit)
             sim_ms = float(page.locator("[data-role=status]").get_attribute("data-sim-ms"))

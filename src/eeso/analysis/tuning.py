@@ -156,7 +156,8 @@ class TuneResult:
             f"# eeso tune ({self.controller}): cost = steady RMS error + {self.weight:g} x control energy"
             + (f", max torque <= {self.torque_limit:g} N m" if self.torque_limit else ""),
             f"# cost {self.cost:.6g} (the scenario's gains: {self.baseline_cost:.6g}); "
-            f"w_o = {self.observer_bandwidth:.6g} rad/s, w_c = {self.controller_bandwidth:.6g} rad/s",
+            f"observer.bandwidth = {self.observer_bandwidth:.6g} rad/s, controller bandwidth "
+            f"w_c = {self.controller_bandwidth:.6g} rad/s (kp = w_c^2)",
             "[observer]",
         ]
         if abs(self.observer_damping - 1.0) < 1e-12:

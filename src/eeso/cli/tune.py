@@ -61,19 +61,21 @@ def _range(text: str | None, name: str) -> tuple[float, float] | None:
     "--wo-range",
     default=None,
     metavar="LOW:HIGH",
-    help="Search range of w_o [rad/s] (default: x/4 .. x4 the scenario's, w_o <= 0.4/Ts).",
+    help="Search range of observer.bandwidth [rad/s] (default: x/4 .. x4 the scenario's, "
+    "at most 0.4/Ts).",
 )
 @click.option(
     "--wc-range",
     default=None,
     metavar="LOW:HIGH",
-    help="Search range of w_c [rad/s] (default: x/4 .. x4 the scenario's).",
+    help="Search range of the controller bandwidth w_c [rad/s], kp = w_c^2 and kd = 2 zeta w_c "
+    "(default: x/4 .. x4 the scenario's).",
 )
 @click.option(
     "--observer-damping",
     type=float,
     default=None,
-    help="Observer damping (default: the scenario's; 1 = all poles at -w_o).",
+    help="Observer damping (default: the scenario's; 1 = all poles at -observer.bandwidth).",
 )
 @click.option(
     "--controller-damping",

@@ -98,7 +98,7 @@ class Page:
         self.metrics = Div(text="", width=300, css_classes=["eeso-metrics"])
         self.legend = Div(
             text=(
-                "Map (star: the current l, w_o): "
+                "Map (star: the current robot.l, observer.bandwidth): "
                 f"<span style='color:{DIVERGED_COLOR}'>&#9632;</span> diverged, "
                 f"<span style='color:{UNCONVERGED_COLOR}'>&#9632;</span> not converged, "
                 "otherwise the colour is the steady RMS error, "
@@ -266,7 +266,12 @@ class Page:
         self.map_fig.add_tools(
             HoverTool(
                 renderers=[quads],
-                tooltips=[("l", "@l"), ("w_o", "@w"), ("class", "@cls"), ("steady RMS", "@rms")],
+                tooltips=[
+                    ("robot.l", "@l"),
+                    ("observer.bandwidth", "@w"),
+                    ("class", "@cls"),
+                    ("steady RMS", "@rms"),
+                ],
             )
         )
         self.here_src = ColumnDataSource(data={"x": [], "y": []})
@@ -280,8 +285,8 @@ class Page:
             line_color="black",
             line_width=1.5,
         )
-        self.map_fig.xaxis.axis_label = "l [m] (robot.l)"
-        self.map_fig.yaxis.axis_label = "w_o [rad/s] (observer.bandwidth)"
+        self.map_fig.xaxis.axis_label = "robot.l [m]"
+        self.map_fig.yaxis.axis_label = "observer.bandwidth [rad/s]"
 
     def values(self) -> dict[str, Any]:
         """The controls' values by slider name (disabled sliders left out) and the controller."""

@@ -54,8 +54,8 @@ class Slider:
 SLIDERS: tuple[Slider, ...] = (
     Slider("kp", "k_p (controller.kp)", "controller.kp", 1.0, 1000.0, 1.0),
     Slider("kd", "k_d (controller.kd)", "controller.kd", 0.5, 200.0, 0.5),
-    Slider("w_o", "w_o [rad/s] (observer.bandwidth)", "observer.bandwidth", 2.0, 300.0, 1.0),
-    Slider("l", "l [m] (robot.l)", "robot.l", 0.05, 2.5, 0.05),
+    Slider("w_o", "observer.bandwidth [rad/s]", "observer.bandwidth", 2.0, 300.0, 1.0),
+    Slider("l", "robot.l [m]", "robot.l", 0.05, 2.5, 0.05),
     Slider("d_v", "d_v amplitude [m/s^2]", "disturbance.v.amplitude", -5.0, 5.0, 0.1),
     Slider("d_w", "d_w amplitude [rad/s^2]", "disturbance.w.amplitude", -5.0, 5.0, 0.1),
     Slider("noise_xy", "sensor noise std x, y [m]", "sensor.noise_std", 0.0, 0.05, 0.001),
