@@ -1,49 +1,39 @@
-"""Tracking controllers behind one interface; look them up by name with :func:`get_controller`."""
+"""Tracking methods behind one registry; look them up by name with :func:`get_controller`.
+
+Each method (:class:`Method`) combines an observer member (:mod:`eeso.observers`) with a
+law member; both families are documented in :mod:`eeso.controllers.family`. Built in: the
+paper's ``eeso``, its comparison ``eso``, the fair baseline ``eso-ff``, the lower bound
+``ideal``, and ``nleso``, ``fteso``, ``smc``, ``pid``, ``kinematic``.
+"""
 
 from __future__ import annotations
 
-from eeso.controllers.base import IdealController, ObserverController, tracking_law
-from eeso.observers import EESO, ESO
+from eeso.controllers import ideal, kinematic, pid, smc, tracking
+from eeso.controllers.base import tracking_law
+from eeso.controllers.family import (
+    CONTROLLERS,
+    Law,
+    Method,
+    get_controller,
+    register_method,
+)
+from eeso.controllers.observed import FTESO_METHOD, NLESO_METHOD
 
-Controller = ObserverController | IdealController
-
-#: The controllers of SPEC §3, by name: the paper's (eq. 32: EESO on ``p - r``,
-#: ``U = -k_p e - k_d z2 - z3``), the paper's comparison (ESO on ``p``,
-#: ``U = -k_p e - k_d (z2 - r') - z3``, no ``r''``), the fair baseline with full
-#: feed-forward (``U = r'' - k_p e - k_d (z2 - r') - z3``) and the ideal lower bound (true
-#: state and true ``D``, exact feedback linearisation).
-CONTROLLERS: dict[str, Controller] = {
-    c.name: c
-    for c in (
-        ObserverController("eeso", EESO, subtract_reference_velocity=False, feedforward=False),
-        ObserverController("eso", ESO, subtract_reference_velocity=True, feedforward=False),
-        ObserverController("eso-ff", ESO, subtract_reference_velocity=True, feedforward=True),
-        IdealController(),
-    )
-}
-
-
-def get_controller(name: str) -> Controller:
-    """The controller called ``name`` (one of ``eeso``, ``eso``, ``eso-ff``, ``ideal``).
-
-    Examples
-    --------
-    >>> get_controller("eeso").observer.name
-    'eeso'
-    """
-    try:
-        return CONTROLLERS[name]
-    except KeyError:
-        raise ValueError(
-            f"controller.type must be one of {sorted(CONTROLLERS)}; got {name!r}"
-        ) from None
-
+Controller = Method
 
 __all__ = [
     "CONTROLLERS",
+    "FTESO_METHOD",
+    "NLESO_METHOD",
     "Controller",
-    "IdealController",
-    "ObserverController",
+    "Law",
+    "Method",
     "get_controller",
+    "ideal",
+    "kinematic",
+    "pid",
+    "register_method",
+    "smc",
+    "tracking",
     "tracking_law",
 ]

@@ -5,7 +5,7 @@ sample period (:mod:`eeso.embedded.controller`); :class:`Sample` is what one ste
 (:mod:`eeso.embedded.sample`).
 """
 
-from eeso.embedded.controller import EMBEDDABLE, TIME_TOLERANCE, Controller
+from eeso.embedded.controller import EMBEDDABLE, TIME_TOLERANCE, Controller, embeddable
 from eeso.embedded.sample import Sample
 
-__all__ = ["EMBEDDABLE", "TIME_TOLERANCE", "Controller", "Sample"]
+__all__ = ["EMBEDDABLE", "TIME_TOLERANCE", "Controller", "Sample", "embeddable"]

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from eeso._types import FloatArray, readonly
-from eeso.controllers import ObserverController
+from eeso.controllers import CONTROLLERS, Method
 from eeso.embedded.sample import Sample
 from eeso.embedded.sample import finite as _finite
 from eeso.model import RobotParams, heading_point
@@ -30,7 +30,23 @@ from eeso.scenario import Scenario
 from eeso.sim import layout as L
 from eeso.sim.plan import build_plan
 
-EMBEDDABLE = ("eeso", "eso", "eso-ff")
+
+def gains_or_default(gains: ObserverGains | None) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The gains a member's parameter rows read (default: bandwidth 30 rad/s)."""
+    if gains is not None:
+        return gains.beta1, gains.beta2, gains.beta3
+    from eeso.observers import bandwidth_gains
+
+    return tuple(b * np.eye(2) for b in bandwidth_gains(30.0))  # type: ignore[return-value]
+
+
+def embeddable() -> list[str]:
+    """The methods a real loop can run (every registered one but those that read the true
+    state or disturbance, such as ``ideal``)."""
+    return sorted(name for name, m in CONTROLLERS.items() if m.embeddable)
+
+
+EMBEDDABLE = tuple(embeddable())  # the built-in ones; embeddable() includes later registrations
 TIME_TOLERANCE = 1e-6  # a step's time may differ from t_prev + Ts by this fraction of Ts
 
 
@@ -56,8 +72,8 @@ class Controller:
 
     Parameters
     ----------
-    law : ObserverController
-        The law (``eeso.controllers.CONTROLLERS[name]``).
+    law : Method
+        The method (``eeso.controllers.CONTROLLERS[name]``), one that needs no true state.
     model : RobotParams
         The nominal robot the law inverts ``Pi`` with.
     kp, kd : float
@@ -88,7 +104,7 @@ class Controller:
 
     def __init__(
         self,
-        law: ObserverController,
+        law: Method,
         model: RobotParams,
         kp: float,
         kd: float,
@@ -104,10 +120,12 @@ class Controller:
         observer_applied: bool = True,
         gains: ObserverGains | None = None,
         discretisation: str = "euler",
+        member_params: FloatArray | None = None,
+        z2_from_reference: bool = False,
     ) -> None:
-        if not isinstance(law, ObserverController):
+        if not isinstance(law, Method) or not law.embeddable:
             raise ValueError(
-                f"controller.type must be one of {list(EMBEDDABLE)} to embed; got {law!r}"
+                f"controller.type must be one of {embeddable()} to embed; got {law!r}"
             )
         for name, value in (("sample_period", sample_period), ("kp", kp), ("kd", kd)):
             if not (math.isfinite(value) and value > 0.0):
@@ -138,21 +156,27 @@ class Controller:
         self.gains = gains
         self.discretisation = discretisation
         self._nominal = tuple(float(getattr(model, k)) for k in ("m", "j", "r", "R", "l"))
-        self._weights = tuple(float(w) for w in law.weights) + (float(observer_applied),)
+        self._w_out = float(law.output_weight)
+        if member_params is None:
+            member_params = law.rows({p.key: p.default for p in law.params},
+                                     gains_or_default(gains), self.sample_period)  # fmt: skip
         self._W = np.full((L.W_ROWS, 1), np.nan)
         L.fill_params(  # the wheel-speed limit uses the nominal r, R: the plant's are unknown
             self._W[L.W_P : L.W_P + L.N_PARAMS], self._nominal, self._nominal, self.kp, self.kd,
             self.torque_rate_limit * self.sample_period, self.torque_limit,
-            self.wheel_speed_limit, ad, bd,
+            self.wheel_speed_limit, ad, bd, self._w_out, float(observer_applied),
+            self.sample_period, member_params, float(z1_from_measurement),
+            float(z2_from_reference),
         )  # fmt: skip
         self._t: float | None = None  # time of the last step
         self._t0: float | None = None  # time of the reset, before the first step
         self._grid: GridReference | None = None  # the scenario reference on the sample grid
         self._k = -1
         self._ref: tuple[float, ...] | None = None
-        from eeso.sim.compiled import controller_sample  # imports Numba: the first use compiles
+        from eeso.sim.compiled import shells  # imports Numba: the first use compiles
 
-        self._sample = controller_sample
+        self._sample = shells(law).controller_sample
+        self._first = True
         self._zero_state()
 
     def _zero_state(self) -> None:
@@ -179,9 +203,9 @@ class Controller:
         Controller
         """
         name = controller or sc.controller.type
-        if name not in EMBEDDABLE:
+        if name not in embeddable():
             raise ValueError(
-                f"controller.type must be one of {list(EMBEDDABLE)} to embed; got {name!r}"
+                f"controller.type must be one of {embeddable()} to embed; got {name!r}"
                 + (
                     " ('ideal' uses the true state and disturbance, which a real loop does not have)"
                     if name == "ideal"
@@ -190,7 +214,6 @@ class Controller:
             )
         plan = build_plan([sc], name)
         law = plan.controller
-        assert isinstance(law, ObserverController)  # EMBEDDABLE are all observer-based
         ts = plan.ts
         return cls(
             law,
@@ -208,6 +231,8 @@ class Controller:
             observer_applied=bool(plan.observer_applied),
             gains=plan.gains,
             discretisation=sc.observer.discretisation,
+            member_params=plan.member_params,
+            z2_from_reference=plan.z2_from_reference,
         )
 
     # -- state -------------------------------------------------------------------------
@@ -245,7 +270,7 @@ class Controller:
             return None
         o = self._W[L.W_OUT : L.W_OUT + L.N_RECORD, 0]
         R = L.RECORD
-        meas, w_out = o[R["measurement"]], self._weights[0]
+        meas, w_out = o[R["measurement"]], self._w_out
         px, py = heading_point(meas[0], meas[1], meas[2], self._nominal[4])
         return Sample(
             t=self._t,
@@ -308,11 +333,12 @@ class Controller:
         pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
         ref = self._reference(t0, reference)
         self._zero_state()
-        if self.z1_from_measurement:
-            w_out = self._weights[0]
+        if self.z1_from_measurement:  # the first step starts the observer again, alike
+            w_out = self._w_out
             px, py = heading_point(pose[0], pose[1], pose[2], self._nominal[4])
             z = L.W_S + L.S_Z
             self._W[z, 0], self._W[z + 1, 0] = px - w_out * ref[0], py - w_out * ref[1]
+        self._first = True
         self._t = None
         self._t0 = t0
         self._grid = (
@@ -379,12 +405,17 @@ class Controller:
         else:
             ref = self._scenario_reference(t, k if self._k >= -1 and k >= 0 else None)
         if wheel_speeds is None:
+            if self.law.measures_wheel_speeds:
+                raise ValueError(
+                    f"wheel_speeds: the {self.name!r} law needs the measured wheel speeds "
+                    "(omega_r, omega_l) [rad/s] at every step"
+                )
             v = w = 0.0  # zero wheel speed: the speed limit never binds
         else:
             wr, wl = _finite(wheel_speeds, 2, "wheel_speeds", "(omega_r, omega_l)")
             nr, nR = self._nominal[2], self._nominal[3]
             v, w = 0.5 * nr * (wr + wl), 0.5 * nr * (wr - wl) / nR
-        tr, tl = self._sample(self._W, *pose, *ref, v, w, *self._weights)  # z1: reset
+        tr, tl = self._sample(self._W, *pose, *ref, v, w, self._first)
         if not (math.isfinite(tr) and math.isfinite(tl)):
             raise ValueError(
                 f"measurement {pose} and reference {ref} give non-finite torques "
@@ -392,6 +423,7 @@ class Controller:
             )
         self._t = t
         self._t0 = None
+        self._first = False
         self._ref = ref
         self._k = k if k >= 0 else -2
         return tr, tl
@@ -415,6 +447,8 @@ class Controller:
             raise ValueError(f"t must increase from step to step; got {t} after {self._t}")
         if self.gains is None:
             raise ValueError("rediscretise needs the observer gains (build with from_scenario)")
+        if self.law.observer is None or not self.law.observer.linear:
+            raise ValueError(f"rediscretise applies to the linear observers, not {self.name!r}")
         from eeso.observers import continuous_matrices
 
         # the last step advanced z over Ts; redo that update over the real interval dt
@@ -432,4 +466,4 @@ class Controller:
         )
 
 
-__all__ = ["EMBEDDABLE", "TIME_TOLERANCE", "Controller"]
+__all__ = ["EMBEDDABLE", "TIME_TOLERANCE", "Controller", "embeddable"]

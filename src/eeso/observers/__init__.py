@@ -1,10 +1,8 @@
-"""Extended state observers: the conventional ESO and the enhanced ESO (EESO)."""
+"""Extended state observers: the family protocol, the linear ESO/EESO and nonlinear members."""
 
+from eeso.observers import fteso, nleso
 from eeso.observers.base import (
-    EESO,
-    ESO,
-    MeasuredOutput,
-    Observer,
+    Discretisation,
     ObserverGains,
     bandwidth_gains,
     check_hurwitz,
@@ -12,16 +10,27 @@ from eeso.observers.base import (
     discretise,
     gain_matrix,
 )
+from eeso.observers.family import (
+    LINEAR,
+    OBSERVERS,
+    ObserverKind,
+    Param,
+    register_observer,
+)
 
 __all__ = [
-    "EESO",
-    "ESO",
-    "MeasuredOutput",
-    "Observer",
+    "LINEAR",
+    "OBSERVERS",
+    "Discretisation",
     "ObserverGains",
+    "ObserverKind",
+    "Param",
     "bandwidth_gains",
     "check_hurwitz",
     "continuous_matrices",
     "discretise",
+    "fteso",
     "gain_matrix",
+    "nleso",
+    "register_observer",
 ]

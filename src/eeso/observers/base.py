@@ -12,7 +12,7 @@ differ only in the measured output ``y`` and in what ``z3`` estimates.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Literal
 
 import numpy as np
 from scipy.linalg import expm
@@ -108,33 +108,3 @@ class ObserverGains:
         check_hurwitz(a, "observer matrix A_o (eq. 23)")
         ad, bd = discretise(a, b, dt, method)
         return cls(beta1, beta2, beta3, ad, bd)
-
-
-class Observer(Protocol):
-    """What an observer measures: ``y = p - reference_weight * r``.
-
-    ``z3`` then estimates ``D - reference_weight * r''`` (``D`` for the ESO, the negative
-    disturbance ``D - r''`` for the EESO).
-    """
-
-    @property
-    def name(self) -> str: ...
-
-    @property
-    def reference_weight(self) -> float: ...
-
-
-@dataclass(frozen=True)
-class MeasuredOutput:
-    """An observer of ``y = p - reference_weight * r`` (the :class:`Observer` protocol)."""
-
-    name: str
-    reference_weight: float
-
-
-EESO = MeasuredOutput("eeso", 1.0)
-"""Enhanced ESO (eq. 20) on ``y = p - r``: ``z1 -> p - r``, ``z2 -> p' - r'``, ``z3 -> D - r''``
-(the paper's negative disturbance: total minus the favourable ``D_r = r''`` of eq. 17); no
-derivative of ``r`` is needed."""
-ESO = MeasuredOutput("eso", 0.0)
-"""Conventional ESO (eq. 16) on ``y = p``: ``z1 -> p``, ``z2 -> p'``, ``z3 -> D``."""

@@ -24,8 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from eeso.controllers import ObserverController
-from eeso.embedded import EMBEDDABLE
+from eeso.embedded import embeddable
 from eeso.metrics import metric_arrays, metrics_row
 from eeso.model import apply_pi, lumped_disturbance
 from eeso.plants.mjcf import (
@@ -41,6 +40,7 @@ from eeso.plants.mjcf import (
 from eeso.scenario import Scenario
 from eeso.sim import layout as L
 from eeso.sim.inputs import InputStream
+from eeso.sim.loop import clock
 from eeso.sim.plan import build_plan
 from eeso.sim.result import Result
 from eeso.sim.trace_build import finish_trace
@@ -180,21 +180,20 @@ def simulate_mujoco(
     >>> simulate_mujoco(sc).metrics["rms_error"] < 0.01  # doctest: +SKIP
     True
     """
-    from eeso.sim.compiled import plant_sample
+    from eeso.sim.compiled import shells
 
     name = controller or sc.controller.type
-    if name not in EMBEDDABLE:
+    if name not in embeddable():
         raise ValueError(
-            f"controller.type must be one of {list(EMBEDDABLE)} on the MuJoCo plant; got {name!r}"
+            f"controller.type must be one of {embeddable()} on the MuJoCo plant; got {name!r}"
         )
     opts = MujocoOptions.from_mapping(
         options if isinstance(options, MujocoOptions) else {**sc.plant.options(), **(options or {})}
     )
     mj = import_mujoco()
     plan = build_plan([sc], name)
-    law = plan.controller
-    assert isinstance(law, ObserverController)
-    weights = (*law.weights, plan.observer_applied)
+    plant_sample = shells(plan.controller).plant_sample
+    w_out = float(plan.controller.output_weight)
     model = build_model(sc, opts)
     data = mj.MjData(model)
     hd = _handles(model)
@@ -219,12 +218,10 @@ def simulate_mujoco(
             ref_rec[chunk.k0 : chunk.k0 + chunk.size] = chunk.ref[:, :, 0]
             for c in range(chunk.size):
                 k = chunk.k0 + c
-                tk = k * plan.ts
                 W[L.W_S : L.W_S + 5, 0] = s
                 chunk.load(W, c, ring, k, plan.delay)
-                init = k == 0 and plan.z1_from_measurement
-                steady = tk >= plan.steady_state_from - 1e-12
-                bad = plant_sample(W, k, tk, steady, thr2, init, *weights)
+                tk, steady = clock(k, plan.ts, plan.steady_state_from)
+                bad = plant_sample(W, k, tk, steady, thr2, w_out)
                 rec[k] = W[L.W_OUT : L.W_OUT + L.N_RECORD, 0]
                 if bad:
                     diverged_step = k
@@ -257,7 +254,7 @@ def simulate_mujoco(
             break
     finally:
         mj.set_mju_user_warning(previous)
-    return _result(plan, rec, acc, ref_rec, diverged_step, name, float(weights[0]))
+    return _result(plan, rec, acc, ref_rec, diverged_step, name, w_out)
 
 
 def _result(

@@ -13,9 +13,16 @@ from typing import Annotated, Any, ClassVar, Literal, Union
 from pydantic import Field, field_validator, model_validator
 
 from eeso import disturbances as dist
+from eeso.controllers import get_controller
+from eeso.controllers.kinematic import PARAMS as KINEMATIC_PARAMS
+from eeso.controllers.pid import PARAMS as PID_PARAMS
+from eeso.controllers.smc import PARAMS as SMC_PARAMS
 from eeso.metrics import CONVERGENCE_TOLERANCE
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
+from eeso.observers.fteso import ALPHA
+from eeso.observers.nleso import DELTA
+from eeso.scenario.members import check_discretisation, member_section, param_type
 from eeso.scenario.reference_specs import (
     CircleRef,
     ReferenceSpec,
@@ -180,6 +187,9 @@ class Observer(_Section):
     beta3: GainSpec | None = None
     discretisation: Literal["euler", "zoh"] = "euler"
     z1_init: Literal["measurement", "zero"] = "measurement"
+    z2_init: Literal["zero", "reference"] = "zero"
+    delta: param_type(DELTA) = DELTA.default  # type: ignore[valid-type]
+    alpha: param_type(ALPHA) = ALPHA.default  # type: ignore[valid-type]
     # one parameterisation; the Hurwitz rule reads the betas (bandwidth: poles at -w_o)
     cross_field: ClassVar[frozenset[str]] = frozenset({"beta1", "beta2", "beta3"})
 
@@ -218,14 +228,33 @@ class NominalModel(_Section):
         )
 
 
-class ControllerSection(_Section):
-    """``[controller]``: law, gains (poles of ``s^2 + kd s + kp``), sample period, nominal model."""
+SmcSection = member_section("SmcSection", SMC_PARAMS, "``[controller.smc]``: the sliding-mode law's keys.")
+KinematicSection = member_section(
+    "KinematicSection", KINEMATIC_PARAMS, "``[controller.kinematic]``: the kinematic law's keys."
+)
+_PID = {p.key.split(".")[-1]: p for p in PID_PARAMS}
 
-    type: Literal["eeso", "eso", "eso-ff", "ideal"] = "eeso"
+
+class ControllerSection(_Section):
+    """``[controller]``: method, gains (poles of ``s^2 + kd s + kp``), sample period, nominal
+    model, and the keys of the methods that read more (``ki``, ``derivative_filter``: ``pid``;
+    ``[controller.smc]``; ``[controller.kinematic]``)."""
+
+    type: str = "eeso"
     kp: Gain = 103.0
     kd: Gain = 20.0
+    ki: param_type(_PID["ki"]) = _PID["ki"].default  # type: ignore[valid-type]
+    derivative_filter: param_type(_PID["derivative_filter"]) = _PID["derivative_filter"].default  # type: ignore[valid-type]
     sample_period: Period | None = None
     model: NominalModel = NominalModel()
+    smc: SmcSection = SmcSection()  # type: ignore[valid-type]
+    kinematic: KinematicSection = KinematicSection()  # type: ignore[valid-type]
+
+    @field_validator("type")
+    @classmethod
+    def _known(cls, name: str) -> str:
+        get_controller(name)  # ValueError naming controller.type and the allowed names
+        return name
 
 
 class Sensor(_Section):
@@ -384,6 +413,11 @@ class Scenario(_Section):
                     f"controller.sample_period ({ts})"
                 )
             self.observer.build(ts)
+        return self
+
+    @model_validator(mode="after")
+    def _method_discretisation(self) -> Scenario:
+        check_discretisation(self.controller.type, self.observer.discretisation)
         return self
 
     @property

@@ -15,6 +15,7 @@ from eeso.sim.external import run_external
 from eeso.sim.fast_plan import vary_plan
 from eeso.sim.plan import Plan, build_plan
 from eeso.sim.result import BatchResult, Result
+from eeso.sim.series_io import check_format, stream_series
 from eeso.sim.trace import Trace
 
 if TYPE_CHECKING:
@@ -125,15 +126,37 @@ def simulate_to_csv(
     6002
     """
     plan = _ideal_plan(scenario, controller, "simulate_to_csv")
-    with open(path, "w", newline="") as f:
-        first = [True]
+    arrays = stream_series(get_backend(backend), plan, path, "csv", every=int(every))
+    return metrics_row(arrays, 0)
 
-        def sink(trace: Trace) -> None:
-            part = Result.from_trace(trace, 0, {}, plan.controller.name).to_pandas()
-            part.to_csv(f, header=first[0], index=False, float_format="%.10g")
-            first[0] = False
 
-        _, arrays = get_backend(backend)(plan, int(every), True, sink)
+def simulate_to_parquet(
+    scenario: Scenario,
+    path: str | os.PathLike[str],
+    *,
+    controller: str | None = None,
+    backend: str = "auto",
+    every: int = 1,
+    precision: str = "float64",
+) -> dict[str, Any]:
+    """:func:`simulate_to_csv` into a Parquet file (see :meth:`Result.to_parquet`).
+
+    One row group per chunk of samples; ``precision`` ``"float64"`` (every value exact) or
+    ``"float32"``.
+
+    Examples
+    --------
+    >>> import eeso, tempfile, pathlib, pandas as pd
+    >>> sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "series.parquet"
+    >>> m = simulate_to_parquet(sc, path)
+    >>> pd.read_parquet(path).shape  # 6001 samples, 38 columns
+    (6001, 38)
+    """
+    check_format("parquet", precision)
+    plan = _ideal_plan(scenario, controller, "simulate_to_parquet")
+    engine = get_backend(backend)
+    arrays = stream_series(engine, plan, path, "parquet", precision, every=int(every))
     return metrics_row(arrays, 0)
 
 
@@ -332,4 +355,5 @@ __all__ = [
     "simulate_batch",
     "simulate_metrics",
     "simulate_to_csv",
+    "simulate_to_parquet",
 ]

@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import re
 import types
+from dataclasses import dataclass
 from typing import Any
 
 import numba
@@ -36,8 +38,9 @@ from eeso.sim.jit import FASTMATH, rebound, scalar
 
 BLOCK = 32  # robots per parallel work item
 
-sample = scalar(loop.sample)
+sample = scalar(loop.sample)  # the paper's EESO; each method's copy: shells()
 supervise = scalar(loop.supervise)
+clock = scalar(loop.clock)
 advance = scalar(loop.advance)
 fold = scalar(streaming.fold)
 _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
@@ -90,17 +93,16 @@ def _fill1_ol(W, row, nb, a, c, i0):  # type: ignore[no-untyped-def]
 
 
 def _advance_py(  # type: ignore[no-untyped-def]
-    k0, size, G, ring, rec, rows, ref, dv, dw, noise, slip, phir, flags, n_steps, ts, h,
-    plant_steps, delay, thr2, steady_from, ideal,
+    k0, size, G, ring, rec, rows, ref, dv, dw, noise, slip, phir, w_out, n_steps, ts, h,
+    plant_steps, delay, thr2, steady_from,
 ):  # fmt: skip
     """Advance every robot of the work array ``G`` over samples ``k0 .. k0 + size - 1``.
 
     ``rows[c]`` is the record row of sample ``c`` (the last row of ``rec`` is scratch: not
-    kept); ``flags = (z1_from_measurement, w_out, w_vel, w_ff, applied)``. Each block of
-    robots is copied into its work array ``W``, stepped there and copied back.
+    kept); ``w_out`` the observer's output weight. Each block of robots is copied into its
+    work array ``W``, stepped there and copied back. ``sample`` is the method's (a global
+    bound per compiled copy, :func:`shells`).
     """
-    z1_meas = flags[0] > 0.5
-    w_out, w_vel, w_ff, applied = flags[1], flags[2], flags[3], flags[4]
     n = G.shape[1]
     nblocks = (n + BLOCK - 1) // BLOCK
     d1 = delay + 1
@@ -119,9 +121,7 @@ def _advance_py(  # type: ignore[no-untyped-def]
             k = k0 + c
             slot = k % d1
             ms = (k - delay) % d1 if k >= delay else 0
-            init = z1_meas and (k == 0)
-            tk = k * ts
-            steady = tk >= steady_from - 1e-12
+            tk, steady = clock(k, ts, steady_from)
             # gather this sample's inputs into W (loops that touch W and one input only)
             if delay == 0:
                 for q in range(3):
@@ -146,7 +146,7 @@ def _advance_py(  # type: ignore[no-untyped-def]
                 _fill(W, L.W_D + q, nb, dv, c, q, i0)
                 _fill(W, L.W_D + 3 + q, nb, dw, c, q, i0)
             for i in range(nb):
-                sample(W, i, init, ideal, w_out, w_vel, w_ff, applied)
+                sample(W, i, k == 0)
                 supervise(W, i, k, tk, steady, thr2, w_out)
             row = rows[c]
             if row != scratch:
@@ -173,30 +173,28 @@ def _advance_py(  # type: ignore[no-untyped-def]
 
 
 def _controller_sample_py(  # type: ignore[no-untyped-def]
-    W, mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, v, w, w_out, w_vel, w_ff, applied
+    W, mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, v, w, first
 ):  # fmt: skip
     """One :class:`eeso.Controller` sample: inputs into ``W``, :func:`~eeso.sim.loop.sample`,
-    the held torque out. A sample whose torques or observer state are not finite is undone
-    (state as before) and returns NaN torques."""
+    the held torque out. A sample whose torques or state are not finite is undone (state as
+    before) and returns NaN torques."""
     s0 = L.W_S + L.S_Z
-    keep = W[s0 : s0 + 8, 0].copy()  # z and the held torque
+    keep = W[s0 : L.W_S + L.N_STATE, 0].copy()  # z, the held torque and the law's state
     W[L.W_M, 0], W[L.W_M + 1, 0], W[L.W_M + 2, 0] = mx, my, mphi
     W[L.W_REF, 0], W[L.W_REF + 1, 0], W[L.W_REF + 2, 0] = rx, ry, rdx
     W[L.W_REF + 3, 0], W[L.W_REF + 4, 0], W[L.W_REF + 5, 0] = rdy, rddx, rddy
     W[L.W_S + 3, 0], W[L.W_S + 4, 0] = v, w
-    sample(W, 0, False, False, w_out, w_vel, w_ff, applied)  # z1 is set at the reset
-    if not np.all(np.isfinite(W[s0 : s0 + 8, 0])):
-        W[s0 : s0 + 8, 0] = keep
+    sample(W, 0, first)
+    if not np.all(np.isfinite(W[s0 : L.W_S + L.N_STATE, 0])):
+        W[s0 : L.W_S + L.N_STATE, 0] = keep
         return np.nan, np.nan
     return W[L.W_OUT + L.R_TAU, 0], W[L.W_OUT + L.R_TAU + 1, 0]
 
 
-def _plant_sample_py(  # type: ignore[no-untyped-def]
-    W, k, tk, steady, thr2, init, w_out, w_vel, w_ff, applied
-):  # fmt: skip
+def _plant_sample_py(W, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     """:func:`~eeso.sim.loop.sample` then :func:`~eeso.sim.loop.supervise` for one robot
     whose state and inputs the caller (a plant stepped elsewhere) wrote into ``W``."""
-    sample(W, 0, init, False, w_out, w_vel, w_ff, applied)
+    sample(W, 0, k == 0)
     supervise(W, 0, k, tk, steady, thr2, w_out)
     return W[L.W_DIV, 0] >= 0
 
@@ -260,15 +258,71 @@ def compile_cached(fn: Any, parallel: bool = False, tag: str = "") -> Any:
     """``fn`` compiled (cached on disk under a name carrying :data:`STAMP`)."""
     copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__)
     copy.__qualname__ = f"{fn.__qualname__}{tag}_{STAMP}"
+    copy.__module__ = fn.__module__
     return njit(parallel=parallel, cache=True, fastmath=FASTMATH, error_model="numpy")(copy)
 
 
-ADVANCE = {
-    "serial": compile_cached(_advance_py),
-    "parallel": compile_cached(_advance_py, True, "_par"),
-}
-controller_sample = compile_cached(_controller_sample_py)
-plant_sample = compile_cached(_plant_sample_py)
+def _sources(fn: Any, seen: dict[Any, str]) -> None:
+    """The source of ``fn`` and of every Python function it calls (transitively)."""
+    if fn in seen or not isinstance(fn, types.FunctionType):
+        return
+    try:
+        seen[fn] = inspect.getsource(fn)
+    except (OSError, TypeError):  # defined where no source is kept: its bytecode stands in
+        seen[fn] = fn.__code__.co_code.hex()
+    for name in fn.__code__.co_names:
+        _sources(fn.__globals__.get(name), seen)
+
+
+@dataclass(frozen=True)
+class Shells:
+    """The compiled shells of one method (one observer and law combination)."""
+
+    advance: dict[str, Any]  # "serial", "parallel": the batch engine
+    controller_sample: Any  # eeso.Controller's sample
+    plant_sample: Any  # sample + supervise, for a plant stepped elsewhere
+
+
+_SHELLS: dict[str, Shells] = {}
+
+
+def shells(method: Any) -> Shells:
+    """The compiled shells of ``method``: one compiled copy per observer and law combination,
+    cached on disk under a name carrying a stamp of every kernel source it inlines.
+
+    Parameters
+    ----------
+    method : eeso.controllers.Method
+        The method whose observer and law the shells run.
+    """
+    key = method.key
+    if key in _SHELLS:
+        return _SHELLS[key]
+    composed = loop.compose(method)
+    seen: dict[Any, str] = {}
+    _sources(composed, seen)
+    h = hashlib.sha256(STAMP.encode())
+    for text in sorted(seen.values()):
+        h.update(text.encode())
+    tag = "_" + re.sub(r"\W", "_", key) + "_" + h.hexdigest()[:10]
+    smp = scalar(composed)
+
+    def build(fn: Any, parallel: bool = False, extra: str = "") -> Any:
+        glb = dict(fn.__globals__)
+        glb["sample"] = smp
+        copy = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
+        copy.__qualname__ = fn.__qualname__
+        return compile_cached(copy, parallel, tag + extra)
+
+    out = Shells(
+        {"serial": build(_advance_py), "parallel": build(_advance_py, True, "_par")},
+        build(_controller_sample_py),
+        build(_plant_sample_py),
+    )
+    _SHELLS[key] = out
+    return out
+
+
 external_sample = compile_cached(_external_sample_py)
 plant_advance = compile_cached(_plant_advance_py)
 fold_robots = compile_cached(_fold_robots_py)
@@ -276,13 +330,12 @@ sin_array = compile_cached(_sin_array_py)
 cos_array = compile_cached(_cos_array_py)
 
 __all__ = [
-    "ADVANCE",
     "BLOCK",
     "STAMP",
+    "Shells",
     "compile_cached",
-    "controller_sample",
     "external_sample",
     "fold_robots",
     "plant_advance",
-    "plant_sample",
+    "shells",
 ]

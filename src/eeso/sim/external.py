@@ -19,6 +19,7 @@ from eeso.scenario import Scenario
 from eeso.sim import layout as L
 from eeso.sim import streaming as ST
 from eeso.sim.inputs import InputStream
+from eeso.sim.loop import clock
 from eeso.sim.plan import build_plan
 from eeso.sim.result import Result
 from eeso.sim.trace_build import finish_trace
@@ -30,6 +31,18 @@ class StepController(Protocol):
     def reset(self, t0: float, measurement: Any, reference: Any = None) -> None: ...
 
     def step(self, t: float, measurement: Any, reference: Any = None) -> tuple[float, float]: ...
+
+
+# a controller whose ``law.measures_wheel_speeds`` is true is also given
+# ``wheel_speeds=(omega_r, omega_l)`` at every step (:func:`wheel_speeds`)
+
+
+def wheel_speeds(W: Any) -> tuple[float, float]:
+    """The wheel speeds ``(omega_r, omega_l)`` [rad/s] encoders measure on robot 0 of ``W``:
+    the true ``v, w`` and the plant's true ``r, R``."""
+    v, w = float(W[L.W_S + 3, 0]), float(W[L.W_S + 4, 0])
+    r, R = float(W[L.W_P + L.P_ROBOT + 2, 0]), float(W[L.W_P + L.P_ROBOT + 3, 0])
+    return (v + R * w) / r, (v - R * w) / r
 
 
 def run_external(
@@ -66,6 +79,7 @@ def run_external(
     from eeso.sim.compiled import external_sample, plant_advance
 
     plan = build_plan([scenario], name)
+    encoders = bool(getattr(getattr(controller, "law", None), "measures_wheel_speeds", False))
     n_t, h = plan.n_steps + 1, plan.h
     W = L.work_array(plan)
     rec = np.full((n_t, L.N_RECORD, 1), np.nan)
@@ -77,14 +91,16 @@ def run_external(
         ref_rec[chunk.k0 : chunk.k0 + chunk.size] = chunk.ref
         for c in range(chunk.size):
             k = chunk.k0 + c
-            tk = k * plan.ts
+            tk, steady = clock(k, plan.ts, plan.steady_state_from)
             chunk.load(W, c, ring, k, plan.delay)
             pose = W[L.W_M : L.W_M + 3, 0].tolist()
             ref = W[L.W_REF : L.W_REF + 6, 0].tolist()
             if k == 0:
                 controller.reset(tk, pose, ref)
-            tr, tl = controller.step(tk, pose, ref)
-            steady = tk >= plan.steady_state_from - 1e-12
+            if encoders:
+                tr, tl = controller.step(tk, pose, ref, wheel_speeds=wheel_speeds(W))
+            else:
+                tr, tl = controller.step(tk, pose, ref)
             bad = external_sample(W, k, tk, steady, thr2, float(tr), float(tl))
             rec[k] = W[L.W_OUT : L.W_OUT + L.N_RECORD]
             if bad or k == plan.n_steps:
@@ -101,4 +117,4 @@ def run_external(
     return Result.from_trace(trace, 0, metrics_row(metrics, 0), plan.controller.name)
 
 
-__all__ = ["StepController", "run_external"]
+__all__ = ["StepController", "run_external", "wheel_speeds"]

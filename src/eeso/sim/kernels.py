@@ -16,7 +16,6 @@ from eeso.model import (
     apply_pi,
     apply_pi_inverse,
     heading_point,
-    heading_velocity,
     lumped_disturbance,
     plant_rhs,
 )
@@ -67,18 +66,6 @@ def observer_control(  # type: ignore[no-untyped-def]
     uy = tracking_law(py - ry, z2y - w_vel * rdy, z3y, w_ff * rddy, kp, kd)
     tr, tl = apply_pi_inverse(mphi, ux, uy, nm, nj, nr, nR, nl)
     return ux, uy, tr, tl, px - w_out * rx, py - w_out * ry
-
-
-@jitable
-def ideal_control(x, y, phi, v, w, dv, dw, rx, ry, rdx, rdy, rddx, rddy, kp, kd, m, j, r, R, l):  # type: ignore[no-untyped-def]
-    """Exact feedback linearisation with the true state, ``D`` and plant parameters."""
-    px, py = heading_point(x, y, phi, l)
-    dpx, dpy = heading_velocity(phi, v, w, l)
-    dx, dy = lumped_disturbance(phi, v, w, dv, dw, l)
-    ux = tracking_law(px - rx, dpx - rdx, dx, rddx, kp, kd)
-    uy = tracking_law(py - ry, dpy - rdy, dy, rddy, kp, kd)
-    tr, tl = apply_pi_inverse(phi, ux, uy, m, j, r, R, l)
-    return ux, uy, tr, tl
 
 
 @jitable

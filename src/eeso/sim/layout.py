@@ -16,60 +16,58 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from eeso._rows import (
+    N_ACC,
+    N_MEMBER,
+    N_PARAMS,
+    N_RECORD,
+    N_STATE,
+    P_AD,
+    P_APPLIED,
+    P_BD,
+    P_KD,
+    P_KP,
+    P_LAW,
+    P_LIMIT,
+    P_MODEL,
+    P_OBS,
+    P_ROBOT,
+    P_SPEED,
+    P_STEP,
+    P_TS,
+    P_WOUT,
+    P_Z1,
+    P_Z2,
+    R_DV,
+    R_DW,
+    R_MEAS,
+    R_SLIP,
+    R_STATE,
+    R_TAU,
+    R_U,
+    R_UO,
+    R_Z,
+    RECORD,
+    S_LAW,
+    S_TAU,
+    S_Z,
+    W_ACC,
+    W_D,
+    W_DIV,
+    W_M,
+    W_OUT,
+    W_P,
+    W_PHIR,
+    W_REF,
+    W_ROWS,
+    W_S,
+    W_SLIP,
+)
 from eeso._types import FloatArray
 from eeso.sim import streaming as ST
 
 if TYPE_CHECKING:
     from eeso.sim.plan import Plan
-
-# parameter rows (offsets inside the block of W_P)
-P_ROBOT, P_MODEL, P_KP, P_KD, P_STEP, P_LIMIT, P_SPEED, P_AD, P_BD = (
-    0,
-    5,
-    10,
-    11,
-    12,
-    13,
-    14,
-    15,
-    51,
-)
-N_PARAMS = 75
-# state rows (offsets inside the block of W_S): plant x, y, phi, v, w; observer z (6);
-# the held torque tau (2)
-S_Z, S_TAU = 5, 11
-N_STATE = 13
-
-# the record of one sample (rows of W_OUT, and of an engine's (T, N_RECORD, N) record)
-RECORD = {
-    "state": slice(0, 5),
-    "measurement": slice(5, 8),
-    "u": slice(8, 10),
-    "u_observer": slice(10, 12),
-    "tau": slice(12, 14),
-    "observer": slice(14, 20),
-    "slip": slice(20, 22),
-    "dv": slice(22, 23),
-    "dw": slice(23, 24),
-}
-N_RECORD = 24
-R_STATE, R_MEAS, R_U, R_UO, R_TAU, R_Z, R_SLIP, R_DV, R_DW = (
-    RECORD[k].start for k in RECORD
-)  # fmt: skip
-
-# rows of W
-W_ACC = 0  # the N_ACC streaming accumulators (eeso.sim.streaming)
-W_DIV = ST.N_ACC  # divergence step (-1: not diverged)
-W_S = W_DIV + 1  # the N_STATE state rows
-W_P = W_S + N_STATE  # the N_PARAMS parameter rows
-W_M = W_P + N_PARAMS  # measured pose (3)
-W_REF = W_M + 3  # reference sample (6): r_x, r_y, r_x', r_y', r_x'', r_y''
-W_PHIR = W_REF + 6  # orientation reference
-W_SLIP = W_PHIR + 1  # slip factors (2) of the right and left wheel
-W_D = W_SLIP + 2  # d_v at the 3 stage times of one RK4 step, then d_w (6)
-W_OUT = W_D + 6  # the N_RECORD record values of the sample
-W_ROWS = W_OUT + N_RECORD
-
 
 def fill_params(
     P: FloatArray,
@@ -82,10 +80,38 @@ def fill_params(
     speed_limit: Any,
     ad: Any,
     bd: Any,
+    w_out: Any = 1.0,
+    applied: Any = 1.0,
+    ts: Any = np.nan,
+    members: FloatArray | None = None,
+    z1_from_output: Any = 1.0,
+    z2_at_rest: Any = 0.0,
 ) -> None:
-    """Write the parameter rows ``P`` (``(N_PARAMS, N)``): the plant's and the nominal robot's
-    ``m, j, r, R, l``, the gains, the limits (torque step per sample, torque, wheel speed) and
-    the discrete observer ``Ad`` (6 x 6), ``Bd`` (6 x 4), shared or one per robot."""
+    """Write the parameter rows ``P`` (``(N_PARAMS, N)``).
+
+    Parameters
+    ----------
+    P : numpy.ndarray
+        The parameter block of a work array, ``(N_PARAMS, N)``.
+    robot, model : sequence
+        The plant's and the nominal robot's ``m, j, r, R, l``.
+    kp, kd : float or numpy.ndarray
+        The gains, shared or one per robot.
+    torque_step, torque_limit, speed_limit : float or numpy.ndarray
+        The limits: torque step per sample, torque, wheel speed.
+    ad, bd : numpy.ndarray
+        The linear observer's ``Ad`` (6 x 6), ``Bd`` (6 x 4), shared or one per robot.
+    w_out, applied : float
+        The observer's output weight and input flag.
+    ts : float
+        The controller's sample period [s].
+    z1_from_output, z2_at_rest : float
+        The observer's start: 1 puts ``z1`` at the first measured output, 1 puts ``z2`` at
+        what the robot at rest has (``-w_out r'``); 0 leaves them at zero.
+    members : numpy.ndarray, optional
+        The observer's and the law's parameter rows, ``(2 N_MEMBER,)`` or
+        ``(2 N_MEMBER, N)`` (default zeros).
+    """
     n = P.shape[1]
     for k in range(5):
         P[P_ROBOT + k] = robot[k]
@@ -95,6 +121,10 @@ def fill_params(
     ad, bd = np.asarray(ad, dtype=float), np.asarray(bd, dtype=float)
     P[P_AD : P_AD + 36] = ad.reshape(36, 1) if ad.ndim == 2 else ad.reshape(n, 36).T
     P[P_BD : P_BD + 24] = bd.reshape(24, 1) if bd.ndim == 2 else bd.reshape(n, 24).T
+    P[P_WOUT], P[P_APPLIED], P[P_TS] = w_out, applied, ts
+    P[P_Z1], P[P_Z2] = z1_from_output, z2_at_rest
+    rows = np.zeros(2 * N_MEMBER) if members is None else np.asarray(members, dtype=float)
+    P[P_OBS : P_OBS + 2 * N_MEMBER] = rows.reshape(2 * N_MEMBER, -1)
 
 
 def work_array(plan: Plan, pad: int = 0) -> FloatArray:
@@ -109,16 +139,67 @@ def work_array(plan: Plan, pad: int = 0) -> FloatArray:
     W[W_S : W_S + 5, :n] = plan.initial.T
     W[W_S + S_Z : W_S + S_Z + 6] = np.nan if plan.controller.observer is None else 0.0
     W[W_S + S_TAU : W_S + S_TAU + 2] = 0.0
+    W[W_S + S_LAW : W_S + S_LAW + N_MEMBER] = 0.0
     fill_params(
         W[W_P : W_P + N_PARAMS, :n],
         [getattr(plan.robot, k) for k in ("m", "j", "r", "R", "l")],
         [getattr(plan.model, k) for k in ("m", "j", "r", "R", "l")],
         plan.kp, plan.kd, plan.torque_step, plan.torque_limit, plan.wheel_speed_limit,
-        plan.gains.ad, plan.gains.bd,
+        plan.gains.ad, plan.gains.bd, plan.controller.output_weight, plan.observer_applied,
+        plan.ts, plan.member_params, float(plan.z1_from_measurement),
+        float(plan.z2_from_reference),
     )  # fmt: skip
     if pad:  # padding robots copy the last real one (finite arithmetic, results unused)
         W[:, n:] = W[:, n - 1 : n]
     return W
 
 
-__all__ = [name for name in dir() if name.isupper()] + ["fill_params", "work_array"]
+__all__ = [
+    "N_ACC",
+    "N_MEMBER",
+    "N_PARAMS",
+    "N_RECORD",
+    "N_STATE",
+    "P_AD",
+    "P_APPLIED",
+    "P_BD",
+    "P_KD",
+    "P_KP",
+    "P_LAW",
+    "P_LIMIT",
+    "P_MODEL",
+    "P_OBS",
+    "P_ROBOT",
+    "P_SPEED",
+    "P_STEP",
+    "P_TS",
+    "P_WOUT",
+    "P_Z1",
+    "P_Z2",
+    "RECORD",
+    "R_DV",
+    "R_DW",
+    "R_MEAS",
+    "R_SLIP",
+    "R_STATE",
+    "R_TAU",
+    "R_U",
+    "R_UO",
+    "R_Z",
+    "S_LAW",
+    "S_TAU",
+    "S_Z",
+    "W_ACC",
+    "W_D",
+    "W_DIV",
+    "W_M",
+    "W_OUT",
+    "W_P",
+    "W_PHIR",
+    "W_REF",
+    "W_ROWS",
+    "W_S",
+    "W_SLIP",
+    "fill_params",
+    "work_array",
+]

@@ -26,28 +26,25 @@ compile-time constants in each compiled copy.
 
 from __future__ import annotations
 
+import types
+from typing import Any
+
 import numpy as np
 
 from eeso._jit import jitable
+from eeso.controllers import Method, get_controller
 from eeso.model import heading_point, wrap_angle
-from eeso.sim.kernels import (
-    actuate,
-    estimate_target,
-    ideal_control,
-    observer_control,
-    observer_input,
-    rk4_step,
-)
+from eeso.sim.kernels import actuate, estimate_target, observer_input, rk4_step
 from eeso.sim.layout import (
     N_RECORD,
-    P_AD,
-    P_BD,
-    P_KD,
-    P_KP,
+    P_APPLIED,
     P_LIMIT,
     P_MODEL,
     P_SPEED,
     P_STEP,
+    P_WOUT,
+    P_Z1,
+    P_Z2,
     R_DV,
     R_DW,
     R_MEAS,
@@ -71,66 +68,71 @@ from eeso.sim.layout import (
 )
 from eeso.sim.streaming import accumulate
 
-
-@jitable
-def _obs_row(W, r, i, z0, z1, z2, z3, z4, z5, u0, u1, u2, u3):  # type: ignore[no-untyped-def]
-    """Row ``r`` of ``Ad z + Bd [U; y]`` (``Ad``, ``Bd`` row-major in the parameter rows),
-    summed left to right in every engine."""
-    a = W_P + P_AD + 6 * r
-    b = W_P + P_BD + 4 * r
-    return (
-        W[a, i] * z0 + W[a + 1, i] * z1 + W[a + 2, i] * z2 + W[a + 3, i] * z3
-        + W[a + 4, i] * z4 + W[a + 5, i] * z5
-        + W[b, i] * u0 + W[b + 1, i] * u1 + W[b + 2, i] * u2 + W[b + 3, i] * u3
-    )  # fmt: skip
+_DEFAULT = get_controller("eeso")
 
 
 @jitable
-def sample(W, i, init, ideal, w_out, w_vel, w_ff, applied):  # type: ignore[no-untyped-def]
+def clock(k, ts, steady_from):  # type: ignore[no-untyped-def]
+    """The schedule of sample ``k``, written once for every shell: its time ``t_k = k Ts`` and
+    whether it is in the steady-state window (``t_k >= steady_state_from``, to round-off)."""
+    tk = k * ts
+    return tk, tk >= steady_from - 1e-12
+
+
+@jitable
+def start(W, i, yx, yy):  # type: ignore[no-untyped-def]
+    """The observer's start at the first sample (every member alike): ``z1`` at the first
+    measured output ``y`` (``observer.z1_init = "measurement"``) or zero; ``z2`` at zero or,
+    with ``observer.z2_init = "reference"``, at ``-w_out r'`` (the robot at rest); ``z3 = 0``."""
+    zs = W_S + S_Z
+    from_y = W[W_P + P_Z1, i] > 0.5
+    at_rest = W[W_P + P_Z2, i] > 0.5
+    w_out = W[W_P + P_WOUT, i]
+    W[zs, i] = np.where(from_y, yx, W[zs, i])
+    W[zs + 1, i] = np.where(from_y, yy, W[zs + 1, i])
+    W[zs + 2, i] = np.where(at_rest, -w_out * W[W_REF + 2, i], W[zs + 2, i])
+    W[zs + 3, i] = np.where(at_rest, -w_out * W[W_REF + 3, i], W[zs + 3, i])
+
+
+@jitable
+def sample(W, i, first):  # type: ignore[no-untyped-def]
     """One controller sample of robot(s) ``i``: law, limits, observer input, record, update.
 
-    Reads the measured pose ``W_M``, the reference ``W_REF``, the observer state and held
-    torque (``W_S``; ``v, w`` there feed the wheel-speed limit) and the parameters; writes
-    the controller's record rows (measurement, ``U``, the observer's ``U``, ``tau``, the ``z``
-    the law used), the updated ``z`` and the new held torque. ``w_out, w_vel, w_ff`` are the
-    law's weights (:attr:`eeso.controllers.ObserverController.weights`); ``applied`` = 1
-    tells the observer the applied input, 0 the commanded ``U``.
+    Reads the measured pose ``W_M``, the reference ``W_REF``, the observer and law state and
+    held torque (``W_S``; ``v, w`` there feed the wheel-speed limit and the encoders) and the
+    parameters; writes the controller's record rows (measurement, ``U``, the observer's
+    ``U``, ``tau``, the ``z`` the law used), the updated state and the new held torque.
+    ``first``: the first sample (the observer and the law start here).
+
+    The method's members are the module globals ``law_control``, ``law_start``,
+    ``law_after``, ``observer_update`` and ``HAS_OBSERVER``; :func:`compose` binds them.
     """
     p = W_P
     nm, nj, nr, nR, nl = (
         W[p + P_MODEL, i], W[p + P_MODEL + 1, i], W[p + P_MODEL + 2, i],
         W[p + P_MODEL + 3, i], W[p + P_MODEL + 4, i],
     )  # fmt: skip
-    kp, kd = W[p + P_KP, i], W[p + P_KD, i]
     mx, my, mphi = W[W_M, i], W[W_M + 1, i], W[W_M + 2, i]
     rx, ry = W[W_REF, i], W[W_REF + 1, i]
-    rdx, rdy = W[W_REF + 2, i], W[W_REF + 3, i]
-    rddx, rddy = W[W_REF + 4, i], W[W_REF + 5, i]
+    w_out = W[p + P_WOUT, i]
     v, w = W[W_S + 3, i], W[W_S + 4, i]
+    pmx, pmy = heading_point(mx, my, mphi, nl)
+    ex, ey = pmx - rx, pmy - ry
+    yx, yy = pmx - w_out * rx, pmy - w_out * ry
+    if first:
+        if HAS_OBSERVER:
+            start(W, i, yx, yy)
+        law_start(W, i, ex, ey)
     zs = W_S + S_Z
     z0, z1, z2, z3, z4, z5 = (
         W[zs, i], W[zs + 1, i], W[zs + 2, i], W[zs + 3, i], W[zs + 4, i], W[zs + 5, i],
     )  # fmt: skip
-    if ideal:
-        ux, uy, tr, tl = ideal_control(
-            W[W_S, i], W[W_S + 1, i], W[W_S + 2, i], v, w, W[W_D, i], W[W_D + 3, i],
-            rx, ry, rdx, rdy, rddx, rddy, kp, kd, W[p, i], W[p + 1, i], W[p + 2, i],
-            W[p + 3, i], nl,
-        )  # fmt: skip
-        yx = yy = 0.0
-    else:
-        if init:
-            pmx, pmy = heading_point(mx, my, mphi, nl)
-            z0 = pmx - w_out * rx
-            z1 = pmy - w_out * ry
-        ux, uy, tr, tl, yx, yy = observer_control(
-            mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, z2, z3, z4, z5,
-            kp, kd, w_out, w_vel, w_ff, nm, nj, nr, nR, nl,
-        )  # fmt: skip
+    ux, uy, trc, tlc = law_control(W, i, ex, ey, mphi, z0, z1, z2, z3, z4, z5)
     tr, tl = actuate(
-        tr, tl, W[W_S + S_TAU, i], W[W_S + S_TAU + 1, i], v, w, W[p + P_STEP, i],
+        trc, tlc, W[W_S + S_TAU, i], W[W_S + S_TAU + 1, i], v, w, W[p + P_STEP, i],
         W[p + P_LIMIT, i], W[p + P_SPEED, i], W[p + 2, i], W[p + 3, i],
     )  # fmt: skip
+    law_after(W, i, ex, ey, trc, tlc, tr, tl)
     o = W_OUT
     W[o + R_MEAS, i] = mx
     W[o + R_MEAS + 1, i] = my
@@ -141,13 +143,10 @@ def sample(W, i, init, ideal, w_out, w_vel, w_ff, applied):  # type: ignore[no-u
     W[o + R_TAU + 1, i] = tl
     W[W_S + S_TAU, i] = tr
     W[W_S + S_TAU + 1, i] = tl
-    if ideal:  # no observer: U_observer and z are NaN
-        W[o + R_UO, i] = np.nan
-        W[o + R_UO + 1, i] = np.nan
-        for q in range(6):
-            W[o + R_Z + q, i] = np.nan
-    else:
-        uox, uoy = observer_input(mphi, tr, tl, ux, uy, applied, nm, nj, nr, nR, nl)
+    if HAS_OBSERVER:
+        uox, uoy = observer_input(
+            mphi, tr, tl, ux, uy, W[p + P_APPLIED, i], nm, nj, nr, nR, nl
+        )  # fmt: skip
         W[o + R_UO, i] = uox
         W[o + R_UO + 1, i] = uoy
         W[o + R_Z, i] = z0
@@ -156,18 +155,20 @@ def sample(W, i, init, ideal, w_out, w_vel, w_ff, applied):  # type: ignore[no-u
         W[o + R_Z + 3, i] = z3
         W[o + R_Z + 4, i] = z4
         W[o + R_Z + 5, i] = z5
-        n0 = _obs_row(W, 0, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
-        n1 = _obs_row(W, 1, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
-        n2 = _obs_row(W, 2, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
-        n3 = _obs_row(W, 3, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
-        n4 = _obs_row(W, 4, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
-        n5 = _obs_row(W, 5, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
+        n0, n1, n2, n3, n4, n5 = observer_update(
+            W, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy
+        )  # fmt: skip
         W[zs, i] = n0
         W[zs + 1, i] = n1
         W[zs + 2, i] = n2
         W[zs + 3, i] = n3
         W[zs + 4, i] = n4
         W[zs + 5, i] = n5
+    else:  # no observer: U_observer and z are NaN
+        W[o + R_UO, i] = np.nan
+        W[o + R_UO + 1, i] = np.nan
+        for q in range(6):
+            W[o + R_Z + q, i] = np.nan
 
 
 @jitable
@@ -237,4 +238,43 @@ def advance(W, i, h):  # type: ignore[no-untyped-def]
     W[s + 4, i] = w
 
 
-__all__ = ["advance", "sample", "supervise"]
+# the members sample() calls: the paper's EESO unless compose() binds others
+HAS_OBSERVER = True
+observer_update = _DEFAULT.observer.update  # type: ignore[union-attr]
+law_control = _DEFAULT.law.control
+law_start = _DEFAULT.law.start
+law_after = _DEFAULT.law.after
+
+
+def compose(method: Method) -> Any:
+    """A copy of :func:`sample` running ``method``'s members (its observer and law kernels).
+
+    The copy is an ordinary ``jitable`` function; the engines rebind it to their namespace
+    and compile it (:mod:`eeso.sim.compiled` keeps one compiled copy per combination).
+
+    Parameters
+    ----------
+    method : Method
+        The method (:data:`eeso.controllers.CONTROLLERS`).
+
+    Returns
+    -------
+    function
+        ``sample(W, i, first)`` for that method.
+    """
+    glb = dict(sample.__globals__)
+    glb["HAS_OBSERVER"] = method.observer is not None
+    glb["observer_update"] = (
+        method.observer.update if method.observer is not None else _DEFAULT.observer.update  # type: ignore[union-attr]
+    )
+    glb["law_control"] = method.law.control
+    glb["law_start"] = method.law.start
+    glb["law_after"] = method.law.after
+    fn = types.FunctionType(sample.__code__, glb, "sample", None, None)
+    fn.__qualname__ = f"sample[{method.key}]"
+    fn.__module__ = sample.__module__
+    fn.__doc__ = sample.__doc__
+    return jitable(fn)
+
+
+__all__ = ["advance", "clock", "compose", "sample", "start", "supervise"]

@@ -17,11 +17,10 @@ from collections.abc import Callable
 import numpy as np
 
 from eeso._types import FloatArray
-from eeso.controllers import ObserverController
 from eeso.sim import layout as L
 from eeso.sim import streaming as ST
 from eeso.sim import trig
-from eeso.sim.compiled import ADVANCE, BLOCK
+from eeso.sim.compiled import BLOCK, shells
 from eeso.sim.inputs import InputStream
 from eeso.sim.jit import scalar
 from eeso.sim.plan import Plan
@@ -38,22 +37,19 @@ def run(
     """Simulate ``plan``: the trace (every ``every``-th sample; None when not ``record`` or
     when each chunk's trace goes to ``sink``) and the metrics streamed over every sample."""
     n = plan.n
-    ctrl = plan.controller
-    ideal = ctrl.observer is None
-    w_out, w_vel, w_ff = ctrl.weights if isinstance(ctrl, ObserverController) else (0.0, 0.0, 0.0)
-    flags = np.array([float(plan.z1_from_measurement), w_out, w_vel, w_ff, plan.observer_applied])
+    w_out = float(plan.controller.output_weight)
     G = L.work_array(plan)
     ring = np.empty((plan.delay + 1, 3, n))
     ring[:] = plan.initial.T[None, :3]
     recorder = Recorder(plan, every, record, sink)
-    advance = ADVANCE["parallel" if n > BLOCK else "serial"]
+    advance = shells(plan.controller).advance["parallel" if n > BLOCK else "serial"]
     args = (plan.n_steps, plan.ts, plan.h, plan.plant_steps, plan.delay)
     thr2 = plan.divergence_threshold**2
     for k0, ref, dv, dw, noise, slip, phir in _chunks(plan):
         rec, rows = recorder.chunk(k0, ref)
         advance(
-            k0, ref.shape[0], G, ring, rec, rows, ref, dv, dw, noise, slip, phir, flags,
-            *args, thr2, plan.steady_state_from, ideal,
+            k0, ref.shape[0], G, ring, rec, rows, ref, dv, dw, noise, slip, phir, w_out,
+            *args, thr2, plan.steady_state_from,
         )  # fmt: skip
         recorder.flush(G[L.W_DIV].astype(np.int64))
         if np.all(G[L.W_DIV] >= 0) and k0 + ref.shape[0] <= plan.n_steps:

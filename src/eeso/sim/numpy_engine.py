@@ -9,7 +9,6 @@ record out and calls :func:`~eeso.sim.loop.advance` per RK4 step. The kernels ru
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -17,26 +16,32 @@ import numpy as np
 
 from eeso._jit import rebind
 from eeso._types import FloatArray
-from eeso.controllers import ObserverController
+from eeso.controllers import Method
 from eeso.sim import loop
 from eeso.sim import streaming as ST
 from eeso.sim.inputs import InputStream
 from eeso.sim.layout import N_RECORD, W_DIV, W_OUT, work_array
+from eeso.sim.loop import clock
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
 from eeso.sim.trace_build import Recorder
 from eeso.sim.trig import numpy_namespace
 
+_KERNELS: dict[str, tuple[Any, Any, Any]] = {}
 
-@functools.cache
-def _kernels() -> tuple[Any, Any, Any]:
-    cache: dict[Any, Any] = {}
-    ns = numpy_namespace()
-    return (
-        rebind(loop.sample, ns, cache),
-        rebind(loop.supervise, ns, cache),
-        rebind(loop.advance, ns, cache),
-    )
+
+def _kernels(method: Method) -> tuple[Any, Any, Any]:
+    """The loop's kernels for ``method`` against the NumPy engine's namespace (one set per
+    observer and law combination)."""
+    if method.key not in _KERNELS:
+        cache: dict[Any, Any] = {}
+        ns = numpy_namespace()
+        _KERNELS[method.key] = (
+            rebind(loop.compose(method), ns, cache),
+            rebind(loop.supervise, ns, cache),
+            rebind(loop.advance, ns, cache),
+        )
+    return _KERNELS[method.key]
 
 
 def run_numpy_full(
@@ -48,11 +53,9 @@ def run_numpy_full(
     """Simulate ``plan``: its :class:`Trace` (every ``every``-th sample; None when not
     ``record`` or when each chunk's trace goes to ``sink``, see
     :class:`~eeso.sim.trace_build.Recorder`) and the streamed metrics of the full-rate run."""
-    sample, supervise, advance = _kernels()
+    sample, supervise, advance = _kernels(plan.controller)
     n, h = plan.n, plan.h
-    ctrl = plan.controller
-    ideal = ctrl.observer is None
-    w_out, w_vel, w_ff = ctrl.weights if isinstance(ctrl, ObserverController) else (0.0, 0.0, 0.0)
+    w_out = plan.controller.output_weight
     thr2 = plan.divergence_threshold**2
     W = work_array(plan)
     recorder = Recorder(plan, every, record, sink)
@@ -64,11 +67,9 @@ def run_numpy_full(
             rec, rows = recorder.chunk(chunk.k0, chunk.ref)
             for c in range(chunk.size):
                 k = chunk.k0 + c
-                tk = k * plan.ts
+                tk, steady = clock(k, plan.ts, plan.steady_state_from)
                 chunk.load(W, c, ring, k, plan.delay)
-                init = k == 0 and plan.z1_from_measurement
-                sample(W, batch, init, ideal, w_out, w_vel, w_ff, plan.observer_applied)
-                steady = tk >= plan.steady_state_from - 1e-12
+                sample(W, batch, k == 0)
                 supervise(W, batch, k, tk, steady, thr2, w_out)
                 rec[rows[c]] = W[W_OUT : W_OUT + N_RECORD]
                 if k == plan.n_steps or np.all(W[W_DIV] >= 0):

@@ -15,13 +15,14 @@ from typing import Any
 import numpy as np
 
 from eeso._types import FloatArray
-from eeso.controllers import Controller, get_controller
+from eeso.controllers import Controller, Method, get_controller
 from eeso.disturbances import DisturbanceSet, Sum
 from eeso.metrics import CONVERGENCE_TOLERANCE
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains
 from eeso.references import Reference
 from eeso.scenario import Scenario, ScenarioError
+from eeso.scenario.members import check_discretisation
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,8 @@ class Plan:
     steady_state_from: float
     divergence_threshold: float
     convergence_tolerance: float = CONVERGENCE_TOLERANCE
+    member_params: FloatArray | None = None  # (16,) or (16, N): the method's members' rows
+    z2_from_reference: bool = False
 
     @property
     def h(self) -> float:
@@ -124,6 +127,25 @@ def _limit(value: float | None) -> float:
     return math.inf if value is None else float(value)
 
 
+def setting(sc: Scenario, key: str) -> float:
+    """The value of the dotted scenario ``key`` (a family member's parameter) in ``sc``."""
+    obj: Any = sc
+    for part in key.split("."):
+        obj = getattr(obj, f"{part}_" if part == "lambda" else part)
+    return float(obj)
+
+
+def member_rows(scenarios: list[Scenario], ctrl: Method, gains: ObserverGains, ts: float) -> FloatArray:
+    """The method's members' parameter rows for a batch (shared when every robot agrees)."""
+    settings = {
+        p.key: _stack([setting(sc, p.key) for sc in scenarios], p.key) for p in ctrl.params
+    }
+    try:
+        return ctrl.rows(settings, (gains.beta1, gains.beta2, gains.beta3), ts)
+    except ValueError as err:
+        raise ScenarioError(str(err)) from None
+
+
 def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan:
     """Build the batched :class:`Plan` for ``scenarios`` (one per robot).
 
@@ -133,6 +155,8 @@ def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan
         raise ScenarioError("a batch needs at least one scenario")
     names = [controller or sc.controller.type for sc in scenarios]
     ctrl = get_controller(_shared(names, "controller.type"))
+    for sc in scenarios[:1]:
+        check_discretisation(ctrl.name, sc.observer.discretisation)
     sims = [sc.simulation for sc in scenarios]
     dt = _shared([s.dt for s in sims], "simulation.dt")
     ts = _shared([sc.sample_period for sc in scenarios], "controller.sample_period")
@@ -194,5 +218,9 @@ def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan
         convergence_tolerance=_shared(
             [getattr(s, "convergence_tolerance", CONVERGENCE_TOLERANCE) for s in sims],
             "simulation.convergence_tolerance",
+        ),
+        member_params=member_rows(scenarios, ctrl, gain, ts),
+        z2_from_reference=_shared(
+            [sc.observer.z2_init == "reference" for sc in scenarios], "observer.z2_init"
         ),
     )

@@ -195,17 +195,15 @@ class Result:
             metrics=MappingProxyType(dict(metrics)),
         )
 
-    def to_pandas(self) -> pd.DataFrame:
-        """The time series as a DataFrame, one row per sample.
+    def series(self) -> dict[str, FloatArray]:
+        """The time series as named columns, one value per sample.
 
         Returns
         -------
-        pandas.DataFrame
-            Columns ``t``, then the component names of :data:`COLUMNS`, then
-            ``heading_error``, ``phi_ref``, ``orientation_error``; a plain range index.
+        dict of str to ndarray
+            ``t``, then the component names of :data:`COLUMNS`, then ``heading_error``,
+            ``phi_ref``, ``orientation_error``: the columns of :meth:`to_pandas`.
         """
-        import pandas as pd
-
         cols: dict[str, FloatArray] = {"t": self.t}
         for name, names in COLUMNS.items():
             values = getattr(self, name)
@@ -214,17 +212,70 @@ class Result:
         cols["heading_error"] = self.heading_error
         cols["phi_ref"] = self.phi_ref
         cols["orientation_error"] = self.orientation_error
-        return pd.DataFrame(cols)
+        return cols
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The time series as a DataFrame, one row per sample.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The columns of :meth:`series`; a plain range index.
+        """
+        import pandas as pd
+
+        return pd.DataFrame(self.series())
 
     def to_csv(self, path: str | Path) -> None:
         """Write the time series as CSV (columns as in :meth:`to_pandas`).
+
+        Each number is printed with 10 significant digits (``"%.10g"``), NaN as an empty
+        field: the file ``to_pandas().to_csv(path, index=False, float_format="%.10g")``
+        writes, written several times faster.
 
         Parameters
         ----------
         path : str or pathlib.Path
             File to write (overwritten).
         """
-        self.to_pandas().to_csv(path, index=False, float_format="%.10g")
+        from eeso.sim.series_io import SeriesWriter
+
+        with SeriesWriter(path, "csv") as w:
+            w.write(self)
+
+    def to_parquet(self, path: str | Path, *, precision: str = "float64") -> None:
+        """Write the time series as Parquet (columns as in :meth:`to_pandas`).
+
+        Zstandard-compressed, byte-stream-split floats: ``float64`` keeps every value
+        exactly (about 5.5 bytes a value on the paper scenario, 40 % of the CSV);
+        ``float32`` keeps about 7 significant digits in 2 bytes a value.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            File to write (overwritten); read it back with ``pandas.read_parquet``.
+        precision : {"float64", "float32"}
+            The stored float type.
+
+        Raises
+        ------
+        ValueError
+            For another ``precision``.
+
+        Examples
+        --------
+        >>> import eeso, tempfile, pathlib, pandas as pd
+        >>> res = eeso.simulate(eeso.load_scenario(overrides={"simulation.duration": 0.5,
+        ...                     "simulation.steady_state_from": 0.1}))
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "series.parquet"
+        >>> res.to_parquet(path)
+        >>> bool((pd.read_parquet(path)["x"].to_numpy() == res.state[:, 0]).all())
+        True
+        """
+        from eeso.sim.series_io import SeriesWriter
+
+        with SeriesWriter(path, "parquet", precision) as w:
+            w.write(self)
 
     def metrics_json(self) -> str:
         """The metrics as a JSON document.

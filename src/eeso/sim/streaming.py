@@ -14,13 +14,13 @@ from __future__ import annotations
 import numpy as np
 
 from eeso._jit import jitable
+from eeso._rows import N_ACC
 from eeso._types import FloatArray
 from eeso.metrics import CONVERGENCE_TOLERANCE, SETTLING_BAND
 
 # accumulator rows
 SUM_E2_STEADY, COUNT_STEADY, MAX_E_STEADY, E_LAST, SUM_E, SUM_E2, SUM_TE, E0 = range(8)
 LAST_OUT, MAX_TAU, ENERGY, TAU2_LAST, SUM_ORI2, SUM_EST2, COUNT_EST, N_VALID = range(8, 16)
-N_ACC = 16
 
 
 def new_accumulators(n: int) -> FloatArray:

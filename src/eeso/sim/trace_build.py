@@ -50,7 +50,7 @@ def finish_trace(
             target = np.stack(
                 K.estimate_target(
                     phi, v, w, tau[:, 0] * slip[:, 0], tau[:, 1] * slip[:, 1], dv, dw,
-                    uo[:, 0], uo[:, 1], ref_rec[:, 4], ref_rec[:, 5], obs.reference_weight,
+                    uo[:, 0], uo[:, 1], ref_rec[:, 4], ref_rec[:, 5], plan.controller.output_weight,
                     rob.m, rob.j, rob.r, rob.R, nom.l,
                 ),
                 axis=1,

@@ -37,7 +37,7 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 # the names the shared kernels take from their ``np`` namespace, besides sin, cos, mod, where
 PLAIN_NAMES = (
     "pi", "inf", "nan", "abs", "minimum", "maximum", "sqrt", "floor", "hypot", "arctan2",
-    "logical_and", "logical_or", "logical_not", "isfinite",
+    "logical_and", "logical_or", "logical_not", "isfinite", "sign", "power",
 )  # fmt: skip
 
 

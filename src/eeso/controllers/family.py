@@ -1,0 +1,234 @@
+"""The law family and the methods users pick by name (``controller.type``).
+
+A **law** is a small module that declares its parameters (scenario keys, :class:`Param`),
+its parameter rows (``rows(settings)``, at most :data:`eeso._rows.N_MEMBER`, read from
+``W[W_P + P_LAW + q, i]``) and three ``jitable`` kernels over the work array:
+
+- ``start(W, i, e_x, e_y)``: at the first sample, set the law's own state
+  (``W[W_S + S_LAW + q, i]``: integrators, filters, the previous error);
+- ``control(W, i, e_x, e_y, phi, z0, ..., z5) -> (U_x, U_y, tau_r, tau_l)``: the commanded
+  heading-point acceleration and wheel torques from the measured tracking error
+  ``e = p_meas - r`` (model ``l``), the measured heading ``phi``, the observer state ``z``
+  (NaN without an observer) and whatever else it reads from ``W`` (the reference sample
+  ``W_REF``, the parameter rows, the plant state for the ``ideal`` law);
+- ``after(W, i, e_x, e_y, tau_r_cmd, tau_l_cmd, tau_r, tau_l)``: after the actuator limits,
+  update the law's state knowing the torque that was applied.
+
+A **method** (:class:`Method`) is an observer member (:mod:`eeso.observers.family`, or
+none), the output it observes (``y = p - w_out r``) and a law; it registers under the
+name users type with :func:`register_method`. The CLI choices, the scenario schema and
+the engines' dispatch all read :data:`CONTROLLERS`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from eeso._jit import jitable
+from eeso._rows import N_MEMBER, P_LAW, S_LAW, W_P, W_S
+from eeso._types import FloatArray
+from eeso.observers.family import ObserverKind, Param
+
+LawRows = Callable[[Mapping[str, Any]], FloatArray]
+
+
+@jitable
+def law_param(W, q, i):  # type: ignore[no-untyped-def]
+    """Parameter row ``q`` of the chosen law."""
+    return W[W_P + P_LAW + q, i]
+
+
+@jitable
+def law_state(W, q, i):  # type: ignore[no-untyped-def]
+    """State row ``q`` of the chosen law."""
+    return W[W_S + S_LAW + q, i]
+
+
+@jitable
+def no_start(W, i, ex, ey):  # type: ignore[no-untyped-def]
+    """A law without state: nothing to start."""
+    return None
+
+
+@jitable
+def no_after(W, i, ex, ey, trc, tlc, tr, tl):  # type: ignore[no-untyped-def]
+    """A law without state: nothing to update."""
+    return None
+
+
+def no_law_rows(settings: Mapping[str, Any]) -> FloatArray:
+    """No parameter rows (all zero)."""
+    return np.zeros(N_MEMBER)
+
+
+@dataclass(frozen=True)
+class Law:
+    """A member of the law family (see the module docstring).
+
+    Parameters
+    ----------
+    name : str
+        The law's name.
+    control : callable
+        The ``jitable`` control kernel.
+    start, after : callable
+        The ``jitable`` state kernels (default: none).
+    rows : callable
+        ``rows(settings)`` -> parameter rows, ``settings`` mapping each key of ``params``
+        to its value (a float, or an ``(N,)`` array over a batch).
+    params : tuple of Param
+        The scenario keys it reads.
+    """
+
+    name: str
+    control: Callable[..., Any]
+    start: Callable[..., Any] = no_start
+    after: Callable[..., Any] = no_after
+    rows: LawRows = no_law_rows
+    params: tuple[Param, ...] = ()
+
+
+@dataclass(frozen=True)
+class Method:
+    """A controller users pick by name: an observer, its measured output and a law.
+
+    Parameters
+    ----------
+    name : str
+        The name users type (``controller.type``, ``--controller``).
+    observer : ObserverKind or None
+        The observer member; None for a method without an observer.
+    output_weight : float
+        ``w_out`` of the observer's output ``y = p - w_out r`` (1: the tracking error, the
+        enhanced observers; 0: the heading point, the conventional ESO).
+    law : Law
+        The law member.
+    summary : str
+        One line: what it is.
+    source : str
+        Where it comes from.
+    linear : bool
+        Whether the loop is linear in the heading-point coordinates (the linear bounds,
+        certificates and margins apply only then).
+    embeddable : bool
+        Whether it can run on a real robot (needs no true state or disturbance).
+    measures_wheel_speeds : bool
+        Whether the law reads the wheel speeds (encoders) besides the pose.
+    """
+
+    name: str
+    observer: ObserverKind | None
+    output_weight: float
+    law: Law
+    summary: str = ""
+    source: str = ""
+    linear: bool = True
+    embeddable: bool = True
+    measures_wheel_speeds: bool = False
+
+    @property
+    def params(self) -> tuple[Param, ...]:
+        """Every scenario key the method's members read."""
+        obs = self.observer.params if self.observer is not None else ()
+        return obs + self.law.params
+
+    @property
+    def key(self) -> str:
+        """The compiled combination: observer and law names (one compiled copy each)."""
+        return f"{self.observer.name if self.observer else 'none'}+{self.law.name}"
+
+    def rows(
+        self,
+        settings: Mapping[str, Any],
+        gains: tuple[FloatArray, FloatArray, FloatArray],
+        ts: float,
+    ) -> FloatArray:
+        """The observer's and the law's parameter rows, ``(2 N_MEMBER,)`` or ``(2 N_MEMBER, N)``.
+
+        Parameters
+        ----------
+        settings : mapping
+            The value of each key of :attr:`params` (float or ``(N,)``).
+        gains : tuple of numpy.ndarray
+            ``beta1, beta2, beta3`` (2 x 2, or ``(N, 2, 2)``).
+        ts : float
+            The sample period [s].
+        """
+        values = dict(settings)
+        obs = (
+            np.zeros(N_MEMBER)
+            if self.observer is None
+            else np.asarray(self.observer.rows(values, gains, ts), dtype=float)
+        )
+        law = np.asarray(self.law.rows(values), dtype=float)
+        n = max(a.shape[1] if a.ndim == 2 else 1 for a in (obs, law))
+        if obs.ndim == 2 or law.ndim == 2:
+            obs = np.broadcast_to(obs.reshape(N_MEMBER, -1), (N_MEMBER, n))
+            law = np.broadcast_to(law.reshape(N_MEMBER, -1), (N_MEMBER, n))
+        if obs.shape[0] != N_MEMBER or law.shape[0] != N_MEMBER:
+            raise ValueError(f"method {self.name!r}: members must give {N_MEMBER} rows each")
+        return np.concatenate([obs, law])
+
+
+CONTROLLERS: dict[str, Method] = {}
+
+
+def register_method(method: Method) -> Method:
+    """Make ``method`` selectable by its name everywhere a controller is chosen.
+
+    Parameters
+    ----------
+    method : Method
+        The method; its name must be new.
+
+    Returns
+    -------
+    Method
+        ``method`` itself.
+
+    Examples
+    --------
+    >>> sorted(CONTROLLERS)[:3]
+    ['eeso', 'eso', 'eso-ff']
+    """
+    if not method.name or method.name in CONTROLLERS and CONTROLLERS[method.name] is not method:
+        raise ValueError(f"controller name must be new and non-empty; got {method.name!r}")
+    for fn in (method.law.control, method.law.start, method.law.after):
+        if not getattr(fn, "__code__", None):
+            raise ValueError(f"method {method.name!r}: law kernels must be Python functions")
+    CONTROLLERS[method.name] = method
+    return method
+
+
+def get_controller(name: str) -> Method:
+    """The method called ``name`` (see :data:`CONTROLLERS`).
+
+    Examples
+    --------
+    >>> get_controller("eeso").observer.name
+    'linear'
+    """
+    try:
+        return CONTROLLERS[name]
+    except KeyError:
+        raise ValueError(
+            f"controller.type must be one of {sorted(CONTROLLERS)}; got {name!r}"
+        ) from None
+
+
+__all__ = [
+    "CONTROLLERS",
+    "Law",
+    "Method",
+    "get_controller",
+    "law_param",
+    "law_state",
+    "no_after",
+    "no_law_rows",
+    "no_start",
+    "register_method",
+]

@@ -1,0 +1,67 @@
+"""Scenario fields derived from the family members' declared parameters.
+
+A method's observer and law declare their keys (:class:`eeso.observers.family.Param`: key,
+default, unit, range); the schema's fields for them are built here from those
+declarations, so a key's range is written once.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from pydantic import Field, create_model
+
+from eeso.controllers import get_controller
+from eeso.observers.family import Param
+from eeso.scenario.types import Section
+
+
+def param_type(param: Param) -> Any:
+    """The pydantic type of ``param``: a float in its range, described with its unit.
+
+    Examples
+    --------
+    >>> from eeso.observers.fteso import ALPHA
+    >>> param_type(ALPHA).__metadata__[0].description
+    'homogeneity degree alpha (1: linear) (0.666667, 1]'
+    """
+    bounds: dict[str, float] = {"gt" if param.low_open else "ge": param.low}
+    bounds["lt" if param.high_open else "le"] = param.high
+    unit = f" [{param.unit}]" if param.unit else ""
+    return Annotated[float, Field(description=f"{param.doc}{unit} {param.range_text()}", **bounds)]
+
+
+def member_section(name: str, params: tuple[Param, ...], doc: str) -> type[Section]:
+    """A scenario section whose fields are ``params`` (named by the last part of each key).
+
+    ``lambda``, a Python keyword, is the field ``lambda_`` read and written as ``lambda``.
+    """
+    fields: dict[str, Any] = {}
+    for p in params:
+        last = p.key.split(".")[-1]
+        attr = f"{last}_" if last == "lambda" else last
+        fields[attr] = (param_type(p), Field(default=p.default, alias=last))
+    model = create_model(name, __base__=Section, __doc__=doc, **fields)
+    model.model_config["populate_by_name"] = True
+    model.model_rebuild(force=True)
+    return model
+
+
+def check_discretisation(controller: str, discretisation: str) -> None:
+    """Refuse an ``observer.discretisation`` the chosen method's observer does not have.
+
+    Raises
+    ------
+    ValueError
+        Naming ``observer.discretisation``, the method and the allowed values.
+    """
+    method = get_controller(controller)
+    if method.observer is not None and discretisation not in method.observer.discretisations:
+        raise ValueError(
+            f"observer.discretisation must be one of {list(method.observer.discretisations)} "
+            f"for controller.type = {controller!r} (a nonlinear observer has no exact-hold form); "
+            f"got {discretisation!r}"
+        )
+
+
+__all__ = ["check_discretisation", "member_section", "param_type"]
