@@ -332,3 +332,107 @@ def test_run_controller_impl_c(tmp_path) -> None:  # type: ignore[no-untyped-def
     assert a.exit_code == 0 and b.exit_code == 0, a.output + b.output
     ma, mb = json.loads(a.output), json.loads(b.output)
     assert ma["rms_error"] == pytest.approx(mb["rms_error"], rel=1e-9)
+
+
+# -- a controller for a real robot: time, missed samples, init status (issue 27) -----------
+
+
+@needs_cc
+def test_a_missed_sample_is_caught_up_not_latched() -> None:
+    """The defect: one missed sample made every later step EESO_ERR_TIMING with zero torque
+    until re-init. Now the late step advances the observer over the missed samples (held
+    input, its own prediction as the measurement: z+ = (I + Ts A) z + Ts B U, Euler) and
+    steps; the estimates are kept. Reference: the Euler observer and Pi^-1 U written here."""
+    sc = scenario("mismatched-model", **{"observer.discretisation": "euler"})
+    c = CController.from_scenario(sc, "eeso")
+    nm, nj, nr, nR, nl = 12.0, 0.4, 0.05, 0.25, 0.8
+    kp, kd, ts, wo = 103.0, 20.0, 0.001, 30.0
+    b1, b2, b3 = 3 * wo, 3 * wo**2, wo**3
+    pose = np.array([3.0, 1.0, 0.3])
+    ref = np.array([5.0, 0.2, -0.4, 5.0, -5.0, 0.1])
+    c.reset(0.0, pose, ref)
+
+    def law(z: np.ndarray, pose_k: np.ndarray, ref_k: np.ndarray) -> tuple[np.ndarray, ...]:
+        p = pose_k[:2] + nl * np.array([math.cos(pose_k[2]), math.sin(pose_k[2])])
+        u = -kp * (p - ref_k[:2]) - kd * z[2:4] - z[4:6]
+        return np.linalg.solve(pi_matrix_spec(pose_k[2], nm, nj, nr, nR, nl), u), u, p - ref_k[:2]
+
+    def observe(z: np.ndarray, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        e = y - z[0:2]
+        return np.concatenate(
+            [z[0:2] + ts * (z[2:4] + b1 * e), z[2:4] + ts * (u + z[4:6] + b2 * e),
+             z[4:6] + ts * b3 * e]
+        )  # fmt: skip
+
+    z = c.z
+    tau, u, y = law(z, pose, ref)
+    np.testing.assert_allclose(c.step(0.0, pose, ref), tau, rtol=1e-12)
+    z = observe(z, u, y)
+    # samples 1 and 2 are missed; sample 3 comes
+    for _ in range(2):
+        z = observe(z, u, z[0:2])  # held U, the prediction as the measurement: no correction
+    pose3, ref3 = pose + 0.01, ref + 0.02
+    tau, u, y = law(z, pose3, ref3)
+    got = c.step(3 * ts, pose3, ref3)
+    assert c.last_code == CODES["EESO_LATE"] and c.missed == 2
+    np.testing.assert_allclose(got, tau, rtol=1e-11)
+    z = observe(z, u, y)
+    np.testing.assert_allclose(c.z, z, rtol=1e-11, atol=1e-12)
+    # and the next sample on time is an ordinary step
+    tau, u, y = law(z, pose3, ref3)
+    np.testing.assert_allclose(c.step(4 * ts, pose3, ref3), tau, rtol=1e-11)
+    assert c.last_code == CODES["EESO_OK"] and c.missed == 2
+    assert np.all(c.z != 0.0)  # the estimates were never zeroed
+
+
+@needs_cc
+@pytest.mark.parametrize("t0", [32768.0, 1e9])
+def test_single_precision_time_never_repeats(t0: float) -> None:
+    """The defect: a float time stops advancing (32768 + 0.001 == 32768 in float) and the
+    repeated timestamps were accepted. Time is a double with a sample counter: the steps at
+    t0 + k Ts give the torques of the same inputs started at 0, and a repeat is refused."""
+    sc = scenario("paper")
+    ts = sc.sample_period
+    late, early = (CController.from_scenario(sc, precision="single") for _ in range(2))
+    pose, ref = (3.0, 1.0, 0.0), (5.0, 0.0, 0.0, 5.0, -5.0, 0.0)
+    late.reset(t0, pose, ref)
+    early.reset(0.0, pose, ref)
+    assert np.float32(t0) + np.float32(ts) == np.float32(t0)  # a float clock would stall
+    for k in range(300):
+        p = (3.0 + 0.001 * k, 1.0, 0.01 * k)
+        assert late.step(t0 + k * ts, p, ref) == early.step(k * ts, p, ref)
+        assert late.last_code == CODES["EESO_OK"]
+    assert late.raw_step(t0 + 299 * ts, pose, ref)[0] == CODES["EESO_ERR_TIME_ORDER"]
+    assert late.raw_step(t0 + 100 * ts, pose, ref)[0] == CODES["EESO_ERR_TIME_ORDER"]
+    assert late.raw_step(t0 + 300 * ts, pose, ref)[0] == CODES["EESO_OK"]
+
+
+@needs_cc
+def test_init_returns_a_status() -> None:
+    """The defect: init returned void, so a failed init showed only at the first step."""
+    import ctypes
+
+    c = CController.from_scenario(scenario("paper"))
+    init = c._lib.eeso_controller_init
+    assert init.restype is ctypes.c_int
+    nan_pose = (c._real * 3)(math.nan, 0.0, 0.0)
+    ref = (c._real * 6)(*([0.0] * 6))
+    assert init(ctypes.byref(c._state), 0.0, nan_pose, ref) == CODES["EESO_ERR_INPUT"]
+    assert init(ctypes.byref(c._state), math.inf, (c._real * 3)(0, 0, 0), ref) == CODES[
+        "EESO_ERR_INPUT"
+    ]
+    assert init(None, 0.0, (c._real * 3)(0, 0, 0), ref) == CODES["EESO_ERR_INPUT"]
+    assert init(ctypes.byref(c._state), 0.0, (c._real * 3)(0, 0, 0), ref) == CODES["EESO_OK"]
+    assert "int eeso_controller_init(" in c.code.header
+
+
+@needs_cc
+def test_c_controller_time_must_be_a_number() -> None:
+    c = CController.from_scenario(scenario("paper"))
+    with pytest.raises(ValueError, match="t0 must be a real number"):
+        c.reset("0.0", (3.0, 1.0, 0.0))  # type: ignore[arg-type]
+    c.reset(0.0, (3.0, 1.0, 0.0))
+    for bad in ("0.001", True, None, [0.0]):
+        with pytest.raises(ValueError, match="t must be a real number"):
+            c.step(bad, (3.0, 1.0, 0.0))  # type: ignore[arg-type]
+    assert c.step(np.float64(0.0), (3.0, 1.0, 0.0)) == pytest.approx((20.6, 30.9))
