@@ -9,6 +9,9 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
+from eeso.cli import progress
 from eeso.cli.progress import Progress, clock_text, eta_seconds
 
 LINE = re.compile(r"^(?P<what>eeso \w+): .*elapsed (\d+:\d\d:\d\d), ETA (\d+:\d\d:\d\d|\?)")
@@ -63,3 +66,40 @@ def test_run_animate_reports_progress_off_terminal(tmp_path: Path) -> None:
     assert len(pct) == len(lines) and pct == sorted(pct)
     assert any("GIF frame" in ln for ln in lines)
     assert gif.stat().st_mode & 0o777 == 0o644
+
+
+def _notice_in(params: dict[str, object], cold: bool, monkeypatch: pytest.MonkeyPatch) -> str:
+    """What a command with ``params`` prints on entering its progress, the cache ``cold`` or not."""
+    import click
+
+    monkeypatch.setattr(progress, "_notice_shown", False)
+    monkeypatch.setattr(progress, "engine_cache_cold", lambda: cold)
+    buf = io.StringIO()
+    with click.Context(click.Command("run"), obj=None) as ctx:
+        ctx.params.update(params)
+        with Progress("eeso run", 1, stream=buf, enabled=False):
+            pass
+        with Progress("eeso run", 1, stream=buf, enabled=False):  # once per process
+            pass
+    return buf.getvalue()
+
+
+def test_compile_notice_once_when_the_engine_compiles(monkeypatch: pytest.MonkeyPatch) -> None:
+    line = progress.COMPILE_NOTICE.format(what="eeso run") + "\n"
+    assert _notice_in({"backend": "auto", "no_progress": False}, True, monkeypatch) == line
+    assert _notice_in({"backend": "numba"}, True, monkeypatch) == line
+    assert _notice_in({"backend": "auto"}, False, monkeypatch) == ""  # cached: nothing
+    assert _notice_in({"backend": "numpy"}, True, monkeypatch) == ""  # nothing to compile
+    assert _notice_in({"backend": "auto", "no_progress": True}, True, monkeypatch) == ""
+
+
+def test_engine_cache_cold_reads_the_disk_cache(monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("numba")
+    import eeso
+    from eeso.sim import compiled
+
+    short = {"simulation.duration": 0.02, "simulation.steady_state_from": 0.01}
+    eeso.simulate(eeso.load_scenario(overrides=short), backend="numba")
+    assert progress.engine_cache_cold() is False  # just compiled (or loaded): cached
+    monkeypatch.setattr(compiled, "STAMP", "0123456789ab")  # kernels no run has compiled
+    assert progress.engine_cache_cold() is True

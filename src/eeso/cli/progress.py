@@ -21,6 +21,51 @@ from collections.abc import Callable
 from typing import Any, TextIO
 
 DEFAULT_INTERVAL = 2.0
+#: the one line a command prints when it is about to compile the engine (a cold disk cache)
+COMPILE_NOTICE = (
+    "{what}: compiling the simulation engine (the first run after an install or an upgrade "
+    "takes a minute or two; the machine code is then cached on disk)"
+)
+_notice_shown = False
+
+
+def engine_cache_cold() -> bool:
+    """Whether the compiled engine has no machine code on disk for this eeso and Numba yet.
+
+    The compiled functions are cached under names carrying a stamp of the kernel sources
+    (:data:`eeso.sim.compiled.STAMP`); no cached index with the stamp means the next
+    simulation compiles. Any doubt (no Numba, another cache layout) answers ``False``.
+    """
+    try:
+        from eeso.sim import compiled
+
+        folder = compiled.sin_array._cache._cache_path
+        stamp = compiled.STAMP
+        return not any(stamp in n and n.endswith(".nbi") for n in os.listdir(folder))
+    except Exception:  # noqa: BLE001 - a notice is never worth a failure
+        return False
+
+
+def compile_notice(what: str, stream: TextIO | None = None) -> bool:
+    """Print :data:`COMPILE_NOTICE` once per process if the running command will compile.
+
+    The command is read from click's current context: a ``--backend`` of ``auto`` or
+    ``numba`` and no ``--no-progress``. Returns whether the line was printed.
+    """
+    global _notice_shown
+    if _notice_shown:
+        return False
+    import click
+
+    ctx = click.get_current_context(silent=True)
+    params = ctx.params if ctx is not None else {}
+    if params.get("backend") not in ("auto", "numba") or params.get("no_progress"):
+        return False
+    if not engine_cache_cold():
+        return False
+    _notice_shown = True
+    print(COMPILE_NOTICE.format(what=what), file=stream or sys.stderr, flush=True)
+    return True
 
 
 def _seconds(variable: str, default: float, given: float | None) -> float:
@@ -132,6 +177,7 @@ class Progress:
 
     # -- lifecycle -------------------------------------------------------------------------
     def __enter__(self) -> Progress:
+        compile_notice(self.what, self.stream)
         self._t0 = time.monotonic()
         if not self.enabled:
             return self
@@ -239,4 +285,12 @@ class Progress:
         self._task = self._bar.add_task(self.what, total=self.total, label="")
 
 
-__all__ = ["DEFAULT_INTERVAL", "Progress", "clock_text", "eta_seconds"]
+__all__ = [
+    "COMPILE_NOTICE",
+    "DEFAULT_INTERVAL",
+    "Progress",
+    "clock_text",
+    "compile_notice",
+    "engine_cache_cold",
+    "eta_seconds",
+]
