@@ -14,6 +14,7 @@ import io
 import math
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -357,3 +358,26 @@ def test_page_in_chromium(server: str, tmp_path: Path) -> None:
         finally:
             browser.close()
     assert console == [], console
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_server_stops_on_a_signal_with_one_line(sig: int, code: int) -> None:
+    pytest.importorskip("bokeh", reason="bokeh is not installed (eeso[explore])")
+    port = _free_port()
+    script = "import sys; from eeso.cli import main; sys.argv[0] = 'eeso'; main()"
+    args = ["explore", "--no-browser", "--port", str(port), "--map-points", "2"]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", script, *args],
+        stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+    )  # fmt: skip
+    assert proc.stderr is not None
+    for line in proc.stderr:
+        if "serving http" in line:
+            break
+    proc.send_signal(sig)
+    rest = proc.stderr.read()
+    assert proc.wait(120) == code
+    name = signal.Signals(sig).name
+    assert rest == f"eeso explore: interrupted by {name}; the server stopped\n"
+    with socket.socket() as s:  # the port is free again
+        s.bind(("127.0.0.1", port))

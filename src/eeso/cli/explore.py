@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
 import click
 
 from eeso.cli.common import EXIT_BAD_INPUT, backend_option, fail, parse_sets, scenario_options
+from eeso.cli.signals import exit_code, interrupted_message
 from eeso.scenario import ScenarioError
 
 
@@ -82,8 +84,15 @@ def explore(
     def ready(url: str) -> None:
         click.echo(f"eeso explore: serving {url} (Ctrl-C to stop)", err=True)
 
-    try:  # Ctrl-C / SIGTERM: the eeso group prints one line and exits 130 / 143
+    try:
         serve(ex, port=port, address=address, open_browser=not no_browser, on_ready=ready)
+    except KeyboardInterrupt as err:  # Ctrl-C / SIGTERM: one line, exit 130 / 143, at once
+        # the server writes no file, so nothing needs the seconds an orderly interpreter
+        # shutdown of Bokeh, Tornado and the compiled engine takes
+        click.echo(interrupted_message("eeso explore", err, "the server stopped"), err=True)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(exit_code(err))
     except OSError as err:
         click.echo(
             f"error: --port {port}: cannot serve on {address}: {err.strerror or err}", err=True
