@@ -1,0 +1,314 @@
+"""Running a benchmark suite: every case with every method, on the sweep machinery.
+
+Each case is one sweep (:func:`eeso.sweep.build_sweep` on the case's scenario, the methods
+as its controllers) run by :func:`eeso.sweep.run_sweep` into ``OUT/runs/<case id>/``, all
+on one Dask client: an embedded ``LocalCluster`` of ``workers`` processes or the scheduler
+at an address. Every sweep folder is resumable on its own (finished runs are kept, checked
+against their sha256), so an interrupted benchmark reruns only what is missing. A user's
+policy (:mod:`eeso.bench.policy`) runs in this process, case by case, and is computed anew
+on every call (its code may have changed since).
+
+Layout of ``OUT``::
+
+    bench.json            what the folder holds: suite digest, methods, backend, policy
+    suite.toml            the suite file
+    cases/<id>.toml       each case resolved: eeso run cases/<id>.toml --controller M
+    runs/<id>/            the sweep folder of each case (results/, manifest.json, ...)
+    results.parquet       one row per case x method: case, family, method, every metric
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from contextlib import nullcontext
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pandas as pd
+
+from eeso._io import write_atomic, write_text
+from eeso.bench.policy import Policy, run_policy
+from eeso.bench.score import REFERENCE_METHOD
+from eeso.bench.suite import Case, Suite
+from eeso.controllers import CONTROLLERS
+from eeso.metrics import BOOL_METRICS, METRIC_NAMES
+from eeso.scenario import ScenarioError
+from eeso.scenario.toml import scenario_toml
+from eeso.sweep import SweepStore, build_sweep, load_results, run_sweep
+from eeso.sweep.runner import check_scheduler_address, connect
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+    from eeso.sweep import Sweep
+
+Progress = Callable[[int, int], None]
+MANIFEST = "bench.json"
+BENCH_FORMAT = 1
+ID_COLUMNS = ("case", "family", "method")
+
+
+@dataclass(frozen=True)
+class BenchReport:
+    """What one :func:`run_bench` call did; ``results`` is the table of ``results.parquet``."""
+
+    out: Path
+    results: pd.DataFrame
+    methods: tuple[str, ...]
+    n_runs: int
+    kept: int
+    computed: int
+    seconds: float
+
+
+def resolve_methods(methods: Sequence[str] | None = None) -> tuple[str, ...]:
+    """The built-in methods to run: every registered controller by default, in registry order.
+
+    The reference method (``ideal``) is always run: every ratio of the score is taken
+    against it; it is added when ``methods`` leaves it out.
+
+    Raises
+    ------
+    ValueError
+        Naming ``methods`` and the allowed names, for an unknown or repeated name.
+
+    Examples
+    --------
+    >>> resolve_methods(["eso", "eeso"])
+    ('eso', 'eeso', 'ideal')
+    """
+    allowed = tuple(CONTROLLERS)
+    if methods is None:
+        return allowed
+    picked = [m.strip() for m in methods]
+    for m in picked:
+        if m not in CONTROLLERS:
+            raise ValueError(f"methods: unknown method {m!r}; allowed: {', '.join(allowed)}")
+    if len(set(picked)) != len(picked) or not picked:
+        raise ValueError(f"methods: name each method once; got {', '.join(picked) or 'none'}")
+    if REFERENCE_METHOD in CONTROLLERS and REFERENCE_METHOD not in picked:
+        picked.append(REFERENCE_METHOD)
+    return tuple(picked)
+
+
+def case_sweep(case: Case, methods: Sequence[str]) -> Sweep:
+    """The sweep of one case: its scenario once, with every method."""
+    spec = {"bench_case": case.id, "controllers": list(methods)}
+    return build_sweep(case.scenario, controllers=tuple(methods), spec=spec)
+
+
+def case_toml(case: Case, command: str | None = None) -> str:
+    """``cases/<id>.toml``: the case's resolved scenario, with a header naming the case."""
+    head = (
+        f"# benchmark case {case.id} (family {case.family}): {case.description}\n"
+        f"# eeso run cases/{case.id}.toml --controller METHOD gives this case's row of "
+        "results.parquet\n"
+    )
+    return head + scenario_toml(case.scenario, command)
+
+
+def bench_manifest(
+    suite: Suite, methods: Sequence[str], backend: str, policy: Policy | None
+) -> dict[str, Any]:
+    """The identity of a benchmark folder: the same suite, methods, backend and policy resume."""
+    return {
+        "format": BENCH_FORMAT,
+        "suite": suite.name,
+        "version": suite.version,
+        "suite_digest": suite.digest,
+        "cases": [c.id for c in suite.cases],
+        "methods": list(methods),
+        "backend": backend,
+        "policy": policy.name if policy is not None else None,
+    }
+
+
+def check_out(out: str | Path, manifest: dict[str, Any]) -> bool:
+    """Refuse an ``out`` folder of another benchmark; True if it is one to resume.
+
+    Writes nothing. Raises :class:`~eeso.scenario.ScenarioError` naming ``out`` (or
+    ``backend`` when only the backend differs).
+    """
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise ScenarioError(f"out: {folder} exists and is not a directory")
+    path = folder / MANIFEST
+    if not path.exists():
+        if folder.exists() and any(not p.name.startswith(".") for p in folder.iterdir()):
+            raise ScenarioError(
+                f"out: {folder} is not empty and holds no {MANIFEST}: not an eeso benchmark "
+                "folder; give a new or empty folder"
+            )
+        return False
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise ScenarioError(f"out: {path} is unreadable: {err}") from None
+    if {**old, "backend": manifest["backend"]} == manifest and old.get("backend") != manifest[
+        "backend"
+    ]:
+        raise ScenarioError(
+            f"backend: {folder} was started with backend {old.get('backend')!r}; resume it with "
+            "that backend, or give a new out folder"
+        )
+    if old != manifest:
+        changed = [k for k in manifest if old.get(k) != manifest[k]]
+        raise ScenarioError(
+            f"out: {folder} holds another benchmark (its {', '.join(changed)} differ); "
+            "give a new out folder to run this one"
+        )
+    return True
+
+
+def run_bench(
+    suite: Suite,
+    out: str | Path,
+    *,
+    methods: Sequence[str] | None = None,
+    policy: Policy | None = None,
+    backend: str = "auto",
+    scheduler: str | Client | None = None,
+    workers: int | None = None,
+    processes: bool = True,
+    progress: Progress | None = None,
+) -> BenchReport:
+    """Run (or resume) every case of ``suite`` with every method into the folder ``out``.
+
+    Parameters
+    ----------
+    suite : from :func:`eeso.bench.load_suite` or :func:`eeso.bench.standard_suite`.
+    out : output folder (layout in the module docstring); one of the same benchmark is
+        resumed, one of another is refused (ScenarioError naming ``out``).
+    methods : built-in method names (default: every registered controller); ``ideal``, the
+        reference of the score, is always added.
+    policy : a user's controller (:func:`eeso.bench.load_policy`), scored beside them.
+    backend : ``"auto"``, ``"numba"`` or ``"numpy"``: the engine of the built-in methods.
+    scheduler : a Dask scheduler address or client; default an embedded ``LocalCluster``.
+    workers : processes of the embedded cluster (default the CPU count).
+    processes : embedded workers as processes (default) or threads.
+    progress : called as ``progress(runs_done, n_runs)`` as runs finish.
+
+    Returns
+    -------
+    BenchReport
+        With the results table (also written to ``out/results.parquet``).
+
+    Examples
+    --------
+    >>> from eeso.bench import standard_suite
+    >>> rep = run_bench(standard_suite(), "runs/bench", workers=2)    # doctest: +SKIP
+    >>> rep.results.groupby("method")["converged"].sum()             # doctest: +SKIP
+    """
+    t0 = time.perf_counter()
+    picked = resolve_methods(methods)
+    if isinstance(scheduler, str):
+        scheduler = check_scheduler_address(scheduler)
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers: must be >= 1; got {workers}")
+    if scheduler is not None and workers is not None:
+        raise ValueError("workers: sizes the embedded cluster; not with a scheduler")
+    if policy is not None and policy.name in picked:
+        raise ValueError(f"policy: {policy.name!r} is the name of a built-in method")
+    folder = Path(out)
+    manifest = bench_manifest(suite, picked, backend, policy)
+    check_out(folder, manifest)
+    sweeps = {c.id: case_sweep(c, picked) for c in suite.cases}
+    for c in suite.cases:
+        SweepStore(folder / "runs" / c.id).check(sweeps[c.id], backend)
+    write_text(folder / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+    write_text(folder / "suite.toml", suite.text)
+    for c in suite.cases:
+        write_text(folder / "cases" / f"{c.id}.toml", case_toml(c))
+    per_case = len(picked) + (policy is not None)
+    n_runs = per_case * len(suite.cases)
+    done_before = {c.id: _done(folder / "runs" / c.id, sweeps[c.id]) for c in suite.cases}
+    kept = sum(done_before.values())
+    finished = kept
+    if progress:
+        progress(finished, n_runs)
+    todo = [c for c in suite.cases if done_before[c.id] < len(picked)]
+    session = connect(scheduler, workers, processes) if todo else nullcontext(None)
+    with session as client:
+        for c in todo:
+            base = finished - done_before[c.id]
+
+            def moved(done: int, total: int, base: int = base) -> None:
+                if progress:
+                    progress(base + done, n_runs)
+
+            run_sweep(
+                sweeps[c.id],
+                folder / "runs" / c.id,
+                scheduler=client,
+                chunk_size=1,
+                backend=backend,
+                progress=moved,
+            )
+            finished = base + len(picked)
+    rows = []
+    for c in suite.cases:
+        df = load_results(folder / "runs" / c.id)
+        for method in picked:
+            row = df[df["controller"] == method].iloc[0]
+            rows.append(_row(c, method, {m: row[m] for m in METRIC_NAMES}))
+        if policy is not None:
+            res = run_policy(c.scenario, policy, c.id)
+            rows.append(_row(c, policy.name, dict(res.metrics)))
+            finished += 1
+            if progress:
+                progress(finished, n_runs)
+    results = results_frame(rows)
+    write_atomic(folder / "results.parquet", lambda p: results.to_parquet(p, index=False))
+    return BenchReport(
+        out=folder,
+        results=results,
+        methods=(*picked, *((policy.name,) if policy is not None else ())),
+        n_runs=n_runs,
+        kept=kept,
+        computed=n_runs - kept,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def _done(path: Path, sweep: Sweep) -> int:
+    """Runs of one case already in its sweep folder (read only; nothing is set aside)."""
+    if not (path / "manifest.json").exists():
+        return 0
+    ids, _ = SweepStore(path).verify(sweep.n_runs)
+    return int(ids.size)
+
+
+def _row(case: Case, method: str, metrics: dict[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = {"case": case.id, "family": case.family, "method": method}
+    for name in METRIC_NAMES:
+        value = metrics.get(name)
+        if name in BOOL_METRICS:
+            row[name] = bool(value)
+        else:
+            row[name] = float("nan") if value is None else float(value)
+    return row
+
+
+def results_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
+    """The results table: ``case``, ``family``, ``method``, then every metric (NaN: undefined)."""
+    columns = [*ID_COLUMNS, *METRIC_NAMES]
+    df = pd.DataFrame(rows, columns=columns)
+    for name in METRIC_NAMES:
+        df[name] = df[name].astype(bool if name in BOOL_METRICS else float)
+    return df
+
+
+__all__ = [
+    "BenchReport",
+    "REFERENCE_METHOD",
+    "bench_manifest",
+    "case_sweep",
+    "case_toml",
+    "check_out",
+    "resolve_methods",
+    "results_frame",
+    "run_bench",
+]

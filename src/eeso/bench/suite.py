@@ -1,0 +1,239 @@
+"""Benchmark suites: a versioned list of cases, each one scenario, read from a TOML file.
+
+A suite file::
+
+    [suite]
+    name = "my-suite"
+    version = "1"
+
+    [[case]]
+    id = "fast-circle"                  # letters, digits, '-', '_' and '.'; unique
+    family = "reference"                # cases are scored per family, then overall
+    description = "radius 2 m at 1.5 rad/s"
+    overrides = { "reference.radius" = 2.0, "reference.omega" = 1.5 }   # on the paper scenario
+
+    [[case]]
+    id = "from-file"
+    family = "mine"
+    description = "a scenario file of my own"
+    scenario = "robot.toml"             # relative to the suite file; overrides apply on top
+
+:func:`load_suite` validates every case (each one a whole scenario, checked like
+``eeso run`` checks a file) before anything runs, and names the case and the key of the
+first fault. :func:`standard_suite` is the suite that ships with eeso
+(``standard_v1.toml`` beside this module; its CSV path under ``data/``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from eeso.scenario import Scenario, ScenarioError, read_toml, set_dotted, validate
+from eeso.scenario.toml import resolved_scenario
+
+#: the suite that ships with the package, by version
+STANDARD_SUITES = {"1": Path(__file__).with_name("standard_v1.toml")}
+STANDARD_VERSION = "1"
+CASE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
+SUITE_KEYS = ("name", "version")
+CASE_KEYS = ("id", "family", "description", "overrides", "scenario")
+MAX_CASES = 1000
+
+
+class SuiteError(ScenarioError):
+    """A suite file that cannot be run: the message names the case and the key at fault."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One benchmark case: a validated scenario with an id, a family and a one-line purpose."""
+
+    id: str
+    family: str
+    description: str
+    scenario: Scenario
+    overrides: Mapping[str, Any]
+    source: str | None = None
+    """The ``scenario`` file the case starts from, as written in the suite (None: the paper)."""
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A validated suite: its name, version, cases (in file order) and where it came from."""
+
+    name: str
+    version: str
+    cases: tuple[Case, ...]
+    path: Path | None
+    text: str
+    """The suite file's text, copied to ``OUT/suite.toml`` by a benchmark run."""
+
+    @property
+    def families(self) -> tuple[str, ...]:
+        """The families in order of their first case."""
+        return tuple(dict.fromkeys(c.family for c in self.cases))
+
+    def case(self, case_id: str) -> Case:
+        """The case called ``case_id``."""
+        for c in self.cases:
+            if c.id == case_id:
+                return c
+        raise KeyError(case_id)
+
+    @property
+    def digest(self) -> str:
+        """sha256 of every case's resolved scenario, id and family: what the results depend on."""
+        payload = [
+            {"id": c.id, "family": c.family, "scenario": resolved_scenario(c.scenario)}
+            for c in self.cases
+        ]
+        text = json.dumps({"name": self.name, "version": self.version, "cases": payload})
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def standard_suite(version: str = STANDARD_VERSION) -> Suite:
+    """The standard suite shipped with eeso (version ``version``).
+
+    Examples
+    --------
+    >>> s = standard_suite()
+    >>> s.name, s.version, len(s.cases) >= 24, len(s.families) >= 6
+    ('eeso-standard', '1', True, True)
+    """
+    if version not in STANDARD_SUITES:
+        raise SuiteError(f"version: the standard suite has versions {sorted(STANDARD_SUITES)}")
+    return load_suite(STANDARD_SUITES[version])
+
+
+def load_suite(path: str | Path) -> Suite:
+    """Read and validate the suite file ``path``; nothing is simulated or written.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The suite file (TOML, format in the module docstring).
+
+    Returns
+    -------
+    Suite
+        Every case resolved to a validated scenario.
+
+    Raises
+    ------
+    SuiteError
+        A :class:`~eeso.scenario.ScenarioError` naming the file, the case id and the key:
+        an unknown or missing key, a duplicate or malformed id, a scenario key or value the
+        scenario schema refuses, a scenario file that cannot be read.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "suite.toml"
+    >>> _ = p.write_text('[suite]\\nname = "s"\\nversion = "1"\\n[[case]]\\nid = "a"\\n'
+    ...                  'family = "f"\\ndescription = "short"\\n'
+    ...                  'overrides = { "robot.m" = -1.0 }\\n')
+    >>> load_suite(p)
+    Traceback (most recent call last):
+    ...
+    eeso.bench.suite.SuiteError: suite file ...: case "a": invalid scenario:
+      robot.m: Input should be greater than 0; ...
+    """
+    p = Path(path)
+    where = f"suite file {p}"
+    data = read_toml(p, "suite file")
+    text = p.read_text(encoding="utf-8")
+    head = data.get("suite")
+    if not isinstance(head, dict):
+        raise SuiteError(f"{where}: [suite]: required, with name and version")
+    _no_unknown(head, SUITE_KEYS, f"{where}: [suite]")
+    name, version = head.get("name"), head.get("version")
+    for key, value in (("name", name), ("version", version)):
+        if not isinstance(value, str) or not value.strip():
+            raise SuiteError(f"{where}: [suite]: {key}: required, a non-empty string")
+    extra = [k for k in data if k not in ("suite", "case")]
+    if extra:
+        raise SuiteError(f"{where}: {extra[0]}: unknown table; allowed: [suite], [[case]]")
+    raw = data.get("case")
+    if not isinstance(raw, list) or not raw:
+        raise SuiteError(f"{where}: [[case]]: at least one case is required")
+    if len(raw) > MAX_CASES:
+        raise SuiteError(f"{where}: [[case]]: at most {MAX_CASES} cases; got {len(raw)}")
+    cases: list[Case] = []
+    seen: set[str] = set()
+    for index, item in enumerate(raw):
+        case = _case(item, index, p.parent, where)
+        if case.id in seen:
+            raise SuiteError(f'{where}: case "{case.id}": id: used by an earlier case')
+        seen.add(case.id)
+        cases.append(case)
+    return Suite(name=name.strip(), version=version.strip(), cases=tuple(cases), path=p, text=text)  # type: ignore[union-attr]
+
+
+def _no_unknown(table: Mapping[str, Any], allowed: tuple[str, ...], where: str) -> None:
+    for key in table:
+        if key not in allowed:
+            raise SuiteError(f"{where}: {key}: unknown key; allowed: {', '.join(allowed)}")
+
+
+def _case(item: Any, index: int, folder: Path, where: str) -> Case:
+    """One ``[[case]]`` table validated into a :class:`Case` (errors name its id)."""
+    if not isinstance(item, dict):
+        raise SuiteError(f"{where}: case #{index + 1}: expected a table")
+    cid = item.get("id")
+    if not isinstance(cid, str) or not CASE_ID.match(cid):
+        raise SuiteError(
+            f"{where}: case #{index + 1}: id: required, 1-64 letters, digits, '.', '-' or '_' "
+            f"starting with a letter or digit; got {cid!r}"
+        )
+    here = f'{where}: case "{cid}"'
+    _no_unknown(item, CASE_KEYS, here)
+    for key in ("family", "description"):
+        value = item.get(key)
+        if not isinstance(value, str) or not value.strip() or "\n" in value:
+            raise SuiteError(f"{here}: {key}: required, a non-empty one-line string")
+    overrides = item.get("overrides", {})
+    if not isinstance(overrides, dict):
+        raise SuiteError(
+            f"{here}: overrides: expected an inline table of dotted scenario keys, such as "
+            '{ "robot.l" = 0.8 }'
+        )
+    source = item.get("scenario")
+    if source is not None and (not isinstance(source, str) or not source.strip()):
+        raise SuiteError(f"{here}: scenario: expected the path of a scenario file")
+    base_dir = folder
+    data: dict[str, Any] = {}
+    if source is not None:
+        file = Path(source) if Path(source).is_absolute() else folder / source
+        try:
+            data = read_toml(file, "scenario file")
+        except ScenarioError as err:
+            raise SuiteError(f"{here}: scenario: {err}") from None
+        base_dir = file.parent
+    if "controller.type" in overrides:
+        raise SuiteError(
+            f"{here}: controller.type: the methods are chosen per run, not per case; leave it out"
+        )
+    names = {}
+    try:
+        for key, value in overrides.items():
+            names[set_dotted(data, key, value)] = key
+        scenario = validate(data, base_dir, names)
+    except ScenarioError as err:
+        raise SuiteError(f"{here}: {err}") from None
+    return Case(
+        id=cid,
+        family=item["family"].strip(),
+        description=item["description"].strip(),
+        scenario=scenario,
+        overrides=dict(overrides),
+        source=source,
+    )
+
+
+__all__ = ["Case", "STANDARD_SUITES", "Suite", "SuiteError", "load_suite", "standard_suite"]

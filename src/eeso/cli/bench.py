@@ -1,0 +1,188 @@
+"""``eeso bench``: the standard benchmark (or a suite of your own), every method, a leaderboard."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from eeso import __version__
+from eeso._io import write_text
+from eeso.cli.common import EXIT_FAILED, as_option, backend_option, fail, progress_option
+from eeso.cli.progress import Progress
+from eeso.cli.provenance import provenance
+from eeso.cli.signals import exit_code, interrupted_message
+from eeso.cli.sweep import _scheduler, quiet_local_workers
+
+#: library arguments of eeso.bench that are options of this command
+BENCH_ARGUMENTS = ("methods", "policy")
+
+
+def _as_option(message: str) -> str:
+    head, sep, rest = message.partition(": ")
+    if sep and head in BENCH_ARGUMENTS:
+        return f"--{head}: {rest}"
+    return as_option(message)
+
+
+@click.command()
+@click.argument("suite_file", metavar="[SUITE.toml]", required=False, type=click.Path())
+@click.option(
+    "--out",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="Output folder: results.parquet, cases/<id>.toml, suite.toml, leaderboard.md, "
+    "leaderboard.html, figures/, runs/ (one resumable sweep folder per case).",
+)
+@click.option(
+    "--methods",
+    metavar="A,B,...",
+    default=None,
+    help="Built-in methods to score (comma-separated; ideal, the reference, is always "
+    "added). [default: every registered controller]",
+)
+@click.option(
+    "--policy",
+    metavar="MODULE:CALLABLE",
+    default=None,
+    help="Also score your own controller: policy(t, measured_pose[3], reference[6]) -> "
+    "(tau_r, tau_l), with an optional reset(t0, measured_pose, reference); a class is "
+    "instantiated once per case. MODULE may be a .py file; the current folder is searched.",
+)
+@backend_option()
+@click.option(
+    "--scheduler",
+    metavar="ADDRESS",
+    default=None,
+    callback=lambda ctx, param, value: _scheduler(value),
+    help="Run on the Dask scheduler at ADDRESS (tcp://host:port); default: an embedded "
+    "LocalCluster.",
+)
+@click.option(
+    "--workers",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Workers of the embedded cluster (one process each). [default: CPU count]",
+)
+@progress_option
+@click.option("--no-figures", is_flag=True, help="Write the leaderboard without figures.")
+def bench(
+    suite_file: str | None,
+    out: str,
+    methods: str | None,
+    policy: str | None,
+    backend: str,
+    scheduler: str | None,
+    workers: int | None,
+    no_progress: bool,
+    no_figures: bool,
+) -> None:
+    """Run a benchmark suite with every method and write its leaderboard.
+
+    SUITE.toml lists the cases ([suite] name, version; [[case]] id, family, description,
+    overrides = { "dotted.key" = value, ... } on the paper scenario, or scenario =
+    "file.toml" relative to the suite); without it, the standard suite that ships with eeso
+    (35 cases in 6 families: paper starts, references, disturbances, sensing, model
+    mismatch, actuator limits).
+
+    Writes OUT/results.parquet (a row per case x method: case, family, method and every
+    metric of eeso run --json), OUT/cases/<id>.toml (each case resolved: eeso run
+    OUT/cases/<id>.toml --controller METHOD gives that row), OUT/suite.toml, and
+    OUT/leaderboard.md and OUT/leaderboard.html with the figures under OUT/figures/: each
+    method's steady error relative to the ideal controller per case, its rank per case,
+    per family and overall (geometric means, failures counted at a penalty), the cases it
+    failed and why, and how the score is computed.
+
+    The runs go through the sweep machinery (Dask: --workers or --scheduler). Rerun the same
+    command to resume: finished runs are kept (a --policy is run again each time). Exit
+    status 0 on success (failed cases are results), 2 on a bad suite, option or policy
+    (nothing written), 1 when a run failed on the cluster or the output could not be
+    written, 130 / 143 when interrupted.
+    """
+    from eeso.bench import (
+        SuiteError,
+        load_policy,
+        load_suite,
+        resolve_methods,
+        run_bench,
+        standard_suite,
+        write_leaderboard,
+    )
+    from eeso.bench.run import bench_manifest, check_out
+    from eeso.sweep import SweepError
+
+    if scheduler is not None and workers is not None:
+        fail("--workers sizes the embedded cluster; it cannot be combined with --scheduler")
+    try:
+        suite = load_suite(suite_file) if suite_file is not None else standard_suite()
+    except SuiteError as err:
+        fail(f"SUITE: {err}")
+    try:
+        names = None if methods is None else [m for m in methods.split(",") if m.strip()]
+        picked = resolve_methods(names)
+        user = load_policy(policy) if policy is not None else None
+        check_out(out, bench_manifest(suite, picked, backend, user))
+    except ValueError as err:  # PolicyError and ScenarioError included
+        fail(_as_option(str(err)))
+
+    n_total = len(suite.cases) * (len(picked) + (user is not None))
+    bar = Progress("eeso bench", n_total, unit="runs", enabled=not no_progress)
+    try:
+        if scheduler is None:
+            quiet_local_workers()
+        with bar:
+            report = run_bench(
+                suite,
+                out,
+                methods=picked,
+                policy=user,
+                backend=backend,
+                scheduler=scheduler,
+                workers=workers,
+                progress=lambda done, total: bar.update(done, total),
+            )
+            bar.update(n_total, label="leaderboard")
+            sc = write_leaderboard(
+                out,
+                suite,
+                report.results,
+                methods=picked,
+                policy=user,
+                backend=backend,
+                figures=not no_figures,
+                version=__version__,
+                progress=lambda label: bar.update(n_total, label=label),
+            )
+            prov = provenance(backend, None, suite=suite.name, version=suite.version)
+            write_text(Path(out) / "provenance.json", json.dumps(prov, indent=2) + "\n")
+    except ValueError as err:  # a policy that raised, ScenarioError included
+        fail(_as_option(str(err)))
+    except SweepError as err:
+        click.echo(
+            f"error: {as_option(str(err))}\nfinished runs are kept; rerun to resume", err=True
+        )
+        sys.exit(EXIT_FAILED)
+    except OSError as err:
+        click.echo(f"error: cannot write the benchmark's output: {err}", err=True)
+        sys.exit(EXIT_FAILED)
+    except KeyboardInterrupt as err:
+        note = "finished runs are kept; rerun the same command to resume"
+        click.echo(interrupted_message("eeso bench", err, note), err=True)
+        sys.exit(exit_code(err))
+    click.echo(
+        f"{suite.name} v{suite.version}: {len(suite.cases)} cases x {len(report.methods)} "
+        f"methods, {report.kept} runs kept, {report.computed} computed in "
+        f"{report.seconds:.1f} s",
+        err=True,
+    )
+    for row in sc.overall.itertuples(index=False):
+        click.echo(
+            f"{row.rank:>3}  {row.method:<12} score {row.score:9.3g}   failed {row.failed} "
+            f"({row.diverged} diverged, {row.not_converged} not converged)"
+        )
+    click.echo(f"leaderboard: {Path(out) / 'leaderboard.md'}", err=True)
+
+
+__all__ = ["bench"]
