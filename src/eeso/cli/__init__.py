@@ -7,7 +7,6 @@ import click
 from eeso import __version__
 from eeso.cli.analyze import analyze
 from eeso.cli.bench import bench
-from eeso.cli.bench import bench
 from eeso.cli.explore import explore
 from eeso.cli.export import export_group
 from eeso.cli.map import map_command
@@ -45,7 +44,6 @@ cli.add_command(tune)
 cli.add_command(reproduce)
 cli.add_command(explore)
 cli.add_command(export_group)
-cli.add_command(bench)
 cli.add_command(bench)
 
 
