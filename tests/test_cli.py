@@ -288,3 +288,24 @@ def test_outcome_and_write_helpers_have_one_home() -> None:
     assert provenance.scenario_toml is eeso.scenario.scenario_toml
     for gone in ("converged", "outcome_codes", "DEFAULT_CONVERGENCE_TOLERANCE"):
         assert not hasattr(common, gone)
+
+
+def test_run_without_plot_leaves_no_stale_figures(tmp_path: Path) -> None:
+    out = tmp_path / "p"
+    short = ["--set", "simulation.duration=1.0", "--set", "simulation.steady_state_from=0.5"]
+    assert invoke("run", *short, "--out", str(out), "--plot").exit_code == 0
+    assert (out / "figures" / "tracking.png").is_file()
+    # a second run without --plot: the figures of the first would sit beside other metrics
+    r = invoke("run", *short, "--set", "simulation.duration=2.0", "--out", str(out))
+    assert r.exit_code == 0, r.output
+    assert not (out / "figures").exists()
+    assert sorted(p.name for p in out.iterdir()) == [
+        ".eeso-written.json", "metrics.json", "scenario.toml", "series.csv",
+    ]  # fmt: skip
+    ledger = json.loads((out / ".eeso-written.json").read_text())["files"]
+    assert sorted(ledger) == ["metrics.json", "scenario.toml", "series.csv"]
+    # a figure eeso did not write (here: one the user edited) is left alone
+    assert invoke("run", *short, "--out", str(out), "--plot").exit_code == 0
+    (out / "figures" / "errors.png").write_bytes(b"my notes")
+    assert invoke("run", *short, "--out", str(out)).exit_code == 0
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["errors.png"]

@@ -133,6 +133,27 @@ class OutFolder:
             if created and self.path.is_dir() and not any(self.path.iterdir()):
                 self.path.rmdir()  # a failed first run leaves no empty folder either
 
+    def remove_own(self, names: Iterable[str]) -> list[Path]:
+        """Remove those of ``names`` that eeso wrote here (ledger name and size), say the
+        figures of an earlier ``--plot`` a run without it would leave beside new results;
+        files of another size or name are left alone. Emptied subfolders go too."""
+        ledger = self._ledger()
+        removed = []
+        for name in names:
+            target = self.path / name
+            if target.is_file() and ledger.get(name) == target.stat().st_size:
+                target.unlink()
+                removed.append(target)
+                del ledger[name]
+        if removed:
+            for parent in {p.parent for p in removed} - {self.path}:
+                if parent.is_dir() and not any(parent.iterdir()):
+                    parent.rmdir()
+            tmp = self.path / f".{LEDGER}.eeso{os.getpid()}.ledger.tmp"
+            tmp.write_text(json.dumps({"files": ledger}, indent=1, sort_keys=True) + "\n")
+            os.replace(tmp, self.path / LEDGER)
+        return removed
+
     def commit(self, stage: Path) -> list[Path]:
         """Move every file of ``stage`` into :attr:`path` (signals held back meanwhile)."""
         files = sorted(p for p in stage.rglob("*") if p.is_file())

@@ -164,7 +164,8 @@ def run(
     per sample), OUT/metrics.json (the metrics, converged, and a provenance block: eeso
     version, backend, command line, resolved scenario) and OUT/scenario.toml (rerun it
     with eeso run OUT/scenario.toml); without --out nothing is written. Files of OUT that
-    eeso did not write are not overwritten without --force.
+    eeso did not write are not overwritten without --force; a run without --plot
+    removes the figures an earlier --plot wrote there (they would not be of this run).
 
     Exit status 0 only for a converged run; 3 when the run did not converge (it
     diverged, or its steady max error is above simulation.convergence_tolerance; stderr
@@ -239,6 +240,8 @@ def run(
 
             assert res is not None  # an animation needs the series: never streamed
             animate(res, animate_to, sc.robot.build(), progress=frame_done)
+    if folder is not None and not plot:  # an earlier --plot's figures are not of this run
+        folder.remove_own(FIGURES)
     if as_json:
         click.echo(text)
     else:
