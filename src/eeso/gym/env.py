@@ -26,7 +26,8 @@ Observation (``float64``), from what a controller measures at the sample
 Reward
     ``-|p - r| - torque_penalty (tau_r^2 + tau_l^2)`` with ``|p - r|`` the true tracking
     error (the quantity the metrics score) at the next sample, or at this sample on the
-    last step; ``divergence_penalty`` is subtracted once on the step that diverges.
+    last step; on the step that diverges ``|p - r|`` counts as the divergence threshold and
+    ``divergence_penalty`` is subtracted as well.
 
 Episode end
     ``terminated`` when the run diverges (``|p - r|`` reaches
@@ -157,7 +158,7 @@ class TrackingEnv(gym.Env[FloatArray, FloatArray]):
         self._seeded = False
         self._ended = True
         self._started = False
-        self._renderer: Any = None
+        self.renderer: Any = None
         self._trail: list[tuple[float, float]] = []
 
     @property
@@ -217,11 +218,11 @@ class TrackingEnv(gym.Env[FloatArray, FloatArray]):
             return None
         from eeso.gym.render import Renderer
 
-        if self._renderer is None:
-            self._renderer = Renderer(self.fleet.plan, self.scenario.robot.build())
+        if self.renderer is None:
+            self.renderer = Renderer(self.fleet.plan, self.scenario.robot.build())
         pose = self.fleet.true_pose(0) if self._started else self._initial_pose()
         t = float(self.fleet.t()[0])
-        return self._renderer.frame(t, pose, self._trail, self.fleet.ref[0])  # type: ignore[no-any-return]
+        return self.renderer.frame(t, pose, self._trail, self.fleet.ref[0])  # type: ignore[no-any-return]
 
     def _initial_pose(self) -> tuple[float, float, float]:
         x, y, phi = (float(v) for v in self.fleet.plan.initial[0, :3])
@@ -229,9 +230,9 @@ class TrackingEnv(gym.Env[FloatArray, FloatArray]):
 
     def close(self) -> None:
         """Release the figure of :meth:`render`."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
 
 
 __all__ = [

@@ -79,6 +79,8 @@ class Fleet:
         torques and add its state to the observation.
     torque_penalty, divergence_penalty : float
         Reward weights (see :mod:`eeso.gym.env`).
+    parallel : bool
+        Step the robots in parallel over the cores (see :func:`eeso.gym.kernel.step_robots`).
     """
 
     def __init__(
@@ -89,6 +91,7 @@ class Fleet:
         observe_eeso: bool = False,
         torque_penalty: float = 0.0,
         divergence_penalty: float = 0.0,
+        parallel: bool = False,
     ) -> None:
         if scenario.plant.type != "ideal":
             raise ValueError(
@@ -108,8 +111,10 @@ class Fleet:
         self.divergence_penalty = float(divergence_penalty)
         self.bound = torque_bound(plan)
         self.n_obs = K.N_OBS_BASE + (6 if self.observe else 0)
-        self.W0 = L.work_array(plan)
-        self.W = np.repeat(self.W0, n, axis=1)
+        # one robot's rows contiguous (a Fortran-ordered W): C order would put the rows of a
+        # column a power-of-two stride apart, all in the same few cache sets
+        self.W0 = np.asfortranarray(L.work_array(plan))
+        self.W = np.asfortranarray(np.repeat(self.W0, n, axis=1))
         self.ring = np.zeros((n, plan.delay + 1, 3))
         d = plan.disturbance
         self.n_ou = (len(d.ou_v.terms), len(d.ou_w.terms))
@@ -133,7 +138,7 @@ class Fleet:
         self.reward = np.zeros(n)
         self.terminated = np.zeros(n, dtype=np.bool_)
         self.truncated = np.zeros(n, dtype=np.bool_)
-        self._step = K.step_robots(n)
+        self._step = K.step_robots(parallel)
         self._ended = np.zeros(n, dtype=np.bool_)
 
     # -- episodes ---------------------------------------------------------------------

@@ -22,7 +22,8 @@ from numba.extending import register_jitable
 
 from eeso.model import heading_point
 from eeso.sim import layout as L
-from eeso.sim import loop
+from eeso.sim import loop, trig
+from eeso.sim import streaming as ST
 from eeso.sim.compiled import compile_cached
 from eeso.sim.jit import JIT_OPTIONS, scalar
 from eeso.sim.kernels import observer_input
@@ -54,6 +55,7 @@ _supervise = scalar(loop.supervise)
 _advance = scalar(loop.advance)
 _heading = scalar(heading_point)
 _obs_input = scalar(observer_input)
+_sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
 
 
 @_inline
@@ -91,8 +93,8 @@ def _observe(W, i, obs, pose, ref, observe):  # type: ignore[no-untyped-def]
     px, py = _heading(mx, my, mphi, W[L.W_P + L.P_MODEL + 4, i])
     obs[i, 0] = mx
     obs[i, 1] = my
-    obs[i, 2] = np.cos(mphi)
-    obs[i, 3] = np.sin(mphi)
+    obs[i, 2] = _cos(mphi)
+    obs[i, 3] = _sin(mphi)
     for q in range(6):
         obs[i, 4 + q] = W[L.W_REF + q, i]
         ref[i, q] = W[L.W_REF + q, i]
@@ -202,16 +204,15 @@ def _robot(  # type: ignore[no-untyped-def]
         W[o + L.R_UO, i] = uox
         W[o + L.R_UO + 1, i] = uoy
         _update_z(W, i, uox, uoy, w_out)
-    err = _error(W, i, W[L.W_S, i], W[L.W_S + 1, i], W[L.W_S + 2, i])
     steady = tk >= steady_from - 1e-12
     _supervise(W, i, k, tk, steady, thr2, w_out if observe else 0.0)
     cost = torque_penalty * (tr * tr + tl * tl)
-    if W[L.W_DIV, i] >= 0.0:
+    if W[L.W_DIV, i] >= 0.0:  # the error reached the threshold: it counts as the threshold
         term[i] = True
-        rew[i] = -err - cost - divergence_penalty
-    elif k >= n_steps:
+        rew[i] = -np.sqrt(thr2) - cost - divergence_penalty
+    elif k >= n_steps:  # the error of this sample, as the metrics folded it
         trunc[i] = True
-        rew[i] = -err - cost
+        rew[i] = -W[L.W_ACC + ST.E_LAST, i] - cost
     else:
         for s in range(plant_steps):
             if s > 0:
@@ -244,12 +245,12 @@ STEP_ROBOTS = {
     "serial": compile_cached(_step_robots_py),
     "parallel": compile_cached(_step_robots_py, True, "_par"),
 }
-PARALLEL_FROM = 256  # robots: below this a parallel launch costs more than it saves
 
 
-def step_robots(n: int):  # type: ignore[no-untyped-def]
-    """The compiled step for ``n`` robots (parallel over the cores for large batches)."""
-    return STEP_ROBOTS["parallel" if n >= PARALLEL_FROM else "serial"]
+def step_robots(parallel: bool = False):  # type: ignore[no-untyped-def]
+    """The compiled step: serial, or parallel over the cores (worth it on idle cores only:
+    every step ends at a barrier, which a loaded machine makes wait for a time slice)."""
+    return STEP_ROBOTS["parallel" if parallel else "serial"]
 
 
 __all__ = ["C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "IDLE", "N_OBS_BASE", "RESET", "STEP",

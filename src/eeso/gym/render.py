@@ -35,7 +35,7 @@ class Renderer:
         rx, ry = (np.asarray(v, dtype=float).reshape(-1) for v in plan.reference.evaluate(t)[:2])
         self.fig = Figure(figsize=(SIZE_PX / DPI, SIZE_PX / DPI), dpi=DPI)
         self.canvas = FigureCanvasAgg(self.fig)
-        ax = self.fig.add_axes((0.1, 0.08, 0.86, 0.86))
+        ax = self.fig.add_axes((0.13, 0.11, 0.83, 0.82))
         ax.plot(rx, ry, "--", color=REFERENCE_COLOR, lw=1.0, label="reference")
         x0, y0 = plan.initial[0, 0], plan.initial[0, 1]
         pad = 1.5 * float(robot.l) + float(robot.R)

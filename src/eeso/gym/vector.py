@@ -3,7 +3,8 @@
 ``gymnasium.make_vec("eeso/Tracking-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 builds a :class:`TrackingVectorEnv`: the robots are the columns of one work array of the
 sampled loop and every :meth:`~TrackingVectorEnv.step` is one call of
-:func:`eeso.gym.kernel.step_robots` (in parallel over the cores for large ``N``). Each robot
+:func:`eeso.gym.kernel.step_robots` (serial by default; ``parallel=True`` spreads the robots
+over the cores, which pays on idle cores only). Each robot
 is exactly :class:`eeso.gym.TrackingEnv` (same observation, reward, ending, ``info``),
 with Gymnasium's default autoreset: the step after an episode ends resets that robot (its
 action is ignored; reward 0, not terminated, not truncated).
@@ -38,6 +39,9 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         Number of robots, >= 1.
     scenario, observe_eeso, torque_penalty, divergence_penalty
         As for :class:`eeso.gym.TrackingEnv`.
+    parallel : bool
+        Step the robots in parallel over the cores: each step ends at a barrier, so this
+        pays when cores are idle and costs when other processes hold them.
     render_mode : None
         The vector environment does not render (render one robot with a
         :class:`~eeso.gym.TrackingEnv`).
@@ -65,6 +69,7 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         observe_eeso: bool = False,
         torque_penalty: float = 0.0,
         divergence_penalty: float = 0.0,
+        parallel: bool = False,
         render_mode: str | None = None,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -83,6 +88,7 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
             observe_eeso=observe_eeso,
             torque_penalty=torque_penalty,
             divergence_penalty=divergence_penalty,
+            parallel=parallel,
         )
         self.single_action_space = action_space(self.fleet.bound)
         self.single_observation_space = observation_space(self.fleet.observe)

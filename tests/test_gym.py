@@ -1,0 +1,265 @@
+"""eeso/Tracking-v0: the Gymnasium environment and its vector form against the simulator."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+
+import eeso  # noqa: E402
+import eeso.gym  # noqa: E402
+from eeso.gym import DEFAULT_TORQUE_BOUND, TrackingEnv, TrackingVectorEnv  # noqa: E402
+from eeso.model import heading_point  # noqa: E402
+from eeso.sim.external import run_external  # noqa: E402
+
+SHORT = {"simulation.duration": 0.3, "simulation.steady_state_from": 0.1}
+# sensor noise, bias and delay, a random (OU) disturbance and two RK4 steps per sample
+RANDOM = {
+    "simulation.duration": 2.0,
+    "simulation.steady_state_from": 1.0,
+    "simulation.dt": 0.0005,
+    "controller.sample_period": 0.001,
+    "sensor.noise_std": [0.01, 0.01, 0.005],
+    "sensor.bias": [0.002, 0.0, 0.001],
+    "sensor.delay_samples": 2,
+    "disturbance.v": [{"type": "sine", "amplitude": 1.5}, {"type": "ou", "std": 0.5, "tau": 0.3}],
+    "disturbance.w": [{"type": "ou", "std": 0.3, "tau": 0.2, "seed": 7}],
+}
+
+
+def drive(env, ctrl, info):  # type: ignore[no-untyped-def]
+    """Run an episode with ``eeso.Controller`` fed from ``info``; returns the last info."""
+    ctrl.reset(info["t"], info["measured_pose"], info["reference"])
+    while True:
+        tau = ctrl.step(info["t"], info["measured_pose"], info["reference"])
+        _, _, terminated, truncated, info = env.step(np.array(tau))
+        if terminated or truncated:
+            return info
+
+
+def close(a, b, rel=1e-9):  # type: ignore[no-untyped-def]
+    if a is None or b is None or isinstance(a, bool):
+        return a == b
+    return math.isclose(a, b, rel_tol=rel, abs_tol=1e-15)
+
+
+def test_registered_and_checked() -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make("eeso/Tracking-v0", scenario=SHORT, render_mode="rgb_array")
+    assert isinstance(env.unwrapped, TrackingEnv)
+    check_env(env.unwrapped)
+    check_env(gymnasium.make("eeso/Tracking-v0", scenario=RANDOM, observe_eeso=True).unwrapped)
+
+
+@pytest.mark.slow
+def test_controller_through_info_reproduces_eeso_run() -> None:
+    """The paper episode driven by eeso.Controller gives eeso run's metrics (rms to 1e-9)."""
+    sc = eeso.load_scenario()
+    env = gymnasium.make("eeso/Tracking-v0")
+    _, info = env.reset()
+    assert info["t"] == 0.0
+    np.testing.assert_array_equal(info["measured_pose"], [3.0, 1.0, 0.0])
+    np.testing.assert_allclose(info["reference"], [5.0, 0.0, 0.0, 5.0, -5.0, 0.0], atol=1e-12)
+    last = drive(env, eeso.Controller.from_scenario(sc), info)
+    expected = eeso.simulate(sc).metrics
+    got = last["metrics"]
+    assert abs(got["rms_error"] / expected["rms_error"] - 1.0) < 1e-9
+    for name, value in expected.items():
+        if name != "disturbance_estimate_rms_error":  # the env's controller reports no estimate
+            assert close(got[name], value), name
+    assert got["disturbance_estimate_rms_error"] is None
+    assert last["t"] == pytest.approx(20.0)
+
+
+def test_observed_eeso_with_noise_delay_and_random_disturbances() -> None:
+    """Seeded episode on a noisy, delayed scenario: every metric of eeso.simulate on the
+    episode's scenario, the observed state equal to the Controller's."""
+    env = TrackingEnv(RANDOM, observe_eeso=True)
+    obs, info = env.reset(seed=11)
+    sc = env.episode_scenario
+    assert sc.sensor.seed != 0 and sc.disturbance.w[0].seed != 7  # seeds from reset's seed
+    ctrl = eeso.Controller.from_scenario(sc)
+    ctrl.reset(info["t"], info["measured_pose"], info["reference"])
+    gap = 0.0
+    while True:
+        gap = max(gap, float(np.max(np.abs(obs[12:] - ctrl.z))))
+        tau = ctrl.step(info["t"], info["measured_pose"], info["reference"])
+        obs, _, terminated, truncated, info = env.step(np.array(tau))
+        if terminated or truncated:
+            break
+    assert gap < 1e-12
+    expected = eeso.simulate(sc).metrics
+    for name, value in expected.items():
+        assert close(info["metrics"][name], value), name
+
+
+def test_observation_reward_and_clipping_by_hand() -> None:
+    """Observation elements, the reward of one step and the action bound, against the trace
+    of run_external with the same constant torques and the model's formulas."""
+    sc = eeso.load_scenario(overrides=SHORT)
+    env = TrackingEnv(SHORT, torque_penalty=0.01)
+    assert env.action_space.high.tolist() == [DEFAULT_TORQUE_BOUND] * 2
+    obs, info = env.reset()
+    x, y, phi = 3.0, 1.0, 0.0
+    px, py = heading_point(x, y, phi, 1.0)
+    np.testing.assert_allclose(obs[:4], [x, y, math.cos(phi), math.sin(phi)])
+    np.testing.assert_allclose(obs[4:10], info["reference"])
+    np.testing.assert_allclose(obs[10:], [px - 5.0, py - 0.0], atol=1e-12)
+
+    class Const:
+        def reset(self, *a):  # type: ignore[no-untyped-def]
+            pass
+
+        def step(self, *a):  # type: ignore[no-untyped-def]
+            return DEFAULT_TORQUE_BOUND, -DEFAULT_TORQUE_BOUND
+
+    trace = run_external(sc, Const())
+    _, reward, _, _, info = env.step(np.array([1e6, -1e6]))  # clipped to the bound
+    hx, hy = heading_point(*trace.state[1, :3], 1.0)
+    e1 = math.hypot(hx - trace.reference[1, 0], hy - trace.reference[1, 1])
+    assert reward == pytest.approx(-e1 - 0.01 * 2 * DEFAULT_TORQUE_BOUND**2, rel=1e-12)
+    assert info["t"] == pytest.approx(sc.sample_period)
+    while True:
+        _, _, terminated, truncated, info = env.step(np.array([1e6, -1e6]))
+        if terminated or truncated:
+            break
+    assert truncated and not terminated
+    assert info["metrics"]["max_torque"] == DEFAULT_TORQUE_BOUND
+    assert close(info["metrics"]["rms_error"], trace.metrics["rms_error"])
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(2))
+
+
+def test_scenario_torque_limit_is_the_action_bound() -> None:
+    env = TrackingEnv({**SHORT, "actuator.torque_limit": 7.5})
+    assert env.action_space.low.tolist() == [-7.5, -7.5]
+
+
+def test_divergence_terminates() -> None:
+    keys = {**SHORT, "simulation.divergence_threshold": 2.3}
+    env = TrackingEnv(keys, divergence_penalty=5.0)
+    env.reset()
+    steps = 0
+    while True:
+        _, reward, terminated, truncated, info = env.step(np.array([-100.0, 100.0]))
+        steps += 1
+        if terminated or truncated:
+            break
+    assert terminated and not truncated
+    assert reward == pytest.approx(-2.3 - 5.0)
+    assert info["metrics"]["diverged"] is True
+    assert info["metrics"]["diverged_at"] == pytest.approx((steps - 1) * 0.001)
+
+
+def test_seeding_is_deterministic() -> None:
+    def run(seed):  # type: ignore[no-untyped-def]
+        env = TrackingEnv(RANDOM)
+        rng = np.random.default_rng(0)
+        out = [env.reset(seed=seed)[0]]
+        for _ in range(300):
+            out.append(env.step(rng.uniform(-20, 20, 2))[0])
+        out.append(env.reset()[0])  # the next episode's seeds come from the same generator
+        for _ in range(50):
+            out.append(env.step(np.zeros(2))[0])
+        return np.array(out)
+
+    a, b, c = run(4), run(4), run(5)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a[:300], c[:300])
+    assert not np.array_equal(a[1:51], a[302:352])  # a new episode, new noise
+    # never seeded: the scenario's own seeds, as eeso run
+    env = TrackingEnv(RANDOM)
+    env.reset()
+    assert env.episode_scenario == eeso.load_scenario(overrides=RANDOM)
+
+
+def test_vector_env_matches_single_envs() -> None:
+    """Gymnasium's make_vec route, next-step autoreset and the metrics of ended robots,
+    against single environments stepped by hand (a consistency check; the single env is
+    checked against the simulator above)."""
+    keys = {**RANDOM, "simulation.duration": 0.2, "simulation.steady_state_from": 0.1,
+            "simulation.divergence_threshold": 2.3}  # fmt: skip
+    n = 4
+    envs = gymnasium.make_vec(
+        "eeso/Tracking-v0", num_envs=n, vectorization_mode="vector_entry_point",
+        scenario=keys, observe_eeso=True,
+    )  # fmt: skip
+    assert isinstance(envs, TrackingVectorEnv)
+    singles = [TrackingEnv(keys, observe_eeso=True) for _ in range(n)]
+    obs, info = envs.reset(seed=20)
+    for i, env in enumerate(singles):
+        o, inf = env.reset(seed=20 + i)
+        np.testing.assert_array_equal(obs[i], o)
+        np.testing.assert_array_equal(info["reference"][i], inf["reference"])
+    rng = np.random.default_rng(2)
+    pending = [False] * n
+    ended = terminated_seen = 0
+    for _ in range(450):
+        actions = rng.uniform(-60.0, 60.0, (n, 2))
+        actions[0] = [-100.0, 100.0]  # robot 0 spins until its heading point diverges
+        obs, reward, term, trunc, info = envs.step(actions)
+        for i, env in enumerate(singles):
+            if pending[i]:
+                o, inf = env.reset()
+                r, te, tr = 0.0, False, False
+                pending[i] = False
+            else:
+                o, r, te, tr, inf = env.step(actions[i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert (reward[i], term[i], trunc[i]) == (r, te, tr)
+            assert info["t"][i] == inf["t"]
+            np.testing.assert_array_equal(info["measured_pose"][i], inf["measured_pose"])
+            if te or tr:
+                pending[i] = True
+                ended += 1
+                terminated_seen += te
+                assert info["_metrics"][i]
+                for name, value in inf["metrics"].items():
+                    got = info["metrics"][name][i]
+                    assert (value is None and np.isnan(got)) or got == value, name
+            else:
+                assert "_metrics" not in info or not info["_metrics"][i]
+    assert ended >= n and terminated_seen >= 1
+
+
+def test_render_draws_robot_and_reference() -> None:
+    from eeso.gym.render import REFERENCE_COLOR, ROBOT_COLOR, SIZE_PX
+
+    from matplotlib.colors import to_rgb
+
+    env = gymnasium.make("eeso/Tracking-v0", scenario=SHORT, render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(50):
+        env.step(np.array([5.0, 4.0]))
+    frame = env.render()
+    assert frame.shape == (SIZE_PX, SIZE_PX, 3) and frame.dtype == np.uint8
+    renderer = env.unwrapped.renderer
+    trail = np.asarray(renderer.trail.get_xydata())
+    assert trail.shape == (51, 2)
+    x, y, phi = env.unwrapped.fleet.true_pose(0)
+    np.testing.assert_allclose(trail[-1], heading_point(x, y, phi, 1.0))
+    for color in (ROBOT_COLOR, REFERENCE_COLOR):
+        rgb = np.round(np.array(to_rgb(color)) * 255)
+        assert np.any(np.all(np.abs(frame.astype(float) - rgb) <= 2, axis=-1)), color
+    env.close()
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ValueError, match="scenario"):
+        TrackingEnv(42)
+    with pytest.raises(ValueError, match="torque_penalty"):
+        TrackingEnv(SHORT, torque_penalty=-1.0)
+    with pytest.raises(ValueError, match="render_mode"):
+        TrackingEnv(SHORT, render_mode="human")
+    with pytest.raises(ValueError, match="num_envs"):
+        TrackingVectorEnv(0, SHORT)
+    env = TrackingEnv(SHORT)
+    env.reset()
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.array([np.nan, 0.0]))
