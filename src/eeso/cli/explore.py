@@ -36,6 +36,13 @@ from eeso.scenario import ScenarioError
     show_default=True,
     help="Grid points per axis of the start-up l x w_o stability map (per controller).",
 )
+@click.option(
+    "--data-dir",
+    type=click.Path(file_okay=False, exists=True),
+    default=None,
+    help="The only folder whose files (reference.path) the page may read "
+    "[default: the folder of SCENARIO; none without one].",
+)
 @backend_option("Simulation engine for every re-simulation and the map.")
 def explore(
     scenario: str | None,
@@ -44,6 +51,7 @@ def explore(
     address: str,
     no_browser: bool,
     map_points: int,
+    data_dir: str | None,
     backend: str,
 ) -> None:
     """Tune the loop live in the browser: a local web app over SCENARIO (default: the paper's).
@@ -58,6 +66,12 @@ def explore(
     same message. The page downloads the current scenario as TOML (loadable by eeso run)
     and the figures as PNG files.
 
+    What the page may do is bounded: it reads files (reference.path) only under the
+    folder of SCENARIO or --data-dir and never shows what a refused file holds; a change
+    that would simulate more than 200000 steps (simulation.duration / simulation.dt) is
+    refused before it runs; simulations run on a worker thread, and a newer change
+    cancels an older one's runs.
+
     Needs the explore extra: pip install 'eeso[explore]'. Stop with Ctrl-C (exit 130) or SIGTERM (143).
     """
     from eeso.explore.core import Explorer
@@ -67,7 +81,7 @@ def explore(
     except ModuleNotFoundError:
         fail("eeso explore needs Bokeh: pip install 'eeso[explore]'")
     try:
-        ex = Explorer(scenario, parse_sets(sets), backend=backend)
+        ex = Explorer(scenario, parse_sets(sets), backend=backend, data_dir=data_dir)
     except ScenarioError as err:
         fail(str(err))
     except ValueError as err:

@@ -1,8 +1,10 @@
 """The explorer page: Bokeh widgets and figures over :class:`eeso.explore.core.Explorer`.
 
 Every control change re-validates the scenario (the message of ``eeso run`` on a refused
-value), simulates the chosen controller with :func:`eeso.simulate` and redraws, then
-simulates the other controllers on the next tick so the chosen one is never kept waiting.
+value), then simulates the chosen controller with :func:`eeso.simulate` on the explorer's
+worker thread (:class:`eeso.explore.guard.LatestRunner`), never on the server's event loop,
+redraws when it is done, and simulates the other controllers after it. A newer change
+cancels the runs of an older one that have not started and discards those that have.
 Series are decimated for drawing; the metrics shown are those of the full run.
 """
 
@@ -11,6 +13,8 @@ from __future__ import annotations
 import base64
 import html
 import time
+from concurrent.futures import Future
+from functools import partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -49,8 +53,6 @@ if TYPE_CHECKING:
 
     from eeso.sim.result import Result
 
-
-OTHERS_DELAY_MS = 40  # [ms]
 
 
 class Page:
@@ -150,6 +152,7 @@ class Page:
         doc.add_root(row(controls, grid))
         doc.add_root(self.payload)  # not drawn, so a root of its own, or it would not sync
         doc.title = "eeso explore"
+        doc.on_session_destroyed(lambda ctx: ex.runner.forget(self))
         self.refresh()
 
     def _figures(self) -> None:
@@ -301,20 +304,53 @@ class Page:
             self.doc.add_next_tick_callback(self.refresh)
 
     def refresh(self) -> None:
-        """Validate, simulate the chosen controller, redraw; the others follow next tick."""
+        """Validate here, simulate the chosen controller on the worker; redraw when done."""
         self.pending = False
         self.generation += 1
         t0 = time.perf_counter()
         values, extra = self.values(), self.extra.value
         try:
             sc = self.ex.scenario(values, extra)
-            res = self.ex.run(sc)
         except (ScenarioError, ValueError) as err:
-            self.error.text = f'<pre data-role="error" style="color:{DIVERGED_COLOR};white-space:pre-wrap">{html.escape(f"error: {err}")}</pre>'
-            self.toml_button.disabled = True
-            self.status.text = '<span data-role="status" data-state="refused">value refused; showing the last valid run</span>'
+            self._refused(err)
             return
-        sim_ms = 1e3 * (time.perf_counter() - t0)
+        self.status.text = '<span data-role="status" data-state="running">simulating ...</span>'
+        fut = self.ex.runner.submit(self, self._simulate, sc, None)
+        fut.add_done_callback(
+            lambda f: self._from_worker(partial(self._chosen_done, f, sc, values, extra, t0))
+        )
+
+    def _refused(self, err: Exception) -> None:
+        self.error.text = f'<pre data-role="error" style="color:{DIVERGED_COLOR};white-space:pre-wrap">{html.escape(f"error: {err}")}</pre>'
+        self.toml_button.disabled = True
+        self.status.text = '<span data-role="status" data-state="refused">value refused; showing the last valid run</span>'
+
+    def _simulate(self, sc: Any, controller: str | None) -> tuple[Result, float]:
+        """On the worker thread: one run and its duration [ms]."""
+        t0 = time.perf_counter()
+        res = self.ex.run(sc, controller)
+        return res, 1e3 * (time.perf_counter() - t0)
+
+    def _from_worker(self, callback: Any) -> None:
+        """Hand ``callback`` to the page's event loop (the thread-safe Bokeh call)."""
+        try:
+            self.doc.add_next_tick_callback(callback)
+        except Exception:  # noqa: BLE001 - the page was closed meanwhile: nothing to draw
+            pass
+
+    def _current(self, fut: Future[Any]) -> bool:
+        return not fut.cancelled() and self.ex.runner.is_latest(self, fut)
+
+    def _chosen_done(
+        self, fut: Future[Any], sc: Any, values: dict[str, Any], extra: str, t0: float
+    ) -> None:
+        if not self._current(fut):
+            return  # a newer change superseded this run
+        try:
+            res, sim_ms = fut.result()
+        except (ScenarioError, ValueError) as err:
+            self._refused(err)
+            return
         self.error.text = ""
         self.toml_button.disabled = False
         self.scenario = sc
@@ -330,22 +366,28 @@ class Page:
             f'data-sim-ms="{sim_ms:.1f}" data-total-ms="{1e3 * (time.perf_counter() - t0):.1f}">'
             f"run {self.runs}: {chosen} simulated in {sim_ms:.0f} ms</span>"
         )
-        generation = self.generation
-        # a short pause lets the chosen controller's redraw leave before the others are run
-        self.doc.add_timeout_callback(lambda: self._others(generation), OTHERS_DELAY_MS)
+        others = self.ex.runner.submit(self, self._simulate_others, sc, chosen, self.generation)
+        others.add_done_callback(lambda f: self._from_worker(partial(self._others_done, f)))
 
-    def _others(self, generation: int) -> None:
-        if generation != self.generation:
-            return  # the controls moved on; a newer refresh will draw its own
+    def _simulate_others(self, sc: Any, chosen: str, generation: int) -> dict[str, Result]:
+        """On the worker thread: the other controllers, until a newer change comes."""
+        out: dict[str, Result] = {}
         for name in CONTROLLER_NAMES:
-            if name in self.results:
+            if name == chosen or generation != self.generation:
                 continue
             try:
-                res = self.ex.run(self.scenario, name)
+                out[name] = self.ex.run(sc, name)
             except ValueError:
                 continue
-            self.results[name] = res
-            self.err_src[name].data = self._error_series(res)
+        return out
+
+    def _others_done(self, fut: Future[Any]) -> None:
+        if not self._current(fut):
+            return
+        for name, res in fut.result().items():
+            if name not in self.results:
+                self.results[name] = res
+                self.err_src[name].data = self._error_series(res)
 
     @staticmethod
     def _error_series(res: Result) -> dict[str, Any]:

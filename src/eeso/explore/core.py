@@ -3,7 +3,8 @@
 The page (:mod:`eeso.explore.app`) is a thin shell over :class:`Explorer`: every control
 value becomes a dotted override, the scenario is validated by :func:`eeso.load_scenario`
 exactly as ``eeso run --set ...`` validates it (so a refused value shows the CLI's message),
-and it is simulated by :func:`eeso.simulate`.
+and it is simulated by :func:`eeso.simulate`. Before that, :mod:`eeso.explore.guard` refuses
+files outside the explorer's data folder and runs longer than its step budget.
 """
 
 from __future__ import annotations
@@ -22,7 +23,15 @@ import numpy as np
 
 from eeso.api import simulate
 from eeso.controllers import CONTROLLERS
+from eeso.explore.guard import (
+    LatestRunner,
+    check_budget,
+    check_files,
+    referenced_files,
+    scrub,
+)
 from eeso.scenario import Scenario, ScenarioError, load_scenario, parse_value
+from eeso.scenario.loading import read_toml
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -300,6 +309,9 @@ class Explorer:
         Dotted overrides applied to the file first (``eeso explore --set``).
     backend : str
         Engine for :func:`eeso.simulate` (``"auto"``: the compiled one when installed).
+    data_dir : str or Path, optional
+        The only folder whose files (``reference.path``) a change may read; default the
+        folder of ``path`` (none at all without a ``path``).
 
     Examples
     --------
@@ -315,11 +327,22 @@ class Explorer:
         overrides: Mapping[str, Any] | None = None,
         *,
         backend: str = "auto",
+        data_dir: str | Path | None = None,
     ) -> None:
         self.path = None if path is None else str(path)
         self.base_overrides = dict(overrides or {})
         self.backend = backend
         self.start = load_scenario(self.path, self.base_overrides)
+        check_budget(self.start)
+        folder = data_dir if data_dir is not None else (Path(self.path).parent if path else None)
+        self.data_dir = None if folder is None else Path(folder).resolve()
+        if self.data_dir is not None and not self.data_dir.is_dir():
+            raise ValueError(f"data_dir: {folder} is not a folder")
+        self._raw = read_toml(self.path) if self.path else {}
+        self._trusted = frozenset(
+            p.resolve() for _, p in referenced_files(self.path, self.base_overrides, self._raw)
+        )
+        self.runner = LatestRunner()
         self.start_values: dict[str, Any] = {
             **control_values(self.start),
             "controller": self.start.controller.type,
@@ -335,8 +358,20 @@ class Explorer:
         return out
 
     def scenario(self, values: Mapping[str, Any], extra: str = "") -> Scenario:
-        """The validated scenario of the controls; :class:`ScenarioError` as ``eeso run`` gives."""
-        return load_scenario(self.path, self.overrides(values, extra))
+        """The validated scenario of the controls; :class:`ScenarioError` as ``eeso run`` gives.
+
+        Also refused: a file outside :attr:`data_dir` (the message shows none of a refused
+        file's content) and a run of more than :data:`eeso.explore.guard.MAX_STEPS` steps.
+        """
+        overrides = self.overrides(values, extra)
+        files = referenced_files(self.path, overrides, self._raw)
+        check_files(files, self.data_dir, self._trusted)
+        try:
+            sc = load_scenario(self.path, overrides)
+        except ScenarioError as err:
+            raise ScenarioError(scrub(str(err), files)) from None
+        check_budget(sc)
+        return sc
 
     def command(self, values: Mapping[str, Any], extra: str = "") -> str:
         """The equivalent ``eeso run`` command line."""
