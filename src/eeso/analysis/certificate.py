@@ -157,7 +157,9 @@ def _pair(a: Any, b: Any) -> FloatArray:
     return np.stack(np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float)), 1)
 
 
-def _build(sc: Scenario, controller: str, *, gain: float = 1.0, delay: int = 0) -> TurningLoop:
+def _build(
+    sc: Scenario, controller: str, *, gain: float = 1.0, delay: int = 0, channels: bool = True
+) -> TurningLoop:
     """The scenario's turning-frame loop (:func:`eeso.analysis.rotating.turning_loop`)."""
     speed, turn = reference_class(sc)
     l = float(sc.robot.l)
@@ -178,7 +180,7 @@ def _build(sc: Scenario, controller: str, *, gain: float = 1.0, delay: int = 0) 
     try:
         return turning_loop(
             controller, sc.observer.gains(), sc.controller.kp, sc.controller.kd, ts,
-            sc.observer.discretisation, speed, turn, l, forcing, gain=gain, delay=delay,
+            sc.observer.discretisation, speed, turn, l, forcing, gain=gain, delay=delay, channels=channels,
         )  # fmt: skip
     except ValueError as err:
         raise NoCertificate(str(err)) from None

@@ -16,6 +16,7 @@ import numpy as np
 
 from eeso._types import FloatArray
 from eeso.analysis.bounds import PaperBounds, paper_bounds, sup_derivative, sup_norm
+from eeso.analysis.certificate import Certificate, certify
 from eeso.analysis.l1 import OBSERVER_CONTROLLERS, ErrorSystem, error_system, l1_gains
 from eeso.analysis.lyapunov import (
     LyapunovSolution,
@@ -26,6 +27,7 @@ from eeso.analysis.lyapunov import (
     observer_matrix,
     require_hurwitz,
 )
+from eeso.analysis.margins import Margins, margins
 from eeso.analysis.sampled import SampledBound, SignalBounds, sampled_bound, sampled_loop
 from eeso.analysis.tuning import controller_bandwidth, observer_bandwidth
 from eeso.analysis.validity import (
@@ -38,6 +40,13 @@ from eeso.analysis.validity import (
 from eeso.observers import gain_matrix
 from eeso.scenario import Scenario
 from eeso.sim import Result
+
+#: the first assumption of ``l1_bound``: what it is and is not
+A_POSTERIORI = (
+    "a posteriori: its inputs (h_bar, the hold term, the reference's sups) are sups measured "
+    "on the run it is compared with, so it bounds that run and certifies nothing before "
+    "simulating (the certificate does that)"
+)
 
 H_BAR_SOURCES = {
     "given": "given by the user",
@@ -104,6 +113,8 @@ class Analysis:
     signals: SignalBounds | None = None
     violations: tuple[str, ...] = ()
     discretisation: str = "euler"
+    certificate: Certificate | None = None
+    margins: Margins | None = None
 
     @property
     def bound_holds(self) -> bool:
@@ -163,8 +174,10 @@ class Analysis:
             "l1_bound_continuous": self.l1_bound_continuous,
             "l1_bound_sampled": None if self.sampled is None else self.sampled.to_dict(),
             "signal_bounds": None if self.signals is None else asdict(self.signals),
+            "certificate": None if self.certificate is None else self.certificate.to_dict(),
+            "margins": None if self.margins is None else self.margins.to_dict(),
             "assumptions": {
-                "l1_bound": list(ASSUMPTIONS),
+                "l1_bound": [A_POSTERIORI, *ASSUMPTIONS],
                 "l1_bound_continuous": [
                     "the continuous-time loop: controller and observer not sampled",
                     *ASSUMPTIONS[:1],
@@ -216,6 +229,7 @@ def analyze(
     simulate: bool = True,
     backend: str = "auto",
     result: Result | None = None,
+    certificate: bool = True,
 ) -> Analysis:
     """Analyse the scenario's gains for ``controller`` (``eeso``, ``eso`` or ``eso-ff``).
 
@@ -230,6 +244,8 @@ def analyze(
     simulate : run the scenario to report the simulated steady max error (and
         estimate ``h_bar`` when it is not given).
     result : an existing run of ``sc`` with ``controller`` to use instead of simulating.
+    certificate : also compute the certificate and the margins (no simulation;
+        :mod:`eeso.analysis.certificate`, :mod:`eeso.analysis.margins`).
 
     Raises
     ------
@@ -353,6 +369,8 @@ def analyze(
         signals=signals,
         violations=tuple(violations),
         discretisation=sc.observer.discretisation,
+        certificate=certify(sc, name) if certificate else None,
+        margins=margins(sc, name) if certificate else None,
     )
 
 
@@ -389,6 +407,7 @@ def _reference_acceleration_bound(sc: Scenario) -> float:
 
 
 __all__ = [
+    "A_POSTERIORI",
     "H_BAR_SOURCES",
     "Analysis",
     "NotHurwitzError",

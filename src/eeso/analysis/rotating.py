@@ -93,6 +93,7 @@ def turning_loop(
     *,
     gain: float = 1.0,
     delay: int = 0,
+    channels: bool = True,
 ) -> TurningLoop:
     """The linearised sampled loop in the turning frame (module docstring).
 
@@ -166,7 +167,8 @@ def turning_loop(
     nodes = 0.5 * ts * (x + 1.0)
     weights = 0.5 * ts * w
     dens, ints, tots = {}, {}, {}
-    for name, cols in (("f", b_u), ("rem_v", b_rem[:, 0:2]), ("rem_theta", b_rem[:, 2:3])):
+    todo = (("f", b_u), ("rem_v", b_rem[:, 0:2]), ("rem_theta", b_rem[:, 2:3]))
+    for name, cols in todo if channels else ():
         d = np.zeros((NODES, n, cols.shape[1]))
         it = np.zeros_like(d)
         big = np.zeros((5 + cols.shape[1],) * 2)

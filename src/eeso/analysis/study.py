@@ -135,7 +135,7 @@ def bound_study(
         )
         for i, d in enumerate(draws):
             sc = eeso.load_scenario(overrides={**fixed, **d})
-            an = analyze(sc, controller=controller, result=batch.result(i))
+            an = analyze(sc, controller=controller, result=batch.result(i), certificate=False)
             sim = an.simulated or {}
             rows.append(
                 {

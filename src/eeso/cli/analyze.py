@@ -40,6 +40,41 @@ def _weight(text: str | None, name: str) -> Any:
     return value
 
 
+def certificate_text(d: dict[str, Any]) -> list[str]:
+    """Lines of the certificate and the margins of an analysis dictionary."""
+    cert, marg = d.get("certificate"), d.get("margins")
+    lines: list[str] = []
+    if cert is not None:
+        lines.append("certificate (computed without simulating):")
+        if cert["certified"]:
+            reg = cert["region"]
+            lines.append(
+                f"  CERTIFIED: |e| <= {cert['ultimate_bound']:.4g} m for t >= "
+                f"{reg['steady_from']:g} s (limit {reg['asymptotic_bound']:.4g} m); region: "
+                f"|e| <= {reg['e_max']:.3g} m, |e'| <= {reg['e_dot_max']:.3g} m/s, heading "
+                f"error <= {reg['heading_error_max']:.3g} rad, |U| <= {reg['u_max']:.3g} m/s^2"
+            )
+        else:
+            bound = cert["ultimate_bound"]
+            extra = "" if bound is None else f" (region bound {bound:.4g} m)"
+            lines.append(f"  not certified{extra}: {cert['reason']}")
+        rho = cert["region"].get("linearised_spectral_radius")
+        if rho is not None:
+            lines.append(f"  loop linearised about the reference: spectral radius {rho:.6f}")
+        lines += [f"  - {a}" for a in cert["assumptions"]]
+    if marg is not None:
+        if marg["delay_margin_samples"] is None:
+            lines.append(f"margins: none ({marg['reason']})")
+        else:
+            lo, hi = marg["gain_margin"]
+            lines.append(
+                f"margins (linearised loop): delay {marg['delay_margin_samples']} samples "
+                f"(sensor.delay_samples); gain on the applied torque {lo:.4g} to {hi:.4g} "
+                "(e.g. controller.model.r / robot.r)"
+            )
+    return lines
+
+
 def report_text(d: dict[str, Any]) -> str:
     """The human-readable report of an :meth:`Analysis.to_dict` dictionary."""
     g = d["gains"]
@@ -70,6 +105,9 @@ def report_text(d: dict[str, Any]) -> str:
             f"max|A^T {key} + {key} A + {w}| = {s['identity_residual']:.2e}"
         )
     lines.append("")
+    cert_lines = certificate_text(d)
+    if cert_lines:
+        lines += [*cert_lines, ""]
     if d["h_bar"] is None:
         lines.append(f"h_bar: {d['h_bar_source']}; no bounds")
         return "\n".join(lines)
@@ -113,7 +151,7 @@ def report_text(d: dict[str, Any]) -> str:
             f"  (sampled at Ts = {ts:g} s, {d['observer_discretisation']} observer, torque held; "
             f"parts [m]: {parts})"
         )
-    lines += ["", "the loop-as-simulated bound assumes:"]
+    lines += ["", "the loop-as-simulated bound (a posteriori: read from this run) assumes:"]
     lines += [f"  - {a}" for a in d["assumptions"]["l1_bound"]]
     violations = d["assumptions"]["violations"]
     if violations:
@@ -269,6 +307,21 @@ def analyze(
         fail(f"--match-target must be finite and > 0 (metres); got {match_target}")
     if out is not None and Path(out).exists() and not Path(out).is_dir():
         fail(f"--out: {out} exists and is not a directory")
+    from eeso.analysis.l1 import OBSERVER_CONTROLLERS
+
+    name = controller or sc.controller.type
+    if name not in OBSERVER_CONTROLLERS:
+        # not a linear method: nothing to bound, and the certificate says so
+        from eeso.analysis.certificate import certify
+        from eeso.analysis.margins import margins
+
+        d0 = {
+            "controller": name,
+            "certificate": certify(sc, name).to_dict(),
+            "margins": margins(sc, name).to_dict(),
+        }
+        click.echo(json.dumps(d0, indent=2) if as_json else "\n".join(certificate_text(d0)))
+        return
     try:
         an = run_analysis(
             sc,
