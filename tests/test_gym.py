@@ -11,8 +11,8 @@ gymnasium = pytest.importorskip("gymnasium")
 
 import eeso  # noqa: E402
 import eeso.gym  # noqa: E402
-from eeso.gym import DEFAULT_TORQUE_BOUND, TrackingEnv, TrackingVectorEnv  # noqa: E402
-from eeso.model import heading_point  # noqa: E402
+from eeso.gym import DEFAULT_TORQUE_BOUND, PolicyController, TrackingEnv, TrackingVectorEnv  # noqa: E402
+from eeso.model import apply_pi_inverse, heading_point  # noqa: E402
 from eeso.sim.external import run_external  # noqa: E402
 
 SHORT = {"simulation.duration": 0.3, "simulation.steady_state_from": 0.1}
@@ -263,3 +263,34 @@ def test_bad_arguments() -> None:
         env.step(np.zeros(3))
     with pytest.raises(ValueError, match="action"):
         env.step(np.array([np.nan, 0.0]))
+
+
+def eeso_law(sc):  # type: ignore[no-untyped-def]
+    """The EESO's law written on the observation (U = -k_p e - k_d z2 - z3, tau = Pi^-1 U)."""
+    kp, kd = sc.controller.kp, sc.controller.kd
+    m, j, r, R, l = (getattr(sc.robot, k) for k in ("m", "j", "r", "R", "l"))
+
+    def act(obs):  # type: ignore[no-untyped-def]
+        ux = -kp * obs[10] - kd * obs[14] - obs[16]
+        uy = -kp * obs[11] - kd * obs[15] - obs[17]
+        return apply_pi_inverse(math.atan2(obs[3], obs[2]), ux, uy, m, j, r, R, l)
+
+    return act
+
+
+def test_policy_controller_is_the_env_seen_from_a_controller() -> None:
+    """The EESO's law as a policy on the observation: in the environment it tracks as the
+    built-in EESO does; as a PolicyController on run_external it gives the env's metrics."""
+    keys = {"simulation.duration": 6.0}
+    sc = eeso.load_scenario(overrides=keys)
+    act = eeso_law(sc)
+    env = TrackingEnv(keys, observe_eeso=True)
+    obs, _ = env.reset()
+    while True:
+        obs, _, terminated, truncated, info = env.step(np.array(act(obs)))
+        if terminated or truncated:
+            break
+    in_env = info["metrics"]["rms_error"]
+    assert in_env == pytest.approx(eeso.simulate(sc).metrics["rms_error"], rel=1e-9)
+    outside = run_external(sc, PolicyController(act, sc, observe_eeso=True)).metrics
+    assert outside["rms_error"] == pytest.approx(in_env, rel=1e-9)

@@ -8,7 +8,8 @@ Importing this package registers ``eeso/Tracking-v0``::
                               vectorization_mode="vector_entry_point")
 
 :class:`TrackingEnv` documents the action, observation, reward, ending, ``info`` and
-seeding; :class:`TrackingVectorEnv` steps many robots by one call of compiled code.
+seeding; :class:`TrackingVectorEnv` steps many robots by one call of compiled code;
+:class:`PolicyController` runs a trained policy as a controller (``eeso bench --policy``).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import gymnasium
 
 from eeso.gym.env import TrackingEnv
 from eeso.gym.fleet import DEFAULT_TORQUE_BOUND
+from eeso.gym.policy import PolicyController
 from eeso.gym.vector import TrackingVectorEnv
 
 ENV_ID = "eeso/Tracking-v0"
@@ -28,4 +30,4 @@ if ENV_ID not in gymnasium.registry:
         vector_entry_point="eeso.gym.vector:TrackingVectorEnv",
     )
 
-__all__ = ["DEFAULT_TORQUE_BOUND", "ENV_ID", "TrackingEnv", "TrackingVectorEnv"]
+__all__ = ["DEFAULT_TORQUE_BOUND", "ENV_ID", "PolicyController", "TrackingEnv", "TrackingVectorEnv"]
