@@ -331,11 +331,16 @@ def test_changed_sweep_file_is_refused_and_summary_written(
     r = invoke("sweep", str(path), "--out", str(out), "--no-progress")
     assert r.exit_code == 0, r.output
     assert "16 kept from earlier sessions, 0 computed" in r.output
+    assert not (out / ".lock").exists()  # the lock is on the folder: no file left behind
     summary = pd.read_csv(out / "summary.csv")
     for c in ("eeso", "eso"):
         s = summary[(summary["controller"] == c) & (summary["metric"] == "rms_error")].iloc[0]
-        x = ref.loc[ref["controller"] == c, "rms_error"]
+        runs = ref[ref["controller"] == c]
+        x = runs.loc[runs["converged"], "rms_error"]  # statistics over the converged runs
+        assert len(x) > 1 and s["among"] == "converged" and s["count"] == len(x)
         assert (s["runs"], s["diverged"]) == (8, 0)
+        assert (s["converged"], s["not_converged"]) == (len(x), 8 - len(x))
+        assert s["mean"] == pytest.approx(float(x.mean()), rel=1e-12)
         assert s["median"] == pytest.approx(float(np.median(x)), rel=1e-12)
         assert s["p95"] == pytest.approx(float(np.quantile(x, 0.95)), rel=1e-12)
         assert s["std"] == pytest.approx(float(x.std(ddof=1)), rel=1e-12)
@@ -468,3 +473,23 @@ def test_sigkill_then_resume_keeps_finished_chunks(
     assert sorted(rerun) == sorted(set(range(N_MAIN)) - set(done))  # only the rest was computed
     assert not list((out / "results").glob(".*"))
     pd.testing.assert_frame_equal(df, ref, check_exact=True)
+
+
+def test_summary_averages_the_converged_runs_and_counts_the_others() -> None:
+    from eeso.sweep import summarize
+
+    df = pd.DataFrame(
+        {
+            "controller": ["eeso"] * 4,
+            "rms_error": [1e-3, 2e-3, 9.46, np.nan],  # converged, converged, far off, diverged
+            "diverged": [False, False, False, True],
+            "converged": [True, True, False, False],
+        }
+    )
+    row = summarize(df, ["rms_error"]).iloc[0]
+    assert (row["runs"], row["converged"], row["not_converged"], row["diverged"]) == (4, 2, 1, 1)
+    assert row["mean"] == pytest.approx(1.5e-3) and row["max"] == 2e-3  # 9.46 m not averaged in
+    both = summarize(df, ["rms_error"], among="not diverged").iloc[0]
+    assert both["mean"] == pytest.approx((1e-3 + 2e-3 + 9.46) / 3) and both["count"] == 3
+    with pytest.raises(ValueError, match="among"):
+        summarize(df, ["rms_error"], among="all")

@@ -79,7 +79,7 @@ def sweep(
     seed, sample and every metric), chunk by chunk, each chunk atomically; then prints the
     runs per controller in three classes (diverged / not converged / converged: steady max
     error above or within simulation.convergence_tolerance), a table of metric statistics
-    (also OUT/summary.csv), and draws OUT/figures/steady_error_distribution.png and, for a
+    over the converged runs only (also OUT/summary.csv), and draws OUT/figures/steady_error_distribution.png and, for a
     two-key grid, OUT/figures/heatmap_rms_error.png (first grid key across, second up,
     the classes coloured as in eeso map). OUT/scenario.toml is the resolved base scenario,
     OUT/provenance.json the eeso version, backend and command line. Rerun the same command
@@ -231,15 +231,19 @@ def _finish(sw: Any, out: Path, figures: bool, tolerance: float | None) -> None:
             f"{row.controller}: {row.converged} converged, {row.not_converged} not converged "
             f"(steady max error > {limit}), {row.diverged} diverged"
         )
-    table = Table(title=f"{len(df)} runs: statistics over the runs that did not diverge")
-    for col in ("controller", "metric", "runs", "diverged", "mean", "median", "p95", "max"):
+    table = Table(
+        title=f"{len(df)} runs: statistics over the converged runs only "
+        "(the not converged and diverged ones are counted, not averaged)"
+    )
+    columns = ("controller", "metric", "runs", "converged", "mean", "median", "p95", "max")
+    for col in columns:
         table.add_column(col, justify="left" if col in ("controller", "metric") else "right")
     for row in summary[summary["metric"].isin(TABLE_METRICS)].itertuples(index=False):
         table.add_row(
             str(row.controller),
             str(row.metric),
             str(row.runs),
-            str(row.diverged),
+            str(row.converged),
             *(f"{getattr(row, s):.3g}" for s in ("mean", "median", "p95", "max")),
         )
     Console(width=120).print(table)

@@ -156,10 +156,11 @@ class SweepStore:
 
     @contextmanager
     def lock(self) -> Iterator[None]:
-        """Hold ``OUT/.lock`` so two sweeps never write one folder at once.
+        """Hold a lock on the folder ``OUT`` itself so two sweeps never write it at once.
 
-        The kernel drops the lock when the holder dies, even by SIGKILL. (POSIX only; a
-        no-op where ``fcntl`` is missing.)
+        The lock is on the folder (no lock file is left behind), and the kernel drops it
+        when the holder dies, even by SIGKILL. (POSIX only; a no-op where ``fcntl`` is
+        missing.)
         """
         try:
             import fcntl
@@ -167,17 +168,23 @@ class SweepStore:
             yield
             return
         self.out.mkdir(parents=True, exist_ok=True)
-        with (self.out / ".lock").open("a") as f:
+        fd = os.open(self.out, os.O_RDONLY)
+        try:
             try:
-                fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
                 raise ScenarioError(
                     f"out: another eeso sweep is writing to {self.out}; wait for it to end"
                 ) from None
+            old = self.out / ".lock"  # the empty lock file of earlier versions
+            if old.is_file() and old.stat().st_size == 0:
+                old.unlink(missing_ok=True)
             try:
                 yield
             finally:
-                fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+                fcntl.flock(fd, fcntl.LOCK_UN)
+        finally:
+            os.close(fd)
 
     # -- chunks ------------------------------------------------------------------------
     def chunk_files(self) -> list[Path]:
