@@ -39,7 +39,9 @@ QUOTES = {
     r"feed-forward and a faster observer \((\S+)x;",
     "start": r"joins the reference circle from \((\S+), (\S+), (\S+)\)\]",
     "window": r"on the defaults \(steady state from (\d+) s\)",
-    "exit": r"Exit status: `(\d)` success, `(\d)` bad input .{0,100}?, `(\d)` a simulation diverged",
+    "exit": r"Exit status: `(\d)` success \(`eeso run`: the run converged\), `(\d)` bad input "
+    r".{0,100}?, `(\d)` the run did not converge.{0,200}?`(\d)` `eeso export c --verify` failed, "
+    r"`(\d+)`/`(\d+)` interrupted",
     # names, not quantities: checked to be what the code uses
     "names": r"(L1) bound|dependency-free (C99)|on (127\.0\.0\.1)|result file's (sha256)|"
     r"eqs\. \((6)\)-\((7)\)",
@@ -206,10 +208,12 @@ def test_scenario_defaults_quoted() -> None:
 
 
 def test_exit_codes_and_names_quoted() -> None:
-    from eeso.cli.common import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_OK
+    from eeso.cli.common import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM
+    from eeso.cli.export import EXIT_VERIFY_FAILED
     from eeso.explore.server import DEFAULT_ADDRESS
 
-    assert tuple(map(int, quote("exit"))) == (EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED)
+    codes = (EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_VERIFY_FAILED, EXIT_SIGINT, EXIT_SIGTERM)
+    assert tuple(map(int, quote("exit"))) == codes
     names = {g for m in re.finditer(QUOTES["names"], PROSE) for g in m.groups() if g}
     assert names == {"L1", "C99", "127.0.0.1", "sha256", "6", "7"}
     assert DEFAULT_ADDRESS == "127.0.0.1"
