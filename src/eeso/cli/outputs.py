@@ -117,6 +117,23 @@ class OutFolder:
                     "pass --force to overwrite it or choose another folder"
                 )
 
+    def check_space(self, need: int, what: str, advice: str) -> None:
+        """Exit 2 if ``need`` bytes (the estimate of ``what``) exceed the free space of the
+        disk that holds :attr:`path` (its nearest existing folder); ``advice`` says what to
+        change."""
+        where = self.path.absolute()
+        while not where.exists() and where != where.parent:
+            where = where.parent
+        try:
+            free = shutil.disk_usage(where).free
+        except OSError:
+            return  # no figure to compare with: the write itself reports a full disk
+        if need > free:
+            fail(
+                f"{self.option}: {what} needs about {_size(need)}, and {where} has "
+                f"{_size(free)} free; {advice}"
+            )
+
     @contextmanager
     def staging(self) -> Iterator[Path]:
         """A fresh staging folder; its files move into :attr:`path` when the block succeeds."""
@@ -176,6 +193,15 @@ class OutFolder:
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
         return [self.path / n for n in names]
+
+
+def _size(n: float) -> str:
+    """``n`` bytes for a message: ``"1.14 GB"``."""
+    for unit in ("B", "kB", "MB"):
+        if n < 1000:
+            return f"{n:.3g} {unit}"
+        n /= 1000
+    return f"{n:.3g} GB"
 
 
 __all__ = ["LEDGER", "STAGING_PREFIX", "OutFolder", "clean_stale"]

@@ -30,7 +30,8 @@ from eeso.plants import PLANTS
 from eeso.plants.mjcf import GRAVITY, INTEGRATORS, MujocoOptions
 from eeso.plotting.result import PANELS
 from eeso.scenario import Scenario
-from eeso.sim import simulate_metrics, simulate_to_csv
+from eeso.sim import simulate_metrics, simulate_to_csv, simulate_to_parquet
+from eeso.sim.series_io import FORMATS, PRECISIONS, estimated_bytes
 
 MUJOCO_LOG = "mujoco_log.txt"
 #: what --plot writes under --out (the panels of eeso.plotting.result.PANELS)
@@ -84,8 +85,25 @@ def mujoco_hint(sc: Scenario, res: Any) -> str:
     "--out",
     type=click.Path(file_okay=False),
     default=None,
-    help="Write series.csv, metrics.json and scenario.toml (the resolved scenario) here. "
-    "Without --out nothing is written.",
+    help="Write series.csv (or series.parquet), metrics.json and scenario.toml (the resolved "
+    "scenario) here. Without --out nothing is written.",
+)
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(FORMATS),
+    default="csv",
+    show_default=True,
+    help="With --out: the series file, series.csv (10 significant digits) or series.parquet "
+    "(compressed, every value exact; read it with pandas.read_parquet).",
+)
+@click.option(
+    "--precision",
+    type=click.Choice(PRECISIONS),
+    default="float64",
+    show_default=True,
+    help="With --format parquet: float32 stores about 7 significant digits in less than "
+    "half the file.",
 )
 @force_option
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
@@ -145,6 +163,8 @@ def run(
     sets: tuple[str, ...],
     controller: str | None,
     out: str | None,
+    fmt: str,
+    precision: str,
     force: bool,
     as_json: bool,
     plot: bool,
@@ -161,11 +181,14 @@ def run(
 
     Prints the steady errors and whether the run converged (not diverged, steady max
     error <= simulation.convergence_tolerance). With --out, writes OUT/series.csv (one row
-    per sample), OUT/metrics.json (the metrics, converged, and a provenance block: eeso
-    version, backend, command line, resolved scenario) and OUT/scenario.toml (rerun it
-    with eeso run OUT/scenario.toml); without --out nothing is written. Files of OUT that
-    eeso did not write are not overwritten without --force; a run without --plot
-    removes the figures an earlier --plot wrote there (they would not be of this run).
+    per sample; OUT/series.parquet with --format parquet), OUT/metrics.json (the metrics,
+    converged, and a provenance block: eeso version, backend, command line, resolved
+    scenario) and OUT/scenario.toml (rerun it with eeso run OUT/scenario.toml); without
+    --out nothing is written. Files of OUT that eeso did not write are not overwritten
+    without --force; a run without --plot removes the figures an earlier --plot wrote
+    there, and a run removes the series an earlier run wrote in the other format (they
+    would not be of this run). A series that would not fit in the free space of OUT's
+    disk (estimated from simulation.duration) is refused before the run, exit status 2.
 
     Exit status 0 only for a converged run; 3 when the run did not converge (it
     diverged, or its steady max error is above simulation.convergence_tolerance; stderr
@@ -191,8 +214,18 @@ def run(
     folder = OutFolder(out, force=force) if out is not None else None
     if plot and folder is None:
         fail("--plot: needs --out DIR (the figures are written under DIR/figures/)")
+    if precision != "float64" and fmt != "parquet":
+        fail(f"--precision {precision}: for --format parquet only (CSV prints 10 digits)")
+    series = f"series.{fmt}"
     if folder is not None:
-        folder.check(["series.csv", "metrics.json", "scenario.toml", *(FIGURES if plot else ())])
+        folder.check([series, "metrics.json", "scenario.toml", *(FIGURES if plot else ())])
+        n_rows = sc.simulation.n_steps + 1
+        folder.check_space(
+            estimated_bytes(n_rows, fmt, precision),
+            f"the {fmt} series of {n_rows} samples (simulation.duration = "
+            f"{sc.simulation.duration:g} s)",
+            "shorten simulation.duration, write --format parquet, or choose another folder",
+        )
     if animate_to is not None:
         if not animate_to.lower().endswith(".gif") or not Path(animate_to).name[:-4]:
             fail(f"--animate: the file name must end in .gif; got {animate_to!r}")
@@ -217,10 +250,15 @@ def run(
                 if not streamed:
                     res = _simulate(sc, backend, controller_impl)
                     metrics = dict(res.metrics)
-                    if stage is not None:
-                        res.to_csv(stage / "series.csv")
+                    if stage is not None and fmt == "parquet":
+                        res.to_parquet(stage / series, precision=precision)
+                    elif stage is not None:
+                        res.to_csv(stage / series)
+                elif stage is not None and fmt == "parquet":
+                    path = stage / series
+                    metrics = simulate_to_parquet(sc, path, backend=backend, precision=precision)
                 elif stage is not None:
-                    metrics = simulate_to_csv(sc, stage / "series.csv", backend=backend)
+                    metrics = simulate_to_csv(sc, stage / series, backend=backend)
                 else:
                     metrics = simulate_metrics(sc, backend=backend)
             except (ValueError, ModuleNotFoundError) as err:
@@ -242,6 +280,8 @@ def run(
             animate(res, animate_to, sc.robot.build(), progress=frame_done)
     if folder is not None and not plot:  # an earlier --plot's figures are not of this run
         folder.remove_own(FIGURES)
+    if folder is not None:  # nor is the series an earlier run wrote in the other format
+        folder.remove_own([f"series.{f}" for f in FORMATS if f != fmt])
     if as_json:
         click.echo(text)
     else:
