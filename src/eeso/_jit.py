@@ -64,6 +64,12 @@ def register_all() -> None:
             _registered.add(fn)
 
 
+def is_kernel(fn: Callable[..., Any]) -> bool:
+    """Whether ``fn`` is eeso's or a ``jitable`` kernel of a user's (e.g. an observer
+    registered from outside the package): the engines rebind such functions."""
+    return fn.__module__.startswith("eeso.") or any(fn is k for k in KERNELS)
+
+
 def rebind(
     fn: Callable[..., Any],
     namespace: Any,
@@ -85,7 +91,7 @@ def rebind(
     glb["np"] = namespace
     for name in fn.__code__.co_names:
         obj = glb.get(name)
-        if isinstance(obj, types.FunctionType) and obj.__module__.startswith("eeso."):
+        if isinstance(obj, types.FunctionType) and is_kernel(obj):
             glb[name] = rebind(obj, namespace, cache, wrap)
     new = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
     new.__qualname__ = fn.__qualname__

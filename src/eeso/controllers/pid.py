@@ -62,7 +62,7 @@ def pid_control(W, i, ex, ey, mphi, z0, z1, z2, z3, z4, z5):  # type: ignore[no-
 def pid_after(W, i, ex, ey, trc, tlc, tr, tl):  # type: ignore[no-untyped-def]
     """``e_prev = e``; the integral grows unless the torque was limited."""
     s = W_S + S_LAW
-    free = 1.0 * np.logical_and(trc == tr, tlc == tl)
+    free = 1.0 * (np.abs(trc - tr) + np.abs(tlc - tl) <= 0.0)  # neither wheel was limited
     ts = W[W_P + P_TS, i]
     W[s + E_PREV, i] = ex
     W[s + E_PREV + 1, i] = ey

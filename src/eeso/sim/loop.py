@@ -95,6 +95,25 @@ def start(W, i, yx, yy):  # type: ignore[no-untyped-def]
 
 
 @jitable
+def measured_errors(W, i):  # type: ignore[no-untyped-def]
+    """The tracking error ``e = p_meas - r`` and the observer's output ``y = p_meas - w_out r``
+    of this sample (``p_meas``: the measured pose's heading point with the model's ``l``)."""
+    pmx, pmy = heading_point(W[W_M, i], W[W_M + 1, i], W[W_M + 2, i], W[W_P + P_MODEL + 4, i])
+    rx, ry = W[W_REF, i], W[W_REF + 1, i]
+    w_out = W[W_P + P_WOUT, i]
+    return pmx - rx, pmy - ry, pmx - w_out * rx, pmy - w_out * ry
+
+
+@jitable
+def begin(W, i):  # type: ignore[no-untyped-def]
+    """The first sample's start of the method's observer (:func:`start`) and law."""
+    ex, ey, yx, yy = measured_errors(W, i)
+    if HAS_OBSERVER:
+        start(W, i, yx, yy)
+    law_start(W, i, ex, ey)
+
+
+@jitable
 def sample(W, i, first):  # type: ignore[no-untyped-def]
     """One controller sample of robot(s) ``i``: law, limits, observer input, record, update.
 
@@ -113,16 +132,10 @@ def sample(W, i, first):  # type: ignore[no-untyped-def]
         W[p + P_MODEL + 3, i], W[p + P_MODEL + 4, i],
     )  # fmt: skip
     mx, my, mphi = W[W_M, i], W[W_M + 1, i], W[W_M + 2, i]
-    rx, ry = W[W_REF, i], W[W_REF + 1, i]
-    w_out = W[p + P_WOUT, i]
     v, w = W[W_S + 3, i], W[W_S + 4, i]
-    pmx, pmy = heading_point(mx, my, mphi, nl)
-    ex, ey = pmx - rx, pmy - ry
-    yx, yy = pmx - w_out * rx, pmy - w_out * ry
+    ex, ey, yx, yy = measured_errors(W, i)
     if first:
-        if HAS_OBSERVER:
-            start(W, i, yx, yy)
-        law_start(W, i, ex, ey)
+        begin(W, i)
     zs = W_S + S_Z
     z0, z1, z2, z3, z4, z5 = (
         W[zs, i], W[zs + 1, i], W[zs + 2, i], W[zs + 3, i], W[zs + 4, i], W[zs + 5, i],
@@ -270,11 +283,23 @@ def compose(method: Method) -> Any:
     glb["law_control"] = method.law.control
     glb["law_start"] = method.law.start
     glb["law_after"] = method.law.after
-    fn = types.FunctionType(sample.__code__, glb, "sample", None, None)
-    fn.__qualname__ = f"sample[{method.key}]"
-    fn.__module__ = sample.__module__
-    fn.__doc__ = sample.__doc__
-    return jitable(fn)
+    for name in ("begin", "sample"):
+        orig = globals()[name]
+        fn = types.FunctionType(orig.__code__, glb, name, None, None)
+        fn.__qualname__ = f"{name}[{method.key}]"
+        fn.__module__ = orig.__module__
+        fn.__doc__ = orig.__doc__
+        glb[name] = jitable(fn)
+    return glb["sample"]
 
 
-__all__ = ["advance", "clock", "compose", "sample", "start", "supervise"]
+__all__ = [
+    "advance",
+    "begin",
+    "clock",
+    "compose",
+    "measured_errors",
+    "sample",
+    "start",
+    "supervise",
+]

@@ -1,0 +1,300 @@
+"""The controller sample traced from the loop itself: whatever method, as sympy expressions.
+
+:func:`trace_method` runs the very kernels every engine runs (:func:`eeso.sim.loop.compose`
+for the chosen method: :func:`~eeso.sim.loop.begin` and :func:`~eeso.sim.loop.sample`) on a
+symbolic work array (:class:`SymbolicWork`): each read of a parameter row gives a named
+constant (its value kept for the constants table), each read of an input row a symbol of the
+C interface (pose, reference, wheel speeds), each read of a state row the symbol of that
+state in the controller struct, and each write records the new expression. Nothing of the
+method's sequence is written here: the order is the kernels' own, so every observer and
+law of the families exports with no C written by hand.
+
+The observer update is traced on its own (:attr:`Traced.observer`), so the generated code
+can also call it to advance over missed samples.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from eeso._rows import (
+    N_MEMBER,
+    P_AD,
+    P_APPLIED,
+    P_KD,
+    P_KP,
+    P_LAW,
+    P_LIMIT,
+    P_MODEL,
+    P_OBS,
+    P_ROBOT,
+    P_SPEED,
+    P_STEP,
+    P_TS,
+    P_WOUT,
+    P_Z1,
+    P_Z2,
+    R_TAU,
+    R_U,
+    R_UO,
+    S_LAW,
+    S_TAU,
+    S_Z,
+    W_M,
+    W_OUT,
+    W_P,
+    W_REF,
+    W_S,
+)
+from eeso.export.symbolic import SYMPY_NP, Sym, _expr
+
+#: C names of the struct's state arrays, by state block.
+STATE = {"z": (S_Z, 6), "tau_prev": (S_TAU, 2), "law": (S_LAW, N_MEMBER)}
+MODEL_NAMES = ("NOM_M", "NOM_J", "NOM_WHEEL_R", "NOM_HALF_TRACK", "NOM_L")
+
+
+def _where(cond: Any, a: Any, b: Any) -> Any:
+    """``np.where`` on symbols: a ternary (``Piecewise``) that evaluates one branch."""
+    if isinstance(cond, bool | np.bool_):
+        return a if cond else b
+    c = _expr(cond)
+    if isinstance(c, sp.Piecewise) and len(c.args) == 2 and c.args[0][0] == 1:
+        rel = c.args[0][1]
+    else:
+        rel = sp.Ne(c, 0)
+    return Sym(sp.Piecewise((_expr(a), rel), (_expr(b), True)))
+
+
+def _logical(op: Callable[..., Any]) -> Callable[..., Any]:
+    def fn(*args: Any) -> Any:
+        if all(isinstance(a, bool | np.bool_) for a in args):
+            return op(*args)
+        return Sym(sp.Piecewise((1, op(*(sp.Ne(_expr(a), 0) for a in args))), (0, True)))
+
+    return fn
+
+
+#: The ``np`` of the traced kernels: :data:`eeso.export.symbolic.SYMPY_NP` and selects.
+TRACE_NP = types.SimpleNamespace(
+    **vars(SYMPY_NP),
+    where=_where,
+    sign=lambda x: Sym(sp.sign(_expr(x))),
+    nan=math.nan,
+    inf=math.inf,
+    logical_and=_logical(sp.And),
+    logical_or=_logical(sp.Or),
+    logical_not=lambda x: not x if isinstance(x, bool) else Sym(1 - _expr(x)),
+)
+
+
+class SymbolicWork:
+    """A work array whose cells are numbers or :class:`Sym` expressions, row by row.
+
+    Parameters
+    ----------
+    cells : dict
+        The initial value of every row the kernels may read.
+    """
+
+    def __init__(self, cells: dict[int, Any]) -> None:
+        self.cells = dict(cells)
+        self.written: set[int] = set()
+
+    def __getitem__(self, key: tuple[int, Any]) -> Any:
+        row = key[0]
+        if row not in self.cells:
+            raise KeyError(f"the traced kernels read work-array row {row}, which has no symbol")
+        return self.cells[row]
+
+    def __setitem__(self, key: tuple[int, Any], value: Any) -> None:
+        self.cells[key[0]] = value
+        self.written.add(key[0])
+
+
+def _copy(fn: Any, done: dict[Any, Any], replace: dict[str, Any]) -> Any:
+    """``fn`` (a kernel) and every kernel it calls, with ``np`` = :data:`TRACE_NP`."""
+    from eeso._jit import is_kernel
+
+    if fn in done:
+        return done[fn]
+    glb = dict(fn.__globals__)
+    glb["np"] = TRACE_NP
+    glb.update({k: v for k, v in replace.items() if k in glb})
+    new = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+    done[fn] = new
+    for name in fn.__code__.co_names:
+        obj = glb.get(name)
+        if isinstance(obj, types.FunctionType) and is_kernel(obj) and name not in replace:
+            glb[name] = _copy(obj, done, replace)
+    return new
+
+
+@dataclass(frozen=True)
+class Traced:
+    """One method's controller sample as expressions (see :func:`trace_method`).
+
+    Parameters
+    ----------
+    start : dict
+        State symbol name -> its value after the first sample's start.
+    step : dict
+        State symbol name -> its value after the sample (the observer's ``z`` excluded:
+        see ``observer``), and ``tau_r``, ``tau_l``, ``u_obs_x``, ``u_obs_y``, ``y_x``,
+        ``y_y``: the torques and the observer's input and output.
+    observer : dict
+        ``z[q]`` -> its update from ``z``, ``u_obs`` and ``y`` (empty without an observer).
+    constants : dict
+        Constant name -> (value, comment) for every constant the expressions use.
+    state : dict
+        State array name -> the number of its entries the expressions use.
+    """
+
+    start: dict[str, Sym]
+    step: dict[str, Sym]
+    observer: dict[str, Sym]
+    constants: dict[str, tuple[float, str]]
+    state: dict[str, int] = field(default_factory=dict)
+
+
+def _state_name(row: int) -> str:
+    for name, (first, size) in STATE.items():
+        if W_S + first <= row < W_S + first + size:
+            return f"{name}[{row - W_S - first}]"
+    raise KeyError(row)
+
+
+def _work(W0: Any, constants: dict[str, tuple[float, str]], member_docs: list[str]) -> dict[int, Any]:
+    """Symbols for the rows of the controller's work array ``W0`` (one robot)."""
+    cells: dict[int, Any] = {}
+
+    def const(row: int, name: str, comment: str) -> None:
+        value = float(W0[row, 0])
+        if math.isinf(value):
+            cells[row] = Sym(sp.oo if value > 0 else -sp.oo)
+            return
+        constants[name] = (value, comment)
+        cells[row] = Sym(sp.Symbol(name))
+
+    p = W_P
+    const(p + P_KP, "KP", "proportional gain k_p")
+    const(p + P_KD, "KD", "derivative gain k_d")
+    for q, name in enumerate(MODEL_NAMES):
+        const(p + P_MODEL + q, name, "nominal robot ([controller.model])")
+        cells[p + P_ROBOT + q] = cells[p + P_MODEL + q]  # the controller knows only the model
+    const(p + P_STEP, "TORQUE_STEP", "torque_rate_limit * Ts [N m]")
+    const(p + P_LIMIT, "TORQUE_LIMIT", "actuator.torque_limit [N m]")
+    const(p + P_SPEED, "WHEEL_SPEED_LIMIT", "actuator.wheel_speed_limit [rad/s]")
+    const(p + P_TS, "TS", "sample period Ts [s]")
+    for row in (P_WOUT, P_APPLIED, P_Z1, P_Z2):  # switches: folded into the expressions
+        cells[p + row] = float(W0[p + row, 0])
+    for q in range(N_MEMBER):
+        const(p + P_OBS + q, f"OBS_P{q}", member_docs[q])
+        const(p + P_LAW + q, f"LAW_P{q}", member_docs[N_MEMBER + q])
+    for q in range(36 + 24):  # the linear observer's Ad, Bd: numbers (zeros fold away)
+        cells[p + P_AD + q] = float(W0[p + P_AD + q, 0])
+    for q, name in enumerate(("mx", "my", "mphi")):
+        cells[W_M + q] = Sym(sp.Symbol(name))
+    for q, name in enumerate(("rx", "ry", "rdx", "rdy", "rddx", "rddy")):
+        cells[W_REF + q] = Sym(sp.Symbol(name))
+    cells[W_S + 3], cells[W_S + 4] = Sym(sp.Symbol("v")), Sym(sp.Symbol("w"))
+    for first, size in STATE.values():
+        for q in range(size):
+            row = W_S + first + q
+            cells[row] = Sym(sp.Symbol(_state_name(row).replace("[", "_").replace("]", "")))
+    return cells
+
+
+def _member_docs(method: Any) -> list[str]:
+    """A comment for each member parameter row (the keys the member declares, in order)."""
+    obs = [f"observer parameter {q} of {method.observer.name if method.observer else '-'}"
+           for q in range(N_MEMBER)]  # fmt: skip
+    law = [f"law parameter {q} of {method.law.name}" for q in range(N_MEMBER)]
+    return obs + law
+
+
+def trace_method(method: Any, W0: Any) -> Traced:
+    """Trace ``method``'s controller sample on the controller work array ``W0``.
+
+    Parameters
+    ----------
+    method : eeso.controllers.Method
+        The method (an embeddable one: it reads no true state).
+    W0 : numpy.ndarray
+        The one-robot work array of the controller (:class:`eeso.Controller`'s), whose
+        parameter rows give the constants.
+
+    Returns
+    -------
+    Traced
+        The start, the step and the observer update as expressions.
+
+    Examples
+    --------
+    >>> import eeso
+    >>> ctrl = eeso.Controller.from_scenario(eeso.load_scenario())
+    >>> t = trace_method(ctrl.law, ctrl._W)
+    >>> sorted(t.step)[:2]
+    ['tau_prev[0]', 'tau_prev[1]']
+    """
+    from eeso.sim import loop
+
+    constants: dict[str, tuple[float, str]] = {}
+    cells = _work(W0, constants, _member_docs(method))
+    captured: dict[str, Any] = {}
+
+    def observer_stub(W, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy):  # type: ignore[no-untyped-def]
+        captured.update(u_obs_x=ux, u_obs_y=uy, y_x=yx, y_y=yy)
+        return z0, z1, z2, z3, z4, z5
+
+    composed = loop.compose(method)
+    done: dict[Any, Any] = {}
+    begin = _copy(composed.__globals__["begin"], done, {})
+    W = SymbolicWork(cells)
+    begin(W, 0)
+    start = {_state_name(r): W.cells[r] for r in sorted(W.written)}
+
+    W = SymbolicWork(cells)
+    sample = _copy(composed, {}, {"observer_update": observer_stub})
+    sample(W, 0, False)
+    step = {
+        _state_name(r): W.cells[r]
+        for r in sorted(W.written)
+        if W_S <= r < W_OUT and not (W_S + S_Z <= r < W_S + S_Z + 6)
+    }
+    step["tau_r"], step["tau_l"] = W.cells[W_OUT + R_TAU], W.cells[W_OUT + R_TAU + 1]
+    step["u_x"], step["u_y"] = W.cells[W_OUT + R_U], W.cells[W_OUT + R_U + 1]
+    observer: dict[str, Sym] = {}
+    if method.observer is not None:
+        step["u_obs_x"], step["u_obs_y"] = W.cells[W_OUT + R_UO], W.cells[W_OUT + R_UO + 1]
+        step.update({k: captured[k] for k in ("y_x", "y_y")})
+        z = [cells[W_S + S_Z + q] for q in range(6)]
+        u = [Sym(sp.Symbol(n)) for n in ("u_obs_x", "u_obs_y", "y_x", "y_y")]
+        update = _copy(method.observer.update, {}, {})
+        new = update(SymbolicWork(cells), 0, *z, *u)
+        observer = {f"z[{q}]": Sym(_expr(e)) for q, e in enumerate(new)}
+    used = set()
+    for group in (start, step, observer):
+        for e in group.values():
+            used |= {s.name for s in _expr(e).free_symbols}
+    state = {
+        name: max((q + 1 for q in range(size) if f"{name}_{q}" in used or f"{name}[{q}]" in
+                   {*start, *step, *observer}), default=0)
+        for name, (_, size) in STATE.items()
+    }  # fmt: skip
+    return Traced(
+        {k: Sym(_expr(v)) for k, v in start.items()},
+        {k: Sym(_expr(v)) for k, v in step.items()},
+        observer,
+        {k: v for k, v in constants.items() if k in used},
+        state,
+    )
+
+
+__all__ = ["STATE", "TRACE_NP", "SymbolicWork", "Traced", "trace_method"]
