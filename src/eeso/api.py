@@ -7,10 +7,9 @@ this module, above both, picks one, so that ``eeso.sim`` never calls up into ``e
 
 from __future__ import annotations
 
-from eeso.plants import check_plant
+from eeso.plants import PLANTS, check_plant
 from eeso.scenario import Scenario, with_overrides
 from eeso.sim import Result, check_scenario
-from eeso.sim import simulate as simulate_ideal
 
 
 def simulate(
@@ -55,18 +54,10 @@ def simulate(
     True
     """
     check_scenario(scenario)
-    name = check_plant(plant or scenario.plant.type)
-    if name == "mujoco":
-        if backend != "auto":
-            raise ValueError(
-                f"backend applies to the ideal plant only; got {backend!r} with plant 'mujoco'"
-            )
-        from eeso.plants.mujoco import simulate_mujoco  # MuJoCo is imported on first use
-
-        return simulate_mujoco(scenario, controller=controller)
-    if scenario.plant.type != name:
-        scenario = with_overrides(scenario, {"plant.type": name})
-    return simulate_ideal(scenario, controller=controller, backend=backend)
+    kind = PLANTS[check_plant(plant or scenario.plant.type)]
+    if scenario.plant.type != kind.name:
+        scenario = with_overrides(scenario, {"plant.type": kind.name})
+    return kind.simulate(scenario, controller=controller, backend=backend)
 
 
 __all__ = ["simulate"]

@@ -1,13 +1,79 @@
-"""Plants the controller can drive besides the built-in model of SPEC §1.
+"""The plant family: what the controller sample drives, behind one registry.
 
-``ideal`` is the paper's plant (:mod:`eeso.sim`, RK4 on eqs. (1), (4)); ``mujoco`` a
-differential-drive robot in the MuJoCo physics engine (:mod:`eeso.plants.mujoco`, needs
-the optional ``mujoco`` package: ``pip install eeso[mujoco]``).
+A plant member (:class:`PlantKind`) names its scenario options (``[plant]`` keys), whether
+the engine ``backend`` applies to it, and the function that runs one scenario on it,
+``simulate(scenario, controller, backend) -> Result``, given as ``"module:function"`` and
+imported on first use (MuJoCo is an optional dependency). Built in:
+
+- ``ideal``: the paper's model, the kinematic and dynamic equations of the robot integrated
+  with RK4 (:func:`eeso.sim.simulate`; both engines);
+- ``mujoco``: a differential-drive robot in the MuJoCo physics engine
+  (:func:`eeso.plants.mujoco.simulate_mujoco`; ``pip install "eeso[mujoco]"``).
+
+The schema's ``plant.type``, the CLI's choices and :func:`eeso.simulate`'s dispatch read
+:data:`PLANTS`; :func:`register_plant` adds one.
 """
 
 from __future__ import annotations
 
-PLANTS = ("ideal", "mujoco")
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class PlantKind:
+    """A member of the plant family.
+
+    Parameters
+    ----------
+    name : str
+        The ``plant.type`` users write.
+    runner : str
+        ``"module:function"`` of ``simulate(scenario, controller=None, backend="auto")``.
+    summary : str
+        One line: what it is.
+    options : tuple of str
+        The ``[plant]`` keys it reads besides ``type``.
+    backends : bool
+        Whether ``backend`` (``numpy`` / ``numba``) applies to it.
+    """
+
+    name: str
+    runner: str
+    summary: str = ""
+    options: tuple[str, ...] = ()
+    backends: bool = False
+
+    def simulate(self, scenario: Any, *, controller: str | None, backend: str) -> Any:
+        """Run ``scenario`` on this plant (see :func:`eeso.simulate`)."""
+        if not self.backends and backend != "auto":
+            raise ValueError(
+                f"backend applies to the ideal plant only; got {backend!r} with plant {self.name!r}"
+            )
+        module, _, attr = self.runner.partition(":")
+        fn: Callable[..., Any] = getattr(importlib.import_module(module), attr)
+        if self.backends:
+            return fn(scenario, controller=controller, backend=backend)
+        return fn(scenario, controller=controller)
+
+
+PLANTS: dict[str, PlantKind] = {}
+
+
+def register_plant(kind: PlantKind) -> PlantKind:
+    """Add ``kind`` to the family and return it.
+
+    Examples
+    --------
+    >>> sorted(PLANTS)
+    ['ideal', 'mujoco']
+    """
+    if not kind.name or ":" not in kind.runner:
+        raise ValueError(f"plant needs a name and a 'module:function' runner; got {kind!r}")
+    PLANTS[kind.name] = kind
+    return kind
 
 
 def check_plant(name: str) -> str:
@@ -19,8 +85,19 @@ def check_plant(name: str) -> str:
     'mujoco'
     """
     if name not in PLANTS:
-        raise ValueError(f"plant must be one of {list(PLANTS)}; got {name!r}")
+        raise ValueError(f"plant.type must be one of {sorted(PLANTS)}; got {name!r}")
     return name
 
 
-__all__ = ["PLANTS", "check_plant"]
+register_plant(
+    PlantKind("ideal", "eeso.sim:simulate", "the paper's model, RK4", backends=True)
+)
+register_plant(
+    PlantKind(
+        "mujoco", "eeso.plants.mujoco:simulate_mujoco",
+        "a differential-drive robot in MuJoCo (optional dependency)",
+        options=("friction", "wheel_mass", "integrator"),
+    )
+)  # fmt: skip
+
+__all__ = ["PLANTS", "PlantKind", "check_plant", "register_plant"]

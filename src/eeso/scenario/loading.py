@@ -228,7 +228,7 @@ def _allowed_keys(loc: Loc) -> list[str]:
 
 @functools.cache
 def _defaults() -> dict[str, Any]:
-    return S.Scenario().model_dump(exclude_none=True)
+    return S.Scenario().model_dump(exclude_none=True, by_alias=True)
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> Loc:
@@ -421,7 +421,7 @@ def with_overrides(sc: S.Scenario, overrides: Mapping[str, Any]) -> S.Scenario:
     >>> with_overrides(load_scenario(), {"controller.kp": 50.0}).controller.kp
     50.0
     """
-    data = sc.model_dump(exclude_none=True)
+    data = sc.model_dump(exclude_none=True, by_alias=True)
     names = {}
     for key, value in _overrides(overrides).items():
         _check_key(key)

@@ -22,6 +22,7 @@ from eeso.model import RobotParams
 from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
 from eeso.observers.fteso import ALPHA
 from eeso.observers.nleso import DELTA
+from eeso.plants import PLANTS, check_plant
 from eeso.scenario.members import check_discretisation, member_section, param_type
 from eeso.scenario.reference_specs import (
     CircleRef,
@@ -287,7 +288,7 @@ class PlantSection(_Section):
     robot in MuJoCo built from ``[robot]`` (:mod:`eeso.plants.mujoco`).
     """
 
-    type: Literal["ideal", "mujoco"] = "ideal"
+    type: str = "ideal"
     friction: Positive | None = None
     wheel_mass: Positive | None = None
     integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] | None = None
@@ -295,13 +296,21 @@ class PlantSection(_Section):
         {"type", "friction", "wheel_mass", "integrator"}
     )
 
+    @field_validator("type")
+    @classmethod
+    def _known_plant(cls, name: str) -> str:
+        return check_plant(name)  # ValueError naming plant.type and the registered plants
+
     @model_validator(mode="after")
-    def _mujoco_only(self) -> PlantSection:
+    def _plant_options(self) -> PlantSection:
+        takes = PLANTS[self.type].options
         given = [
             k for k in ("friction", "wheel_mass", "integrator") if getattr(self, k) is not None
         ]
-        if self.type == "ideal" and given:
-            raise ValueError(f"plant.{given[0]}: only for plant.type = 'mujoco'")
+        for key in given:
+            if key not in takes:
+                owners = sorted(n for n, p in PLANTS.items() if key in p.options)
+                raise ValueError(f"plant.{key}: only for plant.type = {' or '.join(map(repr, owners))}")
         return self
 
     def options(self) -> dict[str, Any]:

@@ -46,7 +46,7 @@ def resolved_scenario(sc: Scenario) -> dict[str, Any]:
     >>> d["observer"]["bandwidth"], d["controller"]["sample_period"], d["controller"]["model"]["l"]
     (30.0, 0.001, 1.0)
     """
-    data = sc.model_dump(mode="json")
+    data = sc.model_dump(mode="json", by_alias=True)
     obs = data["observer"]
     if obs.get("bandwidth") is None and obs.get("beta1") is None:
         obs["bandwidth"] = DEFAULT_BANDWIDTH
