@@ -77,6 +77,7 @@ nav:
   - Tools:
       - C export: c_export.md
       - Explorer: explorer.md
+      - Gymnasium environment: gym.md
   - Reference:
       - Contracts: reference/contracts.md
       - Scenario keys: reference/scenario.md
