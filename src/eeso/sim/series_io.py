@@ -18,6 +18,7 @@ would not fit on its disk).
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -127,7 +128,7 @@ class SeriesWriter:
             block = np.empty((len(next(iter(columns.values()))), len(names)))
             for j, values in enumerate(columns.values()):
                 block[:, j] = values
-            self._file.write(format_csv(block))
+            self._file.write(_csv_rows(block))
             return
         import pyarrow as pa
 
@@ -215,6 +216,11 @@ def format_csv(block: FloatArray) -> bytes:
     >>> format_csv(np.array([[0.1, -2.5e-7, np.nan], [np.inf, 1e300 / 3, 12.0]]))
     b'0.1,-2.5e-07,\\ninf,3.333333333e+299,12\\n'
     """
+    return _csv_rows(block).tobytes()
+
+
+def _csv_rows(block: FloatArray) -> np.ndarray:
+    """:func:`format_csv` as a ``uint8`` array (written to a file without a copy)."""
     a = np.ascontiguousarray(block, dtype=np.float64)
     if a.ndim != 2:
         raise ValueError(f"block must be a 2-D array; got shape {a.shape}")
@@ -226,12 +232,13 @@ def format_csv(block: FloatArray) -> bytes:
         kind[i, j] = _NUMBER
     buf = np.empty(a.shape[0] * (a.shape[1] * _WIDTH + 1), dtype=np.uint8)
     used = _kernels()[1](a, digits, exponent, kind, buf)
-    return buf[:used].tobytes()
+    return buf[:used]
 
 
 # kinds of value
 _NUMBER, _NAN, _INF, _ZERO, _HARD = 0, 1, 2, 3, 4
 _POW10 = np.array([10.0**k for k in range(23)])  # exact in binary
+_LOG10_2 = math.log10(2.0)
 
 
 def _split(a):  # type: ignore[no-untyped-def]
@@ -253,7 +260,7 @@ def _split(a):  # type: ignore[no-untyped-def]
             if ax == 0.0:
                 kind[i, j] = _ZERO
                 continue
-            e = int(np.floor(np.log10(ax)))
+            e = int(np.floor((math.frexp(ax)[1] - 1) * _LOG10_2))  # the decade, or one below
             q, ops = 0.0, 0
             for _ in range(4):  # log10 may miss the decade by one near a power of ten
                 q, ops = _scale(ax, 9 - e)
