@@ -1,8 +1,9 @@
-"""Observer bandwidth against measurement noise: the trade-off table in the README.
+"""Observer bandwidth against measurement noise: the trade-off table of docs/guide/effects.md.
 
 Run: python examples/noise_tradeoff.py
 One batched simulation of the paper scenario (EESO) over a grid of observer bandwidths
-and pose-noise levels; prints the steady RMS heading-point error in millimetres.
+and pose-noise levels; prints, as a Markdown table, the steady RMS heading-point error
+in millimetres (the best bandwidth of each noise level in bold).
 """
 
 from __future__ import annotations
@@ -28,7 +29,10 @@ def main() -> None:
     )
     df["noise"] = [s for s, _ in grid]
     table = df.pivot(index="noise", columns="observer.bandwidth", values="rms_error") * 1e3
-    header = "| noise std [m, m, rad] | " + " | ".join(f"w_o = {bw:g}" for bw in BANDWIDTHS) + " |"
+    print(
+        "steady RMS heading-point error [mm], EESO, 10 s runs; columns: observer.bandwidth [rad/s]"
+    )
+    header = "| noise std [m, m, rad] | " + " | ".join(f"{bw:g} rad/s" for bw in BANDWIDTHS) + " |"
     print(header)
     print("|" + "---|" * (len(BANDWIDTHS) + 1))
     for noise, row in table.iterrows():

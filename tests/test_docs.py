@@ -200,7 +200,7 @@ def test_ci_runs_the_readme_commands_as_written_before_anything_else() -> None:
     assert code.index(tests) == first + 2  # only an echo between them
     assert not any(re.search(r"\bpip\b|venv", ln) for ln in code[:first])
     # and they run on a fresh copy, not in a checkout that may hold .venv or reproduction/
-    assert any(ln.startswith("cd \"$WORK\"") for ln in code[:first])
+    assert any(ln.startswith('cd "$WORK"') for ln in code[:first])
 
 
 def test_example_notebook_runs_and_shows_the_headline() -> None:
@@ -217,3 +217,21 @@ def test_example_notebook_runs_and_shows_the_headline() -> None:
     assert 10.0 < ratio < 20.0  # README: 15x
     images = [o for c in nb.cells for o in c.get("outputs", []) if "image/png" in o.get("data", {})]
     assert len(images) == 2
+
+
+def test_robustness_tutorial_step_4_prints_what_the_page_shows() -> None:
+    page = (DOCS / "tutorials" / "robustness.md").read_text()
+    step = page.split("## 4. Without Dask, in memory", 1)[1]
+    code = re.search(r"```python\n(.*?)```", step, flags=re.S).group(1)  # type: ignore[union-attr]
+    shown = re.search(r"```text\n(.*?)```", step, flags=re.S).group(1)  # type: ignore[union-attr]
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        exec(compile(code, "robustness.md", "exec"), {})
+    lines = [ln.rstrip() for ln in buf.getvalue().splitlines()]
+    assert lines == [ln.rstrip() for ln in shown.splitlines()]
+    # the prose's claims, from the same output: the bandwidth moves the steady error
+    means = [float(ln.split()[-2]) for ln in lines[8:12]]
+    assert means == sorted(means, reverse=True) and means[0] > 5 * means[-1]
