@@ -8,6 +8,7 @@ The public API (docs/reference/api.md):
 """
 
 from eeso import _startup
+from eeso._version import __version__
 
 _startup.install()  # the eeso command only: Ctrl-C while importing is one line, exit 130
 
@@ -19,8 +20,6 @@ from eeso.model import RobotParams  # noqa: E402
 from eeso.response import ResponseInfo, response_info  # noqa: E402
 from eeso.scenario import Scenario, ScenarioError, load_scenario, with_overrides  # noqa: E402
 from eeso.sim import BatchResult, Result, simulate_batch  # noqa: E402
-
-__version__ = "0.2.0"
 
 __all__ = [
     "CONTROLLERS",

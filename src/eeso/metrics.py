@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from eeso._constants import CONVERGENCE_TOLERANCE
 from eeso._types import FloatArray
 from eeso.model import wrap_angle
 
@@ -38,8 +39,6 @@ METRIC_NAMES = (
 )
 
 BOOL_METRICS = ("diverged", "converged")  # stored as booleans (JSON true/false, Parquet bool)
-SETTLING_BAND = 0.02
-CONVERGENCE_TOLERANCE = 0.5  # [m] default of simulation.convergence_tolerance
 #: the three outcome classes of a run, worst first; a class's index is its code
 OUTCOMES = ("diverged", "not converged", "converged")
 DIVERGED, NOT_CONVERGED, CONVERGED = 0, 1, 2

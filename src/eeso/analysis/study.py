@@ -3,7 +3,7 @@
 :func:`bound_study` draws seeded random scenarios (observer bandwidth, controller
 bandwidth and damping, circle radius and rate, disturbance amplitudes) for every
 observer controller, both controller periods (1 ms, 5 ms) and both observer
-discretisations, simulates each group in one :func:`eeso.simulate_batch` call and
+discretisations, simulates each group in one :func:`simulate_batch` call and
 analyses every run with :func:`eeso.analysis.analyze`. ``tests/test_bounds_study.py``
 asserts the bound on every row; :func:`plot_bound_study` draws bound / observed
 (``docs/bounds.md``).
@@ -89,7 +89,7 @@ def bound_study(
     seed : int
         Seed of the draws; the same seed gives the same scenarios.
     backend : str
-        Simulation engine, as in :func:`eeso.simulate_batch`.
+        Simulation engine, as in :func:`simulate_batch`.
     groups : sequence of (controller, sample_period, discretisation), optional
         Default :func:`study_groups`.
     progress : callable, optional
@@ -110,8 +110,9 @@ def bound_study(
     """
     import pandas as pd
 
-    import eeso
     from eeso.analysis.report import analyze
+    from eeso.scenario import load_scenario
+    from eeso.sim import simulate_batch
 
     groups = list(groups) if groups is not None else study_groups()
     if n < len(groups):
@@ -126,15 +127,15 @@ def bound_study(
             "simulation.duration": DURATION,
             "simulation.steady_state_from": STEADY_FROM,
         }
-        base = eeso.load_scenario(overrides=fixed)
+        base = load_scenario(overrides=fixed)
         draws = [_draw(rng, ts, disc, controller) for _ in range(count)]
         vary = {k: [d[k] for d in draws] for k in draws[0]}
         batch = cast(
             Any,
-            eeso.simulate_batch(base, vary, controller=controller, backend=backend, keep="series"),
+            simulate_batch(base, vary, controller=controller, backend=backend, keep="series"),
         )
         for i, d in enumerate(draws):
-            sc = eeso.load_scenario(overrides={**fixed, **d})
+            sc = load_scenario(overrides={**fixed, **d})
             an = analyze(sc, controller=controller, result=batch.result(i), certificate=False)
             sim = an.simulated or {}
             rows.append(

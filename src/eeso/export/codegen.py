@@ -508,7 +508,7 @@ def _summary(scenario: Scenario, ctrl: Controller, precision: str) -> str:
 
 
 def _version() -> str:
-    from eeso import __version__
+    from eeso._version import __version__
 
     return str(__version__)
 

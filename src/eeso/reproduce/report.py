@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from eeso import __version__
+from eeso._version import __version__
 from eeso.reproduce.claims import Claim
 from eeso.reproduce.measures import eso_error_floor, geometric_heading_offset
 from eeso.reproduce.runs import CONTROLLERS, PAPER_INITIAL_CONDITIONS, PAPER_START, Reproduction
@@ -260,6 +260,12 @@ def report_markdown(
             "(steady state, same bandwidth).\n"
         )
     add("## Figures\n")
+    add(
+        "Figure numbers follow the paper's text, not its captions: the text calls the EESO's "
+        "x, y, phi tracking Fig. 3 and its errors Fig. 4, while the captions of Figs. 3 and 4 "
+        "are swapped; the ESO's errors are Fig. 7 and its tracking Fig. 8, as their captions "
+        "say.\n"
+    )
     for f in figure_list():
         if f.name not in figures:
             continue

@@ -9,7 +9,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field, ValidationInfo, field_validator
 
-from eeso import references as refs
+import eeso.references as refs
 from eeso.scenario.types import MAX_POINTS, Fixed, Positive, Real, Section, Time
 
 _Section = Section

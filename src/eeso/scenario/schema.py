@@ -12,12 +12,12 @@ from typing import Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import Field, field_validator, model_validator
 
-from eeso import disturbances as dist
+import eeso.disturbances as dist
+from eeso._constants import CONVERGENCE_TOLERANCE
 from eeso.controllers import get_controller
 from eeso.controllers.kinematic import PARAMS as KINEMATIC_PARAMS
 from eeso.controllers.pid import PARAMS as PID_PARAMS
 from eeso.controllers.smc import PARAMS as SMC_PARAMS
-from eeso.metrics import CONVERGENCE_TOLERANCE
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
 from eeso.observers.fteso import ALPHA

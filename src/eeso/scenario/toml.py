@@ -144,7 +144,7 @@ def scenario_toml(sc: Scenario, command: str | None = None) -> str:
     >>> resolved_scenario(back) == resolved_scenario(sc), back.robot.l
     (True, 0.8)
     """
-    from eeso import __version__  # the package root imports this module: read it at call time
+    from eeso._version import __version__
 
     head = f"resolved scenario written by eeso {__version__}"
     if command:

@@ -58,7 +58,7 @@ def _independent(model: type[BaseModel], field: str) -> bool:
 
 def _resolve(base: Scenario, key: str) -> _Leaf | None:
     """The :class:`_Leaf` of ``key``, or None where the fast path does not handle it."""
-    from eeso import scenario as S
+    import eeso.scenario as S
 
     parts = key.split(".")
     head, last = parts[:-1], parts[-1]
@@ -90,7 +90,7 @@ def _resolve(base: Scenario, key: str) -> _Leaf | None:
 
 def _term_leaf(base: Scenario, side: str, index: list[str], last: str) -> _Leaf | None:
     """A disturbance term's field: its position in the built :class:`DisturbanceSet`."""
-    from eeso import scenario as S
+    import eeso.scenario as S
 
     terms = list(getattr(base.disturbance, side))
     if index:

@@ -105,11 +105,11 @@ def run_numba_metrics(plan: Plan) -> dict[str, FloatArray]:
 
 def warmup() -> float:
     """Compile (or load from the disk cache) the engine's common variants; return seconds taken."""
-    import eeso
+    from eeso.scenario import load_scenario
     from eeso.sim.plan import build_plan
 
     t0 = time.perf_counter()
-    sc = eeso.load_scenario(
+    sc = load_scenario(
         overrides={"simulation.duration": 0.01, "simulation.steady_state_from": 0.0}
     )
     for ctrl in ("eeso", "ideal"):

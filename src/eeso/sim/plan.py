@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from eeso._constants import CONVERGENCE_TOLERANCE
 from eeso._types import FloatArray
 from eeso.controllers import Controller, Method, get_controller
 from eeso.disturbances import DisturbanceSet, Sum
-from eeso.metrics import CONVERGENCE_TOLERANCE
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains
 from eeso.references import Reference

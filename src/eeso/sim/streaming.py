@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from eeso._constants import CONVERGENCE_TOLERANCE, SETTLING_BAND
 from eeso._jit import jitable
 from eeso._rows import N_ACC
 from eeso._types import FloatArray
-from eeso.metrics import CONVERGENCE_TOLERANCE, SETTLING_BAND
 
 # accumulator rows
 SUM_E2_STEADY, COUNT_STEADY, MAX_E_STEADY, E_LAST, SUM_E, SUM_E2, SUM_TE, E0 = range(8)

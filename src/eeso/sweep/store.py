@@ -383,7 +383,7 @@ def _fsync_dir(path: Path) -> None:
 
 
 def _version() -> str:
-    from eeso import __version__
+    from eeso._version import __version__
 
     return __version__
 
