@@ -266,8 +266,8 @@ def kernels(loop: TurningLoop, c: FloatArray) -> Kernels:
         steady = np.linalg.solve(eye - loop.phi, loop.totals[name])
         dc[name] = float(np.linalg.norm(pw[0] @ steady, 2))
         m = loop.phi @ steady + loop.integrals[name]  # = S - int_s^Ts B, the kernel of u'
-        k_m = _spectral(np.einsum("nij,sjk->nsik", pw, m))
-        k_b = _spectral(np.einsum("nij,sjk->nsik", pw, dens))
+        k_m = _spectral(pw[:, None] @ m[None])
+        k_b = _spectral(pw[:, None] @ dens[None])
         slope[name] = k_m @ loop.weights
         amp[name] = k_b @ loop.weights
     return Kernels(pw, dc, slope, amp)
