@@ -117,7 +117,9 @@ def test_no_global_state_two_controllers_agree() -> None:
     a.reset(0.0, (3.0, 1.0, 0.0))
     a.step(0.0, (3.0, 1.0, 0.0))
     b.reset(0.0, (3.0, 1.0, 0.0))  # a's history does not leak into b
-    assert b.step(0.0, (3.0, 1.0, 0.0)) == Controller.from_scenario(sc).step(0.0, (3.0, 1.0, 0.0))
+    fresh = Controller.from_scenario(sc)
+    fresh.reset(0.0, (3.0, 1.0, 0.0))
+    assert b.step(0.0, (3.0, 1.0, 0.0)) == fresh.step(0.0, (3.0, 1.0, 0.0))
 
 
 def test_wheel_speed_limit_only_with_wheel_speeds() -> None:
@@ -145,12 +147,14 @@ def test_wheel_speed_limit_only_with_wheel_speeds() -> None:
 )
 def test_bad_inputs_refused_by_name(call, key: str) -> None:  # type: ignore[no-untyped-def]
     ctrl = Controller.from_scenario(eeso.load_scenario())
+    ctrl.reset(0.0, (1.0, 2.0, 0.0))
     with pytest.raises(ValueError, match=key):
         call(ctrl)
 
 
 def test_time_must_increase() -> None:
     ctrl = Controller.from_scenario(eeso.load_scenario())
+    ctrl.reset(0.0, (3.0, 1.0, 0.0))
     ctrl.step(0.0, (3.0, 1.0, 0.0))
     with pytest.raises(ValueError, match="t must increase"):
         ctrl.step(0.0, (3.0, 1.0, 0.0))

@@ -373,3 +373,58 @@ def test_sweep_base_folder_and_non_utf8_sweep_file_are_refused(tmp_path: Path) -
     binary.write_bytes(b"\xff\xfeseed = 1\n")
     with pytest.raises(ScenarioError, match=r"sweep file .* is not UTF-8 text \(byte 0xff"):
         load_sweep(binary)
+
+
+# -- issue 27: the embeddable controller's guards, in-memory runs refused up front ---------
+
+
+def test_controller_step_before_reset_is_refused() -> None:
+    """The defect: ``eeso.Controller.step`` ran before ``reset`` (the C code refuses it)."""
+    ctrl = eeso.Controller.from_scenario(load_scenario())
+    with pytest.raises(ValueError, match="step before reset"):
+        ctrl.step(0.0, (3.0, 1.0, 0.0))
+    ctrl.reset(0.0, (3.0, 1.0, 0.0))
+    assert ctrl.step(0.0, (3.0, 1.0, 0.0)) == pytest.approx((20.6, 30.9))
+
+
+@pytest.mark.parametrize("t", ["0.001", b"0", True, None, [0.0], complex(0, 1)])
+def test_controller_time_must_be_a_real_number(t: object) -> None:
+    """The defect: ``step`` accepted ``"0.001"`` for ``t``."""
+    ctrl = eeso.Controller.from_scenario(load_scenario())
+    with pytest.raises(ValueError, match="t0 must be a real number"):
+        ctrl.reset(t, (3.0, 1.0, 0.0))  # type: ignore[arg-type]
+    ctrl.reset(np.float64(0.0), (3.0, 1.0, 0.0))
+    with pytest.raises(ValueError, match="t must be a real number"):
+        ctrl.step(t, (3.0, 1.0, 0.0))  # type: ignore[arg-type]
+    assert ctrl.step(0, (3.0, 1.0, 0.0)) == pytest.approx((20.6, 30.9))  # an int is a number
+
+
+def test_a_huge_in_memory_horizon_is_refused_up_front() -> None:
+    """The defect: ``eeso.simulate`` with a 2e7-step horizon ran 128 s, then a raw
+    MemoryError. Refused before anything is allocated, naming the horizon and the way out."""
+    sc = load_scenario(overrides={"simulation.duration": 2e4})
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError) as err:
+            eeso.simulate(sc)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    msg = str(err.value)
+    assert "simulation.duration" in msg and "20000001 samples" in msg
+    assert "GiB" in msg and "simulate_metrics" in msg and "simulate_to_csv" in msg
+    assert peak < 50e6  # nothing of the 11 GB series was allocated
+
+
+def test_a_huge_series_batch_is_refused_like_a_sweep() -> None:
+    """The defect: ``simulate_batch(keep="series")`` with 1e6 runs gave a raw MemoryError."""
+    sc = load_scenario()
+    xs = np.zeros(10**6)
+    with pytest.raises(ValueError) as err:
+        eeso.simulate_batch(sc, vary={"initial.x": xs}, keep="series")
+    msg = str(err.value)
+    assert "1e+06 runs" in msg and "TiB" in msg and "keep='metrics'" in msg
+    assert "eeso.sweep" in msg and "every=k" in msg
+    short = load_scenario(overrides={"simulation.duration": 0.1, "simulation.steady_state_from": 0.0})
+    batch = eeso.simulate_batch(short, vary={"initial.x": [0.0, 1.0]}, keep="series", backend="numpy")
+    assert batch.trace.t.size == 101  # a small batch still runs

@@ -14,6 +14,7 @@ torques.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -302,10 +303,12 @@ class Controller:
         return self._grid.at(k)
 
     @staticmethod
-    def _time(t: float) -> float:
+    def _time(t: float, what: str = "t") -> float:
+        if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real):
+            raise ValueError(f"{what} must be a real number [s]; got {type(t).__name__} {t!r}")
         t = float(t)
         if not math.isfinite(t):
-            raise ValueError(f"t must be finite; got {t}")
+            raise ValueError(f"{what} must be finite; got {t}")
         return t
 
     # -- loop --------------------------------------------------------------------------
@@ -329,7 +332,7 @@ class Controller:
         reference : sequence of float, optional
             ``(r_x, r_y, r_x', r_y', r_x'', r_y'')`` at ``t0``; default the scenario's.
         """
-        t0 = self._time(t0)
+        t0 = self._time(t0, "t0")
         pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
         ref = self._reference(t0, reference)
         self._zero_state()
@@ -358,7 +361,7 @@ class Controller:
     ) -> tuple[float, float]:
         """One sample: the torques ``(tau_r, tau_l)`` to hold until the next step.
 
-        A first step without :meth:`reset` resets at ``t`` from ``measurement``.
+        A step before :meth:`reset` is refused (as the exported C controller refuses it).
 
         Parameters
         ----------
@@ -389,12 +392,13 @@ class Controller:
             For a non-finite or malformed input, a time that is not one sample period after
             the last step (or the reset time for the first), or torques that overflow.
         """
-        t = float(t)
-        if not math.isfinite(t):
-            raise ValueError(f"t must be finite; got {t}")
+        t = self._time(t)
         pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
         if self._t is None and self._t0 is None:
-            self.reset(t, pose, reference)
+            raise ValueError(
+                "step before reset: call reset(t0, measurement) with the first measurement "
+                "first (the exported C controller returns EESO_ERR_NOT_INITIALISED)"
+            )
         expected = self._t0 if self._t is None else self._t + self.sample_period
         k = self._k + 1
         if rediscretise or not abs(t - expected) <= TIME_TOLERANCE * self.sample_period:  # type: ignore[operator]

@@ -9,7 +9,8 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES, metrics_row
-from eeso.scenario import Scenario, ScenarioError, with_overrides
+from eeso.scenario import TRACE_BYTES_PER_STEP, Scenario, ScenarioError, with_overrides
+from eeso.scenario.types import human_bytes
 from eeso.sim.backends import BACKENDS, get_backend, resolve
 from eeso.sim.external import run_external
 from eeso.sim.fast_plan import vary_plan
@@ -59,6 +60,7 @@ def simulate(
     >>> res.metrics["rms_error"] < 1e-2
     True
     """
+    check_series_memory(check_scenario(scenario), 1, 1, "simulate")
     plan = _ideal_plan(scenario, controller, "eeso.sim.simulate")
     trace, arrays = get_backend(backend)(plan, 1, True)
     assert trace is not None
@@ -158,6 +160,52 @@ def simulate_to_parquet(
     engine = get_backend(backend)
     arrays = stream_series(engine, plan, path, "parquet", precision, every=int(every))
     return metrics_row(arrays, 0)
+
+
+#: Most memory [bytes] the recorded series of an in-memory run may need (``simulate``,
+#: ``simulate_batch(keep="series")``): beyond it the run is refused before it starts.
+MAX_SERIES_BYTES = 8 * 2**30
+
+
+def check_series_memory(scenario: Scenario, runs: int, every: int, what: str) -> None:
+    """``ValueError`` if ``runs`` recorded series of ``scenario`` (every ``every``-th sample)
+    would need more than :data:`MAX_SERIES_BYTES`, naming the horizon and the run count.
+
+    Examples
+    --------
+    >>> import eeso
+    >>> check_series_memory(eeso.load_scenario(), 10**6, 1, "simulate_batch(keep='series')")
+    Traceback (most recent call last):
+    ...
+    ValueError: simulate_batch(keep='series'): 1e+06 runs x 20001 samples (simulation.duration 20.0 s / controller.sample_period 0.001 s) would need about 10.6 TiB of memory for their series, more than the 8.0 GiB an in-memory run may hold; keep='metrics' streams the metrics with no series, every=k keeps every k-th sample, eeso.sweep runs that many runs to disk, resumably
+    """
+    samples = int(round(scenario.simulation.duration / scenario.sample_period)) // every + 1
+    need = float(samples) * runs * TRACE_BYTES_PER_STEP
+    if need <= MAX_SERIES_BYTES:
+        return
+    horizon = (
+        f"{samples} samples (simulation.duration {scenario.simulation.duration!r} s / "
+        f"controller.sample_period {scenario.sample_period!r} s"
+        + (f", every {every}" if every > 1 else "")
+        + ")"
+    )
+    if runs == 1:
+        hint = (
+            "eeso.simulate_metrics streams the metrics with no series, eeso.simulate_to_csv "
+            "writes the series to a file as it goes; or shorten simulation.duration"
+        )
+        head = f"{what}: {horizon}"
+    else:
+        hint = (
+            "keep='metrics' streams the metrics with no series, every=k keeps every k-th "
+            "sample, eeso.sweep runs that many runs to disk, resumably"
+        )
+        head = f"{what}: {runs:.3g} runs x {horizon}"
+    raise ValueError(
+        f"{head} would need about {human_bytes(need)} of memory for "
+        f"{'their' if runs > 1 else 'its'} series, more than the "
+        f"{human_bytes(MAX_SERIES_BYTES)} an in-memory run may hold; {hint}"
+    )
 
 
 def _ideal_plan(scenario: Any, controller: str | None, what: str) -> Plan:
@@ -312,6 +360,9 @@ def simulate_batch(
     vary = dict(vary or {})
     name = resolve(backend)
     columns = _columns(vary) if vary else {}
+    if keep == "series":
+        runs = len(next(iter(columns.values()))) if columns else 1
+        check_series_memory(scenario, runs, int(every), "simulate_batch(keep='series')")
     plan = _batch_plan(scenario, vary, columns, controller)
     trace, arrays = BACKENDS[name](plan, int(every), keep == "series")
     table: dict[str, Any] = dict(columns)
@@ -340,6 +391,7 @@ def decimate(trace: Trace, every: int) -> Trace:
 
 __all__ = [
     "BACKENDS",
+    "MAX_SERIES_BYTES",
     "BatchResult",
     "Plan",
     "Result",
@@ -347,6 +399,7 @@ __all__ = [
     "batch_plan",
     "build_plan",
     "check_scenario",
+    "check_series_memory",
     "decimate",
     "expand_vary",
     "plain_value",
