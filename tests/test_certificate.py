@@ -134,3 +134,24 @@ def test_certificate_is_sound_on_a_study_of_scenarios() -> None:
                 assert cert.ultimate_bound >= row["max_error"], (controller, d, cert.region)
     assert len(rows) >= 100
     assert certified >= 30  # the study is not vacuous
+
+
+def test_analyze_prints_and_writes_the_certificate_and_margins() -> None:
+    import json
+
+    from click.testing import CliRunner
+
+    from eeso.cli import cli
+
+    sets = [a for k, v in ON_REFERENCE.items() for a in ("--set", f"{k}={v}")]
+    out = CliRunner().invoke(cli, ["analyze", "--no-sim", "--h-bar", "2.1", *sets, "--json"])
+    assert out.exit_code == 0, out.output
+    d = json.loads(out.output)
+    assert d["certificate"]["certified"] is True
+    assert d["margins"]["delay_margin_samples"] >= 1
+    assert "a posteriori" in d["assumptions"]["l1_bound"][0]
+    text = CliRunner().invoke(cli, ["analyze", "--no-sim", "--h-bar", "2.1", *sets])
+    assert "CERTIFIED" in text.output and "margins (linearised loop)" in text.output
+    other = CliRunner().invoke(cli, ["analyze", "--set", "controller.type=smc", "--json"])
+    assert other.exit_code == 0
+    assert "not a linear method" in json.loads(other.output)["certificate"]["reason"]
