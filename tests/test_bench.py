@@ -448,7 +448,7 @@ def test_leaderboard_scores_are_the_hand_computed_ones(first_run: tuple[Path, Pa
             else (conv["rms_error"].min() if len(conv) else 0.5)
         )
         for r in rows.itertuples():
-            e = r.rms_error if r.converged else max(np.nan_to_num(r.rms_error), 5.0)
+            e = max(r.rms_error, 1e-6) if r.converged else max(np.nan_to_num(r.rms_error), 5.0)
             logs.setdefault(r.method, {}).setdefault(r.family, []).append(
                 math.log(e / max(ref, 1e-6))
             )

@@ -147,13 +147,16 @@ def family_bars(sc: Score, families: Sequence[str]) -> Figure:
 
 
 def trajectories(
-    runs: Mapping[str, Mapping[str, Any]], titles: Mapping[str, str], methods: Sequence[str]
+    runs: Mapping[str, Mapping[str, Mapping[str, Any]]],
+    titles: Mapping[str, str],
+    methods: Sequence[str],
 ) -> Figure:
     """One panel per family: the reference and each method's heading point in one case.
 
     Parameters
     ----------
-    runs : ``{family: {method: Result}}`` of the case shown for each family.
+    runs : ``{family: {method: {"heading": (T, 2), "reference": (T, 2)}}}``
+        (:mod:`eeso.bench.traces`).
     titles : ``{family: panel title}`` (the case id).
     methods : drawing order (and colours).
     """
@@ -165,20 +168,19 @@ def trajectories(
     fig = Figure(figsize=(4.2 * cols, 3.9 * rows), layout="constrained")
     for k, (family, results) in enumerate(runs.items()):
         ax = fig.add_subplot(rows, cols, k + 1)
-        first = next(iter(results.values()))
-        ax.plot(first.reference[:, 0], first.reference[:, 1], color=REFERENCE_COLOR, lw=1.0,
-                ls="--", label="reference")  # fmt: skip
+        ref = np.asarray(next(iter(results.values()))["reference"])
+        ax.plot(ref[:, 0], ref[:, 1], color=REFERENCE_COLOR, lw=1.0, ls="--", label="reference")
         for m in methods:
             if m in results:
-                res = results[m]
-                ax.plot(res.heading[:, 0], res.heading[:, 1], color=colors[m], lw=1.0, label=m)
+                p = np.asarray(results[m]["heading"])
+                ax.plot(p[:, 0], p[:, 1], color=colors[m], lw=1.0, label=m)
         ax.set_aspect("equal", adjustable="box")
         ax.set_title(f"{family}: {titles[family]}", fontsize=9)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         # the reference and the start of every run: a run that leaves them leaves the panel
-        starts = np.array([r.heading[0] for r in results.values()])
-        box = np.vstack([first.reference[:, :2], starts])
+        starts = np.array([np.asarray(r["heading"])[0] for r in results.values()])
+        box = np.vstack([ref, starts])
         box = box[np.all(np.isfinite(box), axis=1)]
         lo, hi = box.min(axis=0), box.max(axis=0)
         pad = 0.15 * float(max(hi - lo) or 1.0)

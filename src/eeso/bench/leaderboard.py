@@ -16,9 +16,9 @@ from typing import Any
 import pandas as pd
 
 from eeso._io import write_atomic, write_text
-from eeso.bench.policy import Policy, run_policy
 from eeso.bench.score import PENALTY_FACTOR, REFERENCE_FLOOR, REFERENCE_METHOD, Score, score
 from eeso.bench.suite import Suite
+from eeso.bench.traces import Traces, shown_cases
 from eeso.metrics import OUTCOMES
 
 Block = tuple[Any, ...]
@@ -47,7 +47,8 @@ def score_text() -> list[str]:
         f"error is the `{REFERENCE_METHOD}` method's e (exact feedback linearisation with the "
         "true state and disturbance: the best the sampled loop can do); where it did not "
         "converge, the smallest e of the methods that did; where none did, the convergence "
-        f"tolerance; never below {REFERENCE_FLOOR:g} m.",
+        f"tolerance. Errors below {REFERENCE_FLOOR * 1e6:g} um count as {REFERENCE_FLOOR * 1e6:g} "
+        "um, in the reference and in q: below it the differences are rounding, not tracking.",
         "A method that converged scores the ratio q = e / reference error (1 is as good as "
         f"`{REFERENCE_METHOD}`). A method that failed - diverged, or not converged (steady max "
         "error above simulation.convergence_tolerance, 0.5 m by default) - scores q = max(e, "
@@ -64,7 +65,9 @@ def score_text() -> list[str]:
     ]
 
 
-def blocks(suite: Suite, sc: Score, *, backend: str, version: str, figures: bool) -> list[Block]:
+def blocks(
+    suite: Suite, sc: Score, *, backend: str, version: str, figures: bool, traces: bool = True
+) -> list[Block]:
     """The leaderboard's content: ``("h1"|"h2"|"h3"|"p", text)``, ``("table", head, rows)``,
     ``("img", path, alt)``."""
     methods = sc.methods
@@ -98,7 +101,8 @@ def blocks(suite: Suite, sc: Score, *, backend: str, version: str, figures: bool
         out.append(("h2", "Figures"))
         out.append(("img", FIGURES["heatmap"], "methods x cases: ratio to the reference error"))
         out.append(("img", FIGURES["families"], "score per family and overall"))
-        out.append(("img", FIGURES["trajectories"], "one case per family: every method"))
+        if traces:
+            out.append(("img", FIGURES["trajectories"], "one case per family: every method"))
     out.append(("h2", "Cases"))
     out.append((
         "p",
@@ -197,34 +201,12 @@ def to_html(content: Sequence[Block], title: str) -> str:
     )
 
 
-def family_runs(
-    suite: Suite,
-    methods: Sequence[str],
-    policy: Policy | None,
-    backend: str,
-) -> tuple[dict[str, dict[str, Any]], dict[str, str]]:
-    """The series drawn in the trajectory panels: each family's first case, every method."""
-    from eeso.api import simulate
-
-    runs: dict[str, dict[str, Any]] = {}
-    titles: dict[str, str] = {}
-    for family in suite.families:
-        case = next(c for c in suite.cases if c.family == family)
-        titles[family] = case.id
-        per = {m: simulate(case.scenario, controller=m, backend=backend) for m in methods}
-        if policy is not None:
-            per[policy.name] = run_policy(case.scenario, policy, case.id)
-        runs[family] = per
-    return runs, titles
-
-
 def write_leaderboard(
     out: str | Path,
     suite: Suite,
     results: pd.DataFrame,
     *,
-    methods: Sequence[str],
-    policy: Policy | None = None,
+    traces: Traces | None = None,
     backend: str = "auto",
     figures: bool = True,
     version: str = "",
@@ -236,10 +218,10 @@ def write_leaderboard(
     ----------
     out : the benchmark folder.
     suite, results : the suite run and its results table (``results.parquet``).
-    methods : the built-in methods run (the policy, if any, is added by name).
-    policy : the user's policy, drawn in the trajectory panels.
-    backend : engine of the trajectory runs.
-    figures : False writes the pages without figures (and runs nothing).
+    traces : the series of the trajectory panels (:attr:`eeso.bench.BenchReport.traces`);
+        without them that figure is left out.
+    backend : the engine the runs used, named on the pages.
+    figures : False writes the pages without figures.
     version : the eeso version named on the pages.
     progress : called with a short label before each figure.
 
@@ -249,7 +231,9 @@ def write_leaderboard(
     """
     folder = Path(out)
     sc = suite_score(suite, results)
-    content = blocks(suite, sc, backend=backend, version=version, figures=figures)
+    content = blocks(
+        suite, sc, backend=_engine(backend), version=version, figures=figures, traces=bool(traces)
+    )
     if figures:
         from eeso.bench.figures import family_bars, heatmap, trajectories
 
@@ -260,14 +244,25 @@ def write_leaderboard(
             progress("heat map")
         save("heatmap", heatmap(sc, [c.id for c in suite.cases]))
         save("families", family_bars(sc, suite.families))
-        if progress:
-            progress("trajectories")
-        runs, titles = family_runs(suite, methods, policy, backend)
-        save("trajectories", trajectories(runs, titles, sc.methods))
+        if traces:
+            if progress:
+                progress("trajectories")
+            titles = {family: c.id for family, c in shown_cases(suite).items()}
+            save("trajectories", trajectories(traces, titles, sc.methods))
     write_text(folder / "leaderboard.md", to_markdown(content))
     title = f"Leaderboard: {suite.name} v{suite.version}"
     write_text(folder / "leaderboard.html", to_html(content, title))
     return sc
+
+
+def _engine(backend: str) -> str:
+    """The engine ``backend`` stands for (``auto`` resolved), as the pages name it."""
+    from eeso.sim.backends import resolve
+
+    try:
+        return str(resolve(backend))
+    except ValueError:
+        return backend
 
 
 def leaderboard_markdown(suite: Suite, results: pd.DataFrame, **options: Any) -> str:
@@ -278,7 +273,6 @@ def leaderboard_markdown(suite: Suite, results: pd.DataFrame, **options: Any) ->
 __all__ = [
     "FIGURES",
     "blocks",
-    "family_runs",
     "leaderboard_markdown",
     "score_text",
     "suite_score",

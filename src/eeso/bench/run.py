@@ -15,6 +15,7 @@ Layout of ``OUT``::
     cases/<id>.toml       each case resolved: eeso run cases/<id>.toml --controller M
     runs/<id>/            the sweep folder of each case (results/, manifest.json, ...)
     results.parquet       one row per case x method: case, family, method, every metric
+    traces.npz            the series of the trajectory panels (eeso.bench.traces)
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ from eeso._io import write_atomic, write_text
 from eeso.bench.policy import Policy, run_policy
 from eeso.bench.score import REFERENCE_METHOD
 from eeso.bench.suite import Case, Suite
+from eeso.bench.traces import FILE as TRACE_FILE
+from eeso.bench.traces import Traces, compute_traces, load_traces, save_traces, shown_cases, thin
 from eeso.controllers import CONTROLLERS
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import ScenarioError
@@ -62,6 +65,8 @@ class BenchReport:
     kept: int
     computed: int
     seconds: float
+    traces: Traces | None = None
+    """The trajectory panels' series (:mod:`eeso.bench.traces`); None with ``traces=False``."""
 
 
 def resolve_methods(methods: Sequence[str] | None = None) -> tuple[str, ...]:
@@ -174,6 +179,7 @@ def run_bench(
     workers: int | None = None,
     processes: bool = True,
     progress: Progress | None = None,
+    traces: bool = True,
 ) -> BenchReport:
     """Run (or resume) every case of ``suite`` with every method into the folder ``out``.
 
@@ -190,6 +196,8 @@ def run_bench(
     workers : processes of the embedded cluster (default the CPU count).
     processes : embedded workers as processes (default) or threads.
     progress : called as ``progress(runs_done, n_runs)`` as runs finish.
+    traces : also run each family's first case with its series, for the trajectory panels
+        (kept in ``out/traces.npz``; see :mod:`eeso.bench.traces`).
 
     Returns
     -------
@@ -230,8 +238,10 @@ def run_bench(
     if progress:
         progress(finished, n_runs)
     todo = [c for c in suite.cases if done_before[c.id] < len(picked)]
-    session = connect(scheduler, workers, processes) if todo else nullcontext(None)
-    with session as client:
+    trace_file = folder / TRACE_FILE
+    series = load_traces(trace_file, suite, picked) if traces else None
+    need = bool(todo) or (traces and series is None)
+    with connect(scheduler, workers, processes) if need else nullcontext(None) as client:
         for c in todo:
             base = finished - done_before[c.id]
 
@@ -248,6 +258,10 @@ def run_bench(
                 progress=moved,
             )
             finished = base + len(picked)
+        if traces and series is None and client is not None:
+            series = compute_traces(client, suite, picked, backend)
+            save_traces(trace_file, series)
+    shown = {c.id: family for family, c in shown_cases(suite).items()}
     rows = []
     for c in suite.cases:
         df = load_results(folder / "runs" / c.id)
@@ -257,6 +271,8 @@ def run_bench(
         if policy is not None:
             res = run_policy(c.scenario, policy, c.id)
             rows.append(_row(c, policy.name, dict(res.metrics)))
+            if series is not None and c.id in shown:
+                series[shown[c.id]][policy.name] = thin(res)
             finished += 1
             if progress:
                 progress(finished, n_runs)
@@ -270,6 +286,7 @@ def run_bench(
         kept=kept,
         computed=n_runs - kept,
         seconds=time.perf_counter() - t0,
+        traces=series,
     )
 
 

@@ -6,8 +6,8 @@ case's steady window ``t >= simulation.steady_state_from``):
 - the case's reference error ``e_ref(c)`` is the ``ideal`` method's ``e`` (exact feedback
   linearisation with the true state and disturbance: the best the sampled loop can do);
   where ``ideal`` did not converge, the smallest ``e`` of the methods that did; where none
-  did, the case's convergence tolerance. It is floored at :data:`REFERENCE_FLOOR` (1 um:
-  below it the ideal loop's error is rounding, not tracking);
+  did, the case's convergence tolerance. Errors below :data:`REFERENCE_FLOOR` (1 um) count
+  as 1 um, here and below: under it the differences are rounding, not tracking;
 - a method that converged scores the ratio ``q = e / e_ref``;
 - a method that failed (diverged, or not converged: steady max error above
   ``simulation.convergence_tolerance``) scores ``q = max(e, P tol) / e_ref`` with
@@ -123,7 +123,8 @@ def score(
     df["reference_error"] = df["case"].map(ref_err)
     df["reference"] = df["case"].map(ref_by)
     penalised = np.fmax(np.nan_to_num(err, nan=0.0), PENALTY_FACTOR * tol.to_numpy(dtype=float))
-    df["ratio"] = np.where(ok, err, penalised) / df["reference_error"].to_numpy()
+    floored = np.fmax(err, REFERENCE_FLOOR)
+    df["ratio"] = np.where(ok, floored, penalised) / df["reference_error"].to_numpy()
     df["rank"] = df.groupby("case", sort=False)["ratio"].rank(method="min").astype(int)
     fam = (
         df.groupby(["family", "method"], sort=False)

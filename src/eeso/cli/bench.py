@@ -142,14 +142,14 @@ def bench(
                 scheduler=scheduler,
                 workers=workers,
                 progress=lambda done, total: bar.update(done, total),
+                traces=not no_figures,
             )
             bar.update(n_total, label="leaderboard")
             sc = write_leaderboard(
                 out,
                 suite,
                 report.results,
-                methods=picked,
-                policy=user,
+                traces=report.traces,
                 backend=backend,
                 figures=not no_figures,
                 version=__version__,
