@@ -428,3 +428,46 @@ def test_a_huge_series_batch_is_refused_like_a_sweep() -> None:
     short = load_scenario(overrides={"simulation.duration": 0.1, "simulation.steady_state_from": 0.0})
     batch = eeso.simulate_batch(short, vary={"initial.x": [0.0, 1.0]}, keep="series", backend="numpy")
     assert batch.trace.t.size == 101  # a small batch still runs
+
+
+@pytest.mark.slow
+def test_temp_folders_of_a_killed_sweep_are_removed_at_the_next_start(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The defect: after a SIGKILL, ``eeso-dask-*`` and ``pymp-*`` folders stayed in the temp
+    folder. A process with an embedded cluster (worker processes) kills itself; the next
+    start removes what it left, and only that: folders of live processes stay."""
+    import os
+    import subprocess
+    import sys
+
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    code = (
+        "import os, signal, multiprocessing.util\n"
+        "from eeso.sweep.runner import connect\n"
+        "if __name__ == '__main__':\n"
+        "    multiprocessing.util.get_temp_dir()  # this process's pymp-* folder\n"
+        "    with connect(workers=1, processes=True) as c:\n"
+        "        assert c.submit(sum, [1, 2]).result() == 3\n"
+        "        os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    script = tmp_path / "killed.py"
+    script.write_text(code)
+    env = {**os.environ, "TMPDIR": str(temp)}
+    proc = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, timeout=300)
+    assert proc.returncode == -9, proc.stderr.decode()[-2000:]
+    left = sorted(p.name for p in temp.iterdir())
+    assert any(n.startswith("eeso-dask-") for n in left) and any(n.startswith("pymp-") for n in left)
+    live = temp / f"eeso-dask-{os.getppid()}-alive"  # a live process's: kept
+    live.mkdir()
+    legacy = temp / "eeso-dask-nopid"  # no owner to ask: kept
+    legacy.mkdir()
+    foreign = temp / "pymp-someone-else"  # listed by no eeso folder: kept
+    foreign.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))
+    with connect(workers=1, processes=False) as c:
+        assert c.submit(sum, [1, 2]).result() == 3
+    assert sorted(p.name for p in temp.iterdir()) == sorted(
+        [live.name, legacy.name, foreign.name]
+    )

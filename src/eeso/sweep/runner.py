@@ -7,14 +7,14 @@ complete, and writes each one (atomically) before submitting more, so memory sta
 the progress bar moves chunk by chunk, and a crash loses at most the chunks in flight.
 
 An embedded cluster keeps its scratch space (``dask-scratch-space``: spill files, locks)
-in a private temporary folder removed when the sweep ends, never in the shared temp folder.
+in a private temporary folder removed when the sweep ends, never in the shared temp folder;
+what a killed run left there is removed at the next start (:mod:`eeso.sweep.scratch`).
 """
 
 from __future__ import annotations
 
 import logging
 import os
-import tempfile
 import time
 import urllib.parse
 import uuid
@@ -31,6 +31,7 @@ import pyarrow as pa
 from eeso.metrics import METRIC_NAMES
 from eeso.scenario import Scenario, ScenarioError
 from eeso.sweep.plan import Chunk, default_chunk_size, make_chunks
+from eeso.sweep.scratch import record_own_temp, scratch_folder
 from eeso.sweep.spec import Sweep, build_sweep
 from eeso.sweep.store import SweepStore, arrow_schema, chunk_table
 
@@ -159,7 +160,7 @@ def connect(
 
     n = workers or os.cpu_count() or 1
     with (
-        tempfile.TemporaryDirectory(prefix="eeso-dask-", ignore_cleanup_errors=True) as scratch,
+        scratch_folder() as scratch,  # also removes what killed runs left (eeso.sweep.scratch)
         dask.config.set({"temporary-directory": scratch}),
         LocalCluster(
             n_workers=n,
@@ -171,6 +172,7 @@ def connect(
         ) as cluster,
         Client(cluster, set_as_default=False) as client,
     ):
+        record_own_temp(scratch)
         yield client
 
 
