@@ -53,7 +53,9 @@ def _toolchain() -> None:
         [ARM_GCC, *CPU, "-print-file-name=libm.a"], capture_output=True, text=True, check=False
     ).stdout.strip()
     if not Path(libm).is_file():
-        pytest.skip("arm-none-eabi-gcc has no newlib libm (apt-get install libnewlib-arm-none-eabi)")
+        pytest.skip(
+            "arm-none-eabi-gcc has no newlib libm (apt-get install libnewlib-arm-none-eabi)"
+        )
 
 
 def _run(cmd: list[str], cwd: Path, timeout: float = 120) -> str:
@@ -165,7 +167,9 @@ def test_m4_matches_python_until_the_missed_sample(firmware_run: dict[str, objec
     )
     got = np.asarray(r["tau"])[:MISSED]
     scale = float(np.max(np.abs(want)))
-    print(f"\nCortex-M4 vs eeso.Controller: {np.max(np.abs(got - want)) / scale:.2e} of the largest torque")
+    print(
+        f"\nCortex-M4 vs eeso.Controller: {np.max(np.abs(got - want)) / scale:.2e} of the largest torque"
+    )
     assert float(np.max(np.abs(got - want))) <= 1e-4 * scale
     assert r["codes"][:MISSED] == [CODES["EESO_OK"]] * MISSED  # type: ignore[index]
 
@@ -186,5 +190,7 @@ def test_m4_matches_the_host_build_over_the_missed_sample(firmware_run: dict[str
     assert codes[MISSED] == CODES["EESO_LATE"] and host.missed == 1
     got, want = np.asarray(r["tau"]), np.array(taus)
     scale = float(np.max(np.abs(want)))
-    print(f"\nCortex-M4 vs this machine: {np.max(np.abs(got - want)) / scale:.2e} of the largest torque")
+    print(
+        f"\nCortex-M4 vs this machine: {np.max(np.abs(got - want)) / scale:.2e} of the largest torque"
+    )
     assert float(np.max(np.abs(got - want))) <= 1e-4 * float(np.max(np.abs(want)))

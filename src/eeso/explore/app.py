@@ -54,7 +54,6 @@ if TYPE_CHECKING:
     from eeso.sim.result import Result
 
 
-
 class Page:
     """One browser tab: its widgets, figures and the runs currently shown."""
 

@@ -114,7 +114,7 @@ def check_budget(sc: Scenario, limit: int = MAX_STEPS) -> None:
     steps = sim.duration / sim.dt * sim.substeps
     if not math.isfinite(steps) or steps > limit:
         raise ScenarioError(
-            f"invalid scenario:\n  simulation.dt: simulation.duration / simulation.dt"
+            "invalid scenario:\n  simulation.dt: simulation.duration / simulation.dt"
             + (" x simulation.substeps" if sim.substeps > 1 else "")
             + f" = {steps:.3g} steps, more than the {limit:.0e} the explorer simulates per "
             "change; raise simulation.dt or shorten simulation.duration (eeso run has no "
