@@ -180,3 +180,91 @@ def test_gif_size_legend_and_mode(tmp_path, runs, robot) -> None:  # type: ignor
         assert im.size[0] >= 600 and im.size[1] >= 600 and im.n_frames == 5
     assert path.stat().st_mode & 0o777 == 0o644
     assert not list(tmp_path.glob(".*"))
+
+
+# -- overlapping curves, legends, mathtext ----------------------------------------------------
+
+
+def test_torques_eso_not_hidden_under_eso_ff(runs) -> None:  # type: ignore[no-untyped-def]
+    ax = pp.plot_torques(runs).axes[0]
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    eso, ff = lines["eso"], lines["eso-ff"]
+    # the two nearly coincide: eso-ff is dashed and drawn above, so eso shows in its gaps
+    d = np.abs(np.asarray(eso.get_ydata()) - np.asarray(ff.get_ydata()))[runs["eso"].t > 1.0]
+    assert np.median(d) < 0.1 * np.abs(runs["eso"].tau[runs["eso"].t > 1.0, 0]).max()
+    assert eso.get_linestyle() == "-" and ff.get_linestyle() == "--"
+    assert ff.get_zorder() > eso.get_zorder()
+    assert "$\\tau_r$" in ax.get_ylabel()
+
+
+def test_tracking_phi_legend_outside_and_target_visible(runs) -> None:  # type: ignore[no-untyped-def]
+    fig = pp.plot_tracking(runs["eeso"], phi_offset=-0.2014)
+    fig.canvas.draw()
+    ax = fig.axes[2]
+    legend = ax.get_legend().get_window_extent()
+    frame = ax.get_window_extent()
+    assert legend.y1 <= frame.y0  # below the panel: it covers no data, the first second included
+    figure = fig.bbox
+    assert legend.y0 >= figure.y0 and legend.x0 >= figure.x0 and legend.x1 <= figure.x1
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    target = next(ln for k, ln in lines.items() if k.startswith("phi_r - asin"))
+    body = lines["phi (body)"]
+    assert target.get_zorder() > body.get_zorder()  # above the curve that settles on it
+    assert target.get_linestyle() == ":" and to_hex(target.get_color()) != to_hex(body.get_color())
+    assert target.get_linewidth() > body.get_linewidth()
+    names = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert len(names) == 3 and any(n.startswith("phi_r - asin") for n in names)
+
+
+def test_matched_performance_points_on_a_log_axis_with_the_eeso_at_1() -> None:
+    from types import SimpleNamespace
+
+    from matplotlib.patches import Rectangle
+
+    from eeso.analysis.matching import plot_matched
+
+    rows = [
+        {"controller": "eeso", "knob": "-", "reached": True, "energy_ratio": 1.0, "torque_ratio": 1.0},
+        {"controller": "eso", "knob": "observer", "reached": True, "energy_ratio": 81.0, "torque_ratio": 9.0},
+        {"controller": "eso-ff", "knob": "observer", "reached": True, "energy_ratio": 0.86, "torque_ratio": 0.8},
+        {"controller": "eso", "knob": "controller", "reached": False, "energy_ratio": 3.0, "torque_ratio": 2.0},
+    ]  # fmt: skip
+    fake = SimpleNamespace(table=lambda: rows, metric="max_error", target=3.28e-3)
+    ax = plot_matched(fake).axes[0]  # type: ignore[arg-type]
+    assert ax.get_yscale() == "log"
+    assert not [p for p in ax.patches if isinstance(p, Rectangle)]  # no bars from a log bottom
+    one = [ln for ln in ax.get_lines() if set(ln.get_ydata()) == {1.0}]
+    assert len(one) == 1 and one[0].get_linestyle() == "--"
+    points = [ln for ln in ax.get_lines() if ln.get_marker() in ("o", "s")]
+    drawn = sorted(float(ln.get_ydata()[0]) for ln in points)
+    assert drawn == sorted(r[k] for r in rows[1:] for k in ("energy_ratio", "torque_ratio"))
+    lo, hi = ax.get_ylim()
+    assert lo < 0.8 and hi > 81.0  # every ratio on the axis, those below 1 too
+    hollow = [ln for ln in points if ln.get_markerfacecolor() == "white"]
+    assert len(hollow) == 2  # the search that did not reach the target, both of its ratios
+
+
+def test_result_plot_components_reference_legend_and_mathtext(runs) -> None:  # type: ignore[no-untyped-def]
+    from eeso.plotting.result import COMPONENT_COLORS, LEGEND_FONTSIZE
+
+    fig = runs["eeso"].plot()
+    axes = {ax.get_title(loc="left"): ax for ax in fig.axes}
+    tracking = axes["tracking"]
+    px, rx, py, ry = tracking.get_lines()
+    assert (to_hex(px.get_color()), to_hex(py.get_color())) == COMPONENT_COLORS  # x, y apart
+    legend = tracking.get_legend()
+    names = [t.get_text() for t in legend.get_texts()]
+    assert names == ["$p_x$", "reference $r_x$, $r_y$", "$p_y$"]
+    assert all(t.get_fontsize() == LEGEND_FONTSIZE >= 9 for t in legend.get_texts())
+    torques = axes["torques"]
+    tau_r, tau_l = torques.get_lines()
+    assert to_hex(tau_r.get_color()) != to_hex(tau_l.get_color())
+    assert [t.get_text() for t in torques.get_legend().get_texts()] == ["$\\tau_r$", "$\\tau_l$"]
+    estimates = [t.get_text() for t in axes["estimates"].get_legend().get_texts()]
+    assert "target $D - \\ddot{r}$" in estimates  # the EESO estimates the negative disturbance
+    eso = [t.get_text() for t in runs["eso"].plot("estimates").axes[0].get_legend().get_texts()]
+    assert "target $D$" in eso
+    # mathtext: every label parses (a bad one would raise here) and is math, not plain text
+    fig.canvas.draw()
+    for ax in fig.axes:
+        assert ax.get_ylabel().count("$") >= 2

@@ -65,14 +65,14 @@ def test_plot_draws_the_result_data(short_run: eeso.Result) -> None:
     np.testing.assert_array_equal(px.get_xdata(), short_run.t)
     np.testing.assert_array_equal(px.get_ydata(), short_run.heading[:, 0])
     np.testing.assert_array_equal(ry.get_ydata(), short_run.reference[:, 1])
-    assert to_hex(px.get_color()) == color and to_hex(rx.get_color()) == "#000000"
+    assert to_hex(px.get_color()) != to_hex(py.get_color()) and to_hex(rx.get_color()) == "#000000"
     assert rx.get_linestyle() == "--" and py.get_linestyle() == "-."
     err = axes["errors"]
-    assert err.get_yscale() == "log"
+    assert err.get_yscale() == "log" and to_hex(err.get_lines()[0].get_color()) == color
     np.testing.assert_allclose(err.get_lines()[0].get_ydata(), short_run.heading_error)
     tau_r, tau_l = axes["torques"].get_lines()
     np.testing.assert_array_equal(tau_l.get_ydata(), short_run.tau[:, 1])
-    assert tau_r.get_label() == "tau_r eeso"
+    assert tau_r.get_label() == "$\\tau_r$"
     est = axes["estimates"]
     z3x, target_x = est.get_lines()[:2]
     np.testing.assert_array_equal(z3x.get_ydata(), short_run.disturbance_estimate[:, 0])

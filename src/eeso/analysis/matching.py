@@ -251,10 +251,13 @@ def match_table_text(result: MatchResult) -> str:
 
 
 def plot_matched(result: MatchResult) -> Figure:
-    """Bars of control energy and peak torque relative to the EESO, one pair per search.
+    """Control energy and peak torque relative to the EESO, as points, one pair per search.
 
-    Searches that do not reach the target are drawn hatched and labelled so; the dashed
-    line is the EESO (1). Log scale: the ratios span two decades on the paper scenario.
+    A ratio is a factor, so the axis is logarithmic and the EESO is the line at 1: a point
+    below it is less than the EESO needs, above it more, at a distance that reads as the
+    factor either way (bars would start from an arbitrary bottom of the log axis and make
+    a ratio below 1 look like a small quantity). Searches that do not reach the target are
+    drawn hollow and labelled so.
     """
     import matplotlib
 
@@ -269,19 +272,27 @@ def plot_matched(result: MatchResult) -> Figure:
     x = np.arange(len(rows))
     fig = Figure(figsize=(8.0, 4.2), layout="constrained")
     ax = fig.add_subplot()
-    for off, key, name, colour in (
-        (-0.2, "energy_ratio", "control energy", "tab:orange"),
-        (0.2, "torque_ratio", "peak torque", "tab:purple"),
+    ax.axhline(1.0, color="black", linestyle="--", linewidth=1.0, label="EESO (paper's gains) = 1")
+    for off, key, name, colour, marker in (
+        (-0.12, "energy_ratio", "control energy", "tab:orange", "o"),
+        (0.12, "torque_ratio", "peak torque", "tab:purple", "s"),
     ):
-        bars = ax.bar(x + off, [r[key] for r in rows], width=0.4, color=colour, label=name)
-        for bar, r in zip(bars, rows, strict=True):
-            if not r["reached"]:
-                bar.set_hatch("//")
-                bar.set_alpha(0.5)
-    ax.axhline(1.0, color="black", linestyle="--", linewidth=1.0, label="EESO (paper's gains)")
+        for i, r in enumerate(rows):
+            ax.plot(
+                x[i] + off, r[key], marker, ms=8, mew=1.6, color=colour,
+                mfc=colour if r["reached"] else "white", linestyle="none",
+                label=name if i == 0 else "_nolegend_",
+            )  # fmt: skip
+            ax.annotate(
+                f"{r[key]:.2g}x", (x[i] + off, r[key]), textcoords="offset points",
+                xytext=(0, 7), ha="center", fontsize=8,
+            )  # fmt: skip
     ax.set_yscale("log")
+    values = [r[k] for r in rows for k in ("energy_ratio", "torque_ratio")] + [1.0]
+    ax.set_ylim(min(values) / 2.0, max(values) * 2.0)
     ax.set_xticks(x, labels, fontsize=8)
-    ax.set_ylabel("relative to the EESO")
+    ax.set_xlim(-0.6, len(rows) - 0.4)
+    ax.set_ylabel("relative to the EESO (log)")
     ax.set_title(
         f"ESOs tuned to the EESO's steady {result.metric.replace('_', ' ')} "
         f"({1e3 * result.target:.3g} mm)",

@@ -25,11 +25,19 @@ from matplotlib.figure import Figure
 from eeso._types import FloatArray
 from eeso.model import RobotParams
 from eeso.plotting.robot import draw_robot, pose
-from eeso.plotting.style import REFERENCE_COLOR, RUN_COLORS, controller_color, use_style
+from eeso.plotting.style import (
+    REFERENCE_COLOR,
+    RUN_COLORS,
+    controller_color,
+    controller_style,
+    use_style,
+)
 from eeso.sim.result import Result
 
 #: the dashed reference is drawn above the paths (lines default to zorder 2)
 REFERENCE_ZORDER = 4
+#: the geometric steady heading ``phi_r - asin(l / radius)`` of the tracking figure
+OFFSET_COLOR = "#cc79a7"
 
 
 def new_figure(width: float = 6.4, height: float = 4.8) -> Figure:
@@ -188,7 +196,7 @@ def plot_tracking(
     phi is the body's heading against ``phi_r = atan2(r_y', r_x')`` and, when
     ``phi_offset`` is given, against the geometric steady value ``phi_r + phi_offset``.
     """
-    fig = new_figure(6.4, 6.0)
+    fig = new_figure(6.4, 6.6)
     axes = fig.subplots(3, 1, sharex=True)
     color = controller_color(result.controller)
     t = result.t
@@ -210,20 +218,23 @@ def plot_tracking(
         t, wrap_for_plot(phi_r), "--", color=REFERENCE_COLOR,
         label="phi_r = atan2(r_y', r_x')", zorder=REFERENCE_ZORDER,
     )  # fmt: skip
-    if phi_offset is not None:
+    ax.plot(t, wrap_for_plot(phi), color=color, label="phi (body)")
+    if phi_offset is not None:  # where phi settles: dotted, above the body's curve on it
         ax.plot(
             t,
             wrap_for_plot(phi_r + phi_offset),
-            ":",
-            color="0.4",
+            linestyle=":",
+            lw=2.2,
+            color=OFFSET_COLOR,
             label=f"phi_r - asin(l/radius) ({phi_offset:+.3f})",
+            zorder=REFERENCE_ZORDER + 1,
         )
-    ax.plot(t, wrap_for_plot(phi), color=color, label="phi (body)")
-    ax.set_ylim(-np.pi - 0.3, np.pi + 1.6)  # headroom for the legend
+    ax.set_ylim(-np.pi - 0.3, np.pi + 0.3)
     ax.set_yticks([-np.pi, -np.pi / 2, 0.0, np.pi / 2, np.pi], ["-π", "-π/2", "0", "π/2", "π"])
     ax.set_ylabel("phi [rad], wrapped")
     ax.set_xlabel("t [s]")
-    ax.legend(loc="upper left", fontsize=8, ncol=2)
+    # below the panel: phi's sawtooth fills the whole range, so no corner inside is free
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.32), fontsize=8, ncol=3)
     fig.suptitle(title or f"{result.controller}: tracking of x, y, phi")
     return fig
 
@@ -321,8 +332,9 @@ def plot_torques(
     axes = fig.subplots(2, 1, sharex=True)
     for name, res in results.items():
         for k, ax in enumerate(axes):
-            ax.plot(res.t, res.tau[:, k], color=controller_color(name), lw=1.1, label=name)
-    for k, (ax, wheel) in enumerate(zip(axes, ("tau_r (right)", "tau_l (left)"), strict=True)):
+            ax.plot(res.t, res.tau[:, k], lw=1.3, label=name, **controller_style(name))
+    wheels = (r"$\tau_r$ (right)", r"$\tau_l$ (left)")
+    for k, (ax, wheel) in enumerate(zip(axes, wheels, strict=True)):
         ax.set_ylabel(f"{wheel} [N m]")
         series = [r.tau[:, k][r.t >= steady_from] for r in results.values()]
         if any(s.size for s in series):

@@ -4,7 +4,7 @@ One figure, one row of axes per selected panel, all sharing the time axis:
 
 ``tracking``
     heading point ``p_x`` (solid), ``p_y`` (dash-dot) against the reference ``r_x``, ``r_y``
-    (dashed black).
+    (dashed black, in the legend as the reference).
 ``errors``
     heading-point error ``|p - r|`` on a log scale.
 ``torques``
@@ -13,9 +13,12 @@ One figure, one row of axes per selected panel, all sharing the time axis:
     the observer's ``z3`` (x solid, y dash-dot) against what it estimates (dashed black):
     ``D`` for the ESO, ``D - r''`` for the EESO (nothing for ``ideal``, which has no observer).
 
-Each robot is drawn in its controller's colour (:func:`eeso.plotting.style.controller_color`),
-several robots of a batch in shades of it. The figure has an Agg canvas and no pyplot state,
-so it shows in a notebook and saves with ``fig.savefig(path)``.
+One run draws its two components (x and y, right and left wheel) in two colours
+(:data:`COMPONENT_COLORS`) and its error in its controller's colour
+(:func:`eeso.plotting.style.controller_color`); several robots of a batch are drawn in
+shades of the controller's colour, the components told apart by line style. Labels are
+mathtext. The figure has an Agg canvas and no pyplot state, so it shows in a notebook and
+saves with ``fig.savefig(path)``.
 """
 
 from __future__ import annotations
@@ -42,12 +45,16 @@ MAX_DEFAULT_ROBOTS = 20
 
 #: line styles of the x and y components (the reference is always dashed black)
 _STYLES = ("-", "-.")
+#: colours of the two components of one run (x and y; right and left wheel): Okabe-Ito
+COMPONENT_COLORS = ("#0072b2", "#d55e00")
+#: legend font size: readable beside the 10 pt axis labels
+LEGEND_FONTSIZE = 9
 
 _YLABELS = {
-    "tracking": "p, r [m]",
-    "errors": "|p - r| [m]",
-    "torques": "tau [N m]",
-    "estimates": "z3, target [m/s^2]",
+    "tracking": r"$p$, $r$ [m]",
+    "errors": r"$|p - r|$ [m]",
+    "torques": r"$\tau$ [N m]",
+    "estimates": r"$z_3$, target [m/s$^2$]",
 }
 
 
@@ -99,26 +106,42 @@ def _new_figure(rows: int) -> Figure:
     return fig
 
 
-def _draw(axes: dict[str, Axes], res: Result, color: str | tuple[float, ...], label: str) -> None:
+def _draw(
+    axes: dict[str, Axes],
+    res: Result,
+    colors: tuple[str | tuple[float, ...], str | tuple[float, ...]],
+    label: str,
+    *,
+    error: tuple[str, str] | None = None,
+    reference_label: bool = True,
+) -> None:
+    """Draw one run; ``colors`` are its x and y (right and left wheel) colours, ``label``
+    ends each legend entry, ``error`` is the error line's ``(colour, label)`` (default the
+    x colour and ``label``), and the references get a legend entry with ``reference_label``."""
     t = res.t
+    tail = f" {label}" if label else ""
     if "tracking" in axes:
         ax = axes["tracking"]
         for k, comp in enumerate(("x", "y")):
-            ax.plot(t, res.heading[:, k], _STYLES[k], color=color, label=f"p_{comp} {label}")
-            ax.plot(t, res.reference[:, k], "--", color=REFERENCE_COLOR, lw=0.9)
+            ax.plot(t, res.heading[:, k], _STYLES[k], color=colors[k], label=f"$p_{comp}${tail}")
+            ref = "reference $r_x$, $r_y$" if reference_label and k == 0 else "_nolegend_"
+            ax.plot(t, res.reference[:, k], "--", color=REFERENCE_COLOR, lw=0.9, label=ref)
     if "errors" in axes:
         e = np.maximum(res.heading_error, 1e-12)
-        axes["errors"].semilogy(t, e, color=color, label=label)
+        color, name = error or (colors[0], label)
+        axes["errors"].semilogy(t, e, color=color, label=name)
     if "torques" in axes:
         ax = axes["torques"]
-        ax.plot(t, res.tau[:, 0], color=color, label=f"tau_r {label}")
-        ax.plot(t, res.tau[:, 1], ":", color=color, label=f"tau_l {label}")
+        ax.plot(t, res.tau[:, 0], color=colors[0], label=rf"$\tau_r${tail}")
+        ax.plot(t, res.tau[:, 1], ":", color=colors[1], label=rf"$\tau_l${tail}")
     if "estimates" in axes and np.isfinite(res.disturbance_estimate).any():
         ax = axes["estimates"]
+        target = "$D$" if res.controller.startswith("eso") else r"$D - \ddot{r}$"
         for k, comp in enumerate(("x", "y")):
             z3 = res.disturbance_estimate[:, k]
-            ax.plot(t, z3, _STYLES[k], color=color, label=f"z3_{comp} {label}")
-            ax.plot(t, res.estimate_target[:, k], "--", color=REFERENCE_COLOR, lw=0.9)
+            ax.plot(t, z3, _STYLES[k], color=colors[k], label=f"$z_{{3,{comp}}}${tail}")
+            what = f"target {target}" if reference_label and k == 0 else "_nolegend_"
+            ax.plot(t, res.estimate_target[:, k], "--", color=REFERENCE_COLOR, lw=0.9, label=what)
 
 
 def _layout(fig: Figure, chosen: tuple[str, ...]) -> dict[str, Axes]:
@@ -173,12 +196,13 @@ def plot_result(result: Result, panels: str | Sequence[str] | None = None) -> Fi
     chosen = check_panels(panels)
     fig = _new_figure(len(chosen))
     axes = _layout(fig, chosen)
-    _draw(axes, result, controller_color(result.controller), result.controller)
+    color = controller_color(result.controller)
+    _draw(axes, result, COMPONENT_COLORS, "", error=(color, result.controller))
     if "estimates" in axes:
         _robust_ylim(axes["estimates"], [result.estimate_target])
     for ax in axes.values():
         if ax.get_lines():
-            ax.legend(loc="upper right", fontsize=7, ncol=2)
+            ax.legend(loc="upper right", fontsize=LEGEND_FONTSIZE, ncol=3)
         else:
             ax.text(0.5, 0.5, "no observer", transform=ax.transAxes, ha="center", color="0.4")
     fig.suptitle(f"{result.controller}: {_headline(result)}", fontsize=10)
@@ -225,14 +249,15 @@ def plot_batch(
     targets = []
     for k, i in enumerate(idx):
         res = batch.result(i)
-        _draw(axes, res, shade(base, k, len(idx)), f"#{i}")
+        color = shade(base, k, len(idx))
+        _draw(axes, res, (color, color), f"#{i}", reference_label=k == 0)
         targets.append(res.estimate_target)
     if "estimates" in axes:
         _robust_ylim(axes["estimates"], targets)
     if len(idx) <= 4:
         for ax in axes.values():
             if ax.get_lines():
-                ax.legend(loc="upper right", fontsize=7, ncol=2)
+                ax.legend(loc="upper right", fontsize=LEGEND_FONTSIZE, ncol=2)
     fig.suptitle(f"{batch.controller}: {len(idx)} of {n} robots", fontsize=10)
     return fig
 
@@ -245,4 +270,11 @@ def _headline(result: Result) -> str:
     return "steady RMS error n/a" if rms is None else f"steady RMS error {rms:.3g} m"
 
 
-__all__ = ["MAX_DEFAULT_ROBOTS", "PANELS", "check_panels", "plot_batch", "plot_result"]
+__all__ = [
+    "COMPONENT_COLORS",
+    "MAX_DEFAULT_ROBOTS",
+    "PANELS",
+    "check_panels",
+    "plot_batch",
+    "plot_result",
+]

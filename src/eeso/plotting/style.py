@@ -11,6 +11,14 @@ CONTROLLER_COLORS: dict[str, str] = {
     "ideal": "#666666",
 }
 REFERENCE_COLOR = "#000000"
+#: line styles of the controllers where their curves overlap (the eso and eso-ff torques
+#: nearly coincide): a dashed curve is drawn above the solid ones, which show through its gaps
+CONTROLLER_LINESTYLES: dict[str, Any] = {
+    "eeso": "-",
+    "eso": "-",
+    "eso-ff": (0, (4.0, 2.5)),
+    "ideal": (0, (1.0, 1.5)),
+}
 #: the three outcome classes of a run, drawn alike in ``eeso map`` and the sweep heat map
 #: (converged cells show their metric on the viridis scale instead of a flat colour)
 DIVERGED_COLOR = "#b2182b"
@@ -87,6 +95,18 @@ def metric_label(metric: str) -> str:
 def controller_color(name: str) -> str:
     """The colour of controller ``name`` in every eeso figure."""
     return CONTROLLER_COLORS.get(name, "#e7298a")
+
+
+def controller_style(name: str) -> dict[str, Any]:
+    """``color``, ``linestyle`` and ``zorder`` of controller ``name``'s curves.
+
+    Examples
+    --------
+    >>> controller_style("eso-ff")["zorder"] > controller_style("eso")["zorder"]
+    True
+    """
+    style = CONTROLLER_LINESTYLES.get(name, "-")
+    return {"color": controller_color(name), "linestyle": style, "zorder": 2 if style == "-" else 3}
 
 
 def use_style() -> dict[str, Any]:
