@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.resources
 
 import control
 import numpy as np
+import pandas as pd
 import pytest
 from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
@@ -226,3 +228,33 @@ def test_run_plot_needs_out(tmp_path: pytest.TempPathFactory) -> None:
     result = CliRunner().invoke(cli, ["run", "--plot", "--set", "simulation.duration=6.0"])
     assert result.exit_code == 2
     assert "--plot: needs --out" in result.output
+
+
+def test_response_info_defaults_to_the_run_s_own_window() -> None:
+    # a 4 s run with its steady state from 2 s: a fixed 5 s default would lie outside it
+    sc = eeso.load_scenario(
+        overrides={"simulation.duration": 4.0, "simulation.steady_state_from": 2.0}
+    )
+    res = eeso.simulate(sc, backend="numpy")
+    assert res.steady_state_from == 2.0
+    info = eeso.response_info(res)
+    assert info == eeso.response_info(res, steady_state_from=2.0)
+    # its steady error is the mean error over that window, as a hand computation gives
+    window = res.t >= 2.0
+    mean = float(res.error[window, 0].mean())
+    assert info["x"].steady_state_value == pytest.approx(mean, rel=1e-12)
+    with pytest.raises(ValueError, match="steady_state_from"):
+        eeso.response_info(res, steady_state_from=5.0)  # given: used as given
+    # a Result that does not know its window (built by hand) takes the scenario default
+    six = eeso.simulate(eeso.load_scenario(overrides={"simulation.duration": 6.0}), backend="numpy")
+    bare = dataclasses.replace(six, steady_state_from=None)
+    assert eeso.response_info(bare) == eeso.response_info(bare, steady_state_from=5.0)
+
+
+def test_batch_result_reads_like_the_metrics_frame(batch: eeso.BatchResult) -> None:
+    sc_window = batch.steady_state_from
+    df = batch.metrics
+    assert len(batch) == len(df) == 3
+    pd.testing.assert_series_equal(batch["rms_error"], df["rms_error"])
+    pd.testing.assert_frame_equal(batch[["rms_error", "diverged"]], df[["rms_error", "diverged"]])
+    assert batch.result(1).steady_state_from == sc_window is not None

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from eeso._types import FloatArray
+from eeso.scenario.schema import Simulation
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -36,6 +37,8 @@ if TYPE_CHECKING:
 
 #: the axes :func:`response_info` reports, in order
 AXES: tuple[str, ...] = ("x", "y", "phi")
+#: the scenario default of ``simulation.steady_state_from`` [s], for a result without its own
+DEFAULT_STEADY_STATE_FROM = float(Simulation.model_fields["steady_state_from"].default)
 
 
 @dataclass(frozen=True)
@@ -163,7 +166,7 @@ def signal_info(
 def response_info(
     result: Result,
     *,
-    steady_state_from: float = 5.0,
+    steady_state_from: float | None = None,
     settling_threshold: float = 0.02,
 ) -> dict[str, ResponseInfo]:
     """Rise time, settling time, overshoot and steady error of a run, per axis.
@@ -172,9 +175,10 @@ def response_info(
     ----------
     result : Result
         A run from :func:`eeso.simulate`.
-    steady_state_from : float, default 5.0
-        Start [s] of the steady-state window (the scenario default of
-        ``simulation.steady_state_from``); must lie within the run.
+    steady_state_from : float, optional
+        Start [s] of the steady-state window; must lie within the run. Default: the
+        window of the result's own metrics (``result.steady_state_from``, the scenario's
+        ``simulation.steady_state_from``), else the scenario default, 5 s.
     settling_threshold : float, default 0.02
         Settling band as a fraction of the initial distance to the steady value.
 
@@ -199,6 +203,9 @@ def response_info(
     >>> info["x"].settling_time < 1.0, abs(info["x"].steady_error) < 5e-3
     (True, True)
     """
+    if steady_state_from is None:
+        own = getattr(result, "steady_state_from", None)
+        steady_state_from = DEFAULT_STEADY_STATE_FROM if own is None else float(own)
     signals = {"x": result.error[:, 0], "y": result.error[:, 1], "phi": result.orientation_error}
     return {
         axis: signal_info(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
@@ -64,7 +64,8 @@ def simulate(
     plan = _ideal_plan(scenario, controller, "eeso.sim.simulate")
     trace, arrays = get_backend(backend)(plan, 1, True)
     assert trace is not None
-    return Result.from_trace(trace, 0, metrics_row(arrays, 0), plan.controller.name)
+    window = scenario.simulation.steady_state_from
+    return Result.from_trace(trace, 0, metrics_row(arrays, 0), plan.controller.name, window)
 
 
 def simulate_metrics(
@@ -310,6 +311,30 @@ def plain_value(v: Any) -> Any:
     return v
 
 
+@overload
+def simulate_batch(
+    scenario: Scenario,
+    vary: Mapping[str, Sequence[Any]] | None = ...,
+    *,
+    controller: str | None = ...,
+    backend: str = ...,
+    keep: Literal["metrics"] = ...,
+    every: int = ...,
+) -> pd.DataFrame: ...
+
+
+@overload
+def simulate_batch(
+    scenario: Scenario,
+    vary: Mapping[str, Sequence[Any]] | None = ...,
+    *,
+    controller: str | None = ...,
+    backend: str = ...,
+    keep: Literal["series"],
+    every: int = ...,
+) -> BatchResult: ...
+
+
 def simulate_batch(
     scenario: Scenario,
     vary: Mapping[str, Sequence[Any]] | None = None,
@@ -333,7 +358,10 @@ def simulate_batch(
         ``"metrics"`` returns a DataFrame (one row per run: the varied keys, then every
         metric), streamed (memory independent of the number of steps: no series is stored);
         ``"series"`` returns a :class:`BatchResult` holding the ``(T, N, C)`` trace and that
-        DataFrame.
+        very DataFrame as ``.metrics``. The rule is the return type, by ``keep`` alone (the
+        type checkers see it too): metrics code written for the DataFrame runs on a
+        ``BatchResult`` as well, which reads like it (``batch["rms_error"]``,
+        ``len(batch)``).
     every : int
         With ``keep="series"``, keep every ``every``-th sample of the trace (metrics are still
         computed from every sample); its ``diverged_step`` counts kept samples.
@@ -341,6 +369,7 @@ def simulate_batch(
     Returns
     -------
     pandas.DataFrame or BatchResult
+        A DataFrame for ``keep="metrics"``, a :class:`BatchResult` for ``keep="series"``.
 
     Examples
     --------
@@ -373,7 +402,10 @@ def simulate_batch(
     if keep == "metrics":
         return df
     assert trace is not None
-    return BatchResult(controller=plan.controller.name, trace=trace, metrics=df)
+    window = scenario.simulation.steady_state_from
+    return BatchResult(
+        controller=plan.controller.name, trace=trace, metrics=df, steady_state_from=window
+    )
 
 
 def decimate(trace: Trace, every: int) -> Trace:

@@ -49,11 +49,14 @@ HEADLINE = tuple(UNITS)
 
 @dataclass(frozen=True)
 class Result:
-    """One robot's closed-loop run: time series ``(T, C)`` and the SPEC §6 metrics.
+    """One robot's closed-loop run: time series ``(T, C)`` and its metrics.
 
     Series stop at the last sample before divergence. ``disturbance`` is the true
     lumped ``D``; ``disturbance_estimate`` is the observer's ``z3`` and
     ``estimate_target`` what it estimates (``D`` for the ESO, ``D - r''`` for the EESO).
+    ``steady_state_from`` is the start [s] of the steady-state window the metrics used
+    (the scenario's ``simulation.steady_state_from``; ``None`` when not known), the
+    default of :func:`eeso.response_info`.
 
     Examples
     --------
@@ -82,6 +85,7 @@ class Result:
     disturbance: FloatArray
     estimate_target: FloatArray
     metrics: Mapping[str, Any] = field(default_factory=dict)
+    steady_state_from: float | None = None
 
     @property
     def disturbance_estimate(self) -> FloatArray:
@@ -153,7 +157,12 @@ class Result:
 
     @classmethod
     def from_trace(
-        cls, trace: Trace, i: int, metrics: Mapping[str, Any], controller: str
+        cls,
+        trace: Trace,
+        i: int,
+        metrics: Mapping[str, Any],
+        controller: str,
+        steady_state_from: float | None = None,
     ) -> Result:
         """Robot ``i`` of a batch trace, cut at its divergence step.
 
@@ -164,9 +173,11 @@ class Result:
         i : int
             Robot index in ``0..N-1``.
         metrics : mapping
-            That robot's metrics (SPEC §6).
+            That robot's metrics.
         controller : str
             Name of the controller that ran.
+        steady_state_from : float, optional
+            Start [s] of the steady-state window the metrics used.
 
         Returns
         -------
@@ -193,6 +204,7 @@ class Result:
             disturbance=readonly(trace.disturbance[sl, i]),
             estimate_target=readonly(trace.estimate_target[sl, i]),
             metrics=MappingProxyType(dict(metrics)),
+            steady_state_from=None if steady_state_from is None else float(steady_state_from),
         )
 
     def series(self) -> dict[str, FloatArray]:
@@ -292,6 +304,11 @@ class Result:
 class BatchResult:
     """A batch run: the raw ``(T, N, C)`` trace and one metrics row per robot.
 
+    What ``simulate_batch(..., keep="series")`` returns. :attr:`metrics` is the very
+    DataFrame ``keep="metrics"`` returns, and the batch reads like it for metrics use:
+    ``batch["rms_error"]``, ``len(batch)``; :meth:`result` gives one robot's
+    :class:`Result`.
+
     Examples
     --------
     >>> import eeso
@@ -302,11 +319,23 @@ class BatchResult:
     BatchResult(controller='eeso', robots=2, samples=501, diverged=0, ...)
     >>> batch.result(1).state[0, 0]
     np.float64(3.0)
+    >>> len(batch), list(batch["initial.x"])
+    (2, [0.0, 3.0])
     """
 
     controller: str
     trace: Trace
     metrics: pd.DataFrame
+    steady_state_from: float | None = None
+
+    def __len__(self) -> int:
+        """The number of robots (rows of :attr:`metrics`)."""
+        return len(self.metrics)
+
+    def __getitem__(self, key: Any) -> Any:
+        """A column (or columns) of :attr:`metrics`, as of the DataFrame ``keep="metrics"``
+        returns: ``batch["rms_error"]`` is ``df["rms_error"]``."""
+        return self.metrics[key]
 
     def __repr__(self) -> str:
         n = int(self.trace.state.shape[1])
@@ -363,7 +392,8 @@ class BatchResult:
             Its series and metrics.
         """
         row = {k: self.metrics.iloc[i][k] for k in self.metrics.columns}
-        return Result.from_trace(self.trace, i, json_ready(row), self.controller)
+        window = row.get("simulation.steady_state_from", self.steady_state_from)  # if varied
+        return Result.from_trace(self.trace, i, json_ready(row), self.controller, window)
 
 
 def _num(v: Any) -> str:
