@@ -1,4 +1,4 @@
-"""Tracking metrics of SPEC §6, computed for a whole batch from its :class:`Trace`.
+"""Tracking metrics (docs/reference/contracts.md), computed for a whole batch from its :class:`Trace`.
 
 Heading-point error ``e(t) = |p - r|``. ``rms_error``, ``max_error``,
 ``orientation_rms_error`` and ``disturbance_estimate_rms_error`` use the steady-state

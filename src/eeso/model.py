@@ -1,4 +1,4 @@
-"""The wheeled mobile robot: kinematics, dynamics, heading point and ``Pi`` (SPEC §1).
+"""The wheeled mobile robot: kinematics, dynamics, heading point and ``Pi`` (paper §2.1; docs/reference/contracts.md).
 
 All kernels are elementwise: every argument may be a float or an array with a
 leading batch axis, and the same functions are compiled unchanged by the
@@ -242,7 +242,7 @@ def apply_pi_inverse(phi, ux, uy, m, j, r, R, l):  # type: ignore[no-untyped-def
 
 @jitable
 def lumped_disturbance(phi, v, w, d_v, d_w, l):  # type: ignore[no-untyped-def]
-    """True lumped disturbance ``D`` of ``p'' = Pi tau + D`` (SPEC §1, paper eq. 7 corrected).
+    """True lumped disturbance ``D`` of ``p'' = Pi tau + D`` (paper eq. 7, corrected: docs/reference/contracts.md).
 
     Parameters
     ----------

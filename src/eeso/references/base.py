@@ -36,7 +36,7 @@ class RefSample(NamedTuple):
 
     @property
     def heading(self) -> ArrayLike:
-        """Orientation reference ``phi_r = atan2(r_y', r_x')`` (SPEC §3)."""
+        """Orientation reference ``phi_r = atan2(r_y', r_x')`` (docs/reference/contracts.md)."""
         return np.arctan2(self.dy, self.dx)
 
 

@@ -98,7 +98,7 @@ def run_numba_series(plan: Plan, every: int = 1) -> tuple[Trace, dict[str, Float
 
 
 def run_numba_metrics(plan: Plan) -> dict[str, FloatArray]:
-    """Metrics only (SPEC §6, as :func:`eeso.metrics.metric_arrays`), streamed: no time series
+    """Metrics only (as :func:`eeso.metrics.metric_arrays`), streamed: no time series
     is stored, so memory does not grow with the number of steps."""
     return run(plan, 1, False)[1]
 

@@ -1,4 +1,4 @@
-"""Streaming metrics: the SPEC §6 metrics of :mod:`eeso.metrics` accumulated sample by sample.
+"""Streaming metrics: the metrics of :mod:`eeso.metrics` accumulated sample by sample.
 
 :func:`accumulate` folds one sample of one robot into a column of the accumulator array
 ``A`` (``(N_ACC, N)``); :func:`finalize` turns the columns into the same ``(N,)`` arrays
@@ -91,7 +91,7 @@ def fold(A, i, e2, tr, tl, est_x, est_y, ori, t, div, steady_from):  # type: ign
 def finalize(
     A: FloatArray, diverged_step: np.ndarray, ts: float, tolerance: float = CONVERGENCE_TOLERANCE
 ) -> dict[str, FloatArray]:
-    """The metric arrays (SPEC §6, plus ``converged``) from the accumulators.
+    """The metric arrays (plus ``converged``) from the accumulators.
 
     ``converged``: not diverged and the steady max error at most ``tolerance`` [m]
     (``simulation.convergence_tolerance``).

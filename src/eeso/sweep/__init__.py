@@ -1,4 +1,4 @@
-"""Sweeps and Monte Carlo studies on Dask (SPEC §7), resumable, with nothing lost.
+"""Sweeps and Monte Carlo studies on Dask (docs/guide/sweeps.md), resumable, with nothing lost.
 
 - :mod:`eeso.sweep.spec`: the sweep file (grids, seeded draws, controllers), validated
   before any work (:func:`load_sweep`, :func:`build_sweep`);

@@ -1,4 +1,4 @@
-"""The sweep file's schema (SPEC §7): grids, seeded draws, controllers, and size limits.
+"""The sweep file's schema (docs/guide/sweeps.md): grids, seeded draws, controllers, and size limits.
 
 Refusals are :class:`~eeso.scenario.ScenarioError` naming the key; :func:`check_size`
 refuses absurd run counts before anything is drawn or listed.

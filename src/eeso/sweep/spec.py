@@ -1,4 +1,4 @@
-"""Sweep files (TOML, SPEC §7): schema, seeded draws and validation before any work.
+"""Sweep files (TOML, docs/guide/sweeps.md): schema, seeded draws and validation before any work.
 
 A sweep names a base scenario and what varies::
 
