@@ -51,7 +51,7 @@ def test_sampled_loop_eigenvalues_match_scipy_cont2discrete(method: str, ts: flo
 
 def test_eeso_disturbance_slope_gain_is_the_closed_form() -> None:
     # Under forward Euler a ramp in D - r'' leaves the continuous-time steady error
-    # (kd b1 + b2) / (kp b3) per unit slope (SPEC §2-3 gains); the kernel is one-signed,
+    # (kd b1 + b2) / (kp b3) per unit slope (positive gains); the kernel is one-signed,
     # so its L1 norm is that DC value.
     loop = sampled_loop("eeso", *PAPER, 1e-3, "euler")
     g = channel_gains(loop, "disturbance")

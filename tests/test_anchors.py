@@ -1,7 +1,7 @@
 """The benchmark anchors (benchmarks/anchors) compute the numbers eeso computes.
 
 Correctness only, on short runs; no timing is asserted. The anchors are written from
-SPEC §1-4 independently of eeso's engine, so agreement here is a cross-check of two
+the contracts (docs/reference/contracts.md) independently of eeso's engine, so agreement here is a cross-check of two
 implementations; each anchor's pieces are also checked against an independent route
 (scipy ``solve_ivp`` for the RK4 step, a linear solve for ``Pi^-1``, numpy for sin/cos).
 
@@ -84,7 +84,7 @@ def test_paper_rejects_bad_values() -> None:
 
 
 def test_torque_map_inverts_pi() -> None:
-    """``tau`` of the anchor solves ``Pi(phi) tau = U`` with ``Pi`` as SPEC §1 prints it."""
+    """``tau`` of the anchor solves ``Pi(phi) tau = U`` with ``Pi`` as the contracts print it."""
     p, (m, j, r, R, l) = PAPER.params(), (PAPER.m, PAPER.j, PAPER.r, PAPER.R, PAPER.l)
     z = (0.3, -0.2, 0.5, 0.1, -1.0, 2.0)
     for phi in (0.0, 0.7, -2.9, 11.0):

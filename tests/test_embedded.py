@@ -66,7 +66,7 @@ def test_actuator_limits_reproduce_simulate() -> None:
 
 
 def test_first_step_by_hand() -> None:
-    """Independent arithmetic of SPEC §3 at t = 0 (EESO, z1 from the measurement)."""
+    """Independent arithmetic of the control law (eq. 32) at t = 0 (EESO, z1 from the measurement)."""
     sc = eeso.load_scenario()
     ctrl = eeso.Controller.from_scenario(sc)
     ctrl.reset(0.0, (3.0, 1.0, 0.0))

@@ -127,7 +127,7 @@ def test_controller_rediscretise_matches_a_controller_built_for_that_period() ->
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
 def test_ideal_first_torque_from_the_spec_formulas(backend: str) -> None:
-    # independent: SPEC §1/§3 by hand at t = 0 (v = w = 0, d = 0, so D = 0), Pi solved by LAPACK
+    # independent: the plant and the law (docs/reference/contracts.md) by hand at t = 0 (v = w = 0, d = 0, so D = 0), Pi solved by LAPACK
     sc = eeso.load_scenario(overrides={"simulation.duration": 6.0})
     res = eeso.simulate(sc, controller="ideal", backend=backend)
     rb = sc.robot

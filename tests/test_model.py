@@ -1,4 +1,4 @@
-"""The plant model against an independent symbolic derivation (SPEC §1 errata)."""
+"""The plant model against an independent symbolic derivation (the errata of eqs. 6-7, docs/reference/contracts.md)."""
 
 from __future__ import annotations
 

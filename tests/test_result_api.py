@@ -176,7 +176,7 @@ def test_response_info_of_a_run_matches_control_step_info(paper_eeso: eeso.Resul
         assert ours.rise_time == pytest.approx(ref["RiseTime"], abs=1e-12)
         assert ours.settling_time == pytest.approx(ref["SettlingTime"], abs=1e-12)
         assert ours.overshoot == pytest.approx(ref["Overshoot"], rel=1e-9)
-    # phi settles at the geometric offset -asin(l / radius), not at 0 (SPEC §1)
+    # phi settles at the geometric offset -asin(l / radius), not at 0 (docs/reference/contracts.md)
     assert info["phi"].steady_state_value == pytest.approx(-np.arcsin(1.0 / 5.0), abs=5e-3)
     # the EESO's steady error is millimetres (README: 3.3 mm RMS of |p - r|)
     assert np.hypot(info["x"].steady_error, info["y"].steady_error) == pytest.approx(

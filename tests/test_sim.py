@@ -48,7 +48,7 @@ def test_ideal_controller_tracks_circle(paper_results: dict[str, eeso.Result]) -
 
 
 def _continuous_closed_loop(sc: eeso.Scenario):  # type: ignore[no-untyped-def]
-    """EESO closed loop as one 11-state ODE, written from SPEC §1-3 independently of the engine."""
+    """EESO closed loop as one 11-state ODE, written from the contracts' equations independently of the engine."""
     rb = sc.robot
     b1, b2, b3 = bandwidth_gains(sc.observer.bandwidth or 30.0)
     kp, kd = sc.controller.kp, sc.controller.kd

@@ -1,4 +1,4 @@
-"""Sweeps on Dask (SPEC §7): sweep-file validation, run ids and chunking, Parquet results equal
+"""Sweeps on Dask (docs/guide/sweeps.md): sweep-file validation, run ids and chunking, Parquet results equal
 to single runs, resume after SIGKILL, determinism across chunking, workers and clusters."""
 
 from __future__ import annotations
