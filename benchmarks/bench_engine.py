@@ -1,6 +1,6 @@
 """Benchmark the closed loop (issue 7): eeso compiled vs eeso NumPy vs the alternatives.
 
-One run measures, on the paper loop (EESO, SPEC §5, 1 kHz): eeso's compiled engine
+One run measures, on the paper loop (EESO, paper §4, 1 kHz): eeso's compiled engine
 (``backend="numba"``), eeso's NumPy engine, a pure-Python loop, SciPy ``solve_ivp`` on
 the continuous closed loop and python-control's ``input_output_response`` on
 interconnected ``NonlinearIOSystem`` s; prints medians and ratios to eeso compiled, then
@@ -56,7 +56,7 @@ def _median(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
 
 
 # ---------------------------------------------------------------------------------------
-# the alternatives, written independently of eeso from SPEC §1-5 (paper scenario, EESO)
+# the alternatives, written independently of eeso from docs/reference/contracts.md (paper scenario, EESO)
 P = {"m": 10.0, "j": 0.5, "r": 0.05, "R": 0.25, "l": 1.0, "kp": 103.0, "kd": 20.0}
 
 

@@ -1,7 +1,7 @@
 """Measurement anchors for the engine (issues 11 and 12): the paper loop written by hand.
 
-Each anchor is the closed loop that ``eeso.simulate`` runs for the paper scenario (SPEC §5,
-EESO, 1 kHz), written independently of eeso's engine from SPEC §1-4:
+Each anchor is the closed loop that ``eeso.simulate`` runs for the paper scenario (paper §4,
+EESO, 1 kHz), written independently of eeso's engine from docs/reference/contracts.md:
 
 - :mod:`anchors.plain` -- one controller step and one episode in plain Python floats;
 - :mod:`anchors.numba_loop` -- a ``prange`` batched loop as a Numba user would write it;

@@ -1,4 +1,4 @@
-"""The paper scenario (SPEC §5) as plain numbers, shared by every anchor.
+"""The paper scenario (paper §4) as plain numbers, shared by every anchor.
 
 The values are written out here rather than read from ``eeso.load_scenario()`` so that
 the anchors do not depend on the code they measure; ``tests/test_anchors.py`` checks
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Paper:
-    """The paper loop: robot, gains, reference, disturbance, sampling (SPEC §1-5).
+    """The paper loop: robot, gains, reference, disturbance, sampling (docs/reference/contracts.md).
 
     Parameters
     ----------

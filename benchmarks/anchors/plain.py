@@ -1,6 +1,6 @@
 """The paper loop in plain Python floats: one EESO controller step and one closed-loop episode.
 
-Written from SPEC §1-4 with ``math.sin``/``math.cos`` and floats only (no NumPy), in the
+Written from docs/reference/contracts.md with ``math.sin``/``math.cos`` and floats only (no NumPy), in the
 order the package runs a sample: measure the pose, heading point, ``U = -k_p e - k_d z2 -
 z3`` with ``e = p - r``, ``tau = Pi(phi)^-1 U``, forward-Euler observer update on ``y = e``
 with the ``U`` just computed, then RK4 of the plant over ``Ts`` with ``tau`` held and
@@ -89,7 +89,7 @@ def control_step(p, t, mx, my, mphi, z):  # type: ignore[no-untyped-def]
 
 
 def plant_rhs(p, x, y, phi, v, w, tr, tl, dv):  # type: ignore[no-untyped-def]
-    """``(x', y', phi', v', w')`` of SPEC §1 with ``d_v = dv``, ``d_w = -dv`` (the paper's)."""
+    """``(x', y', phi', v', w')`` of the plant (docs/reference/contracts.md) with ``d_v = dv``, ``d_w = -dv`` (the paper's)."""
     m, j, r, R = p[0], p[1], p[2], p[3]
     return (
         v * math.cos(phi),

@@ -1,4 +1,4 @@
-/* The batched paper loop (EESO, SPEC §1-5) hand-written for speed: the machine's ceiling.
+/* The batched paper loop (EESO, docs/reference/contracts.md) hand-written for speed: the machine's ceiling.
  *
  * Same sequence per sample as eeso and benchmarks/anchors/plain.py: measure, heading
  * point, U = -kp e - kd z2 - z3, tau = Pi^-1 U, forward-Euler observer on y = e, RK4 of
