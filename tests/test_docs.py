@@ -235,3 +235,43 @@ def test_robustness_tutorial_step_4_prints_what_the_page_shows() -> None:
     # the prose's claims, from the same output: the bandwidth moves the steady error
     means = [float(ln.split()[-2]) for ln in lines[8:12]]
     assert means == sorted(means, reverse=True) and means[0] > 5 * means[-1]
+
+
+#: files the core-loop refactor rewrites and cleans itself (remove each once it is clean)
+_NOT_YET_CLEAN = {
+    "src/eeso/embedded/controller.py",
+    "src/eeso/observers/base.py",
+    "src/eeso/sim/kernels.py",
+    "src/eeso/sim/loop.py",
+    "src/eeso/sim/fast_plan.py",
+    "src/eeso/plants/mujoco.py",
+    "src/eeso/plants/mjcf.py",
+    "tests/test_export.py",
+}
+
+
+def test_no_shipped_file_cites_a_file_that_does_not_ship() -> None:
+    # the contracts are docs/reference/contracts.md; nothing cites the specification and
+    # style notes the project was built from, which are not part of it
+    pattern = re.compile("|".join((r"\bSP" + r"EC\b", r"\bSTY" + r"LE\.md\b", "/work/" + "shared")))
+    roots = ["src", "docs", "examples", "tests", "benchmarks"]
+    files = [p for r in roots for p in (ROOT / r).rglob("*") if p.is_file()]
+    files += [ROOT / n for n in ("README.md", "BENCHMARKS.md", "mkdocs.yml", "pyproject.toml")]
+    offenders = []
+    for path in files:
+        rel = path.relative_to(ROOT).as_posix()
+        if rel in _NOT_YET_CLEAN or path.suffix in (
+            ".png",
+            ".gif",
+            ".pyc",
+            ".parquet",
+            ".nbi",
+            ".nbc",
+        ):
+            continue
+        text = path.read_text(encoding="utf-8", errors="replace")
+        offenders += [
+            f"{rel}:{text[: m.start()].count(chr(10)) + 1}" for m in pattern.finditer(text)
+        ]
+    assert offenders == []
+    assert (DOCS / "reference" / "contracts.md").is_file()
