@@ -69,7 +69,7 @@ def _handles(model: mujoco.MjModel) -> _Handles:
 
 
 def _rotation(quat: np.ndarray) -> np.ndarray:
-    w, x, y, z = quat
+    w, x, y, z = quat.tolist()  # Python floats: the same roundings as NumPy's scalars, faster
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -97,38 +97,146 @@ def set_state(
     mj.mj_forward(model, data)
 
 
-def read_state(data: mujoco.MjData, phi_prev: float | None = None) -> tuple[float, ...]:
+def read_state(
+    data: mujoco.MjData, phi_prev: float | None = None, rot: np.ndarray | None = None
+) -> tuple[float, ...]:
     """``(x, y, phi, v, w)`` of the chassis from its free joint; ``phi`` unwrapped near ``phi_prev``.
 
     ``v`` is the axle midpoint's velocity along the heading, ``w`` the world yaw rate.
+    ``rot`` is the chassis rotation of ``data.qpos`` when the caller has it already.
     """
-    quat = np.asarray(data.qpos[3:7])
-    rot = _rotation(quat)
-    yaw = math.atan2(rot[1, 0], rot[0, 0])
+    qpos, qvel = data.qpos, data.qvel
+    if rot is None:
+        rot = _rotation(qpos[3:7])
+    r = rot.tolist()
+    yaw = math.atan2(r[1][0], r[0][0])
     if phi_prev is not None:
         yaw = phi_prev + math.remainder(yaw - phi_prev, 2.0 * math.pi)
-    vx, vy = float(data.qvel[0]), float(data.qvel[1])
-    w = float((rot @ np.asarray(data.qvel[3:6]))[2])
-    return (
-        float(data.qpos[0]),
-        float(data.qpos[1]),
-        yaw,
-        vx * math.cos(yaw) + vy * math.sin(yaw),
-        w,
-    )
+    x, y, vx, vy = qpos[0].item(), qpos[1].item(), qvel[0].item(), qvel[1].item()
+    w = float(rot.dot(qvel[3:6])[2])  # np.dot: the BLAS call of rot @ v, bit for bit
+    return (x, y, yaw, vx * math.cos(yaw) + vy * math.sin(yaw), w)
 
 
 def _heading_acceleration(
-    data: mujoco.MjData, phi: float, w: float, l: float
+    data: mujoco.MjData, phi: float, w: float, l: float, rot: np.ndarray | None = None
 ) -> tuple[float, float]:
-    """``p''`` of the heading point from MuJoCo's accelerations of the last step's start."""
-    rot = _rotation(np.asarray(data.qpos[3:7]))
-    alpha = float((rot @ np.asarray(data.qacc[3:6]))[2])
+    """``p''`` of the heading point from MuJoCo's accelerations of the last step's start
+    (``rot``: the chassis rotation of ``data.qpos``, when the caller has it already)."""
+    qacc = data.qacc
+    if rot is None:
+        rot = _rotation(data.qpos[3:7])
+    alpha = float(rot.dot(qacc[3:6])[2])
     c, s = math.cos(phi), math.sin(phi)
     return (
-        float(data.qacc[0]) + l * (-s * alpha - c * w * w),
-        float(data.qacc[1]) + l * (c * alpha - s * w * w),
+        qacc[0].item() + l * (-s * alpha - c * w * w),
+        qacc[1].item() + l * (c * alpha - s * w * w),
     )
+
+
+def _load_py(Wv, st, ring, slot, back, row, w_s, w_m):  # type: ignore[no-untyped-def]
+    """``Chunk.load`` of one sample for one robot, compiled: the state ``st`` (5) into ``Wv``
+    (rows ``w_s``..) and the delay line ``ring`` (row ``slot``), then the input rows
+    ``Wv[w_m:]`` = ``row`` (noise, reference, its orientation, slip, first-stage ``d_v``,
+    ``d_w``) with the delayed pose ``ring[back]`` added to the noise."""
+    for q in range(5):
+        Wv[w_s + q] = st[q]
+    for q in range(3):
+        ring[slot, q] = st[q]
+    for q in range(row.shape[0]):
+        Wv[w_m + q] = row[q]
+    for q in range(3):
+        Wv[w_m + q] += ring[back, q]
+
+
+def _push_py(Wv, rec_k, w_out, ctrl, w_tau, slip, step, xmat, xfrc, chassis, f, tw):  # type: ignore[no-untyped-def]
+    """After the controller sample: its record row into ``rec_k``, the torques times the
+    slip factors into ``ctrl`` and, if MuJoCo is to ``step``, the disturbance force ``f``
+    along the heading and the torque ``tw`` about the vertical onto the chassis."""
+    for q in range(rec_k.shape[0]):
+        rec_k[q] = Wv[w_out + q]
+    ctrl[0] = Wv[w_tau] * slip[0]
+    ctrl[1] = Wv[w_tau + 1] * slip[1]
+    if step:
+        _force_py(xmat, xfrc, chassis, f, tw)
+
+
+def _force_py(xmat, xfrc, chassis, f, tw):  # type: ignore[no-untyped-def]
+    """The force ``f`` along the chassis heading and the torque ``tw`` about the vertical."""
+    heading = math.atan2(xmat[chassis, 3], xmat[chassis, 0])
+    xfrc[chassis, 0], xfrc[chassis, 1], xfrc[chassis, 2] = (
+        f * math.cos(heading),
+        f * math.sin(heading),
+        0.0,
+    )
+    xfrc[chassis, 3], xfrc[chassis, 4], xfrc[chassis, 5] = 0.0, 0.0, tw
+
+
+def _rotation_py(qpos, out):  # type: ignore[no-untyped-def]
+    """:func:`_rotation` of the free joint's quaternion ``qpos[3:7]`` into ``out``."""
+    w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
+    out[0, 0], out[0, 1], out[0, 2] = (
+        1 - 2 * (y * y + z * z),
+        2 * (x * y - w * z),
+        2 * (x * z + w * y),
+    )
+    out[1, 0], out[1, 1], out[1, 2] = (
+        2 * (x * y + w * z),
+        1 - 2 * (x * x + z * z),
+        2 * (y * z - w * x),
+    )
+    out[2, 0], out[2, 1], out[2, 2] = (
+        2 * (x * z - w * y),
+        2 * (y * z + w * x),
+        1 - 2 * (x * x + y * y),
+    )
+
+
+def _acceleration_py(qacc, alpha, st, l, acc_k):  # type: ignore[no-untyped-def]
+    """:func:`_heading_acceleration` into ``acc_k`` (``alpha``: the chassis' yaw acceleration,
+    ``st``: the state at the sample)."""
+    phi, w = st[2], st[4]
+    c, s = math.cos(phi), math.sin(phi)
+    acc_k[0] = qacc[0] + l * (-s * alpha - c * w * w)
+    acc_k[1] = qacc[1] + l * (c * alpha - s * w * w)
+
+
+def _state_py(qpos, qvel, rot, wz, st):  # type: ignore[no-untyped-def]
+    """:func:`read_state` into ``st`` (unwrapped near ``st[2]``; ``wz``: the world yaw rate).
+
+    Returns 0, 1 when a value is not finite, or 2 (``st`` untouched) when the heading change
+    is half a turn to the last bit, a tie that :func:`read_state` rounds instead."""
+    yaw = math.atan2(rot[1, 0], rot[0, 0])
+    two_pi = 2.0 * math.pi
+    turn = np.fmod(yaw - st[2], two_pi)  # math.remainder from the exact fmod
+    if turn > 0.5 * two_pi:
+        turn -= two_pi
+    elif turn < -0.5 * two_pi:
+        turn += two_pi
+    elif turn == 0.5 * two_pi or turn == -0.5 * two_pi:
+        return 2
+    yaw = st[2] + turn
+    st[0], st[1], st[2] = qpos[0], qpos[1], yaw
+    st[3], st[4] = qvel[0] * math.cos(yaw) + qvel[1] * math.sin(yaw), wz
+    for q in range(5):
+        if not np.isfinite(st[q]):
+            return 1
+    return 0
+
+
+_JIT: dict[str, Any] = {}
+
+
+def _compiled() -> dict[str, Any]:
+    """The helpers above compiled by Numba (cached on disk), by name without ``_py``: the
+    per-sample work of :func:`simulate_mujoco` other than MuJoCo's and BLAS's calls."""
+    if not _JIT:
+        import numba
+
+        jit = numba.njit(cache=True)
+        globals()["_force_py"] = _JIT["force"] = jit(_force_py)
+        for f in (_load_py, _push_py, _rotation_py, _acceleration_py, _state_py):
+            _JIT[f.__name__[1:-3]] = jit(f)
+    return _JIT
 
 
 def simulate_mujoco(
@@ -213,40 +321,67 @@ def simulate_mujoco(
     previous = mj.get_mju_user_warning()
     if previous is None:  # no MUJOCO_LOG.TXT in the user's folder; a caller's handler stays
         mj.set_mju_user_warning(lambda message: None)
+    # per-sample Python kept to the calls into MuJoCo, the controller sample and BLAS (the
+    # rotated velocities, as NumPy computes them); the rest is compiled: the inputs of a
+    # chunk are laid out once as the work array's contiguous input rows (W_M .. W_OUT)
+    jit = _compiled()
+    load, push, force, rotation = jit["load"], jit["push"], jit["force"], jit["rotation"]
+    acceleration, state = jit["acceleration"], jit["state"]
+    Wv, d1, steps, delay = W[:, 0], plan.delay + 1, plan.plant_steps, plan.delay
+    ring2 = np.ascontiguousarray(ring[:, :, 0])
+    ctrl, xmat, xfrc, qpos, qvel = data.ctrl, data.xmat, data.xfrc_applied, data.qpos, data.qvel
+    qacc, qacc3, qvel3, chassis = data.qacc, data.qacc[3:6], data.qvel[3:6], hd.chassis
+    unstable = data.warning[int(mj.mjtWarning.mjWARN_BADQACC)]  # a live view
+    rot, st = np.empty((3, 3)), np.array(s)
+    w_tau = L.W_S + L.S_TAU
     try:
         for chunk in InputStream(plan).chunks():
-            ref_rec[chunk.k0 : chunk.k0 + chunk.size] = chunk.ref[:, :, 0]
-            for c in range(chunk.size):
+            size, ref = chunk.size, chunk.ref[:, :, 0]
+            ref_rec[chunk.k0 : chunk.k0 + size] = ref
+            rows = np.empty((size, L.W_OUT - L.W_M))
+            rows[:, 0:3] = chunk.noise[:, :, 0]
+            rows[:, 3:9] = ref
+            rows[:, 9] = np.arctan2(
+                np.ascontiguousarray(ref[:, 3]), np.ascontiguousarray(ref[:, 2])
+            )
+            rows[:, 10:12] = chunk.slip[:, :, 0]
+            rows[:, 12:15] = chunk.dv[:, 0:3, 0]
+            rows[:, 15:18] = chunk.dw[:, 0:3, 0]
+            slip = np.ascontiguousarray(chunk.slip[:, :, 0])
+            fv = (m * chunk.dv[:, 0 : 2 * steps : 2, 0]).tolist()  # m d_v and j d_w at each
+            tw = (j * chunk.dw[:, 0 : 2 * steps : 2, 0]).tolist()  # MuJoCo step's start
+            for c in range(size):
                 k = chunk.k0 + c
-                W[L.W_S : L.W_S + 5, 0] = s
-                chunk.load(W, c, ring, k, plan.delay)
+                load(Wv, st, ring2, k % d1, (k - delay) % d1 if k >= delay else 0, rows[c],
+                     L.W_S, L.W_M)  # fmt: skip
                 tk, steady = clock(k, plan.ts, plan.steady_state_from)
                 bad = plant_sample(W, k, tk, steady, thr2, w_out)
-                rec[k] = W[L.W_OUT : L.W_OUT + L.N_RECORD, 0]
+                last = k == plan.n_steps
+                push(Wv, rec[k], L.W_OUT, ctrl, w_tau, slip[c], not (bad or last), xmat, xfrc,
+                     chassis, fv[c][0], tw[c][0])  # fmt: skip
                 if bad:
                     diverged_step = k
                     break
-                tau = W[L.W_S + L.S_TAU : L.W_S + L.S_TAU + 2, 0] * chunk.slip[c, :, 0]
-                data.ctrl[:] = tau
-                if k == plan.n_steps:
+                if last:
                     # the last sample's p'' is that of the held torque over the next interval
                     mj.mj_forward(model, data)
-                    acc[k] = _heading_acceleration(data, s[2], s[4], nom_l)
+                    acc[k] = _heading_acceleration(data, st[2], st[4], nom_l)
                     break
-                for i in range(plan.plant_steps):
-                    heading = math.atan2(data.xmat[hd.chassis, 3], data.xmat[hd.chassis, 0])
-                    f = m * float(chunk.dv[c, 2 * i, 0])
-                    data.xfrc_applied[hd.chassis] = (
-                        f * math.cos(heading), f * math.sin(heading), 0.0,
-                        0.0, 0.0, j * float(chunk.dw[c, 2 * i, 0]),
-                    )  # fmt: skip
+                for i in range(steps):
+                    if i > 0:
+                        force(xmat, xfrc, chassis, fv[c][i], tw[c][i])
                     mj.mj_step(model, data)
                     if i == 0:
-                        acc[k] = _heading_acceleration(data, s[2], s[4], nom_l)
-                s = read_state(data, s[2])
-                if data.warning[mj.mjtWarning.mjWARN_BADQACC].number > 0 or not all(
-                    math.isfinite(a) for a in s
-                ):  # MuJoCo resets an unstable simulation: report it as diverged instead
+                        rotation(qpos, rot)
+                        acceleration(qacc, rot.dot(qacc3)[2], st, nom_l, acc[k])
+                if steps > 1:
+                    rotation(qpos, rot)
+                status = state(qpos, qvel, rot, rot.dot(qvel3)[2], st)  # np.dot as rot @ v
+                if status == 2:
+                    st[:] = read_state(data, st[2], rot)
+                    status = 0 if all(math.isfinite(a) for a in st) else 1
+                if unstable.number > 0 or status:
+                    # MuJoCo resets an unstable simulation: report it as diverged instead
                     diverged_step = k + 1
                     break
             else:
