@@ -40,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np  # noqa: E402
 from anchors import numba_loop, plain, pycontrol  # noqa: E402
 from anchors.paper import PAPER, Paper  # noqa: E402
+from machine import cpu, describe  # noqa: E402
 
 import eeso  # noqa: E402
 
@@ -240,10 +241,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         batch_paper = PAPER.with_(duration=a.batch_duration, steady_from=0.0)
     except ValueError as err:
         ap.error(str(err))
+    machine = cpu()
     print(
         f"eeso vs the hand-written anchors  (cpus: {os.cpu_count()}, load: {os.getloadavg()[0]:.1f})"
     )
+    print(f"machine: {describe(machine)}")
     out = {
+        "machine": machine,
         "episodes": episode_table(paper, control_paper, a.repeats, skip),
         "batches": batch_table(batch_paper, a.n, skip, a.block, a.batch_repeats),
         "n": a.n,

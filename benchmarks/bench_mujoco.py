@@ -14,10 +14,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
-import eeso
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from machine import cpu, describe  # noqa: E402
+
+import eeso  # noqa: E402
 
 
 def _best(fn: Any, repeats: int) -> tuple[float, Any]:
@@ -54,12 +60,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         ("MuJoCo plant (eeso.plants.mujoco)", mj_s, mj.metrics["rms_error"]),
         ("built-in plant (eeso.simulate)", ideal_s, ideal.metrics["rms_error"]),
     ]
-    print(f"paper episode, {duration:g} s simulated, best of {repeats}")
+    print(f"paper episode, {duration:g} s simulated, best of {repeats}; {describe()}")
     print(f"{'case':40s} {'wall s':>9s} {'x real time':>12s} {'rms_error':>11s}")
     for name, s, rms in rows:
         print(f"{name:40s} {s:9.3f} {duration / s:12.1f} {rms:11.3e}")
     out = {"duration": duration, "mujoco_s": mj_s, "ideal_s": ideal_s,
-           "mujoco_real_time_factor": duration / mj_s}  # fmt: skip
+           "mujoco_real_time_factor": duration / mj_s, "machine": cpu()}  # fmt: skip
     if a.json:
         with open(a.json, "w") as f:
             json.dump(out, f, indent=2)

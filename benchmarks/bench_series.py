@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -32,10 +31,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import eeso
-from eeso.sim import Result, simulate_metrics, simulate_to_csv, simulate_to_parquet
-from eeso.sim.backends import get_backend
-from eeso.sim.plan import build_plan
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from machine import cpu, describe  # noqa: E402
+
+import eeso  # noqa: E402
+from eeso.sim import Result, simulate_metrics, simulate_to_csv, simulate_to_parquet  # noqa: E402
+from eeso.sim.backends import get_backend  # noqa: E402
+from eeso.sim.plan import build_plan  # noqa: E402
 
 
 def old_csv(sc: Any, path: Path) -> None:
@@ -65,22 +68,6 @@ def _best(fn: Callable[[], Any], repeats: int) -> float:
         fn()
         best = min(best, time.perf_counter() - t0)
     return best
-
-
-def cpu() -> str:
-    """The CPU model and its vector extensions, from /proc/cpuinfo."""
-    model, flags = platform.processor() or "unknown CPU", set()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            key, _, value = line.partition(":")
-            if key.strip() == "model name":
-                model = value.strip()
-            elif key.strip() == "flags":
-                flags = set(value.split())
-    except OSError:
-        pass
-    vec = sorted(f for f in flags if f in ("avx", "avx2", "fma") or f.startswith("avx512"))
-    return f"{model}, {', '.join(vec) or 'no AVX'}"
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -115,7 +102,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         raise SystemExit("the new CSV writer's file differs from the old one's")
 
     print(f"series of {a.samples} samples (paper scenario, 1 kHz), best of {a.repeats}; "
-          f"{cpu()}; {os.cpu_count()} cpus, load {os.getloadavg()[0]:.1f}")  # fmt: skip
+          f"{describe()}")  # fmt: skip
     cases: list[tuple[str, Callable[[], Any], Path | None, float]] = [
         ("simulate_metrics (no series)", lambda: simulate_metrics(sc), None, 1.0),
     ]
@@ -151,7 +138,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     new = next(r for r in rows if r["case"].startswith("simulate_to_csv"))
     print(f"  new CSV writer: {old['seconds'] / new['seconds']:.1f}x faster than the old one "
           "(same bytes)")  # fmt: skip
-    out = {"samples": a.samples, "cpu": cpu(), "load": os.getloadavg(), "cases": rows}
+    out = {"samples": a.samples, "machine": cpu(), "load": os.getloadavg(), "cases": rows}
     if a.json:
         Path(a.json).write_text(json.dumps(out, indent=2))
     return out
