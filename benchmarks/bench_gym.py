@@ -65,11 +65,14 @@ def check(keys: dict[str, Any]) -> float:
     return abs(float(info["metrics"]["rms_error"][0]) / ref - 1.0)
 
 
-def time_vector(n: int, steps: int, keys: dict[str, Any], actions: str, repeats: int) -> float:
-    """Best wall time [s] of ``steps`` vector-env steps of ``n`` robots (after the reset)."""
+def time_vector(
+    n: int, steps: int, keys: dict[str, Any], actions: str, repeats: int, parallel: bool = False
+) -> float:
+    """Best wall time [s] of ``steps - 1`` vector-env steps of ``n`` robots (after the reset)."""
     envs = gymnasium.make_vec(
-        "eeso/Tracking-v0", num_envs=n, vectorization_mode="vector_entry_point", scenario=keys
-    )
+        "eeso/Tracking-v0", num_envs=n, vectorization_mode="vector_entry_point", scenario=keys,
+        parallel=parallel,
+    )  # fmt: skip
     bound = float(envs.single_action_space.high[0])
     rng = np.random.default_rng(0)
     if actions == "zero":
@@ -132,6 +135,9 @@ def main() -> None:
         rates[f"vector env, {actions} actions"] = robot_steps / time_vector(
             n, steps, keys, actions, repeats
         )
+    rates["vector env, zero actions, parallel=True"] = robot_steps / time_vector(
+        n, steps, keys, "zero", repeats, parallel=True
+    )
     rates["single env (gymnasium.make), zero actions"] = (steps - 1) / time_single(steps, keys)
     print(f"N = {n}, {steps} samples, best of {repeats}")
     print(f"{'case':<44} {'robot-steps/s':>14} {'x simulate_batch':>17}")

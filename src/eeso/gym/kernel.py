@@ -234,6 +234,8 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
 ):  # fmt: skip
     """Step (or reset) every robot of ``W`` by one controller sample (see module docstring)."""
     for i in prange(W.shape[1]):
+        if mode[i] == IDLE:  # tested here: an early return inside the inlined body is slow
+            continue
         _robot(
             W, W0, i, ring, inp, rows, ks, mode, act, obs, pose, ref, rew, term, trunc, bound,
             n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, z1_meas, w_out,
