@@ -118,7 +118,7 @@ def test_size_estimate_is_generous(tmp_path: Path, fmt: str, precision: str) -> 
     with SeriesWriter(path, fmt, precision) as w:
         w.write(res)
     size = path.stat().st_size
-    assert size <= estimated_bytes(res.t.size, fmt, precision) <= 2.5 * size
+    assert size <= estimated_bytes(res.t.size, fmt, precision) <= 3 * size
 
 
 def test_run_writes_parquet(tmp_path: Path) -> None:
@@ -172,3 +172,8 @@ def test_run_in_the_other_format_removes_the_old_series(tmp_path: Path) -> None:
     assert CliRunner().invoke(cli, base).exit_code == 0
     assert CliRunner().invoke(cli, [*base, "--format", "parquet"]).exit_code == 0
     assert (out / "series.parquet").is_file() and not (out / "series.csv").exists()
+
+
+def test_size_estimate_bounds_the_longest_fields() -> None:
+    x = np.full((100, 38), -1.234567891e-308)  # 17 characters a field, the longest
+    assert len(format_csv(x)) == 100 * 38 * 18 <= estimated_bytes(100)

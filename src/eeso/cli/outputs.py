@@ -130,7 +130,7 @@ class OutFolder:
             return  # no figure to compare with: the write itself reports a full disk
         if need > free:
             fail(
-                f"{self.option}: {what} needs about {_size(need)}, and {where} has "
+                f"{self.option}: {what} may need {_size(need)}, and {where} has "
                 f"{_size(free)} free; {advice}"
             )
 

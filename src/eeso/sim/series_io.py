@@ -30,10 +30,13 @@ from eeso._types import FloatArray
 
 FORMATS = ("csv", "parquet")
 PRECISIONS = ("float64", "float32")
-#: bytes per value a file takes, generous (measured on the paper scenario: CSV 13.1,
-#: Parquet float64 5.5, float32 2.0); the free-disk check uses these
-BYTES_PER_VALUE = {("csv", "float64"): 15.0, ("parquet", "float64"): 7.0,
-                   ("parquet", "float32"): 3.5}  # fmt: skip
+#: the most bytes a value takes in a file: a CSV field is at most 17 characters and a comma
+#: or newline ("-1.234567891e-308,"); a Parquet value at most its width and the pages' and
+#: row groups' headers (measured on the paper scenario: CSV 13.1, Parquet float64 5.7,
+#: float32 2.3); the free-disk check uses these
+BYTES_PER_VALUE = {("csv", "float64"): 18.0, ("parquet", "float64"): 8.25,
+                   ("parquet", "float32"): 4.25}  # fmt: skip
+_HEADER = 65_536  # a file's header row, or its Parquet footer (schema, row-group index)
 #: columns of a series file (see :meth:`eeso.sim.result.Result.to_pandas`)
 N_COLUMNS = 38
 _WIDTH = 18  # the longest "%.10g" field and its comma: "-1.234567891e-308,"
@@ -50,7 +53,7 @@ def check_format(fmt: str, precision: str = "float64") -> None:
 
 
 def estimated_bytes(n_samples: int, fmt: str = "csv", precision: str = "float64") -> int:
-    """A generous estimate of the size of a series file of ``n_samples`` rows.
+    """The most bytes a series file of ``n_samples`` rows may take.
 
     Parameters
     ----------
@@ -62,15 +65,15 @@ def estimated_bytes(n_samples: int, fmt: str = "csv", precision: str = "float64"
     Returns
     -------
     int
-        Bytes: :data:`BYTES_PER_VALUE` times the number of values.
+        Bytes: :data:`BYTES_PER_VALUE` times the number of values, and a header's worth.
 
     Examples
     --------
-    >>> estimated_bytes(2_000_000) / 1e9  # a 2000 s run at 1 kHz, as CSV
-    1.14
+    >>> round(estimated_bytes(2_000_001) / 1e9, 2)  # a 2000 s run at 1 kHz, as CSV
+    1.37
     """
     check_format(fmt, precision)
-    return int(n_samples * N_COLUMNS * BYTES_PER_VALUE[(fmt, precision)])
+    return int(n_samples * N_COLUMNS * BYTES_PER_VALUE[(fmt, precision)]) + _HEADER
 
 
 class SeriesWriter:
