@@ -21,8 +21,10 @@ Layout of ``OUT``::
 from __future__ import annotations
 
 import json
+import threading
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,6 +54,7 @@ Progress = Callable[[int, int], None]
 MANIFEST = "bench.json"
 BENCH_FORMAT = 1
 ID_COLUMNS = ("case", "family", "method")
+CASES_IN_FLIGHT = 4  # case sweeps run at once on the one client
 
 
 @dataclass(frozen=True)
@@ -242,22 +245,8 @@ def run_bench(
     series = load_traces(trace_file, suite, picked) if traces else None
     need = bool(todo) or (traces and series is None)
     with connect(scheduler, workers, processes) if need else nullcontext(None) as client:
-        for c in todo:
-            base = finished - done_before[c.id]
-
-            def moved(done: int, total: int, base: int = base) -> None:
-                if progress:
-                    progress(base + done, n_runs)
-
-            run_sweep(
-                sweeps[c.id],
-                folder / "runs" / c.id,
-                scheduler=client,
-                chunk_size=1,
-                backend=backend,
-                progress=moved,
-            )
-            finished = base + len(picked)
+        finished = _run_cases(client, [(sweeps[c.id], folder / "runs" / c.id) for c in todo],
+                              backend, finished, n_runs, progress)  # fmt: skip
         if traces and series is None and client is not None:
             series = compute_traces(client, suite, picked, backend)
             save_traces(trace_file, series)
@@ -288,6 +277,43 @@ def run_bench(
         seconds=time.perf_counter() - t0,
         traces=series,
     )
+
+
+def _run_cases(
+    client: Any,
+    jobs: Sequence[tuple[Sweep, Path]],
+    backend: str,
+    finished: int,
+    n_runs: int,
+    progress: Progress | None,
+) -> int:
+    """Run the case sweeps ``jobs`` on ``client``, :data:`CASES_IN_FLIGHT` at a time.
+
+    Each case is a few runs only; several in flight keep the workers busy while this
+    process writes (and fsyncs) the finished chunks of the others. Returns the runs done.
+    """
+    lock = threading.Lock()
+    done = {path: SweepStore(path).verify(sw.n_runs)[0].size if (path / "manifest.json").exists()
+            else 0 for sw, path in jobs}  # fmt: skip
+    total = finished - sum(int(v) for v in done.values())
+
+    def moved(path: Path, count: int) -> None:
+        nonlocal total
+        with lock:
+            done[path] = count
+            now = total + sum(int(v) for v in done.values())
+        if progress:
+            progress(now, n_runs)
+
+    def one(job: tuple[Sweep, Path]) -> None:
+        sw, path = job
+        run_sweep(sw, path, scheduler=client, chunk_size=1, backend=backend,
+                  progress=lambda n, _total: moved(path, n))  # fmt: skip
+
+    with ThreadPoolExecutor(max_workers=CASES_IN_FLIGHT, thread_name_prefix="eeso-bench") as pool:
+        for future in [pool.submit(one, job) for job in jobs]:
+            future.result()
+    return total + sum(int(v) for v in done.values())
 
 
 def _done(path: Path, sweep: Sweep) -> int:
