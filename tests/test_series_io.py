@@ -177,3 +177,19 @@ def test_run_in_the_other_format_removes_the_old_series(tmp_path: Path) -> None:
 def test_size_estimate_bounds_the_longest_fields() -> None:
     x = np.full((100, 38), -1.234567891e-308)  # 17 characters a field, the longest
     assert len(format_csv(x)) == 100 * 38 * 18 <= estimated_bytes(100)
+
+
+def test_run_writes_a_held_series_as_parquet(tmp_path: Path) -> None:
+    # MuJoCo runs keep their series in memory: it goes through Result.to_parquet
+    pytest.importorskip("mujoco")
+    from eeso.plants.mujoco import simulate_mujoco
+
+    sets = {"simulation.duration": 1.0, "simulation.steady_state_from": 0.5,
+            "actuator.torque_limit": 3.0}  # fmt: skip
+    args = [a for k, v in sets.items() for a in ("--set", f"{k}={v}")]
+    out = tmp_path / "o"
+    r = CliRunner().invoke(cli, ["run", "--plant", "mujoco", *args, "--out", str(out),
+                                 "--format", "parquet", "--precision", "float32"])  # fmt: skip
+    assert r.exit_code in (0, 3), r.output
+    want = simulate_mujoco(eeso.load_scenario(overrides=sets)).to_pandas().astype(np.float32)
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "series.parquet"), want)
