@@ -83,7 +83,9 @@ def train(minutes: float, duration: float, out: str, n_envs: int) -> Any:
         def _on_step(self) -> bool:
             return time.monotonic() < self.end
 
-    venv = DummyVecEnv([lambda rank=rank: scaled(RandomStart(duration, rank)) for rank in range(n_envs)])
+    venv = DummyVecEnv(
+        [lambda rank=rank: scaled(RandomStart(duration, rank)) for rank in range(n_envs)]
+    )
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=0.995)
     model = PPO(
         "MlpPolicy", venv, n_steps=1024, batch_size=256, gamma=0.995, learning_rate=3e-4,

@@ -227,9 +227,9 @@ def test_vector_env_matches_single_envs() -> None:
 
 
 def test_render_draws_robot_and_reference() -> None:
-    from eeso.gym.render import REFERENCE_COLOR, ROBOT_COLOR, SIZE_PX
-
     from matplotlib.colors import to_rgb
+
+    from eeso.gym.render import REFERENCE_COLOR, ROBOT_COLOR, SIZE_PX
 
     env = gymnasium.make("eeso/Tracking-v0", scenario=SHORT, render_mode="rgb_array")
     env.reset(seed=0)

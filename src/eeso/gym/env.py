@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -72,7 +73,7 @@ def resolve_scenario(scenario: Any) -> Scenario:
     if isinstance(scenario, Scenario):
         return scenario
     if isinstance(scenario, (str, os.PathLike)):
-        return load_scenario(scenario)
+        return load_scenario(Path(scenario))
     if isinstance(scenario, Mapping):
         return load_scenario(overrides=dict(scenario))
     raise ValueError(
@@ -153,8 +154,8 @@ class TrackingEnv(gym.Env[FloatArray, FloatArray]):
             divergence_penalty=divergence_penalty,
         )
         self.render_mode = render_mode
-        self.action_space = action_space(self.fleet.bound)
-        self.observation_space = observation_space(self.fleet.observe)
+        self.action_space = action_space(self.fleet.bound)  # type: ignore[assignment]
+        self.observation_space = observation_space(self.fleet.observe)  # type: ignore[assignment]
         self._seeded = False
         self._ended = True
         self._started = False

@@ -23,14 +23,13 @@ import numpy as np
 
 from eeso._types import FloatArray
 from eeso.disturbances import Sum
+from eeso.gym import kernel as K
 from eeso.metrics import metrics_row
 from eeso.scenario import Scenario, with_overrides
 from eeso.sim import layout as L
 from eeso.sim import streaming as ST
 from eeso.sim.inputs import InputStream
 from eeso.sim.plan import Plan, build_plan
-
-from eeso.gym import kernel as K
 
 #: action bound [N m] when the scenario sets no ``actuator.torque_limit``
 DEFAULT_TORQUE_BOUND = 100.0
@@ -156,9 +155,8 @@ class Fleet:
         d = self.plan.disturbance
 
         def reseed(terms: Sum, values: Sequence[int]) -> Sum:
-            return Sum(
-                tuple(dataclasses.replace(t, seed=s) for t, s in zip(terms.terms, values, strict=True))  # type: ignore[type-var]
-            )
+            pairs = zip(terms.terms, values, strict=True)
+            return Sum(tuple(dataclasses.replace(t, seed=s) for t, s in pairs))  # type: ignore[type-var]
 
         d = dataclasses.replace(d, ou_v=reseed(d.ou_v, sv), ou_w=reseed(d.ou_w, sw))
         return dataclasses.replace(self.plan, sensor_seed=float(sensor), disturbance=d)

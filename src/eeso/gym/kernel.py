@@ -45,6 +45,7 @@ def n_columns(plant_steps: int) -> int:
 
 N_OBS_BASE = 12  # measured x, y, cos phi, sin phi; reference (6); measured error (2)
 
+
 def _inline(fn):  # type: ignore[no-untyped-def]
     """Register ``fn`` with Numba to be inlined into its compiled caller."""
     register_jitable(**JIT_OPTIONS)(fn)

@@ -56,7 +56,9 @@ class PolicyController:
         self.act = act
         self.observe = bool(observe_eeso)
         self.bound = torque_bound(plan)
-        self.model = tuple(float(np.asarray(getattr(plan.model, k))) for k in ("m", "j", "r", "R", "l"))
+        self.model = tuple(
+            float(np.asarray(getattr(plan.model, k))) for k in ("m", "j", "r", "R", "l")
+        )
         self.ad = np.asarray(plan.gains.ad, dtype=float)
         self.bd = np.asarray(plan.gains.bd, dtype=float)
         self.z1_from_measurement = plan.z1_from_measurement

@@ -72,7 +72,11 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         parallel: bool = False,
         render_mode: str | None = None,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        if (
+            isinstance(num_envs, bool)
+            or not isinstance(num_envs, (int, np.integer))
+            or num_envs < 1
+        ):
             raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
         if render_mode is not None:
             raise ValueError(
@@ -130,7 +134,7 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
                 raise ValueError(
                     f"seed: a list needs num_envs = {self.num_envs} seeds; got {len(seed)}"
                 )
-            seeds = list(seed)
+            seeds: list[int | None] = list(seed)
         else:
             seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
         super().reset(seed=seeds[0] if seed is not None else None)
