@@ -134,9 +134,22 @@ def test_observation_reward_and_clipping_by_hand() -> None:
         env.step(np.zeros(2))
 
 
-def test_scenario_torque_limit_is_the_action_bound() -> None:
+def test_scenario_torque_limit_is_the_action_bound_and_the_rate_limit_applies() -> None:
     env = TrackingEnv({**SHORT, "actuator.torque_limit": 7.5})
     assert env.action_space.low.tolist() == [-7.5, -7.5]
+    # rate limit 1000 N m/s at Ts = 1 ms: at most 1 N m per sample, both wheels scaled alike
+    env = TrackingEnv({**SHORT, "actuator.torque_rate_limit": 1000.0})
+    env.reset()
+    env.step(np.array([4.0, -2.0]))  # applied: (1, -0.5)
+    env.step(np.array([4.0, -2.0]))  # applied: (2, -1)
+    while True:
+        _, _, terminated, truncated, info = env.step(np.array([4.0, -2.0]))
+        if terminated or truncated:
+            break
+    assert info["metrics"]["max_torque"] == pytest.approx(4.0)
+    assert info["metrics"]["control_energy"] == pytest.approx(
+        0.001 * (1.25 + 5.0 + 11.25 + 20.0 * (300 - 3)), rel=1e-12
+    )
 
 
 def test_divergence_terminates() -> None:

@@ -7,9 +7,9 @@ metrics are those of ``eeso run``; the controller is the agent.
 Action
     The wheel torques ``(tau_r, tau_l)`` [N m], held over the sample, each clipped to
     ``[-b, b]`` with ``b = actuator.torque_limit`` (or :data:`DEFAULT_TORQUE_BOUND` when the
-    scenario sets none). As for any controller outside the simulator (a generated C
-    controller, :class:`eeso.Controller` driven by hand), the rate and wheel-speed limits
-    are the controller's business and are not applied to the action.
+    scenario sets none); then the scenario's ``actuator.torque_rate_limit`` (against the
+    torque held over the last sample), as ``eeso bench --policy`` applies it to a policy.
+    The wheel-speed limit is not applied: a pose measurement does not tell the wheel speeds.
 
 Observation (``float64``), from what a controller measures at the sample
     ====  ===========================================================================

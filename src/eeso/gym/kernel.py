@@ -26,7 +26,7 @@ from eeso.sim import loop, trig
 from eeso.sim import streaming as ST
 from eeso.sim.compiled import compile_cached
 from eeso.sim.jit import JIT_OPTIONS, scalar
-from eeso.sim.kernels import observer_input
+from eeso.sim.kernels import actuate, observer_input
 
 STEP, RESET, IDLE = 0, 1, 2
 
@@ -56,6 +56,7 @@ _supervise = scalar(loop.supervise)
 _advance = scalar(loop.advance)
 _heading = scalar(heading_point)
 _obs_input = scalar(observer_input)
+_actuate = scalar(actuate)
 _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
 
 
@@ -182,9 +183,14 @@ def _robot(  # type: ignore[no-untyped-def]
     k = ks[i]
     row = rows[i]
     tk = k * ts
-    tr = min(max(act[i, 0], -bound), bound)
-    tl = min(max(act[i, 1], -bound), bound)
     p, o = L.W_P, L.W_OUT
+    # the action space's bound, then the scenario's torque rate limit and torque limit (as
+    # eeso bench --policy applies them; no wheel-speed limit: a pose does not tell speeds)
+    tr, tl = _actuate(
+        min(max(act[i, 0], -bound), bound), min(max(act[i, 1], -bound), bound),
+        W[L.W_S + L.S_TAU, i], W[L.W_S + L.S_TAU + 1, i], 0.0, 0.0, W[p + L.P_STEP, i],
+        W[p + L.P_LIMIT, i], np.inf, W[p + 2, i], W[p + 3, i],
+    )  # fmt: skip
     # the record as for any controller outside the loop: no U; z and U_observer if observed
     for q in range(L.R_U, L.R_Z + 6):
         W[o + q, i] = np.nan
