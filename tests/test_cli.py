@@ -62,7 +62,7 @@ def test_scenario_file_is_read(tmp_path: Path) -> None:
         (["simulation.duration=-1"], "simulation.duration"),
         (["simulation.dt=30"], "simulation.dt"),
         (["reference.type=spiral"], "reference"),
-        (["controller.type=pid"], "controller.type"),
+        (["controller.type=mpc"], "controller.type"),  # no such controller
     ],
 )
 def test_bad_input_exit_2_and_nothing_written(tmp_path: Path, sets: list[str], key: str) -> None:
