@@ -59,7 +59,7 @@ def _sections() -> dict[str, type[BaseModel]]:
 
 def test_scenario_reference_lists_every_key_with_its_default() -> None:
     tables = _tables(scenario_markdown(SCHEMA))
-    defaults = eeso.Scenario().model_dump(mode="json")
+    defaults = eeso.Scenario().model_dump(mode="json", by_alias=True)  # keys as in the file
     sections = _sections()
     assert {"robot", "initial", "observer", "controller", "controller.model", "simulation"} <= set(
         sections
@@ -67,7 +67,7 @@ def test_scenario_reference_lists_every_key_with_its_default() -> None:
     for section, model in sections.items():
         table = tables[f"`[{section}]`"]
         leaves = {
-            k
+            f.alias or k
             for k, f in model.model_fields.items()
             if not (isinstance(f.annotation, type) and issubclass(f.annotation, BaseModel))
         }
