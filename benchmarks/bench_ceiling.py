@@ -208,6 +208,44 @@ def batch_table(
     return rows
 
 
+def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
+    """The ratios issue 26 sets, from the two tables of this run (NaN where a case was skipped).
+
+    - ``episode_metrics_vs_batched``: one episode, metrics only, over ``n_steps`` times the
+      batched cost per robot-step (target at most 1.5);
+    - ``episode_series_vs_batched``: the same with the series (at most 3);
+    - ``python_vs_episode_metrics``: the pure-Python loop over the metrics-only episode (at
+      least 60);
+    - ``batched_vs_c_all_cores``: batched eeso over the C kernel on all cores (at least 0.8).
+    """
+    ep = {r["case"]: r["seconds"] for r in out["episodes"]}
+    bt = {r["case"]: r for r in out["batches"]}
+    nan = float("nan")
+    batch_steps = int(round(out["batch_duration"] / paper.dt))
+    per_step = bt["eeso simulate_batch (compiled)"]["seconds"] / (out["n"] * batch_steps)
+    one = per_step * (paper.n_steps + 1)
+    c_all = next((r for name, r in bt.items() if name.startswith("C ceiling (all cores")), None)
+    res = {
+        "batched_us_per_robot_step": per_step * 1e6,
+        "episode_metrics_vs_batched": ep["eeso simulate_batch (compiled, metrics)"] / one,
+        "episode_series_vs_batched": ep["eeso.simulate (compiled, series)"] / one,
+        "python_vs_episode_metrics": ep.get("pure-Python float loop (anchor)", nan)
+        / ep["eeso simulate_batch (compiled, metrics)"],
+        "batched_vs_c_all_cores": (
+            bt["eeso simulate_batch (compiled)"]["robot_steps_per_s"] / c_all["robot_steps_per_s"]
+            if c_all
+            else nan
+        ),
+    }
+    print(f"targets (issue 26): batched cost {res['batched_us_per_robot_step']:.3f} us per "
+          f"robot-step; one episode, metrics only, {res['episode_metrics_vs_batched']:.1f}x "
+          f"{paper.n_steps + 1} of them (target <= 1.5), with the series "
+          f"{res['episode_series_vs_batched']:.1f}x (<= 3); pure-Python loop "
+          f"{res['python_vs_episode_metrics']:.1f}x the metrics-only episode (>= 60); "
+          f"batched {res['batched_vs_c_all_cores']:.2f} of the C kernel on all cores (>= 0.8)")  # fmt: skip
+    return res
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Run the benchmark; return (and with ``--json`` write) its numbers."""
     ap = argparse.ArgumentParser(
@@ -251,8 +289,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "episodes": episode_table(paper, control_paper, a.repeats, skip),
         "batches": batch_table(batch_paper, a.n, skip, a.block, a.batch_repeats),
         "n": a.n,
+        "batch_duration": a.batch_duration,
         "load": os.getloadavg(),
     }
+    out["targets"] = targets(out, paper)
     if a.json_path:
         Path(a.json_path).write_text(json.dumps(out, indent=2))
     return out
