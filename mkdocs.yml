@@ -67,12 +67,15 @@ nav:
       - Sweeps and Monte Carlo: guide/sweeps.md
       - Analysis, tuning and maps: guide/analysis.md
       - Engines and performance: guide/engines.md
+      - Extending eeso: guide/extending.md
       - Development: guide/development.md
   - Results:
       - Paper reproduction: reproduction.md
       - MuJoCo plant: mujoco.md
       - Benchmarks: benchmarks.md
+      - "Benchmark suite: leaderboard": bench.md
       - Bounds: bounds.md
+      - Certificate and margins: certificate.md
       - Reliability: reliability.md
   - Tools:
       - C export: c_export.md

@@ -30,8 +30,12 @@ TABLE_COLUMNS = ("rms_error", "max_error", "max_torque", "control_energy")
 QUOTES = {
     "headline": r"steady heading-point error \((\S+) mm\) is (\S+)x below the paper's ESO "
     r"comparison and (\S+)x below an ESO with full feed-forward",
-    "l1": r"within (\d+)-(\d+) % and never below the simulated error in a (\d+)-scenario study, "
-    r"where the continuous-time bound fails in (\d+) ",
+    "l1": r"within (\d+)-(\d+) % of the simulated error on the paper scenario and (\S+)-(\S+) times "
+    r"it in a (\d+)-scenario study, where the continuous-time bound fails in (\d+) ",
+    "certificate": r"started on the reference by (\S+) mm \((\S+) mm simulated\) and certifies "
+    r"nothing from \((\d), (\d), (\d)\); the loop linearised about the reference has a delay "
+    r"margin of (\d+) samples and a torque gain margin of (\S+)-(\S+), and loses stability "
+    r"below l = (\S+) m ",
     "edge": r"drops below about (\S+) m \(`eeso map`\)",
     "overshoot": r"\"Tracks without overshoot \(Fig\. 3\)\" holds from Fig\. 3's start "
     r"\((\d+) of (\d+) starts of Fig\. 5\)",
@@ -123,7 +127,7 @@ def test_headline_error_and_ratios(paper: dict[str, dict]) -> None:  # type: ign
 def test_l1_bound_margin_and_paper_bound_orders() -> None:
     from eeso.analysis.report import analyze
 
-    low, high, _, _ = quote("l1")
+    low, high, _, _, _, _ = quote("l1")
     sc = eeso.load_scenario()
     over = {}
     for c in ("eeso", "eso", "eso-ff"):
@@ -139,13 +143,40 @@ def test_l1_bound_margin_and_paper_bound_orders() -> None:
 def test_bound_study_counts_match_docs() -> None:
     """The study's size and count as the README and docs/bounds.md state them (fast);
     tests/test_bounds_study.py::test_bound_study_full recomputes them (slow)."""
-    _, _, n, below = quote("l1")
+    _, _, lo, hi, n, below = quote("l1")
     bounds = (ROOT / "docs" / "bounds.md").read_text(encoding="utf-8")
+    # the study's ratio range as docs/bounds.md states it (bound_study's measured numbers)
+    measured = re.search(r"between \*\*(\S+) and (\S+),", bounds)
+    assert measured and printed(lo, float(measured.group(1))) and printed(hi, float(measured.group(2)))
     assert f"`bound_study({n}, seed=0)`" in bounds
     assert f"below the observed error in {below} of {n}" in " ".join(bounds.split())
     from eeso.analysis.study import study_groups
 
     assert int(n) % len(study_groups()) == 0  # the same number of scenarios in every group
+
+
+def test_certificate_and_margins_quoted() -> None:
+    from eeso.analysis.certificate import _build, certify
+    from eeso.analysis.margins import margins
+
+    bound, sim, x, y, phi, delay, g_lo, g_hi, l_edge = quote("certificate")
+    on_ref = {"initial.x": 5.0, "initial.y": -1.0, "initial.phi": math.pi / 2, "initial.v": 5.0}
+    sc = eeso.load_scenario(overrides=on_ref)
+    cert = certify(sc, "eeso")
+    assert cert.certified and printed(bound, 1e3 * cert.ultimate_bound)
+    assert printed(sim, 1e3 * eeso.simulate(sc, controller="eeso").metrics["max_error"])
+    paper = eeso.load_scenario()
+    assert (paper.initial.x, paper.initial.y, paper.initial.phi) == (float(x), float(y), float(phi))
+    assert not certify(paper, "eeso").certified
+    m = margins(paper, "eeso")
+    assert m.delay_margin_samples == int(delay)
+    assert printed(g_lo, m.gain_margin[0]) and printed(g_hi, m.gain_margin[1])
+
+    def rho(l: float) -> float:
+        return _build(eeso.load_scenario(overrides={"robot.l": l}), "eeso", channels=False).spectral_radius
+
+    half = 0.005  # the printed edge to its last digit: stable just above it, unstable below
+    assert rho(float(l_edge) + half) < 1.0 < rho(float(l_edge) - half)
 
 
 def test_stability_edge_in_l() -> None:
