@@ -64,7 +64,15 @@ def _as_option(message: str) -> str:
     "--workers",
     type=click.IntRange(min=1),
     default=None,
-    help="Workers of the embedded cluster (one process each). [default: CPU count]",
+    help="Workers of the embedded cluster (threads, or processes with --processes). "
+    "[default: CPU count]",
+)
+@click.option(
+    "--processes",
+    is_flag=True,
+    help="Embedded workers as processes (parallel on many cores; each loads the compiled "
+    "engine of every method first, seconds each) instead of threads of this process (the "
+    "engine loaded once: faster on a few cores).",
 )
 @progress_option
 @click.option("--no-figures", is_flag=True, help="Write the leaderboard without figures.")
@@ -76,6 +84,7 @@ def bench(
     backend: str,
     scheduler: str | None,
     workers: int | None,
+    processes: bool,
     no_progress: bool,
     no_figures: bool,
 ) -> None:
@@ -95,7 +104,8 @@ def bench(
     per family and overall (geometric means, failures counted at a penalty), the cases it
     failed and why, and how the score is computed.
 
-    The runs go through the sweep machinery (Dask: --workers or --scheduler). Rerun the same
+    The runs go through the sweep machinery (Dask: an embedded cluster of --workers threads,
+    or processes with --processes, or the cluster at --scheduler). Rerun the same
     command to resume: finished runs are kept (a --policy is run again each time). Exit
     status 0 on success (failed cases are results), 2 on a bad suite, option or policy
     (nothing written), 1 when a run failed on the cluster or the output could not be
@@ -130,7 +140,7 @@ def bench(
     n_total = len(suite.cases) * (len(picked) + (user is not None))
     bar = Progress("eeso bench", n_total, unit="runs", enabled=not no_progress)
     try:
-        if scheduler is None:
+        if scheduler is None and processes:
             quiet_local_workers()
         with bar:
             report = run_bench(
@@ -141,6 +151,7 @@ def bench(
                 backend=backend,
                 scheduler=scheduler,
                 workers=workers,
+                processes=processes,
                 progress=lambda done, total: bar.update(done, total),
                 traces=not no_figures,
             )
