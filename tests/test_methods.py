@@ -116,9 +116,13 @@ def reference_run(method: str, duration: float, **p: float) -> tuple[np.ndarray,
         if u is not None:
             tau = np.linalg.solve(_pi(phi), u)
         else:  # kinematic: outer look-ahead loop, wheel-speed PI loops
-            lam = np.array([[math.cos(phi), -LL * math.sin(phi)], [math.sin(phi), LL * math.cos(phi)]])
+            lam = np.array(
+                [[math.cos(phi), -LL * math.sin(phi)], [math.sin(phi), LL * math.cos(phi)]]
+            )
             vc, wc = np.linalg.solve(lam, dr - p["kk"] * e)
-            err = np.array([(vc + RR * wc) / RW - (v + RR * w) / RW, (vc - RR * wc) / RW - (v - RR * w) / RW])
+            err = np.array(
+                [(vc + RR * wc) / RW - (v + RR * w) / RW, (vc - RR * wc) / RW - (v - RR * w) / RW]
+            )
             tau = p["wkp"] * err + p["wki"] * integ
             integ = integ + TS * err
         states[k], taus[k] = s, tau
@@ -263,7 +267,9 @@ def test_engines_agree_on_the_paper_scenario(paper: eeso.Scenario, method: str) 
 @pytest.mark.slow
 @pytest.mark.parametrize("method", [m for m in NEW if m in eeso.embedded.embeddable()])
 def test_controller_in_the_loop_equals_simulate(method: str) -> None:
-    sc = eeso.load_scenario(overrides={"simulation.duration": 2.0, "simulation.steady_state_from": 1.0})
+    sc = eeso.load_scenario(
+        overrides={"simulation.duration": 2.0, "simulation.steady_state_from": 1.0}
+    )
     ext = run_external(sc, eeso.Controller.from_scenario(sc, method), name=method)
     ref = eeso.simulate(sc, controller=method, backend="numpy")
     assert math.isclose(ext.metrics["rms_error"], ref.metrics["rms_error"], rel_tol=1e-9)
@@ -320,3 +326,43 @@ def test_run_json_for_each_new_method_on_a_short_horizon() -> None:
         got = json.loads(r.stdout)
         ref = eeso.simulate(_short(), controller=method, backend="numpy").metrics
         assert math.isclose(got["rms_error"], ref["rms_error"], rel_tol=1e-12), method
+
+
+@pytest.mark.parametrize("method", ["smc", "pid", "kinematic", "ideal"])
+def test_tune_refuses_methods_whose_gains_are_not_bandwidths(tmp_path, method: str) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "out"
+    r = CliRunner().invoke(cli, ["tune", "--controller", method, "--out", str(out)])
+    assert r.exit_code == 2, r.output
+    assert method in r.output and "nleso" in r.output and not out.exists()
+    r = CliRunner().invoke(cli, ["tune", "--set", f"controller.type={method}"])
+    assert r.exit_code == 2 and "controller.type" in r.output, r.output
+
+
+@pytest.mark.slow
+def test_tune_searches_the_bandwidths_of_a_nonlinear_observer() -> None:
+    from eeso.analysis.tuning import tunable, tune
+
+    assert set(tunable()) == {"eeso", "eso", "eso-ff", "nleso", "fteso"}
+    sc = eeso.load_scenario(overrides={**SHORT, "observer.alpha": 0.95})
+    res = tune(sc, controller="fteso", maxiter=1, popsize=2, seed=1, backend="numpy")
+    assert res.cost <= res.baseline_cost and 'type = "fteso"' in res.fragment()
+    tuned = eeso.load_scenario(
+        overrides={
+            **SHORT, "observer.alpha": 0.95, "observer.bandwidth": res.observer_bandwidth,
+            "controller.kp": res.kp_kd[0], "controller.kd": res.kp_kd[1],
+        }
+    )  # fmt: skip
+    rms = eeso.simulate(tuned, controller="fteso", backend="numpy").metrics["rms_error"]
+    assert math.isclose(res.metrics["rms_error"], rms, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("method", NEW)
+def test_analyze_says_a_nonlinear_method_is_not_linear(method: str) -> None:
+    r = CliRunner().invoke(cli, ["analyze", "--controller", method, "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert doc["certificate"]["certified"] is False
+    assert doc["certificate"]["ultimate_bound"] is None
+    assert "not a linear method" in doc["certificate"]["reason"]
+    assert doc["margins"]["delay_margin_samples"] is None and doc["margins"]["gain_margin"] is None
+    assert "l1_bound" not in doc  # no number that does not hold

@@ -31,6 +31,26 @@ from eeso.scenario import Scenario
 PENALTY = 1e3  # cost of a diverged run; torque-limit violations cost PENALTY * (1 + excess)
 
 
+def tunable() -> list[str]:
+    """The methods :func:`tune` applies to: an observer whose bandwidth is ``w_o`` and the
+    paper's law, whose ``kp``, ``kd`` are the controller bandwidth ``w_c`` (not ``smc``,
+    ``pid``, ``kinematic``, ``ideal``: their gains are not these two bandwidths).
+
+    Examples
+    --------
+    >>> tunable()
+    ['eeso', 'eso', 'eso-ff', 'fteso', 'nleso']
+    """
+    from eeso.controllers import CONTROLLERS
+    from eeso.controllers.tracking import tracking_control
+
+    return sorted(
+        name
+        for name, m in CONTROLLERS.items()
+        if m.observer is not None and m.law.control is tracking_control
+    )
+
+
 def _positive(value: float, name: str) -> float:
     v = float(value)
     if not np.isfinite(v) or v <= 0.0:
@@ -272,7 +292,7 @@ def tune(
     Parameters
     ----------
     sc : the scenario to tune on (its reference, disturbance, horizon...).
-    controller : default the scenario's ``controller.type`` (not ``ideal``).
+    controller : default the scenario's ``controller.type``; one of :func:`tunable`.
     weight : weight of the control energy in the cost, >= 0.
     torque_limit : largest allowed peak wheel torque [N m]; None: no limit.
     observer_range, controller_range : search intervals for ``w_o``, ``w_c`` [rad/s];
@@ -300,8 +320,11 @@ def tune(
     from scipy.optimize import differential_evolution
 
     name = controller or sc.controller.type
-    if name == "ideal":
-        raise ValueError("controller 'ideal' has no observer to tune; use eeso, eso or eso-ff")
+    if name not in tunable():
+        raise ValueError(
+            f"controller must be one of {tunable()} (tune searches the observer bandwidth and "
+            f"kp, kd; the gains of {name!r} are other ones); got {name!r}"
+        )
     if not np.isfinite(weight) or weight < 0.0:
         raise ValueError(f"weight must be finite and >= 0; got {weight!r}")
     if torque_limit is not None:
@@ -403,5 +426,6 @@ __all__ = [
     "evaluate_gains",
     "observer_bandwidth",
     "observer_gains",
+    "tunable",
     "tune",
 ]

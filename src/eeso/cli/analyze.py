@@ -18,6 +18,7 @@ from eeso.cli.common import (
     scenario_options,
     write_atomic,
 )
+from eeso.controllers import CONTROLLERS
 from eeso.scenario import ScenarioError, parse_value
 
 
@@ -191,9 +192,11 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
 @scenario_options
 @click.option(
     "--controller",
-    type=click.Choice(["eeso", "eso", "eso-ff"]),
+    type=click.Choice(sorted(n for n, m in CONTROLLERS.items() if m.embeddable)),
     default=None,
-    help="Error system to analyse (default: controller.type of the scenario).",
+    help="Error system to analyse (default: controller.type of the scenario). The bounds, "
+    "the certificate and the margins hold for the linear methods (eeso, eso, eso-ff); for "
+    "another method it says that it is not linear instead of printing them.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the analysis as JSON.")
 @click.option(

@@ -11,13 +11,14 @@ from typing import TYPE_CHECKING
 import click
 
 from eeso.cli.common import fail, force_option, scenario_from_cli, scenario_options
+from eeso.embedded import embeddable
 
 if TYPE_CHECKING:
     from eeso.export import CCode
     from eeso.scenario import Scenario
 
 EXIT_VERIFY_FAILED = 4
-EMBEDDABLE = ("eeso", "eso", "eso-ff")
+EMBEDDABLE = tuple(embeddable())  # every registered method a real loop can run
 
 
 @click.group(name="export")

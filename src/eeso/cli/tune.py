@@ -7,6 +7,7 @@ import math
 
 import click
 
+from eeso.analysis.tuning import tunable
 from eeso.cli.common import (
     backend_option,
     fail,
@@ -18,6 +19,7 @@ from eeso.cli.common import (
 from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
+from eeso.controllers import CONTROLLERS
 from eeso.scenario import ScenarioError
 
 
@@ -40,9 +42,12 @@ def _range(text: str | None, name: str) -> tuple[float, float] | None:
 @scenario_options
 @click.option(
     "--controller",
-    type=click.Choice(["eeso", "eso", "eso-ff"]),
+    type=click.Choice(sorted(CONTROLLERS)),
     default=None,
-    help="Controller to tune (default: controller.type of the scenario).",
+    help="Controller to tune (default: controller.type of the scenario). Tuning applies to "
+    f"{', '.join(tunable())}; the gains of {', '.join(sorted(set(CONTROLLERS) - set(tunable())))} "
+    "are not these two bandwidths, and they are refused (exit 2): search their own keys "
+    "with eeso map or eeso sweep.",
 )
 @click.option(
     "--weight",
@@ -138,6 +143,14 @@ def tune(
     from eeso.analysis.tuning import tune as run_tune
 
     sc = scenario_from_cli(scenario, sets)
+    name = controller or sc.controller.type
+    if name not in tunable():
+        flag = "--controller" if controller else "controller.type"
+        fail(
+            f"{flag}: tuning applies to {', '.join(tunable())} (it searches the observer "
+            f"bandwidth and kp, kd); the gains of {name!r} are other ones: search its keys "
+            "with eeso map or eeso sweep"
+        )
     folder = OutFolder(out, force=force) if out is not None else None
     if folder is not None:
         folder.check(["tuned.toml", "tune.json", "scenario.toml"])
