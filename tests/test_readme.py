@@ -23,6 +23,8 @@ import eeso
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 CONTROLLERS = ("ideal", "eeso", "eso-ff", "eso")
+#: the further methods' rows, after the paper's, each at its documented defaults
+METHODS = ("fteso", "kinematic", "smc", "nleso", "pid")
 TABLE_ROW = re.compile(r"^\| `([a-z-]+)` \| ([^|]+) \| ([^|]+) \| ([^|]+) \| ([^|]+) \|$", re.M)
 TABLE_COLUMNS = ("rms_error", "max_error", "max_torque", "control_energy")
 
@@ -88,7 +90,7 @@ def printed(text: str, value: float) -> bool:
 def paper() -> dict[str, dict]:  # type: ignore[type-arg]
     """Metrics of the paper scenario (from (3, 1, 0)) for every controller, as simulated now."""
     sc = eeso.load_scenario()
-    return {c: dict(eeso.simulate(sc, controller=c).metrics) for c in CONTROLLERS}
+    return {c: dict(eeso.simulate(sc, controller=c).metrics) for c in CONTROLLERS + METHODS}
 
 
 def test_every_number_in_the_readme_is_checked() -> None:
@@ -99,7 +101,7 @@ def test_every_number_in_the_readme_is_checked() -> None:
     left = [rest[max(0, m.start() - 30) : m.end() + 30] for m in re.finditer(r"\d+", rest)]
     assert left == [], "numbers in README.md without a check in tests/test_readme.py"
     rows = TABLE_ROW.findall(README)
-    assert [r[0] for r in rows] == list(CONTROLLERS)
+    assert [r[0] for r in rows] == list(CONTROLLERS + METHODS)
 
 
 def test_numbers_table_is_what_eeso_run_gives(paper: dict[str, dict]) -> None:  # type: ignore[type-arg]
@@ -109,6 +111,13 @@ def test_numbers_table_is_what_eeso_run_gives(paper: dict[str, dict]) -> None:  
             assert printed(cell.strip(), got), (
                 f"{name} {column}: README {cell.strip()}, now {got:.4g}"
             )
+
+
+def test_the_further_methods_converge_as_the_readme_says(paper: dict[str, dict]) -> None:  # type: ignore[type-arg]
+    assert "all converge here" in PROSE
+    assert set(METHODS) | set(CONTROLLERS) == set(eeso.CONTROLLERS)  # a row for every method
+    for name in METHODS:
+        assert paper[name]["converged"] and not paper[name]["diverged"], name
 
 
 def test_headline_error_and_ratios(paper: dict[str, dict]) -> None:  # type: ignore[type-arg]
