@@ -63,7 +63,7 @@ ASSUMPTIONS = (
     "the body moves forward along the reference: |theta - theta*| + |theta*| < pi/2 holds "
     "in the region",
     "sampled loop: controller period Ts, torque held, the observer's discretisation, "
-    "z1 at the first measurement, z2 = z3 = 0",
+    "the observer's start as the scenario sets it (observer.z1_init, observer.z2_init), z3 = 0",
 )
 
 

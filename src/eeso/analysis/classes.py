@@ -139,6 +139,8 @@ def initial_state(sc: Scenario, controller: str) -> tuple[FloatArray, dict[str, 
     x0[0:2], x0[2:4] = e0, e1
     if controller == "eeso":
         x0[4:6] = 0.0 if zero_z1 else e0
+        if getattr(sc.observer, "z2_init", "zero") == "reference":  # the robot taken at rest
+            x0[6:8] = -r1
         u0 = {"disturbance": d0 - r2}
     else:
         x0[4:6] = -r if zero_z1 else e0
