@@ -69,6 +69,13 @@ nav:
       - Engines and performance: guide/engines.md
       - Extending eeso: guide/extending.md
       - Development: guide/development.md
+  - Methods:
+      - The nine compared: methods/index.md
+      - "nleso: nonlinear (fal) ESO": methods/nleso.md
+      - "fteso: finite-time ESO": methods/fteso.md
+      - "smc: sliding mode on the EESO": methods/smc.md
+      - "pid: PID with feed-forward": methods/pid.md
+      - "kinematic: kinematic law, wheel loops": methods/kinematic.md
   - Results:
       - Paper reproduction: reproduction.md
       - MuJoCo plant: mujoco.md
