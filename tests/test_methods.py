@@ -366,3 +366,34 @@ def test_analyze_says_a_nonlinear_method_is_not_linear(method: str) -> None:
     assert "not a linear method" in doc["certificate"]["reason"]
     assert doc["margins"]["delay_margin_samples"] is None and doc["margins"]["gain_margin"] is None
     assert "l1_bound" not in doc  # no number that does not hold
+
+
+def _interval(text: str) -> tuple[bool, float, float, bool]:
+    """``(low_open, low, high, high_open)`` of an interval as the docs write it (``(2/3, 1]``)."""
+    from fractions import Fraction
+
+    lo, hi = text.strip("`")[1:-1].split(",")
+    return (
+        text.strip("`")[0] == "(",
+        float(Fraction(lo)),
+        float(Fraction(hi)),
+        text.strip("`")[-1] == ")",
+    )
+
+
+@pytest.mark.parametrize("method", NEW)
+def test_each_method_page_states_its_keys_defaults_units_and_ranges(method: str) -> None:
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "methods" / f"{method}.md").read_text()
+    rows = {}
+    for line in page.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| `") and len(cells) == 5:
+            rows[cells[0]] = cells[1:]
+    for p in eeso.CONTROLLERS[method].params:
+        default, unit, interval, _ = rows[f"`{p.key}`"]
+        assert float(default.strip("`")) == p.default, p.key
+        assert unit.replace("²", "^2").replace("³", "^3") == (p.unit or "-"), p.key
+        assert _interval(interval) == (p.low_open, p.low, p.high, p.high_open), p.key
+    assert "## Source" in page and "## What the analysis commands say" in page
