@@ -72,13 +72,19 @@ def test_parquet_keeps_every_value(tmp_path: Path, controller: str) -> None:
     np.testing.assert_array_equal(small["tau_r"].to_numpy(), res.tau[:, 0].astype(np.float32))
 
 
-def test_streamed_parquet_equals_result_to_parquet(tmp_path: Path) -> None:
+def test_streamed_parquet_equals_result_to_parquet(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import eeso.sim.series_io as sio
+
+    monkeypatch.setattr(sio, "ROW_GROUP", 5000)  # several row groups from 20001 samples
     sc = eeso.load_scenario(overrides={**SHORT, "simulation.duration": 20.0})
     res = eeso.simulate(sc)
     metrics = simulate_to_parquet(sc, tmp_path / "s.parquet")
     assert metrics == dict(res.metrics)
     f = pq.ParquetFile(tmp_path / "s.parquet")
-    assert f.metadata.num_rows == res.t.size and f.metadata.num_row_groups > 1  # one per chunk
+    sizes = [f.metadata.row_group(g).num_rows for g in range(f.metadata.num_row_groups)]
+    assert sizes == [5000, 5000, 5000, 5000, 1]
     pd.testing.assert_frame_equal(f.read().to_pandas(), res.to_pandas())
     every = simulate_to_parquet(sc, tmp_path / "e.parquet", every=10)
     assert every == metrics

@@ -144,7 +144,7 @@ def simulate_to_parquet(
 ) -> dict[str, Any]:
     """:func:`simulate_to_csv` into a Parquet file (see :meth:`Result.to_parquet`).
 
-    One row group per chunk of samples; ``precision`` ``"float64"`` (every value exact) or
+    Row groups of 32 768 samples; ``precision`` ``"float64"`` (every value exact) or
     ``"float32"``.
 
     Examples
