@@ -12,11 +12,14 @@ from eeso._version import __version__
 
 _startup.install()  # the eeso command only: Ctrl-C while importing is one line, exit 130
 
+from eeso._jit import jitable  # noqa: E402
 from eeso.api import simulate  # noqa: E402
-from eeso.controllers import CONTROLLERS, get_controller  # noqa: E402
+from eeso.controllers import CONTROLLERS, Law, Method, get_controller, register_method  # noqa: E402
 from eeso.embedded import Controller  # noqa: E402
 from eeso.metrics import METRIC_NAMES  # noqa: E402
 from eeso.model import RobotParams  # noqa: E402
+from eeso.observers import ObserverKind, Param, register_observer  # noqa: E402
+from eeso.plants import PLANTS, PlantKind, register_plant  # noqa: E402
 from eeso.response import ResponseInfo, response_info  # noqa: E402
 from eeso.scenario import Scenario, ScenarioError, load_scenario, with_overrides  # noqa: E402
 from eeso.sim import BatchResult, Result, simulate_batch  # noqa: E402
@@ -24,8 +27,14 @@ from eeso.sim import BatchResult, Result, simulate_batch  # noqa: E402
 __all__ = [
     "CONTROLLERS",
     "METRIC_NAMES",
+    "PLANTS",
     "BatchResult",
     "Controller",
+    "Law",
+    "Method",
+    "ObserverKind",
+    "Param",
+    "PlantKind",
     "ResponseInfo",
     "Result",
     "RobotParams",
@@ -33,7 +42,11 @@ __all__ = [
     "ScenarioError",
     "__version__",
     "get_controller",
+    "jitable",
     "load_scenario",
+    "register_method",
+    "register_observer",
+    "register_plant",
     "response_info",
     "simulate",
     "simulate_batch",

@@ -258,8 +258,20 @@ class CController:
                 f"reference={reference!r}: every value must be finite"
             )
 
+    @property
+    def law(self) -> Any:
+        """The method (:data:`eeso.controllers.CONTROLLERS`) the code was generated for."""
+        from eeso.controllers import get_controller
+
+        return get_controller(self.code.controller)
+
     def step(
-        self, t: float, measurement: Sequence[float], reference: Sequence[float] | None = None
+        self,
+        t: float,
+        measurement: Sequence[float],
+        reference: Sequence[float] | None = None,
+        *,
+        wheel_speeds: Sequence[float] | None = None,
     ) -> tuple[float, float]:
         """``eeso_controller_step`` at ``t``: the torques ``(tau_r, tau_l)`` to hold.
 
@@ -270,6 +282,9 @@ class CController:
         """
         t = _time(t, "t")
         self._load(t, measurement, reference)
+        if wheel_speeds is not None:
+            omega = (self._real * 2)(*(float(v) for v in wheel_speeds))
+            self._lib.eeso_controller_set_wheel_speeds(ctypes.byref(self._state), omega)
         rc = int(
             self._lib.eeso_controller_step(
                 ctypes.byref(self._state), t, self._pose, self._ref, self._tau

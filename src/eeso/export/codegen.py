@@ -29,8 +29,8 @@ from sympy.printing.c import C99CodePrinter
 
 from eeso.embedded import Controller
 from eeso.export import templates as T
-from eeso.export.symbolic import Sym, symbolic
-from eeso.model import heading_point
+from eeso.export.symbolic import Sym
+from eeso.export.trace import MODEL_NAMES, STATE, Traced, trace_method
 from eeso.scenario import Scenario
 from eeso.sim import kernels as K
 
@@ -297,88 +297,56 @@ def generate_c(
         raise ValueError(f"precision must be one of {list(PRECISIONS)}; got {precision!r}")
     ctrl = Controller.from_scenario(scenario, controller)
     pr = _printer(precision)
-    S = _Symbols()
-    w_out, w_vel, w_ff = (sp.Integer(int(w)) if w in (0.0, 1.0) else w for w in ctrl.law.weights)
-    kp = S.const("KP", ctrl.kp, "proportional gain k_p (paper eq. 32)", "controller.kp")
-    kd = S.const("KD", ctrl.kd, "derivative gain k_d (paper eq. 32)", "controller.kd")
-    model = ctrl.model
-    key = _model_keys(scenario)
-    nominal = [
-        S.const("NOM_M", float(model.m), "nominal mass m [kg] ([controller.model])", key["m"]),
-        S.const("NOM_J", float(model.j), "nominal yaw inertia j [kg m^2]", key["j"]),
-        S.const("NOM_WHEEL_R", float(model.r), "nominal wheel radius r [m]", key["r"]),
-        S.const("NOM_HALF_TRACK", float(model.R), "nominal half track width R [m]", key["R"]),
-        S.const("NOM_L", float(model.l), "look-ahead l of the heading point [m] (eq. 5)", key["l"]),
-    ]
-    tiny = {"TINY": S.const("TINY", TINY[precision], "floor of a divisor in the limits", "TINY")}
-    max_step = S.const(
-        "TORQUE_STEP",
-        ctrl.torque_rate_limit * ctrl.sample_period,
-        "torque_rate_limit * Ts [N m]",
-        "actuator.torque_rate_limit * controller.sample_period",
-    )
-    limit = S.const(
-        "TORQUE_LIMIT", ctrl.torque_limit, "actuator.torque_limit [N m]", "actuator.torque_limit"
-    )
-    pose = [S.var(n) for n in ("mx", "my", "mphi")]
-    ref = [S.var(n) for n in ("rx", "ry", "rdx", "rdy", "rddx", "rddy")]
-    z = [S.var(n) for n in ("z1x", "z1y", "z2x", "z2y", "z3x", "z3y")]
-
+    traced = trace_method(ctrl.law, ctrl._W, {"TINY": Sym(sp.Symbol("TINY", positive=True))})
+    keys = _constant_keys(scenario, ctrl)
+    values = {
+        name: (value, comment, keys.get(name, name))
+        for name, (value, comment) in traced.constants.items()
+    }
+    values["TINY"] = (TINY[precision], "floor of a divisor in the limits", "TINY")
     ind = " " * 8
-    # init: z1 from the first measurement (eeso.Controller.reset)
-    if ctrl.z1_from_measurement:
-        px, py = symbolic(heading_point)(*pose, nominal[4])
-        init = _block(
-            [("z1x_0", px - w_out * ref[0]), ("z1y_0", py - w_out * ref[1])], pr, ind, "p"
-        )
-        init += [f"{ind}c->z[0] = z1x_0;", f"{ind}c->z[1] = z1y_0;"]
-    else:
-        init = [f"{ind}c->z[0] = {_zero(precision)};", f"{ind}c->z[1] = {_zero(precision)};"]
-    init += [f"{ind}c->z[{i}] = {_zero(precision)};" for i in range(2, 6)]
+    state = _state_inputs(traced)
+    # init: every state zero, then the first sample's start (observer z1, z2; law state)
+    zero = {sp.Symbol(n, real=True): 0 for n in state}
+    init = [f"{ind}c->{name}[{q}] = {_zero(precision)};" for name, q in _state_slots(traced)]
+    start = [(f"start_{_ident(k)}", v.e.subs(zero)) for k, v in traced.start.items()]
+    init += _bound(traced.bindings["start"], zero, pr, ind)
+    init += _block(start, pr, ind, "s")
+    init += [f"{ind}c->{k} = start_{_ident(k)};" for k in traced.start]
     init = _prune(_inputs(ind) + init, set())
-
-    law = symbolic(K.observer_control, tiny)(
-        *pose, *ref, *z[2:], kp, kd, w_out, w_vel, w_ff, *nominal
-    )
-    body = [
-        f"{ind}/* heading point p (eq. 5), U = w_ff r'' - k_p (p - r) - k_d (z2 - w_vel r') - z3"
-    ]
-    body += [f"{ind} * (paper eq. 32), tau = Pi(phi)^-1 U (eq. 33): kernels.observer_control */"]
-    body += _block(
-        list(zip(("ux", "uy", "tau_r_cmd", "tau_l_cmd", "y_x", "y_y"), law, strict=True)),
-        pr,
-        ind,
-        "law",
-    )
-    cmd = [S.var("tau_r_cmd"), S.var("tau_l_cmd")]
-    prev = [S.var("tau_prev_r"), S.var("tau_prev_l")]
-    # no wheel speeds are measured: like eeso.Controller without wheel_speeds, v = w = 0
-    limited = symbolic(K.actuate, tiny)(
-        *cmd, *prev, Sym(0), Sym(0), max_step, limit, ctrl.wheel_speed_limit,
-        nominal[2], nominal[3],
-    )  # fmt: skip
-    body += [f"{ind}/* torque rate limit, then torque limit, one factor for both wheels:"]
-    body += [f"{ind} * kernels.actuate */"]
-    body += _block(list(zip(("tau_r", "tau_l"), limited, strict=True)), pr, ind, "lim")
-    told = symbolic(K.observer_input, tiny)(
-        pose[2], S.var("tau_r"), S.var("tau_l"), S.var("ux"), S.var("uy"),
-        sp.Integer(int(ctrl.observer_applied)), *nominal,
-    )  # fmt: skip
-    what = "Pi(phi) tau as applied (eq. 9)" if ctrl.observer_applied else "the commanded U"
-    body += [f"{ind}/* the U the observer is told: {what}: kernels.observer_input */"]
-    body += _block(list(zip(("uox", "uoy"), told, strict=True)), pr, ind, "pi")
-    body = _prune(_inputs(ind) + body, {"tau_r", "tau_l", "uox", "uoy", "y_x", "y_y"})
-
-    text_used = _identifiers("\n".join(body + init))
-    consts = _constants(S.values, text_used, precision)
-    observer_keys = "the observer gains (observer.*) and controller.sample_period"
-    consts.append(
-        _matrix("AD", ctrl.ad, precision, f"Ad: {_observer_eq(scenario, ctrl)}", observer_keys)
-    )
-    consts.append(
-        _matrix("BD", ctrl.bd, precision, "Bd: input [U; y] to the observer", observer_keys)
-    )
-    uses_min_max = bool({"eeso_min", "eeso_max"} & text_used)
+    # step: the traced sample; the observer update is eeso_observer_update (also for catch-up)
+    outputs = [("tau_r", traced.step["tau_r"]), ("tau_l", traced.step["tau_l"])]
+    if ctrl.law.observer is not None:
+        outputs += [(n, traced.step[k]) for n, k in
+                    (("uox", "u_obs_x"), ("uoy", "u_obs_y"), ("y_x", "y_x"), ("y_y", "y_y"))]  # fmt: skip
+    laws = sorted(k for k in traced.step if k.startswith("law["))
+    outputs += [(f"law_next_{k[4:-1]}", traced.step[k]) for k in laws]
+    body = [f"{ind}/* the sample traced from the loop's kernels: law, actuator limits and the"]
+    body += [f"{ind} * input the observer is told (eeso.sim.loop.sample, {ctrl.name}) */"]
+    vw = (sp.Symbol("v", real=True), sp.Symbol("w", real=True))
+    still = {} if ctrl.law.measures_wheel_speeds else {vw[0]: 0, vw[1]: 0}
+    if ctrl.law.measures_wheel_speeds:  # v, w from the encoders, as eeso.Controller has them
+        speeds = [
+            f"{ind}const eeso_real v = 0.5 * NOM_WHEEL_R * (c->omega[0] + c->omega[1]);",
+            f"{ind}const eeso_real w = 0.5 * NOM_WHEEL_R * (c->omega[0] - c->omega[1]) / "
+            "NOM_HALF_TRACK;",
+        ]
+    else:  # no wheel speeds are measured: v = w = 0 (the speed limit never binds)
+        outputs = [(n, Sym(e).e.subs(still)) for n, e in outputs]
+        speeds = []
+    body += speeds + _bound(traced.bindings["step"], still, pr, ind) + _block(outputs, pr, ind, "t")
+    if ctrl.law.observer is None:  # no observer: its input and output are unused zeros
+        body += [
+            f"{ind}const eeso_real {n} = {_zero(precision)};" for n in ("uox", "uoy", "y_x", "y_y")
+        ]
+    keep = {"tau_r", "tau_l", "uox", "uoy", "y_x", "y_y"} | {f"law_next_{k[4:-1]}" for k in laws}
+    body = _prune(_inputs(ind) + state_decls(state, ind) + body, keep)
+    commit = [f"{ind}c->law[{k[4:-1]}] = law_next_{k[4:-1]};" for k in laws]
+    observer = _observer_body(traced, pr, precision)
+    text_used = _identifiers("\n".join(body + init + observer))
+    if ctrl.law.measures_wheel_speeds:
+        text_used |= {"NOM_WHEEL_R", "NOM_HALF_TRACK"}
+    consts = _constants(values, text_used, precision)
     return assemble(
         controller=ctrl.name,
         precision=precision,
@@ -386,8 +354,10 @@ def generate_c(
         constants=consts,
         init_body=init,
         step_body=body,
+        commit_body=commit,
+        observer_body=observer,
         helpers=T.TRIG.format(sin=LIBM[precision][0], cos=LIBM[precision][1])
-        + (T.MIN_MAX if uses_min_max else ""),
+        + "".join(ln + "\n" for ln in T.MIN_MAX.splitlines() if ln[17:25] in text_used),
         summary=_summary(scenario, ctrl, precision),
         observer_eq=_observer_eq(scenario, ctrl),
         command=command,
@@ -403,6 +373,8 @@ def assemble(
     init_body: Sequence[str],
     step_body: Sequence[str],
     helpers: str,
+    commit_body: Sequence[str] = (),
+    observer_body: Sequence[str] = (),
     summary: str,
     observer_eq: str,
     command: str,
@@ -447,6 +419,9 @@ def assemble(
             "helpers": helpers,
             "init_body": "\n".join(init_body),
             "step_body": "\n".join(step_body),
+            "commit_body": "\n".join(commit_body),
+            "law_finite": _law_finite(commit_body),
+            "observer_body": "\n".join(observer_body),
             "zero": _zero(precision),
         },
     )
@@ -463,6 +438,83 @@ def _model_keys(scenario: Scenario) -> dict[str, str]:
         n: f"controller.model.{n}" if getattr(model, n, None) is not None else f"robot.{n}"
         for n in ("m", "j", "r", "R", "l")
     }
+
+
+def _constant_keys(scenario: Scenario, ctrl: Controller) -> dict[str, str]:
+    """The scenario key(s) each traced constant comes from (named in a range error)."""
+    model = _model_keys(scenario)
+    keys = dict(zip(MODEL_NAMES, (model[n] for n in ("m", "j", "r", "R", "l")), strict=True))
+    keys.update(
+        KP="controller.kp", KD="controller.kd", TS="controller.sample_period",
+        TORQUE_STEP="actuator.torque_rate_limit * controller.sample_period",
+        TORQUE_LIMIT="actuator.torque_limit", WHEEL_SPEED_LIMIT="actuator.wheel_speed_limit",
+    )  # fmt: skip
+    obs = ", ".join(p.key for p in (ctrl.law.observer.params if ctrl.law.observer else ()))
+    law = ", ".join(p.key for p in ctrl.law.law.params)
+    for q in range(8):
+        keys[f"OBS_P{q}"] = (
+            f"the observer's parameters (observer.bandwidth{', ' + obs if obs else ''})"
+        )
+        keys[f"LAW_P{q}"] = f"the law's parameters ({law or 'none'})"
+    return keys
+
+
+def _bound(
+    bindings: Sequence[tuple[Any, Any]], subs: dict[Any, Any], printer: _Printer, indent: str
+) -> list[str]:
+    """The trace's bound intermediate values as ``const`` lines, each after those it reads."""
+    lines: list[str] = []
+    for sym, expr in bindings:
+        lines += _block([(str(sym), expr.subs(subs) if subs else expr)], printer, indent, f"{sym}_")
+    return lines
+
+
+def _law_finite(commit_body: Sequence[str]) -> str:
+    """`` || !eeso_finite(law_next_q)`` for each law state the step commits."""
+    names = [ln.split(" = ")[1].rstrip(";") for ln in commit_body]
+    return "".join(f" || !eeso_finite({n})" for n in names)
+
+
+def _ident(entry: str) -> str:
+    """``z[3]`` -> ``z_3``: a struct entry as a C identifier."""
+    return entry.replace("[", "_").replace("]", "")
+
+
+def _state_inputs(traced: Traced) -> dict[str, str]:
+    """State symbol -> where the step reads it (``z`` after the catch-up, the struct's rest)."""
+    out = {}
+    for name, (_, size) in STATE.items():
+        for q in range(size):
+            out[f"{name}_{q}"] = f"z[{q}]" if name == "z" else f"c->{name}[{q}]"
+    return out
+
+
+def _state_slots(traced: Traced) -> list[tuple[str, int]]:
+    """Every state entry the struct holds: ``z`` (6), ``tau_prev`` (2), ``law`` (used ones)."""
+    return [("z", q) for q in range(6)] + [("law", q) for q in range(traced.state.get("law", 0))]
+
+
+def state_decls(state: dict[str, str], indent: str) -> list[str]:
+    """Declarations of every state value a block may read (:func:`_prune` drops the unused)."""
+    return [f"{indent}const eeso_real {n} = {src};" for n, src in state.items()]
+
+
+def _observer_body(traced: Traced, printer: _Printer, precision: str) -> list[str]:
+    """The body of ``eeso_observer_update(z, obs_in)``: the member's update, traced."""
+    ind = " " * 4
+    if not traced.observer:
+        return [f"{ind}(void)z;", f"{ind}(void)obs_in;"]
+    sub = {
+        sp.Symbol(n, real=True): sp.Symbol(f"obs_in_{q}", real=True)
+        for q, n in enumerate(("u_obs_x", "u_obs_y", "y_x", "y_y"))
+    }
+    outs = [(f"z_next_{k[2:-1]}", v.e.subs(sub)) for k, v in traced.observer.items()]
+    lines = [f"{ind}const eeso_real z_{q} = z[{q}];" for q in range(6)]
+    lines += [f"{ind}const eeso_real obs_in_{q} = obs_in[{q}];" for q in range(4)]
+    lines += _bound(traced.bindings["observer"], sub, printer, ind)
+    lines += _block(outs, printer, ind, "o")
+    lines = _prune(lines, {f"z_next_{q}" for q in range(6)})
+    return lines + [f"{ind}z[{q}] = z_next_{q};" for q in range(6)]
 
 
 def _zero(precision: str) -> str:
@@ -485,14 +537,15 @@ def _matrix(name: str, a: np.ndarray, precision: str, comment: str, key: str) ->
         for row in np.asarray(a)
     )
     n, m = np.asarray(a).shape
-    return (
-        f"/* {T.c_text(comment)} */\n"
-        f"static const eeso_real {name}[{n}][{m}] = {{\n{rows}\n}};"
-    )
+    return f"/* {T.c_text(comment)} */\nstatic const eeso_real {name}[{n}][{m}] = {{\n{rows}\n}};"
 
 
 def _observer_eq(scenario: Scenario, ctrl: Controller) -> str:
-    kind = "EESO on y = p - r (eq. 20)" if ctrl.law.weights[0] else "ESO on y = p (eq. 16)"
+    obs = ctrl.law.observer
+    if obs is None:
+        return f"no observer ({ctrl.name})"
+    output = "y = p - r" if ctrl.law.output_weight else "y = p"
+    kind = f"{obs.name} observer on {output}"
     method = scenario.observer.discretisation
     how = "forward Euler" if method == "euler" else "exact zero-order hold"
     return f"{kind}, {how} at Ts = {ctrl.sample_period!r} s"

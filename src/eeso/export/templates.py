@@ -27,8 +27,7 @@ TEXT_LIMIT = 600
 #: byte. Left out: control characters, non-ASCII, ``*`` (no ``/*`` or ``*/`` can form),
 #: ``?`` (no trigraph), ``\\`` (no line splice or escape), ``"`` (string literals) and ``%``.
 TEXT_SAFE = frozenset(
-    "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789"
-    " !#$&'()+,-./:;<=>@[]^_`{|}~"
+    "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 !#$&'()+,-./:;<=>@[]^_`{|}~"
 )
 
 
@@ -90,6 +89,8 @@ def fill(template: str, *, text: Mapping[str, object], code: Mapping[str, str]) 
 STRUCT_FIELDS: tuple[tuple[str, int, str, str], ...] = (
     ("z", 6, "eeso_real", "observer state z1x, z1y, z2x, z2y, z3x, z3y for the next sample"),
     ("tau_prev", 2, "eeso_real", "torques returned by the last step (torque rate limit)"),
+    ("law", 8, "eeso_real", "the law's own state (integrators, filters), as the method uses it"),
+    ("omega", 2, "eeso_real", "measured wheel speeds [rad/s] (eeso_controller_set_wheel_speeds)"),
     ("u_obs", 2, "eeso_real", "input the observer was told at the last step (held if late)"),
     ("t0", 0, "eeso_time", "time of sample 0 (init); sample k is at t0 + k Ts"),
     ("k_next", 0, "long long", "index of the next sample due"),
@@ -173,6 +174,10 @@ typedef struct eeso_controller {{
 int eeso_controller_init(eeso_controller *c, eeso_time t0, const eeso_real pose[3],
                          const eeso_real ref[6]);
 
+/* The wheel speeds omega = {{omega_r, omega_l}} [rad/s] the encoders measured, read by the
+ * next step. Only a method that measures them (kinematic) reads them; they start at zero. */
+void eeso_controller_set_wheel_speeds(eeso_controller *c, const eeso_real omega[2]);
+
 /* One sample at time t = t0 + k Ts: writes tau = {{tau_r, tau_l}} [N m] and returns
  * EESO_OK or EESO_LATE, or a negative EESO_ERR_* code (then c is unchanged and
  * tau = {{0, 0}}). */
@@ -227,24 +232,11 @@ static int eeso_all_finite(const eeso_real *v, int n)
     return 1;
 }}
 {helpers}
-/* observer update z+ = Ad z + Bd [U; y] in place: {observer_eq} */
+/* observer update in place, traced from the observer's kernel: {observer_eq}
+ * z = (z1x, z1y, z2x, z2y, z3x, z3y), obs_in = (U_x, U_y, y_x, y_y) */
 static void eeso_observer_update(eeso_real z[6], const eeso_real obs_in[4])
 {{
-    int i, j;
-    eeso_real z_next[6];
-    for (i = 0; i < 6; ++i) {{
-        eeso_real acc = {zero};
-        for (j = 0; j < 6; ++j) {{
-            acc += AD[i][j] * z[j];
-        }}
-        for (j = 0; j < 4; ++j) {{
-            acc += BD[i][j] * obs_in[j];
-        }}
-        z_next[i] = acc;
-    }}
-    for (i = 0; i < 6; ++i) {{
-        z[i] = z_next[i];
-    }}
+{observer_body}
 }}
 
 int eeso_controller_init(eeso_controller *c, eeso_time t0, const eeso_real pose[3],
@@ -263,6 +255,8 @@ int eeso_controller_init(eeso_controller *c, eeso_time t0, const eeso_real pose[
     }}
     c->tau_prev[0] = {zero};
     c->tau_prev[1] = {zero};
+    c->omega[0] = {zero};
+    c->omega[1] = {zero};
     c->u_obs[0] = {zero};
     c->u_obs[1] = {zero};
     c->t0 = t0;
@@ -270,6 +264,14 @@ int eeso_controller_init(eeso_controller *c, eeso_time t0, const eeso_real pose[
     c->missed = 0;
     c->ready = EESO_READY;
     return EESO_OK;
+}}
+
+void eeso_controller_set_wheel_speeds(eeso_controller *c, const eeso_real omega[2])
+{{
+    if (c && omega) {{
+        c->omega[0] = omega[0];
+        c->omega[1] = omega[1];
+    }}
 }}
 
 /* The index k of the sample at t (t = t0 + k Ts within EESO_TIME_TOLERANCE), or an error. */
@@ -342,9 +344,10 @@ int eeso_controller_step(eeso_controller *c, eeso_time t, const eeso_real pose[3
         obs_in[2] = y_x;
         obs_in[3] = y_y;
         eeso_observer_update(z, obs_in);
-        if (!eeso_finite(tau_r) || !eeso_finite(tau_l) || !eeso_all_finite(z, 6)) {{
+        if (!eeso_finite(tau_r) || !eeso_finite(tau_l) || !eeso_all_finite(z, 6){law_finite}) {{
             return EESO_ERR_NUMERIC;
         }}
+{commit_body}
         for (i = 0; i < 6; ++i) {{
             c->z[i] = z[i];
         }}

@@ -81,9 +81,53 @@ def _logical(op: Callable[..., Any]) -> Callable[..., Any]:
     return fn
 
 
+class Bindings:
+    """Named intermediate values of a trace, in the order they were computed.
+
+    ``min``/``max`` of two large expressions make sympy search for relations between them
+    (slow, and unreadable C); their arguments are bound to fresh symbols ``b0, b1, ...``
+    instead, each printed once as a ``const`` before its first use.
+    """
+
+    active: list[tuple[sp.Symbol, sp.Expr]] | None = None
+    prefix = "b"
+
+    @classmethod
+    def bind(cls, value: Any) -> Any:
+        e = _expr(value)
+        if cls.active is None or e.is_Atom or isinstance(value, float | int) or e.has(sp.oo):
+            return value
+        # keep what sympy knows of the value's sign, so that limits fold (oo / positive)
+        sign = {"positive": True} if e.is_positive else (
+            {"nonnegative": True, "real": True} if e.is_nonnegative else {"real": True}
+        )
+        sym = sp.Symbol(f"{cls.prefix}{len(cls.active)}", **sign)
+        cls.active.append((sym, e))
+        return Sym(sym)
+
+
+def _bound(fn: Callable[..., Any]) -> Callable[..., Any]:
+    return lambda *args: fn(*(Bindings.bind(a) for a in args))
+
+
+def _cut(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` whose results are bound (:class:`Bindings`): a kernel's outputs are printed
+    once, not repeated inside every expression that uses them."""
+
+    def call(*args: Any) -> Any:
+        out = fn(*args)
+        return tuple(Bindings.bind(v) for v in out) if isinstance(out, tuple) else out
+
+    return call
+
+
+#: Kernels of the sample whose outputs are cut points of the trace.
+CUTS = ("measured_errors", "law_control", "actuate", "observer_input")
+
+
 #: The ``np`` of the traced kernels: :data:`eeso.export.symbolic.SYMPY_NP` and selects.
 TRACE_NP = types.SimpleNamespace(
-    **vars(SYMPY_NP),
+    **{**vars(SYMPY_NP), "minimum": _bound(SYMPY_NP.minimum), "maximum": _bound(SYMPY_NP.maximum)},
     where=_where,
     sign=lambda x: Sym(sp.sign(_expr(x))),
     nan=math.nan,
@@ -154,6 +198,9 @@ class Traced:
         Constant name -> (value, comment) for every constant the expressions use.
     state : dict
         State array name -> the number of its entries the expressions use.
+    bindings : dict
+        ``"start"``, ``"step"``, ``"observer"`` -> the intermediate values each group's
+        expressions use (:class:`Bindings`), in order.
     """
 
     start: dict[str, Sym]
@@ -161,6 +208,7 @@ class Traced:
     observer: dict[str, Sym]
     constants: dict[str, tuple[float, str]]
     state: dict[str, int] = field(default_factory=dict)
+    bindings: dict[str, list[tuple[sp.Symbol, sp.Expr]]] = field(default_factory=dict)
 
 
 def _state_name(row: int) -> str:
@@ -170,17 +218,22 @@ def _state_name(row: int) -> str:
     raise KeyError(row)
 
 
-def _work(W0: Any, constants: dict[str, tuple[float, str]], member_docs: list[str]) -> dict[int, Any]:
+def _work(
+    W0: Any, constants: dict[str, tuple[float, str]], member_docs: list[str]
+) -> dict[int, Any]:
     """Symbols for the rows of the controller's work array ``W0`` (one robot)."""
     cells: dict[int, Any] = {}
 
-    def const(row: int, name: str, comment: str) -> None:
+    def const(row: int, name: str, comment: str, fold: bool = False) -> None:
         value = float(W0[row, 0])
         if math.isinf(value):
             cells[row] = Sym(sp.oo if value > 0 else -sp.oo)
             return
+        if fold and value in (0.0, 1.0):  # a switch of a member: folded into the code
+            cells[row] = value
+            return
         constants[name] = (value, comment)
-        cells[row] = Sym(sp.Symbol(name))
+        cells[row] = Sym(sp.Symbol(name, positive=True) if value > 0 else sp.Symbol(name, real=True))
 
     p = W_P
     const(p + P_KP, "KP", "proportional gain k_p")
@@ -195,19 +248,20 @@ def _work(W0: Any, constants: dict[str, tuple[float, str]], member_docs: list[st
     for row in (P_WOUT, P_APPLIED, P_Z1, P_Z2):  # switches: folded into the expressions
         cells[p + row] = float(W0[p + row, 0])
     for q in range(N_MEMBER):
-        const(p + P_OBS + q, f"OBS_P{q}", member_docs[q])
-        const(p + P_LAW + q, f"LAW_P{q}", member_docs[N_MEMBER + q])
+        const(p + P_OBS + q, f"OBS_P{q}", member_docs[q], fold=True)
+        const(p + P_LAW + q, f"LAW_P{q}", member_docs[N_MEMBER + q], fold=True)
     for q in range(36 + 24):  # the linear observer's Ad, Bd: numbers (zeros fold away)
         cells[p + P_AD + q] = float(W0[p + P_AD + q, 0])
     for q, name in enumerate(("mx", "my", "mphi")):
-        cells[W_M + q] = Sym(sp.Symbol(name))
+        cells[W_M + q] = Sym(sp.Symbol(name, real=True))
     for q, name in enumerate(("rx", "ry", "rdx", "rdy", "rddx", "rddy")):
-        cells[W_REF + q] = Sym(sp.Symbol(name))
-    cells[W_S + 3], cells[W_S + 4] = Sym(sp.Symbol("v")), Sym(sp.Symbol("w"))
+        cells[W_REF + q] = Sym(sp.Symbol(name, real=True))
+    cells[W_S + 3] = Sym(sp.Symbol("v", real=True))
+    cells[W_S + 4] = Sym(sp.Symbol("w", real=True))
     for first, size in STATE.values():
         for q in range(size):
             row = W_S + first + q
-            cells[row] = Sym(sp.Symbol(_state_name(row).replace("[", "_").replace("]", "")))
+            cells[row] = Sym(sp.Symbol(_state_name(row).replace("[", "_").replace("]", ""), real=True))
     return cells
 
 
@@ -219,7 +273,7 @@ def _member_docs(method: Any) -> list[str]:
     return obs + law
 
 
-def trace_method(method: Any, W0: Any) -> Traced:
+def trace_method(method: Any, W0: Any, replace: dict[str, Any] | None = None) -> Traced:
     """Trace ``method``'s controller sample on the controller work array ``W0``.
 
     Parameters
@@ -229,6 +283,8 @@ def trace_method(method: Any, W0: Any) -> Traced:
     W0 : numpy.ndarray
         The one-robot work array of the controller (:class:`eeso.Controller`'s), whose
         parameter rows give the constants.
+    replace : dict, optional
+        Module globals of the kernels to replace (e.g. ``TINY`` by a named constant).
 
     Returns
     -------
@@ -254,15 +310,23 @@ def trace_method(method: Any, W0: Any) -> Traced:
         return z0, z1, z2, z3, z4, z5
 
     composed = loop.compose(method)
+    glb = composed.__globals__
+    cuts = {name: _cut(_copy(glb[name], {}, dict(replace or {}))) for name in CUTS}
+    replace = {**(replace or {}), **cuts}
     done: dict[Any, Any] = {}
-    begin = _copy(composed.__globals__["begin"], done, {})
+    bindings: dict[str, list[tuple[sp.Symbol, sp.Expr]]] = {"start": [], "step": [], "observer": []}
+    begin = _copy(composed.__globals__["begin"], done, dict(replace or {}))
     W = SymbolicWork(cells)
-    begin(W, 0)
-    start = {_state_name(r): W.cells[r] for r in sorted(W.written)}
-
-    W = SymbolicWork(cells)
-    sample = _copy(composed, {}, {"observer_update": observer_stub})
-    sample(W, 0, False)
+    Bindings.active, Bindings.prefix = bindings["start"], "bi"
+    try:
+        begin(W, 0)
+        start = {_state_name(r): W.cells[r] for r in sorted(W.written)}
+        W = SymbolicWork(cells)
+        sample = _copy(composed, {}, {**(replace or {}), "observer_update": observer_stub})
+        Bindings.active, Bindings.prefix = bindings["step"], "bs"
+        sample(W, 0, False)
+    finally:
+        Bindings.active = None
     step = {
         _state_name(r): W.cells[r]
         for r in sorted(W.written)
@@ -275,14 +339,21 @@ def trace_method(method: Any, W0: Any) -> Traced:
         step["u_obs_x"], step["u_obs_y"] = W.cells[W_OUT + R_UO], W.cells[W_OUT + R_UO + 1]
         step.update({k: captured[k] for k in ("y_x", "y_y")})
         z = [cells[W_S + S_Z + q] for q in range(6)]
-        u = [Sym(sp.Symbol(n)) for n in ("u_obs_x", "u_obs_y", "y_x", "y_y")]
+        u = [Sym(sp.Symbol(n, real=True)) for n in ("u_obs_x", "u_obs_y", "y_x", "y_y")]
         update = _copy(method.observer.update, {}, {})
-        new = update(SymbolicWork(cells), 0, *z, *u)
+        Bindings.active, Bindings.prefix = bindings["observer"], "bo"
+        try:
+            new = update(SymbolicWork(cells), 0, *z, *u)
+        finally:
+            Bindings.active = None
         observer = {f"z[{q}]": Sym(_expr(e)) for q, e in enumerate(new)}
     used = set()
     for group in (start, step, observer):
         for e in group.values():
             used |= {s.name for s in _expr(e).free_symbols}
+    for group in bindings.values():
+        for _, e in group:
+            used |= {s.name for s in e.free_symbols}
     state = {
         name: max((q + 1 for q in range(size) if f"{name}_{q}" in used or f"{name}[{q}]" in
                    {*start, *step, *observer}), default=0)
@@ -294,7 +365,8 @@ def trace_method(method: Any, W0: Any) -> Traced:
         observer,
         {k: v for k, v in constants.items() if k in used},
         state,
+        bindings,
     )
 
 
-__all__ = ["STATE", "TRACE_NP", "SymbolicWork", "Traced", "trace_method"]
+__all__ = ["STATE", "TRACE_NP", "Bindings", "SymbolicWork", "Traced", "trace_method"]

@@ -133,9 +133,17 @@ def lockstep(
     py.reset(t[0], meas[0], ref[0])
     tau_c = np.empty((t.size, 2))
     tau_py = np.empty((t.size, 2))
-    for k in range(t.size):
-        tau_c[k] = c.step(t[k], meas[k], ref[k])
-        tau_py[k] = py.step(t[k], meas[k], ref[k])
+    if py.law.measures_wheel_speeds:  # encoders: the true wheel speeds of the run
+        rob = scenario.robot
+        v, w = res.state[:, 3], res.state[:, 4]
+        omega = np.stack([(v + rob.R * w) / rob.r, (v - rob.R * w) / rob.r], axis=1)
+        for k in range(t.size):
+            tau_c[k] = c.step(t[k], meas[k], ref[k], wheel_speeds=omega[k])
+            tau_py[k] = py.step(t[k], meas[k], ref[k], wheel_speeds=omega[k])
+    else:
+        for k in range(t.size):
+            tau_c[k] = c.step(t[k], meas[k], ref[k])
+            tau_py[k] = py.step(t[k], meas[k], ref[k])
     diff = float(np.max(np.abs(tau_c - tau_py))) if t.size else 0.0
     cl = _closed_loop(scenario, controller, c) if closed_loop else None
     return LockstepReport(
