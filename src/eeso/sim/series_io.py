@@ -2,15 +2,15 @@
 
 :class:`SeriesWriter` takes the series in chunks (a :class:`~eeso.sim.result.Result` each,
 or the whole run at once) and appends them to one file, so a run of any length is written
-with the memory of one chunk.
+with the memory of one chunk (of one Parquet row group).
 
 - **CSV**: one row per sample, the columns of :meth:`Result.to_pandas`, each number printed
   as ``"%.10g"`` (10 significant digits) and NaN as an empty field: byte for byte what
   ``DataFrame.to_csv(float_format="%.10g")`` writes, from a compiled formatter that prints
   whole chunks at once (:func:`format_csv`).
 - **Parquet**: row groups of :data:`ROW_GROUP` samples (the chunks gathered until there are
-  that many), Zstandard-compressed with the byte-stream-split encoding; ``float64`` keeps every value exactly, ``float32`` halves the file and keeps
-  about 7 significant digits.
+  that many), Zstandard-compressed with the byte-stream-split encoding; ``float64`` keeps
+  every value exactly, ``float32`` halves the file and keeps about 7 significant digits.
 
 :func:`estimated_bytes` sizes a file before it is written (the CLI refuses a run whose series
 would not fit on its disk).
@@ -27,21 +27,23 @@ from typing import Any
 import numpy as np
 
 from eeso._types import FloatArray
+from eeso.sim.result import COLUMNS
 
 FORMATS = ("csv", "parquet")
 PRECISIONS = ("float64", "float32")
 #: the most bytes a value takes in a file: a CSV field is at most 17 characters and a comma
 #: or newline ("-1.234567891e-308,"); a Parquet value at most its width and the pages' and
-#: row groups' headers (measured on the paper scenario: CSV 13.1, Parquet float64 5.7,
-#: float32 2.3); the free-disk check uses these
+#: row groups' headers (measured on the paper scenario: CSV 13.1, Parquet float64 5.5,
+#: float32 2.0); the free-disk check uses these
 BYTES_PER_VALUE = {("csv", "float64"): 18.0, ("parquet", "float64"): 8.25,
                    ("parquet", "float32"): 4.25}  # fmt: skip
 _HEADER = 65_536  # a file's header row, or its Parquet footer (schema, row-group index)
 #: samples per Parquet row group: 8 engine chunks, 10 MB of float64 columns; twice as fast to
 #: compress as one row group per chunk of 4096, and 3 % smaller
 ROW_GROUP = 32_768
-#: columns of a series file (see :meth:`eeso.sim.result.Result.to_pandas`)
-N_COLUMNS = 38
+#: columns of a series file: t, the components of the series, heading_error, phi_ref and
+#: orientation_error (see :meth:`eeso.sim.result.Result.to_pandas`)
+N_COLUMNS = 1 + sum(len(names) for names in COLUMNS.values()) + 3
 _WIDTH = 18  # the longest "%.10g" field and its comma: "-1.234567891e-308,"
 
 
