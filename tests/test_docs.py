@@ -238,16 +238,7 @@ def test_robustness_tutorial_step_4_prints_what_the_page_shows() -> None:
 
 
 #: files the core-loop refactor rewrites and cleans itself (remove each once it is clean)
-_NOT_YET_CLEAN = {
-    "src/eeso/embedded/controller.py",
-    "src/eeso/observers/base.py",
-    "src/eeso/sim/kernels.py",
-    "src/eeso/sim/loop.py",
-    "src/eeso/sim/fast_plan.py",
-    "src/eeso/plants/mujoco.py",
-    "src/eeso/plants/mjcf.py",
-    "tests/test_export.py",
-}
+_NOT_YET_CLEAN: set[str] = set()
 
 
 def test_no_shipped_file_cites_a_file_that_does_not_ship() -> None:

@@ -1,8 +1,8 @@
 """C export (issue 17): generated C99 controller, its interface, and lockstep with Python.
 
 Independent references: the first torques and the first observer update are recomputed
-here from the SPEC formulas (``Pi`` of SPEC §1 solved with numpy, the observer matrices
-of SPEC §2 built from ``beta``), not from eeso's kernels. The lockstep tests (C against
+here from the documented formulas (``Pi`` of docs/reference/contracts.md solved with numpy, the observer matrices
+of the observers section built from ``beta``), not from eeso's kernels. The lockstep tests (C against
 ``eeso.Controller``) are consistency checks: both come from the same kernels.
 """
 
@@ -62,7 +62,7 @@ def scenario(name: str, **extra: object) -> eeso.Scenario:
 
 
 def pi_matrix_spec(phi: float, m: float, j: float, r: float, big_r: float, l: float) -> np.ndarray:
-    """``Pi(phi)`` as printed in SPEC §1."""
+    """``Pi(phi)`` as printed in docs/reference/contracts.md."""
     c, s = math.cos(phi), math.sin(phi)
     return (1.0 / r) * np.array(
         [
@@ -129,7 +129,7 @@ def test_object_needs_only_sin_cos_sqrt_fabs(tmp_path, precision: str) -> None:
 
 @needs_cc
 def test_first_steps_match_the_spec_formulas() -> None:
-    """Torque = Pi^-1 U (SPEC §1, §3) and z+ = (I + Ts A) z + Ts B [U; y] (SPEC §2, Euler)."""
+    """Torque = Pi^-1 U (the plant and controllers) and z+ = (I + Ts A) z + Ts B [U; y] (the observers, Euler)."""
     sc = scenario("mismatched-model", **{"observer.discretisation": "euler"})
     c = CController.from_scenario(sc, "eeso")
     nm, nj, nr, nR, nl = 12.0, 0.4, 0.05, 0.25, 0.8

@@ -56,7 +56,7 @@ class Controller:
 
     Build it with :meth:`from_scenario`; call :meth:`reset` once with the first
     measurement, then :meth:`step` at ``t0`` and once per sample period ``Ts``
-    (``sample_period``) after it. Each step computes ``U`` (SPEC §3) from the observer
+    (``sample_period``) after it. Each step computes ``U`` (docs/reference/contracts.md) from the observer
     state, ``tau = Pi^-1 U`` with the nominal robot (``[controller.model]``), applies the
     ``[actuator]`` limits (``torque_rate_limit``, then ``torque_limit``;
     ``wheel_speed_limit`` only when the caller passes ``wheel_speeds``, since a pose
@@ -250,7 +250,7 @@ class Controller:
 
     @property
     def disturbance_estimate(self) -> FloatArray:
-        """``z3`` for the next step: ``D`` (ESO) or ``D - r''`` (EESO), SPEC §2."""
+        """``z3`` for the next step: ``D`` (ESO) or ``D - r''`` (EESO), paper §3.1."""
         return self.z[4:6]
 
     @property

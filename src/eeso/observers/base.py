@@ -1,4 +1,4 @@
-"""Linear extended state observers (paper §3.1, SPEC §2): gains, Hurwitz check, discretisation.
+"""Linear extended state observers (paper §3.1): gains, Hurwitz check, discretisation.
 
 The observer state is ``z = (z1x, z1y, z2x, z2y, z3x, z3y)`` and obeys
 

@@ -1,6 +1,6 @@
 """The MJCF model of the differential-drive robot, generated from a scenario's ``[robot]``.
 
-A box chassis whose frame origin is the axle midpoint (the point ``(x, y)`` of SPEC §1),
+A box chassis whose frame origin is the axle midpoint (the point ``(x, y)`` of the paper's model),
 two driven wheels (radius ``r``, ``R`` either side of it) on hinge joints with torque
 motors, and two frictionless ball casters fore and aft, on a ground plane with Coulomb
 friction. Masses and inertias are chosen so that the whole robot (chassis, wheels) has

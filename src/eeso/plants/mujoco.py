@@ -419,7 +419,7 @@ def _result(
 def model_disturbance(res: Result, sc: Scenario) -> np.ndarray:
     """``(T, 2)`` the part of ``res.disturbance`` the paper's model explains.
 
-    The lumped ``D`` of SPEC §1 evaluated on the recorded state with the scenario's
+    The lumped ``D`` of the paper's model (docs/reference/contracts.md) evaluated on the recorded state with the scenario's
     ``d_v, d_w``; ``res.disturbance`` minus this is what MuJoCo adds (wheel inertia,
     contact, slip).
     """

@@ -52,7 +52,7 @@ class _Leaf:
 
 
 def _independent(model: type[BaseModel], field: str) -> bool:
-    """Whether ``field`` of ``model`` is valid by its annotation alone (SPEC schema contract)."""
+    """Whether ``field`` of ``model`` is valid by its annotation alone (the schema's contract)."""
     return field not in getattr(model, "cross_field", frozenset())
 
 

@@ -3,7 +3,7 @@
 Each kernel takes floats or ``(N,)`` arrays component by component (structure of
 arrays) and is ``jitable``: the NumPy engine calls it on whole batches, the compiled
 engine on one robot at a time inside its loop. This file and :mod:`eeso.model` are the
-only places where the equations of SPEC §1-4 are written.
+only places where the equations of the plant and the limits are written (docs/reference/contracts.md).
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def observer_control(  # type: ignore[no-untyped-def]
     mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, z2x, z2y, z3x, z3y,
     kp, kd, w_out, w_vel, w_ff, nm, nj, nr, nR, nl,
 ):  # fmt: skip
-    """Observer-based law on the measured pose (SPEC §3).
+    """Observer-based law on the measured pose (paper §3.2).
 
     ``w_out`` = 1 for the EESO (``y = p - r``), 0 for the ESO (``y = p``); ``w_vel`` = 1
     subtracts ``r'`` from ``z2``; ``w_ff`` = 1 feeds ``r''`` forward. Returns

@@ -4,7 +4,7 @@ Three ``jitable`` kernels over the work array ``W`` (rows in :mod:`eeso.sim.layo
 robot index ``i`` (an integer in the compiled engine and the embedded controller, a slice
 over the whole batch in the NumPy engine):
 
-1. :func:`sample` - the controller (the block diagram of SPEC §4): the measured pose and
+1. :func:`sample` - the controller (the block diagram of the sampled loop): the measured pose and
    the reference (input rows), the law ``U`` and ``tau = Pi^-1 U``, the actuator limits,
    the input the observer is told, the record of what the controller saw and did, and the
    observer update ``z <- Ad z + Bd [U; y]``; the torque is then held.
