@@ -7,7 +7,8 @@ Kernels are elementwise and accept scalars or arrays with a leading batch axis.
 
 from __future__ import annotations
 
-from typing import Any, Union
+from collections.abc import Callable
+from typing import Any, TypeVar, Union
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,6 +16,41 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 ArrayLike = Union[float, FloatArray]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def override(method: F) -> F:
+    """Mark ``method`` as a family member's implementation of its protocol's method.
+
+    Python 3.11's stand-in for ``typing.override`` (3.12): it sets ``__override__`` and
+    returns ``method`` unchanged. The protocol's method carries the documentation; the
+    member's method inherits it and needs no numpydoc sections of its own.
+
+    Parameters
+    ----------
+    method : callable
+        The overriding method.
+
+    Returns
+    -------
+    callable
+        ``method`` itself.
+
+    Examples
+    --------
+    >>> class Half:
+    ...     @override
+    ...     def evaluate(self, t):
+    ...         return t / 2
+    >>> Half().evaluate(3.0), Half.evaluate.__override__
+    (1.5, True)
+    """
+    try:
+        method.__override__ = True  # type: ignore[attr-defined]
+    except (AttributeError, TypeError):  # pragma: no cover - read-only attributes
+        pass
+    return method
 
 
 def readonly(values: ArrayLike | list[float] | tuple[float, ...]) -> FloatArray:
