@@ -21,6 +21,7 @@ from numba import prange
 from numba.extending import register_jitable
 
 from eeso.model import heading_point
+from eeso.observers.family import linear_update
 from eeso.sim import layout as L
 from eeso.sim import loop, trig
 from eeso.sim import streaming as ST
@@ -55,6 +56,10 @@ def _inline(fn):  # type: ignore[no-untyped-def]
 _supervise = scalar(loop.supervise)
 _advance = scalar(loop.advance)
 _heading = scalar(heading_point)
+_errors = scalar(loop.measured_errors)
+_start = scalar(loop.start)
+_linear = scalar(linear_update)
+_clock = scalar(loop.clock)
 _obs_input = scalar(observer_input)
 _actuate = scalar(actuate)
 _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
@@ -111,41 +116,21 @@ def _observe(W, i, obs, pose, ref, observe):  # type: ignore[no-untyped-def]
 
 @_inline
 def _init_z1(W, i, w_out):  # type: ignore[no-untyped-def]
-    """``z1`` at the first measured output (as :meth:`eeso.Controller.reset`)."""
-    px, py = _heading(
-        W[L.W_M, i], W[L.W_M + 1, i], W[L.W_M + 2, i], W[L.W_P + L.P_MODEL + 4, i]
-    )  # fmt: skip
-    W[L.W_S + L.S_Z, i] = px - w_out * W[L.W_REF, i]
-    W[L.W_S + L.S_Z + 1, i] = py - w_out * W[L.W_REF + 1, i]
-
-
-@_inline
-def _zrow(W, i, r, z0, z1, z2, z3, z4, z5, u0, u1, u2, u3):  # type: ignore[no-untyped-def]
-    """Row ``r`` of ``Ad z + Bd [U; y]`` (``Ad``, ``Bd`` row-major in the parameter rows),
-    summed left to right as in every engine."""
-    a = L.W_P + L.P_AD + 6 * r
-    b = L.W_P + L.P_BD + 4 * r
-    return (
-        W[a, i] * z0 + W[a + 1, i] * z1 + W[a + 2, i] * z2 + W[a + 3, i] * z3
-        + W[a + 4, i] * z4 + W[a + 5, i] * z5
-        + W[b, i] * u0 + W[b + 1, i] * u1 + W[b + 2, i] * u2 + W[b + 3, i] * u3
-    )  # fmt: skip
+    """The observer's start (:func:`eeso.sim.loop.start`) at the first measured output."""
+    ex, ey, yx, yy = _errors(W, i)
+    _start(W, i, yx, yy)
 
 
 @_inline
 def _update_z(W, i, uox, uoy, w_out):  # type: ignore[no-untyped-def]
-    """The linear observer's update ``z <- Ad z + Bd [U; y]`` with the applied ``U``."""
+    """The linear observer's update (:func:`eeso.observers.family.linear_update`) with the
+    applied ``U``: the loop's own kernel."""
     zs = L.W_S + L.S_Z
-    px, py = _heading(W[L.W_M, i], W[L.W_M + 1, i], W[L.W_M + 2, i], W[L.W_P + L.P_MODEL + 4, i])
-    yx, yy = px - w_out * W[L.W_REF, i], py - w_out * W[L.W_REF + 1, i]
-    z0, z1, z2 = W[zs, i], W[zs + 1, i], W[zs + 2, i]
-    z3, z4, z5 = W[zs + 3, i], W[zs + 4, i], W[zs + 5, i]
-    n0 = _zrow(W, i, 0, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
-    n1 = _zrow(W, i, 1, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
-    n2 = _zrow(W, i, 2, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
-    n3 = _zrow(W, i, 3, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
-    n4 = _zrow(W, i, 4, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
-    n5 = _zrow(W, i, 5, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy)
+    ex, ey, yx, yy = _errors(W, i)
+    n0, n1, n2, n3, n4, n5 = _linear(
+        W, i, W[zs, i], W[zs + 1, i], W[zs + 2, i], W[zs + 3, i], W[zs + 4, i], W[zs + 5, i],
+        uox, uoy, yx, yy,
+    )  # fmt: skip
     W[zs, i] = n0
     W[zs + 1, i] = n1
     W[zs + 2, i] = n2
@@ -182,7 +167,7 @@ def _robot(  # type: ignore[no-untyped-def]
         return
     k = ks[i]
     row = rows[i]
-    tk = k * ts
+    tk, steady = _clock(k, ts, steady_from)
     p, o = L.W_P, L.W_OUT
     # the action space's bound, then the scenario's torque rate limit and torque limit (as
     # eeso bench --policy applies them; no wheel-speed limit: a pose does not tell speeds)
@@ -211,7 +196,6 @@ def _robot(  # type: ignore[no-untyped-def]
         W[o + L.R_UO, i] = uox
         W[o + L.R_UO + 1, i] = uoy
         _update_z(W, i, uox, uoy, w_out)
-    steady = tk >= steady_from - 1e-12
     _supervise(W, i, k, tk, steady, thr2, w_out if observe else 0.0)
     cost = torque_penalty * (tr * tr + tl * tl)
     if W[L.W_DIV, i] >= 0.0:  # the error reached the threshold: it counts as the threshold
