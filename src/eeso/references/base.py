@@ -43,7 +43,23 @@ class RefSample(NamedTuple):
 class Reference(Protocol):
     """A reference: ``evaluate(t)`` returns ``r(t), r'(t), r''(t)`` analytically.
 
-    Any object with this method can be used where eeso takes a reference.
+    Any object with this method can be used where eeso takes a reference. Members
+    (:class:`~eeso.references.circle.Circle`, :class:`~eeso.references.line.Line`, ...)
+    implement :meth:`evaluate` and inherit its documentation.
     """
 
-    def evaluate(self, t: ArrayLike) -> RefSample: ...
+    def evaluate(self, t: ArrayLike) -> RefSample:
+        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s].
+
+        Parameters
+        ----------
+        t : float or ndarray
+            Time [s]; an array evaluates every time at once (the batch broadcasts).
+
+        Returns
+        -------
+        RefSample
+            Position, velocity and acceleration of the reference, each shaped as ``t``
+            broadcast against the member's parameters.
+        """
+        ...

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eeso._jit import jitable
-from eeso._types import ArrayLike
+from eeso._types import ArrayLike, override
 from eeso.references.base import RefSample
 
 
@@ -68,17 +68,7 @@ class Circle:
     cy: ArrayLike = 0.0
     phase: ArrayLike = 0.0
 
+    @override
     def evaluate(self, t: ArrayLike) -> RefSample:
-        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s].
-
-        Parameters
-        ----------
-        t : float or ndarray
-            Time [s].
-
-        Returns
-        -------
-        RefSample
-            Position, velocity and acceleration of the reference.
-        """
+        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s] (:meth:`~eeso.references.base.Reference.evaluate`)."""
         return RefSample(*circle(t, self.radius, self.omega, self.cx, self.cy, self.phase))

@@ -10,9 +10,10 @@ BLOCK = 1024  # samples evaluated at once
 
 
 class GridReference:
-    """``reference`` at ``t = origin + k period``: looked up by sample index ``k`` in blocks
-    of :data:`BLOCK` samples evaluated at once (as the simulator's inputs are), which costs a
-    list lookup per sample instead of a NumPy evaluation.
+    """``reference`` at ``t = origin + k period``, looked up by sample index ``k``.
+
+    Blocks of :data:`BLOCK` samples are evaluated at once (as the simulator's inputs are),
+    which costs a list lookup per sample instead of a NumPy evaluation.
 
     Parameters
     ----------

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eeso._jit import jitable
-from eeso._types import ArrayLike
+from eeso._types import ArrayLike, override
 from eeso.references.base import RefSample
 
 
@@ -72,17 +72,7 @@ class Lemniscate:
     cx: ArrayLike = 0.0
     cy: ArrayLike = 0.0
 
+    @override
     def evaluate(self, t: ArrayLike) -> RefSample:
-        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s].
-
-        Parameters
-        ----------
-        t : float or ndarray
-            Time [s].
-
-        Returns
-        -------
-        RefSample
-            Position, velocity and acceleration of the reference.
-        """
+        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s] (:meth:`~eeso.references.base.Reference.evaluate`)."""
         return RefSample(*lemniscate(t, self.amplitude, self.omega, self.cx, self.cy))

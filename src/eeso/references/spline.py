@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from eeso._types import ArrayLike, FloatArray
+from eeso._types import ArrayLike, FloatArray, override
 from eeso.references.base import RefSample
 
 MIN_POINTS = 2
@@ -129,19 +129,9 @@ class Spline:
         xy = np.stack([self.x, self.y], axis=-1)
         object.__setattr__(self, "_splines", CubicSpline(self.t, xy, bc_type="natural"))
 
+    @override
     def evaluate(self, t: ArrayLike) -> RefSample:
-        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s].
-
-        Parameters
-        ----------
-        t : float or ndarray
-            Time [s].
-
-        Returns
-        -------
-        RefSample
-            Position, velocity and acceleration of the reference.
-        """
+        """``r``, ``r'``, ``r''`` at time(s) ``t`` [s] (:meth:`~eeso.references.base.Reference.evaluate`)."""
         tt = np.asarray(t, dtype=float)
         inside = ((tt >= self.t[0]) & (tt <= self.t[-1])).astype(float)
         tc = np.clip(tt, self.t[0], self.t[-1])
