@@ -7,13 +7,32 @@ from typing import Protocol
 
 import numpy as np
 
-from eeso._types import ArrayLike
+from eeso._types import ArrayLike, override
 
 
 class Disturbance(Protocol):
-    """A disturbance signal: ``evaluate(t)`` returns its value (broadcast over the batch)."""
+    """A disturbance signal: ``evaluate(t)`` returns its value (broadcast over the batch).
 
-    def evaluate(self, t: ArrayLike) -> ArrayLike: ...
+    Members (:class:`~eeso.disturbances.constant.Constant`,
+    :class:`~eeso.disturbances.sine.Sine`, :class:`~eeso.disturbances.step.Step`, :class:`Sum`)
+    implement :meth:`evaluate` and inherit its documentation.
+    """
+
+    def evaluate(self, t: ArrayLike) -> ArrayLike:
+        """The disturbance at time(s) ``t`` [s].
+
+        Parameters
+        ----------
+        t : float or ndarray
+            Time [s]; an array evaluates every time at once.
+
+        Returns
+        -------
+        float or ndarray
+            ``d(t)`` [m/s^2 on ``d_v``, rad/s^2 on ``d_w``], ``t`` broadcast against the
+            member's parameters (an array parameter gives one value per robot).
+        """
+        ...
 
 
 @dataclass(frozen=True)
@@ -29,7 +48,9 @@ class Sum:
 
     terms: tuple[Disturbance, ...] = ()
 
+    @override
     def evaluate(self, t: ArrayLike) -> ArrayLike:
+        """The sum of the terms at time(s) ``t`` [s] (:meth:`Disturbance.evaluate`)."""
         total: ArrayLike = 0.0 * np.asarray(t, dtype=float)
         for term in self.terms:
             total = total + term.evaluate(t)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from eeso._jit import jitable
-from eeso._types import ArrayLike
+from eeso._types import ArrayLike, override
 
 
 @jitable
@@ -50,17 +50,7 @@ class Constant:
 
     value: ArrayLike = 0.0
 
+    @override
     def evaluate(self, t: ArrayLike) -> ArrayLike:
-        """The disturbance at time(s) ``t`` [s].
-
-        Parameters
-        ----------
-        t : float or ndarray
-            Time [s].
-
-        Returns
-        -------
-        float or ndarray
-            ``d(t)``.
-        """
+        """The disturbance at time(s) ``t`` [s] (:meth:`~eeso.disturbances.base.Disturbance.evaluate`)."""
         return constant(t, self.value)

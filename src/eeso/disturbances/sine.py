@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from eeso._jit import jitable
-from eeso._types import ArrayLike
+from eeso._types import ArrayLike, override
 
 
 @jitable
@@ -56,6 +56,7 @@ class Sine:
     omega: ArrayLike = 1.0
     phase: ArrayLike = 0.0
 
+    @override
     def evaluate(self, t: ArrayLike) -> ArrayLike:
         """The disturbance at time(s) ``t`` [s]; see :func:`sine`."""
         return sine(t, self.amplitude, self.omega, self.phase)

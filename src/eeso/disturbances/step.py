@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from eeso._jit import jitable
-from eeso._types import ArrayLike
+from eeso._types import ArrayLike, override
 
 
 @jitable
@@ -49,6 +49,7 @@ class Step:
     amplitude: ArrayLike = 0.0
     time: ArrayLike = 0.0
 
+    @override
     def evaluate(self, t: ArrayLike) -> ArrayLike:
         """The disturbance at time(s) ``t`` [s]; see :func:`step`."""
         return step(t, self.amplitude, self.time)
