@@ -13,6 +13,7 @@ pytest.importorskip("mujoco")
 pytest.importorskip("numba")
 
 from eeso.plants import mujoco as M  # noqa: E402
+from eeso.plants.mujoco_kernels import compiled_helpers  # noqa: E402
 
 
 def _cases(n: int = 3000) -> list[SimpleNamespace]:
@@ -32,10 +33,11 @@ def _cases(n: int = 3000) -> list[SimpleNamespace]:
 
 
 def test_rotation_and_state_match_read_state() -> None:
-    jit = M._compiled()
-    rot = np.empty((3, 3))
+    jit = compiled_helpers()
+    rot, qa = np.empty((3, 3)), np.empty(2)
     for d in _cases():
-        jit["rotation"](d.qpos, rot)
+        jit["rotation"](d.qpos, d.qacc, rot, qa)
+        assert qa.tolist() == d.qacc[:2].tolist()
         ref_rot = M._rotation(d.qpos[3:7])
         assert np.array_equal(rot, ref_rot)
         st = np.array([0.0, 0.0, d.phi_prev, 0.0, 0.0])
@@ -45,18 +47,18 @@ def test_rotation_and_state_match_read_state() -> None:
 
 
 def test_heading_acceleration_matches() -> None:
-    jit = M._compiled()
-    rot, acc = np.empty((3, 3)), np.empty(2)
+    jit = compiled_helpers()
+    rot, qa, acc = np.empty((3, 3)), np.empty(2), np.empty((3, 2))
     for d in _cases(500):
-        jit["rotation"](d.qpos, rot)
+        jit["rotation"](d.qpos, d.qacc, rot, qa)
         st = np.array([0.0, 0.0, d.phi_prev, 0.0, 0.7])
-        jit["acceleration"](d.qacc, rot.dot(d.qacc[3:6])[2], st, 0.15, acc)
-        assert tuple(acc) == M._heading_acceleration(d, d.phi_prev, 0.7, 0.15)
+        jit["acceleration"](qa, rot.dot(d.qacc[3:6])[2], st, 0.15, acc, 1)
+        assert tuple(acc[1]) == M._heading_acceleration(d, d.phi_prev, 0.7, 0.15)
 
 
 def test_half_turn_tie_is_left_to_math_remainder() -> None:
     # a heading change of exactly pi (to the last bit): remainder rounds the tie to even
-    jit = M._compiled()
+    jit = compiled_helpers()
     rot = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])  # yaw 0
     st = np.array([1.0, 2.0, math.pi, 0.5, 0.5])
     d = SimpleNamespace(qpos=np.zeros(9), qvel=np.zeros(8))

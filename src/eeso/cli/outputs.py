@@ -118,9 +118,11 @@ class OutFolder:
                 )
 
     def check_space(self, need: int, what: str, advice: str) -> None:
-        """Exit 2 if ``need`` bytes (the estimate of ``what``) exceed the free space of the
-        disk that holds :attr:`path` (its nearest existing folder); ``advice`` says what to
-        change."""
+        """Exit 2 if ``need`` bytes exceed the free space of the disk under :attr:`path`.
+
+        ``need`` is the estimate of ``what``; the disk is that of the nearest existing
+        folder of :attr:`path`; ``advice`` says what to change.
+        """
         where = self.path.absolute()
         while not where.exists() and where != where.parent:
             where = where.parent

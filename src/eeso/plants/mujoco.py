@@ -37,6 +37,7 @@ from eeso.plants.mjcf import (
     mass_properties,
     robot_mjcf,
 )
+from eeso.plants.mujoco_kernels import compiled_helpers
 from eeso.scenario import Scenario
 from eeso.sim import layout as L
 from eeso.sim.inputs import InputStream
@@ -120,8 +121,10 @@ def read_state(
 def _heading_acceleration(
     data: mujoco.MjData, phi: float, w: float, l: float, rot: np.ndarray | None = None
 ) -> tuple[float, float]:
-    """``p''`` of the heading point from MuJoCo's accelerations of the last step's start
-    (``rot``: the chassis rotation of ``data.qpos``, when the caller has it already)."""
+    """``p''`` of the heading point from MuJoCo's accelerations of the last step's start.
+
+    ``rot`` is the chassis rotation of ``data.qpos`` when the caller has it already.
+    """
     qacc = data.qacc
     if rot is None:
         rot = _rotation(data.qpos[3:7])
@@ -131,112 +134,6 @@ def _heading_acceleration(
         qacc[0].item() + l * (-s * alpha - c * w * w),
         qacc[1].item() + l * (c * alpha - s * w * w),
     )
-
-
-def _load_py(Wv, st, ring, slot, back, row, w_s, w_m):  # type: ignore[no-untyped-def]
-    """``Chunk.load`` of one sample for one robot, compiled: the state ``st`` (5) into ``Wv``
-    (rows ``w_s``..) and the delay line ``ring`` (row ``slot``), then the input rows
-    ``Wv[w_m:]`` = ``row`` (noise, reference, its orientation, slip, first-stage ``d_v``,
-    ``d_w``) with the delayed pose ``ring[back]`` added to the noise."""
-    for q in range(5):
-        Wv[w_s + q] = st[q]
-    for q in range(3):
-        ring[slot, q] = st[q]
-    for q in range(row.shape[0]):
-        Wv[w_m + q] = row[q]
-    for q in range(3):
-        Wv[w_m + q] += ring[back, q]
-
-
-def _push_py(Wv, rec_k, w_out, ctrl, w_tau, slip, step, xmat, xfrc, chassis, f, tw):  # type: ignore[no-untyped-def]
-    """After the controller sample: its record row into ``rec_k``, the torques times the
-    slip factors into ``ctrl`` and, if MuJoCo is to ``step``, the disturbance force ``f``
-    along the heading and the torque ``tw`` about the vertical onto the chassis."""
-    for q in range(rec_k.shape[0]):
-        rec_k[q] = Wv[w_out + q]
-    ctrl[0] = Wv[w_tau] * slip[0]
-    ctrl[1] = Wv[w_tau + 1] * slip[1]
-    if step:
-        _force_py(xmat, xfrc, chassis, f, tw)
-
-
-def _force_py(xmat, xfrc, chassis, f, tw):  # type: ignore[no-untyped-def]
-    """The force ``f`` along the chassis heading and the torque ``tw`` about the vertical."""
-    heading = math.atan2(xmat[chassis, 3], xmat[chassis, 0])
-    xfrc[chassis, 0], xfrc[chassis, 1], xfrc[chassis, 2] = (
-        f * math.cos(heading),
-        f * math.sin(heading),
-        0.0,
-    )
-    xfrc[chassis, 3], xfrc[chassis, 4], xfrc[chassis, 5] = 0.0, 0.0, tw
-
-
-def _rotation_py(qpos, out):  # type: ignore[no-untyped-def]
-    """:func:`_rotation` of the free joint's quaternion ``qpos[3:7]`` into ``out``."""
-    w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
-    out[0, 0], out[0, 1], out[0, 2] = (
-        1 - 2 * (y * y + z * z),
-        2 * (x * y - w * z),
-        2 * (x * z + w * y),
-    )
-    out[1, 0], out[1, 1], out[1, 2] = (
-        2 * (x * y + w * z),
-        1 - 2 * (x * x + z * z),
-        2 * (y * z - w * x),
-    )
-    out[2, 0], out[2, 1], out[2, 2] = (
-        2 * (x * z - w * y),
-        2 * (y * z + w * x),
-        1 - 2 * (x * x + y * y),
-    )
-
-
-def _acceleration_py(qacc, alpha, st, l, acc_k):  # type: ignore[no-untyped-def]
-    """:func:`_heading_acceleration` into ``acc_k`` (``alpha``: the chassis' yaw acceleration,
-    ``st``: the state at the sample)."""
-    phi, w = st[2], st[4]
-    c, s = math.cos(phi), math.sin(phi)
-    acc_k[0] = qacc[0] + l * (-s * alpha - c * w * w)
-    acc_k[1] = qacc[1] + l * (c * alpha - s * w * w)
-
-
-def _state_py(qpos, qvel, rot, wz, st):  # type: ignore[no-untyped-def]
-    """:func:`read_state` into ``st`` (unwrapped near ``st[2]``; ``wz``: the world yaw rate).
-
-    Returns 0, 1 when a value is not finite, or 2 (``st`` untouched) when the heading change
-    is half a turn to the last bit, a tie that :func:`read_state` rounds instead."""
-    yaw = math.atan2(rot[1, 0], rot[0, 0])
-    two_pi = 2.0 * math.pi
-    turn = np.fmod(yaw - st[2], two_pi)  # math.remainder from the exact fmod
-    if turn > 0.5 * two_pi:
-        turn -= two_pi
-    elif turn < -0.5 * two_pi:
-        turn += two_pi
-    elif turn == 0.5 * two_pi or turn == -0.5 * two_pi:
-        return 2
-    yaw = st[2] + turn
-    st[0], st[1], st[2] = qpos[0], qpos[1], yaw
-    st[3], st[4] = qvel[0] * math.cos(yaw) + qvel[1] * math.sin(yaw), wz
-    for q in range(5):
-        if not np.isfinite(st[q]):
-            return 1
-    return 0
-
-
-_JIT: dict[str, Any] = {}
-
-
-def _compiled() -> dict[str, Any]:
-    """The helpers above compiled by Numba (cached on disk), by name without ``_py``: the
-    per-sample work of :func:`simulate_mujoco` other than MuJoCo's and BLAS's calls."""
-    if not _JIT:
-        import numba
-
-        jit = numba.njit(cache=True)
-        globals()["_force_py"] = _JIT["force"] = jit(_force_py)
-        for f in (_load_py, _push_py, _rotation_py, _acceleration_py, _state_py):
-            _JIT[f.__name__[1:-3]] = jit(f)
-    return _JIT
 
 
 def simulate_mujoco(
@@ -324,16 +221,19 @@ def simulate_mujoco(
     # per-sample Python kept to the calls into MuJoCo, the controller sample and BLAS (the
     # rotated velocities, as NumPy computes them); the rest is compiled: the inputs of a
     # chunk are laid out once as the work array's contiguous input rows (W_M .. W_OUT)
-    jit = _compiled()
-    load, push, force, rotation = jit["load"], jit["push"], jit["force"], jit["rotation"]
-    acceleration, state = jit["acceleration"], jit["state"]
+    jit = compiled_helpers()
+    load, push, force = jit["load"], jit["push"], jit["force"]
+    rotation, finish = jit["rotation"], jit["finish"]
+    step, clock_ = mj.mj_step, clock
     Wv, d1, steps, delay = W[:, 0], plan.delay + 1, plan.plant_steps, plan.delay
+    ts, steady_from, n_steps = plan.ts, plan.steady_state_from, plan.n_steps
+    w_s, w_m, w_rec, w_tau = L.W_S, L.W_M, L.W_OUT, L.W_S + L.S_TAU
     ring2 = np.ascontiguousarray(ring[:, :, 0])
     ctrl, xmat, xfrc, qpos, qvel = data.ctrl, data.xmat, data.xfrc_applied, data.qpos, data.qvel
     qacc, qacc3, qvel3, chassis = data.qacc, data.qacc[3:6], data.qvel[3:6], hd.chassis
     unstable = data.warning[int(mj.mjtWarning.mjWARN_BADQACC)]  # a live view
-    rot, st = np.empty((3, 3)), np.array(s)
-    w_tau = L.W_S + L.S_TAU
+    rot, st, qa, spare = np.empty((3, 3)), np.array(s), np.empty(2), np.empty(2)
+    alpha = 0.0
     try:
         for chunk in InputStream(plan).chunks():
             size, ref = chunk.size, chunk.ref[:, :, 0]
@@ -341,9 +241,7 @@ def simulate_mujoco(
             rows = np.empty((size, L.W_OUT - L.W_M))
             rows[:, 0:3] = chunk.noise[:, :, 0]
             rows[:, 3:9] = ref
-            rows[:, 9] = np.arctan2(
-                np.ascontiguousarray(ref[:, 3]), np.ascontiguousarray(ref[:, 2])
-            )
+            rows[:, 9] = np.arctan2(*(np.ascontiguousarray(ref[:, q]) for q in (3, 2)))
             rows[:, 10:12] = chunk.slip[:, :, 0]
             rows[:, 12:15] = chunk.dv[:, 0:3, 0]
             rows[:, 15:18] = chunk.dw[:, 0:3, 0]
@@ -352,12 +250,12 @@ def simulate_mujoco(
             tw = (j * chunk.dw[:, 0 : 2 * steps : 2, 0]).tolist()  # MuJoCo step's start
             for c in range(size):
                 k = chunk.k0 + c
-                load(Wv, st, ring2, k % d1, (k - delay) % d1 if k >= delay else 0, rows[c],
-                     L.W_S, L.W_M)  # fmt: skip
-                tk, steady = clock(k, plan.ts, plan.steady_state_from)
+                load(Wv, st, ring2, k % d1, (k - delay) % d1 if k >= delay else 0, rows, c,
+                     w_s, w_m)  # fmt: skip
+                tk, steady = clock_(k, ts, steady_from)
                 bad = plant_sample(W, k, tk, steady, thr2, w_out)
-                last = k == plan.n_steps
-                push(Wv, rec[k], L.W_OUT, ctrl, w_tau, slip[c], not (bad or last), xmat, xfrc,
+                last = k == n_steps
+                push(Wv, rec, k, w_rec, ctrl, w_tau, slip, c, not (bad or last), xmat, xfrc,
                      chassis, fv[c][0], tw[c][0])  # fmt: skip
                 if bad:
                     diverged_step = k
@@ -370,13 +268,13 @@ def simulate_mujoco(
                 for i in range(steps):
                     if i > 0:
                         force(xmat, xfrc, chassis, fv[c][i], tw[c][i])
-                    mj.mj_step(model, data)
-                    if i == 0:
-                        rotation(qpos, rot)
-                        acceleration(qacc, rot.dot(qacc3)[2], st, nom_l, acc[k])
+                    step(model, data)
+                    if i == 0:  # p'' from the accelerations at the interval's start
+                        rotation(qpos, qacc, rot, qa)
+                        alpha = rot.dot(qacc3)[2]  # np.dot: the BLAS call of rot @ v
                 if steps > 1:
-                    rotation(qpos, rot)
-                status = state(qpos, qvel, rot, rot.dot(qvel3)[2], st)  # np.dot as rot @ v
+                    rotation(qpos, qacc, rot, spare)
+                status = finish(qpos, qvel, rot, rot.dot(qvel3)[2], qa, alpha, st, nom_l, acc, k)
                 if status == 2:
                     st[:] = read_state(data, st[2], rot)
                     status = 0 if all(math.isfinite(a) for a in st) else 1

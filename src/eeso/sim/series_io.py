@@ -147,8 +147,10 @@ class SeriesWriter:
             self._flush()
 
     def _flush(self, last: bool = False) -> None:
-        """Write the gathered chunks as row groups of :data:`ROW_GROUP` samples; the rest
-        waits for the next chunks (or, when ``last``, makes the last row group)."""
+        """Write the gathered chunks as row groups of :data:`ROW_GROUP` samples.
+
+        The rest waits for the next chunks (or, when ``last``, makes the last row group).
+        """
         import pyarrow as pa
 
         if not self._pending:
@@ -180,8 +182,10 @@ class SeriesWriter:
         )
 
     def close(self, flush: bool = True) -> None:
-        """Finish the file (a file with no chunk written is not created); ``flush=False``
-        drops the Parquet samples not yet written (a run that failed)."""
+        """Finish the file (a file with no chunk written is not created).
+
+        ``flush=False`` drops the Parquet samples not yet written (a run that failed).
+        """
         if self._file is not None:
             self._file.close()
             self._file = None
@@ -232,7 +236,7 @@ def stream_series(
 
 
 def format_csv(block: FloatArray) -> bytes:
-    """CSV rows of the ``(n, c)`` array ``block``: each value as ``"%.10g"``, NaN empty.
+    r"""CSV rows of the ``(n, c)`` array ``block``: each value as ``"%.10g"``, NaN empty.
 
     The same bytes as ``pandas.DataFrame(block).to_csv(header=False, index=False,
     float_format="%.10g")``. A compiled pass splits each value into its 10 rounded digits
