@@ -104,6 +104,33 @@ class ObserverGains:
         dt: float,
         method: Discretisation = "euler",
     ) -> ObserverGains:
+        """The gains and their discrete matrices ``Ad``, ``Bd`` for the sample period ``dt``.
+
+        Parameters
+        ----------
+        beta1, beta2, beta3 : ndarray
+            The 2x2 gain matrices (:func:`gain_matrix`).
+        dt : float
+            The sample period [s].
+        method : {"euler", "zoh"}, default "euler"
+            Forward Euler or exact zero-order hold (:func:`discretise`).
+
+        Returns
+        -------
+        ObserverGains
+            The gains with ``ad`` (6x6) and ``bd`` (6x4) of ``z+ = Ad z + Bd [U; y]``.
+
+        Raises
+        ------
+        ValueError
+            If the continuous observer matrix ``A_o`` (eq. 23) is not Hurwitz.
+
+        Examples
+        --------
+        >>> b = [gain_matrix(g) for g in bandwidth_gains(30.0)]
+        >>> ObserverGains.build(*b, 1e-3).ad.shape
+        (6, 6)
+        """
         a, b = continuous_matrices(beta1, beta2, beta3)
         check_hurwitz(a, "observer matrix A_o (eq. 23)")
         ad, bd = discretise(a, b, dt, method)

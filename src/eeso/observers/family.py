@@ -91,20 +91,31 @@ def no_rows(settings: Mapping[str, Any], gains: Any, ts: float) -> FloatArray:
 class ObserverKind:
     """A member of the observer family (see the module docstring).
 
+    The family's protocol is documented here once; a member's kernels carry a one-line
+    docstring saying what they compute.
+
     Parameters
     ----------
     name : str
         The member's name.
     update : callable
-        Its ``jitable`` sample kernel.
+        Its ``jitable`` sample kernel,
+        ``update(W, i, z0, z1, z2, z3, z4, z5, u_x, u_y, y_x, y_y) -> (z0', ..., z5')``:
+        robot ``i``'s observer state ``z`` one sample later, from the input ``U`` the
+        observer is told and the measured output ``y``; its parameters are read with
+        :func:`member_param` and :func:`sample_period`.
     rows : callable
-        ``rows(settings, (beta1, beta2, beta3), ts)`` -> parameter rows.
+        ``rows(settings, (beta1, beta2, beta3), ts)`` -> its parameter rows
+        (``(N_MEMBER,)`` or ``(N_MEMBER, N)``): ``settings`` maps each key of ``params``
+        to its value, the gains are 2x2 (or ``(N, 2, 2)``), ``ts`` is the sample period [s].
     params : tuple of Param
         The scenario keys it reads.
     discretisations : tuple of str
         The ``observer.discretisation`` values it supports.
     linear : bool
         Whether it is the linear ESO (the linear analysis applies).
+    doc : str
+        One line: what it is.
     """
 
     name: str
@@ -136,8 +147,25 @@ def register_observer(kind: ObserverKind) -> ObserverKind:
 
 
 def axis_gains(gains: tuple[FloatArray, FloatArray, FloatArray], name: str) -> FloatArray:
-    """The per-axis gains ``(l1x, l1y, l2x, l2y, l3x, l3y)`` of diagonal gain matrices
-    (``(6,)``, or ``(6, N)`` for a batch); ``ValueError`` for coupled gains."""
+    """The per-axis gains ``(l1x, l1y, l2x, l2y, l3x, l3y)`` of diagonal gain matrices.
+
+    Parameters
+    ----------
+    gains : tuple of ndarray
+        ``beta1, beta2, beta3``, each 2x2 (or ``(N, 2, 2)`` for a batch).
+    name : str
+        The observer's name, for the error message.
+
+    Returns
+    -------
+    ndarray
+        ``(6,)``, or ``(6, N)`` for a batch.
+
+    Raises
+    ------
+    ValueError
+        If a gain matrix couples the axes.
+    """
     out = []
     for b in gains:
         b = np.asarray(b, dtype=float)
@@ -152,8 +180,10 @@ def axis_gains(gains: tuple[FloatArray, FloatArray, FloatArray], name: str) -> F
 
 @jitable
 def linear_row(W, r, i, z0, z1, z2, z3, z4, z5, u0, u1, u2, u3):  # type: ignore[no-untyped-def]
-    """Row ``r`` of ``Ad z + Bd [U; y]`` (``Ad``, ``Bd`` row-major in the parameter rows),
-    summed left to right in every engine."""
+    """Row ``r`` of ``Ad z + Bd [U; y]``, summed left to right in every engine.
+
+    ``Ad``, ``Bd`` are stored row-major in the parameter rows.
+    """
     a = W_P + P_AD + 6 * r
     b = W_P + P_BD + 4 * r
     return (
