@@ -74,9 +74,13 @@ class Law:
     name : str
         The law's name.
     control : callable
-        The ``jitable`` control kernel.
+        The ``jitable`` control kernel,
+        ``control(W, i, e_x, e_y, phi, z0, ..., z5) -> (U_x, U_y, tau_r, tau_l)``
+        (see the module docstring); its parameters are read with :func:`law_param`.
     start, after : callable
-        The ``jitable`` state kernels (default: none).
+        The ``jitable`` state kernels ``start(W, i, e_x, e_y)`` and
+        ``after(W, i, e_x, e_y, tau_r_cmd, tau_l_cmd, tau_r, tau_l)``, which write the
+        law's state (:func:`law_state`); default: none (:func:`no_start`, :func:`no_after`).
     rows : callable
         ``rows(settings)`` -> parameter rows, ``settings`` mapping each key of ``params``
         to its value (a float, or an ``(N,)`` array over a batch).
