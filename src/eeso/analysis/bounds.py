@@ -59,6 +59,7 @@ class PaperBounds:
     r_ddot_term: float | None = None  # eso only: extension for the r'' input (not in the paper)
 
     def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-ready dict."""
         return asdict(self)
 
 

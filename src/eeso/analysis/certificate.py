@@ -78,8 +78,11 @@ class Certificate:
     reason: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: ``certified``, ``ultimate_bound`` [m] or None, ``region``,
-        ``assumptions`` and ``reason`` (why not certified, or None)."""
+        """The certificate as a JSON-ready dict.
+
+        Keys: ``certified``, ``ultimate_bound`` [m] or None, ``region``, ``assumptions`` and
+        ``reason`` (why not certified, or None).
+        """
         return {
             "certified": self.certified,
             "ultimate_bound": self.ultimate_bound,

@@ -117,8 +117,11 @@ def _rot(a: float) -> FloatArray:
 
 
 def initial_state(sc: Scenario, controller: str) -> tuple[FloatArray, dict[str, FloatArray], float]:
-    """``(X_0, u_0, theta_0)``: the sampled loop's state at ``t = 0`` (10), each channel's
-    input at ``t = 0`` and the angle from the body to the reference direction."""
+    """``(X_0, u_0, theta_0)``: the sampled loop's start.
+
+    The sampled loop's state at ``t = 0`` (10), each channel's input at ``t = 0`` and the
+    angle from the body to the reference direction.
+    """
     ini = sc.initial
     l = float(sc.robot.l)
     phi = float(ini.phi)

@@ -64,6 +64,7 @@ class ErrorSystem:
 
     @property
     def eigenvalues(self) -> FloatArray:
+        """The eigenvalues of ``A`` (all real parts negative for a stable loop)."""
         return eigenvalues(self.a)
 
 

@@ -144,6 +144,20 @@ class LyapunovSolution:
 
     @classmethod
     def solve(cls, a: FloatArray, weight: FloatArray | float = 1.0) -> LyapunovSolution:
+        """The solution ``M`` of ``A^T M + M A = -weight`` and its extreme eigenvalues.
+
+        Parameters
+        ----------
+        a : ndarray
+            A Hurwitz matrix (n x n).
+        weight : float or ndarray, default 1.0
+            The weight: a scalar, ``n`` values (diagonal) or an ``n x n`` positive definite matrix.
+
+        Returns
+        -------
+        LyapunovSolution
+            ``M`` with ``weight``, ``lambda_min`` and ``lambda_max``.
+        """
         w = as_weight(weight, np.asarray(a).shape[0], "weight")
         m = lyapunov(a, w)
         lam = np.linalg.eigvalsh(m)
@@ -156,6 +170,7 @@ class LyapunovSolution:
 
     @property
     def weight_lambda_min(self) -> float:
+        """The smallest eigenvalue of the weight."""
         return float(np.linalg.eigvalsh(self.weight)[0])
 
 

@@ -37,6 +37,7 @@ class Margins:
     reason: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-ready dict."""
         return {
             "delay_margin_samples": self.delay_margin_samples,
             "gain_margin": None if self.gain_margin is None else list(self.gain_margin),

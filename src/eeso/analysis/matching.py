@@ -78,6 +78,7 @@ class MatchResult:
     matches: tuple[Match, ...]
 
     def to_dict(self) -> dict[str, Any]:
+        """The result as a JSON-ready dict (the matches' own dicts inside)."""
         return {
             "metric": self.metric,
             "target": self.target,

@@ -123,6 +123,10 @@ class Analysis:
 
     @property
     def ratios(self) -> dict[str, float | None]:
+        """The paper's and the L1 bounds over the simulated maximum error, and paper over L1.
+
+        None where either side is missing (or the divisor is zero).
+        """
         sim = None if self.simulated is None else self.simulated.get("max_error")
         paper = None if self.paper is None else self.paper.tracking_error
 

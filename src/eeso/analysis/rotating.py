@@ -72,10 +72,12 @@ class TurningLoop:
 
     @property
     def spectral_radius(self) -> float:
+        """The largest eigenvalue modulus of ``Phi`` (below 1: the sampled loop is stable)."""
         return float(np.abs(np.linalg.eigvals(self.phi)).max())
 
     @property
     def size(self) -> int:
+        """The state dimension of ``Phi``."""
         return int(self.phi.shape[0])
 
 
@@ -235,8 +237,11 @@ def powers(loop: TurningLoop, c: FloatArray) -> FloatArray:
 
 @dataclass(frozen=True)
 class Kernels:
-    """One output's kernels: ``C Phi^j`` and, per channel, ``dc`` (``|C S|``), the
-    per-sample slope kernel (the input's derivative in) and amplitude kernel."""
+    """One output's kernels.
+
+    ``C Phi^j`` and, per channel, ``dc`` (``|C S|``), the per-sample slope kernel (the
+    input's derivative in) and amplitude kernel.
+    """
 
     powers: FloatArray
     dc: dict[str, float]

@@ -209,8 +209,11 @@ def _powers(loop: SampledLoop, c: FloatArray) -> FloatArray:
 
 @dataclass(frozen=True)
 class ChannelGains:
-    """Gains of one channel to one output: ``dc`` (``|G(1)|``), ``slope`` (``||K||_1``),
-    ``amplitude`` (``||k||_1``) and ``ramp`` (``int ||k(s)|| s ds``, for the hold term)."""
+    """Gains of one channel to one output.
+
+    ``dc`` (``|G(1)|``), ``slope`` (``||K||_1``), ``amplitude`` (``||k||_1``) and ``ramp``
+    (``int ||k(s)|| s ds``, for the hold term).
+    """
 
     dc: float
     slope: float
@@ -298,6 +301,7 @@ class SampledBound:
     parts: Mapping[str, float]
 
     def to_dict(self) -> dict[str, object]:
+        """The fields as a JSON-ready dict."""
         return {
             "bound": self.bound,
             "at_samples": self.at_samples,

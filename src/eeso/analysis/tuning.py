@@ -32,9 +32,11 @@ PENALTY = 1e3  # cost of a diverged run; torque-limit violations cost PENALTY * 
 
 
 def tunable() -> list[str]:
-    """The methods :func:`tune` applies to: an observer whose bandwidth is ``w_o`` and the
-    paper's law, whose ``kp``, ``kd`` are the controller bandwidth ``w_c`` (not ``smc``,
-    ``pid``, ``kinematic``, ``ideal``: their gains are not these two bandwidths).
+    """The methods :func:`tune` applies to.
+
+    They pair an observer whose bandwidth is ``w_o`` with the paper's law, whose ``kp``,
+    ``kd`` are the controller bandwidth ``w_c`` (not ``smc``, ``pid``, ``kinematic``,
+    ``ideal``: their gains are not these two bandwidths).
 
     Examples
     --------
@@ -163,10 +165,12 @@ class TuneResult:
 
     @property
     def observer_betas(self) -> tuple[float, float, float]:
+        """The observer gains ``(beta1, beta2, beta3)`` of the tuned bandwidth and damping."""
         return observer_gains(self.observer_bandwidth, self.observer_damping)
 
     @property
     def kp_kd(self) -> tuple[float, float]:
+        """The law's gains ``(kp, kd)`` of the tuned bandwidth and damping."""
         return controller_gains(self.controller_bandwidth, self.controller_damping)
 
     def fragment(self) -> str:
@@ -195,6 +199,7 @@ class TuneResult:
         return "\n".join(lines) + "\n"
 
     def to_dict(self) -> dict[str, Any]:
+        """The tuned values and gains as a JSON-ready dict."""
         kp, kd = self.kp_kd
         b1, b2, b3 = self.observer_betas
         return {

@@ -113,9 +113,11 @@ def run_violations(sc: Scenario, res: Result) -> list[str]:
 
 
 def transient_violation(sc: Scenario, res: Result, decay_rate: float, bound: float) -> list[str]:
-    """``["transient ..."]`` when the initial error, decayed at ``decay_rate`` to
-    ``steady_state_from``, is still above 1 % of ``bound`` (a generous ``(1 + s t)^3``
-    allows for repeated poles)."""
+    """``["transient ..."]`` when the start's error still shows in the steady window.
+
+    That is when the initial error, decayed at ``decay_rate`` to ``steady_state_from``, is
+    still above 1 % of ``bound`` (a generous ``(1 + s t)^3`` allows for repeated poles).
+    """
     t0 = float(sc.simulation.steady_state_from)
     e0 = float(np.asarray(res.heading_error)[0])
     x = decay_rate * t0
