@@ -65,8 +65,11 @@ def register_all() -> None:
 
 
 def is_kernel(fn: Callable[..., Any]) -> bool:
-    """Whether ``fn`` is eeso's or a ``jitable`` kernel of a user's (e.g. an observer
-    registered from outside the package): the engines rebind such functions."""
+    """Whether ``fn`` is a kernel the engines rebind.
+
+    That is eeso's own or a user's ``jitable`` kernel (e.g. an observer registered from
+    outside the package).
+    """
     return fn.__module__.startswith("eeso.") or any(fn is k for k in KERNELS)
 
 
@@ -76,8 +79,10 @@ def rebind(
     cache: dict[Callable[..., Any], Callable[..., Any]],
     wrap: Callable[[Callable[..., Any]], Any] = lambda f: f,
 ) -> Callable[..., Any]:
-    """A copy of the kernel ``fn`` whose ``np`` is ``namespace``; eeso kernels it calls are
-    rebound the same way (recursively, memoised in ``cache``), then passed to ``wrap``.
+    """A copy of the kernel ``fn`` whose ``np`` is ``namespace``.
+
+    The eeso kernels it calls are rebound the same way (recursively, memoised in ``cache``),
+    then passed to ``wrap``.
 
     This is how one source serves every engine: the NumPy engine and the compiled engine
     each run the kernels against a namespace that supplies their trigonometry and selects

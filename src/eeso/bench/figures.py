@@ -48,9 +48,11 @@ def method_colors(methods: Sequence[str]) -> dict[str, str]:
 
 
 def heatmap(sc: Score, cases: Sequence[str]) -> Figure:
-    """Methods (rows, best overall first) x cases (columns, suite order): the ratio ``q`` to
-    the reference error on a log colour scale, each cell labelled with its rank; failed cells
-    drawn in the failure colours with ``D`` (diverged) or ``N`` (not converged).
+    """Methods (rows, best overall first) x cases (columns, suite order) as a heat map.
+
+    Each cell shows the ratio ``q`` to the reference error on a log colour scale, labelled
+    with its rank; failed cells are drawn in the failure colours with ``D`` (diverged) or
+    ``N`` (not converged).
 
     Examples
     --------
@@ -112,8 +114,9 @@ def _cell(x: float, y: float, color: str) -> Any:
 
 
 def family_bars(sc: Score, families: Sequence[str]) -> Figure:
-    """Each family's score per method (grouped bars, log scale; lower is better), with the
-    overall score as the last group.
+    """Each family's score per method (grouped bars, log scale; lower is better).
+
+    The overall score is the last group.
 
     Examples
     --------

@@ -68,8 +68,11 @@ def score_text() -> list[str]:
 def blocks(
     suite: Suite, sc: Score, *, backend: str, version: str, figures: bool, traces: bool = True
 ) -> list[Block]:
-    """The leaderboard's content: ``("h1"|"h2"|"h3"|"p", text)``, ``("table", head, rows)``,
-    ``("img", path, alt)``."""
+    """The leaderboard's content as blocks.
+
+    Each block is ``("h1"|"h2"|"h3"|"p", text)``, ``("table", head, rows)`` or
+    ``("img", path, alt)``.
+    """
     methods = sc.methods
     families = suite.families
     fam = sc.families.set_index(["family", "method"])

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from eeso._types import override
 from eeso.scenario import Scenario
 from eeso.sim.external import run_external
 from eeso.sim.kernels import actuate
@@ -121,8 +122,10 @@ def _import(name: str) -> Any:
 
 
 class _Encoders:
-    """Marks :class:`PolicyStep` as wanting the wheel speeds from the loop (encoders), which
-    the wheel speed limit needs."""
+    """Marks :class:`PolicyStep` as wanting the wheel speeds from the loop (encoders).
+
+    The wheel speed limit needs them.
+    """
 
     measures_wheel_speeds = True
 
@@ -148,12 +151,15 @@ class PolicyStep:
         self.r, self.R = float(robot.r), float(robot.R)
         self.prev = (0.0, 0.0)
 
+    @override
     def reset(self, t0: float, measurement: Any, reference: Any = None) -> None:
+        """Start over: zero previous torque; the policy's own ``reset`` if it has one."""
         self.prev = (0.0, 0.0)
         hook = getattr(self.policy, "reset", None)
         if callable(hook) and not isinstance(self.policy, type):
             self._call(hook, "reset", t0, measurement, reference)
 
+    @override
     def step(
         self,
         t: float,
@@ -161,6 +167,7 @@ class PolicyStep:
         reference: Any = None,
         wheel_speeds: tuple[float, float] | None = None,
     ) -> tuple[float, float]:
+        """The policy's torques at ``t``, bound by the scenario's actuator limits."""
         out = self._call(self.policy, "call", t, measurement, reference)
         try:
             tau = np.asarray(out, dtype=float).reshape(-1)

@@ -112,7 +112,7 @@ def standard_suite(version: str = STANDARD_VERSION) -> Suite:
 
 
 def load_suite(path: str | Path) -> Suite:
-    """Read and validate the suite file ``path``; nothing is simulated or written.
+    r"""Read and validate the suite file ``path``; nothing is simulated or written.
 
     Parameters
     ----------
@@ -135,9 +135,9 @@ def load_suite(path: str | Path) -> Suite:
     --------
     >>> import tempfile, pathlib
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "suite.toml"
-    >>> _ = p.write_text('[suite]\\nname = "s"\\nversion = "1"\\n[[case]]\\nid = "a"\\n'
-    ...                  'family = "f"\\ndescription = "short"\\n'
-    ...                  'overrides = { "robot.m" = -1.0 }\\n')
+    >>> _ = p.write_text('[suite]\nname = "s"\nversion = "1"\n[[case]]\nid = "a"\n'
+    ...                  'family = "f"\ndescription = "short"\n'
+    ...                  'overrides = { "robot.m" = -1.0 }\n')
     >>> load_suite(p)
     Traceback (most recent call last):
     ...

@@ -33,7 +33,7 @@ def cli() -> None:
     simulation.convergence_tolerance; eeso analyze: its check run diverged),
     4 eeso export c --verify: the C controller failed the lockstep check,
     130 interrupted (SIGINT, Ctrl-C), 143 terminated (SIGTERM).
-    """
+    """  # noqa: D301 - click's \b (no rewrap) marker is the escape itself
 
 
 cli.add_command(run)

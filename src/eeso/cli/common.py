@@ -68,8 +68,10 @@ OPTION_ARGUMENTS = ("out", "backend", "workers", "scheduler", "chunk_size")
 
 
 def as_option(message: str) -> str:
-    """A library error in the user's terms: the library names its argument at the start of
-    the message (``"backend: ..."``), the command line names the option (``"--backend: ..."``).
+    """A library error in the user's terms.
+
+    The library names its argument at the start of the message (``"backend: ..."``), the
+    command line names the option (``"--backend: ..."``).
 
     Examples
     --------

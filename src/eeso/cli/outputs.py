@@ -153,9 +153,11 @@ class OutFolder:
                 self.path.rmdir()  # a failed first run leaves no empty folder either
 
     def remove_own(self, names: Iterable[str]) -> list[Path]:
-        """Remove those of ``names`` that eeso wrote here (ledger name and size), say the
-        figures of an earlier ``--plot`` a run without it would leave beside new results;
-        files of another size or name are left alone. Emptied subfolders go too."""
+        """Remove those of ``names`` that eeso wrote here (ledger name and size).
+
+        Such as the figures of an earlier ``--plot`` a run without it would leave beside new
+        results; files of another size or name are left alone. Emptied subfolders go too.
+        """
         ledger = self._ledger()
         removed = []
         for name in names:

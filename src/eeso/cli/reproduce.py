@@ -86,7 +86,7 @@ def reproduce(
     \b
     Example:
       eeso reproduce --out docs --report reproduction.md
-    """
+    """  # noqa: D301 - click's \b (no rewrap) marker is the escape itself
     from eeso.reproduce import figure_list, paper_scenario, work_units
     from eeso.reproduce import reproduce as run_reproduction
 

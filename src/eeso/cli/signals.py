@@ -72,10 +72,12 @@ class EesoGroup(click.Group):
     """The ``eeso`` command group: clean exits on signals and write errors."""
 
     def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        """Keep the command line as typed (for provenance), then parse it as click does."""
         ctx.meta[ARGV_KEY] = list(args)  # the command line as typed, for provenance
         return super().parse_args(ctx, args)
 
     def invoke(self, ctx: click.Context) -> Any:
+        """Run the command; an interrupt, a termination or a write error exits cleanly."""
         with signals_raise():
             try:
                 return super().invoke(ctx)

@@ -115,9 +115,12 @@ def _draw(
     error: tuple[str, str] | None = None,
     reference_label: bool = True,
 ) -> None:
-    """Draw one run; ``colors`` are its x and y (right and left wheel) colours, ``label``
-    ends each legend entry, ``error`` is the error line's ``(colour, label)`` (default the
-    x colour and ``label``), and the references get a legend entry with ``reference_label``."""
+    """Draw one run.
+
+    ``colors`` are its x and y (right and left wheel) colours, ``label`` ends each legend
+    entry, ``error`` is the error line's ``(colour, label)`` (default the x colour and
+    ``label``), and the references get a legend entry with ``reference_label``.
+    """
     t = res.t
     tail = f" {label}" if label else ""
     if "tracking" in axes:

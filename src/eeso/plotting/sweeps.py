@@ -21,8 +21,9 @@ from eeso.plotting.style import controller_color, key_label, metric_label, use_s
 def steady_error_distribution(
     df: pd.DataFrame, *, metric: str = "rms_error", tolerance: float | None = None
 ) -> Figure:
-    """Histogram (log-spaced bins) of ``metric`` per controller over the runs that did not
-    diverge; the legend counts each controller's runs in the three classes
+    """Histogram (log-spaced bins) of ``metric`` per controller over the runs that did not diverge.
+
+    The legend counts each controller's runs in the three classes
     (:func:`eeso.metrics.outcomes`: converged, not converged, diverged), naming
     ``tolerance`` [m], the runs' ``simulation.convergence_tolerance``, when given. Counts are
     whole numbers, so are the ticks.

@@ -71,6 +71,7 @@ class Claim:
         return self.verdict == "holds"
 
     def to_json(self) -> dict[str, Any]:
+        """The claim and its verdict as a JSON-ready dict."""
         return {
             "key": self.key,
             "paper": self.paper,

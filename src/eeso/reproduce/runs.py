@@ -62,6 +62,7 @@ class Reproduction:
 
     @property
     def robot(self) -> RobotParams:
+        """The scenario's robot parameters."""
         return self.scenario.robot.build()
 
     def result(self, controller: str, ic: int = PAPER_START) -> Result:

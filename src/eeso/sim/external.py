@@ -26,11 +26,43 @@ from eeso.sim.trace_build import finish_trace
 
 
 class StepController(Protocol):
-    """What :func:`run_external` drives."""
+    """What :func:`run_external` drives (:class:`eeso.Controller` is one).
 
-    def reset(self, t0: float, measurement: Any, reference: Any = None) -> None: ...
+    Members implement :meth:`reset` and :meth:`step` and inherit their documentation.
+    """
 
-    def step(self, t: float, measurement: Any, reference: Any = None) -> tuple[float, float]: ...
+    def reset(self, t0: float, measurement: Any, reference: Any = None) -> None:
+        """Start over at time ``t0`` from the first measurement.
+
+        Parameters
+        ----------
+        t0 : float
+            Time of the first sample [s].
+        measurement : sequence of float
+            Measured pose ``(x, y, phi)`` at ``t0``.
+        reference : sequence of float, optional
+            ``(r_x, r_y, r_x', r_y', r_x'', r_y'')`` at ``t0``.
+        """
+        ...
+
+    def step(self, t: float, measurement: Any, reference: Any = None) -> tuple[float, float]:
+        """One sample: the torques to hold until the next step.
+
+        Parameters
+        ----------
+        t : float
+            Sample time [s]: ``t0`` for the first step, then one sample period later each.
+        measurement : sequence of float
+            Measured pose ``(x, y, phi)``.
+        reference : sequence of float, optional
+            ``(r_x, r_y, r_x', r_y', r_x'', r_y'')`` for the heading point at ``t``.
+
+        Returns
+        -------
+        tuple of float
+            ``(tau_r, tau_l)`` [N m].
+        """
+        ...
 
 
 # a controller whose ``law.measures_wheel_speeds`` is true is also given
@@ -38,8 +70,10 @@ class StepController(Protocol):
 
 
 def wheel_speeds(W: Any) -> tuple[float, float]:
-    """The wheel speeds ``(omega_r, omega_l)`` [rad/s] encoders measure on robot 0 of ``W``:
-    the true ``v, w`` and the plant's true ``r, R``."""
+    """The wheel speeds ``(omega_r, omega_l)`` [rad/s] encoders measure on robot 0 of ``W``.
+
+    They follow from the true ``v, w`` and the plant's true ``r, R``.
+    """
     v, w = float(W[L.W_S + 3, 0]), float(W[L.W_S + 4, 0])
     r, R = float(W[L.W_P + L.P_ROBOT + 2, 0]), float(W[L.W_P + L.P_ROBOT + 3, 0])
     return (v + R * w) / r, (v - R * w) / r
