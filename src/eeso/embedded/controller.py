@@ -42,8 +42,11 @@ def gains_or_default(gains: ObserverGains | None) -> tuple[FloatArray, FloatArra
 
 
 def embeddable() -> list[str]:
-    """The methods a real loop can run (every registered one but those that read the true
-    state or disturbance, such as ``ideal``)."""
+    """The methods a real loop can run.
+
+    Every registered one but those that read the true state or disturbance, such as
+    ``ideal``.
+    """
     return sorted(name for name, m in CONTROLLERS.items() if m.embeddable)
 
 
@@ -292,9 +295,11 @@ class Controller:
         return _finite(reference, 6, "reference", "(r_x, r_y, r_x', r_y', r_x'', r_y'')")
 
     def _scenario_reference(self, t: float, k: int | None = None) -> tuple[float, ...]:
-        """The scenario's reference at ``t``, sample ``k`` after the reset (looked up on the
-        sample grid, :class:`~eeso.references.grid.GridReference`); evaluated at ``t`` itself
-        off the grid (``k`` None)."""
+        """The scenario's reference at ``t``, sample ``k`` after the reset.
+
+        Looked up on the sample grid (:class:`~eeso.references.grid.GridReference`);
+        evaluated at ``t`` itself off the grid (``k`` None).
+        """
         if self.reference is None:
             raise ValueError("reference: none given and the controller has no scenario reference")
         if k is None or self._grid is None:

@@ -179,13 +179,13 @@ def overrides_for(values: Mapping[str, Any], start: Mapping[str, Any]) -> dict[s
 
 
 def parse_overrides(text: str) -> dict[str, Any]:
-    """``section.key=value`` lines (blank lines and ``#`` comments skipped), values as TOML.
+    r"""``section.key=value`` lines (blank lines and ``#`` comments skipped), values as TOML.
 
     The same syntax and value parsing as ``eeso run --set``.
 
     Examples
     --------
-    >>> parse_overrides("robot.l = 0.8\\n# a comment\\ncontroller.type=eso")
+    >>> parse_overrides("robot.l = 0.8\n# a comment\ncontroller.type=eso")
     {'robot.l': 0.8, 'controller.type': 'eso'}
     """
     out: dict[str, Any] = {}

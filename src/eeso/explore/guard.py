@@ -70,8 +70,11 @@ def referenced_files(
 def check_files(
     files: list[tuple[str, Path]], allowed: Path | None, trusted: frozenset[Path] = frozenset()
 ) -> None:
-    """:class:`ScenarioError` for a file outside the folder ``allowed`` (symbolic links are
-    followed first). ``trusted`` files (those of the start scenario) are always allowed."""
+    """:class:`ScenarioError` for a file outside the folder ``allowed``.
+
+    Symbolic links are followed first. ``trusted`` files (those of the start scenario) are
+    always allowed.
+    """
     for key, p in files:
         real = p.resolve()
         if real in trusted:
@@ -90,8 +93,11 @@ def check_files(
 
 
 def scrub(message: str, files: list[tuple[str, Path]]) -> str:
-    """``message`` with every line about a file key replaced by one that shows nothing the
-    file holds (a CSV's header, a value): the page only says the file was not usable."""
+    """``message`` with every line about a file key replaced by one that shows nothing of the file.
+
+    Nothing the file holds (a CSV's header, a value) is shown: the page only says the file
+    was not usable.
+    """
     keys = {key for key, _ in files}
     if not keys:
         return message
@@ -123,8 +129,9 @@ def check_budget(sc: Scenario, limit: int = MAX_STEPS) -> None:
 
 
 class LatestRunner:
-    """Runs jobs one at a time on a worker thread; a newer job of the same ``key`` cancels
-    the older ones (not started: never run; running: its result is marked stale).
+    """Runs jobs one at a time on a worker thread; a newer job of the same ``key`` wins.
+
+    It cancels the older ones (not started: never run; running: its result is marked stale).
 
     Examples
     --------

@@ -41,8 +41,10 @@ _CTYPES: dict[str, Any] = {
 
 
 class CompilerError(RuntimeError):
-    """No usable C compiler, the generated code did not compile, or what the compiler made
-    cannot be loaded. ``str(err)`` is one line; ``details`` holds the compiler's output."""
+    """No usable C compiler, the generated code did not compile, or it cannot be loaded.
+
+    ``str(err)`` is one line; ``details`` holds the compiler's output.
+    """
 
     def __init__(self, message: str, details: str = "") -> None:
         super().__init__(" ".join(message.split()))

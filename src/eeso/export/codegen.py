@@ -95,8 +95,10 @@ def _printer(precision: str) -> _Printer:
 
 
 def check_range(value: float, precision: str, key: str) -> float:
-    """``value`` if the C type of ``precision`` holds it (zero, or a normal finite number),
-    else ``ValueError`` naming ``key`` (the scenario key the value comes from).
+    """``value`` if the C type of ``precision`` holds it, else ``ValueError`` naming ``key``.
+
+    The type holds zero and the normal finite numbers of its range; ``key`` is the scenario
+    key the value comes from.
 
     Examples
     --------
@@ -131,8 +133,10 @@ _COMMENT = re.compile(r"/\*.*?\*/|\"(?:[^\"\\\n]|\\.)*\"", re.S)
 
 
 def check_literals(text: str, precision: str) -> None:
-    """``ValueError`` if a number in the C ``text`` (outside comments and strings) is outside
-    the range of ``precision``: the last check, whatever printed the code."""
+    """``ValueError`` if a number in the C ``text`` is outside the range of ``precision``.
+
+    Comments and strings are skipped. This is the last check, whatever printed the code.
+    """
     for m in _FLOAT_LITERAL.finditer(_COMMENT.sub(" ", text)):
         number = m.group(1)
         if not any(c in number for c in ".eE"):
@@ -195,7 +199,8 @@ class _Symbols:
     def const(self, name: str, value: float, comment: str, key: str) -> Sym | float:
         """A named positive constant, or ``inf`` itself (sympy folds it away).
 
-        ``key`` names the scenario key(s) the value comes from (for a range error)."""
+        ``key`` names the scenario key(s) the value comes from (for a range error).
+        """
         if math.isinf(value):
             return math.inf
         self.values[name] = (float(value), comment, key)
@@ -431,8 +436,10 @@ def assemble(
 
 
 def _model_keys(scenario: Scenario) -> dict[str, str]:
-    """The scenario key each nominal parameter comes from: ``controller.model.*`` where set,
-    else the robot's."""
+    """The scenario key each nominal parameter comes from.
+
+    That is ``controller.model.*`` where set, else the robot's.
+    """
     model = scenario.controller.model
     return {
         n: f"controller.model.{n}" if getattr(model, n, None) is not None else f"robot.{n}"

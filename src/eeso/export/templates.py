@@ -32,7 +32,7 @@ TEXT_SAFE = frozenset(
 
 
 def c_text(text: object, limit: int = TEXT_LIMIT) -> str:
-    """``text`` made safe inside a C comment and inside a C string literal.
+    r"""``text`` made safe inside a C comment and inside a C string literal.
 
     Every character outside :data:`TEXT_SAFE` becomes ``%XX`` (its UTF-8 bytes in hex), so
     the result holds no control character (no newline), no comment opener or terminator,
@@ -55,7 +55,7 @@ def c_text(text: object, limit: int = TEXT_LIMIT) -> str:
     --------
     >>> c_text("robot.l=0.5 # */ int x; /*")
     'robot.l=0.5 # %2A/ int x; /%2A'
-    >>> c_text("a\\nb??/")
+    >>> c_text("a\nb??/")
     'a%0Ab%3F%3F/'
     """
     out = []

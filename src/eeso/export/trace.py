@@ -94,6 +94,7 @@ class Bindings:
 
     @classmethod
     def bind(cls, value: Any) -> Any:
+        """``value``, or while bindings are active a symbol bound to it (atoms and numbers as they are)."""
         e = _expr(value)
         if cls.active is None or e.is_Atom or isinstance(value, float | int) or e.has(sp.oo):
             return value
@@ -111,8 +112,11 @@ def _bound(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _cut(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """``fn`` whose results are bound (:class:`Bindings`): a kernel's outputs are printed
-    once, not repeated inside every expression that uses them."""
+    """``fn`` whose results are bound (:class:`Bindings`).
+
+    A kernel's outputs are then printed once, not repeated inside every expression that
+    uses them.
+    """
 
     def call(*args: Any) -> Any:
         out = fn(*args)

@@ -30,14 +30,17 @@ class Chunk:
 
     @property
     def n(self) -> int:
+        """The number of runs."""
         return int(self.run_ids.size)
 
     @property
     def first(self) -> int:
+        """The first run id."""
         return int(self.run_ids[0])
 
     @property
     def last(self) -> int:
+        """The last run id."""
         return int(self.run_ids[-1])
 
     def vary(self, sweep: Sweep) -> dict[str, list[Any]]:

@@ -123,8 +123,10 @@ def simulate_chunk(
 def connect(
     scheduler: str | Client | None = None, workers: int | None = None, processes: bool = True
 ) -> Iterator[Client]:
-    """A Dask client: on ``scheduler`` (an address or a :class:`distributed.Client`),
-    or on an embedded ``LocalCluster`` of ``workers`` single-threaded workers.
+    """A Dask client, on ``scheduler`` or on an embedded cluster.
+
+    ``scheduler`` is an address or a :class:`distributed.Client`; without it, an embedded
+    ``LocalCluster`` of ``workers`` single-threaded workers.
 
     ``processes=False`` runs the embedded workers as threads of this process (fast to
     start; the engine is NumPy, so threads still overlap only partly).

@@ -46,6 +46,7 @@ class GridRange(_Strict):
         return self
 
     def values(self) -> list[float]:
+        """The ``num`` evenly spaced values from ``start`` to ``stop`` (both included)."""
         return [float(v) for v in np.linspace(self.start, self.stop, self.num)]
 
 
@@ -68,6 +69,7 @@ class Uniform(_Strict):
         return self
 
     def draw(self, rng: np.random.Generator, n: int) -> NDArray[np.float64]:
+        """``n`` draws from ``rng``."""
         return rng.uniform(self.low, self.high, n)
 
 
@@ -79,6 +81,7 @@ class Normal(_Strict):
     std: Annotated[float, Field(gt=0.0)]
 
     def draw(self, rng: np.random.Generator, n: int) -> NDArray[np.float64]:
+        """``n`` draws from ``rng``."""
         return rng.normal(self.mean, self.std, n)
 
 
@@ -128,6 +131,20 @@ class SweepFile(_Strict):
 
 
 def format_sweep_error(err: ValidationError, where: str) -> str:
+    """The validation error of the sweep file ``where`` as one message, a line per key.
+
+    Parameters
+    ----------
+    err : pydantic.ValidationError
+        What validating the file raised.
+    where : str
+        The file, as the message names it.
+
+    Returns
+    -------
+    str
+        ``"invalid sweep file WHERE:"`` then one ``key: problem (got value)`` line per error.
+    """
     lines = []
     for e in err.errors():
         parts = [str(p) if "." not in str(p) else f'"{p}"' for p in e["loc"]]

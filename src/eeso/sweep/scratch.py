@@ -44,8 +44,11 @@ def alive(pid: int) -> bool:
 
 
 def clean_stale(root: str | Path | None = None) -> list[Path]:
-    """Remove the ``eeso-dask-<pid>-*`` folders of dead processes in ``root`` (default the
-    temp folder) and the ``pymp-*`` folders they list; return what was removed."""
+    """Remove the ``eeso-dask-<pid>-*`` folders of dead processes; return what was removed.
+
+    They are looked for in ``root`` (default the temp folder); the ``pymp-*`` folders they
+    list go too.
+    """
     top = Path(root if root is not None else tempfile.gettempdir())
     removed: list[Path] = []
     for folder in sorted(top.glob(PREFIX + "*")):
@@ -67,8 +70,10 @@ def clean_stale(root: str | Path | None = None) -> list[Path]:
 
 
 def record_own_temp(folder: str | Path) -> None:
-    """List this process's multiprocessing temp folder (``pymp-*``), if it has one, in
-    ``folder``, so that a later start can remove it should this process be killed."""
+    """List this process's multiprocessing temp folder (``pymp-*``), if any, in ``folder``.
+
+    A later start can then remove it should this process be killed.
+    """
     own = multiprocessing.current_process()._config.get("tempdir")  # type: ignore[attr-defined]
     if own:
         with open(Path(folder) / OWNED, "a") as f:

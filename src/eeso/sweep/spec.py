@@ -93,18 +93,22 @@ class Sweep:
 
     @property
     def grid_shape(self) -> tuple[int, ...]:
+        """The number of values of each grid key, in file order."""
         return tuple(len(v) for _, v in self.grid)
 
     @property
     def n_grid(self) -> int:
+        """The number of grid points."""
         return math.prod(self.grid_shape)
 
     @property
     def n_samples(self) -> int:
+        """The number of random draws per grid point (1 without random keys)."""
         return self.samples or 1
 
     @property
     def n_runs(self) -> int:
+        """The number of runs: controllers x grid points x draws."""
         return len(self.controllers) * self.n_grid * self.n_samples
 
     @property
@@ -142,11 +146,12 @@ class Sweep:
         return with_overrides(self.base, values) if values else self.base
 
     def controller_of(self, run_id: int) -> str:
+        """The controller of run ``run_id``."""
         return self.controllers[int(self.decompose(np.array([run_id]))[0][0])]
 
 
 def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file; nothing is simulated or written.
+    r"""Read and validate a sweep file; nothing is simulated or written.
 
     Raises
     ------
@@ -158,7 +163,7 @@ def load_sweep(path: str | Path) -> Sweep:
     --------
     >>> import tempfile, pathlib
     >>> p = pathlib.Path(tempfile.mkdtemp()) / "s.toml"
-    >>> _ = p.write_text('[grid]\\n"robot.l" = {start = 0.8, stop = 1.2, num = 3}\\n')
+    >>> _ = p.write_text('[grid]\n"robot.l" = {start = 0.8, stop = 1.2, num = 3}\n')
     >>> load_sweep(p).n_runs
     3
     """

@@ -188,6 +188,7 @@ class SweepStore:
 
     # -- chunks ------------------------------------------------------------------------
     def chunk_files(self) -> list[Path]:
+        """The chunk files in the results folder, sorted by name."""
         return sorted(self.results.glob("part-*.parquet")) if self.results.exists() else []
 
     def done_run_ids(self, n_runs: int | None = None) -> NDArray[np.int64]:
@@ -203,8 +204,9 @@ class SweepStore:
         return ids
 
     def verify(self, n_runs: int | None = None) -> tuple[NDArray[np.int64], list[tuple[Path, str]]]:
-        """Check every chunk file; returns the run ids of the good ones and ``(file, why)``
-        for the others, changing nothing.
+        """Check every chunk file, changing nothing.
+
+        Returns the run ids of the good ones and ``(file, why)`` for the others.
 
         A file fails when it has no recorded digest (``foreign``: copied in, or written by
         another folder), when its sha256 differs from the recorded one (``corrupt``), when

@@ -18,8 +18,9 @@ AMONG = ("converged", "not diverged")
 def summarize(
     df: pd.DataFrame, metrics: Sequence[str] = SUMMARY_METRICS, *, among: str = "converged"
 ) -> pd.DataFrame:
-    """One row per (controller, metric): run counts by class and statistics over the
-    ``among`` runs where the metric is defined (``count``).
+    """One row per (controller, metric): run counts by class and statistics of the metric.
+
+    The statistics are over the ``among`` runs where the metric is defined (``count``).
 
     A run that did not diverge but missed ``simulation.convergence_tolerance`` can be far
     off the reference (metres), and averaging it with the converged ones gives a mean that
