@@ -66,8 +66,11 @@ from eeso.scenario import Scenario, load_scenario
 
 
 def resolve_scenario(scenario: Any) -> Scenario:
-    """The scenario the environment runs: ``None`` (the paper scenario), a TOML path, a
-    mapping of dotted overrides on the paper scenario, or a :class:`Scenario`."""
+    """The scenario the environment runs.
+
+    ``None`` (the paper scenario), a TOML path, a mapping of dotted overrides on the paper
+    scenario, or a :class:`Scenario`.
+    """
     if scenario is None:
         return load_scenario()
     if isinstance(scenario, Scenario):
@@ -213,8 +216,10 @@ class TrackingEnv(gym.Env[FloatArray, FloatArray]):
         return float(px), float(py)
 
     def render(self) -> FloatArray | None:  # type: ignore[override]
-        """The robot at its true pose, its path so far and the reference, as an
-        ``(H, W, 3)`` ``uint8`` image (``render_mode="rgb_array"``; None otherwise)."""
+        """The robot at its true pose, its path so far and the reference, as an image.
+
+        An ``(H, W, 3)`` ``uint8`` array (``render_mode="rgb_array"``; None otherwise).
+        """
         if self.render_mode is None:
             return None
         from eeso.gym.render import Renderer

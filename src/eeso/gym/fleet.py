@@ -162,8 +162,10 @@ class Fleet:
         return dataclasses.replace(self.plan, sensor_seed=float(sensor), disturbance=d)
 
     def start(self, robots: Sequence[int], seeds: Sequence[Seeds | None]) -> None:
-        """Mark ``robots`` to start a new episode (with these seeds; None: the scenario's)
-        at the next :meth:`advance`."""
+        """Mark ``robots`` to start a new episode at the next :meth:`advance`.
+
+        With these seeds (None: the scenario's).
+        """
         for i, s in zip(robots, seeds, strict=True):
             self.seeds[i] = s
             self.mode[i] = K.RESET
@@ -175,8 +177,11 @@ class Fleet:
             self.rows[i] = i * SEGMENT
 
     def _fill(self, i: int, k0: int, keep: int = 0) -> None:
-        """Robot ``i``'s segment of the table: its stream's next samples from ``k0`` on, after
-        the ``keep`` rows already there (a stream yields each sample once, in order)."""
+        """Robot ``i``'s segment of the table: its stream's next samples from ``k0`` on.
+
+        They go after the ``keep`` rows already there (a stream yields each sample once, in
+        order).
+        """
         stream = self._streams[i]
         assert stream is not None
         start = i * SEGMENT + keep
@@ -185,8 +190,11 @@ class Fleet:
         self.seg_end[i] = start + size
 
     def advance(self, actions: FloatArray) -> None:
-        """One controller sample of every robot: those marked by :meth:`start` start their
-        episode (their action is unused), the others apply ``actions`` (``(n, 2)``)."""
+        """One controller sample of every robot.
+
+        Those marked by :meth:`start` start their episode (their action is unused), the
+        others apply ``actions`` (``(n, 2)``).
+        """
         if not self.shared:
             need = (self.mode == K.STEP) & (self.ks < self.plan.n_steps)
             need &= self.rows + 1 >= self.seg_end
@@ -228,8 +236,10 @@ class Fleet:
         return x, y, phi
 
     def episode_scenario(self, i: int) -> Scenario:
-        """The scenario robot ``i``'s episode runs: its seeds written in (``eeso run`` on it
-        sees the same noise and disturbances)."""
+        """The scenario robot ``i``'s episode runs, its seeds written in.
+
+        ``eeso run`` on it sees the same noise and disturbances.
+        """
         seeds = self.seeds[i]
         if seeds is None:
             return self.scenario

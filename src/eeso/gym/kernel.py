@@ -123,8 +123,10 @@ def _init_z1(W, i, w_out):  # type: ignore[no-untyped-def]
 
 @_inline
 def _update_z(W, i, uox, uoy, w_out):  # type: ignore[no-untyped-def]
-    """The linear observer's update (:func:`eeso.observers.family.linear_update`) with the
-    applied ``U``: the loop's own kernel."""
+    """The linear observer's update with the applied ``U``: the loop's own kernel.
+
+    That is :func:`eeso.observers.family.linear_update`.
+    """
     zs = L.W_S + L.S_Z
     ex, ey, yx, yy = _errors(W, i)
     n0, n1, n2, n3, n4, n5 = _linear(
@@ -241,8 +243,11 @@ STEP_ROBOTS = {
 
 
 def step_robots(parallel: bool = False):  # type: ignore[no-untyped-def]
-    """The compiled step: serial, or parallel over the cores (worth it on idle cores only:
-    every step ends at a barrier, which a loaded machine makes wait for a time slice)."""
+    """The compiled step: serial, or parallel over the cores.
+
+    Parallel is worth it on idle cores only: every step ends at a barrier, which a loaded
+    machine makes wait for a time slice.
+    """
     return STEP_ROBOTS["parallel" if parallel else "serial"]
 
 

@@ -127,8 +127,11 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[FloatArray, dict[str, Any]]:
-        """Start every robot's episode; ``seed`` an int (robot ``i`` gets ``seed + i``), a
-        list of ``num_envs`` ints or None (keep each robot's generator)."""
+        """Start every robot's episode.
+
+        ``seed`` is an int (robot ``i`` gets ``seed + i``), a list of ``num_envs`` ints or
+        None (keep each robot's generator).
+        """
         if isinstance(seed, (list, tuple)):
             if len(seed) != self.num_envs:
                 raise ValueError(
@@ -169,8 +172,10 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         return f.obs.copy(), f.reward.copy(), f.terminated.copy(), f.truncated.copy(), infos
 
     def _metrics(self, robots: np.ndarray) -> dict[str, np.ndarray]:
-        """The ended robots' metrics as Gymnasium's vector ``info`` arrays: one per metric
-        (NaN where undefined or not ended) with its ``_name`` mask."""
+        """The ended robots' metrics as Gymnasium's vector ``info`` arrays.
+
+        One per metric (NaN where undefined or not ended) with its ``_name`` mask.
+        """
         out: dict[str, np.ndarray] = {}
         mask = np.zeros(self.num_envs, dtype=np.bool_)
         mask[robots] = True

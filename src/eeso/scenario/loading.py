@@ -333,8 +333,11 @@ def validate(
 
 
 def read_toml(path: str | Path, what: str = "scenario file") -> dict[str, Any]:
-    """Read a TOML file as a mapping; a missing, unreadable, non-UTF-8 or malformed file is a
-    :class:`ScenarioError` saying so (``what`` names the file's role)."""
+    """Read a TOML file as a mapping.
+
+    A missing, unreadable, non-UTF-8 or malformed file is a :class:`ScenarioError` saying so
+    (``what`` names the file's role).
+    """
     p = Path(path)
     if p.is_dir():
         raise ScenarioError(f"{what} {p} is a directory; give a TOML file")

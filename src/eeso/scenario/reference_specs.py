@@ -1,5 +1,8 @@
-"""Reference sections of the scenario schema: ``[reference]`` with ``type`` circle, lemniscate,
-line, waypoints or csv (docs/reference/contracts.md)."""
+"""Reference sections of the scenario schema.
+
+``[reference]`` with ``type`` circle, lemniscate, line, waypoints or csv
+(docs/reference/contracts.md).
+"""
 
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ class CircleRef(_Section):
     phase: Real = 0.0
 
     def build(self) -> refs.Circle:
+        """The :class:`~eeso.references.Circle` this section describes."""
         return refs.Circle(self.radius, self.omega, self.center[0], self.center[1], self.phase)
 
 
@@ -40,6 +44,7 @@ class LemniscateRef(_Section):
     center: Point = (0.0, 0.0)
 
     def build(self) -> refs.Lemniscate:
+        """The :class:`~eeso.references.Lemniscate` this section describes."""
         return refs.Lemniscate(self.amplitude, self.omega, self.center[0], self.center[1])
 
 
@@ -52,6 +57,7 @@ class LineRef(_Section):
     speed: Positive = 1.0
 
     def build(self) -> refs.Line:
+        """The :class:`~eeso.references.Line` this section describes."""
         return refs.Line(self.start[0], self.start[1], self.heading, self.speed)
 
 
@@ -69,6 +75,7 @@ class WaypointsRef(_Section):
         return points
 
     def build(self) -> refs.Spline:
+        """The :class:`~eeso.references.Spline` through the waypoints."""
         a = np.asarray(self.points, dtype=float)
         return refs.Spline(a[:, 0], a[:, 1], a[:, 2])
 
@@ -95,6 +102,7 @@ class CsvRef(_Section):
         return str(p.resolve())
 
     def build(self) -> refs.Spline:
+        """The :class:`~eeso.references.Spline` through the file's samples."""
         return refs.Spline(*refs.read_csv_trajectory(self.path))
 
 

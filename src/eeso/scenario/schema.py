@@ -64,6 +64,7 @@ class Robot(_Section):
     l: Positive = 1.0
 
     def build(self) -> RobotParams:
+        """The :class:`~eeso.model.RobotParams` this section describes."""
         return RobotParams(m=self.m, j=self.j, r=self.r, R=self.R, l=self.l)
 
 
@@ -78,29 +79,38 @@ class Initial(_Section):
 
 
 class ConstantDist(_Section):
+    """``{type = "constant", value}``: ``d(t) = value``."""
+
     type: Literal["constant"]
     value: Real = 0.0
 
     def build(self) -> dist.Constant:
+        """The :class:`~eeso.disturbances.Constant` this section describes."""
         return dist.Constant(self.value)
 
 
 class SineDist(_Section):
+    """``{type = "sine", amplitude, omega, phase}``: ``d(t) = amplitude sin(omega t + phase)``."""
+
     type: Literal["sine"]
     amplitude: Real = 0.0
     omega: Real = 1.0
     phase: Real = 0.0
 
     def build(self) -> dist.Sine:
+        """The :class:`~eeso.disturbances.Sine` this section describes."""
         return dist.Sine(self.amplitude, self.omega, self.phase)
 
 
 class StepDist(_Section):
+    """``{type = "step", amplitude, time}``: ``d(t) = amplitude`` from ``time`` on, 0 before."""
+
     type: Literal["step"]
     amplitude: Real = 0.0
     time: Time = 0.0
 
     def build(self) -> dist.Step:
+        """The :class:`~eeso.disturbances.Step` this section describes."""
         return dist.Step(self.amplitude, self.time)
 
 
@@ -113,6 +123,7 @@ class OUDist(_Section):
     seed: Seed = 0
 
     def build(self) -> dist.OU:
+        """The :class:`~eeso.disturbances.OU` this section describes."""
         return dist.OU(self.std, self.tau, self.seed)
 
 
@@ -133,6 +144,7 @@ class SlipDist(_Section):
         return self
 
     def build(self) -> dist.Slip:
+        """The :class:`~eeso.disturbances.Slip` this section describes."""
         return dist.Slip(0 if self.wheel == "right" else 1, self.start, self.stop, self.fraction)
 
 
@@ -157,6 +169,7 @@ class Disturbance(_Section):
         return [value] if isinstance(value, dict) else value
 
     def build(self) -> dist.DisturbanceSet:
+        """The disturbances of the section, sorted by how they enter (:class:`~eeso.disturbances.DisturbanceSet`)."""
         def pick(terms: list[Any], kinds: tuple[type, ...]) -> dist.Sum:
             return dist.Sum(tuple(t.build() for t in terms if isinstance(t, kinds)))  # type: ignore[attr-defined]
 
@@ -205,11 +218,13 @@ class Observer(_Section):
         return self
 
     def gains(self) -> tuple[Any, Any, Any]:
+        """The 2x2 gain matrices ``(beta1, beta2, beta3)``: as given, or from ``bandwidth`` (default 30)."""
         if self.beta1 is None:
             return tuple(gain_matrix(b) for b in bandwidth_gains(self.bandwidth or 30.0))  # type: ignore[return-value]
         return gain_matrix(self.beta1), gain_matrix(self.beta2), gain_matrix(self.beta3)  # type: ignore[arg-type]
 
     def build(self, dt: float) -> ObserverGains:
+        """The gains discretised for the sample period ``dt`` [s] (:meth:`ObserverGains.build`)."""
         return ObserverGains.build(*self.gains(), dt=dt, method=self.discretisation)
 
 
@@ -223,6 +238,7 @@ class NominalModel(_Section):
     l: Positive | None = None
 
     def build(self, robot: Robot) -> RobotParams:
+        """The nominal model: each parameter as set here, else ``robot``'s."""
         values = {k: getattr(self, k) for k in ("m", "j", "r", "R", "l")}
         return RobotParams(
             **{k: (v if v is not None else getattr(robot, k)) for k, v in values.items()}
@@ -237,9 +253,12 @@ _PID = {p.key.split(".")[-1]: p for p in PID_PARAMS}
 
 
 class ControllerSection(_Section):
-    """``[controller]``: method, gains (poles of ``s^2 + kd s + kp``), sample period, nominal
-    model, and the keys of the methods that read more (``ki``, ``derivative_filter``: ``pid``;
-    ``[controller.smc]``; ``[controller.kinematic]``)."""
+    """``[controller]``: method, gains, sample period, nominal model and per-method keys.
+
+    The gains place the poles of ``s^2 + kd s + kp``; the methods that read more have their
+    keys here too (``ki``, ``derivative_filter``: ``pid``; ``[controller.smc]``;
+    ``[controller.kinematic]``).
+    """
 
     type: str = "eeso"
     kp: Gain = 103.0
@@ -365,6 +384,7 @@ class Simulation(_Section):
 
     @property
     def n_steps(self) -> int:
+        """The number of integration steps, ``duration / dt`` rounded."""
         return int(round(self.duration / self.dt))
 
 
