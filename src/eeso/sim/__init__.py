@@ -29,8 +29,10 @@ def simulate(
     controller: str | None = None,
     backend: str = "auto",
 ) -> Result:
-    """Simulate one scenario on the built-in plant (the paper's model) and return its
-    frozen :class:`Result`. :func:`eeso.simulate` dispatches here or to another plant.
+    """Simulate one scenario on the built-in plant (the paper's model).
+
+    Returns its frozen :class:`Result`. :func:`eeso.simulate` dispatches here or to another
+    plant.
 
     Parameters
     ----------
@@ -71,8 +73,10 @@ def simulate(
 def simulate_metrics(
     scenario: Scenario, *, controller: str | None = None, backend: str = "auto"
 ) -> dict[str, Any]:
-    """The metrics of one run, streamed: no time series is kept (memory independent of the
-    number of steps). Same numbers as ``simulate(...).metrics`` (ideal plant).
+    """The metrics of one run, streamed: no time series is kept.
+
+    Memory is independent of the number of steps. Same numbers as
+    ``simulate(...).metrics`` (ideal plant).
 
     Examples
     --------
@@ -169,8 +173,10 @@ MAX_SERIES_BYTES = 8 * 2**30
 
 
 def check_series_memory(scenario: Scenario, runs: int, every: int, what: str) -> None:
-    """``ValueError`` if ``runs`` recorded series of ``scenario`` (every ``every``-th sample)
-    would need more than :data:`MAX_SERIES_BYTES`, naming the horizon and the run count.
+    """``ValueError`` if ``runs`` recorded series of ``scenario`` would not fit in memory.
+
+    That is more than :data:`MAX_SERIES_BYTES` for every ``every``-th sample; the message
+    names the horizon and the run count.
 
     Examples
     --------

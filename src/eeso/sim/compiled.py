@@ -172,12 +172,68 @@ def _advance_py(  # type: ignore[no-untyped-def]
                 G[q, i0 + i] = W[q, i]
 
 
+def _advance_one_py(  # type: ignore[no-untyped-def]
+    k0, size, G, ring, rec, rows, ref, dv, dw, noise, slip, phir, w_out, n_steps, ts, h,
+    plant_steps, delay, thr2, steady_from,
+):  # fmt: skip
+    """:func:`_advance_py` for one robot: no blocks, no lanes, the work array ``G``
+    (``(W_ROWS, 1)``) stepped in place.
+
+    Every input is shared (no robot axis: ``ref (C, 6)``, ``dv, dw (C, 2P + 1)``, ``noise
+    (C, 3)``, ``slip (C, 2)``, ``phir (C,)``); ``rec`` is ``(rows, N_RECORD, 1)``. The same
+    kernels in the same order as the batch shell, so one robot's numbers are the batch's
+    bit for bit.
+    """
+    W = G
+    d1 = delay + 1
+    scratch = rec.shape[0] - 1
+    for c in range(size if W[L.W_DIV, 0] < 0 else 0):
+        k = k0 + c
+        tk, steady = clock(k, ts, steady_from)
+        if delay == 0:
+            for q in range(3):
+                W[L.W_M + q, 0] = noise[c, q] + W[L.W_S + q, 0]
+        else:
+            slot = k % d1
+            ms = (k - delay) % d1 if k >= delay else 0
+            for q in range(3):
+                ring[slot, q, 0] = W[L.W_S + q, 0]
+            for q in range(3):
+                W[L.W_M + q, 0] = noise[c, q] + ring[ms, q, 0]
+        for q in range(6):
+            W[L.W_REF + q, 0] = ref[c, q]
+        W[L.W_PHIR, 0] = phir[c]
+        W[L.W_SLIP, 0] = slip[c, 0]
+        W[L.W_SLIP + 1, 0] = slip[c, 1]
+        for q in range(3):
+            W[L.W_D + q, 0] = dv[c, q]
+            W[L.W_D + 3 + q, 0] = dw[c, q]
+        sample(W, 0, k == 0)
+        supervise(W, 0, k, tk, steady, thr2, w_out)
+        row = rows[c]
+        if row != scratch:
+            for q in range(L.N_RECORD):
+                rec[row, q, 0] = W[L.W_OUT + q, 0]
+        if k == n_steps:
+            break
+        for p in range(plant_steps):
+            if p > 0:
+                for q in range(3):
+                    W[L.W_D + q, 0] = dv[c, 2 * p + q]
+                    W[L.W_D + 3 + q, 0] = dw[c, 2 * p + q]
+            advance(W, 0, h)
+        if W[L.W_DIV, 0] >= 0:
+            break  # diverged: the rest of its record stays NaN
+
+
 def _controller_sample_py(  # type: ignore[no-untyped-def]
     W, mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, v, w, first
 ):  # fmt: skip
-    """One :class:`eeso.Controller` sample: inputs into ``W``, :func:`~eeso.sim.loop.sample`,
-    the held torque out. A sample whose torques or state are not finite is undone (state as
-    before) and returns NaN torques."""
+    """One :class:`eeso.Controller` sample: inputs into ``W``, the sample, the held torque out.
+
+    The sample is :func:`~eeso.sim.loop.sample`. A sample whose torques or state are not
+    finite is undone (state as before) and returns NaN torques.
+    """
     s0 = L.W_S + L.S_Z
     keep = W[s0 : L.W_S + L.N_STATE, 0].copy()  # z, the held torque and the law's state
     W[L.W_M, 0], W[L.W_M + 1, 0], W[L.W_M + 2, 0] = mx, my, mphi
@@ -192,17 +248,22 @@ def _controller_sample_py(  # type: ignore[no-untyped-def]
 
 
 def _plant_sample_py(W, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
-    """:func:`~eeso.sim.loop.sample` then :func:`~eeso.sim.loop.supervise` for one robot
-    whose state and inputs the caller (a plant stepped elsewhere) wrote into ``W``."""
+    """:func:`~eeso.sim.loop.sample` then :func:`~eeso.sim.loop.supervise` for one robot.
+
+    The caller (a plant stepped elsewhere) wrote its state and inputs into ``W``.
+    """
     sample(W, 0, k == 0)
     supervise(W, 0, k, tk, steady, thr2, w_out)
     return W[L.W_DIV, 0] >= 0
 
 
 def _external_sample_py(W, k, tk, steady, thr2, tr, tl):  # type: ignore[no-untyped-def]
-    """:func:`~eeso.sim.loop.supervise` for one robot whose torque ``tr, tl`` came from a
-    controller outside the loop (:func:`eeso.sim.external.run_external`); the record rows
-    the controller does not report are NaN."""
+    """:func:`~eeso.sim.loop.supervise` for one robot driven from outside the loop.
+
+    Its torque ``tr, tl`` came from a controller outside the loop
+    (:func:`eeso.sim.external.run_external`); the record rows the controller does not
+    report are NaN.
+    """
     o = L.W_OUT
     for q in range(L.R_U, L.R_U + 2):
         W[o + q, 0] = np.nan
@@ -278,7 +339,7 @@ def _sources(fn: Any, seen: dict[Any, str]) -> None:
 class Shells:
     """The compiled shells of one method (one observer and law combination)."""
 
-    advance: dict[str, Any]  # "serial", "parallel": the batch engine
+    advance: dict[str, Any]  # "serial", "parallel": the batch engine; "one": one robot
     controller_sample: Any  # eeso.Controller's sample
     plant_sample: Any  # sample + supervise, for a plant stepped elsewhere
 
@@ -287,8 +348,9 @@ _SHELLS: dict[str, Shells] = {}
 
 
 def shells(method: Any) -> Shells:
-    """The compiled shells of ``method``: one compiled copy per observer and law combination,
-    cached on disk under a name carrying a stamp of every kernel source it inlines.
+    """The compiled shells of ``method``: one compiled copy per observer and law combination.
+
+    Each is cached on disk under a name carrying a stamp of every kernel source it inlines.
 
     Parameters
     ----------
@@ -315,7 +377,11 @@ def shells(method: Any) -> Shells:
         return compile_cached(copy, parallel, tag + extra)
 
     out = Shells(
-        {"serial": build(_advance_py), "parallel": build(_advance_py, True, "_par")},
+        {
+            "serial": build(_advance_py),
+            "parallel": build(_advance_py, True, "_par"),
+            "one": build(_advance_one_py),
+        },
         build(_controller_sample_py),
         build(_plant_sample_py),
     )

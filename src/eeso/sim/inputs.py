@@ -34,15 +34,18 @@ class Chunk:
 
     @property
     def size(self) -> int:
+        """The number of samples in the chunk."""
         return int(self.ref.shape[0])
 
     def load(self, W: FloatArray, c: int, ring: FloatArray, k: int, delay: int) -> None:
-        """Write sample ``c`` (global sample ``k``) of this chunk into the input rows of the
-        work array ``W`` (``(W_ROWS, N)``, :mod:`eeso.sim.layout`), as every Python shell of
-        the loop does: the true pose enters the delay line ``ring`` (``(delay + 1, 3, N)``)
-        and the measured pose is the one ``delay`` samples back plus noise; then the
-        reference, its orientation, the slip factors and the disturbances of the first RK4
-        step's stages."""
+        """Write sample ``c`` (global sample ``k``) of this chunk into the input rows of ``W``.
+
+        ``W`` is the work array (``(W_ROWS, N)``, :mod:`eeso.sim.layout`); every Python
+        shell of the loop loads it so: the true pose enters the delay line ``ring``
+        (``(delay + 1, 3, N)``) and the measured pose is the one ``delay`` samples back plus
+        noise; then the reference, its orientation, the slip factors and the disturbances of
+        the first RK4 step's stages.
+        """
         from eeso.sim import layout as L
 
         d1 = delay + 1
@@ -116,6 +119,7 @@ class InputStream:
         return total
 
     def chunk(self, k0: int, size: int) -> Chunk:
+        """The inputs of samples ``k0 .. k0 + size - 1``."""
         plan = self.plan
         t = (np.arange(k0, k0 + size) * plan.ts)[:, None]
         ref = np.stack(np.broadcast_arrays(*plan.reference.evaluate(t)), axis=1)

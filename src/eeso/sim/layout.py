@@ -128,9 +128,12 @@ def fill_params(
 
 
 def work_array(plan: Plan, pad: int = 0) -> FloatArray:
-    """The initial work array of ``plan``: ``(W_ROWS, N + pad)``, accumulators fresh, nobody
-    diverged, the initial state, ``z = 0`` (NaN without an observer), zero held torque and
-    every robot's parameters. Input and record rows are left NaN for the loop to fill."""
+    """The initial work array of ``plan``, ``(W_ROWS, N + pad)``.
+
+    Accumulators fresh, nobody diverged, the initial state, ``z = 0`` (NaN without an
+    observer), zero held torque and every robot's parameters. Input and record rows are
+    left NaN for the loop to fill.
+    """
     n = plan.n
     W = np.full((W_ROWS, n + pad), np.nan)
     W[W_ACC : W_ACC + ST.N_ACC] = 0.0

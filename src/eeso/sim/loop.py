@@ -73,17 +73,23 @@ _DEFAULT = get_controller("eeso")
 
 @jitable
 def clock(k, ts, steady_from):  # type: ignore[no-untyped-def]
-    """The schedule of sample ``k``, written once for every shell: its time ``t_k = k Ts`` and
-    whether it is in the steady-state window (``t_k >= steady_state_from``, to round-off)."""
+    """The schedule of sample ``k``, written once for every shell.
+
+    Its time ``t_k = k Ts`` and whether it is in the steady-state window
+    (``t_k >= steady_state_from``, to round-off).
+    """
     tk = k * ts
     return tk, tk >= steady_from - 1e-12
 
 
 @jitable
 def start(W, i, yx, yy):  # type: ignore[no-untyped-def]
-    """The observer's start at the first sample (every member alike): ``z1`` at the first
-    measured output ``y`` (``observer.z1_init = "measurement"``) or zero; ``z2`` at zero or,
-    with ``observer.z2_init = "reference"``, at ``-w_out r'`` (the robot at rest); ``z3 = 0``."""
+    """The observer's start at the first sample (every member alike).
+
+    ``z1`` at the first measured output ``y`` (``observer.z1_init = "measurement"``) or
+    zero; ``z2`` at zero or, with ``observer.z2_init = "reference"``, at ``-w_out r'`` (the
+    robot at rest); ``z3 = 0``.
+    """
     zs = W_S + S_Z
     from_y = W[W_P + P_Z1, i] > 0.5
     at_rest = W[W_P + P_Z2, i] > 0.5
@@ -96,8 +102,10 @@ def start(W, i, yx, yy):  # type: ignore[no-untyped-def]
 
 @jitable
 def measured_errors(W, i):  # type: ignore[no-untyped-def]
-    """The tracking error ``e = p_meas - r`` and the observer's output ``y = p_meas - w_out r``
-    of this sample (``p_meas``: the measured pose's heading point with the model's ``l``)."""
+    """The tracking error ``e = p_meas - r`` and the observer's output ``y = p_meas - w_out r``.
+
+    Of this sample; ``p_meas`` is the measured pose's heading point with the model's ``l``.
+    """
     pmx, pmy = heading_point(W[W_M, i], W[W_M + 1, i], W[W_M + 2, i], W[W_P + P_MODEL + 4, i])
     rx, ry = W[W_REF, i], W[W_REF + 1, i]
     w_out = W[W_P + P_WOUT, i]
@@ -234,8 +242,11 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
 
 @jitable
 def advance(W, i, h):  # type: ignore[no-untyped-def]
-    """One RK4 step of length ``h``: the held torque times the slip factors, ``d_v, d_w`` at
-    the stage times ``t, t + h/2, t + h`` from ``W_D``."""
+    """One RK4 step of length ``h``.
+
+    With the held torque times the slip factors and ``d_v, d_w`` at the stage times
+    ``t, t + h/2, t + h`` from ``W_D``.
+    """
     p = W_P
     s = W_S
     x, y, phi, v, w = rk4_step(

@@ -34,15 +34,18 @@ def run(
     record: bool = True,
     sink: Callable[[Trace], None] | None = None,
 ) -> tuple[Trace | None, dict[str, FloatArray]]:
-    """Simulate ``plan``: the trace (every ``every``-th sample; None when not ``record`` or
-    when each chunk's trace goes to ``sink``) and the metrics streamed over every sample."""
+    """Simulate ``plan``: the trace and the metrics streamed over every sample.
+
+    The trace holds every ``every``-th sample; it is None when not ``record`` or when each
+    chunk's trace goes to ``sink``.
+    """
     n = plan.n
     w_out = float(plan.controller.output_weight)
     G = L.work_array(plan)
     ring = np.empty((plan.delay + 1, 3, n))
     ring[:] = plan.initial.T[None, :3]
     recorder = Recorder(plan, every, record, sink)
-    advance = shells(plan.controller).advance["parallel" if n > BLOCK else "serial"]
+    advance = shells(plan.controller).advance[_variant(n)]
     args = (plan.n_steps, plan.ts, plan.h, plan.plant_steps, plan.delay)
     thr2 = plan.divergence_threshold**2
     for k0, ref, dv, dw, noise, slip, phir in _chunks(plan):
@@ -59,13 +62,21 @@ def run(
     return recorder.trace(div), metrics
 
 
+def _variant(n: int) -> str:
+    """The compiled shell for ``n`` robots: one robot, one block, or blocks over the cores."""
+    return "one" if n == 1 else "parallel" if n > BLOCK else "serial"
+
+
 # the engine's trigonometry, callable from user njit code (and from Python)
 fast_sin, fast_cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
 
 
 def _chunks(plan: Plan):  # type: ignore[no-untyped-def]
-    """``(k0, ref, dv, dw, noise, slip, phir)`` per chunk of :class:`InputStream` (the NumPy
-    engine's very inputs); inputs the batch shares are passed without a robot axis."""
+    """``(k0, ref, dv, dw, noise, slip, phir)`` per chunk of :class:`InputStream`.
+
+    These are the NumPy engine's very inputs; inputs the batch shares are passed without a
+    robot axis.
+    """
     for chunk in InputStream(plan).chunks():
         phir = np.arctan2(chunk.ref[:, 3], chunk.ref[:, 2])
         yield (chunk.k0, *(_squeeze(a) for a in (chunk.ref, chunk.dv, chunk.dw, chunk.noise)),
@@ -98,8 +109,10 @@ def run_numba_series(plan: Plan, every: int = 1) -> tuple[Trace, dict[str, Float
 
 
 def run_numba_metrics(plan: Plan) -> dict[str, FloatArray]:
-    """Metrics only (as :func:`eeso.metrics.metric_arrays`), streamed: no time series
-    is stored, so memory does not grow with the number of steps."""
+    """Metrics only (as :func:`eeso.metrics.metric_arrays`), streamed.
+
+    No time series is stored, so memory does not grow with the number of steps.
+    """
     return run(plan, 1, False)[1]
 
 

@@ -31,8 +31,10 @@ _KERNELS: dict[str, tuple[Any, Any, Any]] = {}
 
 
 def _kernels(method: Method) -> tuple[Any, Any, Any]:
-    """The loop's kernels for ``method`` against the NumPy engine's namespace (one set per
-    observer and law combination)."""
+    """The loop's kernels for ``method`` against the NumPy engine's namespace.
+
+    One set per observer and law combination.
+    """
     if method.key not in _KERNELS:
         cache: dict[Any, Any] = {}
         ns = numpy_namespace()
@@ -50,9 +52,11 @@ def run_numpy_full(
     record: bool = True,
     sink: Callable[[Trace], None] | None = None,
 ) -> tuple[Trace | None, dict[str, FloatArray]]:
-    """Simulate ``plan``: its :class:`Trace` (every ``every``-th sample; None when not
-    ``record`` or when each chunk's trace goes to ``sink``, see
-    :class:`~eeso.sim.trace_build.Recorder`) and the streamed metrics of the full-rate run."""
+    """Simulate ``plan``: its :class:`Trace` and the streamed metrics of the full-rate run.
+
+    The trace holds every ``every``-th sample; it is None when not ``record`` or when each
+    chunk's trace goes to ``sink`` (see :class:`~eeso.sim.trace_build.Recorder`).
+    """
     sample, supervise, advance = _kernels(plan.controller)
     n, h = plan.n, plan.h
     w_out = plan.controller.output_weight

@@ -63,10 +63,12 @@ class Plan:
 
     @property
     def h(self) -> float:
+        """The plant's integration step [s]: the sample period over the plant steps per sample."""
         return self.ts / self.plant_steps
 
     @property
     def noisy(self) -> bool:
+        """Whether any robot's sensor has noise."""
         return bool(np.any(np.asarray(self.noise_std) > 0.0))
 
 

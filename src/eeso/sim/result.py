@@ -333,8 +333,10 @@ class BatchResult:
         return len(self.metrics)
 
     def __getitem__(self, key: Any) -> Any:
-        """A column (or columns) of :attr:`metrics`, as of the DataFrame ``keep="metrics"``
-        returns: ``batch["rms_error"]`` is ``df["rms_error"]``."""
+        """A column (or columns) of :attr:`metrics`, as of the DataFrame ``keep="metrics"`` returns.
+
+        ``batch["rms_error"]`` is ``df["rms_error"]``.
+        """
         return self.metrics[key]
 
     def __repr__(self) -> str:

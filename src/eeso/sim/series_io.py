@@ -246,7 +246,7 @@ def format_csv(block: FloatArray) -> bytes:
     Examples
     --------
     >>> format_csv(np.array([[0.1, -2.5e-7, np.nan], [np.inf, 1e300 / 3, 12.0]]))
-    b'0.1,-2.5e-07,\\ninf,3.333333333e+299,12\\n'
+    b'0.1,-2.5e-07,\ninf,3.333333333e+299,12\n'
     """
     return _csv_rows(block).tobytes()
 

@@ -74,9 +74,12 @@ def accumulate(A, i, k, tk, valid, bad, steady, e2, tr, tl, est_x, est_y, ori): 
 
 @jitable
 def fold(A, i, e2, tr, tl, est_x, est_y, ori, t, div, steady_from):  # type: ignore[no-untyped-def]
-    """Fold a recorded series (``(T, N)`` arrays, samples at ``t``) into ``A[:, i]``, sample by
-    sample through :func:`accumulate`: the metrics of a stored trace are computed by the
-    same code as those streamed by the engines. ``div`` is the divergence step (-1: none)."""
+    """Fold a recorded series (``(T, N)`` arrays, samples at ``t``) into ``A[:, i]``.
+
+    Sample by sample through :func:`accumulate`: the metrics of a stored trace are computed
+    by the same code as those streamed by the engines. ``div`` is the divergence step (-1:
+    none).
+    """
     for k in range(t.shape[0]):
         d = div[i]
         valid = np.logical_or(d < 0, k < d)

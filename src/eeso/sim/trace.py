@@ -31,6 +31,7 @@ class Trace:
 
     @property
     def diverged(self) -> BoolArray:
+        """``(N,)``: whether each robot diverged."""
         return self.diverged_step >= 0
 
     @property

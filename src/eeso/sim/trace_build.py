@@ -76,9 +76,11 @@ def finish_trace(
 
 
 class Recorder:
-    """Where an engine's shell records the samples: every ``every``-th one, into one record for
-    the whole run, or (with a ``sink``) into one record per chunk of inputs handed to
-    ``sink(trace)`` as soon as the chunk is done, so memory stays bounded by a chunk.
+    """Where an engine's shell records the samples: every ``every``-th one.
+
+    They go into one record for the whole run, or (with a ``sink``) into one record per
+    chunk of inputs handed to ``sink(trace)`` as soon as the chunk is done, so memory stays
+    bounded by a chunk.
 
     ``record = False`` keeps nothing (metrics only). Every shell asks :meth:`chunk` for the
     record array and the row of each sample (the last row is scratch: not kept), writes the
@@ -101,8 +103,10 @@ class Recorder:
         self._kept: np.ndarray = np.empty(0, dtype=np.int64)
 
     def chunk(self, k0: int, ref: FloatArray) -> tuple[FloatArray, np.ndarray]:
-        """``(rec, rows)`` for samples ``k0 .. k0 + C - 1`` whose references are ``ref``
-        (``(C, 6, N)``, or ``(C, 6)`` when shared)."""
+        """``(rec, rows)`` for samples ``k0 .. k0 + C - 1`` whose references are ``ref``.
+
+        ``ref`` is ``(C, 6, N)``, or ``(C, 6)`` when shared.
+        """
         k = np.arange(k0, k0 + ref.shape[0])
         keep = (k % self.every == 0) if self.record else np.zeros(k.size, dtype=bool)
         ref3 = ref if ref.ndim == 3 else ref[:, :, None]

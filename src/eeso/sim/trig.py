@@ -111,9 +111,11 @@ def numpy_namespace() -> types.ModuleType:
 
 
 def _ufuncs() -> tuple[Any, Any]:
-    """``fast_sin``/``fast_cos`` over arrays: compiled by Numba when it is installed
-    (:func:`eeso.sim.compiled.sin_array`: one call instead of some thirty array operations),
-    else the NumPy polynomial. Both give the same bits."""
+    """``fast_sin``/``fast_cos`` over arrays: compiled by Numba when installed, else NumPy.
+
+    The compiled ones (:func:`eeso.sim.compiled.sin_array`) are one call instead of some
+    thirty array operations of the NumPy polynomial. Both give the same bits.
+    """
     try:
         from eeso.sim.compiled import cos_array, sin_array
     except ImportError:  # pragma: no cover - numba is a dependency
