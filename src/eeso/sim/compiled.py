@@ -176,8 +176,9 @@ def _advance_one_py(  # type: ignore[no-untyped-def]
     k0, size, G, ring, rec, rows, ref, dv, dw, noise, slip, phir, w_out, n_steps, ts, h,
     plant_steps, delay, thr2, steady_from,
 ):  # fmt: skip
-    """:func:`_advance_py` for one robot: no blocks, no lanes, the work array ``G``
-    (``(W_ROWS, 1)``) stepped in place.
+    """:func:`_advance_py` for one robot: no blocks, no lanes, ``G`` stepped in place.
+
+    ``G`` is the work array, ``(W_ROWS, 1)``.
 
     Every input is shared (no robot axis: ``ref (C, 6)``, ``dv, dw (C, 2P + 1)``, ``noise
     (C, 3)``, ``slip (C, 2)``, ``phir (C,)``); ``rec`` is ``(rows, N_RECORD, 1)``. The same
