@@ -39,6 +39,7 @@ QUOTES = {
     r"margin of (\d+) samples and a torque gain margin of (\S+)-(\S+), and loses stability "
     r"below l = (\S+) m ",
     "edge": r"drops below about (\S+) m \(`eeso map`\)",
+    "bench": r"the standard benchmark \((\d+) versioned cases in (\d+) families\)",
     "overshoot": r"\"Tracks without overshoot \(Fig\. 3\)\" holds from Fig\. 3's start "
     r"\((\d+) of (\d+) starts of Fig\. 5\)",
     "energy": r"holds for the paper's ESO \((\S+)x at matched error\) but not for an ESO with "
@@ -118,6 +119,15 @@ def test_the_further_methods_converge_as_the_readme_says(paper: dict[str, dict])
     assert set(METHODS) | set(CONTROLLERS) == set(eeso.CONTROLLERS)  # a row for every method
     for name in METHODS:
         assert paper[name]["converged"] and not paper[name]["diverged"], name
+
+
+def test_benchmark_size_is_the_shipped_suite() -> None:
+    from eeso.bench.suite import standard_suite
+
+    cases, families = quote("bench")
+    suite = standard_suite()
+    assert int(cases) == len(suite.cases)
+    assert int(families) == len({c.family for c in suite.cases})
 
 
 def test_headline_error_and_ratios(paper: dict[str, dict]) -> None:  # type: ignore[type-arg]

@@ -10,7 +10,7 @@ switch (no chattering at the sample rate). On the surface ``s = 0`` the error de
 ``lambda``; ``eta`` is the linear reaching rate and ``k`` the switching gain that covers the
 observer's residual disturbance error. ``k = 0`` with ``lambda = eta`` is the EESO law with
 ``k_p = lambda eta``, ``k_d = lambda + eta``. Source: ESO-based sliding mode, e.g.
-J. Ginoya, B. M. Patre (Shendge), S. B. Phadke, IEEE Trans. Industrial Electronics 61(4), 2014.
+D. Ginoya, P. D. Shendge, S. B. Phadke, IEEE Trans. Industrial Electronics 61(4), 2014.
 """
 
 from __future__ import annotations
