@@ -112,7 +112,12 @@ def test_reproduce_writes_every_file(quick_out: Path) -> None:
         "errors_converge",
         "eso_errors_larger",
         "eso_more_energy",
+        "computing_resources",
     }
+    assert "## Each statement with its conditions" in report
+    cond = doc["conditions"]
+    assert {r["start"] for r in cond["energy"]} == {"paper", "at_rest", "moving"}
+    assert cond["operations"]["eso"]["folded"] > cond["operations"]["eeso"]["folded"]
     assert not list(quick_out.rglob(".*tmp")) and not list(quick_out.rglob(".*.gif"))
     # matched performance: table in the report, numbers in metrics.json
     assert "## Matched performance" in report and "`eeso analyze SCENARIO --match`" in report

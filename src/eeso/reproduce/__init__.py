@@ -8,8 +8,8 @@ numbers; :func:`reproduce` writes the figures, ``report.md`` (or another name) a
 ``metrics.json``, and an animation.
 
 The package's modules point down: ``runs`` (the runs and :class:`Reproduction`) <-
-``measures`` <- ``claims`` <- ``report`` <- ``render`` <- ``files``; this face only
-re-exports them.
+``measures`` <- ``conditions`` <- ``claims`` <- ``computing`` <- ``report`` <- ``render``
+<- ``files``; this face only re-exports them.
 
 Examples
 --------
@@ -17,13 +17,19 @@ Examples
 >>> rep = run_paper()                                    # doctest: +SKIP
 >>> [c.verdict for c in check_claims(rep, match_paper())]  # doctest: +SKIP
 ['holds', 'partly holds', 'holds', 'holds']
+
+With :func:`run_conditions` a fifth claim (computing resources) and the conditions of
+each statement join them.
 """
 
 from eeso.reproduce.claims import Claim, check_claims
+from eeso.reproduce.computing import computing_claim
+from eeso.reproduce.conditions import Conditions, reference_starts, run_conditions
 from eeso.reproduce.files import Written, reproduce, work_units, write_figures
 from eeso.reproduce.measures import (
     OVERSHOOT_BAND,
     PHI_BAND,
+    axis_overshoot,
     eso_error_floor,
     geometric_heading_offset,
     overshoot,
@@ -37,6 +43,7 @@ from eeso.reproduce.report import (
     TABLE_METRICS,
     Figure,
     comparison_table,
+    conditions_markdown,
     figure_list,
     matched_table_md,
     metrics_document,
@@ -66,11 +73,15 @@ __all__ = [
     "QUICK_DURATION",
     "TABLE_METRICS",
     "Claim",
+    "Conditions",
     "Figure",
     "Reproduction",
     "Written",
+    "axis_overshoot",
     "check_claims",
     "comparison_table",
+    "computing_claim",
+    "conditions_markdown",
     "eso_error_floor",
     "figure_jobs",
     "figure_list",
@@ -84,8 +95,10 @@ __all__ = [
     "phi_overshoot",
     "phi_settling_time",
     "pose_label",
+    "reference_starts",
     "report_markdown",
     "reproduce",
+    "run_conditions",
     "run_paper",
     "window_energy",
     "work_units",

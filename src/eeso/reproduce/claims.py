@@ -19,6 +19,7 @@ import numpy as np
 from eeso.reproduce.measures import (
     OVERSHOOT_BAND,
     PHI_BAND,
+    axis_overshoot,
     geometric_heading_offset,
     overshoot,
     phi_overshoot,
@@ -30,6 +31,7 @@ from eeso.sim import Result
 
 if TYPE_CHECKING:
     from eeso.analysis.matching import MatchResult
+    from eeso.reproduce.conditions import Conditions
 
 VERDICTS = ("holds", "partly holds", "does not hold")
 
@@ -110,13 +112,17 @@ def _matched(matched: MatchResult | None, controller: str, knob: str) -> Any:
     return None
 
 
-def check_claims(rep: Reproduction, matched: MatchResult | None = None) -> list[Claim]:
-    """The paper's four claims about its simulation (§4), judged against ``rep``.
+def check_claims(
+    rep: Reproduction, matched: MatchResult | None = None, conditions: Conditions | None = None
+) -> list[Claim]:
+    """The paper's claims about its simulation (§4), judged against ``rep``.
 
     ``matched`` (from :func:`eeso.analysis.match_performance` on the paper scenario) is
     what the energy claim is about ("to achieve the same control performance"); without
-    it that claim is judged "does not hold" for lack of evidence only if equal gains
-    disprove it, and says so.
+    it that claim is "not judged". ``conditions``
+    (:func:`eeso.reproduce.conditions.run_conditions`) adds the energy at matched error
+    in the steady window and from starts on the reference, and a fifth claim, on
+    computing resources (operations per sample of the generated C).
     """
     labels = [ic[0] for ic in PAPER_INITIAL_CONDITIONS]
     n_ic = len(labels)
@@ -133,6 +139,7 @@ def check_claims(rep: Reproduction, matched: MatchResult | None = None) -> list[
     ov = [overshoot(r) for r in ee]
     ov_rel = [o / float(np.linalg.norm(r.error[0])) for o, r in zip(ov, ee, strict=True)]
     ph = phi_overshoot(ee[PAPER_START], offset)
+    (ox, oy), (fx, fy) = axis_overshoot(ee[PAPER_START])
     worst = int(np.argmax(ov_rel))
     n_ok = sum(o <= OVERSHOOT_BAND for o in ov_rel)
     claims.append(
@@ -148,7 +155,10 @@ def check_claims(rep: Reproduction, matched: MatchResult | None = None) -> list[
                 f"({100 * ov_rel[PAPER_START]:.2g} % of the initial error, inside the "
                 f"{100 * OVERSHOOT_BAND:g} % band) and phi passes its steady value by "
                 f"{ph:.2g} rad; it enters the 2 % band in "
-                f"{ee[PAPER_START].metrics['settling_time']:.2g} s."
+                f"{ee[PAPER_START].metrics['settling_time']:.2g} s. Per axis, as Fig. 3 draws "
+                f"x and y, x_e passes 0 by {_mm(ox)} ({100 * fx:.2g} % of its initial error) "
+                f"and y_e by {_mm(oy)} ({100 * fy:.2g} %): a small overshoot on each axis, "
+                "inside the same band, larger than the projection on e(0) shows."
             ),
             broader_conditions=f"{five}, which the paper does not claim it for",
             broader_verdict="holds" if n_ok == n_ic else "partly holds",
@@ -161,6 +171,8 @@ def check_claims(rep: Reproduction, matched: MatchResult | None = None) -> list[
                 "overshoot_m": dict(zip(labels, ov, strict=True)),
                 "overshoot_fraction": dict(zip(labels, ov_rel, strict=True)),
                 "phi_overshoot_rad_at_start": ph,
+                "axis_overshoot_m_at_start": {"x": ox, "y": oy},
+                "axis_overshoot_fraction_at_start": {"x": fx, "y": fy},
                 "band": OVERSHOOT_BAND,
             },
         )
@@ -238,12 +250,20 @@ def check_claims(rep: Reproduction, matched: MatchResult | None = None) -> list[
             },
         )
     )
-    claims.append(_energy_claim(rep, ee, es, matched))
+    claims.append(_energy_claim(rep, ee, es, matched, conditions))
+    if conditions is not None:
+        from eeso.reproduce.computing import computing_claim
+
+        claims.append(computing_claim(conditions))
     return claims
 
 
 def _energy_claim(
-    rep: Reproduction, ee: list[Result], es: list[Result], matched: MatchResult | None
+    rep: Reproduction,
+    ee: list[Result],
+    es: list[Result],
+    matched: MatchResult | None,
+    conditions: Conditions | None = None,
 ) -> Claim:
     """4. §4 text: "To achieve the same control performance, the ESO needs more energy"."""
     start = PAPER_INITIAL_CONDITIONS[PAPER_START][0]
@@ -291,8 +311,10 @@ def _energy_claim(
         f"times the EESO's {ref.control_energy:.3g}, with a peak torque of "
         f"{paper_eso.max_torque:.4g} N m against {ref.max_torque:.3g}. Raising its observer "
         "bandwidth instead cannot reach the target: the missing r'' feed-forward sets the "
-        f"floor. {equal_gains}"
+        f"floor. {_energy_conditions(conditions)}{equal_gains}"
     )
+    if conditions is not None:
+        numbers["at_matched_error"] = conditions.energy
     parts = []
     broader_verdict = "holds"
     for m, what in ((fair, "observer bandwidth"), (fair_c, "controller bandwidth")):
@@ -326,6 +348,23 @@ def _energy_claim(
         broader_verdict=broader_verdict,
         broader="; ".join(parts) + ".",
         numbers=numbers,
+    )
+
+
+def _energy_conditions(conditions: Conditions | None) -> str:
+    """The matched comparison's other conditions: the steady window, the starts on r."""
+    if conditions is None:
+        return ""
+    by = {r["start"]: r for r in conditions.energy}
+    p, rest, mov = by["paper"], by["at_rest"], by["moving"]
+    return (
+        f"That {p['energy_ratio']:.3g}x is all transient: in the steady window (t >= 5 s) "
+        f"the matched ESO uses {p['window_ratio']:.3g} times the EESO's energy, from every "
+        f"start. Started on the reference at rest (p(0) = r(0)) it uses "
+        f"{rest['energy_ratio']:.3g} times the EESO's energy over the whole run; started "
+        f"moving with the reference (p'(0) = r'(0) too, which the EESO's z2 = 0 matches "
+        f"exactly and the ESO's z2 = 0, its estimate of p', does not) {mov['energy_ratio']:.3g} "
+        "times. "
     )
 
 

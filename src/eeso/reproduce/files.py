@@ -1,7 +1,8 @@
 """Writing a reproduction: the figures, the animation, ``report.md`` and ``metrics.json``.
 
-:func:`reproduce` runs :func:`~eeso.reproduce.runs.run_paper` and
-:func:`~eeso.reproduce.runs.match_paper`, judges the claims
+:func:`reproduce` runs :func:`~eeso.reproduce.runs.run_paper`,
+:func:`~eeso.reproduce.runs.match_paper` and
+:func:`~eeso.reproduce.conditions.run_conditions`, judges the claims
 (:mod:`eeso.reproduce.claims`) and writes every file (:mod:`eeso.reproduce.report`,
 :mod:`eeso.reproduce.render`).
 """
@@ -16,6 +17,7 @@ from typing import TYPE_CHECKING
 
 from eeso._io import json_ready, write_text
 from eeso.reproduce.claims import Claim, check_claims
+from eeso.reproduce.conditions import run_conditions
 from eeso.reproduce.render import (
     FIGURE_COST,
     FORMATS,
@@ -146,8 +148,9 @@ def reproduce(
     rep = run_paper(quick=quick, backend=backend, progress=progress, total=total)
     done = float(len(CONTROLLERS) + 1)
     matched = match_paper(rep.scenario, backend=backend)
+    conditions = run_conditions(rep.scenario, matched, backend)
     done += 1
-    progress(done, total, "matched performance")
+    progress(done, total, "matched performance and conditions")
     for c in CONTROLLERS:  # split the batches once, before a drawing process is forked
         for i in range(len(PAPER_INITIAL_CONDITIONS)):
             rep.result(c, i)
@@ -181,9 +184,9 @@ def reproduce(
         progress(done + sum(cost[n] * f for n, f in share.items()), total, label)
 
     render(jobs, advance, workers=default_workers() if workers is None else workers)
-    claims = tuple(check_claims(rep, matched))
-    text = report_markdown(rep, claims, rel, matched)
-    doc = json_ready(metrics_document(rep, claims, rel, matched))
+    claims = tuple(check_claims(rep, matched, conditions))
+    text = report_markdown(rep, claims, rel, matched, conditions)
+    doc = json_ready(metrics_document(rep, claims, rel, matched, conditions))
     report = out / report_name
     metrics = out / "metrics.json"
     write_text(report, text + "\n")

@@ -39,6 +39,30 @@ def overshoot(result: Result) -> float:
     return float(max(0.0, -s.min()))
 
 
+def axis_overshoot(result: Result) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Per-axis overshoot, as the paper's Fig. 3 draws ``x`` and ``y``: ``((ox, oy), (fx, fy))``.
+
+    ``o`` [m] is how far ``x_e`` (``y_e``) passes 0 opposite to its initial sign,
+    ``max(0, max_t -sign(e(0)) e(t))``; ``f`` is ``o / |e(0)|`` on that axis (0 where
+    the axis starts on the reference).
+
+    Examples
+    --------
+    >>> import types
+    >>> e = np.array([[-1.0, 0.5], [0.02, 0.1], [0.0, -0.01]])
+    >>> axis_overshoot(types.SimpleNamespace(error=e))
+    ((0.02, 0.01), (0.02, 0.02))
+    """
+    e = np.asarray(result.error)
+    o, f = [], []
+    for k in range(2):
+        e0 = float(e[0, k])
+        ov = 0.0 if e0 == 0.0 else float(max(0.0, (-np.sign(e0) * e[:, k]).max()))
+        o.append(ov)
+        f.append(0.0 if e0 == 0.0 else ov / abs(e0))
+    return (o[0], o[1]), (f[0], f[1])
+
+
 def phi_overshoot(result: Result, offset: float) -> float:
     """How far [rad] ``phi_e`` passes its steady value ``offset``, opposite to where it started."""
     d = np.asarray(result.orientation_error) - offset
@@ -91,6 +115,7 @@ def eso_error_floor(sc: Scenario) -> float | None:
 
 __all__ = [
     "OVERSHOOT_BAND",
+    "axis_overshoot",
     "PHI_BAND",
     "eso_error_floor",
     "geometric_heading_offset",
