@@ -44,4 +44,10 @@ def test_the_differences_are_the_laws_terms(counts) -> None:  # type: ignore[no-
 
 def test_written_ops_counts_unary_minus_and_calls() -> None:
     assert written_ops("a*b + c/d - e") == {"add": 2, "mul": 1, "div": 1, "neg": 0, "call": 0}
-    assert written_ops("-(a + b)*eeso_sin(-x)") == {"add": 1, "mul": 1, "div": 0, "neg": 2, "call": 1}
+    assert written_ops("-(a + b)*eeso_sin(-x)") == {
+        "add": 1,
+        "mul": 1,
+        "div": 0,
+        "neg": 2,
+        "call": 1,
+    }

@@ -38,12 +38,22 @@ QUOTES = {
     r"nothing from \((\d), (\d), (\d)\); the loop linearised about the reference has a delay "
     r"margin of (\d+) samples and a torque gain margin of (\S+)-(\S+), and loses stability "
     r"below l = (\S+) m ",
-    "edge": r"drops below about (\S+) m \(`eeso map`\)",
+    "edge": r"drops below about (\S+) m from \((\d), (\d), (\d)\) with a (\S+) m tolerance "
+    r"\(`eeso map`\); started on the reference, moving with it, they converge down to "
+    r"l = (\S+) m, and l = (\S+) m tracks to (\S+) mm\.",
     "bench": r"the standard benchmark \((\d+) versioned cases in (\d+) families\)",
-    "overshoot": r"\"Tracks without overshoot \(Fig\. 3\)\" holds from Fig\. 3's start "
-    r"\((\d+) of (\d+) starts of Fig\. 5\)",
-    "energy": r"holds for the paper's ESO \((\S+)x at matched error\) but not for an ESO with "
-    r"feed-forward and a faster observer \((\S+)x;",
+    "overshoot": r"\"Tracks without overshoot \(Fig\. 3\)\" holds from Fig\. 3's start by the "
+    r"error's projection on its initial direction \((\S+) mm; (\d+) of (\d+) starts of Fig\. 5\), "
+    r"while per axis, as Fig\. 3 draws them, x_e overshoots by (\S+) mm and y_e by (\S+) mm "
+    r"\((\S+) % and (\S+) % of their initial errors\)",
+    "energy": r"holds for the paper's ESO \((\S+)x at matched error from \((\d), (\d), (\d)\), "
+    r"all of it transient: (\S+)x in the steady window, (\S+)x started at rest on the "
+    r"reference\) but not for an ESO with feed-forward and a faster observer \((\S+)x;",
+    "computing": r"computing resources\" holds by (\d+) operations per sample \((\d+) against "
+    r"(\d+) in the generated C\)",
+    "z2": r"Starting the EESO's z2 at -r'\(0\) \(`observer\.z2_init = \"reference\"`\) lowers "
+    r"its IAE from \((\d), (\d), (\d)\) from (\S+) to (\S+) m s and raises it from "
+    r"(\S+) to (\S+) for a start moving with the reference",
     "start": r"joins the reference circle from \((\S+), (\S+), (\S+)\)\]",
     "window": r"on the defaults \(steady state from (\d+) s\)",
     "exit": r"Exit status: `(\d)` success \(`eeso run`: the run converged\), `(\d)` bad input "
@@ -166,7 +176,9 @@ def test_bound_study_counts_match_docs() -> None:
     bounds = (ROOT / "docs" / "bounds.md").read_text(encoding="utf-8")
     # the study's ratio range as docs/bounds.md states it (bound_study's measured numbers)
     measured = re.search(r"between \*\*(\S+) and (\S+),", bounds)
-    assert measured and printed(lo, float(measured.group(1))) and printed(hi, float(measured.group(2)))
+    assert (
+        measured and printed(lo, float(measured.group(1))) and printed(hi, float(measured.group(2)))
+    )
     assert f"`bound_study({n}, seed=0)`" in bounds
     assert f"below the observed error in {below} of {n}" in " ".join(bounds.split())
     from eeso.analysis.study import study_groups
@@ -192,21 +204,36 @@ def test_certificate_and_margins_quoted() -> None:
     assert printed(g_lo, m.gain_margin[0]) and printed(g_hi, m.gain_margin[1])
 
     def rho(l: float) -> float:
-        return _build(eeso.load_scenario(overrides={"robot.l": l}), "eeso", channels=False).spectral_radius
+        return _build(
+            eeso.load_scenario(overrides={"robot.l": l}), "eeso", channels=False
+        ).spectral_radius
 
     half = 0.005  # the printed edge to its last digit: stable just above it, unstable below
     assert rho(float(l_edge) + half) < 1.0 < rho(float(l_edge) - half)
 
 
 def test_stability_edge_in_l() -> None:
-    (edge,) = quote("edge")
+    from eeso._constants import CONVERGENCE_TOLERANCE
+
+    edge, x, y, phi, tol, moving_edge, at, at_mm = quote("edge")
     sc = eeso.load_scenario()
+    assert (sc.initial.x, sc.initial.y, sc.initial.phi) == (float(x), float(y), float(phi))
+    assert sc.simulation.convergence_tolerance == float(tol) == CONVERGENCE_TOLERANCE
     ls = np.round(np.arange(0.15, 0.5001, 0.025), 3)
     df = eeso.simulate_batch(sc, {"robot.l": ls.tolist()})
     ok = df["converged"].to_numpy(dtype=bool)
     assert ok[-1] and not ok[0]
     first = int(np.flatnonzero(~ok)[-1]) + 1  # every larger l converges
     assert printed(edge, float(ls[first])), f"converges from l = {ls[first]}"
+    # on the reference, moving with it: the body l behind r(0) = (5, 0), heading pi/2, v = 5
+    near = [float(moving_edge) - 0.005, float(moving_edge), float(at)]
+    on = eeso.simulate_batch(
+        sc,
+        {"robot.l": near, "initial.x": [5.0] * 3, "initial.y": [-l for l in near],
+         "initial.phi": [math.pi / 2] * 3, "initial.v": [5.0] * 3},
+    )  # fmt: skip
+    assert on["converged"].tolist() == [False, True, True]
+    assert printed(at_mm, 1e3 * float(on["max_error"].iloc[2]))
 
 
 def _overshoot(res: eeso.Result) -> float:
@@ -220,7 +247,7 @@ def _overshoot(res: eeso.Result) -> float:
 def test_overshoot_from_four_of_five_starts() -> None:
     from eeso.reproduce import PAPER_INITIAL_CONDITIONS, PAPER_START
 
-    ok, n = quote("overshoot")
+    proj, ok, n, ox, oy, fx, fy = quote("overshoot")
     starts = [q[1:] for q in PAPER_INITIAL_CONDITIONS]
     assert len(starts) == int(n)
     sc = eeso.load_scenario()
@@ -231,12 +258,19 @@ def test_overshoot_from_four_of_five_starts() -> None:
     band = 0.02  # the claim's band: 2 % of the initial error
     assert rel[PAPER_START] <= band  # Fig. 3's start
     assert sum(r <= band for r in rel) == int(ok)
+    ts = eeso.simulate(sc).to_pandas()  # from (3, 1, 0): e(0) = (-1, 1)
+    ex, ey = (ts["px"] - ts["rx"]).to_numpy(), (ts["py"] - ts["ry"]).to_numpy()
+    e0 = math.hypot(ex[0], ey[0])
+    assert printed(proj, 1e3 * rel[PAPER_START] * e0)
+    over_x, over_y = max(0.0, ex.max()), max(0.0, -ey.min())  # past 0, against the start's sign
+    assert printed(ox, 1e3 * over_x) and printed(oy, 1e3 * over_y)
+    assert printed(fx, 100 * over_x / abs(ex[0])) and printed(fy, 100 * over_y / abs(ey[0]))
 
 
 def test_matched_energy_ratios() -> None:
     from eeso.reproduce import match_paper
 
-    eso, ff = quote("energy")
+    eso, x, y, phi, window, at_rest, ff = quote("energy")
     m = match_paper()
     ref = m.reference.control_energy
     by = {(x.controller, x.knob): x for x in m.matches}
@@ -247,6 +281,52 @@ def test_matched_energy_ratios() -> None:
     # they are matched: the same steady max error as the EESO to 1 %
     assert paper_eso.error == pytest.approx(m.target, rel=0.01)
     assert fair.error == pytest.approx(m.target, rel=0.01)
+    sc = eeso.load_scenario()
+    assert (sc.initial.x, sc.initial.y, sc.initial.phi) == (float(x), float(y), float(phi))
+    gains = {"controller.kp": paper_eso.kp, "controller.kd": paper_eso.kd}
+
+    def energies(start: dict[str, float]) -> tuple[float, float, float, float]:
+        base = eeso.load_scenario(overrides=start)
+        out = []
+        for c, over in (("eeso", {}), ("eso", gains)):
+            res = eeso.simulate(eeso.with_overrides(base, over), controller=c)
+            tau2 = (np.asarray(res.tau)[:-1] ** 2).sum(axis=1)  # held over each step
+            dt = float(res.t[1] - res.t[0])
+            steady = res.t[:-1] >= sc.simulation.steady_state_from - 1e-9
+            out += [dt * tau2.sum(), dt * tau2[steady].sum()]
+        return out[0], out[1], out[2], out[3]
+
+    whole_ee, win_ee, whole_es, win_es = energies({})
+    assert printed(eso, whole_es / whole_ee)
+    assert printed(window, win_es / win_ee)
+    # at rest with the heading point on r(0) = (5, 0): body 1 m behind it, heading pi/2
+    rest_ee, _, rest_es, _ = energies(
+        {"initial.x": 5.0, "initial.y": -1.0, "initial.phi": math.pi / 2}
+    )
+    assert printed(at_rest, rest_es / rest_ee)
+
+
+def test_computing_resources_quoted() -> None:
+    from eeso.analysis.operations import operation_counts
+
+    more, es, ee = map(int, quote("computing"))
+    sc = eeso.load_scenario()
+    got = {c: operation_counts(sc, c).folded for c in ("eeso", "eso")}
+    assert (got["eso"], got["eeso"]) == (es, ee) and es - ee == more
+
+
+def test_z2_init_effect_quoted() -> None:
+    x, y, phi, iae0, iae1, mov0, mov1 = quote("z2")
+    sc = eeso.load_scenario()
+    assert (sc.initial.x, sc.initial.y, sc.initial.phi) == (float(x), float(y), float(phi))
+    moving = {"initial.x": 5.0, "initial.y": -1.0, "initial.phi": math.pi / 2, "initial.v": 5.0}
+    for start, before, after in (({}, iae0, iae1), (moving, mov0, mov1)):
+        base = eeso.load_scenario(overrides=start)
+        iae = [
+            eeso.simulate(eeso.with_overrides(base, {"observer.z2_init": z2})).metrics["iae"]
+            for z2 in ("zero", "reference")
+        ]
+        assert printed(before, iae[0]) and printed(after, iae[1])
 
 
 def test_scenario_defaults_quoted() -> None:

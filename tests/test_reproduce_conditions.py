@@ -68,7 +68,9 @@ def test_lookahead_edge_depends_on_start_and_tolerance() -> None:
     edge = lk["linear_edge"]
 
     def rho(l: float) -> float:
-        return _build(eeso.load_scenario(overrides={"robot.l": l}), "eeso", channels=False).spectral_radius
+        return _build(
+            eeso.load_scenario(overrides={"robot.l": l}), "eeso", channels=False
+        ).spectral_radius
 
     assert rho(edge + 1e-3) < 1.0 < rho(edge - 1e-3)
 

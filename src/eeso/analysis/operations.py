@@ -105,7 +105,7 @@ class _Folder:
 
     def node(self, n: ast.AST) -> tuple[str, bool]:
         """``(key, constant)`` of ``n``; counts the operation the first time a key appears."""
-        if isinstance(n, ast.Constant):
+        if isinstance(n, ast.Constant) and isinstance(n.value, (int, float)):
             return repr(float(n.value)), True
         if isinstance(n, ast.Name):
             if n.id in self.constants:

@@ -8,7 +8,7 @@ numbers; :func:`reproduce` writes the figures, ``report.md`` (or another name) a
 ``metrics.json``, and an animation.
 
 The package's modules point down: ``runs`` (the runs and :class:`Reproduction`) <-
-``measures`` <- ``conditions`` <- ``claims`` <- ``computing`` <- ``report`` <- ``render``
+``measures`` <- ``conditions`` <- ``claims`` <- ``computing`` <- ``report`` <- ``statements``, ``render``
 <- ``files``; this face only re-exports them.
 
 Examples
@@ -43,7 +43,6 @@ from eeso.reproduce.report import (
     TABLE_METRICS,
     Figure,
     comparison_table,
-    conditions_markdown,
     figure_list,
     matched_table_md,
     metrics_document,
@@ -61,6 +60,7 @@ from eeso.reproduce.runs import (
     paper_scenario,
     run_paper,
 )
+from eeso.reproduce.statements import conditions_markdown
 
 __all__ = [
     "CONTROLLERS",

@@ -1,0 +1,154 @@
+"""The report's section "Each statement with its conditions", from a :class:`Conditions`.
+
+Tables of what :func:`eeso.reproduce.conditions.run_conditions` measured: the energy at
+matched error per start and window, the ``l`` edge per start and tolerance, the EESO's
+``z2`` start, and the operations per sample of the generated C.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from eeso.reproduce.report import _fmt, _md_table
+
+if TYPE_CHECKING:
+    from eeso.reproduce.conditions import Conditions
+
+
+def conditions_markdown(c: Conditions) -> str:
+    """The report's section on the conditions of each statement (energy, ``l``, ``z2``, operations)."""
+    from eeso.reproduce.conditions import START_NAMES
+
+    out = ["## Each statement with its conditions\n"]
+    e = c.energy
+    out.append(
+        "**Energy at matched error.** The paper's ESO at its matched gains "
+        f"(k_p = {e[0]['kp']:.4g}, k_d = {e[0]['kd']:.3g}) against the EESO at the paper's "
+        "gains, both at the same steady max error, from three starts: the whole run, and the "
+        "steady window (t >= 5 s) alone.\n"
+    )
+    out.append(
+        _md_table(
+            [
+                "start",
+                "EESO energy",
+                "ESO energy",
+                "x EESO",
+                "window: EESO",
+                "window: ESO",
+                "x EESO",
+            ],
+            [
+                [
+                    START_NAMES[r["start"]],
+                    _fmt(r["energy_eeso"]),
+                    _fmt(r["energy_eso"]),
+                    _fmt(r["energy_ratio"]),
+                    _fmt(r["window_energy_eeso"]),
+                    _fmt(r["window_energy_eso"]),
+                    _fmt(r["window_ratio"]),
+                ]
+                for r in e
+            ],  # fmt: skip
+        )
+        + "\n"
+    )
+    lk = c.lookahead
+    lin = lk["linear_edge"]
+    out.append(
+        "**Where the paper's gains stop converging in l.** The EESO with the paper's gains, "
+        f"scanned over l from {lk['lookaheads'][0]:g} to {lk['lookaheads'][-1]:g} m; converged: "
+        "not diverged and a steady max error within the tolerance. The edge is the smallest "
+        "l from which every larger l of the scan converges. The loop linearised about the "
+        + (f"reference loses stability below l = {lin:.3g} m." if lin else "reference is unstable.")
+        + "\n"
+    )
+    rows = []
+    for key in ("paper", "moving"):
+        d = lk[key]
+        at = lk["lookaheads"].index(0.3) if 0.3 in lk["lookaheads"] else None
+        rows.append(
+            [START_NAMES[key], _fmt(d["edge"]), _fmt(d["edge_tight"]),
+             "diverges" if at is None or d["max_error"][at] is None else _fmt(d["max_error"][at]),
+             _fmt(d["final_error"][at]) if at is not None else "n/a"]
+        )  # fmt: skip
+    out.append(
+        _md_table(
+            [
+                "start",
+                f"edge, tolerance {lk['tolerance']:g} m [m]",
+                f"edge, tolerance {lk['tight']:g} m [m]",
+                "steady max error at l = 0.3 m [m]",
+                "final error at l = 0.3 m [m]",
+            ],
+            rows,
+        )  # fmt: skip
+        + "\n"
+    )
+    out.append(
+        "**The EESO's z2 start.** `observer.z2_init = \"reference\"` starts z2 at -r'(0), "
+        "the error's rate for a robot at rest; the default 0 is the rate for a robot moving "
+        "with the reference. Metrics of the EESO, paper's gains:\n"
+    )
+    out.append(
+        _md_table(
+            [
+                "start",
+                "z2_init",
+                "IAE [m s]",
+                "control energy [N² m² s]",
+                "peak torque [N m]",
+                "steady max error [m]",
+            ],
+            [
+                [
+                    START_NAMES[r["start"]],
+                    f"`{r['z2_init']}`",
+                    _fmt(r["iae"]),
+                    _fmt(r["control_energy"]),
+                    _fmt(r["max_torque"]),
+                    _fmt(r["max_error"]),
+                ]
+                for r in c.z2_init
+            ],
+        )  # fmt: skip
+        + "\n"
+    )
+    out.append(
+        "**Operations per sample** of the generated C (`eeso export c`), one ordinary sample "
+        "(the law and one observer update): as written (every + - * /, negation and sin/cos "
+        "call of the source) and folded (constants folded, 1.0 * x dropped, common "
+        "subexpressions shared, no reassociation).\n"
+    )
+    out.append(
+        _md_table(
+            [
+                "controller",
+                "law, as written",
+                "observer, as written",
+                "sin/cos calls written",
+                "law, folded",
+                "observer, folded",
+                "total, folded",
+                "reference read",
+            ],
+            [
+                [
+                    f"`{k}`",
+                    str(v["law_written"]),
+                    str(v["observer_written"]),
+                    str(v["trig_calls_written"]),
+                    str(v["law_folded"]),
+                    str(v["observer_folded"]),
+                    str(v["folded"]),
+                    ", ".join(v["reference_parts"]),
+                ]
+                for k, v in c.operations.items()
+            ],
+        )  # fmt: skip
+        + "\n"
+    )
+    return "\n".join(out)
+
+
+__all__ = ["conditions_markdown"]
