@@ -293,7 +293,7 @@ def generate_c(
     --------
     >>> import eeso
     >>> code = generate_c(eeso.load_scenario(), "eeso")
-    >>> "int eeso_controller_step(eeso_controller *c, eeso_real t" in code.header
+    >>> "int eeso_controller_step(eeso_controller *c, eeso_time t" in code.header
     True
     >>> "static const eeso_real KP = 103.0;" in code.source
     True

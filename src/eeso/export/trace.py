@@ -300,8 +300,8 @@ def trace_method(method: Any, W0: Any, replace: dict[str, Any] | None = None) ->
     >>> import eeso
     >>> ctrl = eeso.Controller.from_scenario(eeso.load_scenario())
     >>> t = trace_method(ctrl.law, ctrl._W)
-    >>> sorted(t.step)[:2]
-    ['tau_prev[0]', 'tau_prev[1]']
+    >>> sorted(k for k in t.step if k.startswith("tau"))
+    ['tau_l', 'tau_prev[0]', 'tau_prev[1]', 'tau_r']
     """
     from eeso.sim import loop
 
