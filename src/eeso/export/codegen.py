@@ -16,19 +16,25 @@ over the finished text, whatever printed it), and every piece of text goes throu
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
-import numpy as np
 import sympy as sp
-from sympy.codegen.ast import float32, real
-from sympy.printing.c import C99CodePrinter
 
 from eeso.embedded import Controller
 from eeso.export import templates as T
+from eeso.export.printing import RANGES, check_literals, check_range
+from eeso.export.printing import Printer as _Printer
+from eeso.export.printing import block as _block
+from eeso.export.printing import bound as _bound
+from eeso.export.printing import constants as _constants
+from eeso.export.printing import identifiers as _identifiers
+from eeso.export.printing import inputs as _inputs
+from eeso.export.printing import printer as _printer
+from eeso.export.printing import prune as _prune
+from eeso.export.printing import zero as _zero
 from eeso.export.symbolic import Sym
 from eeso.export.trace import MODEL_NAMES, STATE, Traced, trace_method
 from eeso.scenario import Scenario
@@ -44,106 +50,6 @@ TINY = {"double": K.TINY, "single": 1e-30}
 LIBM = {"double": ("sin", "cos", "sqrt", "fabs"), "single": ("sinf", "cosf", "sqrtf", "fabsf")}
 #: ``(smallest normal, largest)`` magnitude a constant may have per precision (a smaller
 #: nonzero one would be a subnormal or zero in the C type, a larger one infinite).
-RANGES = {
-    "double": (2.2250738585072014e-308, 1.7976931348623157e308),
-    "single": (1.1754943508222875e-38, 3.4028234663852886e38),
-}
-
-
-class _Printer(C99CodePrinter):
-    """C99 printer whose min/max, ternaries and small powers need no libm beyond sin/cos.
-
-    ``sin``/``cos`` go through ``eeso_sin``/``eeso_cos`` (see ``templates.TRIG``).
-    """
-
-    def _print_sin(self, expr: Any) -> str:
-        return f"eeso_sin({self._print(expr.args[0])})"
-
-    def _print_cos(self, expr: Any) -> str:
-        return f"eeso_cos({self._print(expr.args[0])})"
-
-    def _print_Min(self, expr: Any) -> str:
-        return self._nest("eeso_min", expr.args)
-
-    def _print_Max(self, expr: Any) -> str:
-        return self._nest("eeso_max", expr.args)
-
-    def _nest(self, fn: str, args: Sequence[Any]) -> str:
-        head = self._print(args[0])
-        if len(args) == 1:
-            return head
-        return f"{fn}({head}, {self._nest(fn, args[1:])})"
-
-    def _print_Piecewise(self, expr: Any) -> str:
-        (value, cond), *rest = expr.args
-        if cond == sp.true or not rest:
-            return self._print(value)
-        other = sp.Piecewise(*rest)
-        return f"(({self._print(cond)}) ? ({self._print(value)}) : ({self._print(other)}))"
-
-    def _print_Pow(self, expr: Any) -> str:
-        base, exp = expr.args
-        if exp.is_Integer and 2 <= int(exp) <= 4:
-            b = self.parenthesize(base, 100)
-            return "(" + "*".join([b] * int(exp)) + ")"
-        return str(super()._print_Pow(expr))
-
-
-def _printer(precision: str) -> _Printer:
-    settings = {"type_aliases": {real: float32}} if precision == "single" else {}
-    return _Printer(settings)
-
-
-def check_range(value: float, precision: str, key: str) -> float:
-    """``value`` if the C type of ``precision`` holds it, else ``ValueError`` naming ``key``.
-
-    The type holds zero and the normal finite numbers of its range; ``key`` is the scenario
-    key the value comes from.
-
-    Examples
-    --------
-    >>> check_range(1e-300, "double", "controller.model.m")
-    1e-300
-    >>> check_range(1e-300, "single", "controller.model.m")
-    Traceback (most recent call last):
-    ...
-    ValueError: controller.model.m = 1e-300 is outside the range of precision 'single' (float: zero or 1.2e-38 to 3.4e+38 in magnitude); use precision 'double' or a value in that range
-    """
-    lo, hi = RANGES[precision]
-    v = float(value)
-    if v == 0.0 or (math.isfinite(v) and lo <= abs(v) <= hi):
-        return v
-    ctype = "float" if precision == "single" else "double"
-    other = "; use precision 'double' or a value in that range" if precision == "single" else ""
-    raise ValueError(
-        f"{key} = {v!r} is outside the range of precision {precision!r} ({ctype}: zero or "
-        f"{lo:.2g} to {hi:.2g} in magnitude){other or '; use a value in that range'}"
-    )
-
-
-def _literal(value: float, precision: str, key: str) -> str:
-    text = repr(check_range(value, precision, key))
-    return text + ("F" if precision == "single" else "")
-
-
-_FLOAT_LITERAL = re.compile(
-    r"(?<![A-Za-z0-9_.])((?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)([fF]?)(?![A-Za-z0-9_.])"
-)
-_COMMENT = re.compile(r"/\*.*?\*/|\"(?:[^\"\\\n]|\\.)*\"", re.S)
-
-
-def check_literals(text: str, precision: str) -> None:
-    """``ValueError`` if a number in the C ``text`` is outside the range of ``precision``.
-
-    Comments and strings are skipped. This is the last check, whatever printed the code.
-    """
-    for m in _FLOAT_LITERAL.finditer(_COMMENT.sub(" ", text)):
-        number = m.group(1)
-        if not any(c in number for c in ".eE"):
-            continue  # an integer: array sizes, indices, codes
-        check_range(float(number), precision, f"the generated constant {number}")
-
-
 @dataclass(frozen=True)
 class CCode:
     """Generated ``eeso_controller.h`` and ``eeso_controller.c`` (text) and what they hold.
@@ -185,76 +91,6 @@ class CCode:
             (out / fname).write_text(text)
             paths.append(out / fname)
         return paths
-
-
-class _Symbols:
-    """Real symbols for inputs and named constants; records the constants' values."""
-
-    def __init__(self) -> None:
-        self.values: dict[str, tuple[float, str, str]] = {}
-
-    def var(self, name: str) -> Sym:
-        return Sym(sp.Symbol(name, real=True))
-
-    def const(self, name: str, value: float, comment: str, key: str) -> Sym | float:
-        """A named positive constant, or ``inf`` itself (sympy folds it away).
-
-        ``key`` names the scenario key(s) the value comes from (for a range error).
-        """
-        if math.isinf(value):
-            return math.inf
-        self.values[name] = (float(value), comment, key)
-        return Sym(sp.Symbol(name, positive=True))
-
-
-def _block(
-    outputs: Sequence[tuple[str, Any]], printer: _Printer, indent: str, prefix: str
-) -> list[str]:
-    """``const eeso_real`` lines computing ``outputs``; shared subexpressions ``prefix0, ...``."""
-    names = [n for n, _ in outputs]
-    exprs = [e.e if isinstance(e, Sym) else sp.sympify(e) for _, e in outputs]
-    temps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(prefix), optimizations=None)
-    lines = [f"{indent}const eeso_real {s} = {printer.doprint(v)};" for s, v in temps]
-    lines += [
-        f"{indent}const eeso_real {n} = {printer.doprint(v)};"
-        for n, v in zip(names, reduced, strict=True)
-    ]
-    return lines
-
-
-def _inputs(indent: str) -> list[str]:
-    """Declarations of every input a block may read (:func:`_prune` drops the unused)."""
-    sources = {
-        **{n: f"pose[{i}]" for i, n in enumerate(("mx", "my", "mphi"))},
-        **{n: f"ref[{i}]" for i, n in enumerate(("rx", "ry", "rdx", "rdy", "rddx", "rddy"))},
-        **{n: f"z[{i}]" for i, n in enumerate(("z1x", "z1y", "z2x", "z2y", "z3x", "z3y"))},
-        "tau_prev_r": "c->tau_prev[0]",
-        "tau_prev_l": "c->tau_prev[1]",
-    }
-    return [f"{indent}const eeso_real {n} = {src};" for n, src in sources.items()]
-
-
-_DECL = re.compile(r"^\s*const eeso_real ([A-Za-z_][A-Za-z0-9_]*) = (.*);$")
-
-
-def _prune(lines: list[str], keep: set[str]) -> list[str]:
-    """Drop declarations nothing reads (``-Wunused-variable`` is an error under -Werror)."""
-    lines = list(lines)
-    while True:
-        reads: set[str] = set(keep)
-        for line in lines:
-            if line.lstrip().startswith(("/*", "*")):
-                continue  # a comment reads nothing
-            m = _DECL.match(line)
-            reads |= _identifiers(m.group(2) if m else line)
-        kept = [ln for ln in lines if not ((m := _DECL.match(ln)) and m.group(1) not in reads)]
-        if len(kept) == len(lines):
-            return kept
-        lines = kept
-
-
-def _identifiers(text: str) -> set[str]:
-    return set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text))
 
 
 def generate_c(
@@ -466,16 +302,6 @@ def _constant_keys(scenario: Scenario, ctrl: Controller) -> dict[str, str]:
     return keys
 
 
-def _bound(
-    bindings: Sequence[tuple[Any, Any]], subs: dict[Any, Any], printer: _Printer, indent: str
-) -> list[str]:
-    """The trace's bound intermediate values as ``const`` lines, each after those it reads."""
-    lines: list[str] = []
-    for sym, expr in bindings:
-        lines += _block([(str(sym), expr.subs(subs) if subs else expr)], printer, indent, f"{sym}_")
-    return lines
-
-
 def _law_finite(commit_body: Sequence[str]) -> str:
     """`` || !eeso_finite(law_next_q)`` for each law state the step commits."""
     names = [ln.split(" = ")[1].rstrip(";") for ln in commit_body]
@@ -522,29 +348,6 @@ def _observer_body(traced: Traced, printer: _Printer, precision: str) -> list[st
     lines += _block(outs, printer, ind, "o")
     lines = _prune(lines, {f"z_next_{q}" for q in range(6)})
     return lines + [f"{ind}z[{q}] = z_next_{q};" for q in range(6)]
-
-
-def _zero(precision: str) -> str:
-    return "0.0F" if precision == "single" else "0.0"
-
-
-def _constants(
-    values: dict[str, tuple[float, str, str]], used: set[str], precision: str
-) -> list[str]:
-    return [
-        f"static const eeso_real {name} = {_literal(v, precision, key)}; /* {T.c_text(comment)} */"
-        for name, (v, comment, key) in values.items()
-        if name in used
-    ]
-
-
-def _matrix(name: str, a: np.ndarray, precision: str, comment: str, key: str) -> str:
-    rows = ",\n".join(
-        "    {" + ", ".join(_literal(v, precision, f"{key} (entry of {name})") for v in row) + "}"
-        for row in np.asarray(a)
-    )
-    n, m = np.asarray(a).shape
-    return f"/* {T.c_text(comment)} */\nstatic const eeso_real {name}[{n}][{m}] = {{\n{rows}\n}};"
 
 
 def _observer_eq(scenario: Scenario, ctrl: Controller) -> str:
