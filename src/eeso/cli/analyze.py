@@ -10,6 +10,7 @@ from typing import Any
 import click
 import numpy as np
 
+from eeso._io import json_ready
 from eeso.cli.common import (
     EXIT_DIVERGED,
     backend_option,
@@ -253,6 +254,13 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
     help="Steady max error for --match (default: the EESO's with the scenario's gains).",
 )
 @click.option(
+    "--tradeoff",
+    is_flag=True,
+    help="Trade-off front: eeso, eso and eso-ff over observer and controller bandwidths "
+    "(x0.5 to x4), steady error against noise gain and steady torque RMS with 1 mm / 1 mrad "
+    "noise on the measured pose (with --out: tradeoff.png).",
+)
+@click.option(
     "--out",
     type=click.Path(file_okay=False),
     default=None,
@@ -272,6 +280,7 @@ def analyze(
     no_sim: bool,
     match: bool,
     match_target: float | None,
+    tradeoff: bool,
     out: str | None,
     backend: str,
 ) -> None:
@@ -290,6 +299,8 @@ def analyze(
 
     --match adds the matched-performance comparison: the gains with which eso and
     eso-ff reach the EESO's steady max error, and their energy and peak torque.
+    --tradeoff adds the trade-off front (docs/reproduction.md): steady error against
+    noise gain and steady torque RMS over observer and controller bandwidths.
 
     Exit status 0 on success, 2 on bad input or unstable gains (the message names the
     eigenvalue), 3 if the simulation diverged.
@@ -342,11 +353,18 @@ def analyze(
             from eeso.analysis.matching import match_performance
 
             matched = match_performance(sc, target=match_target)
+        front = None
+        if tradeoff:
+            from eeso.analysis.tradeoff import tradeoff_front
+
+            front = tradeoff_front(sc, backend=backend)
     except (ValueError, ScenarioError) as err:
         fail(str(err))
     d = an.to_dict()
     if matched is not None:
         d["matched_performance"] = matched.to_dict()
+    if front is not None:
+        d["tradeoff"] = json_ready(front.to_dict())
     text = json.dumps(d, indent=2)
     if out is not None:
         folder = Path(out)
@@ -354,6 +372,11 @@ def analyze(
             folder / "analysis.json", lambda p: None if p.write_text(text + "\n") else None
         )
         write_bode(an, sc, folder / "bode.png")
+        if front is not None:
+            from eeso.analysis.tradeoff import plot_tradeoff
+
+            fig = plot_tradeoff(front)
+            write_atomic(folder / "tradeoff.png", lambda p: fig.savefig(p, format="png", dpi=110))
     if as_json:
         click.echo(text)
     else:
@@ -362,6 +385,10 @@ def analyze(
             from eeso.analysis.matching import match_table_text
 
             click.echo("\n" + match_table_text(matched))
+        if front is not None:
+            from eeso.analysis.tradeoff import tradeoff_text
+
+            click.echo("\n" + tradeoff_text(front))
     if d["simulated"] is not None and d["simulated"]["diverged"]:
         sys.exit(EXIT_DIVERGED)
 
