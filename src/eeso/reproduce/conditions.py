@@ -11,7 +11,9 @@ the others that matter, so the report can state each one beside its conditions:
   and tolerance, beside the ``l`` at which the linearised loop loses stability;
 - :func:`z2_conditions`: the effect of ``observer.z2_init = "reference"``;
 - :func:`operations_conditions`: operations per sample of the generated C
-  (:func:`eeso.analysis.operations.operation_counts`).
+  (:func:`eeso.analysis.operations.operation_counts`);
+- the trade-off front (:func:`eeso.analysis.tradeoff.tradeoff_front`) and the matched
+  comparison repeated with a noisy sensor (:data:`NOISE_STD` on the measured pose).
 
 :func:`run_conditions` runs them all into a :class:`Conditions`.
 """
@@ -31,9 +33,12 @@ from eeso.sim import simulate, simulate_batch
 
 if TYPE_CHECKING:
     from eeso.analysis.matching import MatchResult
+    from eeso.analysis.tradeoff import Tradeoff
 
 #: looks-ahead [m] of the ``l`` scan (the paper scenario's edge lies between 0.28 and 0.3)
 LOOKAHEADS = (0.25, 0.275, 0.28, 0.285, 0.29, 0.295, 0.3, 0.31, 0.325, 0.35, 0.4)
+#: the noisy sensor [m, m, rad] of the trade-off front and the noisy matched comparison
+NOISE_STD = (1e-3, 1e-3, 1e-3)
 #: a tolerance [m] tighter than the default 0.5 m, for the ``l`` scan
 TIGHT_TOLERANCE = 0.01
 START_NAMES = {
@@ -201,6 +206,8 @@ class Conditions:
     lookahead: Mapping[str, Any]
     z2_init: list[dict[str, Any]]
     operations: Mapping[str, Mapping[str, Any]]
+    tradeoff: Tradeoff | None = None
+    noisy_matched: MatchResult | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The measurements as one JSON-ready dict."""
@@ -209,21 +216,39 @@ class Conditions:
             "lookahead": dict(self.lookahead),
             "z2_init": self.z2_init,
             "operations": {k: dict(v) for k, v in self.operations.items()},
+            "noise_std": list(NOISE_STD),
+            "tradeoff": None if self.tradeoff is None else self.tradeoff.to_dict(),
+            "noisy_matched": None if self.noisy_matched is None else self.noisy_matched.to_dict(),
         }
 
 
-def run_conditions(sc: Scenario, matched: MatchResult, backend: str = "auto") -> Conditions:
-    """Every measurement of this module on ``sc`` (the paper scenario in the reproduction)."""
+def run_conditions(
+    sc: Scenario, matched: MatchResult, backend: str = "auto", *, noise: bool = True
+) -> Conditions:
+    """Every measurement of this module on ``sc`` (the paper scenario in the reproduction).
+
+    ``noise`` adds the trade-off front and the matched comparison with the noisy sensor.
+    """
+    from eeso.analysis.matching import match_performance
+    from eeso.analysis.tradeoff import tradeoff_front
+
     return Conditions(
         energy=energy_conditions(sc, matched, backend),
         lookahead=lookahead_conditions(sc, backend),
         z2_init=z2_conditions(sc, backend),
         operations=operations_conditions(sc),
+        tradeoff=tradeoff_front(sc, noise_std=NOISE_STD, backend=backend) if noise else None,
+        noisy_matched=match_performance(
+            with_overrides(sc, {"sensor.noise_std": list(NOISE_STD)}), backend=backend
+        )
+        if noise
+        else None,
     )
 
 
 __all__ = [
     "LOOKAHEADS",
+    "NOISE_STD",
     "START_NAMES",
     "TIGHT_TOLERANCE",
     "Conditions",

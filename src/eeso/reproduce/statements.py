@@ -148,6 +148,31 @@ def conditions_markdown(c: Conditions) -> str:
         )  # fmt: skip
         + "\n"
     )
+    if c.tradeoff is not None:
+        from eeso.analysis.tradeoff import tradeoff_markdown
+
+        out.append(
+            "**Trade-off front.** Each method over its observer bandwidth (at the paper's "
+            "controller gains) and its controller bandwidth (at the paper's observer), x0.5 to "
+            "x4: the steady RMS error with the paper's noise-free sensor, with noise of std "
+            f"{c.tradeoff.noise_std[0]:g} on each of x [m], y [m], phi [rad], the noise gain "
+            "(steady RMS of the torque's change by the noise, over the noise std) and the "
+            "steady torque RMS with noise. The noise gain depends on the bandwidths, not on the "
+            "method: at equal noise gain the EESO has the lowest steady error. The figure: "
+            "`eeso analyze --tradeoff --out DIR` (DIR/tradeoff.png).\n"
+        )
+        out.append(tradeoff_markdown(c.tradeoff) + "\n")
+    if c.noisy_matched is not None:
+        from eeso.reproduce.report import matched_table_md
+
+        nm = c.noisy_matched
+        out.append(
+            "**Matched performance with a noisy sensor.** The matched comparison repeated with "
+            f"noise of std {c.tradeoff.noise_std[0] if c.tradeoff else 1e-3:g} on the measured "
+            f"pose (the target: the EESO's steady max error with that noise, {1e3 * nm.target:.3g} mm); "
+            "the noise-free table is the section above.\n"
+        )
+        out.append(matched_table_md(nm) + "\n")
     return "\n".join(out)
 
 
