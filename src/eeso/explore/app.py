@@ -1,11 +1,12 @@
-"""The explorer page: Bokeh widgets and figures over :class:`eeso.explore.core.Explorer`.
+"""The explorer page: Bokeh widgets over :class:`eeso.explore.core.Explorer`.
 
 Every control change re-validates the scenario (the message of ``eeso run`` on a refused
 value), then simulates the chosen controller with :func:`eeso.simulate` on the explorer's
 worker thread (:class:`eeso.explore.guard.LatestRunner`), never on the server's event loop,
-redraws when it is done, and simulates the other controllers after it. A newer change
-cancels the runs of an older one that have not started and discards those that have.
-Series are decimated for drawing; the metrics shown are those of the full run.
+redraws the figures (:class:`eeso.explore.figures.PageFigures`) when it is done, and
+simulates the other controllers after it. A newer change cancels the runs of an older one
+that have not started and discards those that have. Series are decimated for drawing; the
+metrics shown are those of the full run.
 """
 
 from __future__ import annotations
@@ -17,35 +18,15 @@ from concurrent.futures import Future
 from functools import partial
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 from bokeh.layouts import column, row
-from bokeh.models import ColumnDataSource, CustomJS, HoverTool, Range1d
+from bokeh.models import ColumnDataSource, CustomJS
 from bokeh.models.widgets import Button, Div, Select, Slider, TextAreaInput
 from bokeh.palettes import Viridis256
-from bokeh.plotting import figure
 
-from eeso.explore.core import (
-    CONTROLLER_NAMES,
-    SLIDERS,
-    Explorer,
-    control_values,
-    decimate,
-    figures_zip,
-    slider_range,
-)
-from eeso.explore.views import (
-    DOWNLOAD_B64_JS,
-    DOWNLOAD_TEXT_JS,
-    DRAW_POINTS,
-    PLOT_H,
-    PLOT_W,
-    map_data,
-    metrics_html,
-    set_title,
-)
+from eeso.explore.core import CONTROLLER_NAMES, SLIDERS, Explorer, figures_zip, slider_range
+from eeso.explore.figures import PageFigures
+from eeso.explore.views import DOWNLOAD_B64_JS, DOWNLOAD_TEXT_JS, metrics_html
 from eeso.plotting.maps import DIVERGED_COLOR, UNCONVERGED_COLOR
-from eeso.plotting.robot import robot_outline
-from eeso.plotting.style import REFERENCE_COLOR, controller_color
 from eeso.scenario import ScenarioError, scenario_toml
 
 if TYPE_CHECKING:
@@ -130,7 +111,7 @@ class Page:
             width=280,
             css_classes=["eeso-robot-t"],
         )
-        self._figures()
+        self.figs = figs = PageFigures(ex, self.controller.value)
         for w in [self.controller, *self.sliders.values(), self.extra]:
             w.on_change("value", self._changed)
         self.robot_t.on_change("value", lambda attr, old, new: self._draw_robot())
@@ -144,8 +125,8 @@ class Page:
             self.status,
         )
         grid = column(
-            row(self.traj_fig, self.err_fig, self.map_fig),
-            row(self.tau_fig, self.dist_fig, column(self.metrics, self.robot_t, self.legend)),
+            row(figs.traj_fig, figs.err_fig, figs.map_fig),
+            row(figs.tau_fig, figs.dist_fig, column(self.metrics, self.robot_t, self.legend)),
             self.command,
         )
         doc.add_root(row(controls, grid))
@@ -153,142 +134,6 @@ class Page:
         doc.title = "eeso explore"
         doc.on_session_destroyed(lambda ctx: ex.runner.forget(self))
         self.refresh()
-
-    def _figures(self) -> None:
-        tools = "pan,wheel_zoom,box_zoom,reset,save"
-        self.traj_fig = figure(
-            title="trajectory", width=PLOT_W, height=PLOT_H, match_aspect=True, tools=tools
-        )
-        self.traj_src = ColumnDataSource(
-            data={"rx": [], "ry": [], "px": [], "py": [], "x": [], "y": []}
-        )
-        f = self.traj_fig
-        f.line(
-            "rx",
-            "ry",
-            source=self.traj_src,
-            line_dash="dashed",
-            color=REFERENCE_COLOR,
-            legend_label="reference r",
-        )
-        self.traj_p = f.line(
-            "px", "py", source=self.traj_src, line_width=2, legend_label="heading point p"
-        )
-        self.traj_b = f.line(
-            "x", "y", source=self.traj_src, line_width=1, alpha=0.5, legend_label="body (x, y)"
-        )
-        self.robot_src = ColumnDataSource(data={"xs": [], "ys": [], "fill": []})
-        f.patches(
-            "xs", "ys", fill_color="fill", line_color="black", fill_alpha=0.6, source=self.robot_src
-        )
-        self.head_src = ColumnDataSource(data={"x": [], "y": []})
-        f.scatter("x", "y", source=self.head_src, size=7, color="black")
-        f.legend.location = "top_left"
-        f.legend.label_text_font_size = "8pt"
-        f.xaxis.axis_label, f.yaxis.axis_label = "x [m]", "y [m]"
-
-        self.err_fig = figure(
-            title="heading-point error |p - r| (log)",
-            width=PLOT_W,
-            height=PLOT_H,
-            y_axis_type="log",
-            tools=tools,
-        )
-        self.err_src: dict[str, ColumnDataSource] = {}
-        self.err_lines = {}
-        for name in CONTROLLER_NAMES:
-            src = ColumnDataSource(data={"t": [], "e": []})
-            self.err_src[name] = src
-            self.err_lines[name] = self.err_fig.line(
-                "t",
-                "e",
-                source=src,
-                color=controller_color(name),
-                legend_label=name,
-                line_dash="dashed" if name == "ideal" else "solid",
-            )
-        self.err_fig.legend.location = "top_right"
-        self.err_fig.legend.click_policy = "hide"
-        self.err_fig.xaxis.axis_label, self.err_fig.yaxis.axis_label = "t [s]", "|p - r| [m]"
-
-        self.tau_fig = figure(title="wheel torques", width=PLOT_W, height=PLOT_H, tools=tools)
-        self.tau_src = ColumnDataSource(data={"t": [], "r": [], "l": []})
-        self.tau_fig.line("t", "r", source=self.tau_src, color="#1f78b4", legend_label="tau_r")
-        self.tau_fig.line("t", "l", source=self.tau_src, color="#e31a1c", legend_label="tau_l")
-        self.tau_fig.xaxis.axis_label, self.tau_fig.yaxis.axis_label = "t [s]", "torque [N m]"
-
-        self.dist_range = Range1d(start=-1.0, end=1.0)
-        self.dist_fig = figure(
-            title="disturbance estimate z3 vs truth",
-            width=PLOT_W,
-            height=PLOT_H,
-            tools=tools,
-            y_range=self.dist_range,
-        )
-        self.dist_src = ColumnDataSource(data={"t": [], "tx": [], "ty": [], "zx": [], "zy": []})
-        d = self.dist_fig
-        d.line(
-            "t",
-            "tx",
-            source=self.dist_src,
-            line_dash="dashed",
-            color="#1f78b4",
-            legend_label="true x",
-        )
-        d.line(
-            "t",
-            "ty",
-            source=self.dist_src,
-            line_dash="dashed",
-            color="#e31a1c",
-            legend_label="true y",
-        )
-        d.line("t", "zx", source=self.dist_src, color="#1f78b4", alpha=0.7, legend_label="z3 x")
-        d.line("t", "zy", source=self.dist_src, color="#e31a1c", alpha=0.7, legend_label="z3 y")
-        d.legend.label_text_font_size = "8pt"
-        d.xaxis.axis_label, d.yaxis.axis_label = "t [s]", "[m/s^2]"
-
-        self.map_fig = figure(
-            title="stability map at the start values",
-            width=PLOT_W,
-            height=PLOT_H,
-            y_axis_type="log",
-            tools="pan,wheel_zoom,reset,save",
-        )
-        self.map_src = ColumnDataSource(data=map_data(self.ex, self.controller.value))
-        quads = self.map_fig.quad(
-            left="left",
-            right="right",
-            bottom="bottom",
-            top="top",
-            fill_color="color",
-            line_color="white",
-            source=self.map_src,
-        )
-        self.map_fig.add_tools(
-            HoverTool(
-                renderers=[quads],
-                tooltips=[
-                    ("robot.l", "@l"),
-                    ("observer.bandwidth", "@w"),
-                    ("class", "@cls"),
-                    ("steady RMS", "@rms"),
-                ],
-            )
-        )
-        self.here_src = ColumnDataSource(data={"x": [], "y": []})
-        self.map_fig.scatter(
-            "x",
-            "y",
-            source=self.here_src,
-            marker="star",
-            size=22,
-            fill_color="white",
-            line_color="black",
-            line_width=1.5,
-        )
-        self.map_fig.xaxis.axis_label = "robot.l [m]"
-        self.map_fig.yaxis.axis_label = "observer.bandwidth [rad/s]"
 
     def values(self) -> dict[str, Any]:
         """The controls' values by slider name (disabled sliders left out) and the controller."""
@@ -386,81 +231,19 @@ class Page:
         for name, res in fut.result().items():
             if name not in self.results:
                 self.results[name] = res
-                self.err_src[name].data = self._error_series(res)
-
-    @staticmethod
-    def _error_series(res: Result) -> dict[str, Any]:
-        idx = decimate(res.t.size, DRAW_POINTS)
-        return {"t": res.t[idx], "e": np.maximum(res.heading_error[idx], 1e-12)}
+                self.figs.draw_errors(res)
 
     def _draw_chosen(self, res: Result, sc: Any) -> None:
-        idx = decimate(res.t.size, DRAW_POINTS)
-        t = res.t[idx]
-        color = controller_color(res.controller)
-        self.traj_src.data = {
-            "rx": res.reference[idx, 0],
-            "ry": res.reference[idx, 1],
-            "px": res.heading[idx, 0],
-            "py": res.heading[idx, 1],
-            "x": res.state[idx, 0],
-            "y": res.state[idx, 1],
-        }
-        self.traj_p.glyph.line_color = color
-        self.traj_b.glyph.line_color = color
-        set_title(self.traj_fig, f"{res.controller}: trajectory")
-        self.err_src[res.controller].data = self._error_series(res)
-        for name, line in self.err_lines.items():
-            line.glyph.line_width = 3 if name == res.controller else 1.2
-            line.glyph.line_alpha = 1.0 if name == res.controller else 0.55
-        self.tau_src.data = {"t": t, "r": res.tau[idx, 0], "l": res.tau[idx, 1]}
-        true, est = res.estimate_target[idx], res.disturbance_estimate[idx]
-        self.dist_src.data = {
-            "t": t,
-            "tx": true[:, 0],
-            "ty": true[:, 1],
-            "zx": est[:, 0],
-            "zy": est[:, 1],
-        }
-        finite = true[np.isfinite(true)]
-        lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (-1.0, 1.0)
-        pad = 0.15 * max(hi - lo, 1e-9)
-        self.dist_range.start, self.dist_range.end = lo - pad, hi + pad
-        target = "D - r''" if res.controller == "eeso" else "D"
-        set_title(
-            self.dist_fig,
-            "ideal: no observer (true D used)"
-            if res.controller == "ideal"
-            else f"{res.controller}: z3 vs true {target}",
-        )
+        self.figs.draw(res, sc)
         self.metrics.text = metrics_html(res)
-        self.map_src.data = map_data(self.ex, res.controller)
-        set_title(
-            self.map_fig,
-            f"{res.controller}: stability map at the start values"
-            if self.ex.maps
-            else f"stability map unavailable: {self.ex.map_error or 'not computed'}",
-        )
-        w = control_values(sc)["w_o"]
-        self.here_src.data = {"x": [sc.robot.l], "y": [w]} if w is not None else {"x": [], "y": []}
         self.robot_t.end = float(res.t[-1]) if res.t.size else 0.0
         self.robot_t.value = min(self.robot_t.value, self.robot_t.end)
         self._draw_robot()
 
     def _draw_robot(self) -> None:
         res = self.results.get(self.scenario.controller.type)
-        if res is None or res.t.size == 0:
-            return
-        i = int(np.clip(np.searchsorted(res.t, self.robot_t.value), 0, res.t.size - 1))
-        x, y, phi = (float(v) for v in res.state[i, :3])
-        o = robot_outline(x, y, phi, self.scenario.robot.build())
-        parts = ("body", "wheel_right", "wheel_left")
-        color = controller_color(res.controller)
-        self.robot_src.data = {
-            "xs": [o[p][:, 0].tolist() for p in parts],
-            "ys": [o[p][:, 1].tolist() for p in parts],
-            "fill": [color, "black", "black"],
-        }
-        self.head_src.data = {"x": [float(res.heading[i, 0])], "y": [float(res.heading[i, 1])]}
+        if res is not None:
+            self.figs.draw_robot(res, self.scenario, self.robot_t.value)
 
     def _download_figures(self) -> None:
         if not self.results:

@@ -3,12 +3,13 @@
 - :mod:`eeso.scenario.types`: value types, the documented limits and :class:`ScenarioError`;
 - :mod:`eeso.scenario.schema`: one model per section, :class:`Scenario`
   (:mod:`eeso.scenario.reference_specs`: the ``[reference]`` types);
-- :mod:`eeso.scenario.loading`: :func:`load_scenario`, dotted-key overrides, error messages;
+- :mod:`eeso.scenario.loading`: :func:`load_scenario`, dotted-key overrides;
+- :mod:`eeso.scenario.errors`: :func:`format_error`, the messages of refused values;
 - :mod:`eeso.scenario.toml`: :func:`scenario_toml`, the resolved scenario as a loadable file.
 """
 
+from eeso.scenario.errors import format_error
 from eeso.scenario.loading import (
-    format_error,
     load_scenario,
     parse_value,
     read_toml,
