@@ -20,35 +20,17 @@ from collections.abc import Sequence
 import numpy as np
 
 from eeso._types import FloatArray, readonly
-from eeso.controllers import CONTROLLERS, Method
-from eeso.embedded.sample import Sample
+from eeso.controllers import Method
+from eeso.embedded.methods import embeddable, gains_or_default
+from eeso.embedded.sample import Sample, redo_update
 from eeso.embedded.sample import finite as _finite
 from eeso.model import RobotParams, heading_point
-from eeso.observers import ObserverGains, discretise
+from eeso.observers import ObserverGains
 from eeso.references import Reference
 from eeso.references.grid import GridReference
 from eeso.scenario import Scenario
 from eeso.sim import layout as L
 from eeso.sim.plan import build_plan
-
-
-def gains_or_default(gains: ObserverGains | None) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The gains a member's parameter rows read (default: bandwidth 30 rad/s)."""
-    if gains is not None:
-        return gains.beta1, gains.beta2, gains.beta3
-    from eeso.observers import bandwidth_gains
-
-    return tuple(b * np.eye(2) for b in bandwidth_gains(30.0))  # type: ignore[return-value]
-
-
-def embeddable() -> list[str]:
-    """The methods a real loop can run.
-
-    Every registered one but those that read the true state or disturbance, such as
-    ``ideal``.
-    """
-    return sorted(name for name, m in CONTROLLERS.items() if m.embeddable)
-
 
 EMBEDDABLE = tuple(embeddable())  # the built-in ones; embeddable() includes later registrations
 TIME_TOLERANCE = 1e-6  # a step's time may differ from t_prev + Ts by this fraction of Ts
@@ -458,14 +440,9 @@ class Controller:
             raise ValueError("rediscretise needs the observer gains (build with from_scenario)")
         if self.law.observer is None or not self.law.observer.linear:
             raise ValueError(f"rediscretise applies to the linear observers, not {self.name!r}")
-        from eeso.observers import continuous_matrices
-
-        # the last step advanced z over Ts; redo that update over the real interval dt
         last = self.last
         assert last is not None
-        a, b = continuous_matrices(self.gains.beta1, self.gains.beta2, self.gains.beta3)
-        ad, bd = discretise(a, b, dt, self.discretisation)  # type: ignore[arg-type]
-        z = ad @ last.z + bd @ np.concatenate([last.u_observer, last.y])
+        z = redo_update(last, self.gains, dt, self.discretisation)
         self._W[L.W_S + L.S_Z : L.W_S + L.S_Z + 6, 0] = z
 
     def __repr__(self) -> str:

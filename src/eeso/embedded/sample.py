@@ -6,6 +6,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from eeso._types import FloatArray
 
 
@@ -40,4 +42,17 @@ def finite(values: Any, size: int, name: str, shape: str) -> tuple[float, ...]:
     return out
 
 
-__all__ = ["Sample", "finite"]
+def redo_update(last: Sample, gains: Any, dt: float, discretisation: str) -> FloatArray:
+    """The linear observer's update of ``last`` redone over the real interval ``dt`` [s].
+
+    The last step advanced ``z`` over ``Ts``; a step that comes ``dt`` later with
+    ``rediscretise=True`` replaces that update by the one discretised for ``dt``.
+    """
+    from eeso.observers import continuous_matrices, discretise
+
+    a, b = continuous_matrices(gains.beta1, gains.beta2, gains.beta3)
+    ad, bd = discretise(a, b, dt, discretisation)  # type: ignore[arg-type]
+    return np.asarray(ad @ last.z + bd @ np.concatenate([last.u_observer, last.y]))
+
+
+__all__ = ["Sample", "finite", "redo_update"]

@@ -1,4 +1,4 @@
-"""Scenario fields derived from the family members' declared parameters.
+"""Scenario fields derived from the family members: their parameters and the plant registry.
 
 A method's observer and law declare their keys (:class:`eeso.observers.family.Param`: key,
 default, unit, range); the schema's fields for them are built here from those
@@ -7,13 +7,14 @@ declarations, so a key's range is written once.
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import Field, create_model
+from pydantic import Field, create_model, field_validator, model_validator
 
 from eeso.controllers import get_controller
 from eeso.observers.family import Param
-from eeso.scenario.types import Section
+from eeso.plants import PLANTS, check_plant
+from eeso.scenario.types import Positive, Section
 
 
 def param_type(param: Param) -> Any:
@@ -64,4 +65,41 @@ def check_discretisation(controller: str, discretisation: str) -> None:
         )
 
 
-__all__ = ["check_discretisation", "member_section", "param_type"]
+class PlantSection(Section):
+    """``[plant]``: which plant runs the scenario, and the MuJoCo robot's extra properties.
+
+    ``type = "ideal"`` is the paper's model (its §2.1); ``"mujoco"`` a differential-drive
+    robot in MuJoCo built from ``[robot]`` (:mod:`eeso.plants.mujoco`).
+    """
+
+    type: str = "ideal"
+    friction: Positive | None = None
+    wheel_mass: Positive | None = None
+    integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] | None = None
+    cross_field: ClassVar[frozenset[str]] = frozenset(
+        {"type", "friction", "wheel_mass", "integrator"}
+    )
+
+    @field_validator("type")
+    @classmethod
+    def _known_plant(cls, name: str) -> str:
+        return check_plant(name)  # ValueError naming plant.type and the registered plants
+
+    @model_validator(mode="after")
+    def _plant_options(self) -> PlantSection:
+        takes = PLANTS[self.type].options
+        given = [
+            k for k in ("friction", "wheel_mass", "integrator") if getattr(self, k) is not None
+        ]
+        for key in given:
+            if key not in takes:
+                owners = sorted(n for n, p in PLANTS.items() if key in p.options)
+                raise ValueError(f"plant.{key}: only for plant.type = {' or '.join(map(repr, owners))}")
+        return self
+
+    def options(self) -> dict[str, Any]:
+        """The MuJoCo options that were given."""
+        return {k: v for k, v in self.model_dump().items() if k != "type" and v is not None}
+
+
+__all__ = ["PlantSection", "check_discretisation", "member_section", "param_type"]

@@ -22,8 +22,7 @@ from eeso.model import RobotParams
 from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
 from eeso.observers.fteso import ALPHA
 from eeso.observers.nleso import DELTA
-from eeso.plants import PLANTS, check_plant
-from eeso.scenario.members import check_discretisation, member_section, param_type
+from eeso.scenario.members import PlantSection, check_discretisation, member_section, param_type
 from eeso.scenario.reference_specs import (
     CircleRef,
     ReferenceSpec,
@@ -298,43 +297,6 @@ class Actuator(_Section):
     torque_rate_limit: Gain | None = None
     wheel_speed_limit: Gain | None = None
     observer_input: Literal["applied", "commanded"] = "applied"
-
-
-class PlantSection(_Section):
-    """``[plant]``: which plant runs the scenario, and the MuJoCo robot's extra properties.
-
-    ``type = "ideal"`` is the paper's model (its §2.1); ``"mujoco"`` a differential-drive
-    robot in MuJoCo built from ``[robot]`` (:mod:`eeso.plants.mujoco`).
-    """
-
-    type: str = "ideal"
-    friction: Positive | None = None
-    wheel_mass: Positive | None = None
-    integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] | None = None
-    cross_field: ClassVar[frozenset[str]] = frozenset(
-        {"type", "friction", "wheel_mass", "integrator"}
-    )
-
-    @field_validator("type")
-    @classmethod
-    def _known_plant(cls, name: str) -> str:
-        return check_plant(name)  # ValueError naming plant.type and the registered plants
-
-    @model_validator(mode="after")
-    def _plant_options(self) -> PlantSection:
-        takes = PLANTS[self.type].options
-        given = [
-            k for k in ("friction", "wheel_mass", "integrator") if getattr(self, k) is not None
-        ]
-        for key in given:
-            if key not in takes:
-                owners = sorted(n for n, p in PLANTS.items() if key in p.options)
-                raise ValueError(f"plant.{key}: only for plant.type = {' or '.join(map(repr, owners))}")
-        return self
-
-    def options(self) -> dict[str, Any]:
-        """The MuJoCo options that were given."""
-        return {k: v for k, v in self.model_dump().items() if k != "type" and v is not None}
 
 
 class Simulation(_Section):
