@@ -60,6 +60,16 @@ def no_after(W, i, ex, ey, trc, tlc, tr, tl):  # type: ignore[no-untyped-def]
     return None
 
 
+def param_rows(settings: Mapping[str, Any], params: tuple[Param, ...]) -> FloatArray:
+    """The values of ``params`` as parameter rows, padded with zeros to ``N_MEMBER`` rows.
+
+    ``settings`` maps each key to a float or an ``(N,)`` array; rows keep the declared order.
+    """
+    values = np.broadcast_arrays(*(np.asarray(settings[p.key], dtype=float) for p in params))
+    pad = np.zeros((N_MEMBER - len(values), *values[0].shape))
+    return np.concatenate([np.stack(values), pad])
+
+
 def no_law_rows(settings: Mapping[str, Any]) -> FloatArray:
     """No parameter rows (all zero)."""
     return np.zeros(N_MEMBER)
@@ -234,5 +244,6 @@ __all__ = [
     "no_after",
     "no_law_rows",
     "no_start",
+    "param_rows",
     "register_method",
 ]

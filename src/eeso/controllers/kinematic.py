@@ -21,7 +21,7 @@ import numpy as np
 
 from eeso._jit import jitable
 from eeso._rows import P_ROBOT, P_TS, S_LAW, W_P, W_REF, W_S
-from eeso.controllers.family import Law, Method, law_param, law_state, register_method
+from eeso.controllers.family import Law, Method, law_param, law_state, param_rows, register_method
 from eeso.controllers.tracking import nominal
 from eeso.model import apply_pi
 from eeso.observers.family import Param
@@ -70,8 +70,7 @@ def kinematic_after(W, i, ex, ey, trc, tlc, tr, tl):  # type: ignore[no-untyped-
 
 def kinematic_rows(settings):  # type: ignore[no-untyped-def]
     """Rows: ``k, K_p, K_i``."""
-    values = np.broadcast_arrays(*(np.asarray(settings[p.key], dtype=float) for p in PARAMS))
-    return np.concatenate([np.stack(values), np.zeros((5, *values[0].shape))])
+    return param_rows(settings, PARAMS)
 
 
 KINEMATIC = register_method(

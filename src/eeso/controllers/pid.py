@@ -16,7 +16,7 @@ import numpy as np
 
 from eeso._jit import jitable
 from eeso._rows import P_KD, P_KP, P_TS, S_LAW, W_P, W_REF, W_S
-from eeso.controllers.family import Law, Method, law_param, law_state, register_method
+from eeso.controllers.family import Law, Method, law_param, law_state, param_rows, register_method
 from eeso.controllers.tracking import nominal
 from eeso.model import apply_pi_inverse
 from eeso.observers.family import Param
@@ -72,8 +72,7 @@ def pid_after(W, i, ex, ey, trc, tlc, tr, tl):  # type: ignore[no-untyped-def]
 
 def pid_rows(settings):  # type: ignore[no-untyped-def]
     """Rows: ``k_i, T_f``."""
-    values = np.broadcast_arrays(*(np.asarray(settings[p.key], dtype=float) for p in PARAMS))
-    return np.concatenate([np.stack(values), np.zeros((6, *values[0].shape))])
+    return param_rows(settings, PARAMS)
 
 
 PID = register_method(

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from eeso._jit import jitable
-from eeso.controllers.family import Law, Method, law_param, register_method
+from eeso.controllers.family import Law, Method, law_param, param_rows, register_method
 from eeso.controllers.tracking import nominal
 from eeso.model import apply_pi_inverse
 from eeso.observers.family import LINEAR, Param
@@ -52,8 +52,7 @@ def smc_control(W, i, ex, ey, mphi, z0, z1, z2, z3, z4, z5):  # type: ignore[no-
 
 def smc_rows(settings):  # type: ignore[no-untyped-def]
     """Rows: ``lambda, eta, k, phi``."""
-    values = np.broadcast_arrays(*(np.asarray(settings[p.key], dtype=float) for p in PARAMS))
-    return np.concatenate([np.stack(values), np.zeros((4, *values[0].shape))])
+    return param_rows(settings, PARAMS)
 
 
 SMC = register_method(

@@ -49,31 +49,23 @@ def _weights(w_vel: float, w_ff: float):  # type: ignore[no-untyped-def]
     return rows
 
 
-def _law(name: str, w_vel: float, w_ff: float) -> Law:
-    return Law(name, tracking_control, rows=_weights(w_vel, w_ff))
+def _method(name: str, w_out: float, w_vel: float, w_ff: float, summary: str, source: str) -> Method:
+    """One of the three: the same law kernel, its weights in parameter rows (one compiled copy)."""
+    law = Law("tracking", tracking_control, rows=_weights(w_vel, w_ff))
+    return register_method(Method(name, LINEAR, w_out, law, summary=summary, source=source))
 
 
-# one law kernel for the three; the weights are parameter rows (one compiled copy)
-EESO = register_method(
-    Method(
-        "eeso", LINEAR, 1.0, Law("tracking", tracking_control, rows=_weights(0.0, 0.0)),
-        summary="the paper's EESO on p - r, U = -k_p e - k_d z2 - z3 (eqs. (20), (32))",
-        source="the paper",
-    )
+EESO = _method(
+    "eeso", 1.0, 0.0, 0.0,
+    "the paper's EESO on p - r, U = -k_p e - k_d z2 - z3 (eqs. (20), (32))", "the paper",
 )  # fmt: skip
-ESO = register_method(
-    Method(
-        "eso", LINEAR, 0.0, Law("tracking", tracking_control, rows=_weights(1.0, 0.0)),
-        summary="the paper's comparison: ESO on p, U = -k_p e - k_d (z2 - r') - z3 (eq. (16))",
-        source="the paper",
-    )
+ESO = _method(
+    "eso", 0.0, 1.0, 0.0,
+    "the paper's comparison: ESO on p, U = -k_p e - k_d (z2 - r') - z3 (eq. (16))", "the paper",
 )  # fmt: skip
-ESO_FF = register_method(
-    Method(
-        "eso-ff", LINEAR, 0.0, Law("tracking", tracking_control, rows=_weights(1.0, 1.0)),
-        summary="ESO on p with full feed-forward, U = r'' - k_p e - k_d (z2 - r') - z3",
-        source="a fair baseline",
-    )
+ESO_FF = _method(
+    "eso-ff", 0.0, 1.0, 1.0,
+    "ESO on p with full feed-forward, U = r'' - k_p e - k_d (z2 - r') - z3", "a fair baseline",
 )  # fmt: skip
 
 __all__ = ["EESO", "ESO", "ESO_FF", "nominal", "tracking_control"]
