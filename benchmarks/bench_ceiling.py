@@ -43,6 +43,7 @@ from anchors.paper import PAPER, Paper  # noqa: E402
 from machine import cpu, describe  # noqa: E402
 
 import eeso  # noqa: E402
+from eeso.sim import simulate_metrics  # noqa: E402
 
 TOLERANCE = 1e-9  # same loop, different rounding: measured agreement is about 1e-14
 SKIPPABLE = ("numpy", "python", "control", "continuous", "c")
@@ -82,6 +83,8 @@ def episode_table(
          lambda: float(eeso.simulate(sc, backend="numba").metrics["rms_error"]), repeats, True),
         ("eeso simulate_batch (compiled, metrics)",
          lambda: float(eeso.simulate_batch(sc, backend="numba")["rms_error"].iloc[0]), repeats, True),
+        ("eeso simulate_metrics (compiled, one run)",
+         lambda: float(simulate_metrics(sc, backend="numba")["rms_error"]), repeats, True),
     ]  # fmt: skip
     if "numpy" not in skip:
         cases.append(("eeso.simulate (NumPy)",
@@ -211,8 +214,10 @@ def batch_table(
 def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
     """The ratios issue 26 sets, from the two tables of this run (NaN where a case was skipped).
 
-    - ``episode_metrics_vs_batched``: one episode, metrics only, over ``n_steps`` times the
-      batched cost per robot-step (target at most 1.5);
+    - ``episode_metrics_vs_batched``: one episode, metrics only (``simulate_batch`` of one
+      robot, a DataFrame of one row), over ``n_steps`` times the batched cost per robot-step
+      (target at most 1.5); ``one_run_metrics_vs_batched`` the same for
+      ``eeso.sim.simulate_metrics`` (a dict, no DataFrame);
     - ``episode_series_vs_batched``: the same with the series (at most 3);
     - ``python_vs_episode_metrics``: the pure-Python loop over the metrics-only episode (at
       least 60);
@@ -228,6 +233,7 @@ def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
     res = {
         "batched_us_per_robot_step": per_step * 1e6,
         "episode_metrics_vs_batched": ep["eeso simulate_batch (compiled, metrics)"] / one,
+        "one_run_metrics_vs_batched": ep["eeso simulate_metrics (compiled, one run)"] / one,
         "episode_series_vs_batched": ep["eeso.simulate (compiled, series)"] / one,
         "python_vs_episode_metrics": ep.get("pure-Python float loop (anchor)", nan)
         / ep["eeso simulate_batch (compiled, metrics)"],
@@ -239,7 +245,8 @@ def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
     }
     print(f"targets (issue 26): batched cost {res['batched_us_per_robot_step']:.3f} us per "
           f"robot-step; one episode, metrics only, {res['episode_metrics_vs_batched']:.1f}x "
-          f"{paper.n_steps + 1} of them (target <= 1.5), with the series "
+          f"{paper.n_steps + 1} of them (target <= 1.5; simulate_metrics "
+          f"{res['one_run_metrics_vs_batched']:.1f}x), with the series "
           f"{res['episode_series_vs_batched']:.1f}x (<= 3); pure-Python loop "
           f"{res['python_vs_episode_metrics']:.1f}x the metrics-only episode (>= 60); "
           f"batched {res['batched_vs_c_all_cores']:.2f} of the C kernel on all cores (>= 0.8)")  # fmt: skip

@@ -172,61 +172,6 @@ def _advance_py(  # type: ignore[no-untyped-def]
                 G[q, i0 + i] = W[q, i]
 
 
-def _advance_one_py(  # type: ignore[no-untyped-def]
-    k0, size, G, ring, rec, rows, ref, dv, dw, noise, slip, phir, w_out, n_steps, ts, h,
-    plant_steps, delay, thr2, steady_from,
-):  # fmt: skip
-    """:func:`_advance_py` for one robot: no blocks, no lanes, ``G`` stepped in place.
-
-    ``G`` is the work array, ``(W_ROWS, 1)``.
-
-    Every input is shared (no robot axis: ``ref (C, 6)``, ``dv, dw (C, 2P + 1)``, ``noise
-    (C, 3)``, ``slip (C, 2)``, ``phir (C,)``); ``rec`` is ``(rows, N_RECORD, 1)``. The same
-    kernels in the same order as the batch shell, so one robot's numbers are the batch's
-    bit for bit.
-    """
-    W = G
-    d1 = delay + 1
-    scratch = rec.shape[0] - 1
-    for c in range(size if W[L.W_DIV, 0] < 0 else 0):
-        k = k0 + c
-        tk, steady = clock(k, ts, steady_from)
-        if delay == 0:
-            for q in range(3):
-                W[L.W_M + q, 0] = noise[c, q] + W[L.W_S + q, 0]
-        else:
-            slot = k % d1
-            ms = (k - delay) % d1 if k >= delay else 0
-            for q in range(3):
-                ring[slot, q, 0] = W[L.W_S + q, 0]
-            for q in range(3):
-                W[L.W_M + q, 0] = noise[c, q] + ring[ms, q, 0]
-        for q in range(6):
-            W[L.W_REF + q, 0] = ref[c, q]
-        W[L.W_PHIR, 0] = phir[c]
-        W[L.W_SLIP, 0] = slip[c, 0]
-        W[L.W_SLIP + 1, 0] = slip[c, 1]
-        for q in range(3):
-            W[L.W_D + q, 0] = dv[c, q]
-            W[L.W_D + 3 + q, 0] = dw[c, q]
-        sample(W, 0, k == 0)
-        supervise(W, 0, k, tk, steady, thr2, w_out)
-        row = rows[c]
-        if row != scratch:
-            for q in range(L.N_RECORD):
-                rec[row, q, 0] = W[L.W_OUT + q, 0]
-        if k == n_steps:
-            break
-        for p in range(plant_steps):
-            if p > 0:
-                for q in range(3):
-                    W[L.W_D + q, 0] = dv[c, 2 * p + q]
-                    W[L.W_D + 3 + q, 0] = dw[c, 2 * p + q]
-            advance(W, 0, h)
-        if W[L.W_DIV, 0] >= 0:
-            break  # diverged: the rest of its record stays NaN
-
-
 def _controller_sample_py(  # type: ignore[no-untyped-def]
     W, mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, v, w, first
 ):  # fmt: skip
@@ -340,7 +285,7 @@ def _sources(fn: Any, seen: dict[Any, str]) -> None:
 class Shells:
     """The compiled shells of one method (one observer and law combination)."""
 
-    advance: dict[str, Any]  # "serial", "parallel": the batch engine; "one": one robot
+    advance: dict[str, Any]  # "serial", "parallel": the batch engine
     controller_sample: Any  # eeso.Controller's sample
     plant_sample: Any  # sample + supervise, for a plant stepped elsewhere
 
@@ -378,11 +323,7 @@ def shells(method: Any) -> Shells:
         return compile_cached(copy, parallel, tag + extra)
 
     out = Shells(
-        {
-            "serial": build(_advance_py),
-            "parallel": build(_advance_py, True, "_par"),
-            "one": build(_advance_one_py),
-        },
+        {"serial": build(_advance_py), "parallel": build(_advance_py, True, "_par")},
         build(_controller_sample_py),
         build(_plant_sample_py),
     )

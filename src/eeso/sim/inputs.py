@@ -125,8 +125,11 @@ class InputStream:
         ref = np.stack(np.broadcast_arrays(*plan.reference.evaluate(t)), axis=1)
         times = (t + self.stage[None, :])[:, :, None]
         d = plan.disturbance
-        dv = d.v.evaluate(times) + self._ou_chunk(0, size)
-        dw = d.w.evaluate(times) + self._ou_chunk(1, size)
+        dv, dw = d.v.evaluate(times), d.w.evaluate(times)
+        if self._ou[0]:  # without OU terms nothing is added (the sum is exact as it is)
+            dv = dv + self._ou_chunk(0, size)
+        if self._ou[1]:
+            dw = dw + self._ou_chunk(1, size)
         g = self.stage.size
         dv = np.broadcast_to(dv, (size, g, np.shape(dv)[-1]))
         dw = np.broadcast_to(dw, (size, g, np.shape(dw)[-1]))
@@ -153,8 +156,12 @@ class InputStream:
     def chunks(self):  # type: ignore[no-untyped-def]
         """All chunks covering samples ``0 .. n_steps``."""
         total = self.plan.n_steps + 1
-        probe = InputStream(self.plan).chunk(0, 1)  # a copy: this stream's RNGs stay put
-        width = max(a.shape[-1] for a in (probe.ref, probe.dv, probe.dw, probe.noise, probe.slip))
+        width = 1
+        if self.plan.n > 1:  # a copy: this stream's RNGs stay put
+            probe = InputStream(self.plan).chunk(0, 1)
+            width = max(
+                a.shape[-1] for a in (probe.ref, probe.dv, probe.dw, probe.noise, probe.slip)
+            )
         step = chunk_length(self.plan, width)
         for k0 in range(0, total, step):
             yield self.chunk(k0, min(step, total - k0))

@@ -63,8 +63,12 @@ def run(
 
 
 def _variant(n: int) -> str:
-    """The compiled shell for ``n`` robots: one robot, one block, or blocks over the cores."""
-    return "one" if n == 1 else "parallel" if n > BLOCK else "serial"
+    """The compiled shell for ``n`` robots: one block, or blocks over the cores.
+
+    One robot runs the block shell with a single lane: a dedicated one-robot shell (no
+    block copy, no lane loops, the same kernels) measured no faster (BENCHMARKS.md).
+    """
+    return "parallel" if n > BLOCK else "serial"
 
 
 # the engine's trigonometry, callable from user njit code (and from Python)
