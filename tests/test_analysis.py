@@ -220,7 +220,7 @@ def test_analyze_cli_json_and_out(tmp_path) -> None:  # type: ignore[no-untyped-
         cli, ["analyze", "--no-sim", "--h-bar", "2", "--json", "--out", str(out)]
     )
     assert res.exit_code == 0, res.output
-    d = json.loads(res.output)
+    d = json.loads(res.stdout)
     assert d["h_bar_source"] == "given by the user"
     closed_form = 2 * 4500 / (103 * 27000)  # h_bar (kd b1 + b2) / (kp b3)
     assert d["l1_bound_continuous"] == pytest.approx(closed_form, rel=1e-3)

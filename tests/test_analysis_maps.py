@@ -79,8 +79,8 @@ def test_map_cells_agree_with_single_runs(small_map: tuple[pd.DataFrame, str], c
         *SHORT,
     ]
     res = CliRunner().invoke(cli, args)
-    assert res.exit_code == (3 if row["diverged"] else 0), res.output
-    metrics = json.loads(res.output)
+    assert res.exit_code == (0 if row["converged"] else 3), res.output
+    metrics = json.loads(res.stdout)
     assert metrics["diverged"] == bool(row["diverged"])
     if not row["diverged"]:
         assert metrics["rms_error"] == pytest.approx(row["rms_error"], rel=1e-6)
