@@ -111,7 +111,7 @@ def main_run(tmp_path_factory: pytest.TempPathFactory, client: Client) -> tuple[
             "cannot vary within one batch",
         ),
         ('[grid]\n"controller.type" = ["eeso", "eso"]\n', "controllers = [...]"),
-        ('controllers = ["eeso", "pid"]\n', "unknown controller 'pid'"),
+        ('controllers = ["eeso", "nope"]\n', "unknown controller 'nope'"),
         (
             'samples = 2\n[grid]\n"initial.x" = [1.0]\n[random]\n"initial.x" = { dist = "normal", std = 1.0 }\n',
             "both in [grid] and in [random]",
