@@ -40,12 +40,22 @@ def clipped_rows(settings, gains, ts):  # type: ignore[no-untyped-def]
     return np.concatenate([g, delta[None], np.zeros((1, *g.shape[1:]))])
 
 
-CLIPPED = eeso.register_observer(
-    eeso.ObserverKind("clipped-test", clipped_update, clipped_rows, (DELTA,))
-)
-METHOD = eeso.register_method(
-    eeso.Method("clipped-eso-test", CLIPPED, 1.0, EESO.law, summary="test observer", linear=False)
-)
+@pytest.fixture(scope="module", autouse=True)
+def registered():  # type: ignore[no-untyped-def]
+    """The observer and its method registered for this module's tests, removed after them
+    (so that tests elsewhere that list every method see only the package's)."""
+    from eeso.controllers import CONTROLLERS
+    from eeso.observers import OBSERVERS
+
+    kind = eeso.register_observer(
+        eeso.ObserverKind("clipped-test", clipped_update, clipped_rows, (DELTA,))
+    )
+    method = eeso.register_method(
+        eeso.Method("clipped-eso-test", kind, 1.0, EESO.law, summary="test observer", linear=False)
+    )
+    yield method
+    CONTROLLERS.pop(method.name)
+    OBSERVERS.pop(kind.name)
 OVERRIDES = {
     "simulation.duration": 2.0,
     "simulation.steady_state_from": 1.0,
@@ -119,6 +129,6 @@ def test_user_observer_exports_to_c() -> None:
     assert report.passed, report.lines()
 
 
-def test_registration_refuses_a_taken_name() -> None:
+def test_registration_refuses_a_taken_name(registered) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ValueError, match="controller name must be new"):
-        eeso.register_method(eeso.Method("eeso", CLIPPED, 1.0, EESO.law))
+        eeso.register_method(eeso.Method("eeso", registered.observer, 1.0, EESO.law))

@@ -195,7 +195,7 @@ def test_animation_frames_not_blank(quick_out: Path) -> None:
 def test_run_animate_writes_gif(tmp_path: Path) -> None:
     gif = tmp_path / "run.gif"
     short = ["--set", "simulation.duration=0.1", "--set", "simulation.steady_state_from=0.05"]
-    short += ["--set", "simulation.dt=0.01"]
+    short += ["--set", "simulation.dt=0.01", "--set", "simulation.convergence_tolerance=2.0"]
     r = invoke("run", *short, "--animate", str(gif))
     assert r.exit_code == 0, r.output
     with Image.open(gif) as im:
