@@ -3,7 +3,7 @@
 It is what a ROS node, a hardware loop or another simulator steps once
 per sample period: it takes the measured pose ``(x, y, phi)`` and returns the wheel
 torques ``(tau_r, tau_l)``. Each step is the simulator's own controller sample,
-:func:`eeso.sim.loop.sample`, compiled for one robot (:func:`eeso.sim.compiled.controller_sample`)
+:func:`eeso.sim.loop.sample` of its method, compiled for one robot (:func:`eeso.sim.compiled.shells`)
 over a one-robot work array: there is one implementation of the sampled loop.
 
 It holds no wall clock (time is an argument of every call) and no global state; two

@@ -1,20 +1,22 @@
 """The compiled shells of the sampled loop: :mod:`eeso.sim.loop` compiled by Numba.
 
-- :data:`ADVANCE`: the batch engine. Robots are cut in blocks of :data:`BLOCK`, run in
-  parallel (``prange``) over the cores for large batches. Each block is copied into one
-  local work array ``W`` (``W_ROWS x BLOCK``) whose row stride is a compile-time constant,
-  so LLVM can prove that the branch-free loops over the robots of a block (gather the
-  inputs, one controller sample, the RK4 steps) carry no memory dependence and vectorises
-  them (packed ``*pd`` instructions).
-- :func:`controller_sample`: one sample of :class:`eeso.Controller` (``sample`` only).
-- :func:`plant_sample`: ``sample`` and ``supervise`` for one robot, for a plant stepped
-  outside (MuJoCo).
-- :func:`fold_robots`: the streamed metrics of a stored trace.
+:func:`shells` compiles, once per method's observer and law combination
+(:func:`eeso.sim.loop.compose`), and caches on disk:
 
-The controller kind (``ideal`` or observer-based) is uniform over a batch and a literal
-argument (``numba.literally``): one compiled copy of the sample loop per kind, no per-robot
-branch. Compiled code is cached on disk; the functions' names carry a stamp of every
-kernel source they inline (Numba's cache only watches this file), so an edited kernel
+- ``advance`` (``"serial"``, ``"parallel"``): the batch engine. Robots are cut in blocks of
+  :data:`BLOCK`, run in parallel (``prange``) over the cores for large batches. Each block
+  is copied into one local work array ``W`` (``W_ROWS x BLOCK``) whose row stride is a
+  compile-time constant, so LLVM can prove that the branch-free loops over the robots of a
+  block (gather the inputs, one controller sample, the RK4 steps) carry no memory
+  dependence and vectorises them (packed ``*pd`` instructions).
+- ``controller_sample``: one sample of :class:`eeso.Controller` (``sample`` only).
+- ``plant_sample``: ``sample`` and ``supervise`` for one robot, for a plant stepped
+  outside (MuJoCo).
+
+Shared by every method: :func:`external_sample` (``supervise`` around a controller outside
+the loop), :func:`plant_advance` (one RK4 step) and :func:`fold_robots` (the streamed metrics
+of a stored trace). The compiled functions' names carry a stamp of every kernel source they
+inline (Numba's cache only watches this file), so an edited kernel, or a user's member,
 compiles afresh instead of loading stale machine code.
 """
 
