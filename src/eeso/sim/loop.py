@@ -1,27 +1,32 @@
 """The sampled closed loop, written once: what happens at each controller sample and between.
 
-Three ``jitable`` kernels over the work array ``W`` (rows in :mod:`eeso.sim.layout`) and a
+Three ``jitable`` kernels over the work array ``W`` (rows in :mod:`eeso._rows`) and a
 robot index ``i`` (an integer in the compiled engine and the embedded controller, a slice
 over the whole batch in the NumPy engine):
 
-1. :func:`sample` - the controller (the block diagram of the sampled loop): the measured pose and
-   the reference (input rows), the law ``U`` and ``tau = Pi^-1 U``, the actuator limits,
-   the input the observer is told, the record of what the controller saw and did, and the
-   observer update ``z <- Ad z + Bd [U; y]``; the torque is then held.
+1. :func:`sample` - the controller: the measured pose and the reference (input rows), the
+   method's law (``U`` and ``tau``), the actuator limits, the law's update after them, the
+   input the observer is told, the record of what the controller saw and did, and the
+   method's observer update; the torque is then held. At the first sample :func:`begin`
+   starts the observer (:func:`start`) and the law.
 2. :func:`supervise` - the simulator's side of the same sample: record the true state and
    inputs, the divergence check (a diverged robot's record and state become NaN), and the
    streaming metrics (:func:`eeso.sim.streaming.accumulate`).
 3. :func:`advance` - one RK4 step of the plant with the held torque (times the slip
    factors) and the disturbance at the stage times.
 
+The method's members (its observer's ``update``, its law's ``control``, ``start`` and
+``after``) are module globals that :func:`compose` binds in a copy of :func:`sample` and
+:func:`begin`; each engine rebinds that copy to its own ``np`` and the compiled engine keeps
+one compiled copy per combination (:func:`eeso.sim.compiled.shells`). :func:`clock` is the
+per-sample schedule's arithmetic (``t_k``, the steady window) that every shell calls.
+
 Every engine is a shell that fills the input rows, calls ``sample`` then ``supervise``,
 copies the record out and calls ``advance`` ``plant_steps`` times: the NumPy engine, the
-compiled engine (one robot and many), :class:`eeso.Controller` (``sample`` only) and the
-MuJoCo plant (``sample`` and ``supervise``, MuJoCo in place of ``advance``).
-
-``ideal`` (the exact-linearisation controller, which reads the true state and ``D``) and
-``init`` (``z1`` from this measurement) are uniform over a batch: Python booleans here,
-compile-time constants in each compiled copy.
+compiled engine (one robot and many), :class:`eeso.Controller` (``sample`` only), the
+MuJoCo plant (``sample`` and ``supervise``, MuJoCo in place of ``advance``), the generated C
+(traced from ``begin`` and ``sample``) and the Gymnasium environment (``supervise`` and
+``advance`` around the policy's torques).
 """
 
 from __future__ import annotations
