@@ -1,14 +1,9 @@
-""":class:`Controller`, the embeddable, stateful discrete-time EESO/ESO controller.
+""":class:`Controller`, the embeddable, stateful discrete-time controller of any method.
 
-It is what a ROS node, a hardware loop or another simulator steps once
-per sample period: it takes the measured pose ``(x, y, phi)`` and returns the wheel
-torques ``(tau_r, tau_l)``. Each step is the simulator's own controller sample,
-:func:`eeso.sim.loop.sample` of its method, compiled for one robot (:func:`eeso.sim.compiled.shells`)
-over a one-robot work array: there is one implementation of the sampled loop.
-
-It holds no wall clock (time is an argument of every call) and no global state; two
-controllers built from the same scenario and fed the same measurements return the same
-torques.
+What a ROS node, a hardware loop or another simulator steps once per sample period: the
+measured pose ``(x, y, phi)`` in, the wheel torques ``(tau_r, tau_l)`` out. Each step is the
+simulator's own controller sample of the method (:func:`eeso.sim.compiled.shells`) on a
+one-robot work array. No wall clock (time is an argument) and no global state.
 """
 
 from __future__ import annotations
@@ -37,7 +32,7 @@ TIME_TOLERANCE = 1e-6  # a step's time may differ from t_prev + Ts by this fract
 
 
 class Controller:
-    """Observer-based tracking controller (``eeso``, ``eso`` or ``eso-ff``) to embed.
+    """A tracking controller to embed: any method that needs no true state (not ``ideal``).
 
     Build it with :meth:`from_scenario`; call :meth:`reset` once with the first
     measurement, then :meth:`step` at ``t0`` and once per sample period ``Ts``
