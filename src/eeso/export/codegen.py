@@ -146,7 +146,7 @@ def generate_c(
     }
     values["TINY"] = (TINY[precision], "floor of a divisor in the limits", "TINY")
     ind = " " * 8
-    state = _state_inputs(traced)
+    state = _state_inputs()
     # init: every state zero, then the first sample's start (observer z1, z2; law state)
     zero = {sp.Symbol(n, real=True): 0 for n in state}
     init = [f"{ind}c->{name}[{q}] = {_zero(precision)};" for name, q in _state_slots(traced)]
@@ -313,7 +313,7 @@ def _ident(entry: str) -> str:
     return entry.replace("[", "_").replace("]", "")
 
 
-def _state_inputs(traced: Traced) -> dict[str, str]:
+def _state_inputs() -> dict[str, str]:
     """State symbol -> where the step reads it (``z`` after the catch-up, the struct's rest)."""
     out = {}
     for name, (_, size) in STATE.items():

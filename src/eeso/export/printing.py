@@ -139,13 +139,10 @@ def block(
 
 
 def inputs(indent: str) -> list[str]:
-    """Declarations of every input a block may read (:func:`_prune` drops the unused)."""
+    """Declarations of the pose and reference a block may read (:func:`prune` drops the unused)."""
     sources = {
         **{n: f"pose[{i}]" for i, n in enumerate(("mx", "my", "mphi"))},
         **{n: f"ref[{i}]" for i, n in enumerate(("rx", "ry", "rdx", "rdy", "rddx", "rddy"))},
-        **{n: f"z[{i}]" for i, n in enumerate(("z1x", "z1y", "z2x", "z2y", "z3x", "z3y"))},
-        "tau_prev_r": "c->tau_prev[0]",
-        "tau_prev_l": "c->tau_prev[1]",
     }
     return [f"{indent}const eeso_real {n} = {src};" for n, src in sources.items()]
 

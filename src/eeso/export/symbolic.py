@@ -1,7 +1,7 @@
 """The loop's ``jitable`` kernels evaluated on sympy symbols: the control law as expressions.
 
 The C export does not restate the control law. It calls the very functions the NumPy and
-compiled engines call (:func:`eeso.sim.kernels.observer_control`, ``actuate``,
+compiled engines call (the method's law, ``actuate``,
 ``observer_input`` and :func:`eeso.model.heading_point`), each copied with a globals
 dict whose ``np`` maps ``sin``, ``cos``, ``abs``, ``minimum``, ``maximum`` and ``sqrt``
 to sympy (the compiled engine rebinds ``np`` the same way). The kernels also compare

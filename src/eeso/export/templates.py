@@ -197,7 +197,7 @@ SOURCE = """\
  *
  * {summary}
  * The control law below is printed by sympy from the kernels the Python engines run
- * (eeso.sim.kernels.observer_control, actuate, observer_input; eeso.model.heading_point),
+ * (traced from eeso.sim.loop.sample of the method: its law, actuate, observer_input),
  * so it is the same control law, not a copy of it. No heap, no I/O, no mutable globals;
  * libm: {libm}. Do not compile with -ffast-math (it removes the finiteness checks).
  */

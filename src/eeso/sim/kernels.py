@@ -11,11 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from eeso._jit import jitable
-from eeso.controllers.base import tracking_law
 from eeso.model import (
     apply_pi,
-    apply_pi_inverse,
-    heading_point,
     lumped_disturbance,
     plant_rhs,
 )
@@ -48,24 +45,6 @@ def rk4_step(x, y, phi, v, w, tr, tl, dv0, dv1, dv2, dw0, dw1, dw2, h, m, j, r, 
         v + h6 * (a[3] + 2.0 * (b[3] + c[3]) + d[3]),
         w + h6 * (a[4] + 2.0 * (b[4] + c[4]) + d[4]),
     )
-
-
-@jitable
-def observer_control(  # type: ignore[no-untyped-def]
-    mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, z2x, z2y, z3x, z3y,
-    kp, kd, w_out, w_vel, w_ff, nm, nj, nr, nR, nl,
-):  # fmt: skip
-    """Observer-based law on the measured pose (paper §3.2).
-
-    ``w_out`` = 1 for the EESO (``y = p - r``), 0 for the ESO (``y = p``); ``w_vel`` = 1
-    subtracts ``r'`` from ``z2``; ``w_ff`` = 1 feeds ``r''`` forward. Returns
-    ``(ux, uy, tau_r, tau_l, y_x, y_y)`` with ``tau = Pi_nominal(phi)^-1 U``.
-    """
-    px, py = heading_point(mx, my, mphi, nl)
-    ux = tracking_law(px - rx, z2x - w_vel * rdx, z3x, w_ff * rddx, kp, kd)
-    uy = tracking_law(py - ry, z2y - w_vel * rdy, z3y, w_ff * rddy, kp, kd)
-    tr, tl = apply_pi_inverse(mphi, ux, uy, nm, nj, nr, nR, nl)
-    return ux, uy, tr, tl, px - w_out * rx, py - w_out * ry
 
 
 @jitable
