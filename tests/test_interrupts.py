@@ -138,3 +138,22 @@ def test_importing_eeso_as_a_library_keeps_python_s_interrupt() -> None:
     script = STARTUP.format(argv0="my_script.py", signum=int(signal.SIGINT))
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=False)
     assert "Traceback" in r.stderr and r.stderr.endswith("Interrupt\n")
+
+
+def test_interrupted_sync_cancel_record_is_dropped_and_nothing_else() -> None:
+    import logging
+
+    from eeso.cli.sweep import _interrupted_sync_cancel
+
+    def record(exc: BaseException | None) -> logging.LogRecord:
+        info = (type(exc), exc, None) if exc is not None else None
+        return logging.LogRecord("tornado.application", logging.ERROR, "", 0, "x", (), info)
+
+    lost = NameError(
+        "cannot access free variable 'future' where it is not associated with a value in "
+        "enclosing scope"
+    )
+    assert not _interrupted_sync_cancel(record(lost))
+    assert _interrupted_sync_cancel(record(NameError("name 'x' is not defined")))
+    assert _interrupted_sync_cancel(record(RuntimeError("future")))
+    assert _interrupted_sync_cancel(record(None))
