@@ -66,7 +66,12 @@ def check(keys: dict[str, Any]) -> float:
 
 
 def time_vector(
-    n: int, steps: int, keys: dict[str, Any], actions: str, repeats: int, parallel: bool = False
+    n: int,
+    steps: int,
+    keys: dict[str, Any],
+    actions: str,
+    repeats: int,
+    parallel: bool | None = None,
 ) -> float:
     """Best wall time [s] of ``steps - 1`` vector-env steps of ``n`` robots (after the reset)."""
     envs = gymnasium.make_vec(
@@ -135,8 +140,8 @@ def main() -> None:
         rates[f"vector env, {actions} actions"] = robot_steps / time_vector(
             n, steps, keys, actions, repeats
         )
-    rates["vector env, zero actions, parallel=True"] = robot_steps / time_vector(
-        n, steps, keys, "zero", repeats, parallel=True
+    rates["vector env, zero actions, parallel=False"] = robot_steps / time_vector(
+        n, steps, keys, "zero", repeats, parallel=False
     )
     rates["single env (gymnasium.make), zero actions"] = (steps - 1) / time_single(steps, keys)
     print(f"N = {n}, {steps} samples, best of {repeats}")

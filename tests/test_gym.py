@@ -12,6 +12,7 @@ gymnasium = pytest.importorskip("gymnasium")
 import eeso  # noqa: E402
 import eeso.gym  # noqa: E402
 from eeso.gym import DEFAULT_TORQUE_BOUND, PolicyController, TrackingEnv, TrackingVectorEnv  # noqa: E402
+from eeso.gym.fleet import Fleet  # noqa: E402
 from eeso.model import apply_pi_inverse, heading_point  # noqa: E402
 from eeso.sim.external import run_external  # noqa: E402
 
@@ -190,13 +191,13 @@ def test_seeding_is_deterministic() -> None:
     assert env.episode_scenario == eeso.load_scenario(overrides=RANDOM)
 
 
-def test_vector_env_matches_single_envs() -> None:
+@pytest.mark.parametrize("n", [4, 40])  # 40: two blocks of robots, stepped in parallel
+def test_vector_env_matches_single_envs(n: int) -> None:
     """Gymnasium's make_vec route, next-step autoreset and the metrics of ended robots,
     against single environments stepped by hand (a consistency check; the single env is
     checked against the simulator above)."""
     keys = {**RANDOM, "simulation.duration": 0.2, "simulation.steady_state_from": 0.1,
             "simulation.divergence_threshold": 2.3}  # fmt: skip
-    n = 4
     envs = gymnasium.make_vec(
         "eeso/Tracking-v0", num_envs=n, vectorization_mode="vector_entry_point",
         scenario=keys, observe_eeso=True,
@@ -214,6 +215,7 @@ def test_vector_env_matches_single_envs() -> None:
     for _ in range(450):
         actions = rng.uniform(-60.0, 60.0, (n, 2))
         actions[0] = [-100.0, 100.0]  # robot 0 spins until its heading point diverges
+        actions[n - 1] = [100.0, -100.0]  # and the last (of the second block)
         obs, reward, term, trunc, info = envs.step(actions)
         for i, env in enumerate(singles):
             if pending[i]:
@@ -236,7 +238,33 @@ def test_vector_env_matches_single_envs() -> None:
                     assert (value is None and np.isnan(got)) or got == value, name
             else:
                 assert "_metrics" not in info or not info["_metrics"][i]
-    assert ended >= n and terminated_seen >= 1
+    assert ended >= n and terminated_seen >= 2
+
+
+def test_fleet_leaves_an_ended_robot_as_it_was() -> None:
+    """A robot whose episode ended and that is not started again is not touched by the
+    steps of the others (its block is computed whole; its column is put back)."""
+    keys = {"simulation.duration": 0.05, "simulation.steady_state_from": 0.0,
+            "simulation.divergence_threshold": 2.3}  # fmt: skip
+    n = 40
+    fleet = Fleet(eeso.load_scenario(overrides=keys), n)
+    fleet.start(range(n), [None] * n)
+    fleet.advance(np.zeros((n, 2)))
+    spin = np.zeros((n, 2))
+    spin[3] = [-100.0, 100.0]
+    while not fleet.terminated[3]:
+        assert fleet.advance(spin) in (0, 1)
+    column, obs, reward = fleet.column(3), fleet.obs[3].copy(), fleet.reward[3]
+    others = [i for i in range(n) if i != 3]
+    for _ in range(5):
+        fleet.start(others[:1], [None])  # robots start and step around it
+        fleet.advance(np.ones((n, 2)))
+        np.testing.assert_array_equal(fleet.column(3), column)
+        np.testing.assert_array_equal(fleet.obs[3], obs)
+        assert fleet.reward[3] == reward and fleet.terminated[3]
+    with pytest.raises(ValueError, match="action must be finite"):
+        fleet.advance(np.full((n, 2), np.nan))
+    np.testing.assert_array_equal(fleet.column(3), column)
 
 
 def test_render_draws_robot_and_reference() -> None:

@@ -100,12 +100,17 @@ def action_space(bound: float) -> spaces.Box:
 
 
 def check_action(action: Any, shape: tuple[int, ...]) -> FloatArray:
-    """``action`` as a float64 array of ``shape``; ValueError naming it otherwise."""
-    a = np.asarray(action, dtype=np.float64)
+    """``action`` as a C-ordered float64 array of ``shape``; ValueError naming it otherwise.
+
+    Finiteness is checked by the compiled step before it changes anything
+    (:meth:`eeso.gym.fleet.Fleet.advance`).
+    """
+    try:
+        a = np.ascontiguousarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be {shape} numbers (tau_r, tau_l per robot)") from None
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape} (tau_r, tau_l per robot); got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError("action must be finite (wheel torques in N m)")
     return a
 
 

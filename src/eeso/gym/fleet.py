@@ -1,7 +1,7 @@
 """N robots of one scenario stepped together: the state behind both environments.
 
 A :class:`Fleet` holds the work array of the sampled loop (:func:`eeso.sim.layout.work_array`,
-one column per robot), each robot's sensor-delay line and the input table its next samples
+one column per robot, in blocks: :func:`eeso.gym.kernel.blocked`), each robot's sensor-delay line and the input table its next samples
 are read from, and calls the compiled step (:func:`eeso.gym.kernel.step_robots`) once per
 controller sample for the whole fleet. :class:`eeso.gym.TrackingEnv` is a fleet of one,
 :class:`eeso.gym.TrackingVectorEnv` a fleet of ``num_envs``: both run the same code.
@@ -19,6 +19,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numba
 import numpy as np
 
 from eeso._types import FloatArray
@@ -78,8 +79,9 @@ class Fleet:
         torques and add its state to the observation.
     torque_penalty, divergence_penalty : float
         Reward weights (see :mod:`eeso.gym.env`).
-    parallel : bool
-        Step the robots in parallel over the cores (see :func:`eeso.gym.kernel.step_robots`).
+    parallel : bool or None
+        Step the robots in parallel over the cores (see :func:`eeso.gym.kernel.step_robots`);
+        None: when there are more robots than one block, as :func:`eeso.simulate_batch`.
     """
 
     def __init__(
@@ -90,7 +92,7 @@ class Fleet:
         observe_eeso: bool = False,
         torque_penalty: float = 0.0,
         divergence_penalty: float = 0.0,
-        parallel: bool = False,
+        parallel: bool | None = None,
     ) -> None:
         if scenario.plant.type != "ideal":
             raise ValueError(
@@ -110,10 +112,8 @@ class Fleet:
         self.divergence_penalty = float(divergence_penalty)
         self.bound = torque_bound(plan)
         self.n_obs = K.N_OBS_BASE + (6 if self.observe else 0)
-        # one robot's rows contiguous (a Fortran-ordered W): C order would put the rows of a
-        # column a power-of-two stride apart, all in the same few cache sets
-        self.W0 = np.asfortranarray(L.work_array(plan))
-        self.W = np.asfortranarray(np.repeat(self.W0, n, axis=1))
+        self.W0 = np.ascontiguousarray(L.work_array(plan))
+        self.W = K.blocked(self.W0, n)  # the changing rows, robots in blocks
         self.ring = np.zeros((n, plan.delay + 1, 3))
         d = plan.disturbance
         self.n_ou = (len(d.ou_v.terms), len(d.ou_w.terms))
@@ -129,6 +129,7 @@ class Fleet:
         self.seg_end = np.zeros(n, dtype=np.int64)
         self.rows = np.zeros(n, dtype=np.int64)
         self.ks = np.zeros(n, dtype=np.int64)
+        self.tnow = np.zeros(n)
         self.mode = np.full(n, K.IDLE, dtype=np.int8)
         self.seeds: list[Seeds | None] = [None] * n
         self.obs = np.zeros((n, self.n_obs))
@@ -137,7 +138,11 @@ class Fleet:
         self.reward = np.zeros(n)
         self.terminated = np.zeros(n, dtype=np.bool_)
         self.truncated = np.zeros(n, dtype=np.bool_)
-        self._step = K.step_robots(parallel)
+        if parallel is None:
+            parallel = n > K.BLOCK
+        self.parallel = bool(parallel)
+        self._step = K.step_robots(self.parallel)
+        self._workers = min(numba.get_num_threads(), len(self.W)) if self.parallel else 1
         self._ended = np.zeros(n, dtype=np.bool_)
 
     # -- episodes ---------------------------------------------------------------------
@@ -189,11 +194,13 @@ class Fleet:
         self.table[start : start + size] = table_rows(stream.chunk(k0, size))
         self.seg_end[i] = start + size
 
-    def advance(self, actions: FloatArray) -> None:
+    def advance(self, actions: FloatArray) -> int:
         """One controller sample of every robot.
 
         Those marked by :meth:`start` start their episode (their action is unused), the
-        others apply ``actions`` (``(n, 2)``).
+        others apply ``actions`` (``(n, 2)`` float64, C order); a robot whose episode ends
+        stays idle until started again. Returns the number of robots whose episode ended;
+        ValueError (nothing done) when an action is not finite.
         """
         if not self.shared:
             need = (self.mode == K.STEP) & (self.ks < self.plan.n_steps)
@@ -203,28 +210,34 @@ class Fleet:
                 self._fill(int(i), int(self.ks[i]) + 1, keep=1)
                 self.rows[i] = i * SEGMENT
         plan = self.plan
-        self._step(
-            self.W, self.W0, self.ring, self.table, self.rows, self.ks, self.mode,
-            np.ascontiguousarray(actions, dtype=np.float64), self.obs, self.pose, self.ref,
+        ended = self._step(
+            self.W, self.W0, self.ring, self.table, self.rows, self.ks, self.tnow, self.mode,
+            actions, self.obs, self.pose, self.ref,
             self.reward, self.terminated, self.truncated, self.bound, plan.n_steps, plan.ts,
             plan.h, plan.plant_steps, plan.delay, plan.divergence_threshold**2,
             plan.steady_state_from, self.observe, plan.z1_from_measurement,
-            EESO_OUTPUT_WEIGHT, self.torque_penalty, self.divergence_penalty,
+            EESO_OUTPUT_WEIGHT, self.torque_penalty, self.divergence_penalty, self._workers,
         )  # fmt: skip
-        ended = self.terminated | self.truncated
-        self.mode[:] = np.where(ended, K.IDLE, K.STEP)
+        if ended < 0:
+            raise ValueError("action must be finite (wheel torques in N m)")
+        return int(ended)
 
     # -- what a robot shows -------------------------------------------------------------
 
     def t(self) -> FloatArray:
-        """Each robot's time of its loaded sample [s]."""
-        return self.ks * self.plan.ts
+        """Each robot's time of its loaded sample [s] (a copy)."""
+        return self.tnow.copy()
+
+    def column(self, i: int) -> FloatArray:
+        """Robot ``i``'s column of the work array (a copy)."""
+        return K.column(self.W, self.W0, i)
 
     def metrics(self, i: int) -> dict[str, Any]:
         """Robot ``i``'s metrics so far, as ``eeso run --json`` prints them."""
+        col = self.column(i)[:, None]
         arrays = ST.finalize(
-            self.W[: ST.N_ACC, i : i + 1],
-            self.W[L.W_DIV, i : i + 1].astype(np.int64),
+            col[: ST.N_ACC],
+            col[L.W_DIV].astype(np.int64),
             self.plan.ts,
             self.plan.convergence_tolerance,
         )
@@ -232,7 +245,7 @@ class Fleet:
 
     def true_pose(self, i: int) -> tuple[float, float, float]:
         """Robot ``i``'s true pose ``(x, y, phi)`` (NaN once diverged)."""
-        x, y, phi = (float(v) for v in self.W[L.W_S : L.W_S + 3, i])
+        x, y, phi = (float(v) for v in self.column(i)[L.W_S : L.W_S + 3])
         return x, y, phi
 
     def episode_scenario(self, i: int) -> Scenario:

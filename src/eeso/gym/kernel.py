@@ -11,7 +11,8 @@ arithmetic is that of every other engine.
 Inputs come from a table (one row per sample, columns :data:`C_REF` ...) that the Python
 side fills from :class:`eeso.sim.inputs.InputStream`; ``rows[i]`` is the row of the sample
 robot ``i`` has loaded. ``mode[i]``: :data:`STEP`, :data:`RESET` (start over from the work
-array template ``W0`` at the row ``rows[i]``) or :data:`IDLE` (left as it is).
+array template ``W0`` at the row ``rows[i]``, then step) or :data:`IDLE` (left as it is);
+a robot whose episode ends becomes idle.
 """
 
 from __future__ import annotations
@@ -27,9 +28,12 @@ from eeso.sim import loop, trig
 from eeso.sim import streaming as ST
 from eeso.sim.compiled import compile_cached
 from eeso.sim.jit import JIT_OPTIONS, scalar
+from eeso.sim.jit import select as _select
 from eeso.sim.kernels import actuate, observer_input
 
 STEP, RESET, IDLE = 0, 1, 2
+BLOCK = 32  # robots per block
+PAD = 8  # spare columns of a block
 
 # columns of an input table row
 C_REF = 0  # r_x, r_y, r_x', r_y', r_x'', r_y''
@@ -66,15 +70,18 @@ _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
 
 
 @_inline
-def _load(W, i, inp, row, k, ring, delay, n_stage):  # type: ignore[no-untyped-def]
-    """Sample ``k`` (table row ``row``) into robot ``i``'s input rows, as ``Chunk.load``."""
+def _load(W, i, inp, row, k, ring, delay, n_stage, gi):  # type: ignore[no-untyped-def]
+    """Sample ``k`` (table row ``row``) into column ``i``, as ``Chunk.load``.
+
+    ``gi`` is the robot's index in the delay lines ``ring``.
+    """
     d1 = delay + 1
     slot = k % d1
     for q in range(3):
-        ring[i, slot, q] = W[L.W_S + q, i]
+        ring[gi, slot, q] = W[L.W_S + q, i]
     ms = (k - delay) % d1 if k >= delay else 0
     for q in range(3):
-        W[L.W_M + q, i] = ring[i, ms, q] + inp[row, C_NOISE + q]
+        W[L.W_M + q, i] = ring[gi, ms, q] + inp[row, C_NOISE + q]
     for q in range(6):
         W[L.W_REF + q, i] = inp[row, C_REF + q]
     W[L.W_PHIR, i] = inp[row, C_PHIR]
@@ -94,35 +101,28 @@ def _error(W, i, x, y, phi):  # type: ignore[no-untyped-def]
 
 
 @_inline
-def _observe(W, i, obs, pose, ref, observe):  # type: ignore[no-untyped-def]
-    """Robot ``i``'s observation (and the ``info`` pose and reference) from ``W``."""
+def _observe(W, i, gi, obs, pose, ref, observe):  # type: ignore[no-untyped-def]
+    """Robot ``gi``'s observation (and the ``info`` pose and reference) from column ``i``."""
     mx, my, mphi = W[L.W_M, i], W[L.W_M + 1, i], W[L.W_M + 2, i]
     px, py = _heading(mx, my, mphi, W[L.W_P + L.P_MODEL + 4, i])
-    obs[i, 0] = mx
-    obs[i, 1] = my
-    obs[i, 2] = _cos(mphi)
-    obs[i, 3] = _sin(mphi)
+    obs[gi, 0] = mx
+    obs[gi, 1] = my
+    obs[gi, 2] = _cos(mphi)
+    obs[gi, 3] = _sin(mphi)
     for q in range(6):
-        obs[i, 4 + q] = W[L.W_REF + q, i]
-        ref[i, q] = W[L.W_REF + q, i]
-    obs[i, 10] = px - W[L.W_REF, i]
-    obs[i, 11] = py - W[L.W_REF + 1, i]
+        obs[gi, 4 + q] = W[L.W_REF + q, i]
+        ref[gi, q] = W[L.W_REF + q, i]
+    obs[gi, 10] = px - W[L.W_REF, i]
+    obs[gi, 11] = py - W[L.W_REF + 1, i]
     for q in range(3):
-        pose[i, q] = W[L.W_M + q, i]
+        pose[gi, q] = W[L.W_M + q, i]
     if observe:
         for q in range(6):
-            obs[i, N_OBS_BASE + q] = W[L.W_S + L.S_Z + q, i]
+            obs[gi, N_OBS_BASE + q] = W[L.W_S + L.S_Z + q, i]
 
 
 @_inline
-def _init_z1(W, i, w_out):  # type: ignore[no-untyped-def]
-    """The observer's start (:func:`eeso.sim.loop.start`) at the first measured output."""
-    ex, ey, yx, yy = _errors(W, i)
-    _start(W, i, yx, yy)
-
-
-@_inline
-def _update_z(W, i, uox, uoy, w_out):  # type: ignore[no-untyped-def]
+def _update_z(W, i, uox, uoy):  # type: ignore[no-untyped-def]
     """The linear observer's update with the applied ``U``: the loop's own kernel.
 
     That is :func:`eeso.observers.family.linear_update`.
@@ -142,43 +142,44 @@ def _update_z(W, i, uox, uoy, w_out):  # type: ignore[no-untyped-def]
 
 
 @_inline
-def _robot(  # type: ignore[no-untyped-def]
-    W, W0, i, ring, inp, rows, ks, mode, act, obs, pose, ref, rew, term, trunc, bound,
-    n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, z1_meas, w_out,
-    torque_penalty, divergence_penalty,
-):  # fmt: skip
-    """One robot's part of :func:`step_robots`."""
-    n_stage = 2 * plant_steps + 1
-    m = mode[i]
-    if m == IDLE:
-        return
-    rew[i] = 0.0
-    term[i] = False
-    trunc[i] = False
-    if m == RESET:
-        for q in range(L.W_ROWS):
-            W[q, i] = W0[q, 0]
-        if observe:
-            for q in range(6):
-                W[L.W_S + L.S_Z + q, i] = 0.0
-        ks[i] = 0
-        _load(W, i, inp, rows[i], 0, ring, delay, n_stage)
-        if observe and z1_meas:
-            _init_z1(W, i, w_out)
-        _observe(W, i, obs, pose, ref, observe)
-        return
-    k = ks[i]
-    row = rows[i]
-    tk, steady = _clock(k, ts, steady_from)
+def _reset(W, W0, i, gi, ring, inp, rows, ks, mode, obs, pose, ref, rew, term, trunc, delay,
+           n_stage, observe, z1_meas):  # fmt: skip
+    """Robot ``gi`` (column ``i``) starts over from ``W0`` at its table row ``rows[gi]``.
+
+    Its mode becomes :data:`STEP`.
+    """
+    rew[gi] = 0.0
+    term[gi] = False
+    trunc[gi] = False
+    for q in range(L.W_ROWS):
+        W[q, i] = W0[q, 0]
+    if observe:
+        for q in range(6):
+            W[L.W_S + L.S_Z + q, i] = 0.0
+    ks[gi] = 0
+    mode[gi] = STEP
+    _load(W, i, inp, rows[gi], 0, ring, delay, n_stage, gi)
+    if observe and z1_meas:
+        ex, ey, yx, yy = _errors(W, i)
+        _start(W, i, yx, yy)
+    _observe(W, i, gi, obs, pose, ref, observe)
+
+
+@_inline
+def _act(W, i, a0, a1, bound, observe):  # type: ignore[no-untyped-def]
+    """The applied torques of column ``i`` and, observed, the observer's update.
+
+    The action is clipped to the action space's bound, then the scenario's torque rate limit
+    and torque limit apply (as ``eeso bench --policy`` applies them; no wheel-speed limit: a
+    pose does not tell speeds). The record is that of any controller outside the loop: no
+    ``U``; ``z`` and ``U_observer`` when observed. Returns the torques.
+    """
     p, o = L.W_P, L.W_OUT
-    # the action space's bound, then the scenario's torque rate limit and torque limit (as
-    # eeso bench --policy applies them; no wheel-speed limit: a pose does not tell speeds)
     tr, tl = _actuate(
-        min(max(act[i, 0], -bound), bound), min(max(act[i, 1], -bound), bound),
+        min(max(a0, -bound), bound), min(max(a1, -bound), bound),
         W[L.W_S + L.S_TAU, i], W[L.W_S + L.S_TAU + 1, i], 0.0, 0.0, W[p + L.P_STEP, i],
         W[p + L.P_LIMIT, i], np.inf, W[p + 2, i], W[p + 3, i],
     )  # fmt: skip
-    # the record as for any controller outside the loop: no U; z and U_observer if observed
     for q in range(L.R_U, L.R_Z + 6):
         W[o + q, i] = np.nan
     for q in range(3):
@@ -197,43 +198,197 @@ def _robot(  # type: ignore[no-untyped-def]
         )  # fmt: skip
         W[o + L.R_UO, i] = uox
         W[o + L.R_UO + 1, i] = uoy
-        _update_z(W, i, uox, uoy, w_out)
-    _supervise(W, i, k, tk, steady, thr2, w_out if observe else 0.0)
-    cost = torque_penalty * (tr * tr + tl * tl)
-    if W[L.W_DIV, i] >= 0.0:  # the error reached the threshold: it counts as the threshold
-        term[i] = True
-        rew[i] = -np.sqrt(thr2) - cost - divergence_penalty
-    elif k >= n_steps:  # the error of this sample, as the metrics folded it
-        trunc[i] = True
-        rew[i] = -W[L.W_ACC + ST.E_LAST, i] - cost
-    else:
-        for s in range(plant_steps):
-            if s > 0:
-                for q in range(3):
-                    W[L.W_D + q, i] = inp[row, C_DV + 2 * s + q]
-                    W[L.W_D + 3 + q, i] = inp[row, C_DV + n_stage + 2 * s + q]
-            _advance(W, i, h)
-        ks[i] = k + 1
-        rows[i] = row + 1
-        _load(W, i, inp, row + 1, k + 1, ring, delay, n_stage)
-        rew[i] = -_error(W, i, W[L.W_S, i], W[L.W_S + 1, i], W[L.W_S + 2, i]) - cost
-    _observe(W, i, obs, pose, ref, observe)
+        _update_z(W, i, uox, uoy)
+    return tr, tl
+
+
+# the rows of W that change from sample to sample: accumulators, divergence and state, then the
+# inputs (the record rows are written before they are read in every sample; the parameter rows
+# are the template's)
+DYNAMIC = ((0, L.W_P), (L.W_M, L.W_OUT))
+N_DYNAMIC = L.W_P + L.W_OUT - L.W_M
+COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
+SHIFT = L.W_M - L.W_P  # row of W = row of D + SHIFT in the second range
+
+# rows the plant step and the next sample's load change: kept for robots that end their episode
+MOVED = ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT))
+N_MOVED = 5 + L.W_OUT - L.W_M
 
 
 def _step_robots_py(  # type: ignore[no-untyped-def]
-    W, W0, ring, inp, rows, ks, mode, act, obs, pose, ref, rew, term, trunc, bound,
+    D, W0, ring, inp, rows, ks, tnow, mode, act, obs, pose, ref, rew, term, trunc, bound,
     n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, z1_meas, w_out,
-    torque_penalty, divergence_penalty,
+    torque_penalty, divergence_penalty, workers,
 ):  # fmt: skip
-    """Step (or reset) every robot of ``W`` by one controller sample (see module docstring)."""
-    for i in prange(W.shape[1]):
-        if mode[i] == IDLE:  # tested here: an early return inside the inlined body is slow
+    """Step (or reset) every robot of ``D`` by one controller sample (see module docstring).
+
+    ``D`` holds the rows of the work array that change from sample to sample
+    (:data:`DYNAMIC`), the robots in blocks of :data:`BLOCK` (:func:`blocked`). Each of
+    ``workers`` threads takes every ``workers``-th block into its local work array ``W`` of
+    fixed row stride, as in the batch engine, whose parameter rows it fills once from the
+    template ``W0`` (every robot runs the one scenario): the sample, the supervision and
+    the RK4 steps run there as branch-free loops over the robots of the block, which LLVM
+    vectorises (it does not through a view of ``D``, whose strides it cannot see). Every
+    robot of a block is computed; the few that should not move are put back: an idle robot
+    entirely, one that ends its episode at this sample (diverged or at the horizon) as it
+    was before the plant step, one starting an episode is reset after. So each robot's
+    numbers are those of a one-robot loop, bit for bit.
+
+    Returns the number of robots whose episode ended, or -1 (nothing done) when an action
+    is not finite. ``tnow[i]`` is robot ``i``'s time of its loaded sample.
+    """
+    n = mode.shape[0]
+    for i in range(n):
+        if not (np.isfinite(act[i, 0]) and np.isfinite(act[i, 1])):
+            return -1
+    nblocks = D.shape[0]
+    ended = 0
+    n_stage = 2 * plant_steps + 1
+    last = inp.shape[0] - 1
+    w_sup = w_out if observe else 0.0
+    for t in prange(workers):
+        W = np.empty((L.W_ROWS, COLS))
+        Wf = W.reshape(L.W_ROWS * COLS)
+        for q in range(L.W_P, L.W_M):
+            v = W0[q, 0]
+            for i in range(COLS):
+                W[q, i] = v
+        kl = np.empty(BLOCK, dtype=np.int64)
+        cost = np.empty(BLOCK)
+        on = np.empty(BLOCK, dtype=np.bool_)  # steps on after this sample
+        for b in range(t, nblocks, workers):
+            i0 = b * BLOCK
+            nb = min(n, i0 + BLOCK) - i0
+            going = 0
+            idle = 0
+            for i in range(nb):
+                going += mode[i0 + i] == STEP
+                idle += mode[i0 + i] == IDLE
+            if idle == nb:
+                continue
+            Df = D[b].reshape(N_DYNAMIC * COLS)
+            for j in range(L.W_P * COLS):  # flat copies: vectorised
+                Wf[j] = Df[j]
+            for j in range(L.W_P * COLS, N_DYNAMIC * COLS):
+                Wf[j + SHIFT * COLS] = Df[j]
+            if going > 0:
+                ended += _step_block(
+                    W, i0, nb, idle, kl, cost, on, ring, inp, rows, ks, mode, act, obs, pose,
+                    ref, rew, term, trunc, bound, n_steps, ts, h, plant_steps, delay, thr2,
+                    steady_from, observe, w_sup, torque_penalty, divergence_penalty, n_stage,
+                    last,
+                )  # fmt: skip
+            for i in range(nb):
+                if mode[i0 + i] == RESET:  # once an episode
+                    _reset(W, W0, i, i0 + i, ring, inp, rows, ks, mode, obs, pose, ref, rew, term,
+                           trunc, delay, n_stage, observe, z1_meas)  # fmt: skip
+            for j in range(L.W_P * COLS):
+                Df[j] = Wf[j]
+            for j in range(L.W_P * COLS, N_DYNAMIC * COLS):
+                Df[j] = Wf[j + SHIFT * COLS]
+            for i in range(nb):
+                tnow[i0 + i] = ks[i0 + i] * ts
+    return ended
+
+
+@_inline
+def _step_block(  # type: ignore[no-untyped-def]
+    W, i0, nb, idle, kl, cost, on, ring, inp, rows, ks, mode, act, obs, pose, ref, rew, term,
+    trunc, bound, n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, w_sup,
+    torque_penalty, divergence_penalty, n_stage, last,
+):  # fmt: skip
+    """One sample of the stepping robots of the block in ``W`` (robots ``i0 .. i0 + nb``).
+
+    Returns the number of them whose episode ended.
+    """
+    keep = np.empty((L.W_ROWS, idle))  # idle robots' columns, put back at the end
+    j = 0
+    for i in range(nb):
+        if mode[i0 + i] == IDLE:
+            for q in range(L.W_ROWS):
+                keep[q, j] = W[q, i]
+            j += 1
+    for i in range(nb):
+        kl[i] = ks[i0 + i]
+    # the sample: applied torques, observer, supervision
+    for i in range(nb):
+        tr, tl = _act(W, i, act[i0 + i, 0], act[i0 + i, 1], bound, observe)
+        cost[i] = torque_penalty * (tr * tr + tl * tl)
+    for i in range(nb):
+        k = kl[i]
+        tk, steady = _clock(k, ts, steady_from)
+        _supervise(W, i, k, tk, steady, thr2, w_sup)
+    # who ends the episode here: reward, observation and the rows the plant moves
+    ended = 0
+    for i in range(nb):
+        gi = i0 + i
+        on[i] = mode[gi] == STEP
+        if not on[i]:
             continue
-        _robot(
-            W, W0, i, ring, inp, rows, ks, mode, act, obs, pose, ref, rew, term, trunc, bound,
-            n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, z1_meas, w_out,
-            torque_penalty, divergence_penalty,
-        )  # fmt: skip
+        rew[gi] = 0.0
+        term[gi] = False
+        trunc[gi] = False
+        if W[L.W_DIV, i] >= 0.0:  # the error reached the threshold: it counts as that
+            term[gi] = True
+            rew[gi] = -np.sqrt(thr2) - cost[i] - divergence_penalty
+            on[i] = False
+            ended += 1
+        elif kl[i] >= n_steps:  # the error of this sample, as the metrics folded it
+            trunc[gi] = True
+            rew[gi] = -W[L.W_ACC + ST.E_LAST, i] - cost[i]
+            on[i] = False
+            ended += 1
+    held = np.empty((N_MOVED, ended))
+    j = 0
+    for i in range(nb):
+        if mode[i0 + i] == STEP and not on[i]:
+            r = 0
+            for lo, hi in MOVED:
+                for q in range(lo, hi):
+                    held[r, j] = W[q, i]
+                    r += 1
+            j += 1
+    # the plant over one period, then the next sample's inputs
+    for s in range(plant_steps):
+        if s > 0:
+            for i in range(nb):
+                row = rows[i0 + i]
+                for q in range(3):
+                    W[L.W_D + q, i] = inp[row, C_DV + 2 * s + q]
+                    W[L.W_D + 3 + q, i] = inp[row, C_DV + n_stage + 2 * s + q]
+        for i in range(nb):
+            _advance(W, i, h)
+    for i in range(nb):
+        gi = i0 + i
+        _load(W, i, inp, min(rows[gi] + 1, last), kl[i] + 1, ring, delay, n_stage, gi)
+    # put back what should not have moved
+    j = 0
+    jj = 0
+    for i in range(nb):
+        gi = i0 + i
+        if on[i]:
+            ks[gi] = kl[i] + 1
+            rows[gi] += 1
+        elif mode[gi] == STEP:  # ended here: idle until started again
+            r = 0
+            for lo, hi in MOVED:
+                for q in range(lo, hi):
+                    W[q, i] = held[r, j]
+                    r += 1
+            j += 1
+            mode[gi] = IDLE
+        elif mode[gi] == IDLE:
+            for q in range(L.W_ROWS):
+                W[q, i] = keep[q, jj]
+            jj += 1
+    # the reward of those going on; every observation (of the others: as it was, from the
+    # rows put back)
+    for i in range(nb):
+        e = _error(W, i, W[L.W_S, i], W[L.W_S + 1, i], W[L.W_S + 2, i])
+        rew[i0 + i] = _select(on[i], -e - cost[i], rew[i0 + i])
+    for i in range(nb):
+        _observe(W, i, i0 + i, obs, pose, ref, observe)
+    return ended
 
 
 STEP_ROBOTS = {
@@ -242,8 +397,28 @@ STEP_ROBOTS = {
 }
 
 
+def blocked(W0, n):  # type: ignore[no-untyped-def]
+    """The changing rows of ``n`` robots' work arrays, ``(blocks, N_DYNAMIC, COLS)``.
+
+    Robot ``i`` in column ``i % BLOCK`` of block ``i // BLOCK``, every robot at the
+    template ``W0`` (``(W_ROWS, 1)``).
+    """
+    nblocks = (n + BLOCK - 1) // BLOCK
+    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in DYNAMIC])
+    return np.ascontiguousarray(np.broadcast_to(rows[None, :, None], (nblocks, N_DYNAMIC, COLS)))
+
+
+def column(D, W0, i):  # type: ignore[no-untyped-def]
+    """Robot ``i``'s whole work-array column (a copy): the template with ``D``'s rows in."""
+    col = W0[:, 0].copy()
+    d = D[i // BLOCK, :, i % BLOCK]
+    col[: L.W_P] = d[: L.W_P]
+    col[L.W_M : L.W_OUT] = d[L.W_P :]
+    return col
+
+
 def step_robots(parallel: bool = False):  # type: ignore[no-untyped-def]
-    """The compiled step: serial, or parallel over the cores.
+    """The compiled step: serial, or parallel over the cores (its ``workers`` argument).
 
     Parallel is worth it on idle cores only: every step ends at a barrier, which a loaded
     machine makes wait for a time slice.
@@ -251,5 +426,7 @@ def step_robots(parallel: bool = False):  # type: ignore[no-untyped-def]
     return STEP_ROBOTS["parallel" if parallel else "serial"]
 
 
-__all__ = ["C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "IDLE", "N_OBS_BASE", "RESET", "STEP",
-           "n_columns", "step_robots"]  # fmt: skip
+__all__ = [
+    "BLOCK", "C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "DYNAMIC", "IDLE", "N_DYNAMIC",
+    "N_OBS_BASE", "PAD", "RESET", "STEP", "blocked", "column", "n_columns", "step_robots",
+]  # fmt: skip

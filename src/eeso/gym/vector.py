@@ -3,8 +3,8 @@
 ``gymnasium.make_vec("eeso/Tracking-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 builds a :class:`TrackingVectorEnv`: the robots are the columns of one work array of the
 sampled loop and every :meth:`~TrackingVectorEnv.step` is one call of
-:func:`eeso.gym.kernel.step_robots` (serial by default; ``parallel=True`` spreads the robots
-over the cores, which pays on idle cores only). Each robot
+:func:`eeso.gym.kernel.step_robots` (over the cores when there are more robots than one
+block, as :func:`eeso.simulate_batch` does; ``parallel=False`` keeps it on one core). Each robot
 is exactly :class:`eeso.gym.TrackingEnv` (same observation, reward, ending, ``info``),
 with Gymnasium's default autoreset: the step after an episode ends resets that robot (its
 action is ignored; reward 0, not terminated, not truncated).
@@ -39,9 +39,11 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         Number of robots, >= 1.
     scenario, observe_eeso, torque_penalty, divergence_penalty
         As for :class:`eeso.gym.TrackingEnv`.
-    parallel : bool
-        Step the robots in parallel over the cores: each step ends at a barrier, so this
-        pays when cores are idle and costs when other processes hold them.
+    parallel : bool or None
+        Step the robots in parallel over the cores. Each step ends at a barrier, so this
+        pays when cores are idle and costs when other processes hold them. None (the
+        default): parallel for more than one block of robots (32), as
+        :func:`eeso.simulate_batch`.
     render_mode : None
         The vector environment does not render (render one robot with a
         :class:`~eeso.gym.TrackingEnv`).
@@ -69,7 +71,7 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         observe_eeso: bool = False,
         torque_penalty: float = 0.0,
         divergence_penalty: float = 0.0,
-        parallel: bool = False,
+        parallel: bool | None = None,
         render_mode: str | None = None,
     ) -> None:
         if (
@@ -99,7 +101,9 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
-        self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
+        self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)  # ended at the last step
+        self._n_ended = 0  # how many
+        self._every = np.ones(self.num_envs, dtype=np.bool_)
         self._started = False
 
     def episode_scenario(self, i: int) -> Scenario:
@@ -114,14 +118,14 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
 
     def _infos(self) -> dict[str, Any]:
         f = self.fleet
-        every = np.ones(self.num_envs, dtype=np.bool_)
+        every = self._every.copy()  # one mask for the three (all set)
         return {
             "t": f.t(),
             "_t": every,
             "measured_pose": f.pose.copy(),
-            "_measured_pose": every.copy(),
+            "_measured_pose": every,
             "reference": f.ref.copy(),
-            "_reference": every.copy(),
+            "_reference": every,
         }
 
     def reset(
@@ -147,7 +151,7 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         robots = range(self.num_envs)
         self.fleet.start(robots, self._seeds(robots))
         self.fleet.advance(np.zeros((self.num_envs, 2)))
-        self._autoreset[:] = False
+        self._n_ended = 0
         self._started = True
         return self.fleet.obs.copy(), self._infos()
 
@@ -159,16 +163,15 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
             raise RuntimeError("step() before the first reset(): call reset()")
         a = check_action(actions, (self.num_envs, 2))
         f = self.fleet
-        again = np.flatnonzero(self._autoreset)
-        if again.size:
+        if self._n_ended:
+            again = np.flatnonzero(self._autoreset)
             f.start(again.tolist(), self._seeds(again))
-        f.advance(a)
+        self._n_ended = f.advance(a)
         infos = self._infos()
-        ended = f.terminated | f.truncated
-        if ended.any():
-            infos["metrics"] = self._metrics(np.flatnonzero(ended))
-            infos["_metrics"] = ended.copy()
-        self._autoreset = ended
+        if self._n_ended:  # those restarted above are not among them: reset clears the flags
+            self._autoreset = f.terminated | f.truncated
+            infos["metrics"] = self._metrics(np.flatnonzero(self._autoreset))
+            infos["_metrics"] = self._autoreset.copy()
         return f.obs.copy(), f.reward.copy(), f.terminated.copy(), f.truncated.copy(), infos
 
     def _metrics(self, robots: np.ndarray) -> dict[str, np.ndarray]:
