@@ -253,15 +253,8 @@ def test_nonlinear_observers_are_not_the_eeso_at_their_defaults() -> None:
         assert abs(rms / lin - 1.0) > 1e-3, method
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("method", NEW)
-def test_engines_agree_on_the_paper_scenario(paper: eeso.Scenario, method: str) -> None:
-    pytest.importorskip("numba")
-    a = eeso.simulate(paper, controller=method, backend="numpy").metrics
-    b = eeso.simulate(paper, controller=method, backend="numba").metrics
-    assert a["diverged"] == b["diverged"] and a["converged"] == b["converged"]
-    for name in ("rms_error", "max_error", "max_torque", "control_energy"):
-        assert math.isclose(a[name], b[name], rel_tol=1e-9), (method, name)
+# Both engines on the paper scenario, series and metrics, for every method (these included):
+# tests/test_numba.py::test_paper_scenario_matches_numpy.
 
 
 @pytest.mark.slow
