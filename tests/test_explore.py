@@ -27,14 +27,13 @@ import pandas as pd
 import pytest
 
 import eeso
+from eeso.explore.controls import control_values, overrides_for
 from eeso.explore.core import (
     Explorer,
     command_line,
-    control_values,
     decimate,
     figures_zip,
     map_classes,
-    overrides_for,
     parse_overrides,
 )
 from eeso.scenario import scenario_toml
@@ -381,3 +380,65 @@ def test_server_stops_on_a_signal_with_one_line(sig: int, code: int) -> None:
     assert rest == f"eeso explore: interrupted by {name}; the server stopped\n"
     with socket.socket() as s:  # the port is free again
         s.bind(("127.0.0.1", port))
+
+
+# ---------------------------------------------------------------- the methods' own controls
+
+
+def test_every_method_is_a_choice_and_each_parameter_a_slider() -> None:
+    from eeso.controllers import CONTROLLERS
+    from eeso.explore.controls import method_names, method_sliders, method_uses, method_values
+
+    assert set(method_names()) == set(CONTROLLERS)
+    assert method_names()[:4] == ("eeso", "eso", "eso-ff", "ideal")
+    sliders = {s.name: s for s in method_sliders()}
+    values = method_values(eeso.load_scenario())
+    for name, method in CONTROLLERS.items():
+        for p in method.params:
+            s = sliders[p.key]
+            assert method_uses(name, p.key)
+            assert p.low <= s.start < s.end <= p.high, p.key
+            assert s.start <= p.default <= s.end, p.key  # the default is on the slider
+            assert (p.default - s.start) / s.step == pytest.approx(
+                round((p.default - s.start) / s.step), abs=1e-6
+            ), p.key  # and on its grid
+            assert values[p.key] == p.default
+    assert not method_uses("eeso", "controller.smc.lambda")
+    assert method_uses("smc", "controller.smc.lambda")
+
+
+def test_a_method_parameter_slider_sets_its_key() -> None:
+    short = {"simulation.duration": 0.2, "simulation.steady_state_from": 0.1}
+    ex = Explorer(overrides=short)
+    # unchanged: no override, as for the general sliders
+    values = {"controller": "smc", "controller.smc.lambda": 10.0}
+    assert ex.overrides(values) == {**short, "controller.type": "smc"}
+    values["controller.smc.lambda"] = 20.0
+    sc = ex.scenario(values)
+    assert sc.controller.type == "smc" and sc.controller.smc.lambda_ == 20.0
+    assert "--set controller.smc.lambda=20.0" in ex.command(values)
+
+
+def test_page_enables_the_chosen_method_s_sliders() -> None:
+    pytest.importorskip("bokeh", reason="bokeh is not installed (eeso[explore])")
+    from bokeh.document import Document
+
+    from eeso.explore.app import Page
+
+    ex = Explorer(
+        overrides={"simulation.duration": 0.2, "simulation.steady_state_from": 0.1},
+        backend="numpy",
+    )
+    page = Page(Document(), ex)
+    try:
+        assert "smc" in page.controller.options
+        assert page.params["controller.smc.lambda"].disabled
+        page.controller.value = "smc"
+        assert not page.params["controller.smc.lambda"].disabled
+        assert page.params["observer.alpha"].disabled
+        page.params["controller.smc.lambda"].value = 25.0
+        values = page.values()
+        assert values["controller.smc.lambda"] == 25.0 and "observer.alpha" not in values
+        assert ex.scenario(values).controller.smc.lambda_ == 25.0
+    finally:
+        ex.runner.shutdown()

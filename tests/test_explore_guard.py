@@ -190,3 +190,42 @@ def test_the_page_simulates_off_the_event_loop_and_newer_changes_win() -> None:
     assert page.scenario.controller.kp == 60.0 and 'data-run="1"' in page.status.text
     assert page.results["eeso"].metrics == real_run(page.scenario).metrics
     ex.runner.shutdown()
+
+
+def idle(ex: Explorer) -> None:
+    """Wait until the explorer's one worker thread has run every job given before."""
+    ex.runner._pool.submit(lambda: None).result(timeout=60)
+
+
+def test_a_refused_value_outlives_the_run_still_going() -> None:
+    """A run started before a refused change does not clear the refusal when it ends."""
+    pytest.importorskip("bokeh", reason="bokeh is not installed (eeso[explore])")
+    from bokeh.document import Document
+
+    from eeso.explore.app import Page
+
+    ex = Explorer(overrides=SHORT, backend="numpy")
+    real_run = ex.run
+    release = threading.Event()
+
+    def slow_run(sc: Any, controller: str | None = None) -> Any:
+        release.wait(30)
+        return real_run(sc, controller)
+
+    doc = Document()
+    page = Page(doc, ex)
+    ex.run = slow_run  # type: ignore[method-assign]
+    _pump(doc, lambda: 'data-state="ok"' in page.status.text)
+    page.sliders["kp"].value = 50.0
+    page.refresh()  # valid: runs on the worker, held there
+    page.sliders["period_ms"].value = 3.0  # 2 s is no whole multiple of 3 ms: refused
+    page.refresh()
+    assert 'data-state="refused"' in page.status.text
+    release.set()
+    idle(ex)  # the held run has ended and handed its result to the page
+    for cb in list(doc.session_callbacks):  # what it hands to the page
+        doc.remove_next_tick_callback(cb)
+        cb.callback()
+    assert 'data-state="refused"' in page.status.text and page.error.text
+    assert page.scenario.controller.kp == 103.0  # the last valid run stays on screen
+    ex.runner.shutdown()

@@ -23,7 +23,15 @@ from bokeh.models import ColumnDataSource, CustomJS
 from bokeh.models.widgets import Button, Div, Select, Slider, TextAreaInput
 from bokeh.palettes import Viridis256
 
-from eeso.explore.core import CONTROLLER_NAMES, SLIDERS, Explorer, figures_zip, slider_range
+from eeso.explore.controls import (
+    CONTROLLER_NAMES,
+    SLIDERS,
+    method_names,
+    method_sliders,
+    method_uses,
+    slider_range,
+)
+from eeso.explore.core import Explorer, figures_zip
 from eeso.explore.figures import PageFigures
 from eeso.explore.views import DOWNLOAD_B64_JS, DOWNLOAD_TEXT_JS, metrics_html
 from eeso.plotting.maps import DIVERGED_COLOR, UNCONVERGED_COLOR
@@ -46,7 +54,7 @@ class Page:
         self.generation = 0
         self.runs = 0
         start = ex.start_values
-        choices: list[str | tuple[Any, str]] = list(CONTROLLER_NAMES)
+        choices: list[str | tuple[Any, str]] = list(method_names())
         self.controller = Select(
             title="controller (controller.type)",
             value=start["controller"],
@@ -66,6 +74,21 @@ class Page:
                 disabled=value is None,
                 width=280,
                 css_classes=[f"eeso-slider-{s.name}"],
+            )
+        # the methods' own parameters: enabled for the chosen method only
+        self.params: dict[str, Slider] = {}
+        for s in method_sliders():
+            value = start[s.name]
+            lo, hi, step = slider_range(s, value, ex.start.simulation.dt)
+            self.params[s.name] = Slider(
+                title=s.label,
+                start=lo,
+                end=hi,
+                step=step,
+                value=value,
+                disabled=not method_uses(start["controller"], s.key),
+                width=280,
+                css_classes=["eeso-param-" + s.name.replace(".", "-")],
             )
         self.extra = TextAreaInput(
             title="more keys: section.key=value lines",
@@ -112,12 +135,14 @@ class Page:
             css_classes=["eeso-robot-t"],
         )
         self.figs = figs = PageFigures(ex, self.controller.value)
-        for w in [self.controller, *self.sliders.values(), self.extra]:
+        for w in [self.controller, *self.sliders.values(), *self.params.values(), self.extra]:
             w.on_change("value", self._changed)
+        self.controller.on_change("value", lambda attr, old, new: self._enable_params())
         self.robot_t.on_change("value", lambda attr, old, new: self._draw_robot())
         controls = column(
             self.controller,
             *self.sliders.values(),
+            *self.params.values(),
             self.extra,
             self.error,
             self.toml_button,
@@ -138,8 +163,14 @@ class Page:
     def values(self) -> dict[str, Any]:
         """The controls' values by slider name (disabled sliders left out) and the controller."""
         out: dict[str, Any] = {n: w.value for n, w in self.sliders.items() if not w.disabled}
+        out.update({n: w.value for n, w in self.params.items() if not w.disabled})
         out["controller"] = self.controller.value
         return out
+
+    def _enable_params(self) -> None:
+        """Enable the parameter sliders of the chosen method, disable the others."""
+        for name, w in self.params.items():
+            w.disabled = not method_uses(self.controller.value, name)
 
     def _changed(self, attr: str, old: Any, new: Any) -> None:
         # Coalesce a burst of slider events into one run with the newest values.
@@ -165,6 +196,7 @@ class Page:
         )
 
     def _refused(self, err: Exception) -> None:
+        self.ex.runner.forget(self)  # a run still going is older than the refused value: stale
         self.error.text = f'<pre data-role="error" style="color:{DIVERGED_COLOR};white-space:pre-wrap">{html.escape(f"error: {err}")}</pre>'
         self.toml_button.disabled = True
         self.status.text = '<span data-role="status" data-state="refused">value refused; showing the last valid run</span>'

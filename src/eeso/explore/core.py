@@ -14,8 +14,7 @@ import json
 import math
 import shlex
 import zipfile
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -38,144 +37,14 @@ if TYPE_CHECKING:
 
     from eeso.sim.result import Result
 
-CONTROLLER_NAMES = ("eeso", "eso", "eso-ff", "ideal")
-MAP_X, MAP_Y = "robot.l", "observer.bandwidth"
-
-
-@dataclass(frozen=True)
-class Slider:
-    """One numeric control: its range on the page and the scenario key it sets.
-
-    ``scale`` converts the shown unit to the scenario's (milliseconds to seconds for the
-    controller period); ``zero_is_none`` makes 0 mean "not set" (no torque limit).
-    """
-
-    name: str
-    label: str
-    key: str
-    start: float
-    end: float
-    step: float
-    scale: float = 1.0
-    zero_is_none: bool = False
-
-
-SLIDERS: tuple[Slider, ...] = (
-    Slider("kp", "k_p (controller.kp)", "controller.kp", 1.0, 1000.0, 1.0),
-    Slider("kd", "k_d (controller.kd)", "controller.kd", 0.5, 200.0, 0.5),
-    Slider("w_o", "observer.bandwidth [rad/s]", "observer.bandwidth", 2.0, 300.0, 1.0),
-    Slider("l", "robot.l [m]", "robot.l", 0.05, 2.5, 0.05),
-    Slider("d_v", "d_v amplitude [m/s^2]", "disturbance.v.amplitude", -5.0, 5.0, 0.1),
-    Slider("d_w", "d_w amplitude [rad/s^2]", "disturbance.w.amplitude", -5.0, 5.0, 0.1),
-    Slider("noise_xy", "sensor noise std x, y [m]", "sensor.noise_std", 0.0, 0.05, 0.001),
-    Slider("noise_phi", "sensor noise std phi [rad]", "sensor.noise_std", 0.0, 0.05, 0.001),
-    Slider(
-        "torque_limit",
-        "torque limit [N m] (0 = none)",
-        "actuator.torque_limit",
-        0.0,
-        100.0,
-        0.5,
-        zero_is_none=True,
-    ),
-    Slider(
-        "period_ms",
-        "controller period [ms]",
-        "controller.sample_period",
-        1.0,
-        20.0,
-        1.0,
-        scale=1e-3,
-    ),
+from eeso.explore.controls import (
+    CONTROLLER_NAMES,
+    control_values,
+    method_values,
+    overrides_for,
 )
-SLIDER_BY_NAME = {s.name: s for s in SLIDERS}
 
-
-def _amplitude(terms: Sequence[Any]) -> float | None:
-    """The amplitude of a disturbance made of one sine or step term, else None (no slider)."""
-    if len(terms) == 1 and hasattr(terms[0], "amplitude"):
-        return float(terms[0].amplitude)
-    return None
-
-
-def control_values(sc: Scenario) -> dict[str, float | None]:
-    """The slider values that describe ``sc``; None where a slider does not apply.
-
-    ``w_o`` does not apply to explicit observer gains, the amplitudes only to a single
-    sine or step term.
-
-    Examples
-    --------
-    >>> import eeso
-    >>> v = control_values(eeso.load_scenario())
-    >>> v["w_o"], v["kp"], v["d_v"], v["torque_limit"], v["period_ms"]
-    (30.0, 103.0, 1.5, 0.0, 1.0)
-    """
-    obs = sc.observer
-    noise = sc.sensor.noise_std
-    return {
-        "kp": sc.controller.kp,
-        "kd": sc.controller.kd,
-        "w_o": None if obs.beta1 is not None else (obs.bandwidth or 30.0),
-        "l": sc.robot.l,
-        "d_v": _amplitude(sc.disturbance.v),
-        "d_w": _amplitude(sc.disturbance.w),
-        "noise_xy": float(noise[0]) if noise[0] == noise[1] else None,
-        "noise_phi": float(noise[2]) if noise[0] == noise[1] else None,
-        "torque_limit": sc.actuator.torque_limit or 0.0,
-        "period_ms": sc.sample_period * 1e3,
-    }
-
-
-def slider_range(s: Slider, value: float | None, dt: float) -> tuple[float, float, float]:
-    """``(start, end, step)`` of slider ``s``, widened to hold ``value``.
-
-    The controller-period slider steps by ``simulation.dt`` (a period must be a whole
-    multiple of it).
-    """
-    step = dt * 1e3 if s.name == "period_ms" else s.step
-    start, end = s.start, s.end
-    if s.name == "period_ms":
-        start = step
-    if value is not None:
-        start, end = min(start, value), max(end, value)
-    return start, end, step
-
-
-def _clean_number(x: float) -> float | int:
-    """A slider float as the value a user would type (``31.0`` stays a float)."""
-    return float(f"{x:.12g}")
-
-
-def overrides_for(values: Mapping[str, Any], start: Mapping[str, Any]) -> dict[str, Any]:
-    """Dotted overrides for the controls that differ from ``start`` (both by slider name).
-
-    ``values`` may also hold ``"controller"`` (the controller type).
-
-    Examples
-    --------
-    >>> overrides_for({"w_o": 40.0, "kp": 103.0}, {"w_o": 30.0, "kp": 103.0})
-    {'observer.bandwidth': 40.0}
-    >>> overrides_for({"torque_limit": 0.0, "period_ms": 2.0}, {"torque_limit": 50.0, "period_ms": 1.0})
-    {'actuator.torque_limit': None, 'controller.sample_period': 0.002}
-    """
-    out: dict[str, Any] = {}
-    for name in [s.name for s in SLIDERS if s.name in values]:  # one order, whatever the caller's
-        value = values[name]
-        if value is None or value == start.get(name) or name.startswith("noise_"):
-            continue
-        s = SLIDER_BY_NAME[name]
-        if s.zero_is_none and value == 0:
-            out[s.key] = None
-        else:
-            out[s.key] = _clean_number(value * s.scale)
-    noise = [values.get(k, start.get(k)) for k in ("noise_xy", "noise_phi")]
-    if None not in noise and noise != [start.get("noise_xy"), start.get("noise_phi")]:
-        xy, phi = (_clean_number(float(v)) for v in noise)  # type: ignore[arg-type]
-        out["sensor.noise_std"] = [xy, xy, phi]
-    if "controller" in values and values["controller"] != start.get("controller"):
-        out["controller.type"] = values["controller"]
-    return out
+MAP_X, MAP_Y = "robot.l", "observer.bandwidth"  # the axes of the start-up stability map
 
 
 def parse_overrides(text: str) -> dict[str, Any]:
@@ -345,6 +214,7 @@ class Explorer:
         self.runner = LatestRunner()
         self.start_values: dict[str, Any] = {
             **control_values(self.start),
+            **method_values(self.start),
             "controller": self.start.controller.type,
         }
         self.maps: dict[str, pd.DataFrame] = {}
@@ -415,17 +285,13 @@ class Explorer:
 
 
 __all__ = [
-    "CONTROLLER_NAMES",
-    "SLIDERS",
+    "MAP_X",
+    "MAP_Y",
     "Explorer",
-    "Slider",
     "command_line",
-    "control_values",
     "decimate",
     "figures_zip",
     "map_classes",
-    "overrides_for",
     "parse_overrides",
-    "slider_range",
     "stability_axes",
 ]

@@ -13,7 +13,8 @@ import numpy as np
 from bokeh.models import ColumnDataSource, HoverTool, Range1d
 from bokeh.plotting import figure
 
-from eeso.explore.core import CONTROLLER_NAMES, Explorer, control_values, decimate
+from eeso.explore.controls import CONTROLLER_NAMES, control_values, method_names
+from eeso.explore.core import Explorer, decimate
 from eeso.explore.views import DRAW_POINTS, PLOT_H, PLOT_W, map_data, set_title
 from eeso.plotting.robot import robot_outline
 from eeso.plotting.style import REFERENCE_COLOR, controller_color
@@ -76,7 +77,7 @@ class PageFigures:
         )
         self.err_src: dict[str, ColumnDataSource] = {}
         self.err_lines = {}
-        for name in CONTROLLER_NAMES:
+        for name in method_names():  # the compared four and the chosen method draw
             src = ColumnDataSource(data={"t": [], "e": []})
             self.err_src[name] = src
             self.err_lines[name] = self.err_fig.line(
@@ -197,6 +198,9 @@ class PageFigures:
         self.traj_b.glyph.line_color = color
         set_title(self.traj_fig, f"{res.controller}: trajectory")
         self.draw_errors(res)
+        for name, src in self.err_src.items():  # a method chosen before: its line goes
+            if name != res.controller and name not in CONTROLLER_NAMES and src.data["t"]:
+                src.data = {"t": [], "e": []}
         for name, line in self.err_lines.items():
             line.glyph.line_width = 3 if name == res.controller else 1.2
             line.glyph.line_alpha = 1.0 if name == res.controller else 0.55
@@ -221,12 +225,13 @@ class PageFigures:
             else f"{res.controller}: z3 vs true {target}",
         )
         self.map_src.data = map_data(self.ex, res.controller)
-        set_title(
-            self.map_fig,
-            f"{res.controller}: stability map at the start values"
-            if self.ex.maps
-            else f"stability map unavailable: {self.ex.map_error or 'not computed'}",
-        )
+        if not self.ex.maps:
+            title = f"stability map unavailable: {self.ex.map_error or 'not computed'}"
+        elif res.controller in self.ex.maps:
+            title = f"{res.controller}: stability map at the start values"
+        else:
+            title = f"stability map: computed for {', '.join(self.ex.maps)} only"
+        set_title(self.map_fig, title)
         w = control_values(sc)["w_o"]
         self.here_src.data = {"x": [sc.robot.l], "y": [w]} if w is not None else {"x": [], "y": []}
 
