@@ -215,6 +215,19 @@ MOVED = ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT))
 N_MOVED = 5 + L.W_OUT - L.W_M
 
 
+@_inline
+def _moved(W, i, held, j, save):  # type: ignore[no-untyped-def]
+    """Column ``i``'s :data:`MOVED` rows into ``held[:, j]`` (``save``) or back from it."""
+    r = 0
+    for lo, hi in MOVED:
+        for q in range(lo, hi):
+            if save:
+                held[r, j] = W[q, i]
+            else:
+                W[q, i] = held[r, j]
+            r += 1
+
+
 def _step_robots_py(  # type: ignore[no-untyped-def]
     D, W0, ring, inp, rows, ks, tnow, mode, act, obs, pose, ref, rew, term, trunc, bound,
     n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, z1_meas, w_out,
@@ -342,11 +355,7 @@ def _step_block(  # type: ignore[no-untyped-def]
     j = 0
     for i in range(nb):
         if mode[i0 + i] == STEP and not on[i]:
-            r = 0
-            for lo, hi in MOVED:
-                for q in range(lo, hi):
-                    held[r, j] = W[q, i]
-                    r += 1
+            _moved(W, i, held, j, True)
             j += 1
     # the plant over one period, then the next sample's inputs
     for s in range(plant_steps):
@@ -370,11 +379,7 @@ def _step_block(  # type: ignore[no-untyped-def]
             ks[gi] = kl[i] + 1
             rows[gi] += 1
         elif mode[gi] == STEP:  # ended here: idle until started again
-            r = 0
-            for lo, hi in MOVED:
-                for q in range(lo, hi):
-                    W[q, i] = held[r, j]
-                    r += 1
+            _moved(W, i, held, j, False)
             j += 1
             mode[gi] = IDLE
         elif mode[gi] == IDLE:
