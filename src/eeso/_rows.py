@@ -49,9 +49,11 @@ RECORD = {
     "slip": slice(20, 22),
     "dv": slice(22, 23),
     "dw": slice(23, 24),
+    "disturbance": slice(24, 26),  # the true lumped D (the controller model's l)
+    "estimate_target": slice(26, 28),  # what z3 estimates
 }
-N_RECORD = 24
-R_STATE, R_MEAS, R_U, R_UO, R_TAU, R_Z, R_SLIP, R_DV, R_DW = (
+N_RECORD = 28
+R_STATE, R_MEAS, R_U, R_UO, R_TAU, R_Z, R_SLIP, R_DV, R_DW, R_D, R_TARGET = (
     RECORD[k].start for k in RECORD
 )  # fmt: skip
 

@@ -83,12 +83,12 @@ def observer_input(mphi, tr, tl, ux, uy, applied, nm, nj, nr, nR, nl):  # type: 
 def estimate_target(
     phi, v, w, tr_plant, tl_plant, dv, dw, uox, uoy, rddx, rddy, w_out, m, j, r, R, nl
 ):  # type: ignore[no-untyped-def]
-    """What ``z3`` estimates.
+    """What ``z3`` estimates, then the true lumped disturbance ``D``: ``(t_x, t_y, D_x, D_y)``.
 
-    The true acceleration of the tracked point minus the ``U`` the observer was told, minus
-    ``r''`` for the EESO. Equals ``D`` (ESO) or ``D - r''`` (EESO)
-    when the model matches and nothing saturates; otherwise it includes the mismatch.
+    The target is the true acceleration of the tracked point minus the ``U`` the observer
+    was told, minus ``r''`` for the EESO. Equals ``D`` (ESO) or ``D - r''`` (EESO) when the
+    model matches and nothing saturates; otherwise it includes the mismatch.
     """
     ax, ay = apply_pi(phi, tr_plant, tl_plant, m, j, r, R, nl)
     dx, dy = lumped_disturbance(phi, v, w, dv, dw, nl)
-    return ax + dx - uox - w_out * rddx, ay + dy - uoy - w_out * rddy
+    return ax + dx - uox - w_out * rddx, ay + dy - uoy - w_out * rddy, dx, dy

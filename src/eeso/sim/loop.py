@@ -50,11 +50,13 @@ from eeso.sim.layout import (
     P_WOUT,
     P_Z1,
     P_Z2,
+    R_D,
     R_DV,
     R_DW,
     R_MEAS,
     R_SLIP,
     R_STATE,
+    R_TARGET,
     R_TAU,
     R_U,
     R_UO,
@@ -201,7 +203,8 @@ def sample(W, i, first):  # type: ignore[no-untyped-def]
 def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     """The simulator's part of sample ``k`` (time ``tk``) after :func:`sample`.
 
-    Records the true state, slip factors and ``d_v, d_w``; checks divergence (``|p - r|^2``
+    Records the true state, slip factors, ``d_v, d_w``, the true ``D`` and what ``z3``
+    estimates; checks divergence (``|p - r|^2``
     not below ``thr2``, the tracked point using the controller's ``l``): a robot diverging
     here gets ``W_DIV = k`` and NaN in its record, state and observer, so later samples
     stay NaN; folds the sample into the streaming metrics (``steady``: ``tk`` is in the
@@ -230,10 +233,14 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     bad = np.logical_and(np.logical_not(e2 < thr2), d_old < 0.0)
     W[W_DIV, i] = np.where(bad, 1.0 * k, d_old)
     valid = np.logical_and(d_old < 0.0, np.logical_not(bad))
-    tx, ty = estimate_target(
+    tx, ty, dx, dy = estimate_target(
         phi, v, w, tr * s0, tl * s1, dv0, dw0, W[o + R_UO, i], W[o + R_UO + 1, i],
         W[W_REF + 4, i], W[W_REF + 5, i], w_out, m, j, r, R, nl,
     )  # fmt: skip
+    W[o + R_D, i] = dx
+    W[o + R_D + 1, i] = dy
+    W[o + R_TARGET, i] = tx
+    W[o + R_TARGET + 1, i] = ty
     accumulate(
         W, i, k, tk, valid, bad, steady, e2, tr, tl, W[o + R_Z + 4, i] - tx,
         W[o + R_Z + 5, i] - ty, wrap_angle(phi - W[W_PHIR, i]),

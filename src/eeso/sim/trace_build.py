@@ -10,8 +10,7 @@ from collections.abc import Callable
 import numpy as np
 
 from eeso._types import FloatArray
-from eeso.model import heading_point, lumped_disturbance
-from eeso.sim import kernels as K
+from eeso.model import heading_point
 from eeso.sim.layout import N_RECORD, RECORD
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
@@ -29,32 +28,18 @@ def finish_trace(
 ) -> Trace:
     """The :class:`Trace` of the record ``rec (T, N_RECORD, N)`` and references ``(T, 6, N)``.
 
-    Derives the heading point, the true ``D`` and what ``z3`` estimates from the recorded
-    state (a plant other than the paper's model passes its own ``disturbance`` and
-    ``estimate_target``, ``(T, 2, N)``). ``t`` (default every sample) labels the rows.
+    The true ``D`` and what ``z3`` estimates are the loop's own (recorded by
+    :func:`eeso.sim.loop.supervise`); a plant other than the paper's model passes its own
+    ``disturbance`` and ``estimate_target``, ``(T, 2, N)``. The heading point is derived
+    from the recorded state. ``t`` (default every sample) labels the rows.
     """
-    rob, nom, obs = plan.robot, plan.model, plan.controller.observer
-    x, y, phi, v, w = (rec[:, RECORD["state"].start + q] for q in range(5))
-    dv, dw = rec[:, RECORD["dv"].start], rec[:, RECORD["dw"].start]
-    tau, slip, uo = rec[:, RECORD["tau"]], rec[:, RECORD["slip"]], rec[:, RECORD["u_observer"]]
+    x, y, phi = (rec[:, RECORD["state"].start + q] for q in range(3))
+    d = rec[:, RECORD["disturbance"]] if disturbance is None else disturbance
+    target = estimate_target
+    if target is None:
+        target = d if plan.controller.observer is None else rec[:, RECORD["estimate_target"]]
     with np.errstate(all="ignore"):
-        d = disturbance
-        if d is None:
-            d = np.stack(lumped_disturbance(phi, v, w, dv, dw, nom.l), axis=1)
-        heading = np.stack(heading_point(x, y, phi, nom.l), axis=1)
-        target = estimate_target
-        if target is None and obs is None:
-            target = d
-        elif target is None:
-            assert obs is not None
-            target = np.stack(
-                K.estimate_target(
-                    phi, v, w, tau[:, 0] * slip[:, 0], tau[:, 1] * slip[:, 1], dv, dw,
-                    uo[:, 0], uo[:, 1], ref_rec[:, 4], ref_rec[:, 5], plan.controller.output_weight,
-                    rob.m, rob.j, rob.r, rob.R, nom.l,
-                ),
-                axis=1,
-            )  # fmt: skip
+        heading = np.stack(heading_point(x, y, phi, plan.model.l), axis=1)
 
     def tnc(a: FloatArray) -> FloatArray:
         return np.ascontiguousarray(a.transpose(0, 2, 1))
@@ -67,7 +52,7 @@ def finish_trace(
         heading=tnc(heading),
         u=tnc(rec[:, RECORD["u"]]),
         u_observer=tnc(rec[:, RECORD["u_observer"]]),
-        tau=tnc(tau),
+        tau=tnc(rec[:, RECORD["tau"]]),
         observer=tnc(rec[:, RECORD["observer"]]),
         disturbance=tnc(d),
         estimate_target=tnc(target),
