@@ -71,6 +71,7 @@ from eeso.sim import streaming as ST
 if TYPE_CHECKING:
     from eeso.sim.plan import Plan
 
+
 def fill_params(
     P: FloatArray,
     robot: Any,

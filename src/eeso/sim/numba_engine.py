@@ -126,9 +126,7 @@ def warmup() -> float:
     from eeso.sim.plan import build_plan
 
     t0 = time.perf_counter()
-    sc = load_scenario(
-        overrides={"simulation.duration": 0.01, "simulation.steady_state_from": 0.0}
-    )
+    sc = load_scenario(overrides={"simulation.duration": 0.01, "simulation.steady_state_from": 0.0})
     for ctrl in ("eeso", "ideal"):
         plan = build_plan([sc], ctrl)
         run_numba(plan)  # one robot

@@ -137,11 +137,11 @@ def setting(sc: Scenario, key: str) -> float:
     return float(obj)
 
 
-def member_rows(scenarios: list[Scenario], ctrl: Method, gains: ObserverGains, ts: float) -> FloatArray:
+def member_rows(
+    scenarios: list[Scenario], ctrl: Method, gains: ObserverGains, ts: float
+) -> FloatArray:
     """The method's members' parameter rows for a batch (shared when every robot agrees)."""
-    settings = {
-        p.key: _stack([setting(sc, p.key) for sc in scenarios], p.key) for p in ctrl.params
-    }
+    settings = {p.key: _stack([setting(sc, p.key) for sc in scenarios], p.key) for p in ctrl.params}
     try:
         return ctrl.rows(settings, (gains.beta1, gains.beta2, gains.beta3), ts)
     except ValueError as err:
