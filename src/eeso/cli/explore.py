@@ -56,12 +56,15 @@ def explore(
 ) -> None:
     """Tune the loop live in the browser: a local web app over SCENARIO (default: the paper's).
 
-    Controls: controller (eeso / eso / eso-ff / ideal), kp, kd, w_o (observer.bandwidth),
-    l, the disturbance amplitudes, sensor noise, torque limit, controller period, and any
-    other key as section.key=value lines. Views: the trajectory with the robot, the
-    heading-point error (log scale) of every controller, the torques, the disturbance
-    estimate against the truth, the headline metrics and the current point on an l x w_o
-    stability map (computed once at start, at the start values). Every change re-simulates
+    Controls: controller (every registered method: eeso / eso / eso-ff / ideal / fteso /
+    kinematic / nleso / pid / smc), kp, kd, w_o (observer.bandwidth), l, the disturbance
+    amplitudes, sensor noise, torque limit, controller period, one slider per parameter
+    of the chosen method (observer.alpha, controller.smc.lambda, ...), and any other key
+    as section.key=value lines. Views: the trajectory with the robot, the heading-point
+    error (log scale) of the chosen method beside eeso, eso, eso-ff and ideal, the
+    torques, the disturbance estimate against the truth, the headline metrics and the
+    current point on an l x w_o stability map (computed once at start, at the start
+    values, for those four). Every change re-simulates
     with eeso.simulate; values that eeso run would refuse are refused in the page with the
     same message. The page downloads the current scenario as TOML (loadable by eeso run)
     and the figures as PNG files.
