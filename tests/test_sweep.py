@@ -493,3 +493,27 @@ def test_summary_averages_the_converged_runs_and_counts_the_others() -> None:
     assert both["mean"] == pytest.approx((1e-3 + 2e-3 + 9.46) / 3) and both["count"] == 3
     with pytest.raises(ValueError, match="among"):
         summarize(df, ["rms_error"], among="all")
+
+
+def test_an_interrupted_cluster_closes_quietly_and_the_log_levels_come_back() -> None:
+    import logging
+
+    import distributed  # noqa: F401  (its import sets the levels of its loggers)
+
+    from eeso.sweep.runner import _log_levels_kept, _silence_shutdown, shutdown_loggers
+
+    names = shutdown_loggers()
+    assert "tornado.application" in names and "distributed.client" in names
+
+    def levels() -> dict[str, int]:
+        return {name: logging.getLogger(name).level for name in names}
+
+    before = levels()
+    with _log_levels_kept():
+        _silence_shutdown()
+        assert all(level > logging.CRITICAL for level in levels().values())
+        assert not logging.getLogger("tornado.application").isEnabledFor(logging.CRITICAL)
+    assert levels() == before
+    with pytest.raises(KeyboardInterrupt), connect(workers=1, processes=False):
+        raise KeyboardInterrupt
+    assert levels() == before

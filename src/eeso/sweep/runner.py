@@ -164,6 +164,7 @@ def connect(
     with (
         scratch_folder() as scratch,  # also removes what killed runs left (eeso.sweep.scratch)
         dask.config.set({"temporary-directory": scratch}),
+        _log_levels_kept(),
         LocalCluster(
             n_workers=n,
             threads_per_worker=1,
@@ -175,7 +176,48 @@ def connect(
         Client(cluster, set_as_default=False) as client,
     ):
         record_own_temp(scratch)
-        yield client
+        try:
+            yield client
+        except KeyboardInterrupt:
+            _silence_shutdown()  # until _log_levels_kept, once the cluster is closed
+            raise
+
+
+# where Dask and tornado log a cluster's shutdown: an interrupted sweep's is not news
+SHUTDOWN_LOGGERS = ("distributed", "tornado")
+
+
+def shutdown_loggers() -> list[str]:
+    """:data:`SHUTDOWN_LOGGERS` and every logger below them.
+
+    Dask sets levels of its own on some (``tornado.application``), which a parent's level
+    does not override.
+    """
+    known = [name for name in logging.root.manager.loggerDict if "." in name]
+    below = [n for n in known if n.split(".", 1)[0] in SHUTDOWN_LOGGERS]
+    return [*SHUTDOWN_LOGGERS, *sorted(below)]
+
+
+@contextmanager
+def _log_levels_kept() -> Iterator[None]:
+    """Put the shutdown loggers' levels back on exit (see :func:`_silence_shutdown`)."""
+    levels = {name: logging.getLogger(name).level for name in shutdown_loggers()}
+    try:
+        yield
+    finally:
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
+
+
+def _silence_shutdown() -> None:
+    """Silence Dask's and tornado's logs while an interrupted cluster is torn down.
+
+    On Ctrl-C (or SIGTERM raised as ``KeyboardInterrupt``) the embedded cluster closes while
+    the interrupt unwinds; the errors of the calls it cut short would follow the one line
+    the command prints.
+    """
+    for name in shutdown_loggers():
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 def execute(
