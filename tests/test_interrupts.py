@@ -143,7 +143,7 @@ def test_importing_eeso_as_a_library_keeps_python_s_interrupt() -> None:
 def test_interrupted_sync_cancel_record_is_dropped_and_nothing_else() -> None:
     import logging
 
-    from eeso.cli.sweep import _interrupted_sync_cancel
+    from eeso.sweep.cluster import interrupted_sync_cancel as _interrupted_sync_cancel
 
     def record(exc: BaseException | None) -> logging.LogRecord:
         info = (type(exc), exc, None) if exc is not None else None

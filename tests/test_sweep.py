@@ -500,7 +500,7 @@ def test_an_interrupted_cluster_closes_quietly_and_the_log_levels_come_back() ->
 
     import distributed  # noqa: F401  (its import sets the levels of its loggers)
 
-    from eeso.sweep.runner import _log_levels_kept, _silence_shutdown, shutdown_loggers
+    from eeso.sweep.cluster import _log_levels_kept, _silence_shutdown, shutdown_loggers
 
     names = shutdown_loggers()
     assert "tornado.application" in names and "distributed.client" in names

@@ -43,7 +43,7 @@ from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import ScenarioError
 from eeso.scenario.toml import scenario_toml
 from eeso.sweep import SweepStore, build_sweep, load_results, run_sweep
-from eeso.sweep.runner import check_scheduler_address, connect
+from eeso.sweep.cluster import check_scheduler_address, connect
 
 if TYPE_CHECKING:
     from distributed import Client

@@ -155,7 +155,7 @@ def sweep(
 
 def _scheduler(value: str | None) -> str | None:
     """``--scheduler`` checked before any work: a typo fails at once, exit 2."""
-    from eeso.sweep.runner import check_scheduler_address
+    from eeso.sweep.cluster import check_scheduler_address
 
     if value is None:
         return None
@@ -184,23 +184,11 @@ def quiet_local_workers() -> None:
     dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"})
     # an interrupted cluster's scratch folder may be gone before Dask removes it: not news
     logging.getLogger("distributed.diskutils").setLevel(logging.CRITICAL)
-    logging.getLogger("tornado.application").addFilter(_interrupted_sync_cancel)
     handler = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         multiprocessing.forkserver.ensure_running()
     finally:
         signal.signal(signal.SIGINT, handler)
-
-
-def _interrupted_sync_cancel(record: logging.LogRecord) -> bool:
-    """False for the one traceback Ctrl-C makes ``distributed`` log, True for anything else.
-
-    Interrupted inside ``Client`` calls, ``distributed.utils.sync`` schedules a ``cancel``
-    callback that can read its future before assigning it; tornado then logs a ``NameError``
-    about ``future``. The sweep stops as it should; only that log record is dropped.
-    """
-    exc = record.exc_info[1] if record.exc_info else None
-    return not (isinstance(exc, NameError) and "'future'" in str(exc))
 
 
 def _finish(sw: Any, out: Path, figures: bool, tolerance: float | None) -> None:

@@ -5,6 +5,8 @@
 - :mod:`eeso.sweep.plan`: run ids and chunks (one ``eeso.simulate_batch`` call each);
 - :mod:`eeso.sweep.runner`: execution on Dask distributed (:func:`run_sweep`,
   :func:`grid_on_dask`);
+- :mod:`eeso.sweep.cluster`: the Dask client (an embedded cluster or a scheduler by
+  address) and a quiet shutdown when interrupted;
 - :mod:`eeso.sweep.store`: the Parquet dataset under ``OUT/results/``, manifest, resume
   (:func:`load_results`);
 - :mod:`eeso.sweep.summary`: statistics per controller (:func:`summarize`).

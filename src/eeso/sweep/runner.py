@@ -13,13 +13,9 @@ what a killed run left there is removed at the next start (:mod:`eeso.sweep.scra
 
 from __future__ import annotations
 
-import logging
-import os
 import time
-import urllib.parse
 import uuid
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
@@ -30,8 +26,8 @@ import pyarrow as pa
 
 from eeso.metrics import METRIC_NAMES
 from eeso.scenario import Scenario, ScenarioError
+from eeso.sweep.cluster import SweepError, check_scheduler_address, connect
 from eeso.sweep.plan import Chunk, default_chunk_size, make_chunks
-from eeso.sweep.scratch import record_own_temp, scratch_folder
 from eeso.sweep.spec import Sweep, build_sweep
 from eeso.sweep.store import SweepStore, arrow_schema, chunk_table
 
@@ -39,12 +35,6 @@ if TYPE_CHECKING:
     from distributed import Client
 
 Progress = Callable[[int, int], None]
-CONNECT_TIMEOUT_S = 20.0
-SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
-
-
-class SweepError(RuntimeError):
-    """A chunk failed on the cluster, or the cluster could not be reached."""
 
 
 @dataclass(frozen=True)
@@ -63,46 +53,6 @@ class SweepReport:
     """Chunk files that failed their checks on resume: what, why and where they were put."""
 
 
-def check_scheduler_address(address: str) -> str:
-    """A Dask scheduler address (``tcp://host:port``; ``host:port`` means tcp), or ValueError.
-
-    Checked before any connection is tried, so a typo fails at once instead of after the
-    connection timeout.
-
-    Examples
-    --------
-    >>> check_scheduler_address("localhost:8786")
-    'tcp://localhost:8786'
-    >>> check_scheduler_address("not a url")
-    Traceback (most recent call last):
-    ...
-    ValueError: scheduler: 'not a url' is not a Dask scheduler address; expected SCHEME://HOST:PORT with SCHEME one of tcp, tls, ws, wss, ucx, inproc (such as tcp://127.0.0.1:8786)
-    """
-    text = address.strip() if isinstance(address, str) else ""
-    full = text if "://" in text else f"tcp://{text}"
-    parts = urllib.parse.urlsplit(full)
-    try:
-        port = parts.port
-    except ValueError:
-        port = -1
-    ok = (
-        bool(text)
-        and not any(c.isspace() for c in text)
-        and parts.scheme in SCHEDULER_SCHEMES
-        and (parts.scheme == "inproc" or bool(parts.hostname))
-        and port != -1
-        and not parts.query
-        and parts.path in ("", "/")
-    )
-    if not ok:
-        raise ValueError(
-            f"scheduler: {address!r} is not a Dask scheduler address; expected "
-            f"SCHEME://HOST:PORT with SCHEME one of {', '.join(SCHEDULER_SCHEMES)} "
-            "(such as tcp://127.0.0.1:8786)"
-        )
-    return full
-
-
 def simulate_chunk(
     base: Scenario, controller: str, vary: Mapping[str, list[Any]], backend: str
 ) -> pd.DataFrame:
@@ -117,107 +67,6 @@ def simulate_chunk(
         pd.DataFrame, simulate_batch(base, vary=dict(vary), controller=controller, backend=backend)
     )
     return df[list(METRIC_NAMES)].reset_index(drop=True)
-
-
-@contextmanager
-def connect(
-    scheduler: str | Client | None = None, workers: int | None = None, processes: bool = True
-) -> Iterator[Client]:
-    """A Dask client, on ``scheduler`` or on an embedded cluster.
-
-    ``scheduler`` is an address or a :class:`distributed.Client`; without it, an embedded
-    ``LocalCluster`` of ``workers`` single-threaded workers.
-
-    ``processes=False`` runs the embedded workers as threads of this process (fast to
-    start; the engine is NumPy, so threads still overlap only partly).
-    """
-    from distributed import Client, LocalCluster
-
-    if workers is not None and workers < 1:
-        raise ValueError(f"workers: must be >= 1; got {workers}")
-    if isinstance(scheduler, Client):
-        yield scheduler
-        return
-    if scheduler is not None:
-        scheduler = check_scheduler_address(scheduler)
-        if workers is not None:
-            raise ValueError(
-                "workers: sizes the embedded cluster; with a scheduler the cluster has "
-                "the workers started for it"
-            )
-        try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as err:
-            raise SweepError(f"scheduler: cannot connect to {scheduler}: {err}") from None
-        try:
-            try:
-                client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
-            except TimeoutError:
-                raise SweepError(f"scheduler: no worker connected to {scheduler}") from None
-            yield client
-        finally:
-            client.close()
-        return
-    import dask
-
-    n = workers or os.cpu_count() or 1
-    with (
-        scratch_folder() as scratch,  # also removes what killed runs left (eeso.sweep.scratch)
-        dask.config.set({"temporary-directory": scratch}),
-        _log_levels_kept(),
-        LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=processes,
-            dashboard_address=":0",  # a free port: the scheduler serves HTTP even so
-            silence_logs=logging.ERROR,
-            local_directory=scratch,
-        ) as cluster,
-        Client(cluster, set_as_default=False) as client,
-    ):
-        record_own_temp(scratch)
-        try:
-            yield client
-        except KeyboardInterrupt:
-            _silence_shutdown()  # until _log_levels_kept, once the cluster is closed
-            raise
-
-
-# where Dask and tornado log a cluster's shutdown: an interrupted sweep's is not news
-SHUTDOWN_LOGGERS = ("distributed", "tornado")
-
-
-def shutdown_loggers() -> list[str]:
-    """:data:`SHUTDOWN_LOGGERS` and every logger below them.
-
-    Dask sets levels of its own on some (``tornado.application``), which a parent's level
-    does not override.
-    """
-    known = [name for name in logging.root.manager.loggerDict if "." in name]
-    below = [n for n in known if n.split(".", 1)[0] in SHUTDOWN_LOGGERS]
-    return [*SHUTDOWN_LOGGERS, *sorted(below)]
-
-
-@contextmanager
-def _log_levels_kept() -> Iterator[None]:
-    """Put the shutdown loggers' levels back on exit (see :func:`_silence_shutdown`)."""
-    levels = {name: logging.getLogger(name).level for name in shutdown_loggers()}
-    try:
-        yield
-    finally:
-        for name, level in levels.items():
-            logging.getLogger(name).setLevel(level)
-
-
-def _silence_shutdown() -> None:
-    """Silence Dask's and tornado's logs while an interrupted cluster is torn down.
-
-    On Ctrl-C (or SIGTERM raised as ``KeyboardInterrupt``) the embedded cluster closes while
-    the interrupt unwinds; the errors of the calls it cut short would follow the one line
-    the command prints.
-    """
-    for name in shutdown_loggers():
-        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 def execute(
