@@ -15,6 +15,7 @@ from typing import Any
 
 from eeso.controllers import CONTROLLERS
 from eeso.scenario import Scenario
+from eeso.sim.plan import setting
 
 CONTROLLER_NAMES = ("eeso", "eso", "eso-ff", "ideal")  # simulated beside the chosen method
 
@@ -116,15 +117,7 @@ def method_values(sc: Scenario) -> dict[str, float]:
     >>> method_values(eeso.load_scenario())["observer.alpha"]
     0.9
     """
-    data = sc.model_dump(by_alias=True)
-    out: dict[str, float] = {}
-    for name in method_names():
-        for p in CONTROLLERS[name].params:
-            node: Any = data
-            for part in p.key.split("."):
-                node = node.get(part) if isinstance(node, dict) else None
-            out.setdefault(p.key, float(node) if isinstance(node, (int, float)) else p.default)
-    return out
+    return {p.key: setting(sc, p.key) for name in method_names() for p in CONTROLLERS[name].params}
 
 
 def method_uses(method: str, key: str) -> bool:

@@ -129,7 +129,6 @@ class Fleet:
         self.seg_end = np.zeros(n, dtype=np.int64)
         self.rows = np.zeros(n, dtype=np.int64)
         self.ks = np.zeros(n, dtype=np.int64)
-        self.tnow = np.zeros(n)
         self.mode = np.full(n, K.IDLE, dtype=np.int8)
         self.seeds: list[Seeds | None] = [None] * n
         self.obs = np.zeros((n, self.n_obs))
@@ -211,7 +210,7 @@ class Fleet:
                 self.rows[i] = i * SEGMENT
         plan = self.plan
         ended = self._step(
-            self.W, self.W0, self.ring, self.table, self.rows, self.ks, self.tnow, self.mode,
+            self.W, self.W0, self.ring, self.table, self.rows, self.ks, self.mode,
             actions, self.obs, self.pose, self.ref,
             self.reward, self.terminated, self.truncated, self.bound, plan.n_steps, plan.ts,
             plan.h, plan.plant_steps, plan.delay, plan.divergence_threshold**2,
@@ -225,8 +224,8 @@ class Fleet:
     # -- what a robot shows -------------------------------------------------------------
 
     def t(self) -> FloatArray:
-        """Each robot's time of its loaded sample [s] (a copy)."""
-        return self.tnow.copy()
+        """Each robot's time of its loaded sample [s]."""
+        return self.ks * self.plan.ts
 
     def column(self, i: int) -> FloatArray:
         """Robot ``i``'s column of the work array (a copy)."""

@@ -229,7 +229,7 @@ def _moved(W, i, held, j, save):  # type: ignore[no-untyped-def]
 
 
 def _step_robots_py(  # type: ignore[no-untyped-def]
-    D, W0, ring, inp, rows, ks, tnow, mode, act, obs, pose, ref, rew, term, trunc, bound,
+    D, W0, ring, inp, rows, ks, mode, act, obs, pose, ref, rew, term, trunc, bound,
     n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, z1_meas, w_out,
     torque_penalty, divergence_penalty, workers,
 ):  # fmt: skip
@@ -248,7 +248,7 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
     numbers are those of a one-robot loop, bit for bit.
 
     Returns the number of robots whose episode ended, or -1 (nothing done) when an action
-    is not finite. ``tnow[i]`` is robot ``i``'s time of its loaded sample.
+    is not finite.
     """
     n = mode.shape[0]
     for i in range(n):
@@ -299,8 +299,6 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
                 Df[j] = Wf[j]
             for j in range(L.W_P * COLS, N_DYNAMIC * COLS):
                 Df[j] = Wf[j + SHIFT * COLS]
-            for i in range(nb):
-                tnow[i0 + i] = ks[i0 + i] * ts
     return ended
 
 
