@@ -61,35 +61,29 @@ class Page:
             options=choices,
             width=280,
         )
-        self.sliders: dict[str, Slider] = {}
-        for s in SLIDERS:
-            value = start[s.name]
-            lo, hi, step = slider_range(s, value, ex.start.simulation.dt)
-            self.sliders[s.name] = Slider(
-                title=s.label + ("" if value is not None else " (n/a for this scenario)"),
-                start=lo,
-                end=hi,
-                step=step,
-                value=lo if value is None else value,
-                disabled=value is None,
-                width=280,
-                css_classes=[f"eeso-slider-{s.name}"],
+        dt = ex.start.simulation.dt
+        self.sliders = {
+            s.name: _slider(
+                s,
+                start[s.name],
+                dt,
+                start[s.name] is None,
+                f"eeso-slider-{s.name}",
+                " (n/a for this scenario)" if start[s.name] is None else "",
             )
+            for s in SLIDERS
+        }
         # the methods' own parameters: enabled for the chosen method only
-        self.params: dict[str, Slider] = {}
-        for s in method_sliders():
-            value = start[s.name]
-            lo, hi, step = slider_range(s, value, ex.start.simulation.dt)
-            self.params[s.name] = Slider(
-                title=s.label,
-                start=lo,
-                end=hi,
-                step=step,
-                value=value,
-                disabled=not method_uses(start["controller"], s.key),
-                width=280,
-                css_classes=["eeso-param-" + s.name.replace(".", "-")],
+        self.params = {
+            s.name: _slider(
+                s,
+                start[s.name],
+                dt,
+                not method_uses(start["controller"], s.key),
+                "eeso-param-" + s.name.replace(".", "-"),
             )
+            for s in method_sliders()
+        }
         self.extra = TextAreaInput(
             title="more keys: section.key=value lines",
             value="",
@@ -285,6 +279,23 @@ class Page:
             "name": ["eeso-figures.zip"],
             "b64": [base64.b64encode(data).decode("ascii")],
         }
+
+
+def _slider(
+    s: Any, value: float | None, dt: float, disabled: bool, css: str, note: str = ""
+) -> Slider:
+    """The page's slider for control ``s`` at ``value`` (None: at its start, disabled)."""
+    lo, hi, step = slider_range(s, value, dt)
+    return Slider(
+        title=s.label + note,
+        start=lo,
+        end=hi,
+        step=step,
+        value=lo if value is None else value,
+        disabled=disabled,
+        width=280,
+        css_classes=[css],
+    )
 
 
 def build_document(doc: Document, explorer: Explorer) -> None:

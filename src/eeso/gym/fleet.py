@@ -1,9 +1,10 @@
 """N robots of one scenario stepped together: the state behind both environments.
 
 A :class:`Fleet` holds the work array of the sampled loop (:func:`eeso.sim.layout.work_array`,
-one column per robot, in blocks: :func:`eeso.gym.kernel.blocked`), each robot's sensor-delay line and the input table its next samples
-are read from, and calls the compiled step (:func:`eeso.gym.kernel.step_robots`) once per
-controller sample for the whole fleet. :class:`eeso.gym.TrackingEnv` is a fleet of one,
+its changing rows, one column per robot, in blocks: :func:`eeso.gym.kernel.blocked`), each
+robot's sensor-delay line and the input table its next samples are read from, and calls
+the compiled step (:func:`eeso.gym.kernel.step_robots`) once per controller sample for the
+whole fleet. :class:`eeso.gym.TrackingEnv` is a fleet of one,
 :class:`eeso.gym.TrackingVectorEnv` a fleet of ``num_envs``: both run the same code.
 
 Inputs. Without random inputs (no sensor noise, no OU disturbance) every episode sees the
@@ -142,7 +143,6 @@ class Fleet:
         self.parallel = bool(parallel)
         self._step = K.step_robots(self.parallel)
         self._workers = min(numba.get_num_threads(), len(self.W)) if self.parallel else 1
-        self._ended = np.zeros(n, dtype=np.bool_)
 
     # -- episodes ---------------------------------------------------------------------
 
