@@ -26,13 +26,12 @@ from eeso.observers.family import linear_update
 from eeso.sim import layout as L
 from eeso.sim import loop, trig
 from eeso.sim import streaming as ST
-from eeso.sim.compiled import compile_cached
+from eeso.sim.compiled import BLOCK, compile_cached  # robots per block, as the batch
 from eeso.sim.jit import JIT_OPTIONS, scalar
 from eeso.sim.jit import select as _select
 from eeso.sim.kernels import actuate, observer_input
 
 STEP, RESET, IDLE = 0, 1, 2
-BLOCK = 32  # robots per block
 PAD = 8  # spare columns of a block
 
 # columns of an input table row
