@@ -28,7 +28,6 @@ from eeso.sim import loop, trig
 from eeso.sim import streaming as ST
 from eeso.sim.compiled import BLOCK, compile_cached  # robots per block, as the batch
 from eeso.sim.jit import JIT_OPTIONS, scalar
-from eeso.sim.jit import select as _select
 from eeso.sim.kernels import actuate, observer_input
 
 STEP, RESET, IDLE = 0, 1, 2
@@ -236,7 +235,8 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
 
     ``D`` holds the rows of the work array that change from sample to sample
     (:data:`DYNAMIC`), the robots in blocks of :data:`BLOCK` (:func:`blocked`). Each of
-    ``workers`` threads takes every ``workers``-th block into its local work array ``W`` of
+    ``workers`` threads takes a contiguous run of blocks (interleaved blocks would share the
+    cache lines of the per-robot flags between the cores) into its local work array ``W`` of
     fixed row stride, as in the batch engine, whose parameter rows it fills once from the
     template ``W0`` (every robot runs the one scenario): the sample, the supervision and
     the RK4 steps run there as branch-free loops over the robots of the block, which LLVM
@@ -268,7 +268,9 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
         kl = np.empty(BLOCK, dtype=np.int64)
         cost = np.empty(BLOCK)
         on = np.empty(BLOCK, dtype=np.bool_)  # steps on after this sample
-        for b in range(t, nblocks, workers):
+        keep = np.empty((L.W_ROWS, BLOCK))  # idle robots' columns
+        held = np.empty((N_MOVED, BLOCK))  # MOVED rows of those ending their episode
+        for b in range(t * nblocks // workers, (t + 1) * nblocks // workers):
             i0 = b * BLOCK
             nb = min(n, i0 + BLOCK) - i0
             going = 0
@@ -285,8 +287,8 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
                 Wf[j + SHIFT * COLS] = Df[j]
             if going > 0:
                 ended += _step_block(
-                    W, i0, nb, idle, kl, cost, on, ring, inp, rows, ks, mode, act, obs, pose,
-                    ref, rew, term, trunc, bound, n_steps, ts, h, plant_steps, delay, thr2,
+                    W, i0, nb, keep, held, kl, cost, on, ring, inp, rows, ks, mode, act, obs,
+                    pose, ref, rew, term, trunc, bound, n_steps, ts, h, plant_steps, delay, thr2,
                     steady_from, observe, w_sup, torque_penalty, divergence_penalty, n_stage,
                     last,
                 )  # fmt: skip
@@ -303,16 +305,15 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
 
 @_inline
 def _step_block(  # type: ignore[no-untyped-def]
-    W, i0, nb, idle, kl, cost, on, ring, inp, rows, ks, mode, act, obs, pose, ref, rew, term,
-    trunc, bound, n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, w_sup,
+    W, i0, nb, keep, held, kl, cost, on, ring, inp, rows, ks, mode, act, obs, pose, ref, rew,
+    term, trunc, bound, n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, w_sup,
     torque_penalty, divergence_penalty, n_stage, last,
 ):  # fmt: skip
     """One sample of the stepping robots of the block in ``W`` (robots ``i0 .. i0 + nb``).
 
     Returns the number of them whose episode ended.
     """
-    keep = np.empty((L.W_ROWS, idle))  # idle robots' columns, put back at the end
-    j = 0
+    j = 0  # idle robots' columns into keep, put back at the end
     for i in range(nb):
         if mode[i0 + i] == IDLE:
             for q in range(L.W_ROWS):
@@ -348,7 +349,6 @@ def _step_block(  # type: ignore[no-untyped-def]
             rew[gi] = -W[L.W_ACC + ST.E_LAST, i] - cost[i]
             on[i] = False
             ended += 1
-    held = np.empty((N_MOVED, ended))
     j = 0
     for i in range(nb):
         if mode[i0 + i] == STEP and not on[i]:
@@ -385,9 +385,11 @@ def _step_block(  # type: ignore[no-untyped-def]
             jj += 1
     # the reward of those going on; every observation (of the others: as it was, from the
     # rows put back)
+    for i in range(nb):  # into a local first: a loop storing only there is vectorised
+        cost[i] = -_error(W, i, W[L.W_S, i], W[L.W_S + 1, i], W[L.W_S + 2, i]) - cost[i]
     for i in range(nb):
-        e = _error(W, i, W[L.W_S, i], W[L.W_S + 1, i], W[L.W_S + 2, i])
-        rew[i0 + i] = _select(on[i], -e - cost[i], rew[i0 + i])
+        if on[i]:
+            rew[i0 + i] = cost[i]
     for i in range(nb):
         _observe(W, i, i0 + i, obs, pose, ref, observe)
     return ended
