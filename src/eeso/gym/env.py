@@ -178,7 +178,7 @@ class TrackingEnv(gym.Env[FloatArray, FloatArray]):
     def _info(self) -> dict[str, Any]:
         f = self.fleet
         return {
-            "t": float(f.t()[0]),
+            "t": float(f.times[0]),
             "measured_pose": f.pose[0].copy(),
             "reference": f.ref[0].copy(),
         }
@@ -232,7 +232,7 @@ class TrackingEnv(gym.Env[FloatArray, FloatArray]):
         if self.renderer is None:
             self.renderer = Renderer(self.fleet.plan, self.scenario.robot.build())
         pose = self.fleet.true_pose(0) if self._started else self._initial_pose()
-        t = float(self.fleet.t()[0])
+        t = float(self.fleet.times[0])
         return self.renderer.frame(t, pose, self._trail, self.fleet.ref[0])  # type: ignore[no-any-return]
 
     def _initial_pose(self) -> tuple[float, float, float]:

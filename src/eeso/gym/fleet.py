@@ -132,12 +132,15 @@ class Fleet:
         self.ks = np.zeros(n, dtype=np.int64)
         self.mode = np.full(n, K.IDLE, dtype=np.int8)
         self.seeds: list[Seeds | None] = [None] * n
+        # what the last sample shows, each robot a row: new arrays at every advance()
         self.obs = np.zeros((n, self.n_obs))
         self.pose = np.zeros((n, 3))
         self.ref = np.zeros((n, 6))
+        self.times = np.zeros(n)
         self.reward = np.zeros(n)
         self.terminated = np.zeros(n, dtype=np.bool_)
         self.truncated = np.zeros(n, dtype=np.bool_)
+        self.n_idle = n  # robots neither stepping nor marked to start
         if parallel is None:
             parallel = n > K.BLOCK
         self.parallel = bool(parallel)
@@ -172,6 +175,7 @@ class Fleet:
         """
         for i, s in zip(robots, seeds, strict=True):
             self.seeds[i] = s
+            self.n_idle -= self.mode[i] == K.IDLE
             self.mode[i] = K.RESET
             if self.shared:
                 self.rows[i] = 0
@@ -198,8 +202,10 @@ class Fleet:
 
         Those marked by :meth:`start` start their episode (their action is unused), the
         others apply ``actions`` (``(n, 2)`` float64, C order); a robot whose episode ends
-        stays idle until started again. Returns the number of robots whose episode ended;
-        ValueError (nothing done) when an action is not finite.
+        stays idle until started again. What the sample shows (:attr:`obs`, :attr:`pose`,
+        :attr:`ref`, :attr:`times`, :attr:`reward`, :attr:`terminated`, :attr:`truncated`)
+        is in new arrays, so those of earlier samples stay as they were. Returns the number
+        of robots whose episode ended; ValueError (nothing done) when an action is not finite.
         """
         if not self.shared:
             need = (self.mode == K.STEP) & (self.ks < self.plan.n_steps)
@@ -209,23 +215,28 @@ class Fleet:
                 self._fill(int(i), int(self.ks[i]) + 1, keep=1)
                 self.rows[i] = i * SEGMENT
         plan = self.plan
+        before = [self.obs, self.pose, self.ref, self.times, self.reward, self.terminated,
+                  self.truncated]  # fmt: skip
+        out = [np.empty_like(a) for a in before]
+        idle = np.flatnonzero(self.mode == K.IDLE) if self.n_idle else None
         ended = self._step(
-            self.W, self.W0, self.ring, self.table, self.rows, self.ks, self.mode,
-            actions, self.obs, self.pose, self.ref,
-            self.reward, self.terminated, self.truncated, self.bound, plan.n_steps, plan.ts,
+            self.W, self.W0, self.ring, self.table, self.rows, self.ks, self.mode, actions, *out,
+            self.bound, plan.n_steps, plan.ts,
             plan.h, plan.plant_steps, plan.delay, plan.divergence_threshold**2,
             plan.steady_state_from, self.observe, plan.z1_from_measurement,
             EESO_OUTPUT_WEIGHT, self.torque_penalty, self.divergence_penalty, self._workers,
         )  # fmt: skip
         if ended < 0:
             raise ValueError("action must be finite (wheel torques in N m)")
+        if idle is not None:  # the kernel leaves an idle robot's entries: as they were
+            for new, old in zip(out, before, strict=True):
+                new[idle] = old[idle]
+        (self.obs, self.pose, self.ref, self.times, self.reward, self.terminated,
+         self.truncated) = out  # fmt: skip
+        self.n_idle += ended
         return int(ended)
 
     # -- what a robot shows -------------------------------------------------------------
-
-    def t(self) -> FloatArray:
-        """Each robot's time of its loaded sample [s]."""
-        return self.ks * self.plan.ts
 
     def column(self, i: int) -> FloatArray:
         """Robot ``i``'s column of the work array (a copy)."""

@@ -140,7 +140,7 @@ def _update_z(W, i, uox, uoy):  # type: ignore[no-untyped-def]
 
 
 @_inline
-def _reset(W, W0, i, gi, ring, inp, rows, ks, mode, obs, pose, ref, rew, term, trunc, delay,
+def _reset(W, W0, i, gi, ring, inp, rows, ks, mode, obs, pose, ref, times, rew, term, trunc, delay,
            n_stage, observe, z1_meas):  # fmt: skip
     """Robot ``gi`` (column ``i``) starts over from ``W0`` at its table row ``rows[gi]``.
 
@@ -155,6 +155,7 @@ def _reset(W, W0, i, gi, ring, inp, rows, ks, mode, obs, pose, ref, rew, term, t
         for q in range(6):
             W[L.W_S + L.S_Z + q, i] = 0.0
     ks[gi] = 0
+    times[gi] = 0.0
     mode[gi] = STEP
     _load(W, i, inp, rows[gi], 0, ring, delay, n_stage, gi)
     if observe and z1_meas:
@@ -203,10 +204,12 @@ def _act(W, i, a0, a1, bound, observe):  # type: ignore[no-untyped-def]
 # the rows of W that change from sample to sample: accumulators, divergence and state, then the
 # inputs (the record rows are written before they are read in every sample; the parameter rows
 # are the template's)
-DYNAMIC = ((0, L.W_P), (L.W_M, L.W_OUT))
-N_DYNAMIC = L.W_P + L.W_OUT - L.W_M
+# (not the law's state rows: the environment's torques come from outside)
+FIRST = L.W_S + L.S_LAW  # rows 0 .. FIRST, then W_M .. W_OUT
+DYNAMIC = ((0, FIRST), (L.W_M, L.W_OUT))
+N_DYNAMIC = FIRST + L.W_OUT - L.W_M
 COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
-SHIFT = L.W_M - L.W_P  # row of W = row of D + SHIFT in the second range
+SHIFT = L.W_M - FIRST  # row of W = row of D + SHIFT in the second range
 
 # rows the plant step and the next sample's load change: kept for robots that end their episode
 MOVED = ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT))
@@ -227,7 +230,7 @@ def _moved(W, i, held, j, save):  # type: ignore[no-untyped-def]
 
 
 def _step_robots_py(  # type: ignore[no-untyped-def]
-    D, W0, ring, inp, rows, ks, mode, act, obs, pose, ref, rew, term, trunc, bound,
+    D, W0, ring, inp, rows, ks, mode, act, obs, pose, ref, times, rew, term, trunc, bound,
     n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, z1_meas, w_out,
     torque_penalty, divergence_penalty, workers,
 ):  # fmt: skip
@@ -245,6 +248,9 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
     entirely, one that ends its episode at this sample (diverged or at the horizon) as it
     was before the plant step, one starting an episode is reset after. So each robot's
     numbers are those of a one-robot loop, bit for bit.
+
+    The outputs ``obs, pose, ref, times`` (time of the loaded sample), ``rew, term, trunc`` are
+    written for every robot that is not idle; an idle robot's entries are left as they are.
 
     Returns the number of robots whose episode ended, or -1 (nothing done) when an action
     is not finite.
@@ -281,32 +287,32 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
             if idle == nb:
                 continue
             Df = D[b].reshape(N_DYNAMIC * COLS)
-            for j in range(L.W_P * COLS):  # flat copies: vectorised
+            for j in range(FIRST * COLS):  # flat copies: vectorised
                 Wf[j] = Df[j]
-            for j in range(L.W_P * COLS, N_DYNAMIC * COLS):
+            for j in range(FIRST * COLS, N_DYNAMIC * COLS):
                 Wf[j + SHIFT * COLS] = Df[j]
             if going > 0:
                 ended += _step_block(
                     W, i0, nb, keep, held, kl, cost, on, ring, inp, rows, ks, mode, act, obs,
-                    pose, ref, rew, term, trunc, bound, n_steps, ts, h, plant_steps, delay, thr2,
+                    pose, ref, times, rew, term, trunc, bound, n_steps, ts, h, plant_steps, delay, thr2,
                     steady_from, observe, w_sup, torque_penalty, divergence_penalty, n_stage,
                     last,
                 )  # fmt: skip
             for i in range(nb):
                 if mode[i0 + i] == RESET:  # once an episode
-                    _reset(W, W0, i, i0 + i, ring, inp, rows, ks, mode, obs, pose, ref, rew, term,
-                           trunc, delay, n_stage, observe, z1_meas)  # fmt: skip
-            for j in range(L.W_P * COLS):
+                    _reset(W, W0, i, i0 + i, ring, inp, rows, ks, mode, obs, pose, ref, times, rew,
+                           term, trunc, delay, n_stage, observe, z1_meas)  # fmt: skip
+            for j in range(FIRST * COLS):
                 Df[j] = Wf[j]
-            for j in range(L.W_P * COLS, N_DYNAMIC * COLS):
+            for j in range(FIRST * COLS, N_DYNAMIC * COLS):
                 Df[j] = Wf[j + SHIFT * COLS]
     return ended
 
 
 @_inline
 def _step_block(  # type: ignore[no-untyped-def]
-    W, i0, nb, keep, held, kl, cost, on, ring, inp, rows, ks, mode, act, obs, pose, ref, rew,
-    term, trunc, bound, n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, w_sup,
+    W, i0, nb, keep, held, kl, cost, on, ring, inp, rows, ks, mode, act, obs, pose, ref, times,
+    rew, term, trunc, bound, n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, w_sup,
     torque_penalty, divergence_penalty, n_stage, last,
 ):  # fmt: skip
     """One sample of the stepping robots of the block in ``W`` (robots ``i0 .. i0 + nb``).
@@ -392,6 +398,7 @@ def _step_block(  # type: ignore[no-untyped-def]
             rew[i0 + i] = cost[i]
     for i in range(nb):
         _observe(W, i, i0 + i, obs, pose, ref, observe)
+        times[i0 + i] = ks[i0 + i] * ts
     return ended
 
 
@@ -416,8 +423,8 @@ def column(D, W0, i):  # type: ignore[no-untyped-def]
     """Robot ``i``'s whole work-array column (a copy): the template with ``D``'s rows in."""
     col = W0[:, 0].copy()
     d = D[i // BLOCK, :, i % BLOCK]
-    col[: L.W_P] = d[: L.W_P]
-    col[L.W_M : L.W_OUT] = d[L.W_P :]
+    col[:FIRST] = d[:FIRST]
+    col[L.W_M : L.W_OUT] = d[FIRST:]
     return col
 
 

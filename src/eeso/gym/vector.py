@@ -117,14 +117,14 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         ]
 
     def _infos(self) -> dict[str, Any]:
-        f = self.fleet
+        f = self.fleet  # its arrays are new at every sample: no copies needed
         every = self._every.copy()  # one mask for the three (all set)
         return {
-            "t": f.t(),
+            "t": f.times,
             "_t": every,
-            "measured_pose": f.pose.copy(),
+            "measured_pose": f.pose,
             "_measured_pose": every,
-            "reference": f.ref.copy(),
+            "reference": f.ref,
             "_reference": every,
         }
 
@@ -153,7 +153,7 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         self.fleet.advance(np.zeros((self.num_envs, 2)))
         self._n_ended = 0
         self._started = True
-        return self.fleet.obs.copy(), self._infos()
+        return self.fleet.obs, self._infos()
 
     def step(
         self, actions: Any
@@ -172,7 +172,7 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
             self._autoreset = f.terminated | f.truncated
             infos["metrics"] = self._metrics(np.flatnonzero(self._autoreset))
             infos["_metrics"] = self._autoreset.copy()
-        return f.obs.copy(), f.reward.copy(), f.terminated.copy(), f.truncated.copy(), infos
+        return f.obs, f.reward, f.terminated, f.truncated, infos
 
     def _metrics(self, robots: np.ndarray) -> dict[str, np.ndarray]:
         """The ended robots' metrics as Gymnasium's vector ``info`` arrays.
