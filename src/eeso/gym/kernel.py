@@ -294,9 +294,9 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
             if going > 0:
                 ended += _step_block(
                     W, i0, nb, keep, held, kl, cost, on, ring, inp, rows, ks, mode, act, obs,
-                    pose, ref, times, rew, term, trunc, bound, n_steps, ts, h, plant_steps, delay, thr2,
-                    steady_from, observe, w_sup, torque_penalty, divergence_penalty, n_stage,
-                    last,
+                    pose, ref, times, rew, term, trunc, bound, n_steps, ts, h, plant_steps,
+                    delay, thr2, steady_from, observe, w_sup, torque_penalty,
+                    divergence_penalty, n_stage, last,
                 )  # fmt: skip
             for i in range(nb):
                 if mode[i0 + i] == RESET:  # once an episode
