@@ -70,6 +70,10 @@ def _check(name: str, rel: float) -> None:
         )
 
 
+#: the hand-written C kernel on one robot (scalar, one core): the floor of a one-robot episode
+C_ONE_ROBOT = "C kernel, one robot (block 1, one core)"
+
+
 def episode_table(
     paper: Paper, control_paper: Paper, repeats: int, skip: set[str]
 ) -> list[dict[str, Any]]:
@@ -86,6 +90,17 @@ def episode_table(
         ("eeso simulate_metrics (compiled, one run)",
          lambda: float(simulate_metrics(sc, backend="numba")["rms_error"]), repeats, True),
     ]  # fmt: skip
+    if "c" not in skip:
+        from anchors import ceiling
+
+        try:
+            one = ceiling.build(block=1)
+        except ceiling.CompilerNotFound as err:
+            print(f"  C one-robot floor skipped: {err}")
+        else:
+            pose = [np.array([v]) for v in (paper.x0, paper.y0, paper.phi0)]
+            cases.append((C_ONE_ROBOT,
+                          lambda: float(one.run(*pose, paper, 1).rms_error[0]), repeats, True))  # fmt: skip
     if "numpy" not in skip:
         cases.append(("eeso.simulate (NumPy)",
                       lambda: float(eeso.simulate(sc, backend="numpy").metrics["rms_error"]), 1, True))  # fmt: skip
@@ -221,7 +236,10 @@ def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
     - ``episode_series_vs_batched``: the same with the series (at most 3);
     - ``python_vs_episode_metrics``: the pure-Python loop over the metrics-only episode (at
       least 60);
-    - ``batched_vs_c_all_cores``: batched eeso over the C kernel on all cores (at least 0.8).
+    - ``batched_vs_c_all_cores``: batched eeso over the C kernel on all cores (at least 0.8);
+    - ``c_one_robot_vs_batched``: the C kernel's one-robot episode over the same bar as the
+      first: what hand-written scalar C reaches, so no one-robot loop on this machine can do
+      better than about this.
     """
     ep = {r["case"]: r["seconds"] for r in out["episodes"]}
     bt = {r["case"]: r for r in out["batches"]}
@@ -237,6 +255,7 @@ def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
         "episode_series_vs_batched": ep["eeso.simulate (compiled, series)"] / one,
         "python_vs_episode_metrics": ep.get("pure-Python float loop (anchor)", nan)
         / ep["eeso simulate_batch (compiled, metrics)"],
+        "c_one_robot_vs_batched": ep.get(C_ONE_ROBOT, nan) / one,
         "batched_vs_c_all_cores": (
             bt["eeso simulate_batch (compiled)"]["robot_steps_per_s"] / c_all["robot_steps_per_s"]
             if c_all
@@ -249,7 +268,9 @@ def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
           f"{res['one_run_metrics_vs_batched']:.1f}x), with the series "
           f"{res['episode_series_vs_batched']:.1f}x (<= 3); pure-Python loop "
           f"{res['python_vs_episode_metrics']:.1f}x the metrics-only episode (>= 60); "
-          f"batched {res['batched_vs_c_all_cores']:.2f} of the C kernel on all cores (>= 0.8)")  # fmt: skip
+          f"batched {res['batched_vs_c_all_cores']:.2f} of the C kernel on all cores (>= 0.8); "
+          f"the C kernel's own one-robot episode {res['c_one_robot_vs_batched']:.1f}x the "
+          "metrics-only bar (the floor for one robot here)")  # fmt: skip
     return res
 
 
