@@ -268,6 +268,10 @@ def test_ceiling_bench_quick(tmp_path: Path) -> None:
     assert cases[:2] == ["eeso simulate_batch (compiled)", "plain Numba prange loop (anchor)"]
     assert all(r["max_relative_rms_difference"] <= REL for r in out["batches"])
     assert out["episodes"][0]["ratio"] == 1.0
+    one = {r["case"]: r for r in out["episodes"]}.get(bench.C_ONE_ROBOT)
+    if one is not None:  # a C compiler is here: the one-robot C episode agrees with eeso
+        assert one["relative_to_eeso"] <= REL
+        assert out["targets"]["c_one_robot_vs_batched"] > 0.0
     assert (tmp_path / "c.json").stat().st_size > 0
 
 
