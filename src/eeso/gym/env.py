@@ -191,7 +191,7 @@ class TrackingEnv(gym.Env[FloatArray, FloatArray]):
         self._seeded = self._seeded or seed is not None
         seeds = self.fleet.draw_seeds(self.np_random) if self._seeded else None
         self.fleet.start([0], [seeds])
-        self.fleet.advance(np.zeros((1, 2)))
+        self.fleet.advance(np.zeros((1, 2)), fresh=False)
         self._ended, self._started = False, True
         self._trail = [self._heading_point()]
         return self.fleet.obs[0].copy(), self._info()
@@ -203,7 +203,7 @@ class TrackingEnv(gym.Env[FloatArray, FloatArray]):
                 "step() after the episode ended (or before the first reset): call reset()"
             )
         f = self.fleet
-        f.advance(check_action(action, (2,))[None])
+        f.advance(check_action(action, (2,))[None], fresh=False)  # its values are copied
         terminated, truncated = bool(f.terminated[0]), bool(f.truncated[0])
         info = self._info()
         if terminated or truncated:

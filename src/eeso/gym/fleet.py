@@ -197,15 +197,17 @@ class Fleet:
         self.table[start : start + size] = table_rows(stream.chunk(k0, size))
         self.seg_end[i] = start + size
 
-    def advance(self, actions: FloatArray) -> int:
+    def advance(self, actions: FloatArray, fresh: bool = True) -> int:
         """One controller sample of every robot.
 
         Those marked by :meth:`start` start their episode (their action is unused), the
         others apply ``actions`` (``(n, 2)`` float64, C order); a robot whose episode ends
         stays idle until started again. What the sample shows (:attr:`obs`, :attr:`pose`,
         :attr:`ref`, :attr:`times`, :attr:`reward`, :attr:`terminated`, :attr:`truncated`)
-        is in new arrays, so those of earlier samples stay as they were. Returns the number
-        of robots whose episode ended; ValueError (nothing done) when an action is not finite.
+        is in new arrays (``fresh``), so those handed out earlier stay as they were, or
+        overwrites the last ones (``fresh=False``: for a caller that copies what it hands
+        out). Returns the number of robots whose episode ended; ValueError (nothing done)
+        when an action is not finite.
         """
         if not self.shared:
             need = (self.mode == K.STEP) & (self.ks < self.plan.n_steps)
@@ -217,8 +219,8 @@ class Fleet:
         plan = self.plan
         before = [self.obs, self.pose, self.ref, self.times, self.reward, self.terminated,
                   self.truncated]  # fmt: skip
-        out = [np.empty_like(a) for a in before]
-        idle = np.flatnonzero(self.mode == K.IDLE) if self.n_idle else None
+        out = [np.empty_like(a) for a in before] if fresh else before
+        idle = np.flatnonzero(self.mode == K.IDLE) if fresh and self.n_idle else None
         ended = self._step(
             self.W, self.W0, self.ring, self.table, self.rows, self.ks, self.mode, actions, *out,
             self.bound, plan.n_steps, plan.ts,
