@@ -241,7 +241,8 @@ def test_vector_env_matches_single_envs(n: int) -> None:
     assert ended >= n and terminated_seen >= 2
 
 
-def test_fleet_leaves_an_ended_robot_as_it_was() -> None:
+@pytest.mark.parametrize("fresh", [True, False])  # new output arrays, or overwritten
+def test_fleet_leaves_an_ended_robot_as_it_was(fresh: bool) -> None:
     """A robot whose episode ended and that is not started again is not touched by the
     steps of the others (its block is computed whole; its column is put back)."""
     keys = {"simulation.duration": 0.05, "simulation.steady_state_from": 0.0,
@@ -258,13 +259,32 @@ def test_fleet_leaves_an_ended_robot_as_it_was() -> None:
     others = [i for i in range(n) if i != 3]
     for _ in range(5):
         fleet.start(others[:1], [None])  # robots start and step around it
-        fleet.advance(np.ones((n, 2)))
+        fleet.advance(np.ones((n, 2)), fresh=fresh)
         np.testing.assert_array_equal(fleet.column(3), column)
         np.testing.assert_array_equal(fleet.obs[3], obs)
         assert fleet.reward[3] == reward and fleet.terminated[3]
     with pytest.raises(ValueError, match="action must be finite"):
         fleet.advance(np.full((n, 2), np.nan))
     np.testing.assert_array_equal(fleet.column(3), column)
+
+
+def test_vector_env_hands_out_new_arrays() -> None:
+    """What a step returns is not changed by the next step (Gymnasium's copy convention)."""
+    envs = TrackingVectorEnv(40, SHORT)
+    first = envs.reset(seed=0)
+    kept = [first[0].copy(), {k: v.copy() for k, v in first[1].items()}]
+    out = envs.step(np.ones((40, 2)))
+    outs = [out[0].copy(), out[1].copy(), out[2].copy(), out[3].copy()]
+    infos = {k: v.copy() for k, v in out[4].items()}
+    again = envs.step(np.full((40, 2), 2.0))
+    np.testing.assert_array_equal(first[0], kept[0])
+    for k, v in kept[1].items():
+        np.testing.assert_array_equal(first[1][k], v)
+    for got, was in zip(out[:4], outs, strict=True):
+        np.testing.assert_array_equal(got, was)
+    for k, v in infos.items():
+        np.testing.assert_array_equal(out[4][k], v)
+    assert not np.array_equal(again[0], out[0]) and again[4]["t"][0] > out[4]["t"][0]
 
 
 def test_render_draws_robot_and_reference() -> None:
