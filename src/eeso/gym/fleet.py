@@ -132,7 +132,8 @@ class Fleet:
         self.ks = np.zeros(n, dtype=np.int64)
         self.mode = np.full(n, K.IDLE, dtype=np.int8)
         self.seeds: list[Seeds | None] = [None] * n
-        # what the last sample shows, each robot a row: new arrays at every advance()
+        # what the last sample shows, each robot a row: new arrays at every advance(), written
+        # by the compiled step (the time too: ks * ts there costs nothing, in NumPy 2 us)
         self.obs = np.zeros((n, self.n_obs))
         self.pose = np.zeros((n, 3))
         self.ref = np.zeros((n, 6))
@@ -140,7 +141,9 @@ class Fleet:
         self.reward = np.zeros(n)
         self.terminated = np.zeros(n, dtype=np.bool_)
         self.truncated = np.zeros(n, dtype=np.bool_)
-        self.n_idle = n  # robots neither stepping nor marked to start
+        # robots neither stepping nor marked to start, counted (start, advance) so that a step
+        # with none, every step of the vector env, scans no modes: 2-3 us a step, measured
+        self.n_idle = n
         if parallel is None:
             parallel = n > K.BLOCK
         self.parallel = bool(parallel)
