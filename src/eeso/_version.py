@@ -3,4 +3,4 @@
 The package face, the provenance of outputs and the generated C read it here.
 """
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"

@@ -10,7 +10,14 @@ import click
 
 from eeso import __version__
 from eeso._io import write_text
-from eeso.cli.common import EXIT_FAILED, as_option, backend_option, fail, progress_option
+from eeso.cli.common import (
+    EXIT_FAILED,
+    as_option,
+    backend_option,
+    fail,
+    progress_option,
+    require_extra,
+)
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance
 from eeso.cli.signals import exit_code, interrupted_message
@@ -111,6 +118,7 @@ def bench(
     (nothing written), 1 when a run failed on the cluster or the output could not be
     written, 130 / 143 when interrupted.
     """
+    require_extra("eeso bench", "sweep")
     from eeso.bench import (
         SuiteError,
         load_policy,

@@ -26,6 +26,29 @@ def fail(message: str) -> NoReturn:
     sys.exit(EXIT_BAD_INPUT)
 
 
+# what each optional extra brings (pyproject.toml's [project.optional-dependencies])
+EXTRAS = {
+    "sweep": ("dask", "distributed", "pyarrow"),
+    "export": ("sympy",),
+    "explore": ("bokeh",),
+}
+
+
+def require_extra(what: str, extra: str) -> None:
+    """Exit 2 with one line naming ``extra`` when a package of it is not installed.
+
+    ``what`` names the command or option that needs it (``"eeso sweep"``).
+    """
+    import importlib.util
+
+    missing = [m for m in EXTRAS[extra] if importlib.util.find_spec(m) is None]
+    if missing:
+        fail(
+            f"{what} needs the {extra} extra ({', '.join(missing)} not installed): "
+            f'pip install "eeso[{extra}]"'
+        )
+
+
 def parse_sets(sets: tuple[str, ...]) -> dict[str, Any]:
     """``("robot.l=0.8", ...)`` -> ``{"robot.l": 0.8}``; values parsed as TOML."""
     out: dict[str, Any] = {}

@@ -8,7 +8,14 @@ import time
 
 import click
 
-from eeso.cli.common import EXIT_BAD_INPUT, backend_option, fail, parse_sets, scenario_options
+from eeso.cli.common import (
+    EXIT_BAD_INPUT,
+    backend_option,
+    fail,
+    parse_sets,
+    require_extra,
+    scenario_options,
+)
 from eeso.cli.signals import exit_code, interrupted_message
 from eeso.scenario import ScenarioError
 
@@ -79,10 +86,7 @@ def explore(
     """
     from eeso.explore.core import Explorer
 
-    try:
-        import bokeh  # noqa: F401
-    except ModuleNotFoundError:
-        fail("eeso explore needs Bokeh: pip install 'eeso[explore]'")
+    require_extra("eeso explore", "explore")
     try:
         ex = Explorer(scenario, parse_sets(sets), backend=backend, data_dir=data_dir)
     except ScenarioError as err:

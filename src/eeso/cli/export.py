@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from eeso.cli.common import fail, force_option, scenario_from_cli, scenario_options
+from eeso.cli.common import fail, force_option, require_extra, scenario_from_cli, scenario_options
 from eeso.embedded import embeddable
 
 if TYPE_CHECKING:
@@ -84,6 +84,7 @@ def export_c(
     --force), or no working compiler for --verify, 4 the lockstep check failed (nothing
     written in either case).
     """
+    require_extra("eeso export c", "export")
     from eeso.export import generate_c
     from eeso.export.install import check_folder, install
 

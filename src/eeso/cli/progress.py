@@ -1,7 +1,8 @@
 """Progress reporting for every long command: a live bar on a terminal, plain lines elsewhere.
 
-On a terminal (``stream.isatty()``) a rich bar is drawn and refreshed by rich itself. On
-anything else (CI logs, pipes, notebooks) a heartbeat thread prints one plain line at
+On a terminal (``stream.isatty()``) a rich bar is drawn and refreshed by rich itself, when
+rich is installed (``pip install "eeso[all]"``; the core install leaves it out). On
+anything else, or without rich, (CI logs, pipes, notebooks) a heartbeat thread prints one plain line at
 least every ``interval`` seconds, even while one long step runs::
 
     eeso sweep: 120/1000 runs (12 %), elapsed 0:00:04, ETA 0:00:29 - chunk done
@@ -164,7 +165,7 @@ class Progress:
         self.interval = _seconds("EESO_PROGRESS_INTERVAL", DEFAULT_INTERVAL, interval)
         self.delay = _seconds("EESO_PROGRESS_DELAY", 1.0, delay)
         self._printed = False
-        self.live = bool(self.stream.isatty()) if live is None else live
+        self.live = (bool(self.stream.isatty()) if live is None else live) and _has_rich()
         self.done = 0.0
         self.label = ""
         self._t0 = time.monotonic()
@@ -283,6 +284,13 @@ class Progress:
         )
         self._bar.start()
         self._task = self._bar.add_task(self.what, total=self.total, label="")
+
+
+def _has_rich() -> bool:
+    """Whether rich (the live bar's library, an optional dependency) is installed."""
+    import importlib.util
+
+    return importlib.util.find_spec("rich") is not None
 
 
 __all__ = [

@@ -18,6 +18,7 @@ from eeso.cli.common import (
     fail,
     force_option,
     progress_option,
+    require_extra,
     scenario_from_cli,
     scenario_options,
 )
@@ -214,6 +215,8 @@ def run(
     folder = OutFolder(out, force=force) if out is not None else None
     if plot and folder is None:
         fail("--plot: needs --out DIR (the figures are written under DIR/figures/)")
+    if fmt == "parquet":
+        require_extra("eeso run --format parquet", "sweep")
     if precision != "float64" and fmt != "parquet":
         fail(f"--precision {precision}: for --format parquet only (CSV prints 10 digits)")
     series = f"series.{fmt}"

@@ -19,6 +19,7 @@ from eeso.cli.common import (
     backend_option,
     fail,
     progress_option,
+    require_extra,
     write_atomic,
     write_text,
 )
@@ -93,6 +94,7 @@ def sweep(
     against its sha256; one that fails (changed, copied in, duplicate) is set aside, not
     deleted, and its runs are computed again.
     """
+    require_extra("eeso sweep", "sweep")
     from eeso.sweep import SweepError, SweepStore, load_sweep, run_sweep
 
     if scheduler is not None and workers is not None:
@@ -155,10 +157,11 @@ def sweep(
 
 def _scheduler(value: str | None) -> str | None:
     """``--scheduler`` checked before any work: a typo fails at once, exit 2."""
-    from eeso.sweep.cluster import check_scheduler_address
-
     if value is None:
         return None
+    require_extra("--scheduler", "sweep")
+    from eeso.sweep.cluster import check_scheduler_address
+
     try:
         return check_scheduler_address(value)
     except ValueError as err:

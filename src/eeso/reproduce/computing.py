@@ -19,6 +19,25 @@ if TYPE_CHECKING:
 def computing_claim(conditions: Conditions) -> Claim:
     """5. §4 text: "The ESO-based controller will consume more computing resources"."""
     ops = conditions.operations
+    paper = "The ESO-based controller will consume more computing resources"
+    figure = "§4 text after Figs. 6-8, no figure; here: operations per sample of the generated C"
+    if not ops:
+        missing = (
+            "the generated C was not counted: its generator needs sympy, which the core install "
+            'leaves out (`pip install "eeso[export]"`).'
+        )
+        return Claim(
+            key="computing_resources",
+            paper=paper,
+            figure=figure,
+            conditions="the paper's ESO (`eso`) and the EESO, their generated C",
+            verdict="not judged",
+            detail=missing,
+            broader_conditions="`eso-ff`",
+            broader_verdict="not judged",
+            broader=missing,
+            numbers={},
+        )
     ee, es, ff = ops["eeso"], ops["eso"], ops["eso-ff"]
 
     def pct(a: float, b: float) -> str:
@@ -44,8 +63,8 @@ def computing_claim(conditions: Conditions) -> Claim:
     )
     return Claim(
         key="computing_resources",
-        paper="The ESO-based controller will consume more computing resources",
-        figure="§4 text after Figs. 6-8, no figure; here: operations per sample of the generated C",
+        paper=paper,
+        figure=figure,
         conditions="the paper's ESO (`eso`) and the EESO, their generated C, one sample at "
         "the paper's Ts",
         verdict="holds" if more else "does not hold",

@@ -192,7 +192,15 @@ def z2_conditions(sc: Scenario, backend: str = "auto") -> list[dict[str, Any]]:
 
 
 def operations_conditions(sc: Scenario) -> dict[str, dict[str, Any]]:
-    """Operations per sample of the generated C for ``eeso``, ``eso`` and ``eso-ff``."""
+    """Operations per sample of the generated C for ``eeso``, ``eso`` and ``eso-ff``.
+
+    Empty when the C generator's sympy is not installed (``pip install "eeso[export]"``):
+    the computing-resources claim is then "not judged".
+    """
+    import importlib.util
+
+    if importlib.util.find_spec("sympy") is None:
+        return {}
     from eeso.analysis.operations import operation_counts
 
     return {c: operation_counts(sc, c).to_dict() for c in ("eeso", "eso", "eso-ff")}

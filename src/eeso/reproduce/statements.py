@@ -114,40 +114,46 @@ def conditions_markdown(c: Conditions) -> str:
         )  # fmt: skip
         + "\n"
     )
-    out.append(
-        "**Operations per sample** of the generated C (`eeso export c`), one ordinary sample "
-        "(the law and one observer update): as written (every + - * /, negation and sin/cos "
-        "call of the source) and folded (constants folded, 1.0 * x dropped, common "
-        "subexpressions shared, no reassociation).\n"
-    )
-    out.append(
-        _md_table(
-            [
-                "controller",
-                "law, as written",
-                "observer, as written",
-                "sin/cos calls written",
-                "law, folded",
-                "observer, folded",
-                "total, folded",
-                "reference read",
-            ],
-            [
+    if not c.operations:
+        out.append(
+            "**Operations per sample** of the generated C: not counted (the C generator needs "
+            'sympy: `pip install "eeso[export]"`).\n'
+        )
+    else:
+        out.append(
+            "**Operations per sample** of the generated C (`eeso export c`), one ordinary sample "
+            "(the law and one observer update): as written (every + - * /, negation and sin/cos "
+            "call of the source) and folded (constants folded, 1.0 * x dropped, common "
+            "subexpressions shared, no reassociation).\n"
+        )
+        out.append(
+            _md_table(
                 [
-                    f"`{k}`",
-                    str(v["law_written"]),
-                    str(v["observer_written"]),
-                    str(v["trig_calls_written"]),
-                    str(v["law_folded"]),
-                    str(v["observer_folded"]),
-                    str(v["folded"]),
-                    ", ".join(v["reference_parts"]),
-                ]
-                for k, v in c.operations.items()
-            ],
-        )  # fmt: skip
-        + "\n"
-    )
+                    "controller",
+                    "law, as written",
+                    "observer, as written",
+                    "sin/cos calls written",
+                    "law, folded",
+                    "observer, folded",
+                    "total, folded",
+                    "reference read",
+                ],
+                [
+                    [
+                        f"`{k}`",
+                        str(v["law_written"]),
+                        str(v["observer_written"]),
+                        str(v["trig_calls_written"]),
+                        str(v["law_folded"]),
+                        str(v["observer_folded"]),
+                        str(v["folded"]),
+                        ", ".join(v["reference_parts"]),
+                    ]
+                    for k, v in c.operations.items()
+                ],
+            )  # fmt: skip
+            + "\n"
+        )
     if c.tradeoff is not None:
         from eeso.analysis.tradeoff import tradeoff_markdown
 
