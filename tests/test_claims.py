@@ -1,6 +1,7 @@
-"""Every number README.md quotes, checked against what the code produces now.
+"""Every number README.md and docs/claims.md quote, checked against what the code produces now.
 
-Each quote is found in the README by a pattern whose groups are the numbers; a test
+The claims with their numbers live in docs/claims.md (the README links there and quotes none
+but the exit codes and the paper's start). Each quote is found in the two pages by a pattern whose groups are the numbers; a test
 recomputes them (simulations of the paper scenario, the analysis, the matched-performance
 search, a small stability map, the bound study) and checks that the printed digits are
 the rounded value. :func:`test_every_number_in_the_readme_is_checked` fails on any digit
@@ -22,6 +23,7 @@ import eeso
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
+CLAIMS = (ROOT / "docs" / "claims.md").read_text(encoding="utf-8")
 CONTROLLERS = ("ideal", "eeso", "eso-ff", "eso")
 #: the further methods' rows, after the paper's, each at its documented defaults
 METHODS = ("fteso", "kinematic", "smc", "nleso", "pid")
@@ -56,12 +58,14 @@ QUOTES = {
     r"(\S+) to (\S+) for a start moving with the reference",
     "start": r"joins the reference circle from \((\S+), (\S+), (\S+)\)\]",
     "window": r"on the defaults \(steady state from (\d+) s\)",
+    "defaults": r"the circle of radius (\d+) m, start \((\d), (\d), (\d)\), (\d+) s, steady window "
+    r"from (\d+) s\)",
     "exit": r"Exit status: `(\d)` success \(`eeso run`: the run converged\), `(\d)` bad input "
     r".{0,100}?, `(\d)` the run did not converge.{0,200}?`(\d)` `eeso export c --verify` failed, "
     r"`(\d+)`/`(\d+)` interrupted",
     # names, not quantities: checked to be what the code uses
     "names": r"(L1) bound|dependency-free (C99)|on (127\.0\.0\.1)|result file's (sha256)|"
-    r"eqs\. \((6)\)-\((7)\)",
+    r"eqs\. \((6)\)-\((7)\)|ROS (2)\b",
 }
 
 
@@ -73,13 +77,13 @@ def _prose(text: str) -> str:
     return " ".join(text.split())
 
 
-PROSE = _prose(README)
+PROSE = _prose(README + "\n" + CLAIMS)
 
 
 def quote(name: str) -> tuple[str, ...]:
     """The numbers of quote ``name`` as printed in the README (fails if it is gone)."""
     m = re.search(QUOTES[name], PROSE)
-    assert m, f"README no longer says {QUOTES[name]!r}: update tests/test_readme.py"
+    assert m, f"README.md / docs/claims.md no longer say {QUOTES[name]!r}: update tests/test_claims.py"
     return tuple(g for g in m.groups() if g is not None)
 
 
@@ -110,13 +114,13 @@ def test_every_number_in_the_readme_is_checked() -> None:
         assert re.search(pattern, rest), f"quote {name!r} not in the README"
         rest = re.sub(pattern, "", rest)
     left = [rest[max(0, m.start() - 30) : m.end() + 30] for m in re.finditer(r"\d+", rest)]
-    assert left == [], "numbers in README.md without a check in tests/test_readme.py"
-    rows = TABLE_ROW.findall(README)
+    assert left == [], "numbers in README.md or docs/claims.md without a check in tests/test_claims.py"
+    rows = TABLE_ROW.findall(CLAIMS)
     assert [r[0] for r in rows] == list(CONTROLLERS + METHODS)
 
 
 def test_numbers_table_is_what_eeso_run_gives(paper: dict[str, dict]) -> None:  # type: ignore[type-arg]
-    for name, *cells in TABLE_ROW.findall(README):
+    for name, *cells in TABLE_ROW.findall(CLAIMS):
         for column, cell in zip(TABLE_COLUMNS, cells, strict=True):
             got = paper[name][column]
             assert printed(cell.strip(), got), (
@@ -335,6 +339,11 @@ def test_scenario_defaults_quoted() -> None:
     assert (sc.initial.x, sc.initial.y, sc.initial.phi) == (float(x), float(y), float(phi))
     (window,) = quote("window")
     assert sc.simulation.steady_state_from == float(window)
+    radius, x, y, phi, duration, window = quote("defaults")
+    assert sc.reference.radius == float(radius)  # type: ignore[union-attr]
+    assert (sc.initial.x, sc.initial.y, sc.initial.phi) == (float(x), float(y), float(phi))
+    assert sc.simulation.duration == float(duration)
+    assert sc.simulation.steady_state_from == float(window)
 
 
 def test_exit_codes_and_names_quoted() -> None:
@@ -345,7 +354,7 @@ def test_exit_codes_and_names_quoted() -> None:
     codes = (EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_VERIFY_FAILED, EXIT_SIGINT, EXIT_SIGTERM)
     assert tuple(map(int, quote("exit"))) == codes
     names = {g for m in re.finditer(QUOTES["names"], PROSE) for g in m.groups() if g}
-    assert names == {"L1", "C99", "127.0.0.1", "sha256", "6", "7"}
+    assert names == {"L1", "C99", "127.0.0.1", "sha256", "6", "7", "2"}
     assert DEFAULT_ADDRESS == "127.0.0.1"
     assert "C99" in (ROOT / "src" / "eeso" / "export" / "codegen.py").read_text()
     assert "sha256" in (ROOT / "src" / "eeso" / "sweep" / "spec.py").read_text()
