@@ -83,7 +83,9 @@ PROSE = _prose(README + "\n" + CLAIMS)
 def quote(name: str) -> tuple[str, ...]:
     """The numbers of quote ``name`` as printed in the README (fails if it is gone)."""
     m = re.search(QUOTES[name], PROSE)
-    assert m, f"README.md / docs/claims.md no longer say {QUOTES[name]!r}: update tests/test_claims.py"
+    assert m, (
+        f"README.md / docs/claims.md no longer say {QUOTES[name]!r}: update tests/test_claims.py"
+    )
     return tuple(g for g in m.groups() if g is not None)
 
 
@@ -114,7 +116,9 @@ def test_every_number_in_the_readme_is_checked() -> None:
         assert re.search(pattern, rest), f"quote {name!r} not in the README"
         rest = re.sub(pattern, "", rest)
     left = [rest[max(0, m.start() - 30) : m.end() + 30] for m in re.finditer(r"\d+", rest)]
-    assert left == [], "numbers in README.md or docs/claims.md without a check in tests/test_claims.py"
+    assert left == [], (
+        "numbers in README.md or docs/claims.md without a check in tests/test_claims.py"
+    )
     rows = TABLE_ROW.findall(CLAIMS)
     assert [r[0] for r in rows] == list(CONTROLLERS + METHODS)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numba
@@ -65,15 +66,15 @@ def test_fast_trig_within_two_ulps_of_numpy() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("controller", eeso.CONTROLLERS)
 def test_paper_scenario_matches_numpy(
-    paper: eeso.Scenario, paper_results: dict[str, eeso.Result], controller: str
+    paper: eeso.Scenario, paper_numpy: Mapping[str, eeso.Result], controller: str
 ) -> None:
-    if controller not in paper_results:  # the methods beyond the paper's: the first 5 s
+    if controller not in paper_numpy:  # the methods beyond the paper's: the first 5 s
         paper = eeso.load_scenario(
             overrides={"simulation.duration": 5.0, "simulation.steady_state_from": 2.5}
         )
     fast = eeso.simulate(paper, controller=controller, backend="numba")
-    if controller in paper_results:
-        ref = paper_results[controller]
+    if controller in paper_numpy:
+        ref = paper_numpy[controller]
     else:
         ref = eeso.simulate(paper, controller=controller, backend="numpy")
     for name in ("state", "observer", "tau", "u", "estimate_target", "heading_error"):

@@ -55,7 +55,9 @@ def test_core_dependencies_leave_out_the_heavy_extras() -> None:
     for name in CORE_LEFT_OUT:
         assert name not in core, name
     extras = PYPROJECT["project"]["optional-dependencies"]
-    assert any("dask" in d for d in extras["sweep"]) and any("pyarrow" in d for d in extras["sweep"])
+    assert any("dask" in d for d in extras["sweep"]) and any(
+        "pyarrow" in d for d in extras["sweep"]
+    )
     assert any("sympy" in d for d in extras["export"])
     assert "all" in extras
 
@@ -70,7 +72,9 @@ def test_core_dependencies_leave_out_the_heavy_extras() -> None:
         (("run", "--format", "parquet", "--out", "o"), "sweep"),
     ],
 )
-def test_commands_name_their_missing_extra(tmp_path: Path, args: tuple[str, ...], extra: str) -> None:
+def test_commands_name_their_missing_extra(
+    tmp_path: Path, args: tuple[str, ...], extra: str
+) -> None:
     (tmp_path / "SWEEP.toml").write_text('[grid]\n"robot.l" = [0.5, 0.8]\n')
     r = _without("dask,distributed,pyarrow,sympy", *args, cwd=tmp_path)
     assert r.returncode == 2, r.stderr
@@ -83,7 +87,9 @@ def test_commands_name_their_missing_extra(tmp_path: Path, args: tuple[str, ...]
 @pytest.mark.slow
 def test_main_job_runs_without_the_extras(tmp_path: Path) -> None:
     """The paper scenario's reproduction on a core install: the C-count claim says why not."""
-    r = _without("dask,distributed,pyarrow,sympy,rich,bokeh", "reproduce", "--out", "rep", cwd=tmp_path)
+    r = _without(
+        "dask,distributed,pyarrow,sympy,rich,bokeh", "reproduce", "--out", "rep", cwd=tmp_path
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     report = (tmp_path / "rep" / "report.md").read_text()
     assert 'pip install "eeso[export]"' in report
@@ -145,7 +151,17 @@ def test_built_wheel_runs_the_main_job(tmp_path: Path) -> None:
     )
     (site / "outer.pth").write_text(sysconfig.get_path("purelib") + "\n")
     subprocess.run(
-        [sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q", str(wheel)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "--python",
+            str(py),
+            "install",
+            "--no-deps",
+            "-q",
+            str(wheel),
+        ],
         check=True,
         timeout=600,
     )
