@@ -1,7 +1,7 @@
 """Shared fixtures, and the timing summary the suite prints at its end.
 
 The paper scenario is simulated at most once per controller and engine for the whole session:
-``paper_results`` (compiled engine, milliseconds a run) and ``paper_numpy`` (the NumPy engine,
+``paper_results`` (every method on the compiled engine, milliseconds a run) and ``paper_numpy`` (the NumPy engine,
 about 9 s for the paper's 20 s, used only where the engines are compared) compute a controller's
 run when a test first asks for it. The other methods' engine comparison
 (``tests/test_numba.py``) runs the paper scenario over its first 5 s.
@@ -23,14 +23,14 @@ PAPER_METHODS = ("eeso", "eso", "eso-ff", "ideal")
 
 
 class PaperRuns(Mapping[str, eeso.Result]):
-    """The paper scenario's run for each of :data:`PAPER_METHODS`, simulated on first use."""
+    """The paper scenario's run for each of ``methods``, simulated on first use."""
 
-    def __init__(self, scenario: eeso.Scenario, backend: str) -> None:
-        self._scenario, self._backend = scenario, backend
+    def __init__(self, scenario: eeso.Scenario, backend: str, methods: tuple[str, ...]) -> None:
+        self._scenario, self._backend, self._methods = scenario, backend, methods
         self._runs: dict[str, eeso.Result] = {}
 
     def __getitem__(self, controller: str) -> eeso.Result:
-        if controller not in PAPER_METHODS:
+        if controller not in self._methods:
             raise KeyError(controller)
         if controller not in self._runs:
             self._runs[controller] = eeso.simulate(
@@ -39,13 +39,13 @@ class PaperRuns(Mapping[str, eeso.Result]):
         return self._runs[controller]
 
     def __contains__(self, controller: object) -> bool:
-        return controller in PAPER_METHODS
+        return controller in self._methods
 
     def __iter__(self) -> Iterator[str]:
-        return iter(PAPER_METHODS)
+        return iter(self._methods)
 
     def __len__(self) -> int:
-        return len(PAPER_METHODS)
+        return len(self._methods)
 
 
 @pytest.fixture(scope="session")
@@ -55,12 +55,14 @@ def paper() -> eeso.Scenario:
 
 @pytest.fixture(scope="session")
 def paper_results(paper: eeso.Scenario) -> PaperRuns:
-    return PaperRuns(paper, "numba")
+    """Every registered method on the compiled engine."""
+    return PaperRuns(paper, "numba", tuple(eeso.CONTROLLERS))
 
 
 @pytest.fixture(scope="session")
 def paper_numpy(paper: eeso.Scenario) -> PaperRuns:
-    return PaperRuns(paper, "numpy")
+    """The paper's methods on the NumPy engine."""
+    return PaperRuns(paper, "numpy", PAPER_METHODS)
 
 
 # -- order and timing ----------------------------------------------------------------------------

@@ -104,10 +104,9 @@ def printed(text: str, value: float) -> bool:
 
 
 @pytest.fixture(scope="module")
-def paper() -> dict[str, dict]:  # type: ignore[type-arg]
+def paper_metrics(paper_results) -> dict[str, dict]:  # type: ignore[no-untyped-def, type-arg]
     """Metrics of the paper scenario (from (3, 1, 0)) for every controller, as simulated now."""
-    sc = eeso.load_scenario()
-    return {c: dict(eeso.simulate(sc, controller=c).metrics) for c in CONTROLLERS + METHODS}
+    return {c: dict(paper_results[c].metrics) for c in CONTROLLERS + METHODS}
 
 
 def test_every_number_in_the_readme_is_checked() -> None:
@@ -123,20 +122,20 @@ def test_every_number_in_the_readme_is_checked() -> None:
     assert [r[0] for r in rows] == list(CONTROLLERS + METHODS)
 
 
-def test_numbers_table_is_what_eeso_run_gives(paper: dict[str, dict]) -> None:  # type: ignore[type-arg]
+def test_numbers_table_is_what_eeso_run_gives(paper_metrics: dict[str, dict]) -> None:  # type: ignore[type-arg]
     for name, *cells in TABLE_ROW.findall(CLAIMS):
         for column, cell in zip(TABLE_COLUMNS, cells, strict=True):
-            got = paper[name][column]
+            got = paper_metrics[name][column]
             assert printed(cell.strip(), got), (
                 f"{name} {column}: README {cell.strip()}, now {got:.4g}"
             )
 
 
-def test_the_further_methods_converge_as_the_readme_says(paper: dict[str, dict]) -> None:  # type: ignore[type-arg]
+def test_the_further_methods_converge_as_the_readme_says(paper_metrics: dict[str, dict]) -> None:  # type: ignore[type-arg]
     assert "all converge here" in PROSE
     assert set(METHODS) | set(CONTROLLERS) == set(eeso.CONTROLLERS)  # a row for every method
     for name in METHODS:
-        assert paper[name]["converged"] and not paper[name]["diverged"], name
+        assert paper_metrics[name]["converged"] and not paper_metrics[name]["diverged"], name
 
 
 def test_benchmark_size_is_the_shipped_suite() -> None:
@@ -148,9 +147,9 @@ def test_benchmark_size_is_the_shipped_suite() -> None:
     assert int(families) == len({c.family for c in suite.cases})
 
 
-def test_headline_error_and_ratios(paper: dict[str, dict]) -> None:  # type: ignore[type-arg]
+def test_headline_error_and_ratios(paper_metrics: dict[str, dict]) -> None:  # type: ignore[type-arg]
     mm, eso_ratio, ff_ratio = quote("headline")
-    rms = {c: paper[c]["rms_error"] for c in CONTROLLERS}
+    rms = {c: paper_metrics[c]["rms_error"] for c in CONTROLLERS}
     assert printed(mm, 1e3 * rms["eeso"])
     assert printed(eso_ratio, rms["eso"] / rms["eeso"])
     assert printed(ff_ratio, rms["eso-ff"] / rms["eeso"])
