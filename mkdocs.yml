@@ -77,6 +77,7 @@ nav:
       - "pid: PID with feed-forward": methods/pid.md
       - "kinematic: kinematic law, wheel loops": methods/kinematic.md
   - Results:
+      - Claims and their conditions: claims.md
       - Paper reproduction: reproduction.md
       - MuJoCo plant: mujoco.md
       - Benchmarks: benchmarks.md
