@@ -6,6 +6,9 @@ slider with the keyboard and checks the steady RMS error shown against what
 a value ``eeso run`` refuses is refused with the same message, that the TOML download runs
 under ``eeso run`` to the same numbers, and that the console stays free of errors. It
 saves the screenshot the docs show (docs/figures/explorer.png, with EESO_UPDATE_DOCS=1).
+The layout test measures the element bounds at a 1400 px wide window: no figure past the
+right edge, every slider value inside its slider, the command line labelled below the
+figures, and the error legend listing only the methods with a line.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import pandas as pd
 import pytest
 
 import eeso
-from eeso.explore.controls import control_values, overrides_for
+from eeso.explore.controls import SLIDERS, control_values, method_sliders, overrides_for
 from eeso.explore.core import (
     Explorer,
     command_line,
@@ -276,7 +279,7 @@ def test_page_in_chromium(server: str, tmp_path: Path) -> None:
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         try:
-            page = browser.new_page(viewport={"width": 1460, "height": 660}, accept_downloads=True)
+            page = browser.new_page(viewport={"width": 1400, "height": 700}, accept_downloads=True)
             page.on("console", lambda m: console.append(m.text) if m.type == "error" else None)
             page.on("pageerror", lambda e: console.append(f"pageerror: {e}"))
             page.goto(server)
@@ -352,11 +355,83 @@ def test_page_in_chromium(server: str, tmp_path: Path) -> None:
                 assert zf.read("errors.png")[:8] == b"\x89PNG\r\n\x1a\n"
             # the docs' screenshot is rewritten only when asked (EESO_UPDATE_DOCS=1)
             shot = SCREENSHOT if os.environ.get("EESO_UPDATE_DOCS") else tmp_path / "explorer.png"
-            page.screenshot(path=str(shot))
+            page.evaluate("window.scrollTo(0, 0)")  # the downloads scrolled the page
+            page.screenshot(path=str(shot), full_page=True)
             assert shot.stat().st_size > 10_000
         finally:
             browser.close()
     assert console == [], console
+
+
+def _box(locator: object) -> dict[str, float]:
+    box = locator.bounding_box()  # type: ignore[attr-defined]
+    assert box is not None, locator
+    return box
+
+
+def _overlap(a: dict[str, float], b: dict[str, float]) -> bool:
+    return (
+        a["x"] < b["x"] + b["width"]
+        and b["x"] < a["x"] + a["width"]
+        and a["y"] < b["y"] + b["height"]
+        and b["y"] < a["y"] + a["height"]
+    )
+
+
+LEGEND_JS = """() => {
+  const legend = Bokeh.documents[0].get_model_by_name("eeso-err-legend");
+  return legend === null ? null : legend.items.map((item) => [
+    item.label.value, item.renderers.map((r) => r.data_source.data.t.length)]);
+}"""
+
+
+def test_layout_fits_a_1400_px_window(server: str, tmp_path: Path) -> None:
+    """At 1400 px: nothing clipped on the right, every slider value in view, the command
+    line labelled and clear of the figures, the error legend only for drawn lines."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1400, "height": 900})
+            page.goto(server)
+            page.locator("[data-role=status][data-state=ok]").wait_for(timeout=30_000)
+            # the other three methods are simulated after the chosen one: their lines come
+            page.wait_for_function(f"() => ({LEGEND_JS})()?.length === 4", timeout=60_000)
+            page.screenshot(path=str(tmp_path / "explorer-1400.png"), full_page=True)
+
+            width = page.evaluate("document.documentElement.scrollWidth")
+            assert width <= 1400, f"the page is {width} px wide: clipped at 1400"
+            figs = {}
+            for name in ("traj", "err", "map", "tau", "dist"):
+                figs[name] = box = _box(page.locator(f".eeso-fig-{name}"))
+                assert box["x"] >= 0 and box["x"] + box["width"] <= 1400, (name, box)
+
+            sliders = page.locator("[class*=eeso-slider-], [class*=eeso-param-], .eeso-robot-t")
+            assert sliders.count() == len(SLIDERS) + len(method_sliders()) + 1  # + robot time
+            for k in range(sliders.count()):
+                slider = sliders.nth(k)
+                outer, value = _box(slider), _box(slider.locator(".bk-slider-value"))
+                label = slider.locator(".bk-slider-title").inner_text()
+                assert value["x"] + value["width"] <= outer["x"] + outer["width"], label
+                assert value["width"] > 0 and value["x"] >= outer["x"], label
+
+            command = page.locator(".eeso-command")
+            assert (
+                command.locator("div").first.inner_text().strip()
+                == "The same run from the command line: eeso run"
+            )
+            cmd_box = _box(command)
+            for name, box in figs.items():
+                assert not _overlap(cmd_box, box), name
+            assert cmd_box["y"] >= figs["tau"]["y"] + figs["tau"]["height"]
+            assert cmd_box["x"] >= figs["tau"]["x"] - 20  # aligned with the figures
+
+            items = page.evaluate(f"({LEGEND_JS})()")
+            assert [label for label, _ in items] == ["eeso", "eso", "eso-ff", "ideal"]
+            assert all(n > 0 for _, counts in items for n in counts), items
+        finally:
+            browser.close()
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
@@ -442,3 +517,30 @@ def test_page_enables_the_chosen_method_s_sliders() -> None:
         assert ex.scenario(values).controller.smc.lambda_ == 25.0
     finally:
         ex.runner.shutdown()
+
+
+def test_error_legend_lists_only_the_drawn_lines() -> None:
+    pytest.importorskip("bokeh", reason="bokeh is not installed (eeso[explore])")
+    from eeso.explore.figures import PageFigures
+
+    short = {"simulation.duration": 0.2, "simulation.steady_state_from": 0.1}
+    ex = Explorer(overrides=short, backend="numpy")
+    sc = ex.scenario({})
+    runs = {name: ex.run(sc, name) for name in ("eeso", "eso", "smc")}
+    figs = PageFigures(ex, "eeso")
+
+    def listed() -> list[str]:
+        return [item.label.value for legend in figs.err_fig.legend for item in legend.items]
+
+    def drawn() -> list[str]:
+        return [name for name, src in figs.err_src.items() if len(src.data["t"])]
+
+    assert listed() == []
+    figs.draw(runs["eeso"], sc)
+    assert listed() == drawn() == ["eeso"]
+    figs.draw_errors(runs["eso"])
+    assert listed() == drawn() == ["eeso", "eso"]
+    figs.draw(runs["smc"], sc)  # a method outside the compared four, chosen
+    assert listed() == drawn() == ["eeso", "eso", "smc"]
+    figs.draw(runs["eeso"], sc)  # chosen away from: its line and entry go
+    assert listed() == drawn() == ["eeso", "eso"]

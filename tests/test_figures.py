@@ -268,3 +268,49 @@ def test_result_plot_components_reference_legend_and_mathtext(runs) -> None:  # 
     fig.canvas.draw()
     for ax in fig.axes:
         assert ax.get_ylabel().count("$") >= 2
+
+
+def test_matched_performance_labels_clear_of_the_line_at_1() -> None:
+    """Each factor label (0.84x, 0.8x: just below 1) is off the dashed line, its marker, the others."""
+    from types import SimpleNamespace
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.text import Annotation
+
+    from eeso.analysis.matching import plot_matched
+
+    rows = [
+        {"controller": "eeso", "knob": "-", "reached": True, "energy_ratio": 1.0, "torque_ratio": 1.0},
+        {"controller": "eso", "knob": "observer", "reached": True, "energy_ratio": 81.0, "torque_ratio": 9.0},
+        {"controller": "eso-ff", "knob": "observer", "reached": True, "energy_ratio": 0.84, "torque_ratio": 0.8},
+        {"controller": "eso", "knob": "controller", "reached": True, "energy_ratio": 1.1, "torque_ratio": 0.95},
+    ]  # fmt: skip
+    fake = SimpleNamespace(table=lambda: rows, metric="max_error", target=3.28e-3)
+    fig = plot_matched(fake)  # type: ignore[arg-type]
+    ax = fig.axes[0]
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()  # the layout as saved
+    renderer = canvas.get_renderer()
+    (one,) = [ln for ln in ax.get_lines() if set(ln.get_ydata()) == {1.0}]
+    line_y = ax.transData.transform((0.0, 1.0))[1]
+    gap = one.get_linewidth() * fig.dpi / 72.0  # the line's full width in pixels
+    labels = [a for a in ax.texts if isinstance(a, Annotation)]
+    assert sorted(a.get_text() for a in labels) == sorted(
+        f"{r[k]:.2g}x" for r in rows[1:] for k in ("energy_ratio", "torque_ratio")
+    )
+    points = {
+        (round(float(ln.get_xdata()[0]), 6), float(ln.get_ydata()[0])): ln
+        for ln in ax.get_lines()
+        if ln.get_marker() in ("o", "s")
+    }
+    boxes = []
+    for a in labels:
+        box = a.get_window_extent(renderer)
+        assert box.y0 > line_y + gap or box.y1 < line_y - gap, (a.get_text(), box, line_y)
+        marker = points[(round(float(a.xy[0]), 6), float(a.xy[1]))].get_window_extent(renderer)
+        assert not box.overlaps(marker), a.get_text()
+        assert ax.get_window_extent(renderer).contains(box.x0, box.y0), a.get_text()
+        assert ax.get_window_extent(renderer).contains(box.x1, box.y1), a.get_text()
+        boxes.append(box)
+    for i, b in enumerate(boxes):
+        assert not any(b.overlaps(c) for c in boxes[i + 1 :])

@@ -258,7 +258,8 @@ def plot_matched(result: MatchResult) -> Figure:
     below it is less than the EESO needs, above it more, at a distance that reads as the
     factor either way (bars would start from an arbitrary bottom of the log axis and make
     a ratio below 1 look like a small quantity). Searches that do not reach the target are
-    drawn hollow and labelled so.
+    drawn hollow and labelled so. Each point's factor is written on the side of the point
+    away from the line at 1 (above a ratio of 1 or more, below a smaller one).
     """
     import matplotlib
 
@@ -284,9 +285,11 @@ def plot_matched(result: MatchResult) -> Figure:
                 mfc=colour if r["reached"] else "white", linestyle="none",
                 label=name if i == 0 else "_nolegend_",
             )  # fmt: skip
+            below = r[key] < 1.0  # the label goes on the side away from the line at 1
             ax.annotate(
                 f"{r[key]:.2g}x", (x[i] + off, r[key]), textcoords="offset points",
-                xytext=(0, 7), ha="center", fontsize=8,
+                xytext=(0, -8 if below else 8), ha="center", va="top" if below else "bottom",
+                fontsize=8,
             )  # fmt: skip
     ax.set_yscale("log")
     values = [r[k] for r in rows for k in ("energy_ratio", "torque_ratio")] + [1.0]

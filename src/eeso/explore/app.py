@@ -19,7 +19,7 @@ from functools import partial
 from typing import TYPE_CHECKING, Any
 
 from bokeh.layouts import column, row
-from bokeh.models import ColumnDataSource, CustomJS
+from bokeh.models import ColumnDataSource, CustomJS, InlineStyleSheet
 from bokeh.models.widgets import Button, Div, Select, Slider, TextAreaInput
 from bokeh.palettes import Viridis256
 
@@ -33,7 +33,15 @@ from eeso.explore.controls import (
 )
 from eeso.explore.core import Explorer, figures_zip
 from eeso.explore.figures import PageFigures
-from eeso.explore.views import DOWNLOAD_B64_JS, DOWNLOAD_TEXT_JS, metrics_html
+from eeso.explore.views import (
+    CONTROL_W,
+    DOWNLOAD_B64_JS,
+    DOWNLOAD_TEXT_JS,
+    PLOT_W,
+    SLIDER_CSS,
+    command_html,
+    metrics_html,
+)
 from eeso.plotting.maps import DIVERGED_COLOR, UNCONVERGED_COLOR
 from eeso.scenario import ScenarioError, scenario_toml
 
@@ -59,7 +67,7 @@ class Page:
             title="controller (controller.type)",
             value=start["controller"],
             options=choices,
-            width=280,
+            width=CONTROL_W,
         )
         dt = ex.start.simulation.dt
         self.sliders = {
@@ -88,13 +96,13 @@ class Page:
             title="more keys: section.key=value lines",
             value="",
             rows=3,
-            width=280,
+            width=CONTROL_W,
             css_classes=["eeso-extra"],
         )
-        self.error = Div(text="", width=280, css_classes=["eeso-error"])
-        self.status = Div(text="", width=280, css_classes=["eeso-status"])
-        self.command = Div(text="", width=880, css_classes=["eeso-command"])
-        self.metrics = Div(text="", width=300, css_classes=["eeso-metrics"])
+        self.error = Div(text="", width=CONTROL_W, css_classes=["eeso-error"])
+        self.status = Div(text="", width=CONTROL_W, css_classes=["eeso-status"])
+        self.command = Div(text="", width=3 * PLOT_W, css_classes=["eeso-command"])
+        self.metrics = Div(text="", width=PLOT_W, css_classes=["eeso-metrics"])
         self.legend = Div(
             text=(
                 "Map (star: the current robot.l, observer.bandwidth): "
@@ -104,11 +112,11 @@ class Page:
                 f"<span style='color:{Viridis256[0]}'>&#9632;</span> 1e-6 m to "
                 f"<span style='color:{Viridis256[-1]}'>&#9632;</span> 1 m."
             ),
-            width=300,
+            width=PLOT_W,
         )
         self.toml = ColumnDataSource(data={"text": [scenario_toml(ex.start, ex.command({}))]})
         self.toml_button = Button(
-            label="Download scenario (TOML)", width=280, css_classes=["eeso-toml"]
+            label="Download scenario (TOML)", width=CONTROL_W, css_classes=["eeso-toml"]
         )
         self.toml_button.js_on_click(CustomJS(args={"src": self.toml}, code=DOWNLOAD_TEXT_JS))
         self.payload = ColumnDataSource(data={"name": [], "b64": []})
@@ -116,7 +124,7 @@ class Page:
             "data", CustomJS(args={"src": self.payload}, code=DOWNLOAD_B64_JS)
         )
         self.fig_button = Button(
-            label="Download figures (PNG, zip)", width=280, css_classes=["eeso-figures"]
+            label="Download figures (PNG, zip)", width=CONTROL_W, css_classes=["eeso-figures"]
         )
         self.fig_button.on_click(self._download_figures)
         self.robot_t = Slider(
@@ -125,8 +133,9 @@ class Page:
             end=ex.start.simulation.duration,
             step=ex.start.sample_period,
             value=ex.start.simulation.duration,
-            width=280,
+            width=CONTROL_W,
             css_classes=["eeso-robot-t"],
+            stylesheets=[InlineStyleSheet(css=SLIDER_CSS)],
         )
         self.figs = figs = PageFigures(ex, self.controller.value)
         for w in [self.controller, *self.sliders.values(), *self.params.values(), self.extra]:
@@ -228,7 +237,7 @@ class Page:
         self.results = {chosen: res}  # the others' lines stay until their new runs replace them
         self._draw_chosen(res, sc)
         cmd = self.ex.command(values, extra)
-        self.command.text = f"<code>{html.escape(cmd)}</code>"
+        self.command.text = command_html(cmd)
         self.toml.data = {"text": [scenario_toml(sc, cmd)]}
         self.runs += 1
         self.status.text = (
@@ -293,8 +302,9 @@ def _slider(
         step=step,
         value=lo if value is None else value,
         disabled=disabled,
-        width=280,
+        width=CONTROL_W,
         css_classes=[css],
+        stylesheets=[InlineStyleSheet(css=SLIDER_CSS)],
     )
 
 

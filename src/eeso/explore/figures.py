@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from bokeh.models import ColumnDataSource, HoverTool, Range1d
+from bokeh.models import ColumnDataSource, HoverTool, Legend, LegendItem, Range1d
 from bokeh.plotting import figure
 
 from eeso.explore.controls import CONTROLLER_NAMES, control_values, method_names
@@ -38,7 +38,12 @@ class PageFigures:
         self.ex = ex
         tools = "pan,wheel_zoom,box_zoom,reset,save"
         self.traj_fig = figure(
-            title="trajectory", width=PLOT_W, height=PLOT_H, match_aspect=True, tools=tools
+            title="trajectory",
+            width=PLOT_W,
+            height=PLOT_H,
+            match_aspect=True,
+            tools=tools,
+            css_classes=["eeso-fig-traj"],
         )
         self.traj_src = ColumnDataSource(
             data={"rx": [], "ry": [], "px": [], "py": [], "x": [], "y": []}
@@ -74,9 +79,11 @@ class PageFigures:
             height=PLOT_H,
             y_axis_type="log",
             tools=tools,
+            css_classes=["eeso-fig-err"],
         )
         self.err_src: dict[str, ColumnDataSource] = {}
         self.err_lines = {}
+        self.err_items: dict[str, LegendItem] = {}
         for name in method_names():  # the compared four and the chosen method draw
             src = ColumnDataSource(data={"t": [], "e": []})
             self.err_src[name] = src
@@ -85,14 +92,23 @@ class PageFigures:
                 "e",
                 source=src,
                 color=controller_color(name),
-                legend_label=name,
                 line_dash="dashed" if name == "ideal" else "solid",
             )
-        self.err_fig.legend.location = "top_right"
-        self.err_fig.legend.click_policy = "hide"
+            self.err_items[name] = LegendItem(label=name, renderers=[self.err_lines[name]])
+        # the legend lists only the methods with a line drawn (:meth:`_list_drawn`)
+        self.err_legend = Legend(
+            items=[], location="top_right", click_policy="hide", name="eeso-err-legend"
+        )
+        self.err_fig.add_layout(self.err_legend)
         self.err_fig.xaxis.axis_label, self.err_fig.yaxis.axis_label = "t [s]", "|p - r| [m]"
 
-        self.tau_fig = figure(title="wheel torques", width=PLOT_W, height=PLOT_H, tools=tools)
+        self.tau_fig = figure(
+            title="wheel torques",
+            width=PLOT_W,
+            height=PLOT_H,
+            tools=tools,
+            css_classes=["eeso-fig-tau"],
+        )
         self.tau_src = ColumnDataSource(data={"t": [], "r": [], "l": []})
         self.tau_fig.line("t", "r", source=self.tau_src, color="#1f78b4", legend_label="tau_r")
         self.tau_fig.line("t", "l", source=self.tau_src, color="#e31a1c", legend_label="tau_l")
@@ -105,6 +121,7 @@ class PageFigures:
             height=PLOT_H,
             tools=tools,
             y_range=self.dist_range,
+            css_classes=["eeso-fig-dist"],
         )
         self.dist_src = ColumnDataSource(data={"t": [], "tx": [], "ty": [], "zx": [], "zy": []})
         d = self.dist_fig
@@ -135,6 +152,7 @@ class PageFigures:
             height=PLOT_H,
             y_axis_type="log",
             tools="pan,wheel_zoom,reset,save",
+            css_classes=["eeso-fig-map"],
         )
         self.map_src = ColumnDataSource(data=map_data(ex, controller))
         quads = self.map_fig.quad(
@@ -180,6 +198,13 @@ class PageFigures:
     def draw_errors(self, res: Result) -> None:
         """Redraw the error line of ``res.controller`` (the others' lines stay)."""
         self.err_src[res.controller].data = self.error_series(res)
+        self._list_drawn()
+
+    def _list_drawn(self) -> None:
+        """Legend entries for the methods whose error line has points, in menu order."""
+        drawn = [n for n, src in self.err_src.items() if len(src.data["t"])]
+        if [item.label.value for item in self.err_legend.items] != drawn:
+            self.err_legend.items = [self.err_items[n] for n in drawn]
 
     def draw(self, res: Result, sc: Any) -> None:
         """Redraw every figure for the chosen controller's run ``res`` of scenario ``sc``."""
@@ -199,8 +224,9 @@ class PageFigures:
         set_title(self.traj_fig, f"{res.controller}: trajectory")
         self.draw_errors(res)
         for name, src in self.err_src.items():  # a method chosen before: its line goes
-            if name != res.controller and name not in CONTROLLER_NAMES and src.data["t"]:
+            if name != res.controller and name not in CONTROLLER_NAMES and len(src.data["t"]):
                 src.data = {"t": [], "e": []}
+        self._list_drawn()
         for name, line in self.err_lines.items():
             line.glyph.line_width = 3 if name == res.controller else 1.2
             line.glyph.line_alpha = 1.0 if name == res.controller else 0.55

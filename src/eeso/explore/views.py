@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import html
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -15,7 +16,11 @@ if TYPE_CHECKING:
     from eeso.sim.result import Result
 
 DRAW_POINTS = 1500  # samples per drawn series: enough for the eye, cheap to send
-PLOT_W, PLOT_H = 430, 330
+#: widths [px] chosen so that the controls and three figures side by side fit a 1400 px window
+PLOT_W, PLOT_H = 350, 310
+CONTROL_W = 290
+#: long slider titles wrap, so the value at their end stays in view (Bokeh keeps them on one line)
+SLIDER_CSS = ".bk-slider-title { white-space: normal; overflow-wrap: anywhere; }"
 METRICS_SHOWN = (
     ("rms_error", "steady RMS error [m]", ".3e"),
     ("max_error", "steady max error [m]", ".3e"),
@@ -52,6 +57,9 @@ setTimeout(() => URL.revokeObjectURL(a.href), 1000);
 """
 
 
+VALUE_CELL = "text-align:right;font-family:monospace;padding-left:0.8em"
+
+
 def _fmt(value: Any, spec: str) -> str:
     if value is None:
         return "n/a"
@@ -84,11 +92,22 @@ def metrics_html(res: Result) -> str:
     for key, label, spec in METRICS_SHOWN:
         value = m.get(key)
         rows.append(
-            f"<tr><td>{label}</td><td style='text-align:right;font-family:monospace' "
+            f"<tr><td>{label}</td><td style='{VALUE_CELL}' "
             f'data-metric="{key}" data-value="{value!r}">{_fmt(value, spec)}</td></tr>'
         )
     head = f"<b>{res.controller}</b>: headline metrics"
     return f"{head}<table style='border-collapse:collapse'>{''.join(rows)}</table>"
+
+
+def command_html(cmd: str) -> str:
+    """The line under the figures: the ``eeso run`` command that gives the run shown.
+
+    Examples
+    --------
+    >>> command_html("eeso run --set robot.l=0.5")
+    'The same run from the command line: <code>eeso run --set robot.l=0.5</code>'
+    """
+    return f"The same run from the command line: <code>{html.escape(cmd)}</code>"
 
 
 def _edges(v: np.ndarray, geometric: bool) -> np.ndarray:
@@ -144,9 +163,12 @@ __all__ = [
     "DOWNLOAD_B64_JS",
     "DOWNLOAD_TEXT_JS",
     "DRAW_POINTS",
+    "CONTROL_W",
     "METRICS_SHOWN",
     "PLOT_H",
     "PLOT_W",
+    "SLIDER_CSS",
+    "command_html",
     "map_data",
     "metrics_html",
     "set_title",

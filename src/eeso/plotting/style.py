@@ -4,12 +4,22 @@ from __future__ import annotations
 
 from typing import Any
 
+#: one colour per registered method, the same in every figure (paper, run, sweep, bench,
+#: explorer): ColorBrewer's Dark2 (eight colours) and one blue, every pair at least 17 apart
+#: in CIEDE2000 colour difference (tests/test_figures.py measures it)
 CONTROLLER_COLORS: dict[str, str] = {
     "eeso": "#1b9e77",
     "eso": "#d95f02",
     "eso-ff": "#7570b3",
     "ideal": "#666666",
+    "fteso": "#e7298a",
+    "kinematic": "#66a61e",
+    "nleso": "#1f78b4",
+    "pid": "#e6ab02",
+    "smc": "#a6761d",
 }
+#: the colour of a method registered later (``eeso.register_method``), apart from all above
+OTHER_METHOD_COLOR = "#17becf"
 REFERENCE_COLOR = "#000000"
 #: line styles of the controllers where their curves overlap (the eso and eso-ff torques
 #: nearly coincide): a dashed curve is drawn above the solid ones, which show through its gaps
@@ -94,7 +104,7 @@ def metric_label(metric: str) -> str:
 
 def controller_color(name: str) -> str:
     """The colour of controller ``name`` in every eeso figure."""
-    return CONTROLLER_COLORS.get(name, "#e7298a")
+    return CONTROLLER_COLORS.get(name, OTHER_METHOD_COLOR)
 
 
 def controller_style(name: str) -> dict[str, Any]:
