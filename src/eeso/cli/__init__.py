@@ -12,6 +12,7 @@ from eeso.cli.export import export_group
 from eeso.cli.map import map_command
 from eeso.cli.reproduce import reproduce
 from eeso.cli.run import run
+from eeso.cli.scenario import scenario_group
 from eeso.cli.signals import EesoGroup
 from eeso.cli.sweep import sweep
 from eeso.cli.tune import tune
@@ -45,6 +46,7 @@ cli.add_command(reproduce)
 cli.add_command(explore)
 cli.add_command(export_group)
 cli.add_command(bench)
+cli.add_command(scenario_group)
 
 
 def main() -> None:
