@@ -270,8 +270,23 @@ def test_result_plot_components_reference_legend_and_mathtext(runs) -> None:  # 
         assert ax.get_ylabel().count("$") >= 2
 
 
-def test_matched_performance_labels_clear_of_the_line_at_1() -> None:
-    """Each factor label (0.84x, 0.8x: just below 1) is off the dashed line, its marker, the others."""
+@pytest.mark.parametrize("styled", [False, True])
+def test_matched_performance_labels_clear_of_the_line_at_1(styled: bool) -> None:
+    """Each factor label (0.84x, 0.8x: just below 1) is off the dashed line, its marker, the others.
+
+    With matplotlib's rc settings and with eeso's (``eeso reproduce`` draws with those).
+    """
+    import matplotlib
+
+    from eeso.plotting.style import use_style
+
+    with matplotlib.rc_context():
+        if styled:
+            use_style()
+        _matched_labels_clear()
+
+
+def _matched_labels_clear() -> None:
     from types import SimpleNamespace
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
