@@ -37,7 +37,7 @@ def _loaded_back(text: str, tmp_path: Path) -> eeso.Scenario:
 def test_default_is_the_paper_scenario(tmp_path: Path) -> None:
     r = invoke("scenario", "show")
     assert r.exit_code == 0, r.output
-    assert r.stdout.startswith("# resolved scenario written by eeso")
+    assert r.stdout.startswith("# scenario resolved by eeso")
     back = _loaded_back(r.stdout, tmp_path)
     paper = eeso.load_scenario()
     assert back.robot == paper.robot and back.initial == paper.initial

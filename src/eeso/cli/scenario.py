@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import click
 
+from eeso import __version__
 from eeso.cli.common import scenario_from_cli, scenario_options
-from eeso.cli.provenance import command_line, scenario_toml
+from eeso.cli.provenance import command_line
+from eeso.scenario.toml import resolved_scenario, to_toml
 
 
 @click.group("scenario")
@@ -18,9 +20,9 @@ def scenario_group() -> None:
 def show(scenario: str | None, sets: tuple[str, ...]) -> None:
     """Print SCENARIO (default: the paper scenario) with the --set overrides as TOML.
 
-    Every value a run of it uses is written out, defaults included: the same text as the
-    scenario.toml that eeso run --out writes, so it loads back to the same scenario. A
-    starting point for a scenario file of your own:
+    Every value a run of it uses is written out, defaults included, as in the scenario.toml
+    that eeso run --out writes (the same tables and values; only the comment lines at the
+    top differ), so it loads back to the same scenario. A start for a file of your own:
 
     \b
         eeso scenario show --set robot.l=0.8 > my_robot.toml
@@ -30,7 +32,11 @@ def show(scenario: str | None, sets: tuple[str, ...]) -> None:
     status 2; nothing is printed on stdout then.
     """  # noqa: D301 - click's \b (no rewrap) marker is the escape itself
     sc = scenario_from_cli(scenario, sets)
-    click.echo(scenario_toml(sc, command_line()), nl=False)
+    head = (
+        f"scenario resolved by eeso {__version__}\ncommand: {command_line()}\n"
+        "every value a run of it uses, defaults included; run it with: eeso run FILE.toml"
+    )
+    click.echo(to_toml(resolved_scenario(sc), head), nl=False)
 
 
 __all__ = ["scenario_group", "show"]
