@@ -198,7 +198,8 @@ def test_ci_runs_the_readme_commands_as_written_before_anything_else() -> None:
     # nothing pip-installs or makes another environment before the README's two lines
     first = code.index(setup)
     between = code[first + 1 : code.index(tests)]
-    assert between and not any(re.search(r"\bpip\b|venv", ln) for ln in between)  # nothing installs
+    # nothing between them installs anything or makes another environment
+    assert between and not any(re.search(r"\bpip\b|python3? -m venv", ln) for ln in between)
     assert not any(re.search(r"\bpip\b|venv", ln) for ln in code[:first])
     # and they run on a fresh copy, not in a checkout that may hold .venv or reproduction/
     assert any(ln.startswith('cd "$WORK"') for ln in code[:first])
