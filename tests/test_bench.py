@@ -20,7 +20,7 @@ from click.testing import CliRunner
 
 from eeso.bench import load_suite, resolve_methods, score, standard_suite
 from eeso.bench.figures import heatmap
-from eeso.bench.leaderboard import suite_score
+from eeso.bench.leaderboard import suite_board
 from eeso.bench.suite import SuiteError
 from eeso.cli import cli
 from eeso.controllers import CONTROLLERS
@@ -154,7 +154,7 @@ def read(out: Path) -> pd.DataFrame:
 
 
 def test_standard_suite_has_the_promised_cases() -> None:
-    s = standard_suite()
+    s = standard_suite("1")  # the first version stays runnable (the default is version 2)
     assert (s.name, s.version) == ("eeso-standard", "1")
     assert len(s.cases) >= 24 and len(s.families) >= 6
     assert set(s.families) == {
@@ -329,7 +329,10 @@ def test_heatmap_draws_ratios_and_failures() -> None:
 def test_results_table_has_a_row_per_case_and_method(first_run: tuple[Path, Path, Any]) -> None:
     _, out, _ = first_run
     df = read(out)
-    assert list(df.columns) == ["case", "family", "method", *METRIC_NAMES]
+    assert list(df.columns) == ["case", "family", "method", *METRIC_NAMES, "group", "variant",
+                                "stress"]  # fmt: skip
+    assert (df["group"] == df["case"]).all() and (df["variant"] == 0).all()
+    assert not df["stress"].any()
     assert list(zip(df["case"], df["method"], strict=True)) == [
         (c, m) for c in CASES for m in (*BUILTIN, POLICY)
     ]
@@ -338,10 +341,10 @@ def test_results_table_has_a_row_per_case_and_method(first_run: tuple[Path, Path
     assert starved["max_torque"].max() <= 0.5  # the actuator binds the policy too
     circle = df[df["case"] == "circle"].set_index("method")
     assert circle.loc[["eeso", "ideal", POLICY], "converged"].all()
-    for name in ("bench.json", "suite.toml", "leaderboard.md", "leaderboard.html"):
+    for name in ("bench.json", "suite.toml", "leaderboard.md", "leaderboard.html", "manifest.json"):
         assert (out / name).is_file(), name
     assert sorted(p.name for p in (out / "figures").iterdir()) == [
-        "families.png", "heatmap.png", "trajectories.png"
+        "families.png", "heatmap.png", "tradeoff.png", "trajectories.png"
     ]  # fmt: skip
     assert (out / "suite.toml").read_text() == SUITE
 
@@ -435,31 +438,38 @@ def test_numpy_backend_on_a_separate_scheduler_gives_the_same_results(
 def test_leaderboard_scores_are_the_hand_computed_ones(first_run: tuple[Path, Path, Any]) -> None:
     suite_path, out, _ = first_run
     df = read(out)
-    sc = suite_score(load_suite(suite_path), df)
-    # by hand: reference = ideal's error where it converged, else the best converged one,
-    # else the tolerance; failures at max(e, 5 m); geometric means per family, then overall
+    sc = suite_board(load_suite(suite_path), df)
+    # by hand: per case and criterion, the reference is the smallest value among eeso and
+    # eso where they converged (not ideal, not the policy); a failure scores 10 x the worst
+    # converged ratio; the family score weighs the steady ratio twice; "starved" is unsolved
+    crit = {"steady": "rms_error", "transient": "iae", "energy": "control_energy",
+            "peak": "max_torque"}  # fmt: skip
+    weights = {"steady": 2.0, "transient": 1.0, "energy": 1.0, "peak": 1.0}
     logs: dict[str, dict[str, list[float]]] = {}
-    for _, rows in df.groupby("case"):
-        conv = rows[rows["converged"]]
-        ideal = conv[conv["method"] == "ideal"]
-        ref = (
-            ideal["rms_error"].iloc[0]
-            if len(ideal)
-            else (conv["rms_error"].min() if len(conv) else 0.5)
-        )
-        for r in rows.itertuples():
-            e = max(r.rms_error, 1e-6) if r.converged else max(np.nan_to_num(r.rms_error), 5.0)
-            logs.setdefault(r.method, {}).setdefault(r.family, []).append(
-                math.log(e / max(ref, 1e-6))
-            )
+    for case, rows in df.groupby("case"):
+        if case == "starved":
+            assert set(rows["converged"]) == {False}
+            continue
+        refs = rows[rows["method"].isin(["eeso", "eso"]) & rows["converged"]]
+        total = {m: 0.0 for m in rows["method"]}
+        for k, metric in crit.items():
+            best = refs[metric].min()
+            q = {r.method: getattr(r, metric) / best for r in rows.itertuples() if r.converged}
+            worst = max(q.values())
+            for r in rows.itertuples():
+                total[r.method] += weights[k] * math.log(q.get(r.method, 10.0 * worst))
+        for m, value in total.items():
+            logs.setdefault(m, {}).setdefault(rows["family"].iloc[0], []).append(value / 5.0)
+    overall = sc.overall.set_index("method")
     for method, fams in logs.items():
         want = math.exp(np.mean([np.mean(v) for v in fams.values()]))
-        got = sc.overall.set_index("method").loc[method, "score"]
-        assert got == pytest.approx(want, rel=1e-12), method
+        assert overall.loc[method, "score"] == pytest.approx(want, rel=1e-12), method
     text = (out / "leaderboard.md").read_text()
     for row in sc.overall.itertuples():
-        assert f"| {row.rank} | `{row.method}` | {row.score:.3g} |" in text
-    assert "How the score is computed" in text
-    assert text.count("not converged") >= 4  # the starved case, every method
+        rank = "-" if row.method == "ideal" else str(int(row.rank))
+        assert f"| {rank} | `{row.method}` | {row.score:.3g} |" in text
+    assert "How the score is computed" in text and "Criteria per family" in text
+    assert "`starved` | unsolved" in text
     page = (out / "leaderboard.html").read_text()
     assert '<img src="figures/heatmap.png"' in page and "<table>" in page
+    assert '<img src="figures/tradeoff.png"' in page

@@ -136,7 +136,7 @@ def test_benchmark_size_is_the_shipped_suite() -> None:
 
     cases, families = quote("bench")
     suite = standard_suite()
-    assert int(cases) == len(suite.cases)
+    assert int(cases) == len(suite.groups)  # a case with variants (seeds, starts) is one
     assert int(families) == len({c.family for c in suite.cases})
 
 

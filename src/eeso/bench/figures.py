@@ -1,4 +1,4 @@
-"""Figures of a benchmark: methods x cases heat map, per-family bars, trajectories per family.
+"""Figures of a benchmark: heat map, per-family bars, error-energy trade-off, trajectories.
 
 Each function returns a matplotlib :class:`~matplotlib.figure.Figure` (no pyplot, no display).
 """
@@ -12,6 +12,7 @@ import numpy as np
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
+from eeso.bench.criteria import ORACLES, Board
 from eeso.bench.score import Score
 from eeso.metrics import OUTCOMES
 from eeso.plotting.style import (
@@ -23,6 +24,8 @@ from eeso.plotting.style import (
     use_style,
 )
 
+#: one marker per method in the trade-off panels (two colours of the palette are close)
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
 #: the letter a failed cell of the heat map shows
 FAILED_MARK = {OUTCOMES[0]: "D", OUTCOMES[1]: "N"}
 
@@ -47,7 +50,7 @@ def method_colors(methods: Sequence[str]) -> dict[str, str]:
     return out
 
 
-def heatmap(sc: Score, cases: Sequence[str]) -> Figure:
+def heatmap(sc: Score | Board, cases: Sequence[str]) -> Figure:
     """Methods (rows, best overall first) x cases (columns, suite order) as a heat map.
 
     Each cell shows the ratio ``q`` to the reference error on a log colour scale, labelled
@@ -93,14 +96,14 @@ def heatmap(sc: Score, cases: Sequence[str]) -> Figure:
             else:
                 shade = img.cmap(img.norm(q[i, j]))
                 ink = "black" if sum(shade[:3]) > 1.5 else "white"
-                ax.text(
-                    j, i, str(int(row["rank"])), ha="center", va="center", fontsize=6, color=ink
-                )
+                label = str(int(row["rank"])) if np.isfinite(row["rank"]) else "-"
+                ax.text(j, i, label, ha="center", va="center", fontsize=6, color=ink)
     ax.set_xticks(range(len(cases)), list(cases), rotation=90, fontsize=7)
     ax.set_yticks(range(len(methods)), methods, fontsize=8)
     ax.grid(False)
     ax.set_title(
-        "steady RMS error / reference error (cell: rank in the case; D diverged, N not converged)",
+        "steady RMS error / the case's reference (cell: rank in the case; D diverged, N not "
+        "converged)",
         fontsize=9,
     )
     fig.colorbar(img, ax=ax, label="ratio to the reference error", shrink=0.8)
@@ -113,7 +116,7 @@ def _cell(x: float, y: float, color: str) -> Any:
     return Rectangle((x - 0.5, y - 0.5), 1.0, 1.0, facecolor=color, edgecolor="none")
 
 
-def family_bars(sc: Score, families: Sequence[str]) -> Figure:
+def family_bars(sc: Score | Board, families: Sequence[str]) -> Figure:
     """Each family's score per method (grouped bars, log scale; lower is better).
 
     The overall score is the last group.
@@ -146,6 +149,83 @@ def family_bars(sc: Score, families: Sequence[str]) -> Figure:
     ax.set_ylabel("score: geometric mean of the ratio (lower is better)")
     ax.axhline(1.0, color=REFERENCE_COLOR, lw=0.8, ls=":")
     ax.legend(ncol=min(5, len(methods)), fontsize=8, loc="upper left", bbox_to_anchor=(0, -0.12))
+    return fig
+
+
+def pareto(points: Sequence[tuple[float, float]]) -> list[int]:
+    """Indices of the points no other point beats in both coordinates, by the first one.
+
+    Lower is better in both.
+
+    Examples
+    --------
+    >>> pareto([(1.0, 3.0), (2.0, 1.0), (2.5, 2.0), (0.5, 4.0)])
+    [3, 0, 1]
+    """
+    keep = [
+        i for i, (x, y) in enumerate(points)
+        if not any(a <= x and b <= y and (a, b) != (x, y) for a, b in points)
+    ]  # fmt: skip
+    return sorted(keep, key=lambda i: points[i][0])
+
+
+def tradeoff(b: Board, families: Sequence[str]) -> Figure:
+    """Per family: each method's steady-error score against its control-energy score (log-log).
+
+    The trade-off front (dashed) joins the methods that no other method beats on both. The
+    oracle is left out: it reads the true state, so no controller can reach its corner.
+
+    Examples
+    --------
+    >>> import pandas as pd
+    >>> from eeso.bench.criteria import board
+    >>> df = pd.DataFrame({"case": ["a"] * 3, "family": ["f"] * 3, "method": ["ideal", "x", "y"],
+    ...                    "rms_error": [1e-5, 1e-3, 4e-3], "iae": [1.0, 2.0, 1.0],
+    ...                    "control_energy": [9.0, 9.0, 3.0], "max_torque": [5.0] * 3,
+    ...                    "diverged": [False] * 3, "converged": [True] * 3})
+    >>> fig = tradeoff(board(df), ["f"])
+    >>> fig.axes[0].get_xscale(), fig.axes[0].get_title(), len(fig.axes[0].collections)
+    ('log', 'f', 2)
+    """
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    use_style()
+    methods = [m for m in b.methods if m not in ORACLES]
+    colors = method_colors(b.methods)
+    shown = [f for f in families if (b.families["family"] == f).any()]
+    cols = min(3, max(1, len(shown)))
+    rows = int(np.ceil(len(shown) / cols)) or 1
+    fig = Figure(figsize=(4.0 * cols, 3.4 * rows + 0.6), layout="constrained")
+    label = FuncFormatter(lambda v, _pos: f"{v:g}")
+    for k, family in enumerate(shown):
+        ax = fig.add_subplot(rows, cols, k + 1)
+        fam = b.families[b.families["family"] == family].set_index("method")
+        points = []
+        for n, m in enumerate(methods):
+            if m not in fam.index:
+                continue
+            x, y = float(fam.loc[m, "energy"]), float(fam.loc[m, "steady"])
+            ax.scatter([x], [y], s=30, label=m, zorder=3, color=colors[m],
+                       marker=MARKERS[n % len(MARKERS)])  # fmt: skip
+            if np.isfinite(x) and np.isfinite(y):
+                points.append((x, y))
+        front = [points[i] for i in pareto(points)]
+        if front:
+            ax.step(*zip(*front, strict=True), where="post", color=REFERENCE_COLOR, lw=0.8,
+                    ls="--", zorder=2)  # fmt: skip
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(label)
+            axis.set_minor_formatter(NullFormatter())
+        ax.set_title(family, fontsize=9)
+        ax.set_xlabel("control energy / case's best")
+        ax.set_ylabel("steady error / case's best")
+    if fig.axes:
+        handles, labels = fig.axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(8, len(labels)),
+                   fontsize=8)  # fmt: skip
     return fig
 
 
@@ -194,4 +274,4 @@ def trajectories(
     return fig
 
 
-__all__ = ["family_bars", "heatmap", "method_colors", "trajectories"]
+__all__ = ["family_bars", "heatmap", "method_colors", "pareto", "tradeoff", "trajectories"]

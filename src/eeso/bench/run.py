@@ -14,7 +14,8 @@ Layout of ``OUT``::
     suite.toml            the suite file
     cases/<id>.toml       each case resolved: eeso run cases/<id>.toml --controller M
     runs/<id>/            the sweep folder of each case (results/, manifest.json, ...)
-    results.parquet       one row per case x method: case, family, method, every metric
+    results.parquet       one row per case x method: case, family, method, every metric,
+                          group, variant, stress
     traces.npz            the series of the trajectory panels (eeso.bench.traces)
 """
 
@@ -54,6 +55,8 @@ Progress = Callable[[int, int], None]
 MANIFEST = "bench.json"
 BENCH_FORMAT = 1
 ID_COLUMNS = ("case", "family", "method")
+#: after the metrics: the suite case a run belongs to, its variant (0: none), stress label
+CASE_COLUMNS = ("group", "variant", "stress")
 CASES_IN_FLIGHT = 4  # case sweeps run at once on the one client
 
 
@@ -332,19 +335,25 @@ def _row(case: Case, method: str, metrics: dict[str, Any]) -> dict[str, Any]:
             row[name] = bool(value)
         else:
             row[name] = float("nan") if value is None else float(value)
+    row.update(group=case.group, variant=case.variant, stress=case.stress)
     return row
 
 
 def results_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
-    """The results table: ``case``, ``family``, ``method``, then every metric (NaN: undefined)."""
-    columns = [*ID_COLUMNS, *METRIC_NAMES]
+    """The results table: ``case``, ``family``, ``method``, every metric, the case's columns.
+
+    A metric is NaN where undefined; ``group``, ``variant`` and ``stress`` follow
+    (:data:`CASE_COLUMNS`).
+    """
+    columns = [*ID_COLUMNS, *METRIC_NAMES, *CASE_COLUMNS]
     df = pd.DataFrame(rows, columns=columns)
     for name in METRIC_NAMES:
         df[name] = df[name].astype(bool if name in BOOL_METRICS else float)
-    return df
+    return df.astype({"group": str, "variant": "int64", "stress": bool})
 
 
 __all__ = [
+    "CASE_COLUMNS",
     "BenchReport",
     "REFERENCE_METHOD",
     "bench_manifest",

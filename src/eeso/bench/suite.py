@@ -18,14 +18,34 @@ A suite file::
     description = "a scenario file of my own"
     scenario = "robot.toml"             # relative to the suite file; overrides apply on top
 
+    [[case]]
+    id = "noisy"
+    family = "sensing"
+    description = "pose noise of 2 cm, five seeds"
+    overrides = { "sensor.noise_std" = [0.02, 0.02, 0.01] }
+    variants = [{ "sensor.seed" = 1 }, { "sensor.seed" = 2 }, { "sensor.seed" = 3 }]
+
+    [[case]]
+    id = "starved"
+    family = "actuation"
+    description = "0.5 N m of torque: nobody catches the circle"
+    overrides = { "actuator.torque_limit" = 0.5 }
+    stress = true                       # shown on the leaderboard, kept out of the score
+
+A case with ``variants`` (seeds, starts: up to :data:`MAX_VARIANTS` tables of dotted keys
+applied on top of ``overrides``) is run once per variant, as the cases ``<id>.1``,
+``<id>.2``, ... of the group ``<id>``; the score takes the group's mean and its spread.
+
 :func:`load_suite` validates every case (each one a whole scenario, checked like
 ``eeso run`` checks a file) before anything runs, and names the case and the key of the
 first fault. :func:`standard_suite` is the suite that ships with eeso
-(``standard_v1.toml`` beside this module; its CSV path under ``data/``).
+(``standard_v2.toml`` beside this module, ``standard_v1.toml`` its first version; their
+CSV path under ``data/``).
 """
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import re
@@ -38,12 +58,13 @@ from eeso.scenario import Scenario, ScenarioError, read_toml, set_dotted, valida
 from eeso.scenario.toml import resolved_scenario
 
 #: the suite that ships with the package, by version
-STANDARD_SUITES = {"1": Path(__file__).with_name("standard_v1.toml")}
-STANDARD_VERSION = "1"
+STANDARD_SUITES = {v: Path(__file__).with_name(f"standard_v{v}.toml") for v in ("1", "2")}
+STANDARD_VERSION = "2"
 CASE_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$")
 SUITE_KEYS = ("name", "version")
-CASE_KEYS = ("id", "family", "description", "overrides", "scenario")
+CASE_KEYS = ("id", "family", "description", "overrides", "scenario", "variants", "stress")
 MAX_CASES = 1000
+MAX_VARIANTS = 100
 
 
 class SuiteError(ScenarioError):
@@ -61,6 +82,16 @@ class Case:
     overrides: Mapping[str, Any]
     source: str | None = None
     """The ``scenario`` file the case starts from, as written in the suite (None: the paper)."""
+    group: str = ""
+    """The suite case this run belongs to: the id as written (``id`` itself without variants)."""
+    variant: int = 0
+    """1, 2, ... for the variants of a group; 0 for a case without variants."""
+    stress: bool = False
+    """A stress case: run and shown, kept out of the score."""
+
+    def __post_init__(self) -> None:
+        if not self.group:
+            object.__setattr__(self, "group", self.id)
 
 
 @dataclass(frozen=True)
@@ -86,13 +117,31 @@ class Suite:
                 return c
         raise KeyError(case_id)
 
+    def group_case(self, group: str) -> Case:
+        """The first case of ``group`` (the case itself where it has no variants)."""
+        for c in self.cases:
+            if c.group == group:
+                return c
+        raise KeyError(group)
+
+    @property
+    def groups(self) -> tuple[str, ...]:
+        """The scored units: each suite case once (its variants together), in file order."""
+        return tuple(dict.fromkeys(c.group for c in self.cases))
+
     @property
     def digest(self) -> str:
-        """sha256 of every case's resolved scenario, id and family: what the results depend on."""
-        payload = [
-            {"id": c.id, "family": c.family, "scenario": resolved_scenario(c.scenario)}
-            for c in self.cases
-        ]
+        """sha256 of every case's resolved scenario, id and family: what the results depend on.
+
+        A variant's group and a stress label enter it too (a suite without them keeps the
+        digest of the first suite format, so its folders still resume).
+        """
+        payload = []
+        for c in self.cases:
+            item = {"id": c.id, "family": c.family, "scenario": resolved_scenario(c.scenario)}
+            if c.group != c.id or c.stress:
+                item.update(group=c.group, stress=c.stress)
+            payload.append(item)
         text = json.dumps({"name": self.name, "version": self.version, "cases": payload})
         return hashlib.sha256(text.encode()).hexdigest()
 
@@ -103,8 +152,8 @@ def standard_suite(version: str = STANDARD_VERSION) -> Suite:
     Examples
     --------
     >>> s = standard_suite()
-    >>> s.name, s.version, len(s.cases) >= 24, len(s.families) >= 6
-    ('eeso-standard', '1', True, True)
+    >>> s.name, s.version, len(s.groups) >= 24, len(s.families) >= 6
+    ('eeso-standard', '2', True, True)
     """
     if version not in STANDARD_SUITES:
         raise SuiteError(f"version: the standard suite has versions {sorted(STANDARD_SUITES)}")
@@ -167,11 +216,11 @@ def load_suite(path: str | Path) -> Suite:
     cases: list[Case] = []
     seen: set[str] = set()
     for index, item in enumerate(raw):
-        case = _case(item, index, p.parent, where)
-        if case.id in seen:
-            raise SuiteError(f'{where}: case "{case.id}": id: used by an earlier case')
-        seen.add(case.id)
-        cases.append(case)
+        for case in _cases(item, index, p.parent, where):
+            if case.id in seen:
+                raise SuiteError(f'{where}: case "{case.id}": id: used by an earlier case')
+            seen.add(case.id)
+            cases.append(case)
     return Suite(name=name.strip(), version=version.strip(), cases=tuple(cases), path=p, text=text)  # type: ignore[union-attr]
 
 
@@ -181,8 +230,8 @@ def _no_unknown(table: Mapping[str, Any], allowed: tuple[str, ...], where: str) 
             raise SuiteError(f"{where}: {key}: unknown key; allowed: {', '.join(allowed)}")
 
 
-def _case(item: Any, index: int, folder: Path, where: str) -> Case:
-    """One ``[[case]]`` table validated into a :class:`Case` (errors name its id)."""
+def _cases(item: Any, index: int, folder: Path, where: str) -> list[Case]:
+    """One ``[[case]]`` table validated into its :class:`Case` (or one per variant)."""
     if not isinstance(item, dict):
         raise SuiteError(f"{where}: case #{index + 1}: expected a table")
     cid = item.get("id")
@@ -206,8 +255,21 @@ def _case(item: Any, index: int, folder: Path, where: str) -> Case:
     source = item.get("scenario")
     if source is not None and (not isinstance(source, str) or not source.strip()):
         raise SuiteError(f"{here}: scenario: expected the path of a scenario file")
-    base_dir = folder
+    stress = item.get("stress", False)
+    if not isinstance(stress, bool):
+        raise SuiteError(f"{here}: stress: expected true or false; got {stress!r}")
+    variants = item.get("variants")
+    if variants is not None and (
+        not isinstance(variants, list)
+        or not 2 <= len(variants) <= MAX_VARIANTS
+        or not all(isinstance(v, dict) for v in variants)
+    ):
+        raise SuiteError(
+            f"{here}: variants: expected a list of 2 to {MAX_VARIANTS} inline tables of dotted "
+            'scenario keys, such as [{ "sensor.seed" = 1 }, { "sensor.seed" = 2 }]'
+        )
     data: dict[str, Any] = {}
+    base_dir = folder
     if source is not None:
         file = Path(source) if Path(source).is_absolute() else folder / source
         try:
@@ -215,25 +277,44 @@ def _case(item: Any, index: int, folder: Path, where: str) -> Case:
         except ScenarioError as err:
             raise SuiteError(f"{here}: scenario: {err}") from None
         base_dir = file.parent
+    common = dict(id=cid, family=item["family"].strip(), description=item["description"].strip(),
+                  source=source, stress=stress)  # fmt: skip
+    if variants is None:
+        return [Case(**common, scenario=_scenario(data, overrides, base_dir, here),
+                     overrides=dict(overrides))]  # fmt: skip
+    out = []
+    for k, extra in enumerate(variants, start=1):
+        merged = {**overrides, **extra}
+        scenario = _scenario(data, merged, base_dir, f"{here}: variants[{k}]")
+        out.append(Case(**{**common, "id": f"{cid}.{k}"}, scenario=scenario, overrides=merged,
+                        group=cid, variant=k))  # fmt: skip
+    return out
+
+
+def _scenario(
+    data: dict[str, Any], overrides: Mapping[str, Any], base_dir: Path, here: str
+) -> Scenario:
+    """The scenario of ``data`` (a copy) with the dotted ``overrides`` applied, validated."""
     if "controller.type" in overrides:
         raise SuiteError(
             f"{here}: controller.type: the methods are chosen per run, not per case; leave it out"
         )
+    data = copy.deepcopy(data)
     names = {}
     try:
         for key, value in overrides.items():
             names[set_dotted(data, key, value)] = key
-        scenario = validate(data, base_dir, names)
+        return validate(data, base_dir, names)
     except ScenarioError as err:
         raise SuiteError(f"{here}: {err}") from None
-    return Case(
-        id=cid,
-        family=item["family"].strip(),
-        description=item["description"].strip(),
-        scenario=scenario,
-        overrides=dict(overrides),
-        source=source,
-    )
 
 
-__all__ = ["Case", "STANDARD_SUITES", "Suite", "SuiteError", "load_suite", "standard_suite"]
+__all__ = [
+    "Case",
+    "MAX_VARIANTS",
+    "STANDARD_SUITES",
+    "Suite",
+    "SuiteError",
+    "load_suite",
+    "standard_suite",
+]

@@ -10,6 +10,7 @@ import click
 
 from eeso import __version__
 from eeso._io import write_text
+from eeso.cli.bench_verify import EXIT_CHANGED, print_changes, tolerance_options, verify
 from eeso.cli.common import EXIT_FAILED, as_option, backend_option, fail, progress_option
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance
@@ -18,6 +19,41 @@ from eeso.cli.sweep import _scheduler, quiet_local_workers
 
 #: library arguments of eeso.bench that are options of this command
 BENCH_ARGUMENTS = ("methods", "policy")
+SUBCOMMAND = "eeso.bench.subcommand"
+
+
+class BenchGroup(click.Group):
+    """``eeso bench [SUITE.toml] --out DIR`` runs a suite; ``eeso bench verify DIR`` reruns one.
+
+    The suite argument would read ``verify`` as a file name, so a subcommand's name is
+    recognised before this command's own options and argument are parsed.
+    """
+
+    allow_extra_args = False
+    allow_interspersed_args = True
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        """Keep a subcommand's arguments for :meth:`invoke`; parse the run's otherwise."""
+        if args and args[0] in self.commands:
+            ctx.meta[SUBCOMMAND] = list(args)
+            return []
+        return click.Command.parse_args(self, ctx, args)
+
+    def invoke(self, ctx: click.Context) -> object:
+        """Run the subcommand kept by :meth:`parse_args`, or the suite."""
+        sub = ctx.meta.pop(SUBCOMMAND, None)
+        if sub is None:
+            return click.Command.invoke(self, ctx)
+        cmd = self.commands[sub[0]]
+        with cmd.make_context(sub[0], sub[1:], parent=ctx) as sub_ctx:
+            return cmd.invoke(sub_ctx)
+
+
+class SuiteArgument(click.Argument):
+    """``[SUITE.toml]``, left out of a subcommand's usage line (``eeso bench verify DIR``)."""
+
+    def get_usage_pieces(self, ctx: click.Context) -> list[str]:
+        return super().get_usage_pieces(ctx) if isinstance(ctx.command, BenchGroup) else []
 
 
 def _as_option(message: str) -> str:
@@ -27,8 +63,16 @@ def _as_option(message: str) -> str:
     return as_option(message)
 
 
-@click.command()
-@click.argument("suite_file", metavar="[SUITE.toml]", required=False, type=click.Path())
+@click.group(cls=BenchGroup, invoke_without_command=True, subcommand_metavar="| verify DIR")
+@click.argument(
+    "suite_file", cls=SuiteArgument, metavar="[SUITE.toml]", required=False, type=click.Path()
+)
+@click.option(
+    "--suite-version",
+    type=click.Choice(["1", "2"]),
+    default=None,
+    help="Version of the standard suite to run (without SUITE.toml). [default: 2]",
+)
 @click.option(
     "--out",
     required=True,
@@ -76,8 +120,19 @@ def _as_option(message: str) -> str:
 )
 @progress_option
 @click.option("--no-figures", is_flag=True, help="Write the leaderboard without figures.")
+@click.option(
+    "--compare",
+    "compare_dir",
+    metavar="OLD_DIR",
+    type=click.Path(file_okay=False, exists=True),
+    default=None,
+    help="Then compare results.parquet with OLD_DIR's, cell by cell (case x method x metric): "
+    "print every cell that moved beyond the tolerance; exit status 4 if one did.",
+)
+@tolerance_options
 def bench(
     suite_file: str | None,
+    suite_version: str | None,
     out: str,
     methods: str | None,
     policy: str | None,
@@ -87,29 +142,36 @@ def bench(
     processes: bool,
     no_progress: bool,
     no_figures: bool,
+    compare_dir: str | None,
+    rtol: float,
+    atol: float,
 ) -> None:
     """Run a benchmark suite with every method and write its leaderboard.
 
     SUITE.toml lists the cases ([suite] name, version; [[case]] id, family, description,
     overrides = { "dotted.key" = value, ... } on the paper scenario, or scenario =
-    "file.toml" relative to the suite); without it, the standard suite that ships with eeso
-    (35 cases in 6 families: paper starts, references, disturbances, sensing, model
-    mismatch, actuator limits).
+    "file.toml" relative to the suite; variants = [{...}, ...] to run a case over seeds or
+    starts; stress = true to keep it out of the score); without it, the standard suite that
+    ships with eeso (version 2: 31 cases in 6 families, paper starts, references,
+    disturbances, sensing, model mismatch, actuator limits; --suite-version 1 for the first).
 
-    Writes OUT/results.parquet (a row per case x method: case, family, method and every
-    metric of eeso run --json), OUT/cases/<id>.toml (each case resolved: eeso run
-    OUT/cases/<id>.toml --controller METHOD gives that row), OUT/suite.toml, and
-    OUT/leaderboard.md and OUT/leaderboard.html with the figures under OUT/figures/: each
-    method's steady error relative to the ideal controller per case, its rank per case,
-    per family and overall (geometric means, failures counted at a penalty), the cases it
-    failed and why, and how the score is computed.
+    Writes OUT/results.parquet (a row per run x method: case, family, method, every metric
+    of eeso run --json, group, variant, stress), OUT/cases/<id>.toml (each run resolved: eeso
+    run OUT/cases/<id>.toml --controller METHOD gives that row), OUT/suite.toml,
+    OUT/leaderboard.md and OUT/leaderboard.html with the figures under OUT/figures/ (five
+    criteria per case: steady error, transient IAE, control energy, peak torque, spread over
+    the variants; each a ratio to the case's best realisable method, ranked per case, per
+    family and overall; failures counted at a penalty; stress and unsolved cases shown
+    apart), and OUT/manifest.json (eeso version, suite, machine, backend, date, the sha256
+    of every file). `eeso bench verify OUT` reruns the folder and says whether it
+    reproduces.
 
     The runs go through the sweep machinery (Dask: an embedded cluster of --workers threads,
     or processes with --processes, or the cluster at --scheduler). Rerun the same
     command to resume: finished runs are kept (a --policy is run again each time). Exit
     status 0 on success (failed cases are results), 2 on a bad suite, option or policy
     (nothing written), 1 when a run failed on the cluster or the output could not be
-    written, 130 / 143 when interrupted.
+    written, 4 when --compare found a moved cell, 130 / 143 when interrupted.
     """
     from eeso.bench import (
         SuiteError,
@@ -120,13 +182,20 @@ def bench(
         standard_suite,
         write_leaderboard,
     )
+    from eeso.bench.dataset import manifest, write_manifest
     from eeso.bench.run import bench_manifest, check_out
     from eeso.sweep import SweepError
 
     if scheduler is not None and workers is not None:
         fail("--workers sizes the embedded cluster; it cannot be combined with --scheduler")
+    if suite_file is not None and suite_version is not None:
+        fail("--suite-version picks a standard suite; it cannot be combined with SUITE.toml")
+    old = _old_results(compare_dir) if compare_dir is not None else None
     try:
-        suite = load_suite(suite_file) if suite_file is not None else standard_suite()
+        if suite_file is not None:
+            suite = load_suite(suite_file)
+        else:
+            suite = standard_suite(suite_version) if suite_version else standard_suite()
     except SuiteError as err:
         fail(f"SUITE: {err}")
     try:
@@ -168,6 +237,8 @@ def bench(
             )
             prov = provenance(backend, None, suite=suite.name, version=suite.version)
             write_text(Path(out) / "provenance.json", json.dumps(prov, indent=2) + "\n")
+            doc = manifest(out, suite, report.methods, prov["backend_resolved"], user)
+            write_manifest(out, doc)
     except ValueError as err:  # a policy that raised, ScenarioError included
         fail(_as_option(str(err)))
     except SweepError as err:
@@ -189,11 +260,39 @@ def bench(
         err=True,
     )
     for row in sc.overall.itertuples(index=False):
+        rank = f"{int(row.rank):>3}" if row.rank == row.rank else "  -"
         click.echo(
-            f"{row.rank:>3}  {row.method:<12} score {row.score:9.3g}   failed {row.failed} "
-            f"({row.diverged} diverged, {row.not_converged} not converged)"
+            f"{rank}  {row.method:<12} score {row.score:9.3g}   steady {row.steady:9.3g}   "
+            f"failed {row.failed_groups} cases ({row.failed_runs} of {row.runs} runs)"
         )
     click.echo(f"leaderboard: {Path(out) / 'leaderboard.md'}", err=True)
+    if old is not None:
+        _compare_and_exit(old, report.results, rtol, atol, compare_dir)
 
 
-__all__ = ["bench"]
+def _old_results(folder: str) -> object:
+    """OLD_DIR/results.parquet, read before anything runs (exit 2 naming --compare)."""
+    import pandas as pd
+
+    try:
+        return pd.read_parquet(Path(folder) / "results.parquet")
+    except (OSError, ValueError) as err:
+        fail(f"--compare: {folder} holds no readable results.parquet ({err})")
+
+
+def _compare_and_exit(old: object, new: object, rtol: float, atol: float, where: str) -> None:
+    from eeso.bench.dataset import compare
+
+    changes = compare(old, new, rtol, atol)  # type: ignore[arg-type]
+    if not changes:
+        click.echo(f"compare: no cell moved from {where} (rtol {rtol:g}, atol {atol:g})")
+        return
+    click.echo(f"compare: {len(changes)} cells moved from {where} (rtol {rtol:g}, atol {atol:g})")
+    print_changes(changes)
+    sys.exit(EXIT_CHANGED)
+
+
+bench.add_command(verify)
+
+
+__all__ = ["EXIT_CHANGED", "BenchGroup", "bench"]
