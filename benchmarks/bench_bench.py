@@ -110,7 +110,7 @@ def main() -> None:
     print(f"  runs and trajectory series (run_bench, threads): {t_runs:5.1f} s  "
           f"({1e3 * t_runs / n:.0f} ms per run, cluster start included)")  # fmt: skip
     print(f"  resume of the finished folder (nothing to run): {t_resume:6.1f} s")
-    print(f"  leaderboard, three figures:                     {t_board:6.1f} s")
+    print(f"  leaderboard, four figures:                      {t_board:6.1f} s")
 
     if not args.skip_serial:
         t = time.perf_counter()

@@ -24,8 +24,8 @@ and kept out of the score.
 
 - a passing method scores ``q = v / v_ref`` (1 is the case's best);
 - a failing method (a variant diverged or did not converge) scores, in every criterion,
-  ``P`` (:data:`PENALTY_FACTOR`, 10) times the worst ``q`` of the methods that passed: below
-  every success, counted, never left out;
+  ``P`` (:data:`PENALTY_FACTOR`, 10) times the worst ``q`` of the methods that passed (any
+  method, a policy and the oracle included): below every success, counted, never left out;
 - ranks order ``q`` (1 is best, ties share the better rank); the oracle is scored but not
   ranked.
 
@@ -71,8 +71,8 @@ class Board:
     groups : DataFrame
         One row per group x method: ``group``, ``family``, ``method``, ``status`` (scored,
         stress, unsolved), ``variants``, ``failed`` (variants that diverged or did not
-        converge), ``passed``, ``outcome`` (the worst of its variants), and per criterion ``k``: ``k`` (the value), ``k_ref`` (the
-        group's reference value), ``k_by`` (the method that set it), ``k_q`` and ``k_rank``
+        converge), ``passed``, ``outcome`` (the worst of its variants), and per criterion
+        ``k``: ``k`` (the value), ``k_ref`` (the group's reference value), ``k_by`` (the method that set it), ``k_q`` and ``k_rank``
         (NaN where not scored).
     families : DataFrame
         One row per family x method: ``family``, ``method``, per criterion ``k`` (the

@@ -70,8 +70,8 @@ def score_text() -> list[str]:
         "reference methods that converged in every variant. The reference methods are the "
         f"built-in methods other than the oracle ({oracle}, which reads the true state, "
         "disturbance and robot: it is scored as a bound, never ranked, and sets no "
-        "reference); a policy of your own is measured against them and moves none of their "
-        "numbers. So each case is measured against the best achieved under its own noise, "
+        "reference); a policy of your own is measured against them and changes no passing "
+        "method's numbers. So each case is measured against the best achieved under its own noise, "
         "delay, model error and limits: q = 1 is the case's best, 2 twice its error.",
         f"A method that failed the case (a variant diverged, or did not converge: steady max "
         "error above simulation.convergence_tolerance) scores, in every criterion, "
