@@ -287,18 +287,25 @@ def test_reference_results_keep_the_suite_s_promises() -> None:
     assert first.loc["dist-constant", "steady_ref"] > 1e-6  # the case's best, not a floor
 
 
-def _subset(groups: tuple[str, ...]) -> Any:
-    suite = standard_suite()
+def _subset(groups: tuple[str, ...], version: str = "2") -> Any:
+    suite = standard_suite(version)
     return replace(suite, cases=tuple(c for c in suite.cases if c.group in groups))
 
 
-def test_part_of_the_reference_results_reproduces(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("version", "groups"),
+    [("2", ("sense-delay-3", "act-rate-100")), ("1", ("sense-noise-high", "act-torque-1-far"))],
+)
+def test_part_of_the_reference_results_reproduces(
+    tmp_path: Path, version: str, groups: tuple[str, ...]
+) -> None:
+    """Version 1's reference was made by the code before version 2: its numbers are unchanged."""
     from eeso.bench import run_bench
 
-    suite = _subset(("sense-delay-3", "act-rate-100"))
+    suite = _subset(groups, version)
     rep = run_bench(suite, tmp_path / "out", methods=["eeso", "pid"], backend="numba",
                     workers=1, processes=False, traces=False)  # fmt: skip
-    ref = reference_results()
+    ref = reference_results(version)
     ref = ref[ref["case"].isin(rep.results["case"]) & ref["method"].isin(rep.methods)]
     assert len(ref) == len(rep.results) == 6
     assert compare(ref, rep.results, rtol=1e-9, atol=1e-12) == []
@@ -333,7 +340,7 @@ def test_a_hidden_suite_runs_is_scored_and_each_case_file_gives_its_row(
     assert doc["files"]["results.parquet"] and "runs" not in {p.split("/")[0] for p in doc["files"]}
     rows = df.set_index(["case", "method"])
     for case in ids:
-        for method in ("eeso", "pid"):
+        for method in ("eeso", "smc", "pid", "ideal"):
             r = invoke("run", str(out / "cases" / f"{case}.toml"), "--controller", method,
                        "--json", "--backend", "numba", "--no-progress")  # fmt: skip
             assert r.exit_code in (0, 3), r.output
@@ -394,3 +401,15 @@ def test_verify_reproduces_another_process_s_folder_and_names_edits(
     assert "file changed since the manifest: results.parquet" in r.output
     assert "moved: noisy.1 / smc / iae:" in r.output
     assert r.output.count("moved: ") == 1
+    # a case file edited: the PID's integral gain of "line"; only that case's PID cells move
+    shutil.copyfile(out / "results.parquet", edited / "results.parquet")
+    case = edited / "cases" / "line.toml"
+    text = case.read_text()
+    assert "\nki = 200.0\n" in text
+    case.write_text(text.replace("\nki = 200.0\n", "\nki = 400.0\n"))
+    r = invoke("bench", "verify", str(edited), "--policy", POLICY, "--workers", "1",
+               "--no-progress")  # fmt: skip
+    assert r.exit_code == 4, r.output
+    assert "file changed since the manifest: cases/line.toml" in r.output
+    moved = [line for line in r.output.splitlines() if line.startswith("  moved: ")]
+    assert moved and all(line.startswith("  moved: line / pid / ") for line in moved)

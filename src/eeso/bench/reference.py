@@ -8,6 +8,10 @@ method (the manifest names the eeso version, machine, backend and date). Made by
     cp runs/reference/results.parquet runs/reference/manifest.json \
        src/eeso/bench/data/reference/eeso-standard-2/
 
+Version 1's results were made by eeso 0.3.0 before suite version 2 existed (the code of the
+first benchmark), so a rerun of version 1 that matches them shows that version 2 changed none
+of version 1's numbers; that table has no ``group``, ``variant`` and ``stress`` columns.
+
 ``eeso bench --out DIR --compare`` against a copy of that folder, or :func:`reference_results`
 compared with a run's table (:func:`eeso.bench.dataset.compare`), says what moved.
 """
