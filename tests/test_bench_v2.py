@@ -413,3 +413,16 @@ def test_verify_reproduces_another_process_s_folder_and_names_edits(
     assert "file changed since the manifest: cases/line.toml" in r.output
     moved = [line for line in r.output.splitlines() if line.startswith("  moved: ")]
     assert moved and all(line.startswith("  moved: line / pid / ") for line in moved)
+
+
+def test_verify_and_compare_refuse_a_folder_that_is_not_a_benchmark(tmp_path: Path) -> None:
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = invoke("bench", "verify", str(empty), "--no-progress")
+    assert r.exit_code == 2 and "DIR:" in r.output and "manifest.json" in r.output
+    out = tmp_path / "out"
+    r = invoke("bench", "--out", str(out), "--compare", str(empty), "--no-progress")
+    assert r.exit_code == 2 and "--compare:" in r.output and "results.parquet" in r.output
+    assert not out.exists()  # refused before anything ran
+    r = invoke("bench", str(tmp_path / "x.toml"), "--suite-version", "1", "--out", str(out))
+    assert r.exit_code == 2 and "--suite-version" in r.output

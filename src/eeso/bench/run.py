@@ -78,8 +78,8 @@ class BenchReport:
 def resolve_methods(methods: Sequence[str] | None = None) -> tuple[str, ...]:
     """The built-in methods to run: every registered controller by default, in registry order.
 
-    The reference method (``ideal``) is always run: every ratio of the score is taken
-    against it; it is added when ``methods`` leaves it out.
+    The oracle (``ideal``, the true state fed back) is always run, as the bound the
+    leaderboard shows beside the ranked methods; it is added when ``methods`` leaves it out.
 
     Raises
     ------
@@ -195,7 +195,7 @@ def run_bench(
     out : output folder (layout in the module docstring); one of the same benchmark is
         resumed, one of another is refused (ScenarioError naming ``out``).
     methods : built-in method names (default: every registered controller); ``ideal``, the
-        reference of the score, is always added.
+        oracle bound of the leaderboard, is always added.
     policy : a user's controller (:func:`eeso.bench.load_policy`), scored beside them.
     backend : ``"auto"``, ``"numba"`` or ``"numpy"``: the engine of the built-in methods.
     scheduler : a Dask scheduler address or client; default an embedded ``LocalCluster``.

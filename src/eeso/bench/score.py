@@ -1,4 +1,7 @@
-"""The benchmark's score: steady error relative to the ideal controller, aggregated robustly.
+"""The first benchmark's score: steady error relative to the ideal controller, aggregated robustly.
+
+The leaderboard now scores with :mod:`eeso.bench.criteria` (five criteria, each against the
+case's best realisable method); this score is kept for results read the first way.
 
 Per case ``c`` and method ``m``, with ``e`` the steady RMS error (``rms_error``, over the
 case's steady window ``t >= simulation.steady_state_from``):

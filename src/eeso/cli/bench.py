@@ -84,7 +84,7 @@ def _as_option(message: str) -> str:
     "--methods",
     metavar="A,B,...",
     default=None,
-    help="Built-in methods to score (comma-separated; ideal, the reference, is always "
+    help="Built-in methods to score (comma-separated; ideal, the oracle bound, is always "
     "added). [default: every registered controller]",
 )
 @click.option(
