@@ -14,7 +14,8 @@ Layout of ``OUT``::
     suite.toml            the suite file
     cases/<id>.toml       each case resolved: eeso run cases/<id>.toml --controller M
     runs/<id>/            the sweep folder of each case (results/, manifest.json, ...)
-    results.parquet       one row per case x method: case, family, method, every metric
+    results.parquet       one row per case x method: case, family, method, every metric,
+                          group, variant, stress
     traces.npz            the series of the trajectory panels (eeso.bench.traces)
 """
 
@@ -54,6 +55,8 @@ Progress = Callable[[int, int], None]
 MANIFEST = "bench.json"
 BENCH_FORMAT = 1
 ID_COLUMNS = ("case", "family", "method")
+#: after the metrics: the suite case a run belongs to, its variant (0: none), stress label
+CASE_COLUMNS = ("group", "variant", "stress")
 CASES_IN_FLIGHT = 4  # case sweeps run at once on the one client
 
 
@@ -75,8 +78,8 @@ class BenchReport:
 def resolve_methods(methods: Sequence[str] | None = None) -> tuple[str, ...]:
     """The built-in methods to run: every registered controller by default, in registry order.
 
-    The reference method (``ideal``) is always run: every ratio of the score is taken
-    against it; it is added when ``methods`` leaves it out.
+    The oracle (``ideal``, the true state fed back) is always run, as the bound the
+    leaderboard shows beside the ranked methods; it is added when ``methods`` leaves it out.
 
     Raises
     ------
@@ -192,7 +195,7 @@ def run_bench(
     out : output folder (layout in the module docstring); one of the same benchmark is
         resumed, one of another is refused (ScenarioError naming ``out``).
     methods : built-in method names (default: every registered controller); ``ideal``, the
-        reference of the score, is always added.
+        oracle bound of the leaderboard, is always added.
     policy : a user's controller (:func:`eeso.bench.load_policy`), scored beside them.
     backend : ``"auto"``, ``"numba"`` or ``"numpy"``: the engine of the built-in methods.
     scheduler : a Dask scheduler address or client; default an embedded ``LocalCluster``.
@@ -332,19 +335,25 @@ def _row(case: Case, method: str, metrics: dict[str, Any]) -> dict[str, Any]:
             row[name] = bool(value)
         else:
             row[name] = float("nan") if value is None else float(value)
+    row.update(group=case.group, variant=case.variant, stress=case.stress)
     return row
 
 
 def results_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
-    """The results table: ``case``, ``family``, ``method``, then every metric (NaN: undefined)."""
-    columns = [*ID_COLUMNS, *METRIC_NAMES]
+    """The results table: ``case``, ``family``, ``method``, every metric, the case's columns.
+
+    A metric is NaN where undefined; ``group``, ``variant`` and ``stress`` follow
+    (:data:`CASE_COLUMNS`).
+    """
+    columns = [*ID_COLUMNS, *METRIC_NAMES, *CASE_COLUMNS]
     df = pd.DataFrame(rows, columns=columns)
     for name in METRIC_NAMES:
         df[name] = df[name].astype(bool if name in BOOL_METRICS else float)
-    return df
+    return df.astype({"group": str, "variant": "int64", "stress": bool})
 
 
 __all__ = [
+    "CASE_COLUMNS",
     "BenchReport",
     "REFERENCE_METHOD",
     "bench_manifest",
