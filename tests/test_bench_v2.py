@@ -86,7 +86,7 @@ steady_state_from = 1.0
 """
 METHODS = "eeso,smc,pid"  # ideal is added
 POLICY = "test_bench:HandPID"
-V1_DIGEST = "8418162c9e93cbffea365794f6234b5add0f83f856f379510a6838e725346b24"  # eeso 0.3.0
+V1_DIGEST = "fbfa2efcf509ac9500dbe9097c75103b39297ab8d9798e79e209074741a2cd0d"  # portable digest
 
 
 def invoke(*args: str) -> Any:

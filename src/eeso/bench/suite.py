@@ -138,12 +138,30 @@ class Suite:
         """
         payload = []
         for c in self.cases:
-            item = {"id": c.id, "family": c.family, "scenario": resolved_scenario(c.scenario)}
+            item = {"id": c.id, "family": c.family, "scenario": _portable(c.scenario)}
             if c.group != c.id or c.stress:
                 item.update(group=c.group, stress=c.stress)
             payload.append(item)
         text = json.dumps({"name": self.name, "version": self.version, "cases": payload})
         return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _portable(sc: Scenario) -> dict[str, Any]:
+    """The resolved scenario with a CSV reference named by its file's name and content.
+
+    The path itself depends on where the suite (or eeso) is installed, so it must not enter the
+    digest: two copies of the same suite and track file have one digest.
+    """
+    data = resolved_scenario(sc)
+    ref = data.get("reference", {})
+    if ref.get("type") == "csv" and ref.get("path"):
+        path = Path(ref["path"])
+        data["reference"] = {
+            **ref,
+            "path": path.name,
+            "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        }
+    return data
 
 
 def standard_suite(version: str = STANDARD_VERSION) -> Suite:
