@@ -14,7 +14,8 @@ N_ACC = 16  # the streaming metrics' accumulator rows (eeso.sim.streaming)
 # the observer's output weight (y = p - w_out r), its input flag (1: the applied input)
 # and the sample period Ts;
 # then N_MEMBER rows for the chosen observer's parameters and N_MEMBER for the law's
-# (:mod:`eeso.observers.family`, :mod:`eeso.controllers.family`)
+# (:mod:`eeso.observers.family`, :mod:`eeso.controllers.family`), then N_PLANT rows for
+# the plant member's (:mod:`eeso.plants.base`)
 P_ROBOT, P_MODEL, P_KP, P_KD, P_STEP, P_LIMIT, P_SPEED, P_AD, P_BD = (
     0,
     5,
@@ -31,12 +32,16 @@ P_Z1, P_Z2 = 78, 79  # observer start: z1 from the first output (1) or 0; z2 at 
 N_MEMBER = 8  # parameter rows (and state rows) a family member may use
 P_OBS = 80
 P_LAW = P_OBS + N_MEMBER
-N_PARAMS = P_LAW + N_MEMBER
+N_PLANT = 8  # parameter rows (and state rows beyond x, y, phi, v, w) a plant member may use
+P_PLANT = P_LAW + N_MEMBER
+N_PARAMS = P_PLANT + N_PLANT
 # state rows (offsets inside the block of W_S): plant x, y, phi, v, w; observer z (6);
-# the held torque tau (2); the law's own state (N_MEMBER rows: integrators, filters)
+# the held torque tau (2); the law's own state (N_MEMBER rows: integrators, filters);
+# the plant member's states beyond the rigid body's five (N_PLANT rows: drive torques)
 S_Z, S_TAU = 5, 11
 S_LAW = 13
-N_STATE = S_LAW + N_MEMBER
+S_PLANT = S_LAW + N_MEMBER
+N_STATE = S_PLANT + N_PLANT
 
 # the record of one sample (rows of W_OUT, and of an engine's (T, N_RECORD, N) record)
 RECORD = {

@@ -3,10 +3,15 @@
 A plant member (:class:`PlantKind`) names its scenario options (``[plant]`` keys), whether
 the engine ``backend`` applies to it, and the function that runs one scenario on it,
 ``simulate(scenario, controller, backend) -> Result``, given as ``"module:function"`` and
-imported on first use (MuJoCo is an optional dependency). Built in:
+imported on first use (MuJoCo is an optional dependency). A plant that runs inside eeso's
+own sampled loop carries its :class:`~eeso.plants.base.LoopPlant` (``member``: its states,
+its step, its options as parameters); it runs everywhere the loop does (both engines,
+batches, maps, sweeps, benchmarks). Built in:
 
 - ``ideal``: the paper's model, the kinematic and dynamic equations of the robot integrated
-  with RK4 (:func:`eeso.sim.simulate`; both engines);
+  with RK4 (:mod:`eeso.plants.rigid`; :func:`eeso.sim.simulate`, both engines);
+- ``motor``: the same robot driven by DC motors: supply-voltage envelope, torque lag and
+  wheel friction (:mod:`eeso.plants.motor`; a loop member too);
 - ``mujoco``: a differential-drive robot in the MuJoCo physics engine
   (:func:`eeso.plants.mujoco.simulate_mujoco`; ``pip install "eeso[mujoco]"``).
 
@@ -20,6 +25,10 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+from eeso.plants.base import LoopPlant
+from eeso.plants.motor import MOTOR
+from eeso.plants.rigid import RIGID
 
 
 @dataclass(frozen=True)
@@ -38,6 +47,8 @@ class PlantKind:
         The ``[plant]`` keys it reads besides ``type``.
     backends : bool
         Whether ``backend`` (``numpy`` / ``numba``) applies to it.
+    member : LoopPlant, optional
+        The plant as a member of eeso's sampled loop (its ``params`` are its options).
     """
 
     name: str
@@ -45,6 +56,11 @@ class PlantKind:
     summary: str = ""
     options: tuple[str, ...] = ()
     backends: bool = False
+    member: LoopPlant | None = None
+
+    def __post_init__(self) -> None:
+        if self.member is not None and not self.options:
+            object.__setattr__(self, "options", self.member.keys)
 
     def simulate(self, scenario: Any, *, controller: str | None, backend: str) -> Any:
         """Run ``scenario`` on this plant (see :func:`eeso.simulate`)."""
@@ -68,7 +84,7 @@ def register_plant(kind: PlantKind) -> PlantKind:
     Examples
     --------
     >>> sorted(PLANTS)
-    ['ideal', 'mujoco']
+    ['ideal', 'motor', 'mujoco']
     """
     if not kind.name or ":" not in kind.runner:
         raise ValueError(f"plant needs a name and a 'module:function' runner; got {kind!r}")
@@ -89,9 +105,33 @@ def check_plant(name: str) -> str:
     return name
 
 
+def loop_plant(name: str) -> LoopPlant:
+    """The loop member of the plant ``name``, or a ValueError if it runs outside eeso's loop.
+
+    Examples
+    --------
+    >>> loop_plant("motor").states
+    ('a_r', 'a_l')
+    """
+    member = PLANTS[check_plant(name)].member
+    if member is None:
+        loops = sorted(n for n, p in PLANTS.items() if p.member is not None)
+        raise ValueError(
+            f"plant.type {name!r} runs outside eeso's sampled loop; the loop runs {loops}"
+        )
+    return member
+
+
 register_plant(
-    PlantKind("ideal", "eeso.sim:simulate", "the paper's model, RK4", backends=True)
+    PlantKind("ideal", "eeso.sim:simulate", "the paper's model, RK4", backends=True, member=RIGID)
 )
+register_plant(
+    PlantKind(
+        "motor", "eeso.sim:simulate",
+        "the paper's robot driven by DC motors (voltage envelope, torque lag, friction), RK4",
+        backends=True, member=MOTOR,
+    )
+)  # fmt: skip
 register_plant(
     PlantKind(
         "mujoco", "eeso.plants.mujoco:simulate_mujoco",
@@ -100,4 +140,4 @@ register_plant(
     )
 )  # fmt: skip
 
-__all__ = ["PLANTS", "PlantKind", "check_plant", "register_plant"]
+__all__ = ["PLANTS", "LoopPlant", "PlantKind", "check_plant", "loop_plant", "register_plant"]

@@ -65,20 +65,19 @@ def check_discretisation(controller: str, discretisation: str) -> None:
         )
 
 
-class PlantSection(Section):
-    """``[plant]``: which plant runs the scenario, and the MuJoCo robot's extra properties.
+class _PlantBase(Section):
+    """``[plant]``: which plant runs the scenario, and that plant's own options.
 
-    ``type = "ideal"`` is the paper's model (its §2.1); ``"mujoco"`` a differential-drive
-    robot in MuJoCo built from ``[robot]`` (:mod:`eeso.plants.mujoco`).
+    ``type = "ideal"`` is the paper's model (its §2.1); ``"motor"`` the same robot driven by
+    DC motors (:mod:`eeso.plants.motor`); ``"mujoco"`` a differential-drive robot in MuJoCo
+    built from ``[robot]`` (:mod:`eeso.plants.mujoco`). An option is accepted only with the
+    plant that reads it; one not given takes that plant's default.
     """
 
     type: str = "ideal"
     friction: Positive | None = None
     wheel_mass: Positive | None = None
     integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] | None = None
-    cross_field: ClassVar[frozenset[str]] = frozenset(
-        {"type", "friction", "wheel_mass", "integrator"}
-    )
 
     @field_validator("type")
     @classmethod
@@ -86,20 +85,43 @@ class PlantSection(Section):
         return check_plant(name)  # ValueError naming plant.type and the registered plants
 
     @model_validator(mode="after")
-    def _plant_options(self) -> PlantSection:
+    def _plant_options(self) -> _PlantBase:
         takes = PLANTS[self.type].options
-        given = [
-            k for k in ("friction", "wheel_mass", "integrator") if getattr(self, k) is not None
-        ]
-        for key in given:
-            if key not in takes:
+        for key in self.option_keys():
+            if getattr(self, key) is not None and key not in takes:
                 owners = sorted(n for n, p in PLANTS.items() if key in p.options)
                 raise ValueError(f"plant.{key}: only for plant.type = {' or '.join(map(repr, owners))}")
         return self
 
+    @classmethod
+    def option_keys(cls) -> tuple[str, ...]:
+        """Every ``[plant]`` key besides ``type``."""
+        return tuple(k for k in cls.model_fields if k != "type")
+
     def options(self) -> dict[str, Any]:
-        """The MuJoCo options that were given."""
+        """The options that were given (those of the chosen plant)."""
         return {k: v for k, v in self.model_dump().items() if k != "type" and v is not None}
+
+    def settings(self) -> dict[str, float]:
+        """The chosen loop plant's parameters by dotted key, its defaults where not given."""
+        member = PLANTS[self.type].member
+        params = member.params if member is not None else ()
+        given = self.options()
+        return {p.key: float(given.get(p.key.split(".")[-1], p.default)) for p in params}
+
+
+def _plant_section() -> type[_PlantBase]:
+    """``[plant]`` with one optional field per parameter of the registered loop plants."""
+    fields: dict[str, Any] = {}
+    for kind in PLANTS.values():
+        for p in kind.member.params if kind.member is not None else ():
+            fields[p.key.split(".")[-1]] = (param_type(p) | None, Field(default=None))
+    model = create_model("PlantSection", __base__=_PlantBase, __doc__=_PlantBase.__doc__, **fields)
+    model.cross_field = frozenset(model.model_fields)  # every option is read with type
+    return model
+
+
+PlantSection = _plant_section()
 
 
 __all__ = ["PlantSection", "check_discretisation", "member_section", "param_type"]

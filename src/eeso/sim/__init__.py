@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any, Literal, overload
 import numpy as np
 
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES, metrics_row
+from eeso.plants import PLANTS
 from eeso.scenario import TRACE_BYTES_PER_STEP, Scenario, ScenarioError, with_overrides
 from eeso.scenario.types import human_bytes
 from eeso.sim.backends import BACKENDS, get_backend, resolve
@@ -29,7 +30,7 @@ def simulate(
     controller: str | None = None,
     backend: str = "auto",
 ) -> Result:
-    """Simulate one scenario on the built-in plant (the paper's model).
+    """Simulate one scenario on a plant of eeso's loop (the paper's model, the motor-driven one).
 
     Returns its frozen :class:`Result`. :func:`eeso.simulate` dispatches here or to another
     plant.
@@ -37,7 +38,8 @@ def simulate(
     Parameters
     ----------
     scenario : Scenario
-        A validated scenario with ``plant.type = "ideal"`` (see :func:`eeso.load_scenario`).
+        A validated scenario with ``plant.type = "ideal"`` or ``"motor"`` (see
+        :func:`eeso.load_scenario`).
     controller : str, optional
         ``"eeso"``, ``"eso"``, ``"eso-ff"`` or ``"ideal"``; default the scenario's.
     backend : str
@@ -216,15 +218,14 @@ def check_series_memory(scenario: Scenario, runs: int, every: int, what: str) ->
 
 
 def _ideal_plan(scenario: Any, controller: str | None, what: str) -> Plan:
-    """The one-robot :class:`Plan` of ``scenario`` on the built-in plant, or ``ValueError``."""
+    """The one-robot :class:`Plan` of ``scenario`` on a plant of eeso's loop, or ``ValueError``."""
     check_scenario(scenario)
-    if scenario.plant.type != "ideal":
+    if PLANTS[scenario.plant.type].member is None:
         raise ValueError(
-            f"plant.type {scenario.plant.type!r}: {what} runs the built-in plant; "
+            f"plant.type {scenario.plant.type!r}: {what} runs the plants of eeso's own loop "
+            f"({', '.join(n for n, p in PLANTS.items() if p.member is not None)}); "
             "eeso.simulate dispatches to the others"
         )
-    if scenario.plant.options():
-        raise ValueError("plant: MuJoCo options need plant 'mujoco'")
     return build_plan([scenario], controller)
 
 

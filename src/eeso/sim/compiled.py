@@ -36,6 +36,7 @@ from numba.extending import overload
 
 from eeso.sim import layout as L
 from eeso.sim import loop, streaming, trig
+from eeso.plants.rigid import RIGID
 from eeso.sim.jit import FASTMATH, rebound, scalar
 
 BLOCK = 32  # robots per parallel work item
@@ -292,11 +293,11 @@ class Shells:
     plant_sample: Any  # sample + supervise, for a plant stepped elsewhere
 
 
-_SHELLS: dict[str, Shells] = {}
+_SHELLS: dict[tuple[str, Any], Shells] = {}
 
 
-def shells(method: Any) -> Shells:
-    """The compiled shells of ``method``: one compiled copy per observer and law combination.
+def shells(method: Any, plant: Any = RIGID) -> Shells:
+    """The compiled shells of ``method`` on ``plant``: one compiled copy per combination.
 
     Each is cached on disk under a name carrying a stamp of every kernel source it inlines.
 
@@ -304,22 +305,30 @@ def shells(method: Any) -> Shells:
     ----------
     method : eeso.controllers.Method
         The method whose observer and law the shells run.
+    plant : eeso.plants.LoopPlant
+        The plant member ``advance`` integrates (default the rigid plant).
     """
-    key = method.key
+    key = (method.key, plant)
     if key in _SHELLS:
         return _SHELLS[key]
     composed = loop.compose(method)
+    sup, adv = _plant_kernels(plant)
     seen: dict[Any, str] = {}
-    _sources(composed, seen)
+    for fn in (composed, sup, adv):
+        _sources(fn, seen)
     h = hashlib.sha256(STAMP.encode())
     for text in sorted(seen.values()):
         h.update(text.encode())
-    tag = "_" + re.sub(r"\W", "_", key) + "_" + h.hexdigest()[:10]
+    name = method.key if plant is RIGID else f"{method.key}_{plant.name}"
+    tag = "_" + re.sub(r"\W", "_", name) + "_" + h.hexdigest()[:10]
     smp = scalar(composed)
+    sup, adv = scalar(sup), scalar(adv)
 
     def build(fn: Any, parallel: bool = False, extra: str = "") -> Any:
         glb = dict(fn.__globals__)
         glb["sample"] = smp
+        glb["supervise"] = sup
+        glb["advance"] = adv
         copy = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
         copy.__qualname__ = fn.__qualname__
         return compile_cached(copy, parallel, tag + extra)
@@ -331,6 +340,36 @@ def shells(method: Any) -> Shells:
     )
     _SHELLS[key] = out
     return out
+
+
+def _plant_kernels(plant: Any) -> tuple[Any, Any]:
+    """``supervise`` and ``advance`` of :mod:`eeso.sim.loop` running ``plant``."""
+    return (loop.supervise, loop.advance) if plant is RIGID else loop.plant_kernels(plant)
+
+
+_PLANT_SHELLS: dict[Any, tuple[Any, Any]] = {}
+
+
+def plant_shells(plant: Any) -> tuple[Any, Any]:
+    """:func:`external_sample` and :func:`plant_advance` on the plant member ``plant``.
+
+    One compiled pair per plant (the rigid plant's are the module's own).
+    """
+    if plant is RIGID:
+        return external_sample, plant_advance
+    if plant not in _PLANT_SHELLS:
+        sup, adv = (scalar(f) for f in _plant_kernels(plant))
+        seen: dict[Any, str] = {}
+        for fn in _plant_kernels(plant):
+            _sources(fn, seen)
+        h = hashlib.sha256("".join(sorted(seen.values())).encode()).hexdigest()[:10]
+        tag = "_" + re.sub(r"\W", "_", plant.name) + "_" + h
+        out = []
+        for fn in (_external_sample_py, _plant_advance_py):
+            glb = {**fn.__globals__, "supervise": sup, "advance": adv}
+            out.append(compile_cached(types.FunctionType(fn.__code__, glb, fn.__name__), tag=tag))
+        _PLANT_SHELLS[plant] = (out[0], out[1])
+    return _PLANT_SHELLS[plant]
 
 
 external_sample = compile_cached(_external_sample_py)
@@ -347,5 +386,6 @@ __all__ = [
     "external_sample",
     "fold_robots",
     "plant_advance",
+    "plant_shells",
     "shells",
 ]

@@ -110,9 +110,10 @@ def run_external(
     >>> abs(res.metrics["rms_error"] / eeso.simulate(sc).metrics["rms_error"] - 1) < 1e-9
     True
     """
-    from eeso.sim.compiled import external_sample, plant_advance
+    from eeso.sim.compiled import plant_shells
 
     plan = build_plan([scenario], name)
+    external_sample, plant_advance = plant_shells(plan.plant)
     encoders = bool(getattr(getattr(controller, "law", None), "measures_wheel_speeds", False))
     n_t, h = plan.n_steps + 1, plan.h
     W = L.work_array(plan)

@@ -2,8 +2,9 @@
 
 Each kernel takes floats or ``(N,)`` arrays component by component (structure of
 arrays) and is ``jitable``: the NumPy engine calls it on whole batches, the compiled
-engine on one robot at a time inside its loop. This file and :mod:`eeso.model` are the
-only places where the equations of the plant and the limits are written (docs/reference/contracts.md).
+engine on one robot at a time inside its loop. This file, :mod:`eeso.model` and the plant
+members (:mod:`eeso.plants.rigid`, :mod:`eeso.plants.motor`) are the only places where the
+equations of the plant and the limits are written (docs/reference/contracts.md).
 """
 
 from __future__ import annotations
@@ -14,37 +15,10 @@ from eeso._jit import jitable
 from eeso.model import (
     apply_pi,
     lumped_disturbance,
-    plant_rhs,
 )
+from eeso.plants.rigid import rk4_step  # noqa: F401  (the rigid plant's step, for its callers)
 
 TINY = 1e-300
-
-
-@jitable
-def rk4_step(x, y, phi, v, w, tr, tl, dv0, dv1, dv2, dw0, dw1, dw2, h, m, j, r, R):  # type: ignore[no-untyped-def]
-    """One classical RK4 step of the plant with torque held; ``d`` at ``t, t + h/2, t + h``."""
-    hh = 0.5 * h
-    a = plant_rhs(x, y, phi, v, w, tr, tl, dv0, dw0, m, j, r, R)
-    b = plant_rhs(
-        x + hh * a[0], y + hh * a[1], phi + hh * a[2], v + hh * a[3], w + hh * a[4],
-        tr, tl, dv1, dw1, m, j, r, R,
-    )  # fmt: skip
-    c = plant_rhs(
-        x + hh * b[0], y + hh * b[1], phi + hh * b[2], v + hh * b[3], w + hh * b[4],
-        tr, tl, dv1, dw1, m, j, r, R,
-    )  # fmt: skip
-    d = plant_rhs(
-        x + h * c[0], y + h * c[1], phi + h * c[2], v + h * c[3], w + h * c[4],
-        tr, tl, dv2, dw2, m, j, r, R,
-    )  # fmt: skip
-    h6 = h / 6.0
-    return (
-        x + h6 * (a[0] + 2.0 * (b[0] + c[0]) + d[0]),
-        y + h6 * (a[1] + 2.0 * (b[1] + c[1]) + d[1]),
-        phi + h6 * (a[2] + 2.0 * (b[2] + c[2]) + d[2]),
-        v + h6 * (a[3] + 2.0 * (b[3] + c[3]) + d[3]),
-        w + h6 * (a[4] + 2.0 * (b[4] + c[4]) + d[4]),
-    )
 
 
 @jitable

@@ -12,13 +12,16 @@ over the whole batch in the NumPy engine):
 2. :func:`supervise` - the simulator's side of the same sample: record the true state and
    inputs, the divergence check (a diverged robot's record and state become NaN), and the
    streaming metrics (:func:`eeso.sim.streaming.accumulate`).
-3. :func:`advance` - one RK4 step of the plant with the held torque (times the slip
-   factors) and the disturbance at the stage times.
+3. :func:`advance` - one step of the plant member (:mod:`eeso.plants.base`; the rigid
+   plant's RK4 by default) with the held torque (times the slip factors) and the
+   disturbance at the stage times.
 
 The method's members (its observer's ``update``, its law's ``control``, ``start`` and
 ``after``) are module globals that :func:`compose` binds in a copy of :func:`sample` and
 :func:`begin`; each engine rebinds that copy to its own ``np`` and the compiled engine keeps
-one compiled copy per combination (:func:`eeso.sim.compiled.shells`). :func:`clock` is the
+one compiled copy per combination (:func:`eeso.sim.compiled.shells`). The plant member's
+``step`` and ``torque`` are bound the same way in copies of :func:`supervise` and
+:func:`advance` (:func:`plant_kernels`). :func:`clock` is the
 per-sample schedule's arithmetic (``t_k``, the steady window) that every shell calls.
 
 Every engine is a shell that fills the input rows, calls ``sample`` then ``supervise``,
@@ -39,7 +42,9 @@ import numpy as np
 from eeso._jit import jitable
 from eeso.controllers import Method, get_controller
 from eeso.model import heading_point, wrap_angle
-from eeso.sim.kernels import actuate, estimate_target, observer_input, rk4_step
+from eeso.plants.base import LoopPlant
+from eeso.plants.rigid import RIGID
+from eeso.sim.kernels import actuate, estimate_target, observer_input
 from eeso.sim.layout import (
     N_RECORD,
     P_APPLIED,
@@ -61,6 +66,7 @@ from eeso.sim.layout import (
     R_U,
     R_UO,
     R_Z,
+    S_PLANT,
     S_TAU,
     S_Z,
     W_D,
@@ -226,6 +232,7 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     W[o + R_DV, i] = dv0
     W[o + R_DW, i] = dw0
     tr, tl = W[o + R_TAU, i], W[o + R_TAU + 1, i]
+    ar, al = plant_torque(W, i)  # what acts on the wheels (the held torque, rigid plant)
     px, py = heading_point(x, y, phi, nl)
     ex, ey = px - W[W_REF, i], py - W[W_REF + 1, i]
     e2 = ex * ex + ey * ey
@@ -234,7 +241,7 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     W[W_DIV, i] = np.where(bad, 1.0 * k, d_old)
     valid = np.logical_and(d_old < 0.0, np.logical_not(bad))
     tx, ty, dx, dy = estimate_target(
-        phi, v, w, tr * s0, tl * s1, dv0, dw0, W[o + R_UO, i], W[o + R_UO + 1, i],
+        phi, v, w, ar * s0, al * s1, dv0, dw0, W[o + R_UO, i], W[o + R_UO + 1, i],
         W[W_REF + 4, i], W[W_REF + 5, i], w_out, m, j, r, R, nl,
     )  # fmt: skip
     W[o + R_D, i] = dx
@@ -250,28 +257,18 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
         W[o + q, i] = W[o + q, i] * keep  # x * 1 is x exactly (a select per row costs more)
     for q in range(S_TAU):
         W[W_S + q, i] = W[W_S + q, i] * keep
+    for q in range(N_PLANT_STATES):
+        W[W_S + S_PLANT + q, i] = W[W_S + S_PLANT + q, i] * keep
 
 
 @jitable
 def advance(W, i, h):  # type: ignore[no-untyped-def]
-    """One RK4 step of length ``h``.
+    """One step of length ``h`` of the plant member (``plant_step``, bound per plant).
 
     With the held torque times the slip factors and ``d_v, d_w`` at the stage times
     ``t, t + h/2, t + h`` from ``W_D``.
     """
-    p = W_P
-    s = W_S
-    x, y, phi, v, w = rk4_step(
-        W[s, i], W[s + 1, i], W[s + 2, i], W[s + 3, i], W[s + 4, i],
-        W[s + S_TAU, i] * W[W_SLIP, i], W[s + S_TAU + 1, i] * W[W_SLIP + 1, i],
-        W[W_D, i], W[W_D + 1, i], W[W_D + 2, i], W[W_D + 3, i], W[W_D + 4, i], W[W_D + 5, i],
-        h, W[p, i], W[p + 1, i], W[p + 2, i], W[p + 3, i],
-    )  # fmt: skip
-    W[s, i] = x
-    W[s + 1, i] = y
-    W[s + 2, i] = phi
-    W[s + 3, i] = v
-    W[s + 4, i] = w
+    plant_step(W, i, h)
 
 
 # the members sample() calls: the paper's EESO unless compose() binds others
@@ -280,6 +277,40 @@ observer_update = _DEFAULT.observer.update  # type: ignore[union-attr]
 law_control = _DEFAULT.law.control
 law_start = _DEFAULT.law.start
 law_after = _DEFAULT.law.after
+# the plant member supervise() and advance() call: the rigid plant unless plant_kernels() binds another
+plant_step = RIGID.step
+plant_torque = RIGID.torque
+N_PLANT_STATES = 0
+
+
+def _copy(name: str, glb: dict[str, Any], tag: str) -> Any:
+    """A ``jitable`` copy of this module's function ``name`` over the globals ``glb``."""
+    orig = globals()[name]
+    fn = types.FunctionType(orig.__code__, glb, name, None, None)
+    fn.__qualname__ = f"{name}[{tag}]"
+    fn.__module__ = orig.__module__
+    fn.__doc__ = orig.__doc__
+    return jitable(fn)
+
+
+def plant_kernels(plant: LoopPlant) -> tuple[Any, Any]:
+    """Copies of :func:`supervise` and :func:`advance` running the plant member ``plant``.
+
+    Parameters
+    ----------
+    plant : LoopPlant
+        The plant member (:data:`eeso.plants.PLANTS`' ``member``).
+
+    Returns
+    -------
+    tuple of function
+        ``(supervise, advance)`` for that plant.
+    """
+    glb = dict(supervise.__globals__)
+    glb["plant_step"] = plant.step
+    glb["plant_torque"] = plant.torque
+    glb["N_PLANT_STATES"] = len(plant.states)
+    return _copy("supervise", glb, plant.name), _copy("advance", glb, plant.name)
 
 
 def compose(method: Method) -> Any:
@@ -307,12 +338,7 @@ def compose(method: Method) -> Any:
     glb["law_start"] = method.law.start
     glb["law_after"] = method.law.after
     for name in ("begin", "sample"):
-        orig = globals()[name]
-        fn = types.FunctionType(orig.__code__, glb, name, None, None)
-        fn.__qualname__ = f"{name}[{method.key}]"
-        fn.__module__ = orig.__module__
-        fn.__doc__ = orig.__doc__
-        glb[name] = jitable(fn)
+        glb[name] = _copy(name, glb, method.key)
     return glb["sample"]
 
 
@@ -322,6 +348,7 @@ __all__ = [
     "clock",
     "compose",
     "measured_errors",
+    "plant_kernels",
     "sample",
     "start",
     "supervise",

@@ -45,7 +45,7 @@ def run(
     ring = np.empty((plan.delay + 1, 3, n))
     ring[:] = plan.initial.T[None, :3]
     recorder = Recorder(plan, every, record, sink)
-    advance = shells(plan.controller).advance[_variant(n)]
+    advance = shells(plan.controller, plan.plant).advance[_variant(n)]
     args = (plan.n_steps, plan.ts, plan.h, plan.plant_steps, plan.delay)
     thr2 = plan.divergence_threshold**2
     for k0, ref, dv, dw, noise, slip, phir in _chunks(plan):

@@ -16,7 +16,8 @@ import numpy as np
 
 from eeso._jit import rebind
 from eeso._types import FloatArray
-from eeso.controllers import Method
+from eeso.controllers import Method, get_controller
+from eeso.plants.base import LoopPlant
 from eeso.sim import loop
 from eeso.sim import streaming as ST
 from eeso.sim.inputs import InputStream
@@ -27,23 +28,30 @@ from eeso.sim.trace import Trace
 from eeso.sim.trace_build import Recorder
 from eeso.sim.trig import numpy_namespace
 
-_KERNELS: dict[str, tuple[Any, Any, Any]] = {}
+_KERNELS: dict[tuple[str, LoopPlant], tuple[Any, Any, Any]] = {}
 
 
-def _kernels(method: Method) -> tuple[Any, Any, Any]:
-    """The loop's kernels for ``method`` against the NumPy engine's namespace.
+def _kernels(method: Method, plant: LoopPlant) -> tuple[Any, Any, Any]:
+    """The loop's kernels for ``method`` on ``plant`` against the NumPy engine's namespace.
 
-    One set per observer and law combination.
+    One set per observer, law and plant combination.
     """
-    if method.key not in _KERNELS:
+    key = (method.key, plant)
+    if key not in _KERNELS:
         cache: dict[Any, Any] = {}
         ns = numpy_namespace()
-        _KERNELS[method.key] = (
+        supervise, advance = loop.plant_kernels(plant)
+        _KERNELS[key] = (
             rebind(loop.compose(method), ns, cache),
-            rebind(loop.supervise, ns, cache),
-            rebind(loop.advance, ns, cache),
+            rebind(supervise, ns, cache),
+            rebind(advance, ns, cache),
         )
-    return _KERNELS[method.key]
+    return _KERNELS[key]
+
+
+def plant_kernel(plant: LoopPlant) -> Any:
+    """``advance(W, i, h)`` of the plant member ``plant`` against the NumPy engine's namespace."""
+    return _kernels(get_controller("eeso"), plant)[2]
 
 
 def run_numpy_full(
@@ -57,7 +65,7 @@ def run_numpy_full(
     The trace holds every ``every``-th sample; it is None when not ``record`` or when each
     chunk's trace goes to ``sink`` (see :class:`~eeso.sim.trace_build.Recorder`).
     """
-    sample, supervise, advance = _kernels(plan.controller)
+    sample, supervise, advance = _kernels(plan.controller, plan.plant)
     n, h = plan.n, plan.h
     w_out = plan.controller.output_weight
     thr2 = plan.divergence_threshold**2
@@ -97,4 +105,4 @@ def run_numpy(plan: Plan) -> Trace:
     return trace
 
 
-__all__ = ["run_numpy", "run_numpy_full"]
+__all__ = ["plant_kernel", "run_numpy", "run_numpy_full"]

@@ -20,6 +20,8 @@ from eeso.controllers import Controller, Method, get_controller
 from eeso.disturbances import DisturbanceSet, Sum
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains
+from eeso.plants import PLANTS, LoopPlant
+from eeso.plants.rigid import RIGID
 from eeso.references import Reference
 from eeso.scenario import Scenario, ScenarioError
 from eeso.scenario.members import check_discretisation
@@ -60,6 +62,8 @@ class Plan:
     convergence_tolerance: float = CONVERGENCE_TOLERANCE
     member_params: FloatArray | None = None  # (16,) or (16, N): the method's members' rows
     z2_from_reference: bool = False
+    plant: LoopPlant = RIGID  # the plant member the loop integrates
+    plant_params: FloatArray | None = None  # (N_PLANT,) or (N_PLANT, N): its parameter rows
 
     @property
     def h(self) -> float:
@@ -148,6 +152,22 @@ def member_rows(
         raise ScenarioError(str(err)) from None
 
 
+def plant_rows(scenarios: list[Scenario]) -> tuple[LoopPlant, FloatArray]:
+    """The batch's loop plant member and its parameter rows (shared when every robot agrees).
+
+    A plant with its own physics (MuJoCo) steps itself: its plan carries the rigid member,
+    which it does not run.
+    """
+    kind = PLANTS[_shared([sc.plant.type for sc in scenarios], "plant.type")]
+    plant = kind.member or RIGID
+    settings = [sc.plant.settings() for sc in scenarios]
+    values = {p.key: _stack([s[p.key] for s in settings], p.key) for p in plant.params}
+    try:
+        return plant, plant.param_rows(values)
+    except ValueError as err:
+        raise ScenarioError(str(err)) from None
+
+
 def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan:
     """Build the batched :class:`Plan` for ``scenarios`` (one per robot).
 
@@ -177,6 +197,7 @@ def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan
         )
     act = [sc.actuator for sc in scenarios]
     rate = [_limit(a.torque_rate_limit) * ts for a in act]
+    plant, rows = plant_rows(scenarios)
     return Plan(
         n=len(scenarios),
         controller=ctrl,
@@ -225,4 +246,6 @@ def build_plan(scenarios: list[Scenario], controller: str | None = None) -> Plan
         z2_from_reference=_shared(
             [sc.observer.z2_init == "reference" for sc in scenarios], "observer.z2_init"
         ),
+        plant=plant,
+        plant_params=rows,
     )
