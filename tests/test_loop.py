@@ -141,13 +141,15 @@ def test_ideal_first_torque_from_the_spec_formulas(backend: str) -> None:
 
 
 def test_layers_point_down() -> None:
-    # the loop and its engines import neither the plants beside them nor anything above
+    # the loop and its engines import neither the plants with their own physics (MuJoCo)
+    # nor anything above; the plant members the loop integrates (eeso.plants.base, rigid,
+    # motor) sit below it
     import ast
     from pathlib import Path
 
     import eeso.sim
 
-    above = ("eeso.plants", "eeso.api", "eeso.cli", "eeso.embedded", "eeso.export", "eeso.explore")
+    above = ("eeso.plants.mujoco", "eeso.plants.mjcf", "eeso.api", "eeso.cli", "eeso.embedded", "eeso.export", "eeso.explore")
     for path in Path(eeso.sim.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module:

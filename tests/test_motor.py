@@ -81,9 +81,13 @@ def _motor(duration: float, steady: float, **over: float) -> eeso.Scenario:
     sets = {KEYS[n]: v for n, v in over.items() if n in KEYS}
     rest = {n: v for n, v in over.items() if n not in KEYS}
     return eeso.load_scenario(
-        overrides={"plant.type": "motor", "simulation.duration": duration,
-                   "simulation.steady_state_from": steady,
-                   **{f"plant.{k}": v for k, v in sets.items()}, **rest}  # fmt: skip
+        overrides={
+            "plant.type": "motor",
+            "simulation.duration": duration,
+            "simulation.steady_state_from": steady,
+            **{f"plant.{k}": v for k, v in sets.items()},
+            **rest,
+        }  # fmt: skip
     )
 
 
@@ -156,10 +160,14 @@ def test_plant_stepper_replays_a_run_bit_for_bit(plant: str, backend: str) -> No
     from eeso.sim.stepper import PlantStepper
 
     sc = eeso.load_scenario(
-        overrides={"plant.type": plant, "simulation.duration": 0.5,
-                   "simulation.substeps": 2, "sensor.delay_samples": 3,
-                   "simulation.steady_state_from": 0.1,
-                   "sensor.noise_std": [1e-3, 1e-3, 1e-3]}  # fmt: skip
+        overrides={
+            "plant.type": plant,
+            "simulation.duration": 0.5,
+            "simulation.substeps": 2,
+            "sensor.delay_samples": 3,
+            "simulation.steady_state_from": 0.1,
+            "sensor.noise_std": [1e-3, 1e-3, 1e-3],
+        }  # fmt: skip
     )
     res = eeso.simulate(sc, backend=backend)
     stepper = PlantStepper(sc, backend=backend)

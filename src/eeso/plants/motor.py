@@ -47,7 +47,11 @@ PARAMS = (
 )  # fmt: skip
 
 # exp(x) for x in [-80, 0]: fdlibm's reduction by ln 2 and its polynomial
-_LN2_HI, _LN2_LO, _INV_LN2 = 6.93147180369123816490e-01, 1.90821492927058770002e-10, 1.4426950408889634
+_LN2_HI, _LN2_LO, _INV_LN2 = (
+    6.93147180369123816490e-01,
+    1.90821492927058770002e-10,
+    1.4426950408889634,
+)
 _P1, _P2, _P3 = 1.66666666666666019037e-01, -2.77777777770155933842e-03, 6.61375632143793436117e-05
 _P4, _P5 = -1.65339022054652515390e-06, 4.13813679705723846039e-08
 _HALVINGS = tuple((float(b), 2.0**-b) for b in (64, 32, 16, 8, 4, 2, 1))
@@ -96,8 +100,12 @@ def drives(W, i, v, w, a_r, a_l):  # type: ignore[no-untyped-def]
     b, tc, inv_os = W[p + 5, i], W[p + 6, i], W[p + 7, i]
     om_r = (v + R * w) / r
     om_l = (v - R * w) / r
-    c_r = np.minimum(np.maximum(W[W_S + S_TAU, i], k * (-volt - k * om_r) / ra), k * (volt - k * om_r) / ra)
-    c_l = np.minimum(np.maximum(W[W_S + S_TAU + 1, i], k * (-volt - k * om_l) / ra), k * (volt - k * om_l) / ra)
+    c_r = np.minimum(
+        np.maximum(W[W_S + S_TAU, i], k * (-volt - k * om_r) / ra), k * (volt - k * om_r) / ra
+    )
+    c_l = np.minimum(
+        np.maximum(W[W_S + S_TAU + 1, i], k * (-volt - k * om_l) / ra), k * (volt - k * om_l) / ra
+    )
     lagless = no_lag > 0.5
     e_r = np.where(lagless, c_r, a_r)
     e_l = np.where(lagless, c_l, a_l)

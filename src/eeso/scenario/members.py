@@ -7,7 +7,7 @@ declarations, so a key's range is written once.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, ClassVar, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, create_model, field_validator, model_validator
 
@@ -90,7 +90,9 @@ class _PlantBase(Section):
         for key in self.option_keys():
             if getattr(self, key) is not None and key not in takes:
                 owners = sorted(n for n, p in PLANTS.items() if key in p.options)
-                raise ValueError(f"plant.{key}: only for plant.type = {' or '.join(map(repr, owners))}")
+                raise ValueError(
+                    f"plant.{key}: only for plant.type = {' or '.join(map(repr, owners))}"
+                )
         return self
 
     @classmethod
@@ -115,7 +117,11 @@ def _plant_section() -> type[_PlantBase]:
     fields: dict[str, Any] = {}
     for kind in PLANTS.values():
         for p in kind.member.params if kind.member is not None else ():
-            fields[p.key.split(".")[-1]] = (param_type(p) | None, Field(default=None))
+            text = f"[{p.unit}] {p.doc} {p.range_text()}; default {p.default:g} (plant.type = {kind.name!r})"
+            fields[p.key.split(".")[-1]] = (
+                param_type(p) | None,
+                Field(default=None, description=text),
+            )
     model = create_model("PlantSection", __base__=_PlantBase, __doc__=_PlantBase.__doc__, **fields)
     model.cross_field = frozenset(model.model_fields)  # every option is read with type
     return model

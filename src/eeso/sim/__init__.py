@@ -38,8 +38,7 @@ def simulate(
     Parameters
     ----------
     scenario : Scenario
-        A validated scenario with ``plant.type = "ideal"`` or ``"motor"`` (see
-        :func:`eeso.load_scenario`).
+        A validated scenario on a plant of the loop (``plant.type``: ``"ideal"``, ``"motor"``).
     controller : str, optional
         ``"eeso"``, ``"eso"``, ``"eso-ff"`` or ``"ideal"``; default the scenario's.
     backend : str

@@ -34,9 +34,9 @@ import numpy as np
 from numba import njit, prange
 from numba.extending import overload
 
+from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
 from eeso.sim import loop, streaming, trig
-from eeso.plants.rigid import RIGID
 from eeso.sim.jit import FASTMATH, rebound, scalar
 
 BLOCK = 32  # robots per parallel work item

@@ -31,7 +31,6 @@ from eeso._types import FloatArray
 from eeso.scenario import Scenario
 from eeso.sim.inputs import Chunk, InputStream, chunk_length
 from eeso.sim.layout import work_array
-from eeso.sim.plan import build_plan
 
 
 class PlantStepper:
