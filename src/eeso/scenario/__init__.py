@@ -18,6 +18,7 @@ from eeso.scenario.loading import (
     with_overrides,
 )
 from eeso.scenario.reference_specs import (
+    REFERENCES,
     CircleRef,
     CsvRef,
     LemniscateRef,
@@ -26,6 +27,7 @@ from eeso.scenario.reference_specs import (
     WaypointsRef,
 )
 from eeso.scenario.schema import (
+    TERMS,
     Actuator,
     ConstantDist,
     ControllerSection,
@@ -83,6 +85,7 @@ __all__ = [
     "OUDist",
     "Observer",
     "PlantSection",
+    "REFERENCES",
     "ReferenceSpec",
     "Robot",
     "Scenario",
@@ -92,6 +95,7 @@ __all__ = [
     "SineDist",
     "SlipDist",
     "StepDist",
+    "TERMS",
     "TermSpec",
     "WaypointsRef",
     "format_error",

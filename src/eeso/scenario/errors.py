@@ -20,21 +20,7 @@ from eeso.scenario import schema as S
 Loc = tuple[str | int, ...]
 
 # discriminator tag -> section model: pydantic puts the tag into an error's location
-_TAGGED: dict[str, type[BaseModel]] = {
-    typing.get_args(m.model_fields["type"].annotation)[0]: m
-    for m in (
-        R.CircleRef,
-        R.LemniscateRef,
-        R.LineRef,
-        R.WaypointsRef,
-        R.CsvRef,
-        S.ConstantDist,
-        S.SineDist,
-        S.StepDist,
-        S.OUDist,
-        S.SlipDist,
-    )
-}
+_TAGGED: dict[str, type[BaseModel]] = {**R.REFERENCES, **S.TERMS}
 _NUMERIC_ERRORS = {
     "float_type",
     "float_parsing",

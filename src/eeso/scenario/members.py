@@ -11,7 +11,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, create_model, field_validator, model_validator
 
-from eeso.controllers import get_controller
+from eeso.controllers import CONTROLLERS, get_controller
 from eeso.observers.family import Param
 from eeso.plants import PLANTS, check_plant
 from eeso.scenario.types import Positive, Section
@@ -32,8 +32,8 @@ def param_type(param: Param) -> Any:
     return Annotated[float, Field(description=f"{param.doc}{unit} {param.range_text()}", **bounds)]
 
 
-def member_section(name: str, params: tuple[Param, ...], doc: str) -> type[Section]:
-    """A scenario section whose fields are ``params`` (named by the last part of each key).
+def member_fields(params: tuple[Param, ...]) -> dict[str, Any]:
+    """Pydantic fields for ``params``, named by the last part of each key.
 
     ``lambda``, a Python keyword, is the field ``lambda_`` read and written as ``lambda``.
     """
@@ -42,10 +42,63 @@ def member_section(name: str, params: tuple[Param, ...], doc: str) -> type[Secti
         last = p.key.split(".")[-1]
         attr = f"{last}_" if last == "lambda" else last
         fields[attr] = (param_type(p), Field(default=p.default, alias=last))
-    model = create_model(name, __base__=Section, __doc__=doc, **fields)
+    return fields
+
+
+def member_section(name: str, params: tuple[Param, ...], doc: str) -> type[Section]:
+    """A scenario section whose fields are ``params`` (see :func:`member_fields`).
+
+    The class is an attribute of this module under ``name``, so a scenario holding it pickles.
+    """
+    model = create_model(name, __base__=Section, __doc__=doc, **member_fields(params))
     model.model_config["populate_by_name"] = True
     model.model_rebuild(force=True)
+    model.__module__ = __name__
+    globals()[name] = model
     return model
+
+
+def extend(base: type[Section], name: str, fields: dict[str, Any]) -> type[Section]:
+    """The section ``name``: ``base`` (its validators and docstring) with ``fields`` added.
+
+    Its ``__module__`` is ``base``'s, where it is to be bound under ``name`` (it pickles).
+    """
+    model = create_model(name, __base__=base, __doc__=base.__doc__, **fields)
+    model.model_config["populate_by_name"] = True
+    model.model_rebuild(force=True)
+    model.__module__ = base.__module__
+    return model
+
+
+def sub_sections(section: str, params: dict[str, tuple[Param, ...]]) -> dict[str, Any]:
+    """Fields for the sub-sections of :func:`registered_params` (``[controller.smc]``, ...)."""
+    out = {}
+    for sub, ps in params.items():
+        if sub:
+            doc = f"``[{section}.{sub}]``: the {sub} member's keys."
+            model = member_section(f"{sub.capitalize()}Section", ps, doc)
+            out[sub] = (model, model())
+    return out
+
+
+def registered_params(section: str) -> dict[str, tuple[Param, ...]]:
+    """The registered methods' keys under ``section``, by the sub-section they are in.
+
+    ``""`` holds the keys of ``section`` itself (``observer.delta``), ``"smc"`` those of
+    ``[controller.smc]``; each key once, in registration order.
+
+    Examples
+    --------
+    >>> sorted(registered_params("controller"))
+    ['', 'kinematic', 'smc']
+    """
+    out: dict[str, dict[str, Param]] = {}
+    for method in CONTROLLERS.values():
+        for p in method.params:
+            head = p.key.split(".")[:-1]
+            if head[0] == section:
+                out.setdefault(".".join(head[1:]), {}).setdefault(p.key, p)
+    return {sub: tuple(ps.values()) for sub, ps in out.items()}
 
 
 def check_discretisation(controller: str, discretisation: str) -> None:
@@ -130,4 +183,13 @@ def _plant_section() -> type[_PlantBase]:
 PlantSection = _plant_section()
 
 
-__all__ = ["PlantSection", "check_discretisation", "member_section", "param_type"]
+__all__ = [
+    "PlantSection",
+    "check_discretisation",
+    "extend",
+    "member_fields",
+    "member_section",
+    "param_type",
+    "registered_params",
+    "sub_sections",
+]

@@ -1,13 +1,18 @@
-"""Reference sections of the scenario schema.
+"""Reference sections of the scenario schema, and their registry.
 
 ``[reference]`` with ``type`` circle, lemniscate, line, waypoints or csv
-(docs/reference/contracts.md).
+(docs/reference/contracts.md). Each section is registered in :data:`REFERENCES` under its
+``type``; the schema's ``reference`` union, the error messages and the batch planner's fast
+route (:mod:`eeso.sim.fast_plan`) read the registry. A section's ``fast_fields`` are the
+numeric keys that no other key constrains and that become the same-named field of the
+reference it builds.
 """
 
 from __future__ import annotations
 
+import typing
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, ClassVar, Literal, Union
 
 import numpy as np
 from pydantic import Field, ValidationInfo, field_validator
@@ -29,6 +34,7 @@ class CircleRef(_Section):
     omega: Real = 1.0
     center: Point = (0.0, 0.0)
     phase: Real = 0.0
+    fast_fields: ClassVar[tuple[str, ...]] = ("radius", "omega", "phase")
 
     def build(self) -> refs.Circle:
         """The :class:`~eeso.references.Circle` this section describes."""
@@ -42,6 +48,7 @@ class LemniscateRef(_Section):
     amplitude: Positive = 5.0
     omega: Real = 0.5
     center: Point = (0.0, 0.0)
+    fast_fields: ClassVar[tuple[str, ...]] = ("amplitude", "omega")
 
     def build(self) -> refs.Lemniscate:
         """The :class:`~eeso.references.Lemniscate` this section describes."""
@@ -55,6 +62,7 @@ class LineRef(_Section):
     start: Point = (0.0, 0.0)
     heading: Real = 0.0
     speed: Positive = 1.0
+    fast_fields: ClassVar[tuple[str, ...]] = ("heading", "speed")
 
     def build(self) -> refs.Line:
         """The :class:`~eeso.references.Line` this section describes."""
@@ -106,9 +114,37 @@ class CsvRef(_Section):
         return refs.Spline(*refs.read_csv_trajectory(self.path))
 
 
-ReferenceSpec = Annotated[
-    CircleRef | LemniscateRef | LineRef | WaypointsRef | CsvRef, Field(discriminator="type")
-]
+def tag(section: type[Section]) -> str:
+    """The ``type`` value a tagged section (a reference, a disturbance term) is chosen by.
+
+    Examples
+    --------
+    >>> tag(LineRef)
+    'line'
+    """
+    return str(typing.get_args(section.model_fields["type"].annotation)[0])
+
+
+REFERENCES: dict[str, type[Section]] = {}
+"""The reference sections by ``reference.type``."""
+
+
+def register_reference(section: type[Section]) -> type[Section]:
+    """Add the reference ``section`` (a :class:`Section` with a ``type`` literal and ``build``)."""
+    REFERENCES[tag(section)] = section
+    return section
+
+
+for _spec in (CircleRef, LemniscateRef, LineRef, WaypointsRef, CsvRef):
+    register_reference(_spec)
+
+
+def tagged_union(sections: Any) -> Any:
+    """The discriminated union (on ``type``) of ``sections``."""
+    return Annotated[Union[tuple(sections)], Field(discriminator="type")]  # noqa: UP007
+
+
+ReferenceSpec = tagged_union(REFERENCES.values())
 
 
 __all__ = [
@@ -117,6 +153,10 @@ __all__ = [
     "LemniscateRef",
     "LineRef",
     "Point",
+    "REFERENCES",
     "ReferenceSpec",
     "WaypointsRef",
+    "register_reference",
+    "tag",
+    "tagged_union",
 ]

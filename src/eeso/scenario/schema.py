@@ -15,17 +15,21 @@ from pydantic import Field, field_validator, model_validator
 import eeso.disturbances as dist
 from eeso._constants import CONVERGENCE_TOLERANCE
 from eeso.controllers import get_controller
-from eeso.controllers.kinematic import PARAMS as KINEMATIC_PARAMS
-from eeso.controllers.pid import PARAMS as PID_PARAMS
-from eeso.controllers.smc import PARAMS as SMC_PARAMS
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
-from eeso.observers.fteso import ALPHA
-from eeso.observers.nleso import DELTA
-from eeso.scenario.members import PlantSection, check_discretisation, member_section, param_type
+from eeso.scenario.members import (
+    PlantSection,
+    check_discretisation,
+    extend,
+    member_fields,
+    registered_params,
+    sub_sections,
+)
 from eeso.scenario.reference_specs import (
     CircleRef,
     ReferenceSpec,
+    tag,
+    tagged_union,
 )
 from eeso.scenario.types import (
     MAX_GAIN,
@@ -82,6 +86,8 @@ class ConstantDist(_Section):
 
     type: Literal["constant"]
     value: Real = 0.0
+    group: ClassVar[str] = "additive"  # how the term enters (DisturbanceSet: v/w, ou, slip)
+    fast_fields: ClassVar[tuple[str, ...]] = ("value",)
 
     def build(self) -> dist.Constant:
         """The :class:`~eeso.disturbances.Constant` this section describes."""
@@ -95,6 +101,8 @@ class SineDist(_Section):
     amplitude: Real = 0.0
     omega: Real = 1.0
     phase: Real = 0.0
+    group: ClassVar[str] = "additive"
+    fast_fields: ClassVar[tuple[str, ...]] = ("amplitude", "omega", "phase")
 
     def build(self) -> dist.Sine:
         """The :class:`~eeso.disturbances.Sine` this section describes."""
@@ -107,6 +115,8 @@ class StepDist(_Section):
     type: Literal["step"]
     amplitude: Real = 0.0
     time: Time = 0.0
+    group: ClassVar[str] = "additive"
+    fast_fields: ClassVar[tuple[str, ...]] = ("amplitude", "time")
 
     def build(self) -> dist.Step:
         """The :class:`~eeso.disturbances.Step` this section describes."""
@@ -120,6 +130,8 @@ class OUDist(_Section):
     std: NonNegative = 0.0
     tau: Positive = 1.0
     seed: Seed = 0
+    group: ClassVar[str] = "ou"
+    fast_fields: ClassVar[tuple[str, ...]] = ("std", "tau", "seed")
 
     def build(self) -> dist.OU:
         """The :class:`~eeso.disturbances.OU` this section describes."""
@@ -135,6 +147,8 @@ class SlipDist(_Section):
     stop: Time = 0.0
     fraction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     cross_field: ClassVar[frozenset[str]] = frozenset({"start", "stop"})
+    group: ClassVar[str] = "slip"
+    fast_fields: ClassVar[tuple[str, ...]] = ("fraction",)
 
     @model_validator(mode="after")
     def _window(self) -> SlipDist:
@@ -147,9 +161,11 @@ class SlipDist(_Section):
         return dist.Slip(0 if self.wheel == "right" else 1, self.start, self.stop, self.fraction)
 
 
-TermSpec = Annotated[
-    ConstantDist | SineDist | StepDist | OUDist | SlipDist, Field(discriminator="type")
-]
+TERMS: dict[str, type[_Section]] = {
+    tag(t): t for t in (ConstantDist, SineDist, StepDist, OUDist, SlipDist)
+}
+"""The disturbance term sections by ``type``; ``group`` says how each enters the plant."""
+TermSpec = tagged_union(TERMS.values())
 
 
 class Disturbance(_Section):
@@ -169,16 +185,15 @@ class Disturbance(_Section):
 
     def build(self) -> dist.DisturbanceSet:
         """The disturbances of the section, sorted by how they enter (:class:`~eeso.disturbances.DisturbanceSet`)."""
-        def pick(terms: list[Any], kinds: tuple[type, ...]) -> dist.Sum:
-            return dist.Sum(tuple(t.build() for t in terms if isinstance(t, kinds)))  # type: ignore[attr-defined]
+        def pick(terms: list[Any], group: str) -> dist.Sum:
+            return dist.Sum(tuple(t.build() for t in terms if t.group == group))
 
-        additive = (ConstantDist, SineDist, StepDist)
         return dist.DisturbanceSet(
-            v=pick(self.v, additive),
-            w=pick(self.w, additive),
-            ou_v=pick(self.v, (OUDist,)),
-            ou_w=pick(self.w, (OUDist,)),
-            slip=pick([*self.v, *self.w], (SlipDist,)),
+            v=pick(self.v, "additive"),
+            w=pick(self.w, "additive"),
+            ou_v=pick(self.v, "ou"),
+            ou_w=pick(self.w, "ou"),
+            slip=pick([*self.v, *self.w], "slip"),
         )
 
 
@@ -191,8 +206,11 @@ GainSpec = Fixed[
 ]
 
 
-class Observer(_Section):
-    """``[observer]``: ``bandwidth`` (w_o, poles at -w_o) or explicit ``beta1..3``."""
+class _ObserverBase(_Section):
+    """``[observer]``: ``bandwidth`` (w_o, poles at -w_o) or explicit ``beta1..3``.
+
+    The observers of the registered methods add their keys (``delta``, ``alpha``, ...).
+    """
 
     bandwidth: Positive | None = None
     beta1: GainSpec | None = None
@@ -201,13 +219,11 @@ class Observer(_Section):
     discretisation: Literal["euler", "zoh"] = "euler"
     z1_init: Literal["measurement", "zero"] = "measurement"
     z2_init: Literal["zero", "reference"] = "zero"
-    delta: param_type(DELTA) = DELTA.default  # type: ignore[valid-type]
-    alpha: param_type(ALPHA) = ALPHA.default  # type: ignore[valid-type]
     # one parameterisation; the Hurwitz rule reads the betas (bandwidth: poles at -w_o)
     cross_field: ClassVar[frozenset[str]] = frozenset({"beta1", "beta2", "beta3"})
 
     @model_validator(mode="after")
-    def _one_parameterisation(self) -> Observer:
+    def _one_parameterisation(self) -> _ObserverBase:
         betas = [self.beta1, self.beta2, self.beta3]
         given = sum(b is not None for b in betas)
         if given and self.bandwidth is not None:
@@ -227,6 +243,11 @@ class Observer(_Section):
         return ObserverGains.build(*self.gains(), dt=dt, method=self.discretisation)
 
 
+Observer = extend(
+    _ObserverBase, "Observer", member_fields(registered_params("observer").get("", ()))
+)
+
+
 class NominalModel(_Section):
     """``[controller.model]``: the robot the controller believes in (default: ``[robot]``)."""
 
@@ -244,36 +265,29 @@ class NominalModel(_Section):
         )
 
 
-SmcSection = member_section("SmcSection", SMC_PARAMS, "``[controller.smc]``: the sliding-mode law's keys.")
-KinematicSection = member_section(
-    "KinematicSection", KINEMATIC_PARAMS, "``[controller.kinematic]``: the kinematic law's keys."
-)
-_PID = {p.key.split(".")[-1]: p for p in PID_PARAMS}
-
-
-class ControllerSection(_Section):
+class _ControllerBase(_Section):
     """``[controller]``: method, gains, sample period, nominal model and per-method keys.
 
     The gains place the poles of ``s^2 + kd s + kp``; the methods that read more have their
-    keys here too (``ki``, ``derivative_filter``: ``pid``; ``[controller.smc]``;
-    ``[controller.kinematic]``).
+    keys here too, from their declarations (``ki``, ``derivative_filter``: ``pid``;
+    ``[controller.smc]``; ``[controller.kinematic]``).
     """
 
-    type: str = "eeso"
-    kp: Gain = 103.0
-    kd: Gain = 20.0
-    ki: param_type(_PID["ki"]) = _PID["ki"].default  # type: ignore[valid-type]
-    derivative_filter: param_type(_PID["derivative_filter"]) = _PID["derivative_filter"].default  # type: ignore[valid-type]
-    sample_period: Period | None = None
-    model: NominalModel = NominalModel()
-    smc: SmcSection = SmcSection()  # type: ignore[valid-type]
-    kinematic: KinematicSection = KinematicSection()  # type: ignore[valid-type]
-
-    @field_validator("type")
+    @field_validator("type", check_fields=False)
     @classmethod
     def _known(cls, name: str) -> str:
         get_controller(name)  # ValueError naming controller.type and the allowed names
         return name
+
+
+_CONTROLLER_KEYS = registered_params("controller")
+ControllerSection = extend(
+    _ControllerBase, "ControllerSection",
+    {"type": (str, "eeso"), "kp": (Gain, 103.0), "kd": (Gain, 20.0),
+     **member_fields(_CONTROLLER_KEYS.get("", ())),
+     "sample_period": (Period | None, None), "model": (NominalModel, NominalModel()),
+     **sub_sections("controller", _CONTROLLER_KEYS)},
+)  # fmt: skip
 
 
 class Sensor(_Section):

@@ -28,18 +28,12 @@ from eeso.sim.plan import Plan, build_plan
 
 _ROBOT_FIELDS = ("m", "j", "r", "R", "l")
 _INITIAL_FIELDS = ("x", "y", "phi", "v", "w")
-_REFERENCE_FIELDS = {
-    "circle": ("radius", "omega", "phase"),
-    "lemniscate": ("amplitude", "omega"),
-    "line": ("heading", "speed"),
-}
-_TERM_FIELDS = {
-    "constant": ("value",),
-    "sine": ("amplitude", "omega", "phase"),
-    "step": ("amplitude", "time"),
-    "ou": ("std", "tau", "seed"),
-    "slip": ("fraction",),
-}
+# a reference's or a disturbance term's numeric keys: its section's ``fast_fields``
+# (the registries :data:`eeso.scenario.REFERENCES` and :data:`eeso.scenario.TERMS`)
+
+
+def _fast_fields(section: Any) -> tuple[str, ...]:
+    return tuple(getattr(section, "fast_fields", ()))
 
 
 @dataclass(frozen=True)
@@ -79,7 +73,7 @@ def _resolve(base: Scenario, key: str) -> _Leaf | None:
         if base.observer.beta3 is not None:
             return None
         leaf = _Leaf(S.Observer, last, ("gains",))
-    elif head == ["reference"] and last in _REFERENCE_FIELDS.get(base.reference.type, ()):
+    elif head == ["reference"] and last in _fast_fields(type(base.reference)):
         leaf = _Leaf(type(base.reference), last, ("reference", last))
     elif len(head) in (2, 3) and head[0] == "disturbance" and head[1] in ("v", "w"):
         leaf = _term_leaf(base, head[1], head[2:], last)
@@ -90,8 +84,6 @@ def _resolve(base: Scenario, key: str) -> _Leaf | None:
 
 def _term_leaf(base: Scenario, side: str, index: list[str], last: str) -> _Leaf | None:
     """A disturbance term's field: its position in the built :class:`DisturbanceSet`."""
-    import eeso.scenario as S
-
     terms = list(getattr(base.disturbance, side))
     if index:
         if not index[0].isdigit() or int(index[0]) >= len(terms):
@@ -102,18 +94,17 @@ def _term_leaf(base: Scenario, side: str, index: list[str], last: str) -> _Leaf 
     else:
         return None
     term = terms[i]
-    if last not in _TERM_FIELDS.get(term.type, ()):
+    if last not in _fast_fields(type(term)):
         return None
-    kinds: tuple[type, ...] = (S.ConstantDist, S.SineDist, S.StepDist)
-    before: list[Any] = terms[:i]  # Disturbance.build picks terms in order, per kind
-    if isinstance(term, kinds):
+    before: list[Any] = terms[:i]  # Disturbance.build picks terms in order, per group
+    if term.group == "additive":
         group = side
-    elif isinstance(term, S.OUDist):
-        group, kinds = f"ou_{side}", (S.OUDist,)
+    elif term.group == "ou":
+        group = f"ou_{side}"
     else:
-        group, kinds = "slip", (S.SlipDist,)
+        group = "slip"
         before = [*base.disturbance.v, *terms[:i]] if side == "w" else before
-    pos = sum(isinstance(t, kinds) for t in before)
+    pos = sum(t.group == term.group for t in before)
     return _Leaf(type(term), last, ("disturbance", group, pos, last))
 
 
