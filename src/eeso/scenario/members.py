@@ -7,11 +7,11 @@ declarations, so a key's range is written once.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, ClassVar, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, create_model, field_validator, model_validator
 
-from eeso.controllers import get_controller
+from eeso.controllers import CONTROLLERS, get_controller
 from eeso.observers.family import Param
 from eeso.plants import PLANTS, check_plant
 from eeso.scenario.types import Positive, Section
@@ -32,8 +32,8 @@ def param_type(param: Param) -> Any:
     return Annotated[float, Field(description=f"{param.doc}{unit} {param.range_text()}", **bounds)]
 
 
-def member_section(name: str, params: tuple[Param, ...], doc: str) -> type[Section]:
-    """A scenario section whose fields are ``params`` (named by the last part of each key).
+def member_fields(params: tuple[Param, ...]) -> dict[str, Any]:
+    """Pydantic fields for ``params``, named by the last part of each key.
 
     ``lambda``, a Python keyword, is the field ``lambda_`` read and written as ``lambda``.
     """
@@ -42,10 +42,63 @@ def member_section(name: str, params: tuple[Param, ...], doc: str) -> type[Secti
         last = p.key.split(".")[-1]
         attr = f"{last}_" if last == "lambda" else last
         fields[attr] = (param_type(p), Field(default=p.default, alias=last))
-    model = create_model(name, __base__=Section, __doc__=doc, **fields)
+    return fields
+
+
+def member_section(name: str, params: tuple[Param, ...], doc: str) -> type[Section]:
+    """A scenario section whose fields are ``params`` (see :func:`member_fields`).
+
+    The class is an attribute of this module under ``name``, so a scenario holding it pickles.
+    """
+    model = create_model(name, __base__=Section, __doc__=doc, **member_fields(params))
     model.model_config["populate_by_name"] = True
     model.model_rebuild(force=True)
+    model.__module__ = __name__
+    globals()[name] = model
     return model
+
+
+def extend(base: type[Section], name: str, fields: dict[str, Any]) -> type[Section]:
+    """The section ``name``: ``base`` (its validators and docstring) with ``fields`` added.
+
+    Its ``__module__`` is ``base``'s, where it is to be bound under ``name`` (it pickles).
+    """
+    model = create_model(name, __base__=base, __doc__=base.__doc__, **fields)
+    model.model_config["populate_by_name"] = True
+    model.model_rebuild(force=True)
+    model.__module__ = base.__module__
+    return model
+
+
+def sub_sections(section: str, params: dict[str, tuple[Param, ...]]) -> dict[str, Any]:
+    """Fields for the sub-sections of :func:`registered_params` (``[controller.smc]``, ...)."""
+    out = {}
+    for sub, ps in params.items():
+        if sub:
+            doc = f"``[{section}.{sub}]``: the {sub} member's keys."
+            model = member_section(f"{sub.capitalize()}Section", ps, doc)
+            out[sub] = (model, model())
+    return out
+
+
+def registered_params(section: str) -> dict[str, tuple[Param, ...]]:
+    """The registered methods' keys under ``section``, by the sub-section they are in.
+
+    ``""`` holds the keys of ``section`` itself (``observer.delta``), ``"smc"`` those of
+    ``[controller.smc]``; each key once, in registration order.
+
+    Examples
+    --------
+    >>> sorted(registered_params("controller"))
+    ['', 'kinematic', 'smc']
+    """
+    out: dict[str, dict[str, Param]] = {}
+    for method in CONTROLLERS.values():
+        for p in method.params:
+            head = p.key.split(".")[:-1]
+            if head[0] == section:
+                out.setdefault(".".join(head[1:]), {}).setdefault(p.key, p)
+    return {sub: tuple(ps.values()) for sub, ps in out.items()}
 
 
 def check_discretisation(controller: str, discretisation: str) -> None:
@@ -65,20 +118,19 @@ def check_discretisation(controller: str, discretisation: str) -> None:
         )
 
 
-class PlantSection(Section):
-    """``[plant]``: which plant runs the scenario, and the MuJoCo robot's extra properties.
+class _PlantBase(Section):
+    """``[plant]``: which plant runs the scenario, and that plant's own options.
 
-    ``type = "ideal"`` is the paper's model (its §2.1); ``"mujoco"`` a differential-drive
-    robot in MuJoCo built from ``[robot]`` (:mod:`eeso.plants.mujoco`).
+    ``type = "ideal"`` is the paper's model (its §2.1); ``"motor"`` the same robot driven by
+    DC motors (:mod:`eeso.plants.motor`); ``"mujoco"`` a differential-drive robot in MuJoCo
+    built from ``[robot]`` (:mod:`eeso.plants.mujoco`). An option is accepted only with the
+    plant that reads it; one not given takes that plant's default.
     """
 
     type: str = "ideal"
     friction: Positive | None = None
     wheel_mass: Positive | None = None
     integrator: Literal["Euler", "implicit", "implicitfast", "RK4"] | None = None
-    cross_field: ClassVar[frozenset[str]] = frozenset(
-        {"type", "friction", "wheel_mass", "integrator"}
-    )
 
     @field_validator("type")
     @classmethod
@@ -86,20 +138,58 @@ class PlantSection(Section):
         return check_plant(name)  # ValueError naming plant.type and the registered plants
 
     @model_validator(mode="after")
-    def _plant_options(self) -> PlantSection:
+    def _plant_options(self) -> _PlantBase:
         takes = PLANTS[self.type].options
-        given = [
-            k for k in ("friction", "wheel_mass", "integrator") if getattr(self, k) is not None
-        ]
-        for key in given:
-            if key not in takes:
+        for key in self.option_keys():
+            if getattr(self, key) is not None and key not in takes:
                 owners = sorted(n for n, p in PLANTS.items() if key in p.options)
-                raise ValueError(f"plant.{key}: only for plant.type = {' or '.join(map(repr, owners))}")
+                raise ValueError(
+                    f"plant.{key}: only for plant.type = {' or '.join(map(repr, owners))}"
+                )
         return self
 
+    @classmethod
+    def option_keys(cls) -> tuple[str, ...]:
+        """Every ``[plant]`` key besides ``type``."""
+        return tuple(k for k in cls.model_fields if k != "type")
+
     def options(self) -> dict[str, Any]:
-        """The MuJoCo options that were given."""
+        """The options that were given (those of the chosen plant)."""
         return {k: v for k, v in self.model_dump().items() if k != "type" and v is not None}
 
+    def settings(self) -> dict[str, float]:
+        """The chosen loop plant's parameters by dotted key, its defaults where not given."""
+        member = PLANTS[self.type].member
+        params = member.params if member is not None else ()
+        given = self.options()
+        return {p.key: float(given.get(p.key.split(".")[-1], p.default)) for p in params}
 
-__all__ = ["PlantSection", "check_discretisation", "member_section", "param_type"]
+
+def _plant_section() -> type[_PlantBase]:
+    """``[plant]`` with one optional field per parameter of the registered loop plants."""
+    fields: dict[str, Any] = {}
+    for kind in PLANTS.values():
+        for p in kind.member.params if kind.member is not None else ():
+            text = f"[{p.unit}] {p.doc} {p.range_text()}; default {p.default:g} (plant.type = {kind.name!r})"
+            fields[p.key.split(".")[-1]] = (
+                param_type(p) | None,
+                Field(default=None, description=text),
+            )
+    model = create_model("PlantSection", __base__=_PlantBase, __doc__=_PlantBase.__doc__, **fields)
+    model.cross_field = frozenset(model.model_fields)  # every option is read with type
+    return model
+
+
+PlantSection = _plant_section()
+
+
+__all__ = [
+    "PlantSection",
+    "check_discretisation",
+    "extend",
+    "member_fields",
+    "member_section",
+    "param_type",
+    "registered_params",
+    "sub_sections",
+]
