@@ -119,7 +119,8 @@ def test_not_converged_exits_3_and_says_why(tmp_path: Path) -> None:
     m = json.loads((out / "metrics.json").read_text())
     assert m["diverged"] is False and m["max_error"] > 0.5  # above the default tolerance
     assert r.exit_code == 3 and "NOT CONVERGED" in r.stdout
-    assert "above simulation.convergence_tolerance = 0.5 m" in r.stderr
+    assert m["growing"] is True and m["growth_rate"] > 0.0  # the verdict: not settled
+    assert "not settled: the error is growing" in r.stderr
     sets = ["--set", "simulation.duration=6.0", "--json"]
     ok = invoke("run", *sets)
     steady = json.loads(ok.stdout)["max_error"]

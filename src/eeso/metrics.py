@@ -36,9 +36,16 @@ METRIC_NAMES = (
     "diverged",
     "diverged_at",
     "converged",
+    "growing",
+    "growth_rate",
+    "late_max_error",
 )
 
-BOOL_METRICS = ("diverged", "converged")  # stored as booleans (JSON true/false, Parquet bool)
+BOOL_METRICS = (
+    "diverged",
+    "converged",
+    "growing",
+)  # stored as booleans (JSON true/false, Parquet bool)
 #: the three outcome classes of a run, worst first; a class's index is its code
 OUTCOMES = ("diverged", "not converged", "converged")
 DIVERGED, NOT_CONVERGED, CONVERGED = 0, 1, 2
@@ -83,7 +90,8 @@ def metric_arrays(
         np.asarray(trace.diverged_step, dtype=np.int64),
         float(steady_state_from),
     )
-    A = ST.new_accumulators(e2.shape[1])
+    t_end = float(t[-1]) if t.size else 0.0
+    A = ST.new_accumulators(e2.shape[1], ST.late_window_start(steady_state_from, t_end))
     with np.errstate(all="ignore"):
         ST.fold_all(A, *args)
     return ST.finalize(A, trace.diverged_step, dt, convergence_tolerance)
@@ -132,6 +140,55 @@ def outcomes(runs: Any) -> Any:
     conv = np.asarray(conv, dtype=bool)
     codes = np.where(div, DIVERGED, np.where(conv, CONVERGED, NOT_CONVERGED)).astype(np.int8)
     return int(codes) if codes.ndim == 0 else codes
+
+
+#: the verdict of a run, by its class code (:func:`outcomes`)
+VERDICTS = ("diverged", "not settled", "converged")
+
+
+def verdict(m: Any) -> str:
+    """A run's verdict from its metrics: ``"converged"``, ``"not settled"`` or ``"diverged"``.
+
+    Converged: not diverged, the steady max error within ``simulation.convergence_tolerance``
+    and the error not ``growing`` (the steady window's second half against its first).
+    Not settled: neither; :func:`verdict_reason` says why (growing, still decaying, or
+    bounded above the tolerance).
+
+    Examples
+    --------
+    >>> verdict({"diverged": False, "converged": False, "growing": True})
+    'not settled'
+    """
+    return VERDICTS[outcomes(m)]
+
+
+def verdict_reason(m: Any, tol: float) -> str:
+    """Why a run is not converged, from its metrics (the evidence, with numbers).
+
+    Examples
+    --------
+    >>> verdict_reason({"diverged": False, "converged": False, "growing": True,
+    ...                 "growth_rate": 0.0446, "max_error": 0.0298, "late_max_error": 0.0298}, 0.5)
+    'not settled: the error is growing (0.0446 1/s, the steady window's second half against its first; steady max error 0.0298 m)'
+    """
+    code = outcomes(m)
+    if code == CONVERGED:
+        return "converged"
+    if code == DIVERGED:
+        return f"diverged at t = {m['diverged_at']:.3f} s"
+    if m.get("growing"):
+        return (
+            f"not settled: the error is growing ({m['growth_rate']:.3g} 1/s, the steady "
+            f"window's second half against its first; steady max error {m['max_error']:.3g} m)"
+        )
+    late, worst, rate = m.get("late_max_error"), m.get("max_error"), m.get("growth_rate")
+    if worst is None or late is None:
+        return "not settled: the steady window holds no samples to judge"
+    state = "still decaying" if late <= tol or (rate is not None and rate < 0.0) else "bounded"
+    return (
+        f"not settled: steady max error {worst:.3g} m is above simulation.convergence_tolerance"
+        f" = {tol:g} m ({state}: {late:.3g} m over the steady window's second half)"
+    )
 
 
 def metrics_row(arrays: dict[str, FloatArray], i: int) -> dict[str, Any]:

@@ -101,4 +101,31 @@ def margins(sc: Scenario, controller: str | None = None) -> Margins:
     return Margins(delay, (float(low), float(hi_gain)))
 
 
-__all__ = ["MAX_DELAY", "MAX_GAIN", "Margins", "margins"]
+def linearised_decay_rate(sc: Scenario, controller: str | None = None) -> float | None:
+    """The decay rate ``-ln(rho) / Ts`` [1/s] of the loop linearised about the reference.
+
+    ``rho`` is the sampled loop's spectral radius (:mod:`eeso.analysis.rotating`): a
+    positive rate decays, a negative one grows. None for a method that is not linear or a
+    scenario outside the analysis (a reference other than a circle or a line, ...).
+
+    Examples
+    --------
+    >>> import eeso
+    >>> linearised_decay_rate(eeso.load_scenario(), "eeso") > 0
+    True
+    >>> linearised_decay_rate(eeso.load_scenario(overrides={"robot.l": 0.29}), "eeso") < 0
+    True
+    """
+    import math
+
+    name = controller or sc.controller.type
+    if name not in OBSERVER_CONTROLLERS:
+        return None
+    try:
+        loop = _build(sc, name, channels=False)
+    except NoCertificate:
+        return None
+    return -math.log(loop.spectral_radius) / loop.sample_period
+
+
+__all__ = ["MAX_DELAY", "MAX_GAIN", "Margins", "linearised_decay_rate", "margins"]

@@ -25,7 +25,7 @@ from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
 from eeso.controllers import CONTROLLERS
-from eeso.metrics import CONVERGED, DIVERGED, outcomes
+from eeso.metrics import CONVERGED, DIVERGED, outcomes, verdict_reason
 from eeso.plants import PLANTS
 from eeso.plants.mjcf import GRAVITY, INTEGRATORS, MujocoOptions
 from eeso.plotting.result import PANELS
@@ -179,8 +179,13 @@ def run(
 ) -> None:
     """Simulate SCENARIO (a TOML file; default: the paper scenario).
 
-    Prints the steady errors and whether the run converged (not diverged, steady max
-    error <= simulation.convergence_tolerance). With --out, writes OUT/series.csv (one row
+    Prints the steady errors and the verdict: converged (not diverged, steady max error
+    <= simulation.convergence_tolerance and not growing: the steady window's second half
+    against its first, by max and RMS error, 10 % margin), not settled (growing, still
+    decaying, or bounded above the tolerance) or diverged; the metrics growing,
+    growth_rate [1/s] and late_max_error [m] are its evidence, and for the linear methods
+    on a circle or a line linearised_decay_rate [1/s] is the loop linearised about the
+    reference's decay rate (negative: unstable). With --out, writes OUT/series.csv (one row
     per sample; OUT/series.parquet with --format parquet), OUT/metrics.json (the metrics,
     converged, and a provenance block: eeso version, backend, command line, resolved
     scenario) and OUT/scenario.toml (rerun it with eeso run OUT/scenario.toml); without
@@ -191,7 +196,7 @@ def run(
     disk (estimated from simulation.duration) is refused before the run, exit status 2.
 
     Exit status 0 only for a converged run; 3 when the run did not converge (it
-    diverged, or its steady max error is above simulation.convergence_tolerance; stderr
+    diverged or has not settled; stderr
     says which, and the metrics are still written); 2 on bad input (nothing written);
     130/143 when interrupted (nothing written).
 
@@ -264,7 +269,11 @@ def run(
             except (ValueError, ModuleNotFoundError) as err:
                 fail(str(err))
         bar.update(sim_weight, label="simulated")
-        doc = {**metrics, "provenance": provenance(backend, sc)}
+        doc = {
+            **metrics,
+            "linearised_decay_rate": _decay_rate(sc),
+            "provenance": provenance(backend, sc),
+        }
         text = json.dumps(doc, indent=2, allow_nan=False)
         if stage is not None:
             _write_records(stage, sc, doc, text, warnings)
@@ -285,7 +294,7 @@ def run(
     if as_json:
         click.echo(text)
     else:
-        _summary(sc.controller.type, metrics, sc.simulation.convergence_tolerance)
+        _summary(sc.controller.type, doc, sc.simulation.convergence_tolerance)
     outcome = outcomes(metrics)
     if on_mujoco and outcome != CONVERGED:
         click.echo(mujoco_hint(sc, res), err=True)
@@ -296,6 +305,13 @@ def run(
                 err=True,
             )
         sys.exit(EXIT_DIVERGED)  # 3: diverged, or steady max error above the tolerance
+
+
+def _decay_rate(sc: Any) -> float | None:
+    """The linearised loop's decay rate [1/s] for the linear methods (None otherwise)."""
+    from eeso.analysis.margins import linearised_decay_rate
+
+    return linearised_decay_rate(sc) if sc.plant.type == "ideal" else None
 
 
 def _write_records(
@@ -340,13 +356,10 @@ def _frame_count(sc: Scenario) -> int:
 
 
 def not_converged_reason(m: dict[str, Any], tol: float) -> str:
-    """Why a run counts as not converged: it diverged, or its steady max error is too large."""
+    """Why a run counts as not converged: it diverged, or it has not settled (the verdict)."""
     if outcomes(m) == DIVERGED:
         return f"not converged: diverged at t = {m['diverged_at']:.3f} s (exit status 3)"
-    return (
-        f"not converged: steady max error {m['max_error']:.3g} m is above "
-        f"simulation.convergence_tolerance = {tol:g} m (exit status 3)"
-    )
+    return f"not converged, {verdict_reason(m, tol)} (exit status 3)"
 
 
 def _summary(name: str, m: dict[str, Any], tol: float) -> None:
@@ -354,12 +367,19 @@ def _summary(name: str, m: dict[str, Any], tol: float) -> None:
     if outcome == DIVERGED:
         click.echo(f"{name}: DIVERGED at t = {m['diverged_at']:.3f} s", err=True)
         return
-    verdict = (
-        "converged" if outcome == CONVERGED else f"NOT CONVERGED (steady max error > {tol:g} m)"
-    )
+    if outcome == CONVERGED:
+        word = "converged"
+    elif m.get("growing"):
+        word = "NOT CONVERGED (not settled: growing)"
+    else:
+        word = f"NOT CONVERGED (not settled: steady max error > {tol:g} m)"
+    rate = m.get("growth_rate")
+    trend = "" if rate is None else f", growth rate {rate:.3g} 1/s"
+    linear = m.get("linearised_decay_rate")
+    lin = "" if linear is None else f" (linearised loop: decay rate {linear:.3g} 1/s)"
     click.echo(
-        f"{name}: {verdict}; steady RMS error {m['rms_error']:.3e} m, "
-        f"max {m['max_error']:.3e} m, peak torque {m['max_torque']:.3g} N m"
+        f"{name}: {word}; steady RMS error {m['rms_error']:.3e} m, "
+        f"max {m['max_error']:.3e} m{trend}{lin}, peak torque {m['max_torque']:.3g} N m"
     )
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eeso._constants import CONVERGENCE_TOLERANCE, SETTLING_BAND
+from eeso._constants import CONVERGENCE_TOLERANCE, ERROR_FLOOR, GROWTH_MARGIN, SETTLING_BAND
 from eeso._jit import jitable
 from eeso._rows import N_ACC
 from eeso._types import FloatArray
@@ -21,15 +21,26 @@ from eeso._types import FloatArray
 # accumulator rows
 SUM_E2_STEADY, COUNT_STEADY, MAX_E_STEADY, E_LAST, SUM_E, SUM_E2, SUM_TE, E0 = range(8)
 LAST_OUT, MAX_TAU, ENERGY, TAU2_LAST, SUM_ORI2, SUM_EST2, COUNT_EST, N_VALID = range(8, 16)
+# the verdict's rows: where the steady window's second half starts (set at the start, read
+# by accumulate), the max error of each half, the sum of e^2 and the count of the second
+LATE_FROM, MAX_E_EARLY, MAX_E_LATE, SUM_E2_LATE, COUNT_LATE = range(16, 21)
 
 
-def new_accumulators(n: int) -> FloatArray:
-    """Fresh ``(N_ACC, n)`` accumulators."""
+def late_window_start(steady_from: float, t_end: float) -> float:
+    """Where the second half of the steady window ``[steady_from, t_end]`` starts [s]."""
+    return float(steady_from) + 0.5 * max(float(t_end) - float(steady_from), 0.0)
+
+
+def new_accumulators(n: int, late_from: float = np.inf) -> FloatArray:
+    """Fresh ``(N_ACC, n)`` accumulators; ``late_from``: :func:`late_window_start`."""
     a = np.zeros((N_ACC, n))
     a[MAX_E_STEADY] = -np.inf
     a[MAX_TAU] = -np.inf
     a[LAST_OUT] = -1.0
     a[E0] = np.nan
+    a[LATE_FROM] = late_from
+    a[MAX_E_EARLY] = -np.inf
+    a[MAX_E_LATE] = -np.inf
     return a
 
 
@@ -70,6 +81,13 @@ def accumulate(A, i, k, tk, valid, bad, steady, e2, tr, tl, est_x, est_y, ori): 
     A[SUM_EST2, i] = A[SUM_EST2, i] + where(est_ok, est2, 0.0)
     A[COUNT_EST, i] = A[COUNT_EST, i] + where(est_ok, 1.0, 0.0)
     A[N_VALID, i] = A[N_VALID, i] + where(valid, 1.0, 0.0)
+    # the verdict: the steady window's second half (from A[LATE_FROM]) against its first
+    late = np.logical_and(st, tk >= A[LATE_FROM, i] - 1e-12)
+    early = np.logical_and(st, np.logical_not(late))
+    A[MAX_E_EARLY, i] = where(early, np.maximum(A[MAX_E_EARLY, i], e), A[MAX_E_EARLY, i])
+    A[MAX_E_LATE, i] = where(late, np.maximum(A[MAX_E_LATE, i], e), A[MAX_E_LATE, i])
+    A[SUM_E2_LATE, i] = A[SUM_E2_LATE, i] + where(late, e2, 0.0)
+    A[COUNT_LATE, i] = A[COUNT_LATE, i] + where(late, 1.0, 0.0)
 
 
 @jitable
@@ -96,8 +114,9 @@ def finalize(
 ) -> dict[str, FloatArray]:
     """The metric arrays (plus ``converged``) from the accumulators.
 
-    ``converged``: not diverged and the steady max error at most ``tolerance`` [m]
-    (``simulation.convergence_tolerance``).
+    The trend over the steady window: its second half against its first (:func:`trend`).
+    ``converged``: not diverged, the steady max error at most ``tolerance`` [m]
+    (``simulation.convergence_tolerance``) and not ``growing``.
     """
     n_valid = A[N_VALID]
     any_valid = n_valid > 0
@@ -108,6 +127,7 @@ def finalize(
     settle = A[LAST_OUT] + 1.0
     diverged = diverged_step >= 0
     max_error = np.where(count > 0, A[MAX_E_STEADY], np.nan)
+    growing, growth_rate, late_max = trend(A, diverged, ts)
     with np.errstate(invalid="ignore", divide="ignore"):
         return {
             "rms_error": np.where(count > 0, np.sqrt(A[SUM_E2_STEADY] / count), np.nan),
@@ -124,9 +144,41 @@ def finalize(
                 A[COUNT_EST] > 0, np.sqrt(A[SUM_EST2] / A[COUNT_EST]), np.nan
             ),
             "diverged": diverged.astype(float),
-            "converged": (~diverged & (max_error <= tolerance)).astype(float),
+            "converged": (~diverged & (max_error <= tolerance) & ~growing).astype(float),
             "diverged_at": np.where(diverged, np.maximum(diverged_step, 0) * ts, np.nan),
+            "growing": growing.astype(float),
+            "growth_rate": growth_rate,
+            "late_max_error": late_max,
         }
+
+
+def trend(
+    A: FloatArray, diverged: np.ndarray, ts: float
+) -> tuple[np.ndarray, FloatArray, FloatArray]:
+    """``growing``, ``growth_rate`` [1/s] and ``late_max_error`` [m] from the accumulators.
+
+    The steady window's second half against its first: ``growing`` when both its max and
+    its RMS error exceed the first half's by more than ``GROWTH_MARGIN`` (10 %) and its
+    max is above ``ERROR_FLOOR`` (1 nm); ``growth_rate`` is ``ln(RMS_2 / RMS_1)`` over the
+    time between the halves (negative: decaying). Undefined (NaN, never growing) for a
+    diverged run and a window with a half without samples.
+    """
+    n_late = A[COUNT_LATE]
+    n_early = A[COUNT_STEADY] - n_late
+    judged = ~diverged & (n_early > 0) & (n_late > 0)
+    grow = 1.0 + GROWTH_MARGIN
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ms_early = (A[SUM_E2_STEADY] - A[SUM_E2_LATE]) / n_early
+        ms_late = A[SUM_E2_LATE] / n_late
+        rate = 0.5 * np.log(ms_late / ms_early) / (0.5 * (n_early + n_late) * ts)
+        growing = (
+            judged
+            & (A[MAX_E_LATE] > grow * A[MAX_E_EARLY])
+            & (ms_late > grow * grow * ms_early)
+            & (A[MAX_E_LATE] > ERROR_FLOOR)
+        )
+    late_max = np.where(~diverged & (n_late > 0), A[MAX_E_LATE], np.nan)
+    return growing, np.where(judged & np.isfinite(rate), rate, np.nan), late_max
 
 
 def fold_all(
