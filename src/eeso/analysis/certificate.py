@@ -44,6 +44,13 @@ from eeso.analysis.classes import (
 )
 from eeso.analysis.l1 import OBSERVER_CONTROLLERS
 from eeso.analysis.rotating import Kernels, TurningLoop, kernels, reference_forcing, turning_loop
+from eeso.analysis.transient import (
+    HANDOVERS,
+    TRANSIENT_ASSUMPTION,
+    Start,
+    handover_start,
+    scenario_start,
+)
 from eeso.scenario import Scenario
 
 #: stages of the refinement between t = 0 and simulation.steady_state_from
@@ -189,29 +196,30 @@ def _build(
         raise NoCertificate(str(err)) from None
 
 
-def _setup(sc: Scenario, controller: str) -> _Setup:
-    cls = scenario_classes(sc)
-    l = float(sc.robot.l)
+def _checked_loop(sc: Scenario, controller: str) -> TurningLoop:
+    """The linearised loop, or :class:`NoCertificate` when it is unstable."""
     loop = _build(sc, controller)
     if loop.spectral_radius >= 1.0:
         raise NoCertificate(
             f"the loop linearised about the reference is unstable (spectral radius "
-            f"{loop.spectral_radius:.6g} >= 1): l = {l:g} m is too short for these gains"
+            f"{loop.spectral_radius:.6g} >= 1): l = {float(sc.robot.l):g} m is too short for "
+            "these gains"
         )
+    return loop
+
+
+def _setup(sc: Scenario, controller: str, start: Start, loop: TurningLoop) -> _Setup:
+    cls = scenario_classes(sc)
+    l = float(sc.robot.l)
     theta_star = math.asin(l * cls.turn_rate / cls.speed)
-    x0, _, theta0 = initial_state(sc, controller)
-    ini_ref = sc.reference.build().evaluate(np.array([0.0]))
-    psi0 = math.atan2(
-        float(np.asarray(ini_ref.dy).ravel()[0]), float(np.asarray(ini_ref.dx).ravel()[0])
-    )
-    turn = _rot(-psi0)
+    x0, theta0 = start.x0, start.theta0
+    turn = _rot(-start.psi0)
     y0 = np.zeros(loop.size)
     y0[0:2], y0[2:4] = turn @ x0[0:2], turn @ x0[2:4]
     y0[4] = theta0 - theta_star
     for i in range(3):
         y0[5 + 2 * i : 7 + 2 * i] = turn @ x0[4 + 2 * i : 6 + 2 * i]
-    dset = sc.disturbance.build()
-    f0 = _rot(-theta_star) @ [float(dset.v.evaluate(0.0)), l * float(dset.w.evaluate(0.0))]
+    f0 = _rot(-theta_star) @ start.f0
     eye = np.eye(loop.size)
     x_const = np.linalg.solve(eye - loop.phi, loop.const)
     y0 -= x_const + np.linalg.solve(eye - loop.phi, loop.totals["f"]) @ f0
@@ -264,14 +272,18 @@ def _envelope(st: _Setup, horizon: int) -> FloatArray | str:
     return a
 
 
-def certify(sc: Scenario, controller: str | None = None) -> Certificate:
-    """The certificate of ``sc`` for ``controller`` (default ``controller.type``), unsimulated.
+def certify(sc: Scenario, controller: str | None = None, *, transient: bool = True) -> Certificate:
+    """The certificate of ``sc`` for ``controller`` (default ``controller.type``).
 
     ``certified`` is true when an invariant region exists from the scenario's start and the
     error it bounds from ``simulation.steady_state_from`` on (``ultimate_bound``) is within
     ``simulation.convergence_tolerance``; otherwise ``reason`` says why (``ultimate_bound``
-    is still given when a region exists). Methods other than the linear ESO/EESO ones are
-    not certified: "not a linear method".
+    is still given when a region exists). When no region exists from the start itself
+    (a start off the reference) and ``transient`` is true, the region is built from the
+    state the model's run reaches at a handover time (:mod:`eeso.analysis.transient`:
+    1 to 5 s, the first that certifies; ``region["handover_time"]``, 0 for the start
+    itself, and one more assumption). Methods other than the linear ESO/EESO ones are not
+    certified: "not a linear method".
 
     Examples
     --------
@@ -279,10 +291,13 @@ def certify(sc: Scenario, controller: str | None = None) -> Certificate:
     >>> on_ref = {"initial.x": 5.0, "initial.y": -1.0, "initial.phi": 1.5707963267948966,
     ...           "initial.v": 5.0}
     >>> cert = certify(eeso.load_scenario(overrides=on_ref), "eeso")
-    >>> cert.certified
-    True
-    >>> certify(eeso.load_scenario(), "eeso").certified   # from (3, 1, 0): too far out
+    >>> cert.certified, cert.region["handover_time"]
+    (True, 0.0)
+    >>> certify(eeso.load_scenario(), "eeso", transient=False).certified   # (3, 1, 0): too far
     False
+    >>> cert = certify(eeso.load_scenario(), "eeso")   # from the state reached at 1 s
+    >>> cert.certified, cert.region["handover_time"]
+    (True, 1.0)
     """
     name = controller or sc.controller.type
     if name not in OBSERVER_CONTROLLERS:
@@ -291,10 +306,34 @@ def certify(sc: Scenario, controller: str | None = None) -> Certificate:
             f"{', '.join(OBSERVER_CONTROLLERS)}",
         )  # fmt: skip
     try:
-        st = _setup(sc, name)
+        loop = _checked_loop(sc, name)
+        first = _certify_from(sc, name, scenario_start(sc, name), loop)
     except NoCertificate as why:
         return Certificate(False, None, {}, ASSUMPTIONS, str(why))
+    if first.certified or not transient:
+        return first
+    t0 = float(sc.simulation.steady_state_from)
+    why = ""
+    for t1 in (t for t in HANDOVERS if t <= t0 + 1e-12):
+        start = handover_start(sc, name, t1)
+        if isinstance(start, str):
+            why = start
+            break
+        cert = _certify_from(sc, name, start, loop)
+        if cert.certified:
+            return cert
+        why = cert.reason or ""
+    tried = f"; from the model's state at {HANDOVERS[0]:g}-{min(HANDOVERS[-1], t0):g} s: {why}"
+    return Certificate(
+        False, first.ultimate_bound, first.region, ASSUMPTIONS, f"{first.reason}{tried}"
+    )
+
+
+def _certify_from(sc: Scenario, name: str, start: Start, loop: TurningLoop) -> Certificate:
+    """The certificate from ``start`` (:class:`NoCertificate` for the scenario's classes)."""
+    st = _setup(sc, name, start, loop)
     x0 = initial_state(sc, name)[0]
+    assumptions = ASSUMPTIONS if start.time == 0.0 else (*ASSUMPTIONS, TRANSIENT_ASSUMPTION)
     base = {
         "speed": st.cls.speed,
         "turn_rate": st.cls.turn_rate,
@@ -303,12 +342,14 @@ def certify(sc: Scenario, controller: str | None = None) -> Certificate:
         "initial_error_rate": float(np.linalg.norm(x0[2:4])),
         "initial_heading_error": abs(float(st.free["theta"][0])),
         "linearised_spectral_radius": st.loop.spectral_radius,
+        "handover_time": start.time,
+        "handover_error": float(np.linalg.norm(start.x0[0:2])),
     }
     t0 = float(sc.simulation.steady_state_from)
-    n0 = int(math.floor(t0 / st.loop.sample_period + 1e-9))
+    n0 = max(int(math.floor(t0 / st.loop.sample_period + 1e-9)) - start.sample, 0)
     found = _envelope(st, max(n0, max(f.size for f in st.free.values())) + 2)
     if isinstance(found, str):
-        return Certificate(False, None, base, ASSUMPTIONS, found)
+        return Certificate(False, None, base, assumptions, found)
     a = found
     e = _e_bound(st, _bounds(st, a), a)
     steady = float(e[n0:].max())
@@ -332,8 +373,8 @@ def certify(sc: Scenario, controller: str | None = None) -> Certificate:
             f"an invariant region exists but bounds the error from t = {t0:g} s only by "
             f"{steady:.3g} m, above simulation.convergence_tolerance = {tol:g} m"
         )
-        return Certificate(False, steady, region, ASSUMPTIONS, why)
-    return Certificate(True, steady, region, ASSUMPTIONS, None)
+        return Certificate(False, steady, region, assumptions, why)
+    return Certificate(True, steady, region, assumptions, None)
 
 
 __all__ = [
