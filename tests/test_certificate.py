@@ -44,7 +44,8 @@ def test_paper_scenario_on_the_reference_is_certified() -> None:
 
 
 def test_far_starts_and_short_l_are_not_certified() -> None:
-    assert not certify(eeso.load_scenario(), "eeso").certified  # (3, 1, 0): 2 m out
+    # (3, 1, 0): 2 m out, nothing from the start itself (the remainders grow without bound)
+    assert not certify(eeso.load_scenario(), "eeso", transient=False).certified
     short = certify(eeso.load_scenario(overrides={**ON_REFERENCE, "robot.l": 0.2}), "eeso")
     assert not short.certified and short.ultimate_bound is None
     assert "unstable" in short.reason or "region" in short.reason
@@ -112,28 +113,90 @@ def _draw(rng: np.random.Generator) -> dict[str, float]:
     }
 
 
+#: the five starts of the paper's Fig. 5
+PAPER_STARTS = (
+    (-2.0, 0.0, 0.0),
+    (0.0, -2.0, math.pi / 2),
+    (0.0, 0.0, 0.0),
+    (0.0, 2.0, -math.pi / 2),
+    (3.0, 1.0, 0.0),
+)
+LONG = {"simulation.duration": 60.0}
+
+
+def _check_sound(base: eeso.Scenario, fixed: dict, draws: list[dict], controller: str) -> list:
+    """Certify each draw, simulate all for 60 s: a certified case converges within its bound."""
+    vary = {k: [d[k] for d in draws] for k in draws[0]}
+    df = eeso.simulate_batch(base, vary, controller=controller, keep="metrics")
+    rows = []
+    for i, d in enumerate(draws):
+        cert = certify(eeso.load_scenario(overrides={**fixed, **d}), controller)
+        row = df.iloc[i]
+        rows.append((controller, cert.certified, cert.ultimate_bound, row["max_error"]))
+        if cert.certified:
+            assert bool(row["converged"]) and not bool(row["growing"]), (controller, d)
+            assert cert.ultimate_bound >= row["max_error"], (controller, d, cert.region)
+    return rows
+
+
+def test_the_papers_five_starts_are_certified_and_hold_for_60_s() -> None:
+    # from the state the model's run reaches at the handover (1 s), every one of them
+    draws = [{"initial.x": x, "initial.y": y, "initial.phi": p} for x, y, p in PAPER_STARTS]
+    rows = _check_sound(eeso.load_scenario(overrides=LONG), LONG, draws, "eeso")
+    assert all(r[1] for r in rows)
+    assert max(r[2] / r[3] for r in rows) < 3.0  # not vacuous: 7.6 mm against 3.3 mm
+    direct = certify(eeso.load_scenario(overrides=ON_REFERENCE), "eeso")
+    assert direct.region["handover_time"] == 0.0  # on the reference: nothing simulated
+    cert = certify(eeso.load_scenario(), "eeso")
+    assert (
+        cert.region["handover_time"] > 0.0 and len(cert.assumptions) == len(direct.assumptions) + 1
+    )
+
+
+def test_the_handover_state_of_a_steady_robot_is_the_steady_state() -> None:
+    # started in its steady state on the circle, undisturbed: at 1 s the heading point is on
+    # the reference, moving with it, and the body at theta* = asin(l / radius)
+    from eeso.analysis.transient import handover_start
+
+    quiet = {"disturbance.v.amplitude": 0.0, "disturbance.w.amplitude": 0.0}
+    sc = eeso.load_scenario(overrides={**steady_start(5.0, 1.0, 1.0), **quiet})
+    st = handover_start(sc, "eeso", 1.0)
+    assert not isinstance(st, str) and st.sample == 1000
+    assert np.abs(st.x0[0:4]).max() < 1e-3 and np.allclose(st.f0, 0.0)
+    assert st.theta0 == pytest.approx(math.asin(1.0 / 5.0), abs=1e-3)
+    assert st.psi0 == pytest.approx(math.pi / 2 + 1.0, abs=1e-9)  # r' turns at omega = 1
+
+
+def _draw_off(rng: np.random.Generator) -> dict[str, float]:
+    """A start off the reference: 0.3 to 4 m out, any heading, at rest or moving."""
+    d = _draw(rng)
+    ang = float(rng.uniform(-math.pi, math.pi))
+    dist = float(rng.uniform(0.3, 4.0))
+    d["initial.x"] += dist * math.cos(ang)
+    d["initial.y"] += dist * math.sin(ang)
+    d["initial.phi"] = float(rng.uniform(-math.pi, math.pi))
+    d["initial.v"] = float(rng.uniform(0.0, 5.0)) * float(rng.integers(0, 2))
+    d["initial.w"] = 0.0
+    return d
+
+
 @pytest.mark.slow
 def test_certificate_is_sound_on_a_study_of_scenarios() -> None:
-    """120 random scenarios: wherever certified, the run converged and the bound holds."""
+    """130 random scenarios, 65 off the reference: wherever certified, 60 s stay in the bound."""
     rng = np.random.default_rng(25)
-    fixed = {"simulation.duration": 10.0, "simulation.steady_state_from": 5.0}
+    fixed = {"simulation.duration": 60.0, "simulation.steady_state_from": 5.0}
     base = eeso.load_scenario(overrides=fixed)
-    certified = 0
     rows = []
-    for controller, count in (("eeso", 90), ("eso-ff", 15), ("eso", 15)):
-        draws = [_draw(rng) for _ in range(count)]
-        vary = {k: [d[k] for d in draws] for k in draws[0]}
-        df = eeso.simulate_batch(base, vary, controller=controller, keep="metrics")
-        for i, d in enumerate(draws):
-            cert = certify(eeso.load_scenario(overrides={**fixed, **d}), controller)
-            row = df.iloc[i]
-            rows.append((controller, cert.certified, cert.ultimate_bound, row["max_error"]))
-            if cert.certified:
-                certified += 1
-                assert bool(row["converged"]), (controller, d)
-                assert cert.ultimate_bound >= row["max_error"], (controller, d, cert.region)
+    for controller, near, off in (("eeso", 45, 45), ("eso-ff", 10, 10), ("eso", 10, 10)):
+        rows += _check_sound(base, fixed, [_draw(rng) for _ in range(near)], controller)
+        rows += _check_sound(base, fixed, [_draw_off(rng) for _ in range(off)], controller)
     assert len(rows) >= 100
-    assert certified >= 30  # the study is not vacuous
+    certified = [r for r in rows if r[1]]
+    assert len(certified) >= 30  # the study is not vacuous
+    print(
+        f"certified {len(certified)} of {len(rows)}; bound / simulated between "
+        f"{min(r[2] / r[3] for r in certified):.3g} and {max(r[2] / r[3] for r in certified):.3g}"
+    )
 
 
 def test_analyze_prints_and_writes_the_certificate_and_margins() -> None:

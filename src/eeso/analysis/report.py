@@ -248,8 +248,9 @@ def analyze(
     simulate : run the scenario to report the simulated steady max error (and
         estimate ``h_bar`` when it is not given).
     result : an existing run of ``sc`` with ``controller`` to use instead of simulating.
-    certificate : also compute the certificate and the margins (no simulation;
-        :mod:`eeso.analysis.certificate`, :mod:`eeso.analysis.margins`).
+    certificate : also compute the certificate and the margins
+        (:mod:`eeso.analysis.certificate`, :mod:`eeso.analysis.margins`; from a start off
+        the reference the certificate runs the model's transient unless not ``simulate``).
 
     Raises
     ------
@@ -373,7 +374,7 @@ def analyze(
         signals=signals,
         violations=tuple(violations),
         discretisation=sc.observer.discretisation,
-        certificate=certify(sc, name) if certificate else None,
+        certificate=certify(sc, name, transient=simulate) if certificate else None,
         margins=margins(sc, name) if certificate else None,
     )
 

@@ -47,7 +47,12 @@ def certificate_text(d: dict[str, Any]) -> list[str]:
     cert, marg = d.get("certificate"), d.get("margins")
     lines: list[str] = []
     if cert is not None:
-        lines.append("certificate (computed without simulating):")
+        handover = cert["region"].get("handover_time") or 0.0
+        lines.append(
+            "certificate (computed without simulating):"
+            if handover == 0.0
+            else f"certificate (from the model's state at the handover, t = {handover:g} s):"
+        )
         if cert["certified"]:
             reg = cert["region"]
             lines.append(
@@ -237,7 +242,12 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
     metavar="TOML",
     help="Weight Q of eq. (36): scalar, 4 values or 4x4 (default I).",
 )
-@click.option("--no-sim", is_flag=True, help="Do not simulate (then --h-bar is required).")
+@click.option(
+    "--no-sim",
+    is_flag=True,
+    help="Do not simulate (then --h-bar is required; the certificate is then built from the "
+    "scenario's start only, without the model's transient up to a handover time).",
+)
 @click.option(
     "--match",
     "match",
