@@ -34,13 +34,15 @@ QUOTES = {
     r"comparison and (\S+)x below an ESO with full feed-forward",
     "l1": r"within (\d+)-(\d+) % of the simulated error on the paper scenario and (\S+)-(\S+) times "
     r"it in a (\d+)-scenario study, where the continuous-time bound fails in (\d+) ",
-    "certificate": r"started on the reference by (\S+) mm \((\S+) mm simulated\) and certifies "
-    r"nothing from \((\d), (\d), (\d)\); the loop linearised about the reference has a delay "
+    "certificate": r"started on the reference by (\S+) mm \((\S+) mm simulated\), and from each "
+    r"of the paper's five starts, built from the state the model's run reaches at (\d) s, by "
+    r"(\S+) mm as well; the loop linearised about the reference has a delay "
     r"margin of (\d+) samples and a torque gain margin of (\S+)-(\S+), and loses stability "
     r"below l = (\S+) m ",
     "edge": r"drops below about (\S+) m from \((\d), (\d), (\d)\) with a (\S+) m tolerance "
     r"\(`eeso map`\); started on the reference, moving with it, they converge down to "
-    r"l = (\S+) m, and l = (\S+) m tracks to (\S+) mm\.",
+    r"l = (\S+) m \(both over (\d+) s and over (\d+) s; at l = (\S+) m the error grows and the "
+    r"run diverges at (\d+) s\), and l = (\S+) m tracks to (\S+) mm over (\d+) s\.",
     "bench": r"the standard benchmark \((\d+) versioned cases in (\d+) families\)",
     "overshoot": r"\"Tracks without overshoot \(Fig\. 3\)\" holds from Fig\. 3's start by the "
     r"error's projection on its initial direction \((\S+) mm; (\d+) of (\d+) starts of Fig\. 5\), "
@@ -189,16 +191,23 @@ def test_bound_study_counts_match_docs() -> None:
 def test_certificate_and_margins_quoted() -> None:
     from eeso.analysis.certificate import _build, certify
     from eeso.analysis.margins import margins
+    from eeso.reproduce import PAPER_INITIAL_CONDITIONS
 
-    bound, sim, x, y, phi, delay, g_lo, g_hi, l_edge = quote("certificate")
+    bound, sim, handover, bound5, delay, g_lo, g_hi, l_edge = quote("certificate")
     on_ref = {"initial.x": 5.0, "initial.y": -1.0, "initial.phi": math.pi / 2, "initial.v": 5.0}
     sc = eeso.load_scenario(overrides=on_ref)
     cert = certify(sc, "eeso")
     assert cert.certified and printed(bound, 1e3 * cert.ultimate_bound)
     assert printed(sim, 1e3 * eeso.simulate(sc, controller="eeso").metrics["max_error"])
     paper = eeso.load_scenario()
-    assert (paper.initial.x, paper.initial.y, paper.initial.phi) == (float(x), float(y), float(phi))
-    assert not certify(paper, "eeso").certified
+    assert len(PAPER_INITIAL_CONDITIONS) == 5
+    for _, x, y, phi in PAPER_INITIAL_CONDITIONS:
+        five = certify(
+            eeso.load_scenario(overrides={"initial.x": x, "initial.y": y, "initial.phi": phi}),
+            "eeso",
+        )
+        assert five.certified and five.region["handover_time"] == float(handover)
+        assert printed(bound5, 1e3 * five.ultimate_bound)
     m = margins(paper, "eeso")
     assert m.delay_margin_samples == int(delay)
     assert printed(g_lo, m.gain_margin[0]) and printed(g_hi, m.gain_margin[1])
@@ -208,14 +217,16 @@ def test_certificate_and_margins_quoted() -> None:
             eeso.load_scenario(overrides={"robot.l": l}), "eeso", channels=False
         ).spectral_radius
 
-    half = 0.005  # the printed edge to its last digit: stable just above it, unstable below
+    half = 0.5 * 10.0 ** -len(l_edge.partition(".")[2])  # the printed edge to its last digit
     assert rho(float(l_edge) + half) < 1.0 < rho(float(l_edge) - half)
 
 
 def test_stability_edge_in_l() -> None:
     from eeso._constants import CONVERGENCE_TOLERANCE
 
-    edge, x, y, phi, tol, moving_edge, at, at_mm = quote("edge")
+    edge, x, y, phi, tol, moving_edge, horizon, long, grows, grows_at, at, at_mm, at_h = quote(
+        "edge"
+    )
     sc = eeso.load_scenario()
     assert (sc.initial.x, sc.initial.y, sc.initial.phi) == (float(x), float(y), float(phi))
     assert sc.simulation.convergence_tolerance == float(tol) == CONVERGENCE_TOLERANCE
@@ -226,14 +237,21 @@ def test_stability_edge_in_l() -> None:
     first = int(np.flatnonzero(~ok)[-1]) + 1  # every larger l converges
     assert printed(edge, float(ls[first])), f"converges from l = {ls[first]}"
     # on the reference, moving with it: the body l behind r(0) = (5, 0), heading pi/2, v = 5
-    near = [float(moving_edge) - 0.005, float(moving_edge), float(at)]
-    on = eeso.simulate_batch(
-        sc,
-        {"robot.l": near, "initial.x": [5.0] * 3, "initial.y": [-l for l in near],
-         "initial.phi": [math.pi / 2] * 3, "initial.v": [5.0] * 3},
-    )  # fmt: skip
-    assert on["converged"].tolist() == [False, True, True]
+    assert sc.simulation.duration == float(horizon) == float(at_h)
+    near = [float(grows), float(moving_edge), float(at)]
+    assert near[0] < near[1] < near[2]
+    vary = {"robot.l": near, "initial.x": [5.0] * 3, "initial.y": [-l for l in near],
+            "initial.phi": [math.pi / 2] * 3, "initial.v": [5.0] * 3}  # fmt: skip
+    on = eeso.simulate_batch(sc, vary)
+    assert on["converged"].tolist() == [False, True, True] and bool(on["growing"].iloc[0])
     assert printed(at_mm, 1e3 * float(on["max_error"].iloc[2]))
+    longer = eeso.simulate_batch(
+        eeso.with_overrides(sc, {"simulation.duration": float(long)}), vary
+    )
+    assert longer["converged"].tolist() == [False, True, True]
+    assert bool(longer["diverged"].iloc[0]) and printed(
+        grows_at, float(longer["diverged_at"].iloc[0])
+    )
 
 
 def _overshoot(res: eeso.Result) -> float:

@@ -66,6 +66,13 @@ def test_lookahead_edge_depends_on_start_and_tolerance() -> None:
     assert lk["paper"]["edge"] == 0.3 and lk["moving"]["edge"] < lk["paper"]["edge"]
     assert lk["paper"]["edge_tight"] > lk["paper"]["edge"]
     edge = lk["linear_edge"]
+    # the verdict, not the 20 s label: l = 0.29 m grows (and diverges at 53 s), so no edge
+    # of the scan is below the linearised loop's, and 60 s runs give the same edges
+    i = lk["lookaheads"].index(0.29)
+    assert lk["moving"]["growing"][i] and lk["moving"]["edge"] > edge
+    for key in ("paper", "moving"):
+        assert lk[key]["edge_long"] == lk[key]["edge"]
+        assert lk[key]["edge_tight_long"] == lk[key]["edge_tight"]
 
     def rho(l: float) -> float:
         return _build(

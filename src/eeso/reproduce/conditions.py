@@ -41,6 +41,8 @@ LOOKAHEADS = (0.25, 0.275, 0.28, 0.285, 0.29, 0.295, 0.3, 0.31, 0.325, 0.35, 0.4
 NOISE_STD = (1e-3, 1e-3, 1e-3)
 #: a tolerance [m] tighter than the default 0.5 m, for the ``l`` scan
 TIGHT_TOLERANCE = 0.01
+#: the longer horizon of the ``l`` scan [s]: a run that grows is caught there too
+LONG_HORIZON = 60.0
 START_NAMES = {
     "paper": "the paper's start (3, 1, 0)",
     "at_rest": "on the reference, at rest (p(0) = r(0), v = w = 0)",
@@ -148,30 +150,47 @@ def _edge(ls: np.ndarray, ok: np.ndarray) -> float | None:
 
 
 def lookahead_conditions(sc: Scenario, backend: str = "auto") -> dict[str, Any]:
-    """Where the paper's gains stop converging in ``l``: per start, at two tolerances.
+    """Where the paper's gains stop converging in ``l``: per start, tolerance and horizon.
 
     Scans :data:`LOOKAHEADS` from the paper's start and from on the reference, moving
-    with it (the body placed ``l`` behind ``r(0)`` for each ``l``); converged means not
-    diverged and a steady max error at most the scenario's tolerance (0.5 m by default)
-    or :data:`TIGHT_TOLERANCE`.
+    with it (the body placed ``l`` behind ``r(0)`` for each ``l``); a run counts when its
+    verdict is converged (the ``converged`` metric: not diverged, a steady max error at
+    most the tolerance, and not growing over the steady window), at the scenario's
+    tolerance (0.5 m by default) and :data:`TIGHT_TOLERANCE`, over the scenario's horizon
+    (``edge``, ``edge_tight``) and over :data:`LONG_HORIZON` (``edge_long``,
+    ``edge_tight_long``).
     """
     ls = np.array(LOOKAHEADS)
     tol = float(sc.simulation.convergence_tolerance)
-    out: dict[str, Any] = {"lookaheads": ls.tolist(), "tolerance": tol, "tight": TIGHT_TOLERANCE}
+    horizon = float(sc.simulation.duration)
+    out: dict[str, Any] = {
+        "lookaheads": ls.tolist(),
+        "tolerance": tol,
+        "tight": TIGHT_TOLERANCE,
+        "horizon": horizon,
+        "long_horizon": LONG_HORIZON,
+    }
     for key in ("paper", "moving"):
         vary: dict[str, list[float]] = {"robot.l": ls.tolist()}
         if key == "moving":
             starts = [reference_starts(sc, l)["moving"] for l in ls]
             for k in starts[0]:
                 vary[k] = [s[k] for s in starts]
-        df = simulate_batch(sc, vary, controller="eeso", backend=backend)
-        err = np.where(df["diverged"].to_numpy(bool), np.inf, df["max_error"].to_numpy(float))
-        out[key] = {
-            "max_error": [None if not math.isfinite(e) else float(e) for e in err],
-            "final_error": [float(v) for v in df["final_error"]],
-            "edge": _edge(ls, err <= tol),
-            "edge_tight": _edge(ls, err <= TIGHT_TOLERANCE),
-        }
+        row: dict[str, Any] = {}
+        for suffix, duration in (("", horizon), ("_long", LONG_HORIZON)):
+            for name, t in (("edge", tol), ("edge_tight", TIGHT_TOLERANCE)):
+                over = {"simulation.convergence_tolerance": t, "simulation.duration": duration}
+                df = simulate_batch(
+                    with_overrides(sc, over), vary, controller="eeso", backend=backend
+                )
+                row[name + suffix] = _edge(ls, df["converged"].to_numpy(bool))
+                if name == "edge" and suffix == "":
+                    div = df["diverged"].to_numpy(bool)
+                    err = np.where(div, np.inf, df["max_error"].to_numpy(float))
+                    row["max_error"] = [None if not math.isfinite(e) else float(e) for e in err]
+                    row["final_error"] = [float(v) for v in df["final_error"]]
+                    row["growing"] = [bool(v) for v in df["growing"]]
+        out[key] = row
     out["linear_edge"] = linear_lookahead_edge(sc)
     return out
 

@@ -55,11 +55,14 @@ def conditions_markdown(c: Conditions) -> str:
     )
     lk = c.lookahead
     lin = lk["linear_edge"]
+    hz, long = lk.get("horizon", 20.0), lk.get("long_horizon", 60.0)
     out.append(
         "**Where the paper's gains stop converging in l.** The EESO with the paper's gains, "
         f"scanned over l from {lk['lookaheads'][0]:g} to {lk['lookaheads'][-1]:g} m; converged: "
-        "not diverged and a steady max error within the tolerance. The edge is the smallest "
-        "l from which every larger l of the scan converges. The loop linearised about the "
+        "the run's verdict (not diverged, a steady max error within the tolerance, and not "
+        "growing: the steady window's second half against its first), over a horizon of "
+        f"{hz:g} s and of {long:g} s. The edge is the smallest l from which every larger l of "
+        "the scan converges. The loop linearised about the "
         + (f"reference loses stability below l = {lin:.3g} m." if lin else "reference is unstable.")
         + "\n"
     )
@@ -68,18 +71,22 @@ def conditions_markdown(c: Conditions) -> str:
         d = lk[key]
         at = lk["lookaheads"].index(0.3) if 0.3 in lk["lookaheads"] else None
         rows.append(
-            [START_NAMES[key], _fmt(d["edge"]), _fmt(d["edge_tight"]),
+            [START_NAMES[key], _fmt(d["edge"]), _fmt(d.get("edge_long")), _fmt(d["edge_tight"]),
+             _fmt(d.get("edge_tight_long")),
              "diverges" if at is None or d["max_error"][at] is None else _fmt(d["max_error"][at]),
              _fmt(d["final_error"][at]) if at is not None else "n/a"]
         )  # fmt: skip
+    tol, tight = lk["tolerance"], lk["tight"]
     out.append(
         _md_table(
             [
                 "start",
-                f"edge, tolerance {lk['tolerance']:g} m [m]",
-                f"edge, tolerance {lk['tight']:g} m [m]",
-                "steady max error at l = 0.3 m [m]",
-                "final error at l = 0.3 m [m]",
+                f"edge, {tol:g} m, {hz:g} s [m]",
+                f"edge, {tol:g} m, {long:g} s [m]",
+                f"edge, {tight:g} m, {hz:g} s [m]",
+                f"edge, {tight:g} m, {long:g} s [m]",
+                f"steady max error at l = 0.3 m, {hz:g} s [m]",
+                f"final error at l = 0.3 m, {hz:g} s [m]",
             ],
             rows,
         )  # fmt: skip
