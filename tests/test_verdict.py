@@ -44,7 +44,7 @@ def test_growing_run_at_l_029_is_not_converged_at_20_s() -> None:
     assert verdict(m) == "not settled"
     max1, max2, rms1, rms2 = _halves(res, sc.simulation.steady_state_from)
     assert m["late_max_error"] == pytest.approx(max2, rel=1e-12)
-    assert max2 > 1.1 * max1 and rms2 > 1.1 * rms1
+    assert max2 > 1.2 * max1 and rms2 > 1.2 * rms1
     assert m["growth_rate"] == pytest.approx(math.log(rms2 / rms1) / 7.5, rel=1e-3)
     assert eeso.simulate(sc, backend="numba").metrics == m  # both engines, bit for bit
     longer = eeso.simulate(_on_reference(0.29, 60.0), backend="numba").metrics
@@ -78,19 +78,19 @@ def _trend(e: np.ndarray, ts: float, steady_from: float) -> dict[str, float]:
     n = e.size
     t = np.arange(n) * ts
     z = np.zeros((n, 1))
-    A = ST.new_accumulators(1, ST.late_window_start(steady_from, t[-1]))
+    A = ST.new_accumulators(1, steady_from, float(t[-1]))
     e2 = np.ascontiguousarray((e * e)[:, None])
     ST.fold(A, slice(None), e2, z, z, z, z, z, t, np.array([-1]), steady_from)
     out = ST.finalize(A, np.array([-1]), ts, 0.5)
     return {k: float(out[k][0]) for k in ("growing", "growth_rate", "late_max_error", "converged")}
 
 
-@pytest.mark.parametrize("rate", [0.02, 0.2])
+@pytest.mark.parametrize("rate", [0.005, 0.1])
 def test_exponential_growth_is_found_with_its_rate(rate: float) -> None:
     ts = 0.01
     t = np.arange(2001) * ts
     m = _trend(1e-3 * np.exp(rate * t) * (1.2 + np.sin(3.0 * t)), ts, 0.0)
-    assert m["growing"] == (rate * 10.0 > math.log(1.1))  # above the 10 % margin only
+    assert m["growing"] == (rate * 10.0 > math.log(1.2))  # above the 20 % margin only
     grown = _trend(1e-3 * np.exp(rate * t), ts, 0.0)
     assert grown["growth_rate"] == pytest.approx(rate, rel=1e-3)  # ln of the halves' RMS
 

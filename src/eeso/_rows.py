@@ -7,7 +7,7 @@ kernels and the family members' kernels read and write these rows.
 
 from __future__ import annotations
 
-N_ACC = 21  # the streaming metrics' accumulator rows (eeso.sim.streaming)
+N_ACC = 24  # the streaming metrics' accumulator rows (eeso.sim.streaming)
 
 # parameter rows (offsets inside the block of W_P): the plant's and the nominal robot's
 # m, j, r, R, l; the gains; the limits; the linear observer's Ad (6 x 6) and Bd (6 x 4);

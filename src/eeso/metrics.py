@@ -91,7 +91,7 @@ def metric_arrays(
         float(steady_state_from),
     )
     t_end = float(t[-1]) if t.size else 0.0
-    A = ST.new_accumulators(e2.shape[1], ST.late_window_start(steady_state_from, t_end))
+    A = ST.new_accumulators(e2.shape[1], float(steady_state_from), t_end)
     with np.errstate(all="ignore"):
         ST.fold_all(A, *args)
     return ST.finalize(A, trace.diverged_step, dt, convergence_tolerance)

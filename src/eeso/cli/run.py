@@ -181,7 +181,8 @@ def run(
 
     Prints the steady errors and the verdict: converged (not diverged, steady max error
     <= simulation.convergence_tolerance and not growing: the steady window's second half
-    against its first, by max and RMS error, 10 % margin), not settled (growing, still
+    against its first, by max and RMS error, 20 % margin, the max rising quarter by
+    quarter), not settled (growing, still
     decaying, or bounded above the tolerance) or diverged; the metrics growing,
     growth_rate [1/s] and late_max_error [m] are its evidence, and for the linear methods
     on a circle or a line linearised_decay_rate [1/s] is the loop linearised about the

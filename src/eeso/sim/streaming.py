@@ -21,26 +21,21 @@ from eeso._types import FloatArray
 # accumulator rows
 SUM_E2_STEADY, COUNT_STEADY, MAX_E_STEADY, E_LAST, SUM_E, SUM_E2, SUM_TE, E0 = range(8)
 LAST_OUT, MAX_TAU, ENERGY, TAU2_LAST, SUM_ORI2, SUM_EST2, COUNT_EST, N_VALID = range(8, 16)
-# the verdict's rows: where the steady window's second half starts (set at the start, read
-# by accumulate), the max error of each half, the sum of e^2 and the count of the second
-LATE_FROM, MAX_E_EARLY, MAX_E_LATE, SUM_E2_LATE, COUNT_LATE = range(16, 21)
+# the verdict's rows: the steady window's start and quarter length (set at the start, read
+# by accumulate), the max error of each quarter, the sum of e^2 and the count of its second half
+Q_FROM, Q_LEN, MAX_Q, SUM_E2_LATE, COUNT_LATE = 16, 17, 18, 22, 23  # MAX_Q: 4 rows
 
 
-def late_window_start(steady_from: float, t_end: float) -> float:
-    """Where the second half of the steady window ``[steady_from, t_end]`` starts [s]."""
-    return float(steady_from) + 0.5 * max(float(t_end) - float(steady_from), 0.0)
-
-
-def new_accumulators(n: int, late_from: float = np.inf) -> FloatArray:
-    """Fresh ``(N_ACC, n)`` accumulators; ``late_from``: :func:`late_window_start`."""
+def new_accumulators(n: int, steady_from: float = np.inf, t_end: float = np.inf) -> FloatArray:
+    """Fresh ``(N_ACC, n)`` accumulators of a run whose steady window is ``[steady_from, t_end]``."""
     a = np.zeros((N_ACC, n))
     a[MAX_E_STEADY] = -np.inf
     a[MAX_TAU] = -np.inf
     a[LAST_OUT] = -1.0
     a[E0] = np.nan
-    a[LATE_FROM] = late_from
-    a[MAX_E_EARLY] = -np.inf
-    a[MAX_E_LATE] = -np.inf
+    a[Q_FROM] = steady_from
+    a[Q_LEN] = 0.25 * max(t_end - steady_from, 0.0) if np.isfinite(t_end) else np.inf
+    a[MAX_Q : MAX_Q + 4] = -np.inf
     return a
 
 
@@ -81,11 +76,15 @@ def accumulate(A, i, k, tk, valid, bad, steady, e2, tr, tl, est_x, est_y, ori): 
     A[SUM_EST2, i] = A[SUM_EST2, i] + where(est_ok, est2, 0.0)
     A[COUNT_EST, i] = A[COUNT_EST, i] + where(est_ok, 1.0, 0.0)
     A[N_VALID, i] = A[N_VALID, i] + where(valid, 1.0, 0.0)
-    # the verdict: the steady window's second half (from A[LATE_FROM]) against its first
-    late = np.logical_and(st, tk >= A[LATE_FROM, i] - 1e-12)
-    early = np.logical_and(st, np.logical_not(late))
-    A[MAX_E_EARLY, i] = where(early, np.maximum(A[MAX_E_EARLY, i], e), A[MAX_E_EARLY, i])
-    A[MAX_E_LATE, i] = where(late, np.maximum(A[MAX_E_LATE, i], e), A[MAX_E_LATE, i])
+    # the verdict: the steady window's quarters (from A[Q_FROM], each A[Q_LEN] long)
+    base, ql = A[Q_FROM, i], A[Q_LEN, i]
+    for q in range(4):
+        lo = tk >= base + q * ql - 1e-12
+        inq = np.logical_and(
+            st, np.logical_and(lo, np.logical_or(q == 3, tk < base + (q + 1) * ql - 1e-12))
+        )
+        A[MAX_Q + q, i] = where(inq, np.maximum(A[MAX_Q + q, i], e), A[MAX_Q + q, i])
+    late = np.logical_and(st, tk >= base + 2.0 * ql - 1e-12)
     A[SUM_E2_LATE, i] = A[SUM_E2_LATE, i] + where(late, e2, 0.0)
     A[COUNT_LATE, i] = A[COUNT_LATE, i] + where(late, 1.0, 0.0)
 
@@ -158,14 +157,20 @@ def trend(
     """``growing``, ``growth_rate`` [1/s] and ``late_max_error`` [m] from the accumulators.
 
     The steady window's second half against its first: ``growing`` when both its max and
-    its RMS error exceed the first half's by more than ``GROWTH_MARGIN`` (10 %) and its
-    max is above ``ERROR_FLOOR`` (1 nm); ``growth_rate`` is ``ln(RMS_2 / RMS_1)`` over the
-    time between the halves (negative: decaying). Undefined (NaN, never growing) for a
-    diverged run and a window with a half without samples.
+    its RMS error exceed the first half's by more than ``GROWTH_MARGIN`` (20 %), the max
+    error rises from each quarter of the window to the next, and the second half's max is
+    above ``ERROR_FLOOR`` (1 nm). A stationary random error passes the halves' test by
+    chance now and then, seldom the quarters' too; a periodic one repeats its max in each
+    half once a half holds a whole period. ``growth_rate`` is ``ln(RMS_2 / RMS_1)`` over
+    the time between the halves (negative: decaying). Undefined (NaN, never growing) for a
+    diverged run and a window with a quarter without samples.
     """
+    mq = A[MAX_Q : MAX_Q + 4]
     n_late = A[COUNT_LATE]
     n_early = A[COUNT_STEADY] - n_late
-    judged = ~diverged & (n_early > 0) & (n_late > 0)
+    judged = ~diverged & np.all(mq > -np.inf, axis=0)
+    first, second = np.maximum(mq[0], mq[1]), np.maximum(mq[2], mq[3])
+    rising = (mq[1] > mq[0]) & (mq[2] > mq[1]) & (mq[3] > mq[2])
     grow = 1.0 + GROWTH_MARGIN
     with np.errstate(invalid="ignore", divide="ignore"):
         ms_early = (A[SUM_E2_STEADY] - A[SUM_E2_LATE]) / n_early
@@ -173,11 +178,12 @@ def trend(
         rate = 0.5 * np.log(ms_late / ms_early) / (0.5 * (n_early + n_late) * ts)
         growing = (
             judged
-            & (A[MAX_E_LATE] > grow * A[MAX_E_EARLY])
+            & rising
+            & (second > grow * first)
             & (ms_late > grow * grow * ms_early)
-            & (A[MAX_E_LATE] > ERROR_FLOOR)
+            & (second > ERROR_FLOOR)
         )
-    late_max = np.where(~diverged & (n_late > 0), A[MAX_E_LATE], np.nan)
+    late_max = np.where(~diverged & (mq[2] > -np.inf), second, np.nan)
     return growing, np.where(judged & np.isfinite(rate), rate, np.nan), late_max
 
 
