@@ -35,14 +35,14 @@ QUOTES = {
     "l1": r"within (\d+)-(\d+) % of the simulated error on the paper scenario and (\S+)-(\S+) times "
     r"it in a (\d+)-scenario study, where the continuous-time bound fails in (\d+) ",
     "certificate": r"started on the reference by (\S+) mm \((\S+) mm simulated\), and from each "
-    r"of the paper's five starts, built from the state the model's run reaches at (\d) s, by "
-    r"(\S+) mm as well; the loop linearised about the reference has a delay "
+    r"of the paper's five starts, from the model's state at (\d) s, by "
+    r"(\S+) mm; the loop linearised about the reference has a delay "
     r"margin of (\d+) samples and a torque gain margin of (\S+)-(\S+), and loses stability "
     r"below l = (\S+) m ",
     "edge": r"drops below about (\S+) m from \((\d), (\d), (\d)\) with a (\S+) m tolerance "
     r"\(`eeso map`\); started on the reference, moving with it, they converge down to "
-    r"l = (\S+) m \(both over (\d+) s and over (\d+) s; at l = (\S+) m the error grows and the "
-    r"run diverges at (\d+) s\), and l = (\S+) m tracks to (\S+) mm over (\d+) s\.",
+    r"l = (\S+) m \(over (\d+) s and (\d+) s; at l = (\S+) m the error grows and "
+    r"diverges at (\d+) s\), and l = (\S+) m tracks to (\S+) mm over (\d+) s\.",
     "bench": r"the standard benchmark \((\d+) versioned cases in (\d+) families\)",
     "overshoot": r"\"Tracks without overshoot \(Fig\. 3\)\" holds from Fig\. 3's start by the "
     r"error's projection on its initial direction \((\S+) mm; (\d+) of (\d+) starts of Fig\. 5\), "

@@ -169,7 +169,7 @@ def verdict_reason(m: Any, tol: float) -> str:
     --------
     >>> verdict_reason({"diverged": False, "converged": False, "growing": True,
     ...                 "growth_rate": 0.0446, "max_error": 0.0298, "late_max_error": 0.0298}, 0.5)
-    'not settled: the error is growing (0.0446 1/s, the steady window's second half against its first; steady max error 0.0298 m)'
+    "not settled: the error is growing (0.0446 1/s, the steady window's second half against its first; steady max error 0.0298 m)"
     """
     code = outcomes(m)
     if code == CONVERGED:

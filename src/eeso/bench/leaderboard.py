@@ -51,7 +51,8 @@ def score_text() -> list[str]:
         "um, in the reference and in q: below it the differences are rounding, not tracking.",
         "A method that converged scores the ratio q = e / reference error (1 is as good as "
         f"`{REFERENCE_METHOD}`). A method that failed - diverged, or not converged (steady max "
-        "error above simulation.convergence_tolerance, 0.5 m by default) - scores q = max(e, "
+        "error above simulation.convergence_tolerance, 0.5 m by default, or the error growing "
+        "over the steady window) - scores q = max(e, "
         f"{PENALTY_FACTOR:g} x tolerance) / reference error: as if its steady RMS error were "
         f"{PENALTY_FACTOR:g} times the tolerance (5 m by default, the radius of the paper's "
         "circle), or its own if larger. A converged run has e <= tolerance, so a failure "

@@ -10,7 +10,7 @@ case's steady window ``t >= simulation.steady_state_from``):
   as 1 um, here and below: under it the differences are rounding, not tracking;
 - a method that converged scores the ratio ``q = e / e_ref``;
 - a method that failed (diverged, or not converged: steady max error above
-  ``simulation.convergence_tolerance``) scores ``q = max(e, P tol) / e_ref`` with
+  ``simulation.convergence_tolerance``, or the error growing over the steady window) scores ``q = max(e, P tol) / e_ref`` with
   ``P = PENALTY_FACTOR`` (10): as if its steady RMS error were ten times the tolerance
   (5 m by default, the radius of the paper's circle), or its own error if that is larger.
   A converged run has ``e <= tol``, so a failure always scores worse than any success of
