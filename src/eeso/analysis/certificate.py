@@ -1,7 +1,9 @@
-"""A certificate before simulating: an invariant region and the error bound it implies.
+"""A certificate: an invariant region and the error bound it implies.
 
 From the scenario alone (its reference and disturbance classes, its start, the gains) and
-the loop's equations, without simulating. The derivation is ``docs/certificate.md``; in
+the loop's equations, without simulating; from a start off the reference, from the state
+the model's run reaches at a handover time (:mod:`eeso.analysis.transient`). The
+derivation is ``docs/certificate.md``; in
 short, with ``e = p - r`` the heading point obeys ``e'' = U_k + delta(t) + u(t)``, where
 ``u = D - r''`` is what the observer must reject and ``delta`` the held torque's turn.
 ``D`` depends on the state: ``D = w J p' + D_dist`` with ``w = n.p'/l`` (``J`` the
