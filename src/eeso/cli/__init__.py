@@ -29,8 +29,8 @@ def cli() -> None:
     \b
     Exit status: 0 success (eeso run: the run converged), 1 an output could not
     be written (e.g. disk full), 2 bad input (nothing written), 3 the run did not
-    converge (eeso run: diverged, or steady max error above
-    simulation.convergence_tolerance; eeso analyze: its check run diverged),
+    converge (eeso run: diverged, or not settled: growing, or steady max error
+    above simulation.convergence_tolerance; eeso analyze: its check run diverged),
     4 eeso export c --verify: the C controller failed the lockstep check,
     130 interrupted (SIGINT, Ctrl-C), 143 terminated (SIGTERM).
     """  # noqa: D301 - click's \b (no rewrap) marker is the escape itself

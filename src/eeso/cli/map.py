@@ -114,7 +114,8 @@ def _grid_on_dask(
     type=click.FloatRange(min=0.0, min_open=True),
     default=None,
     help="Set simulation.convergence_tolerance [m]: cells whose steady max error exceeds it "
-    "have not converged (light red). [default: the scenario's, 0.5 m]",
+    "(or whose error grows over the steady window) have not converged (light red). "
+    "[default: the scenario's, 0.5 m]",
 )
 @click.option(
     "--out",
@@ -230,7 +231,7 @@ def map_command(
         return
     click.echo(
         f"{name}: {summary['cells']} cells over {x.key} x {y.key}: {summary['converged']} converged, "
-        f"{summary['not_converged']} not converged (steady max error > {tol:g} m), "
+        f"{summary['not_converged']} not converged (steady max error > {tol:g} m, or growing), "
         f"{summary['diverged']} diverged; wrote {folder.path / 'map.png'} and "
         f"{folder.path / 'map.csv'}"
     )

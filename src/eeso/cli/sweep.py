@@ -229,7 +229,7 @@ def _finish(sw: Any, out: Path, figures: bool, tolerance: float | None) -> None:
     for row in counts.itertuples(index=False):
         click.echo(
             f"{row.controller}: {row.converged} converged, {row.not_converged} not converged "
-            f"(steady max error > {limit}), {row.diverged} diverged"
+            f"(steady max error > {limit}, or growing), {row.diverged} diverged"
         )
     table = Table(
         title=f"{len(df)} runs: statistics over the converged runs only "

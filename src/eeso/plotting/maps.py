@@ -102,7 +102,11 @@ def draw_outcomes(
             lo, hi = float(finite.min()), float(finite.max())
             norm = LogNorm(lo, hi if hi > lo else lo * 10.0)
         mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(shown), norm=norm, cmap="viridis")
-    lost = f"not converged (steady max error > {tolerance:g} m)" if tolerance else "not converged"
+    lost = (
+        f"not converged (steady max error > {tolerance:g} m, or growing)"
+        if tolerance
+        else "not converged"
+    )
     handles = []
     for code, color, label in (
         (NOT_CONVERGED, UNCONVERGED_COLOR, lost),

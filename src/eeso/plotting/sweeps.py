@@ -48,7 +48,9 @@ def steady_error_distribution(
         if hi <= lo:
             lo, hi = lo / 1.5, hi * 1.5
         bins = np.geomspace(lo, hi, max(10, min(60, int(np.sqrt(x.size)) * 2)))
-    lost = "not converged" if tolerance is None else f"not converged (> {tolerance:g} m)"
+    lost = (
+        "not converged" if tolerance is None else f"not converged (> {tolerance:g} m, or growing)"
+    )
     for name, group in df.groupby("controller", sort=False):
         codes = outcomes(group)
         div = codes == DIVERGED
