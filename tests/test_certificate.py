@@ -215,6 +215,11 @@ def test_analyze_prints_and_writes_the_certificate_and_margins() -> None:
     assert "a posteriori" in d["assumptions"]["l1_bound"][0]
     text = CliRunner().invoke(cli, ["analyze", "--no-sim", "--h-bar", "2.1", *sets])
     assert "CERTIFIED" in text.output and "margins (linearised loop)" in text.output
+    far = CliRunner().invoke(cli, ["analyze", "--h-bar", "2.1"])  # from (3, 1, 0)
+    assert "from the model's state at the handover, t = 1 s" in far.output
+    assert "CERTIFIED" in far.output and "the transient up to the handover time" in far.output
+    alone = CliRunner().invoke(cli, ["analyze", "--no-sim", "--h-bar", "2.1"])
+    assert "not certified" in alone.output  # --no-sim: from the start alone
     other = CliRunner().invoke(cli, ["analyze", "--set", "controller.type=smc", "--json"])
     assert other.exit_code == 0
     assert "not a linear method" in json.loads(other.output)["certificate"]["reason"]
