@@ -315,17 +315,20 @@ def certify(sc: Scenario, controller: str | None = None, *, transient: bool = Tr
     if first.certified or not transient:
         return first
     t0 = float(sc.simulation.steady_state_from)
-    why = ""
-    for t1 in (t for t in HANDOVERS if t <= t0 + 1e-12):
+    times = [t for t in HANDOVERS if t <= t0 + 1e-12]
+    if not times:  # the steady window starts before the first handover
+        return first
+    last = ""
+    for t1 in times:
         start = handover_start(sc, name, t1)
         if isinstance(start, str):
-            why = start
+            last = start
             break
         cert = _certify_from(sc, name, start, loop)
         if cert.certified:
             return cert
-        why = cert.reason or ""
-    tried = f"; from the model's state at {HANDOVERS[0]:g}-{min(HANDOVERS[-1], t0):g} s: {why}"
+        last = cert.reason or ""
+    tried = f"; from the model's state at {times[0]:g}-{times[-1]:g} s: {last}"
     return Certificate(
         False, first.ultimate_bound, first.region, ASSUMPTIONS, f"{first.reason}{tried}"
     )
