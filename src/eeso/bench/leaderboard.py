@@ -74,7 +74,8 @@ def score_text() -> list[str]:
         "method's numbers. So each case is measured against the best achieved under its own noise, "
         "delay, model error and limits: q = 1 is the case's best, 2 twice its error.",
         f"A method that failed the case (a variant diverged, or did not converge: steady max "
-        "error above simulation.convergence_tolerance) scores, in every criterion, "
+        "error above simulation.convergence_tolerance, or the error growing over the steady "
+        "window) scores, in every criterion, "
         f"{PENALTY_FACTOR:g} times the worst q of the methods that passed: below every success, "
         "counted, never left out. A case that no reference method solves, and a case the "
         "suite labels stress, is shown below but kept out of the score.",

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eeso._constants import CONVERGENCE_TOLERANCE, SETTLING_BAND
+from eeso._constants import CONVERGENCE_TOLERANCE, ERROR_FLOOR, GROWTH_MARGIN, SETTLING_BAND
 from eeso._jit import jitable
 from eeso._rows import N_ACC
 from eeso._types import FloatArray
@@ -21,15 +21,21 @@ from eeso._types import FloatArray
 # accumulator rows
 SUM_E2_STEADY, COUNT_STEADY, MAX_E_STEADY, E_LAST, SUM_E, SUM_E2, SUM_TE, E0 = range(8)
 LAST_OUT, MAX_TAU, ENERGY, TAU2_LAST, SUM_ORI2, SUM_EST2, COUNT_EST, N_VALID = range(8, 16)
+# the verdict's rows: the steady window's start and quarter length (set at the start, read
+# by accumulate), the max error of each quarter, the sum of e^2 and the count of its second half
+Q_FROM, Q_LEN, MAX_Q, SUM_E2_LATE, COUNT_LATE = 16, 17, 18, 22, 23  # MAX_Q: 4 rows
 
 
-def new_accumulators(n: int) -> FloatArray:
-    """Fresh ``(N_ACC, n)`` accumulators."""
+def new_accumulators(n: int, steady_from: float = np.inf, t_end: float = np.inf) -> FloatArray:
+    """Fresh ``(N_ACC, n)`` accumulators of a run whose steady window is ``[steady_from, t_end]``."""
     a = np.zeros((N_ACC, n))
     a[MAX_E_STEADY] = -np.inf
     a[MAX_TAU] = -np.inf
     a[LAST_OUT] = -1.0
     a[E0] = np.nan
+    a[Q_FROM] = steady_from
+    a[Q_LEN] = 0.25 * max(t_end - steady_from, 0.0) if np.isfinite(t_end) else np.inf
+    a[MAX_Q : MAX_Q + 4] = -np.inf
     return a
 
 
@@ -70,6 +76,17 @@ def accumulate(A, i, k, tk, valid, bad, steady, e2, tr, tl, est_x, est_y, ori): 
     A[SUM_EST2, i] = A[SUM_EST2, i] + where(est_ok, est2, 0.0)
     A[COUNT_EST, i] = A[COUNT_EST, i] + where(est_ok, 1.0, 0.0)
     A[N_VALID, i] = A[N_VALID, i] + where(valid, 1.0, 0.0)
+    # the verdict: the steady window's quarters (from A[Q_FROM], each A[Q_LEN] long)
+    base, ql = A[Q_FROM, i], A[Q_LEN, i]
+    for q in range(4):
+        lo = tk >= base + q * ql - 1e-12
+        inq = np.logical_and(
+            st, np.logical_and(lo, np.logical_or(q == 3, tk < base + (q + 1) * ql - 1e-12))
+        )
+        A[MAX_Q + q, i] = where(inq, np.maximum(A[MAX_Q + q, i], e), A[MAX_Q + q, i])
+    late = np.logical_and(st, tk >= base + 2.0 * ql - 1e-12)
+    A[SUM_E2_LATE, i] = A[SUM_E2_LATE, i] + where(late, e2, 0.0)
+    A[COUNT_LATE, i] = A[COUNT_LATE, i] + where(late, 1.0, 0.0)
 
 
 @jitable
@@ -96,8 +113,9 @@ def finalize(
 ) -> dict[str, FloatArray]:
     """The metric arrays (plus ``converged``) from the accumulators.
 
-    ``converged``: not diverged and the steady max error at most ``tolerance`` [m]
-    (``simulation.convergence_tolerance``).
+    The trend over the steady window: its second half against its first (:func:`trend`).
+    ``converged``: not diverged, the steady max error at most ``tolerance`` [m]
+    (``simulation.convergence_tolerance``) and not ``growing``.
     """
     n_valid = A[N_VALID]
     any_valid = n_valid > 0
@@ -108,6 +126,7 @@ def finalize(
     settle = A[LAST_OUT] + 1.0
     diverged = diverged_step >= 0
     max_error = np.where(count > 0, A[MAX_E_STEADY], np.nan)
+    growing, growth_rate, late_max = trend(A, diverged, ts)
     with np.errstate(invalid="ignore", divide="ignore"):
         return {
             "rms_error": np.where(count > 0, np.sqrt(A[SUM_E2_STEADY] / count), np.nan),
@@ -124,9 +143,48 @@ def finalize(
                 A[COUNT_EST] > 0, np.sqrt(A[SUM_EST2] / A[COUNT_EST]), np.nan
             ),
             "diverged": diverged.astype(float),
-            "converged": (~diverged & (max_error <= tolerance)).astype(float),
+            "converged": (~diverged & (max_error <= tolerance) & ~growing).astype(float),
             "diverged_at": np.where(diverged, np.maximum(diverged_step, 0) * ts, np.nan),
+            "growing": growing.astype(float),
+            "growth_rate": growth_rate,
+            "late_max_error": late_max,
         }
+
+
+def trend(
+    A: FloatArray, diverged: np.ndarray, ts: float
+) -> tuple[np.ndarray, FloatArray, FloatArray]:
+    """``growing``, ``growth_rate`` [1/s] and ``late_max_error`` [m] from the accumulators.
+
+    The steady window's second half against its first: ``growing`` when both its max and
+    its RMS error exceed the first half's by more than ``GROWTH_MARGIN`` (20 %), the max
+    error rises from each quarter of the window to the next, and the second half's max is
+    above ``ERROR_FLOOR`` (1 nm). A stationary random error passes the halves' test by
+    chance now and then, seldom the quarters' too; a periodic one repeats its max in each
+    half once a half holds a whole period. ``growth_rate`` is ``ln(RMS_2 / RMS_1)`` over
+    the time between the halves (negative: decaying). Undefined (NaN, never growing) for a
+    diverged run and a window with a quarter without samples.
+    """
+    mq = A[MAX_Q : MAX_Q + 4]
+    n_late = A[COUNT_LATE]
+    n_early = A[COUNT_STEADY] - n_late
+    judged = ~diverged & np.all(mq > -np.inf, axis=0)
+    first, second = np.maximum(mq[0], mq[1]), np.maximum(mq[2], mq[3])
+    rising = (mq[1] > mq[0]) & (mq[2] > mq[1]) & (mq[3] > mq[2])
+    grow = 1.0 + GROWTH_MARGIN
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ms_early = (A[SUM_E2_STEADY] - A[SUM_E2_LATE]) / n_early
+        ms_late = A[SUM_E2_LATE] / n_late
+        rate = 0.5 * np.log(ms_late / ms_early) / (0.5 * (n_early + n_late) * ts)
+        growing = (
+            judged
+            & rising
+            & (second > grow * first)
+            & (ms_late > grow * grow * ms_early)
+            & (second > ERROR_FLOOR)
+        )
+    late_max = np.where(~diverged & (mq[2] > -np.inf), second, np.nan)
+    return growing, np.where(judged & np.isfinite(rate), rate, np.nan), late_max
 
 
 def fold_all(
