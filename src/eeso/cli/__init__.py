@@ -11,6 +11,7 @@ from eeso.cli.explore import explore
 from eeso.cli.export import export_group
 from eeso.cli.map import map_command
 from eeso.cli.reproduce import reproduce
+from eeso.cli.ros import ros_group
 from eeso.cli.run import run
 from eeso.cli.signals import EesoGroup
 from eeso.cli.sweep import sweep
@@ -45,6 +46,7 @@ cli.add_command(reproduce)
 cli.add_command(explore)
 cli.add_command(export_group)
 cli.add_command(bench)
+cli.add_command(ros_group)
 
 
 def main() -> None:

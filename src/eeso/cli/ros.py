@@ -1,0 +1,233 @@
+"""``eeso ros controller | sim | run``: the controller and the simulated robot as ROS 2 nodes.
+
+The scenario (file, ``--set``, ``--controller``) is validated before any node starts: a bad
+one exits 2 with the message of ``eeso run``. Needs ``pip install "eeso[ros]"``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any
+
+import click
+
+from eeso.cli.common import EXIT_DIVERGED, fail, force_option, scenario_from_cli, scenario_options
+from eeso.cli.outputs import OutFolder
+from eeso.cli.provenance import provenance
+from eeso.cli.run import _summary, _write_records, not_converged_reason
+from eeso.controllers import CONTROLLERS
+from eeso.metrics import CONVERGED, outcomes
+from eeso.scenario import Scenario
+from eeso.sim.series_io import estimated_bytes
+
+OUT_FILES = ("series.csv", "metrics.json", "scenario.toml", "run.mcap")
+
+
+def _controller_option(f: Any) -> Any:
+    return click.option("--controller", type=click.Choice(sorted(CONTROLLERS)), default=None,
+                        help="Method (overrides controller.type); any but 'ideal'.")(f)  # fmt: skip
+
+
+def _timeout_option(f: Any) -> Any:
+    return click.option("--odom-timeout", type=float, default=0.05, show_default=True,
+                        help="No odometry for this long [s]: zero efforts, status ERROR "
+                        "(the parameter odom_timeout).")(f)  # fmt: skip
+
+
+def _drop_option(f: Any) -> Any:
+    return click.option("--drop-odom", default=None, metavar="START:STOP",
+                        help="Fault injection: publish no odometry from START to STOP "
+                        "[s of simulated time].")(f)  # fmt: skip
+
+
+def _scenario(path: str | None, sets: tuple[str, ...], controller: str | None,
+              *, node: str) -> Scenario:  # fmt: skip
+    """The validated scenario, checked for what the nodes ``node`` need (exit 2 otherwise)."""
+    try:
+        from eeso.ros import require
+
+        require()
+    except ModuleNotFoundError as err:
+        fail(str(err))
+    sc = scenario_from_cli(path, sets, **{"controller.type": controller})
+    try:
+        if node in ("controller", "run"):
+            from eeso.ros.controller_node import controller_of
+
+            controller_of(sc)
+        if node in ("sim", "run"):
+            from eeso.ros.plant import check_plant
+
+            check_plant(sc)
+    except ValueError as err:
+        fail(str(err))
+    return sc
+
+
+def _drop(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    start, sep, stop = text.partition(":")
+    try:
+        window = (float(start), float(stop))
+    except ValueError:
+        window = (float("nan"), float("nan"))
+    if not sep or not 0.0 <= window[0] < window[1] < float("inf"):
+        fail(f"--drop-odom: expected START:STOP with 0 <= START < STOP [s]; got {text!r}")
+    return window
+
+
+def _check_timeout(value: float) -> None:
+    if not 0.0 < value <= 1e6:
+        fail(f"--odom-timeout: must be in (0, 1e+06] s; got {value:g}")
+
+
+@click.group("ros")
+def ros_group() -> None:
+    """ROS 2 nodes: the controller in front of ros2_control's effort interface, a simulated
+    robot, and runs of both over DDS (pip install "eeso[ros]"). Topics: odom, joint_states,
+    effort_controller/commands, /clock, /eeso_controller/status.
+    """
+
+
+@ros_group.command("controller")
+@scenario_options
+@_controller_option
+@_timeout_option
+@click.option("--use-sim-time", is_flag=True, help="Run the node's timers on /clock.")
+def controller_command(scenario: str | None, sets: tuple[str, ...], controller: str | None,
+                       odom_timeout: float, use_sim_time: bool) -> None:  # fmt: skip
+    """Run node eeso_controller until stopped (Ctrl-C: exit 130, SIGTERM: 143).
+
+    Subscribes odom (nav_msgs/Odometry) and joint_states (sensor_msgs/JointState, for
+    methods that read wheel speeds; joints named by the parameters right_wheel_joint,
+    left_wheel_joint); publishes effort_controller/commands (std_msgs/Float64MultiArray,
+    [right, left] N m) every controller.sample_period and ~/status
+    (diagnostic_msgs/DiagnosticArray, 10 Hz). Every [controller] and [observer] key is a
+    parameter (ros2 param set /eeso_controller controller.kp 80); a value the scenario
+    refuses is refused with the message eeso run --set prints, and the old value stays.
+    """
+    sc = _scenario(scenario, sets, controller, node="controller")
+    _check_timeout(odom_timeout)
+    from rclpy.executors import SingleThreadedExecutor
+
+    from eeso.ros.controller_node import ControllerNode
+    from eeso.ros.session import ros_session
+
+    with ros_session():
+        node = ControllerNode(sc, use_sim_time=use_sim_time, odom_timeout=odom_timeout)
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        try:
+            ex.spin()
+        finally:
+            med, p99 = node.latency_ms()
+            click.echo(f"eeso ros controller: {node.samples} samples, {node.late} late, "
+                       f"{node.timeouts} odometry timeouts; latency median {med:.3f} ms, "
+                       f"99th percentile {p99:.3f} ms", err=True)  # fmt: skip
+            ex.shutdown()
+            node.destroy_node()
+
+
+@ros_group.command("sim")
+@scenario_options
+@click.option("--lockstep", is_flag=True,
+              help="Start each period only once its command (labelled with the sample time) "
+              "has arrived: deterministic. Default: run against the wall clock.")  # fmt: skip
+@_drop_option
+@click.option("--wait", type=float, default=60.0, show_default=True,
+              help="Seconds to wait for a controller to appear on the graph.")  # fmt: skip
+@click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
+def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
+                drop_odom: str | None, wait: float, as_json: bool) -> None:  # fmt: skip
+    """Run node eeso_sim over the scenario's horizon, then print the metrics.
+
+    Publishes odom (the measured pose, with [sensor] delay, noise and bias), joint_states
+    (wheel speeds, held torques) and /clock every controller period; holds the newest
+    effort_controller/commands. Exit status as eeso run (3: not converged).
+    """
+    sc = _scenario(scenario, sets, None, node="sim")
+    window = _drop(drop_odom)
+    from rclpy.executors import SingleThreadedExecutor
+
+    from eeso.ros.session import ros_session
+    from eeso.ros.sim_node import SimNode
+
+    with ros_session():
+        node = SimNode(sc, lockstep=lockstep, drop_odom=window)
+        ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        try:
+            if not node.wait_for_peers(ex, wait):
+                fail(f"--wait: no controller on {node.resolve_topic_name('effort_controller/commands')}"
+                     f" within {wait:g} s")  # fmt: skip
+            try:
+                res = node.run(ex)
+            except TimeoutError as err:
+                fail(str(err))
+        finally:
+            ex.shutdown()
+            node.destroy_node()
+    metrics = {**res.metrics, "ros": node.summary()}
+    _report(sc, metrics, json.dumps(metrics, indent=2, allow_nan=False) if as_json else None)
+
+
+@ros_group.command("run")
+@scenario_options
+@_controller_option
+@click.option("--out", type=click.Path(file_okay=False), required=True,
+              help="Write series.csv, metrics.json, scenario.toml (as eeso run --out) and "
+              "run.mcap, a rosbag2 MCAP file of every topic.")  # fmt: skip
+@_timeout_option
+@_drop_option
+@force_option
+@click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
+def run_command(scenario: str | None, sets: tuple[str, ...], controller: str | None, out: str,
+                odom_timeout: float, drop_odom: str | None, force: bool, as_json: bool) -> None:  # fmt: skip
+    """Run eeso_controller and eeso_sim in lockstep over DDS for the whole horizon.
+
+    The two nodes (and a recorder) share one process and exchange every message through
+    DDS; the metrics are those of eeso run for the same scenario, except
+    disturbance_estimate_rms_error (the estimates stay in the controller: null). Exit
+    status as eeso run.
+    """
+    sc = _scenario(scenario, sets, controller, node="run")
+    _check_timeout(odom_timeout)
+    window = _drop(drop_odom)
+    folder = OutFolder(out, force=force)
+    folder.check(OUT_FILES)
+    n_rows = sc.simulation.n_steps + 1
+    folder.check_space(2 * estimated_bytes(n_rows, "csv", "float64"),
+                       f"the series and the bag of {n_rows} samples", "shorten "
+                       "simulation.duration or choose another folder")  # fmt: skip
+    from eeso.ros.session import run_lockstep
+
+    with folder.staging() as stage:
+        try:
+            run = run_lockstep(sc, bag=stage / "run.mcap", odom_timeout=odom_timeout,
+                               drop_odom=window)  # fmt: skip
+        except TimeoutError as err:
+            fail(str(err))
+        run.result.to_csv(stage / "series.csv")
+        metrics = dict(run.result.metrics)
+        ros = {"controller": run.controller, "sim": run.sim, "bag": run.bag}
+        doc = {**metrics, "provenance": provenance("auto", sc, ros=ros)}
+        text = json.dumps(doc, indent=2, allow_nan=False)
+        _write_records(stage, sc, doc, text, [])
+    _report(sc, metrics, text if as_json else None)
+
+
+def _report(sc: Scenario, metrics: dict[str, Any], text: str | None) -> None:
+    """The summary (or the JSON) and the exit status of eeso run."""
+    tol = sc.simulation.convergence_tolerance
+    if text is not None:
+        click.echo(text)
+    else:
+        _summary(sc.controller.type, metrics, tol)
+    if outcomes(metrics) != CONVERGED:
+        click.echo(f"eeso ros: {not_converged_reason(metrics, tol)}", err=True)
+        sys.exit(EXIT_DIVERGED)
+
+
+__all__ = ["ros_group"]

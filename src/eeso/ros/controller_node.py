@@ -1,0 +1,300 @@
+"""``eeso_controller``: any embeddable method as a ROS 2 node in front of an effort controller.
+
+Samples are ticks of a timer of period ``Ts`` (``controller.sample_period``) on the node's
+clock (simulated time with ``use_sim_time``). Sample ``k`` is at ``t0 + k Ts``, ``t0`` the
+stamp of the first odometry message (the reference's time zero). Its measurement is the
+newest odometry (and joint state, for methods that read wheel speeds) stamped no earlier
+than half a period before the sample:
+
+- present at the tick: the command is computed and published at once;
+- not yet arrived: the sample waits for it and is computed when it arrives;
+- still missing at the next tick: the sample is computed with the newest measurement
+  held (a *late* sample, counted in the status), then the new tick is handled;
+- no odometry for ``odom_timeout`` (node clock): the efforts are zero at every tick and
+  the status is ERROR with the reason; the next odometry starts the observer afresh (the
+  reference keeps its time).
+
+Each command is labelled with its sample time (:func:`eeso.ros.messages.command`), so a
+lockstep simulator knows which sample it answers. ``~/status`` (10 Hz, node clock) says
+OK / WARN / ERROR and why, with the method, the error, the estimates and the latency from
+the odometry stamp to the publication of its command.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from eeso.embedded.controller import Controller
+from eeso.model import heading_point
+from eeso.ros import messages as M
+from eeso.ros import params as P
+from eeso.scenario import Scenario, ScenarioError, with_overrides
+
+ODOM_TIMEOUT = 0.05  # s
+STATUS_PERIOD = 0.1  # s
+SENSOR_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)  # any publisher
+LATENCIES_KEPT = 100_000
+
+
+def controller_of(sc: Scenario) -> Controller:
+    """The embedded controller of ``sc`` (ValueError for a method that cannot be embedded)."""
+    return Controller.from_scenario(sc)
+
+
+class ControllerNode(Node):
+    """The controller node (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario: its method, gains, nominal model, limits, sample period and
+        reference.
+    use_sim_time : bool
+        Run the timers on ``/clock``.
+    odom_timeout : float
+        Initial value of the ``odom_timeout`` parameter [s].
+    name : str
+        The node name.
+    """
+
+    def __init__(self, scenario: Scenario, *, use_sim_time: bool = False,
+                 odom_timeout: float = ODOM_TIMEOUT, name: str = "eeso_controller") -> None:  # fmt: skip
+        self.scenario = scenario
+        self.ctrl = controller_of(scenario)
+        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)])
+        self._odom: tuple[int, tuple[float, float, float]] | None = None
+        self._joints: tuple[int, tuple[float, float]] | None = None
+        self._t0: int | None = None  # stamp of the first odometry [ns]
+        self._mode = "waiting"  # running | waiting (for odometry) | timeout
+        self._k = -1  # index of the last sample computed
+        self._pending: int | None = None  # index of a sample waiting for its measurement
+        self.samples = self.late = self.timeouts = self.statuses = self.commands = 0
+        self.latencies: deque[int] = deque(maxlen=LATENCIES_KEPT)  # [ns]
+        self._window = (0, 0)  # (node time, samples) at the last status
+        self.reason = f"waiting for odometry on {self.resolve_topic_name(M.ODOM)}"
+        self.refused = ""
+        self._declare(odom_timeout)
+        self._pub = self.create_publisher(M.Float64MultiArray, M.COMMANDS, 10)
+        self._status_pub = self.create_publisher(M.DiagnosticArray, M.STATUS, 10)
+        self.odom_sub = self.create_subscription(M.Odometry, M.ODOM, self._on_odom, SENSOR_QOS)
+        self.create_subscription(M.JointState, M.JOINT_STATES, self._on_joints, SENSOR_QOS)
+        self._timer = self.create_timer(self.ctrl.sample_period, self._on_tick)
+        self.create_timer(STATUS_PERIOD, self._publish_status)
+
+    # -- parameters ----------------------------------------------------------------------
+
+    def _declare(self, odom_timeout: float) -> None:
+        self._keys = {k.name: k for k in P.keys()}
+        dynamic = {"dynamic_typing": True}
+        for key in self._keys.values():
+            desc = ParameterDescriptor(description=key.description,
+                                       additional_constraints=key.constraints, **dynamic)  # fmt: skip
+            self.declare_parameter(key.name, P.value_of(self.scenario, key.name), desc)
+        self.declare_parameter("odom_timeout", float(odom_timeout), ParameterDescriptor(
+            description="no odometry for this long [s]: zero efforts, status ERROR",
+            additional_constraints="(0, 1e+06]", **dynamic))  # fmt: skip
+        for side in ("right", "left"):
+            self.declare_parameter(f"{side}_wheel_joint", f"{side}_wheel_joint",
+                                   ParameterDescriptor(description=f"the {side} wheel's "
+                                   "joint in joint_states"))  # fmt: skip
+        # values given with --ros-args -p key:=value count as if set at run time
+        given = [p for p in self._parameters.values() if p.name in self._keys
+                 and p.value != P.value_of(self.scenario, p.name)]  # fmt: skip
+        if given:
+            result = self._on_set(given)
+            if not result.successful:
+                raise ValueError(result.reason)
+        self.add_on_set_parameters_callback(self._on_set)
+
+    @property
+    def odom_timeout(self) -> float:
+        """The ``odom_timeout`` parameter [s]."""
+        return float(self.get_parameter("odom_timeout").value)
+
+    def _on_set(self, changes: list[Parameter]) -> SetParametersResult:
+        """Validate changes as ``--set`` does; refuse with the same message, or apply them."""
+        overrides: dict[str, Any] = {}
+        for p in changes:
+            if p.name == "odom_timeout":
+                v = p.value
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                    math.isfinite(v) and 0.0 < v <= 1e6
+                ):
+                    return self._refuse(f"odom_timeout: must be a number in (0, 1e+06] s; got {v!r}")
+            elif p.name.endswith("_wheel_joint") and not (isinstance(p.value, str) and p.value):
+                return self._refuse(f"{p.name}: must be a joint name; got {p.value!r}")
+            elif p.name in self._keys:
+                if p.value is None:
+                    return self._refuse(f"{p.name}: cannot be unset at run time")
+                overrides[p.name] = P.override_of(p.name, p.value)
+        if not overrides:
+            return SetParametersResult(successful=True)
+        try:
+            sc = with_overrides(self.scenario, overrides)
+            ctrl = controller_of(sc)
+        except (ScenarioError, ValueError) as err:
+            return self._refuse(str(err))
+        period_changed = ctrl.sample_period != self.ctrl.sample_period
+        self.scenario, self.ctrl = sc, ctrl
+        if self._mode == "running":  # the new controller starts at the next odometry
+            self._mode, self._pending = "waiting", None
+            self.reason = "parameters changed: the observer restarts at the next odometry"
+        if period_changed and hasattr(self, "_timer"):
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(ctrl.sample_period, self._on_tick)
+            self._t0, self._k = None, -1  # a new sample grid from the next odometry
+        return SetParametersResult(successful=True)
+
+    def _refuse(self, reason: str) -> SetParametersResult:
+        self.refused = reason
+        self.get_logger().warning(f"parameter refused: {reason}")
+        return SetParametersResult(successful=False, reason=reason)
+
+    # -- measurements --------------------------------------------------------------------
+
+    @property
+    def _ts_ns(self) -> int:
+        return round(self.ctrl.sample_period * 1e9)
+
+    def _sample_ns(self, k: int) -> int:
+        assert self._t0 is not None
+        return self._t0 + k * self._ts_ns
+
+    def _on_joints(self, msg: M.JointState) -> None:
+        names = [self.get_parameter(f"{s}_wheel_joint").value for s in ("right", "left")]
+        speeds = M.wheel_speeds_of(msg, names)
+        if speeds is not None:
+            self._joints = (M.nanoseconds(msg.header.stamp), speeds)
+            self._try_pending()
+
+    def _on_odom(self, msg: M.Odometry) -> None:
+        ns = M.nanoseconds(msg.header.stamp)
+        self._odom = (ns, M.pose_of(msg))
+        if self._mode != "running":
+            self._start(ns)
+        self._try_pending()
+
+    def _start(self, ns: int) -> None:
+        """(Re)start the observer at the sample nearest ``ns`` with the odometry there."""
+        if self._t0 is None:
+            self._t0 = ns
+            self._timer.reset()  # ticks from now on: the grid's phase plus the arrival delay
+        assert self._odom is not None
+        j = max(round((ns - self._t0) / self._ts_ns), self._k + 1)
+        self.ctrl.reset(j * self.ctrl.sample_period, self._odom[1])
+        self._mode, self._pending, self._k = "running", j, j - 1
+        self.reason = ""
+
+    def _fresh(self, k: int) -> bool:
+        due = self._sample_ns(k) - self._ts_ns // 2
+        if self._odom is None or self._odom[0] < due:
+            return False
+        return not self.ctrl.law.measures_wheel_speeds or (
+            self._joints is not None and self._joints[0] >= due
+        )
+
+    def _try_pending(self) -> None:
+        if self._mode == "running" and self._pending is not None and self._fresh(self._pending):
+            self._compute(self._pending, late=False)
+
+    # -- samples -------------------------------------------------------------------------
+
+    def _on_tick(self) -> None:
+        if self._t0 is None:
+            return
+        now = self.get_clock().now().nanoseconds
+        k_due = (now - self._t0) // self._ts_ns
+        assert self._odom is not None
+        if self._mode == "running" and now - self._odom[0] > self.odom_timeout * 1e9:
+            self._mode, self._pending = "timeout", None
+            self.timeouts += 1
+            self.reason = (f"no odometry for {(now - self._odom[0]) * 1e-9:.3f} s "
+                           f"(odom_timeout {self.odom_timeout:g} s): efforts zero")  # fmt: skip
+            self.get_logger().error(self.reason)
+        if self._mode == "timeout":
+            self._k = max(self._k, k_due)
+            self._send(k_due, (0.0, 0.0))
+            return
+        if self._mode != "running" or k_due <= self._k:
+            return
+        if self._pending is not None and self._pending < k_due:
+            self._compute(self._pending, late=True)  # its measurement never came: held
+        while self._mode == "running" and self._k + 1 < k_due:  # ticks missed
+            self._compute(self._k + 1, late=True, publish=False)
+        if self._mode == "running":
+            self._pending = k_due
+            self._try_pending()
+
+    def _compute(self, k: int, *, late: bool, publish: bool = True) -> None:
+        assert self._odom is not None
+        ws = self._joints[1] if self.ctrl.law.measures_wheel_speeds and self._joints else None
+        try:
+            tau = self.ctrl.step(k * self.ctrl.sample_period, self._odom[1], wheel_speeds=ws)
+        except ValueError as err:
+            tau = (0.0, 0.0)
+            self._mode, self.reason = "waiting", f"controller error, efforts zero: {err}"
+            self.get_logger().error(self.reason)
+        self._k, self._pending = k, None
+        self.samples += 1
+        self.late += int(late)
+        if publish:
+            self._send(k, tau)
+            if not late:
+                self.latencies.append(self.get_clock().now().nanoseconds - self._odom[0])
+
+    def _send(self, k: int, tau: tuple[float, float]) -> None:
+        self._pub.publish(M.command(self._sample_ns(k), tau))
+        self.commands += 1
+
+    # -- status --------------------------------------------------------------------------
+
+    def latency_ms(self) -> tuple[float, float]:
+        """Median and 99th percentile of odometry stamp to command publication [ms] (NaN: none)."""
+        if not self.latencies:
+            return math.nan, math.nan
+        med, p99 = np.percentile(np.fromiter(self.latencies, float), [50, 99]) * 1e-6
+        return float(med), float(p99)
+
+    def level(self) -> tuple[str, str]:
+        """``(OK | WARN | ERROR, why)``."""
+        if self._mode == "timeout" or self.reason.startswith("controller error"):
+            return "ERROR", self.reason
+        if self._mode == "waiting":
+            return "WARN", self.reason
+        if self.late:
+            return "OK", f"tracking; {self.late} late samples so far (measurement held)"
+        return "OK", "tracking"
+
+    def _publish_status(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        level, why = self.level()
+        med, p99 = self.latency_ms()
+        values: dict[str, Any] = {"method": self.ctrl.name, "samples": self.samples,
+                                  "late_samples": self.late, "timeouts": self.timeouts,
+                                  "latency_median_ms": med, "latency_p99_ms": p99}  # fmt: skip
+        t_prev, n_prev = self._window
+        if t_prev and now > t_prev:
+            values["rate_hz"] = (self.samples - n_prev) / ((now - t_prev) * 1e-9)
+        self._window = (now, self.samples)
+        last = self.ctrl.last
+        if last is not None:
+            px, py = heading_point(*last.measurement, self.ctrl.model.l)
+            values["error_m"] = math.hypot(px - last.reference[0], py - last.reference[1])
+            values["tau_r"], values["tau_l"] = (float(x) for x in last.tau)
+            z3 = self.ctrl.disturbance_estimate
+            values["estimate_x"], values["estimate_y"] = float(z3[0]), float(z3[1])
+        if self.refused:
+            values["last_refused_parameter"] = self.refused
+        self._status_pub.publish(M.status(now, self.get_name(), level, why, values))
+        self.statuses += 1
+
+
+__all__ = ["ODOM_TIMEOUT", "ControllerNode", "controller_of"]
