@@ -110,17 +110,16 @@ def controller_command(scenario: str | None, sets: tuple[str, ...], controller: 
     """
     sc = _scenario(scenario, sets, controller, node="controller")
     _check_timeout(odom_timeout)
-    from rclpy.executors import SingleThreadedExecutor
-
     from eeso.ros.controller_node import ControllerNode
-    from eeso.ros.session import ros_session
+    from eeso.ros.session import executor, ros_session
 
     with ros_session():
         node = ControllerNode(sc, use_sim_time=use_sim_time, odom_timeout=odom_timeout)
-        ex = SingleThreadedExecutor()
+        ex = executor()
         ex.add_node(node)
         try:
-            ex.spin()
+            while True:  # spin_once returns to Python: Ctrl-C and SIGTERM are handled
+                ex.spin_once(timeout_sec=0.1)
         finally:
             med, p99 = node.latency_ms()
             click.echo(f"eeso ros controller: {node.samples} samples, {node.late} late, "
@@ -149,14 +148,12 @@ def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
     """
     sc = _scenario(scenario, sets, None, node="sim")
     window = _drop(drop_odom)
-    from rclpy.executors import SingleThreadedExecutor
-
-    from eeso.ros.session import ros_session
+    from eeso.ros.session import executor, ros_session
     from eeso.ros.sim_node import SimNode
 
     with ros_session():
         node = SimNode(sc, lockstep=lockstep, drop_odom=window)
-        ex = SingleThreadedExecutor()
+        ex = executor()
         ex.add_node(node)
         try:
             if not node.wait_for_peers(ex, wait):

@@ -45,7 +45,15 @@ LATENCIES_KEPT = 100_000
 
 
 def controller_of(sc: Scenario) -> Controller:
-    """The embedded controller of ``sc`` (ValueError for a method that cannot be embedded)."""
+    """The embedded controller of ``sc`` (ValueError for a method that cannot be embedded).
+
+    One sample of a copy is computed first, so that the first sample of the node does not
+    wait for the law's kernels to compile (or load from the cache).
+    """
+    spare = Controller.from_scenario(sc)
+    pose = (sc.initial.x, sc.initial.y, sc.initial.phi)
+    spare.reset(0.0, pose)
+    spare.step(0.0, pose, wheel_speeds=(0.0, 0.0))
     return Controller.from_scenario(sc)
 
 

@@ -12,8 +12,13 @@ command of ``effort_controller/commands`` over the period. The plant itself is
   While odometry is withheld (``drop_odom``) a period waits at most ``grace`` seconds
   (wall) for its command and then holds the newest one.
 - otherwise the plant runs against the wall clock: period ``k`` starts at wall time
-  ``start + k Ts`` (at once when behind) and holds the newest command that had arrived by
-  then: a command computed from the odometry of period ``k`` acts from period ``k + 1``.
+  ``start + k Ts`` and holds the newest command that had arrived by then: a command
+  computed from the odometry of period ``k`` acts from period ``k + 1``. A period that
+  starts more than one period late (the machine could not keep up) is integrated at once
+  without publishing anything (an *overrun*, counted), so the plant keeps the wall clock's
+  time. The run starts when the controller answers: the first odometry is published
+  (stamped with the wall time) until a command arrives, and that command's stamp is
+  ``t = 0``.
 """
 
 from __future__ import annotations
@@ -27,12 +32,30 @@ from rclpy.node import Node
 
 from eeso.ros import messages as M
 from eeso.ros.plant import check_plant, run_plant
-from eeso.scenario import Scenario
+from eeso.scenario import Scenario, ScenarioError, with_overrides
 from eeso.sim.result import Result
 
 REPLY_TIMEOUT = 10.0  # s (wall) a lockstep period waits for its command before giving up
 RESEND = 1.0  # s (wall) after which a lockstep period publishes its messages again
 GRACE = 0.005  # s (wall) a lockstep period without odometry waits for its command
+
+
+def spin_until_time(ex: Executor, end: float, done: Any) -> None:
+    """Spin ``ex`` until ``done()`` or the monotonic time ``end``."""
+    while not done() and (left := end - time.monotonic()) > 0.0:
+        ex.spin_once(timeout_sec=left)
+
+
+def warm_up(sc: Scenario) -> None:
+    """Run two samples of ``sc`` with zero torque, so that the plant's kernels are compiled
+    (or loaded from the cache) before the first period of a real-time run starts."""
+    ts = sc.controller.sample_period or sc.simulation.dt
+    try:
+        short = with_overrides(sc, {"simulation.duration": 2 * ts,
+                                    "simulation.steady_state_from": ts})  # fmt: skip
+    except ScenarioError:
+        return  # the first period of the run compiles them instead
+    run_plant(short, lambda t, pose, speeds: (0.0, 0.0))
 
 
 class SimNode(Node):
@@ -86,6 +109,7 @@ class SimNode(Node):
     def run(self, executor: Executor) -> Result:
         """Simulate the whole horizon, spinning ``executor`` (which holds this node) meanwhile."""
         self._executor = executor
+        warm_up(self.scenario)
         return run_plant(self.scenario, self._exchange)
 
     def wait_for_peers(self, executor: Executor, timeout: float | None) -> bool:
@@ -113,15 +137,16 @@ class SimNode(Node):
     def _exchange(self, t: float, pose: Sequence[float], speeds: Sequence[float]) -> tuple[float, float]:
         ex = self._executor
         assert ex is not None
-        if self._offset is None:  # the first period of a real-time run starts now
-            self._offset = time.time_ns() - round(t * 1e9)
+        if self._offset is None:  # a real-time run starts when the controller answers
+            return self._first_answer(pose, speeds)
         ns = self._offset + round(t * 1e9)
         if not self.lockstep:
             while (now := time.time_ns()) < ns:
                 ex.spin_once(timeout_sec=(ns - now) * 1e-9)
-            if now - ns > self._ts_ns():
-                self.overruns += 1
             held = self._held
+            if now - ns > self._ts_ns():  # a period behind: catch up, publishing nothing
+                self.overruns += 1
+                return held
             self._publish(ns, pose, speeds, t)
             return held
         self._publish(ns, pose, speeds, t)
@@ -142,6 +167,22 @@ class SimNode(Node):
                     "(is eeso ros controller running, with use_sim_time?)"
                 )
             ex.spin_once(timeout_sec=min(left, 0.1))
+        return self._held
+
+    def _first_answer(self, pose: Sequence[float], speeds: Sequence[float]) -> tuple[float, float]:
+        """Publish the start (stamped now) until a command answers it; its stamp is t = 0."""
+        ex = self._executor
+        assert ex is not None
+        end = time.monotonic() + REPLY_TIMEOUT
+        while self._held_ns is None:
+            if time.monotonic() > end:
+                raise TimeoutError(
+                    f"eeso ros sim: no command on {self.resolve_topic_name(M.COMMANDS)} within "
+                    f"{REPLY_TIMEOUT:g} s of the first odometry (is eeso ros controller running?)"
+                )
+            self._publish(time.time_ns(), pose, speeds, 0.0)
+            spin_until_time(ex, time.monotonic() + 0.02, lambda: self._held_ns is not None)
+        self._offset = self._held_ns
         return self._held
 
     def _ts_ns(self) -> int:
