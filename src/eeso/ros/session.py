@@ -7,6 +7,7 @@ through DDS as between processes, and the single thread keeps the run determinis
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -42,7 +43,12 @@ def executor() -> Executor:
         from rclpy.experimental import EventsExecutor
     except ImportError:
         return SingleThreadedExecutor()
-    return EventsExecutor()
+    saved = sys.stderr  # it enables faulthandler on sys.stderr, which needs a real file
+    sys.stderr = sys.__stderr__ or saved
+    try:
+        return EventsExecutor()
+    finally:
+        sys.stderr = saved
 
 
 def spin_until(executor: Executor, done: Callable[[], bool], timeout: float) -> bool:
