@@ -35,6 +35,20 @@ def _timeout_option(f: Any) -> Any:
                         "(the parameter odom_timeout).")(f)  # fmt: skip
 
 
+def _remap_option(f: Any) -> Any:
+    return click.option("--remap", "remaps", multiple=True, metavar="FROM:=TO",
+                        help="ROS remapping rule for the nodes (repeatable), e.g. "
+                        "odom:=/diff_cont/odom or effort_controller/commands:="
+                        "/wheel_efforts/commands.")(f)  # fmt: skip
+
+
+def _check_remaps(remaps: tuple[str, ...]) -> None:
+    for rule in remaps:
+        src, sep, dst = rule.partition(":=")
+        if not (sep and src.strip() and dst.strip()):
+            fail(f"--remap: expected FROM:=TO; got {rule!r}")
+
+
 def _drop_option(f: Any) -> Any:
     return click.option("--drop-odom", default=None, metavar="START:STOP",
                         help="Fault injection: publish no odometry from START to STOP "
@@ -96,8 +110,9 @@ def ros_group() -> None:
 @_controller_option
 @_timeout_option
 @click.option("--use-sim-time", is_flag=True, help="Run the node's timers on /clock.")
+@_remap_option
 def controller_command(scenario: str | None, sets: tuple[str, ...], controller: str | None,
-                       odom_timeout: float, use_sim_time: bool) -> None:  # fmt: skip
+                       odom_timeout: float, use_sim_time: bool, remaps: tuple[str, ...]) -> None:  # fmt: skip
     """Run node eeso_controller until stopped (Ctrl-C: exit 130, SIGTERM: 143).
 
     Subscribes odom (nav_msgs/Odometry) and joint_states (sensor_msgs/JointState, for
@@ -110,10 +125,11 @@ def controller_command(scenario: str | None, sets: tuple[str, ...], controller: 
     """
     sc = _scenario(scenario, sets, controller, node="controller")
     _check_timeout(odom_timeout)
+    _check_remaps(remaps)
     from eeso.ros.controller_node import ControllerNode
     from eeso.ros.session import executor, ros_session
 
-    with ros_session():
+    with ros_session(remaps):
         node = ControllerNode(sc, use_sim_time=use_sim_time, odom_timeout=odom_timeout)
         ex = executor()
         ex.add_node(node)
@@ -138,8 +154,9 @@ def controller_command(scenario: str | None, sets: tuple[str, ...], controller: 
 @click.option("--wait", type=float, default=60.0, show_default=True,
               help="Seconds to wait for a controller to appear on the graph.")  # fmt: skip
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
+@_remap_option
 def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
-                drop_odom: str | None, wait: float, as_json: bool) -> None:  # fmt: skip
+                drop_odom: str | None, wait: float, as_json: bool, remaps: tuple[str, ...]) -> None:  # fmt: skip
     """Run node eeso_sim over the scenario's horizon, then print the metrics.
 
     Publishes odom (the measured pose, with [sensor] delay, noise and bias), joint_states
@@ -148,10 +165,11 @@ def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
     """
     sc = _scenario(scenario, sets, None, node="sim")
     window = _drop(drop_odom)
+    _check_remaps(remaps)
     from eeso.ros.session import executor, ros_session
     from eeso.ros.sim_node import SimNode
 
-    with ros_session():
+    with ros_session(remaps):
         node = SimNode(sc, lockstep=lockstep, drop_odom=window)
         ex = executor()
         ex.add_node(node)

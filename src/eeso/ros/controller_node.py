@@ -8,8 +8,10 @@ than half a period before the sample:
 
 - present at the tick: the command is computed and published at once;
 - not yet arrived: the sample waits for it and is computed when it arrives;
-- still missing at the next tick: the sample is computed with the newest measurement
-  held (a *late* sample, counted in the status), then the new tick is handled;
+- still missing at the next tick: the sample is computed without it (a *late* sample,
+  counted in the status), then the new tick is handled. A late sample's measurement is
+  the observer's own prediction (zero innovation: the observer runs open loop); methods
+  without an observer (``pid``, ``kinematic``) get the newest measurement again;
 - no odometry for ``odom_timeout`` (node clock): the efforts are zero at every tick and
   the status is ERROR with the reason; the next odometry starts the observer afresh (the
   reference keeps its time).
@@ -244,8 +246,9 @@ class ControllerNode(Node):
     def _compute(self, k: int, *, late: bool, publish: bool = True) -> None:
         assert self._odom is not None
         ws = self._joints[1] if self.ctrl.law.measures_wheel_speeds and self._joints else None
+        pose = self._predicted(k) if late else self._odom[1]
         try:
-            tau = self.ctrl.step(k * self.ctrl.sample_period, self._odom[1], wheel_speeds=ws)
+            tau = self.ctrl.step(k * self.ctrl.sample_period, pose, wheel_speeds=ws)
         except ValueError as err:
             tau = (0.0, 0.0)
             self._mode, self.reason = "waiting", f"controller error, efforts zero: {err}"
@@ -257,6 +260,23 @@ class ControllerNode(Node):
             self._send(k, tau)
             if not late:
                 self.latencies.append(self.get_clock().now().nanoseconds - self._odom[0])
+
+    def _predicted(self, k: int) -> tuple[float, float, float]:
+        """The measurement of a late sample: what the observer predicts (zero innovation).
+
+        The heading point is the observer's ``z1`` (plus the reference for the methods that
+        observe the error), the heading the last measured one; the observer runs open loop
+        until odometry returns. Methods without an observer get the last measurement held.
+        """
+        assert self._odom is not None
+        held = self._odom[1]
+        law = self.ctrl.law
+        if law.observer is None or self.ctrl.last is None or self.ctrl.reference is None:
+            return held
+        rx, ry = (float(np.asarray(v).reshape(-1)[0]) for v in
+                  self.ctrl.reference.evaluate(np.array([k * self.ctrl.sample_period]))[:2])  # fmt: skip
+        z, w, l, phi = self.ctrl.z, law.output_weight, self.ctrl.model.l, held[2]
+        return (z[0] + w * rx - l * math.cos(phi), z[1] + w * ry - l * math.sin(phi), phi)
 
     def _send(self, k: int, tau: tuple[float, float]) -> None:
         self._pub.publish(M.command(self._sample_ns(k), tau))

@@ -24,6 +24,22 @@ from pydantic.fields import FieldInfo
 from eeso.scenario import ControllerSection, Observer, Scenario, parse_value
 
 TOML_KEYS = ("observer.beta1", "observer.beta2", "observer.beta3")
+#: descriptions of the keys whose schema field has none
+DESCRIPTIONS = {
+    "controller.type": "the method: a registered controller name, not 'ideal'",
+    "controller.kp": "proportional gain k_p [1/s^2]",
+    "controller.kd": "derivative gain k_d [1/s]",
+    "controller.sample_period": "controller period Ts [s], a whole multiple of simulation.dt "
+    "(unset: simulation.dt); a change restarts the sample grid",
+    "observer.bandwidth": "observer bandwidth w_o [rad/s], poles at -w_o (unset: 30)",
+    "observer.discretisation": "observer discretisation",
+    "observer.z1_init": "where z1 starts: the first measurement or zero",
+    "observer.z2_init": "where z2 starts: zero or the reference velocity",
+    **{f"controller.model.{k}": f"nominal {what} of the controller's model (unset: robot.{k})"
+       for k, what in (("m", "mass m [kg]"), ("j", "yaw inertia j [kg m^2]"),
+                       ("r", "wheel radius r [m]"), ("R", "half axle length R [m]"),
+                       ("l", "look-ahead distance l [m]"))},
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -65,10 +81,7 @@ def _walk(model: type[BaseModel], prefix: str) -> Iterator[Key]:
             yield Key(name, "explicit observer gain: a TOML value (a number, [a, b] or "
                       "[[a, b], [c, d]]); give all three or observer.bandwidth", "TOML value")  # fmt: skip
             continue
-        text = info.description or ""
-        if ann is str and name == "controller.type":
-            text = "the method (a registered controller name; not 'ideal')"
-        yield Key(name, text or name, _bounds(info, ann))
+        yield Key(name, info.description or DESCRIPTIONS.get(name, name), _bounds(info, ann))
 
 
 def keys() -> tuple[Key, ...]:
@@ -101,4 +114,4 @@ def override_of(name: str, value: Any) -> Any:
     return value
 
 
-__all__ = ["TOML_KEYS", "Key", "keys", "override_of", "value_of"]
+__all__ = ["DESCRIPTIONS", "TOML_KEYS", "Key", "keys", "override_of", "value_of"]

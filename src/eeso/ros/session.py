@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,9 +28,13 @@ DISCOVERY_TIMEOUT = 30.0  # s (wall) for the nodes to find each other
 
 
 @contextmanager
-def ros_session() -> Iterator[None]:
-    """rclpy initialised for the block (SIGINT and SIGTERM left to eeso), shut down after."""
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+def ros_session(remaps: Sequence[str] = ()) -> Iterator[None]:
+    """rclpy initialised for the block (SIGINT and SIGTERM left to eeso), shut down after.
+
+    ``remaps`` are ROS remapping rules (``"odom:=/diff_cont/odom"``) for every node.
+    """
+    args = ["eeso", "--ros-args", *(a for r in remaps for a in ("-r", r))] if remaps else ["eeso"]
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         yield
     finally:
@@ -72,7 +76,8 @@ class LockstepRun:
 
 
 def run_lockstep(sc: Scenario, *, bag: Path | None = None, odom_timeout: float = ODOM_TIMEOUT,
-                 drop_odom: tuple[float, float] | None = None) -> LockstepRun:  # fmt: skip
+                 drop_odom: tuple[float, float] | None = None,
+                 remaps: Sequence[str] = ()) -> LockstepRun:  # fmt: skip
     """Run ``sc`` with the controller and simulator nodes in lockstep over DDS.
 
     Parameters
@@ -85,6 +90,8 @@ def run_lockstep(sc: Scenario, *, bag: Path | None = None, odom_timeout: float =
         The controller's ``odom_timeout`` [s].
     drop_odom : tuple of float, optional
         ``(start, stop)`` [s]: the simulator publishes no odometry in between.
+    remaps : sequence of str
+        ROS remapping rules for the nodes (``"odom:=/robot/odom"``).
 
     Returns
     -------
@@ -92,7 +99,7 @@ def run_lockstep(sc: Scenario, *, bag: Path | None = None, odom_timeout: float =
     """
     from eeso.ros.bag import BagRecorder
 
-    with ros_session():
+    with ros_session(remaps):
         ctrl = ControllerNode(sc, use_sim_time=True, odom_timeout=odom_timeout)
         sim = SimNode(sc, lockstep=True, drop_odom=drop_odom)
         rec = BagRecorder(bag) if bag is not None else None
