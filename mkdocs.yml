@@ -88,6 +88,7 @@ nav:
       - C export: c_export.md
       - Explorer: explorer.md
       - Gymnasium environment: gym.md
+      - "ROS 2 nodes": ros.md
   - Reference:
       - Contracts: reference/contracts.md
       - Scenario keys: reference/scenario.md

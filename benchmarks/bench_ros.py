@@ -17,7 +17,9 @@
     python benchmarks/bench_ros.py --duration 5     # shorter
     python benchmarks/bench_ros.py --quick          # 1 s, a harness check
 
-Options: ``--duration S`` (horizon, default 20), ``--quick``, ``--json PATH``. Runs on its own
+Options: ``--duration S`` (horizon, default 20), ``--quick``, ``--json PATH``, ``--nice N``
+(niceness of the two node processes, default -10 as a robot's control processes would run:
+raised priority; negative values need root, an ordinary user gets the default). Runs on its own
 ROS domain (``ROS_DOMAIN_ID`` 1-100 from the process id unless set), localhost only.
 """
 
@@ -76,7 +78,19 @@ def lockstep(sc: eeso.Scenario) -> dict[str, Any]:
             "rms_error": plain.result.metrics["rms_error"]}  # fmt: skip
 
 
-def free_running(sc_args: list[str], duration: float) -> dict[str, Any]:
+def raised(niceness: int) -> Any:
+    """A ``preexec_fn`` giving the child process ``niceness`` (negative: needs root)."""
+
+    def apply() -> None:
+        try:
+            os.nice(niceness)
+        except PermissionError:
+            pass  # an ordinary user: the default priority
+
+    return apply
+
+
+def free_running(sc_args: list[str], duration: float, niceness: int = 0) -> dict[str, Any]:
     """Controller and simulator as two processes on the wall clock; the last status kept."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -84,7 +98,8 @@ def free_running(sc_args: list[str], duration: float) -> dict[str, Any]:
     from eeso.ros import messages as M
 
     cmd = [sys.executable, "-m", "eeso", "ros"]
-    ctrl = subprocess.Popen([*cmd, "controller", *sc_args], stderr=subprocess.PIPE, text=True)
+    ctrl = subprocess.Popen([*cmd, "controller", *sc_args], stderr=subprocess.PIPE, text=True,
+                            preexec_fn=raised(niceness))  # fmt: skip
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     last: dict[str, str] = {}
     node = rclpy.create_node("eeso_bench_listener")
@@ -97,7 +112,8 @@ def free_running(sc_args: list[str], duration: float) -> dict[str, Any]:
     node.create_subscription(M.DiagnosticArray, "/eeso_controller/status", keep, 10)
     try:
         sim = subprocess.Popen([*cmd, "sim", *sc_args, "--json", "--wait", "120"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=raised(niceness))  # fmt: skip
         while sim.poll() is None:
             rclpy.spin_once(node, timeout_sec=0.05)
         out, err = sim.communicate()
@@ -126,6 +142,8 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--nice", type=int, default=-10,
+                    help="niceness of the two node processes (negative needs root)")  # fmt: skip
     args = ap.parse_args()
     duration = 1.0 if args.quick else args.duration
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
@@ -140,8 +158,8 @@ def main() -> None:
     sets = ["--set", f"simulation.duration={duration}"]
     if duration <= 5.0:
         sets += ["--set", f"simulation.steady_state_from={duration / 2}"]
-    b = free_running(sets, duration)
-    print(f"free-running 1 kHz, two processes, {duration:g} s: odometry {b['odom_rate_hz']:.0f} Hz "
+    b = free_running(sets, duration, args.nice)
+    print(f"free-running 1 kHz, two processes at nice {args.nice}, {duration:g} s: odometry {b['odom_rate_hz']:.0f} Hz "
           f"({b['overruns']} overruns), on-time samples {b['on_time_rate_hz']:.0f} Hz "
           f"({b['late_samples']} late of {b['controller_samples']}), latency median "
           f"{b['latency_median_ms']:.3f} ms, p99 {b['latency_p99_ms']:.3f} ms; converged "

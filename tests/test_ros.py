@@ -16,12 +16,12 @@ pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
 from click.testing import CliRunner  # noqa: E402
-from ros_helpers import assert_same_metrics, isolate, read_bag, short  # noqa: E402
 
 import eeso  # noqa: E402
 from eeso.cli import cli  # noqa: E402
 from eeso.ros import messages as M  # noqa: E402
 from eeso.ros import params as P  # noqa: E402
+from ros_helpers import assert_same_metrics, isolate, read_bag, short  # noqa: E402
 
 isolate()
 
@@ -151,7 +151,9 @@ def test_every_controller_and_observer_key_is_a_parameter() -> None:
             out |= leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k}
         return out
 
-    assert names == leaves(dumped["controller"], "controller.") | leaves(dumped["observer"], "observer.")
+    assert names == leaves(dumped["controller"], "controller.") | leaves(
+        dumped["observer"], "observer."
+    )
     assert P.value_of(sc, "controller.kp") == 103.0
     assert P.value_of(sc, "controller.smc.lambda") == sc.controller.smc.lambda_
     assert P.value_of(sc, "observer.bandwidth") is None  # unset: the default 30 applies

@@ -6,6 +6,7 @@ Skipped without ``eeso[ros]``. The runs are shortened (3 s of the paper scenario
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -17,10 +18,10 @@ pytest.importorskip("rclpy")
 pytest.importorskip("rosbags")
 
 from click.testing import CliRunner  # noqa: E402
-from ros_helpers import assert_same_metrics, isolate, read_bag, short  # noqa: E402
 
 import eeso  # noqa: E402
 from eeso.cli import cli  # noqa: E402
+from ros_helpers import assert_same_metrics, isolate, read_bag, short  # noqa: E402
 
 isolate()
 
@@ -120,15 +121,18 @@ def test_free_running_nodes_in_separate_processes_converge() -> None:
     """``eeso ros controller`` and ``eeso ros sim`` as two processes on the wall clock, 1 kHz.
 
     Only convergence is asserted (rate and latency depend on the machine: see
-    benchmarks/bench_ros.py); the status must have reported the samples it computed.
+    benchmarks/bench_ros.py). Both processes run at raised priority where the tests may
+    (root), as a robot's control processes would: on a heavily shared machine at the
+    default priority the two processes are descheduled for milliseconds at a time.
     """
     cmd = [sys.executable, "-m", "eeso", "ros"]
+    raised = {"preexec_fn": lambda: os.nice(-10)} if os.geteuid() == 0 else {}  # as a robot would
     over = ["--set", "simulation.duration=4.0", "--set", "simulation.steady_state_from=2.0"]
-    ctrl = subprocess.Popen([*cmd, "controller"], stderr=subprocess.PIPE, text=True)
+    ctrl = subprocess.Popen([*cmd, "controller"], stderr=subprocess.PIPE, text=True, **raised)
     try:
         time.sleep(0.5)
         sim = subprocess.run([*cmd, "sim", *over, "--json", "--wait", "120"],
-                             capture_output=True, text=True, timeout=300)  # fmt: skip
+                             capture_output=True, text=True, timeout=300, **raised)  # fmt: skip
     finally:
         ctrl.send_signal(2)  # SIGINT: the node prints its summary and exits 130
         _, err = ctrl.communicate(timeout=60)

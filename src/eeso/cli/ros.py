@@ -99,9 +99,11 @@ def _check_timeout(value: float) -> None:
 
 @click.group("ros")
 def ros_group() -> None:
-    """ROS 2 nodes: the controller in front of ros2_control's effort interface, a simulated
-    robot, and runs of both over DDS (pip install "eeso[ros]"). Topics: odom, joint_states,
-    effort_controller/commands, /clock, /eeso_controller/status.
+    """ROS 2 nodes: the controller, a simulated robot, runs of both over DDS.
+
+    The controller sits in front of ros2_control's effort interface (pip install
+    "eeso[ros]"). Topics: odom, joint_states, effort_controller/commands, /clock,
+    /eeso_controller/status.
     """
 
 
@@ -154,9 +156,14 @@ def controller_command(scenario: str | None, sets: tuple[str, ...], controller: 
 @click.option("--wait", type=float, default=60.0, show_default=True,
               help="Seconds to wait for a controller to appear on the graph.")  # fmt: skip
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Also write series.csv, metrics.json and scenario.toml here (as eeso run "
+              "--out).")  # fmt: skip
+@force_option
 @_remap_option
 def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
-                drop_odom: str | None, wait: float, as_json: bool, remaps: tuple[str, ...]) -> None:  # fmt: skip
+                drop_odom: str | None, wait: float, as_json: bool, out: str | None,
+                force: bool, remaps: tuple[str, ...]) -> None:  # fmt: skip
     """Run node eeso_sim over the scenario's horizon, then print the metrics.
 
     Publishes odom (the measured pose, with [sensor] delay, noise and bias), joint_states
@@ -166,6 +173,9 @@ def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
     sc = _scenario(scenario, sets, None, node="sim")
     window = _drop(drop_odom)
     _check_remaps(remaps)
+    folder = OutFolder(out, force=force) if out is not None else None
+    if folder is not None:
+        folder.check(OUT_FILES[:3])
     from eeso.ros.session import executor, ros_session
     from eeso.ros.sim_node import SimNode
 
@@ -185,7 +195,13 @@ def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
             ex.shutdown()
             node.destroy_node()
     metrics = {**res.metrics, "ros": node.summary()}
-    _report(sc, metrics, json.dumps(metrics, indent=2, allow_nan=False) if as_json else None)
+    text = json.dumps(metrics, indent=2, allow_nan=False)
+    if folder is not None:
+        with folder.staging() as stage:
+            res.to_csv(stage / "series.csv")
+            doc = {**res.metrics, "provenance": provenance("auto", sc, ros={"sim": node.summary()})}
+            _write_records(stage, sc, doc, json.dumps(doc, indent=2, allow_nan=False), [])
+    _report(sc, metrics, text if as_json else None)
 
 
 @ros_group.command("run")

@@ -135,10 +135,14 @@ class ControllerNode(Node):
         for p in changes:
             if p.name == "odom_timeout":
                 v = p.value
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                    math.isfinite(v) and 0.0 < v <= 1e6
+                if (
+                    isinstance(v, bool)
+                    or not isinstance(v, (int, float))
+                    or not (math.isfinite(v) and 0.0 < v <= 1e6)
                 ):
-                    return self._refuse(f"odom_timeout: must be a number in (0, 1e+06] s; got {v!r}")
+                    return self._refuse(
+                        f"odom_timeout: must be a number in (0, 1e+06] s; got {v!r}"
+                    )
             elif p.name.endswith("_wheel_joint") and not (isinstance(p.value, str) and p.value):
                 return self._refuse(f"{p.name}: must be a joint name; got {p.value!r}")
             elif p.name in self._keys:

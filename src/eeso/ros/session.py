@@ -29,7 +29,7 @@ DISCOVERY_TIMEOUT = 30.0  # s (wall) for the nodes to find each other
 
 @contextmanager
 def ros_session(remaps: Sequence[str] = ()) -> Iterator[None]:
-    """rclpy initialised for the block (SIGINT and SIGTERM left to eeso), shut down after.
+    """Rclpy initialised for the block (SIGINT and SIGTERM left to eeso), shut down after.
 
     ``remaps`` are ROS remapping rules (``"odom:=/diff_cont/odom"``) for every node.
     """
@@ -42,7 +42,7 @@ def ros_session(remaps: Sequence[str] = ()) -> Iterator[None]:
 
 
 def executor() -> Executor:
-    """rclpy's events executor (C++, several times faster than the Python one) where it has one."""
+    """Rclpy's events executor (C++, several times faster than the Python one) where it has one."""
     try:
         from rclpy.experimental import EventsExecutor
     except ImportError:
@@ -119,10 +119,13 @@ def run_lockstep(sc: Scenario, *, bag: Path | None = None, odom_timeout: float =
                         and (rec is None or rec.matched()))  # fmt: skip
 
             if not spin_until(ex, matched, DISCOVERY_TIMEOUT):
-                raise TimeoutError(f"the nodes did not discover each other in {DISCOVERY_TIMEOUT:g} s")
+                raise TimeoutError(
+                    f"the nodes did not discover each other in {DISCOVERY_TIMEOUT:g} s"
+                )
             res = sim.run(ex)
             counts: dict[str, int] = {}
             if rec is not None:  # what was published but not yet recorded arrives now
+
                 def recorded() -> bool:
                     want = sum(sim.published.values()) + ctrl.commands + ctrl.statuses
                     return sum(rec.counts.values()) >= want
@@ -142,4 +145,11 @@ def run_lockstep(sc: Scenario, *, bag: Path | None = None, odom_timeout: float =
             ex.shutdown()
 
 
-__all__ = ["DISCOVERY_TIMEOUT", "LockstepRun", "executor", "ros_session", "run_lockstep", "spin_until"]
+__all__ = [
+    "DISCOVERY_TIMEOUT",
+    "LockstepRun",
+    "executor",
+    "ros_session",
+    "run_lockstep",
+    "spin_until",
+]

@@ -47,8 +47,10 @@ def spin_until_time(ex: Executor, end: float, done: Any) -> None:
 
 
 def warm_up(sc: Scenario) -> None:
-    """Run two samples of ``sc`` with zero torque, so that the plant's kernels are compiled
-    (or loaded from the cache) before the first period of a real-time run starts."""
+    """Run two samples of ``sc`` with zero torque: the plant's kernels compiled beforehand.
+
+    Compiled, or loaded from the cache, before the first period of a real-time run starts.
+    """
     ts = sc.controller.sample_period or sc.simulation.dt
     try:
         short = with_overrides(sc, {"simulation.duration": 2 * ts,
@@ -115,9 +117,10 @@ class SimNode(Node):
     def wait_for_peers(self, executor: Executor, timeout: float | None) -> bool:
         """Spin until a subscriber of ``odom`` and a publisher of commands exist (False: timeout)."""
         end = None if timeout is None else time.monotonic() + timeout
-        while self.odom_pub.get_subscription_count() < 1 or self.count_publishers(
-            self.resolve_topic_name(M.COMMANDS)
-        ) < 1:
+        while (
+            self.odom_pub.get_subscription_count() < 1
+            or self.count_publishers(self.resolve_topic_name(M.COMMANDS)) < 1
+        ):
             if end is not None and time.monotonic() > end:
                 return False
             executor.spin_once(timeout_sec=0.05)
@@ -134,7 +137,9 @@ class SimNode(Node):
         self.clock_pub.publish(M.clock(ns))
         self.published["clock"] += 1
 
-    def _exchange(self, t: float, pose: Sequence[float], speeds: Sequence[float]) -> tuple[float, float]:
+    def _exchange(
+        self, t: float, pose: Sequence[float], speeds: Sequence[float]
+    ) -> tuple[float, float]:
         ex = self._executor
         assert ex is not None
         if self._offset is None:  # a real-time run starts when the controller answers
