@@ -78,6 +78,20 @@ def test_lockstep_is_deterministic_with_sensor_noise_and_delay() -> None:
     assert_same_metrics(dict(a.metrics), dict(eeso.simulate(sc).metrics))
 
 
+def test_remapped_topics_are_used_by_every_node(tmp_path) -> None:
+    """--remap renames a topic for the controller, the simulator and the recorder alike."""
+    out = tmp_path / "remap"
+    args = ["ros", "run", "--out", str(out), "--json", "--remap", "odom:=/robot/odom",
+            *(x for kv in short(1.0).items() for x in ("--set", f"{kv[0]}={kv[1]}"))]  # fmt: skip
+    got = _run_json(args)
+    counts, _ = read_bag(out / "run.mcap")
+    assert counts["/robot/odom"] == 1001 and "/odom" not in counts
+    sc = eeso.load_scenario(overrides=short(1.0))
+    assert_same_metrics(got, dict(eeso.simulate(sc).metrics))
+    bad = CliRunner().invoke(cli, ["ros", "run", "--out", str(tmp_path / "b"), "--remap", "odom"])
+    assert bad.exit_code == 2 and "--remap" in bad.stderr
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

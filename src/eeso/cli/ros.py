@@ -214,8 +214,10 @@ def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
 @_drop_option
 @force_option
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
+@_remap_option
 def run_command(scenario: str | None, sets: tuple[str, ...], controller: str | None, out: str,
-                odom_timeout: float, drop_odom: str | None, force: bool, as_json: bool) -> None:  # fmt: skip
+                odom_timeout: float, drop_odom: str | None, force: bool, as_json: bool,
+                remaps: tuple[str, ...]) -> None:  # fmt: skip
     """Run eeso_controller and eeso_sim in lockstep over DDS for the whole horizon.
 
     The two nodes (and a recorder) share one process and exchange every message through
@@ -226,6 +228,7 @@ def run_command(scenario: str | None, sets: tuple[str, ...], controller: str | N
     sc = _scenario(scenario, sets, controller, node="run")
     _check_timeout(odom_timeout)
     window = _drop(drop_odom)
+    _check_remaps(remaps)
     folder = OutFolder(out, force=force)
     folder.check(OUT_FILES)
     n_rows = sc.simulation.n_steps + 1
@@ -237,7 +240,7 @@ def run_command(scenario: str | None, sets: tuple[str, ...], controller: str | N
     with folder.staging() as stage:
         try:
             run = run_lockstep(sc, bag=stage / "run.mcap", odom_timeout=odom_timeout,
-                               drop_odom=window)  # fmt: skip
+                               drop_odom=window, remaps=remaps)  # fmt: skip
         except TimeoutError as err:
             fail(str(err))
         run.result.to_csv(stage / "series.csv")
