@@ -227,12 +227,24 @@ class ControllerNode(Node):
         now = self.get_clock().now().nanoseconds
         k_due = (now - self._t0) // self._ts_ns
         assert self._odom is not None
-        if self._mode == "running" and now - self._odom[0] > self.odom_timeout * 1e9:
+        if k_due < self._k - 1:  # the clock went back (a simulator reset, a bag replayed)
+            self._t0, self._k, self._mode, self._pending = None, -1, "waiting", None
+            self.reason = "the clock went back: the controller restarts at the next odometry"
+            return
+        age = (now - self._odom[0]) * 1e-9
+        if self._mode == "running" and age > self.odom_timeout:
             self._mode, self._pending = "timeout", None
             self.timeouts += 1
-            self.reason = (f"no odometry for {(now - self._odom[0]) * 1e-9:.3f} s "
-                           f"(odom_timeout {self.odom_timeout:g} s): efforts zero")  # fmt: skip
+            far = " (stamped far from this node's clock: use_sim_time?)" if age > 10.0 else ""
+            self.reason = (f"no odometry for {age:.3f} s (odom_timeout "
+                           f"{self.odom_timeout:g} s): efforts zero{far}")  # fmt: skip
             self.get_logger().error(self.reason)
+        elif self._mode == "running" and (k_due - self._k) * self.ctrl.sample_period > max(
+            self.odom_timeout, 2 * self.ctrl.sample_period
+        ):  # this node was not scheduled for longer than the timeout: start afresh
+            self._mode, self._pending, self._k = "waiting", None, k_due - 1
+            self.reason = "this node stalled: the observer restarts at the next odometry"
+            self.get_logger().warning(self.reason)
         if self._mode == "timeout":
             self._k = max(self._k, k_due)
             self._send(k_due, (0.0, 0.0))
