@@ -1,20 +1,22 @@
 """``eeso_controller``: any embeddable method as a ROS 2 node in front of an effort controller.
 
-Samples are ticks of a timer of period ``Ts`` (``controller.sample_period``) on the node's
-clock (simulated time with ``use_sim_time``). Sample ``k`` is at ``t0 + k Ts``, ``t0`` the
-stamp of the first odometry message (the reference's time zero). Its measurement is the
-newest odometry (and joint state, for methods that read wheel speeds) stamped no earlier
-than half a period before the sample:
+Sample ``k`` is at ``t0 + k Ts`` on the node's clock (simulated time with
+``use_sim_time``), ``Ts`` = ``controller.sample_period`` and ``t0`` the stamp of the first
+odometry message (the reference's time zero). Its measurement is the newest odometry (and
+joint state, for methods that read wheel speeds) stamped no earlier than half a period
+before the sample:
 
-- present at the tick: the command is computed and published at once;
-- not yet arrived: the sample waits for it and is computed when it arrives;
-- still missing at the next tick: the sample is computed without it (a *late* sample,
-  counted in the status), then the new tick is handled. A late sample's measurement is
-  the observer's own prediction (zero innovation: the observer runs open loop); methods
-  without an observer (``pid``, ``kinematic``) get the newest measurement again;
+- on time: the sample is computed and its command published as soon as that measurement
+  has arrived and the clock has reached half a period before the sample;
+- late: still missing half a period after the sample, at the next tick of a timer of
+  period ``Ts`` on the node's clock, the sample is computed without it (counted in the
+  status). A late sample's measurement is the observer's own prediction (zero innovation:
+  the observer runs open loop); methods without an observer (``pid``, ``kinematic``) get
+  the newest measurement again;
 - no odometry for ``odom_timeout`` (node clock): the efforts are zero at every tick and
   the status is ERROR with the reason; the next odometry starts the observer afresh (the
-  reference keeps its time).
+  reference keeps its time). A node that was not scheduled for longer than that restarts
+  its observer too; a clock that goes back restarts the controller.
 
 Each command is labelled with its sample time (:func:`eeso.ros.messages.command`), so a
 lockstep simulator knows which sample it answers. ``~/status`` (10 Hz, node clock) says
@@ -85,7 +87,6 @@ class ControllerNode(Node):
         self._t0: int | None = None  # stamp of the first odometry [ns]
         self._mode = "waiting"  # running | waiting (for odometry) | timeout
         self._k = -1  # index of the last sample computed
-        self._pending: int | None = None  # index of a sample waiting for its measurement
         self.samples = self.late = self.timeouts = self.statuses = self.commands = 0
         self.latencies: deque[int] = deque(maxlen=LATENCIES_KEPT)  # [ns]
         self._window = (0, 0)  # (node time, samples) at the last status
@@ -159,7 +160,7 @@ class ControllerNode(Node):
         period_changed = ctrl.sample_period != self.ctrl.sample_period
         self.scenario, self.ctrl = sc, ctrl
         if self._mode == "running":  # the new controller starts at the next odometry
-            self._mode, self._pending = "waiting", None
+            self._mode = "waiting"
             self.reason = "parameters changed: the observer restarts at the next odometry"
         if period_changed and hasattr(self, "_timer"):
             self.destroy_timer(self._timer)
@@ -187,27 +188,26 @@ class ControllerNode(Node):
         speeds = M.wheel_speeds_of(msg, names)
         if speeds is not None:
             self._joints = (M.nanoseconds(msg.header.stamp), speeds)
-            self._try_pending()
+            self._advance()
 
     def _on_odom(self, msg: M.Odometry) -> None:
         ns = M.nanoseconds(msg.header.stamp)
         self._odom = (ns, M.pose_of(msg))
         if self._mode != "running":
             self._start(ns)
-        self._try_pending()
+        self._advance()
 
     def _start(self, ns: int) -> None:
         """(Re)start the observer at the sample nearest ``ns`` with the odometry there."""
         if self._t0 is None:
             self._t0 = ns
-            self._timer.reset()  # ticks from now on: the grid's phase plus the arrival delay
         assert self._odom is not None
         j = max(round((ns - self._t0) / self._ts_ns), self._k + 1)
         self.ctrl.reset(j * self.ctrl.sample_period, self._odom[1])
-        self._mode, self._pending, self._k = "running", j, j - 1
-        self.reason = ""
+        self._mode, self._k, self.reason = "running", j - 1, ""
 
     def _fresh(self, k: int) -> bool:
+        """Whether sample ``k``'s measurement (stamped from half a period before it) is here."""
         due = self._sample_ns(k) - self._ts_ns // 2
         if self._odom is None or self._odom[0] < due:
             return False
@@ -215,9 +215,20 @@ class ControllerNode(Node):
             self._joints is not None and self._joints[0] >= due
         )
 
-    def _try_pending(self) -> None:
-        if self._mode == "running" and self._pending is not None and self._fresh(self._pending):
-            self._compute(self._pending, late=False)
+    def _advance(self) -> None:
+        """Compute the next sample if its time has come and its measurement is here."""
+        if self._mode != "running":
+            return
+        now = self.get_clock().now().nanoseconds
+        k = self._k + 1
+        if now < self._sample_ns(k) - self._ts_ns // 2 or not self._fresh(k):
+            return
+        assert self._odom is not None
+        newest = round((self._odom[0] - self._t0) / self._ts_ns)  # type: ignore[operator]
+        while self._mode == "running" and self._k + 1 < newest:  # samples it skipped
+            self._compute(self._k + 1, late=True, publish=False)
+        if self._mode == "running":
+            self._compute(self._k + 1, late=False)
 
     # -- samples -------------------------------------------------------------------------
 
@@ -225,39 +236,35 @@ class ControllerNode(Node):
         if self._t0 is None:
             return
         now = self.get_clock().now().nanoseconds
-        k_due = (now - self._t0) // self._ts_ns
+        half = self._ts_ns // 2
         assert self._odom is not None
-        if k_due < self._k - 1:  # the clock went back (a simulator reset, a bag replayed)
-            self._t0, self._k, self._mode, self._pending = None, -1, "waiting", None
+        if (now - self._t0 + half) // self._ts_ns < self._k - 1:  # the clock went back
+            self._t0, self._k, self._mode = None, -1, "waiting"
             self.reason = "the clock went back: the controller restarts at the next odometry"
             return
         age = (now - self._odom[0]) * 1e-9
+        k_late = (now - self._t0 - half) // self._ts_ns  # samples past their deadline
         if self._mode == "running" and age > self.odom_timeout:
-            self._mode, self._pending = "timeout", None
+            self._mode = "timeout"
             self.timeouts += 1
             far = " (stamped far from this node's clock: use_sim_time?)" if age > 10.0 else ""
             self.reason = (f"no odometry for {age:.3f} s (odom_timeout "
                            f"{self.odom_timeout:g} s): efforts zero{far}")  # fmt: skip
             self.get_logger().error(self.reason)
-        elif self._mode == "running" and (k_due - self._k) * self.ctrl.sample_period > max(
+        elif self._mode == "running" and (k_late - self._k) * self.ctrl.sample_period > max(
             self.odom_timeout, 2 * self.ctrl.sample_period
         ):  # this node was not scheduled for longer than the timeout: start afresh
-            self._mode, self._pending, self._k = "waiting", None, k_due - 1
+            self._mode, self._k = "waiting", k_late
             self.reason = "this node stalled: the observer restarts at the next odometry"
             self.get_logger().warning(self.reason)
         if self._mode == "timeout":
-            self._k = max(self._k, k_due)
-            self._send(k_due, (0.0, 0.0))
+            k_now = (now - self._t0 + half) // self._ts_ns
+            self._k = max(self._k, k_now)
+            self._send(k_now, (0.0, 0.0))
             return
-        if self._mode != "running" or k_due <= self._k:
-            return
-        if self._pending is not None and self._pending < k_due:
-            self._compute(self._pending, late=True)  # its measurement never came: held
-        while self._mode == "running" and self._k + 1 < k_due:  # ticks missed
-            self._compute(self._k + 1, late=True, publish=False)
-        if self._mode == "running":
-            self._pending = k_due
-            self._try_pending()
+        while self._mode == "running" and self._k < k_late:  # their measurement never came
+            self._compute(self._k + 1, late=True, publish=self._k + 1 == k_late)
+        self._advance()
 
     def _compute(self, k: int, *, late: bool, publish: bool = True) -> None:
         assert self._odom is not None
@@ -269,7 +276,7 @@ class ControllerNode(Node):
             tau = (0.0, 0.0)
             self._mode, self.reason = "waiting", f"controller error, efforts zero: {err}"
             self.get_logger().error(self.reason)
-        self._k, self._pending = k, None
+        self._k = k
         self.samples += 1
         self.late += int(late)
         if publish:
