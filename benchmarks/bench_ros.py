@@ -18,8 +18,9 @@
     python benchmarks/bench_ros.py --quick          # 1 s, a harness check
 
 Options: ``--duration S`` (horizon, default 20), ``--quick``, ``--json PATH``, ``--nice N``
-(niceness of the two node processes, default -10 as a robot's control processes would run:
-raised priority; negative values need root, an ordinary user gets the default). Runs on its own
+(niceness of the two node processes, default 0; negative values need root),
+``--free-only`` (skip the lockstep part), ``--realtime PRIO`` (both nodes with ``--realtime PRIO``: ``SCHED_FIFO`` once started, as
+ros2_control runs its loop; needs root). Runs on its own
 ROS domain (``ROS_DOMAIN_ID`` 1-100 from the process id unless set), localhost only.
 """
 
@@ -90,7 +91,8 @@ def raised(niceness: int) -> Any:
     return apply
 
 
-def free_running(sc_args: list[str], duration: float, niceness: int = 0) -> dict[str, Any]:
+def free_running(sc_args: list[str], duration: float, niceness: int = 0,
+                 realtime: int | None = None) -> dict[str, Any]:  # fmt: skip
     """Controller and simulator as two processes on the wall clock; the last status kept."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -98,6 +100,8 @@ def free_running(sc_args: list[str], duration: float, niceness: int = 0) -> dict
     from eeso.ros import messages as M
 
     cmd = [sys.executable, "-m", "eeso", "ros"]
+    if realtime is not None:
+        sc_args = [*sc_args, "--realtime", str(realtime)]
     ctrl = subprocess.Popen([*cmd, "controller", *sc_args], stderr=subprocess.PIPE, text=True,
                             preexec_fn=raised(niceness))  # fmt: skip
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -142,24 +146,29 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", type=Path, default=None)
-    ap.add_argument("--nice", type=int, default=-10,
+    ap.add_argument("--nice", type=int, default=0,
                     help="niceness of the two node processes (negative needs root)")  # fmt: skip
+    ap.add_argument("--free-only", action="store_true", help="skip the lockstep part")
+    ap.add_argument("--realtime", type=int, default=None, metavar="PRIO",
+                    help="run both nodes with --realtime PRIO (SCHED_FIFO; needs root)")  # fmt: skip
     args = ap.parse_args()
     duration = 1.0 if args.quick else args.duration
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     print(describe())
     sc = scenario(duration)
-    a = lockstep(sc)
-    print(f"lockstep, {a['samples']} samples: eeso.simulate {a['simulate_s']:.2f} s, direct "
-          f"controller {a['direct_s']:.2f} s, two nodes over DDS {a['dds_s']:.2f} s "
-          f"({a['dds_samples_per_s']:.0f} samples/s, {a['dds_over_direct']:.1f}x direct), "
-          f"with the bag {a['dds_bag_s']:.2f} s ({a['bag_over_dds']:.2f}x)")  # fmt: skip
+    a = {"rms_error": float("nan")} if args.free_only else lockstep(sc)
+    if not args.free_only:
+        print(f"lockstep, {a['samples']} samples: eeso.simulate {a['simulate_s']:.2f} s, direct "
+              f"controller {a['direct_s']:.2f} s, two nodes over DDS {a['dds_s']:.2f} s "
+              f"({a['dds_samples_per_s']:.0f} samples/s, {a['dds_over_direct']:.1f}x direct), "
+              f"with the bag {a['dds_bag_s']:.2f} s ({a['bag_over_dds']:.2f}x)")  # fmt: skip
     sets = ["--set", f"simulation.duration={duration}"]
     if duration <= 5.0:
         sets += ["--set", f"simulation.steady_state_from={duration / 2}"]
-    b = free_running(sets, duration, args.nice)
-    print(f"free-running 1 kHz, two processes at nice {args.nice}, {duration:g} s: odometry {b['odom_rate_hz']:.0f} Hz "
+    b = free_running(sets, duration, args.nice, args.realtime)
+    how = f"SCHED_FIFO {args.realtime}" if args.realtime else f"nice {args.nice}"
+    print(f"free-running 1 kHz, two processes at {how}, {duration:g} s: odometry {b['odom_rate_hz']:.0f} Hz "
           f"({b['overruns']} overruns), on-time samples {b['on_time_rate_hz']:.0f} Hz "
           f"({b['late_samples']} late of {b['controller_samples']}), latency median "
           f"{b['latency_median_ms']:.3f} ms, p99 {b['latency_p99_ms']:.3f} ms; converged "

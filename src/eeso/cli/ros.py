@@ -49,6 +49,22 @@ def _check_remaps(remaps: tuple[str, ...]) -> None:
             fail(f"--remap: expected FROM:=TO; got {rule!r}")
 
 
+def _realtime_option(f: Any) -> Any:
+    return click.option("--realtime", type=click.IntRange(1, 98), default=None, metavar="PRIO",
+                        help="Once started, run the node's threads under SCHED_FIFO at this "
+                        "priority, as ros2_control runs its loop (needs root or "
+                        "CAP_SYS_NICE; a warning if refused).")(f)  # fmt: skip
+
+
+def _go_realtime(priority: int | None) -> None:
+    if priority is not None:
+        from eeso.ros.session import set_realtime
+
+        why = set_realtime(priority)
+        if why is not None:
+            click.echo(f"warning: --realtime: {why}; running at the normal priority", err=True)
+
+
 def _drop_option(f: Any) -> Any:
     return click.option("--drop-odom", default=None, metavar="START:STOP",
                         help="Fault injection: publish no odometry from START to STOP "
@@ -113,8 +129,10 @@ def ros_group() -> None:
 @_timeout_option
 @click.option("--use-sim-time", is_flag=True, help="Run the node's timers on /clock.")
 @_remap_option
+@_realtime_option
 def controller_command(scenario: str | None, sets: tuple[str, ...], controller: str | None,
-                       odom_timeout: float, use_sim_time: bool, remaps: tuple[str, ...]) -> None:  # fmt: skip
+                       odom_timeout: float, use_sim_time: bool, remaps: tuple[str, ...],
+                       realtime: int | None) -> None:  # fmt: skip
     """Run node eeso_controller until stopped (Ctrl-C: exit 130, SIGTERM: 143).
 
     Subscribes odom (nav_msgs/Odometry) and joint_states (sensor_msgs/JointState, for
@@ -135,6 +153,7 @@ def controller_command(scenario: str | None, sets: tuple[str, ...], controller: 
         node = ControllerNode(sc, use_sim_time=use_sim_time, odom_timeout=odom_timeout)
         ex = executor()
         ex.add_node(node)
+        _go_realtime(realtime)
         try:
             while True:  # spin_once returns to Python: Ctrl-C and SIGTERM are handled
                 ex.spin_once(timeout_sec=0.1)
@@ -161,9 +180,10 @@ def controller_command(scenario: str | None, sets: tuple[str, ...], controller: 
               "--out).")  # fmt: skip
 @force_option
 @_remap_option
+@_realtime_option
 def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
                 drop_odom: str | None, wait: float, as_json: bool, out: str | None,
-                force: bool, remaps: tuple[str, ...]) -> None:  # fmt: skip
+                force: bool, remaps: tuple[str, ...], realtime: int | None) -> None:  # fmt: skip
     """Run node eeso_sim over the scenario's horizon, then print the metrics.
 
     Publishes odom (the measured pose, with [sensor] delay, noise and bias), joint_states
@@ -177,18 +197,20 @@ def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
     if folder is not None:
         folder.check(OUT_FILES[:3])
     from eeso.ros.session import executor, ros_session
-    from eeso.ros.sim_node import SimNode
+    from eeso.ros.sim_node import SimNode, warm_up
 
     with ros_session(remaps):
         node = SimNode(sc, lockstep=lockstep, drop_odom=window)
         ex = executor()
         ex.add_node(node)
         try:
+            warm_up(sc)  # compiled before the priority is raised
+            _go_realtime(realtime)
             if not node.wait_for_peers(ex, wait):
                 fail(f"--wait: no controller on {node.resolve_topic_name('effort_controller/commands')}"
                      f" within {wait:g} s")  # fmt: skip
             try:
-                res = node.run(ex)
+                res = node.run(ex, warm=False)
             except TimeoutError as err:
                 fail(str(err))
         finally:

@@ -7,6 +7,7 @@ through DDS as between processes, and the single thread keeps the run determinis
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -39,6 +40,22 @@ def ros_session(remaps: Sequence[str] = ()) -> Iterator[None]:
         yield
     finally:
         rclpy.try_shutdown()
+
+
+def set_realtime(priority: int) -> str | None:
+    """Run every thread of this process under ``SCHED_FIFO`` at ``priority`` (1-98).
+
+    As ros2_control runs its control loop (priority 50), so that a loaded machine does not
+    deschedule the node for milliseconds. Needs the right to (root, or ``CAP_SYS_NICE`` /
+    an ``rtprio`` limit). Returns None, or why it could not be done.
+    """
+    try:
+        param = os.sched_param(priority)
+        for tid in os.listdir("/proc/self/task"):
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+    except (OSError, AttributeError) as err:
+        return f"SCHED_FIFO {priority}: {getattr(err, 'strerror', None) or err}"
+    return None
 
 
 def executor() -> Executor:

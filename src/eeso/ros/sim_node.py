@@ -108,10 +108,14 @@ class SimNode(Node):
         self._held, self._held_ns = tau, ns
         self.commands += 1
 
-    def run(self, executor: Executor) -> Result:
-        """Simulate the whole horizon, spinning ``executor`` (which holds this node) meanwhile."""
+    def run(self, executor: Executor, *, warm: bool = True) -> Result:
+        """Simulate the whole horizon, spinning ``executor`` (which holds this node) meanwhile.
+
+        ``warm``: first compile the plant's kernels (:func:`warm_up`; False if done already).
+        """
         self._executor = executor
-        warm_up(self.scenario)
+        if warm:
+            warm_up(self.scenario)
         return run_plant(self.scenario, self._exchange)
 
     def wait_for_peers(self, executor: Executor, timeout: float | None) -> bool:
@@ -200,4 +204,4 @@ class SimNode(Node):
                 "overruns": self.overruns}  # fmt: skip
 
 
-__all__ = ["GRACE", "REPLY_TIMEOUT", "RESEND", "SimNode"]
+__all__ = ["GRACE", "REPLY_TIMEOUT", "RESEND", "SimNode", "warm_up"]
