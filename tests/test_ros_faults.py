@@ -123,18 +123,18 @@ def test_free_running_nodes_in_separate_processes_converge() -> None:
     Only convergence is asserted (rate and latency depend on the machine: see
     benchmarks/bench_ros.py); a run that did not converge because the simulator kept up
     with less than 70 % of the periods is skipped, saying so (a 1 kHz loop in Python
-    cannot be judged on a machine that does not give it the time). Both processes run at raised priority where the tests may
-    (root), as a robot's control processes would: on a heavily shared machine at the
-    default priority the two processes are descheduled for milliseconds at a time.
+    cannot be judged on a machine that does not give it the time). Both processes run with
+    ``--realtime 50`` where the tests may (root), as ros2_control runs its loop: on a
+    heavily shared machine at the default priority they are descheduled for milliseconds.
     """
     cmd = [sys.executable, "-m", "eeso", "ros"]
-    raised = {"preexec_fn": lambda: os.nice(-10)} if os.geteuid() == 0 else {}  # as a robot would
+    realtime = ["--realtime", "50"] if os.geteuid() == 0 else []  # as ros2_control runs
     over = ["--set", "simulation.duration=4.0", "--set", "simulation.steady_state_from=2.0"]
-    ctrl = subprocess.Popen([*cmd, "controller"], stderr=subprocess.PIPE, text=True, **raised)
+    ctrl = subprocess.Popen([*cmd, "controller", *realtime], stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(0.5)
-        sim = subprocess.run([*cmd, "sim", *over, "--json", "--wait", "120"],
-                             capture_output=True, text=True, timeout=300, **raised)  # fmt: skip
+        sim = subprocess.run([*cmd, "sim", *over, *realtime, "--json", "--wait", "120"],
+                             capture_output=True, text=True, timeout=300)  # fmt: skip
     finally:
         ctrl.send_signal(2)  # SIGINT: the node prints its summary and exits 130
         _, err = ctrl.communicate(timeout=60)
