@@ -19,6 +19,7 @@ from click.testing import CliRunner  # noqa: E402
 
 import eeso  # noqa: E402
 from eeso.cli import cli  # noqa: E402
+from eeso.plants import PLANTS  # noqa: E402
 from eeso.ros import messages as M  # noqa: E402
 from eeso.ros import params as P  # noqa: E402
 from ros_helpers import assert_same_metrics, isolate, read_bag, short  # noqa: E402
@@ -65,6 +66,16 @@ def test_lockstep_two_more_methods_match(method: str) -> None:
     assert_same_metrics(dict(run.result.metrics), dict(eeso.simulate(sc).metrics))
     assert run.controller["samples"] == sc.simulation.n_steps + 1
     assert run.controller["late_samples"] == 0
+
+
+@pytest.mark.skipif("motor" not in PLANTS, reason="the motor-driven plant is not registered")
+def test_lockstep_motor_driven_plant_matches() -> None:
+    """The motor-driven plant behind the sim node: the metrics of eeso.simulate, 2 s."""
+    from eeso.ros.session import run_lockstep
+
+    sc = eeso.load_scenario(overrides=short(2.0, **{"plant.type": "motor"}))
+    run = run_lockstep(sc)
+    assert_same_metrics(dict(run.result.metrics), dict(eeso.simulate(sc).metrics))
 
 
 def test_lockstep_is_deterministic_with_sensor_noise_and_delay() -> None:
