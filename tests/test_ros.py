@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import json
 import math
+import signal
+import subprocess
+import sys
 
 import pytest
 
@@ -66,6 +69,24 @@ def test_lockstep_two_more_methods_match(method: str) -> None:
     assert_same_metrics(dict(run.result.metrics), dict(eeso.simulate(sc).metrics))
     assert run.controller["samples"] == sc.simulation.n_steps + 1
     assert run.controller["late_samples"] == 0
+
+
+@pytest.mark.slow
+def test_lockstep_across_two_processes_matches() -> None:
+    """``eeso ros controller --use-sim-time`` and ``eeso ros sim --lockstep``: two processes."""
+    cmd = [sys.executable, "-m", "eeso", "ros"]
+    sets = [x for kv in short(1.0).items() for x in ("--set", f"{kv[0]}={kv[1]}")]
+    ctrl = subprocess.Popen([*cmd, "controller", "--use-sim-time"], stderr=subprocess.PIPE)
+    try:
+        sim = subprocess.run([*cmd, "sim", "--lockstep", *sets, "--json", "--wait", "120"],
+                             capture_output=True, text=True, timeout=300)  # fmt: skip
+    finally:
+        ctrl.send_signal(signal.SIGINT)
+        ctrl.communicate(timeout=60)
+    assert sim.returncode == 0, sim.stderr
+    got = json.loads(sim.stdout)
+    assert_same_metrics(got, dict(eeso.simulate(eeso.load_scenario(overrides=short(1.0))).metrics))
+    assert got["ros"]["commands"] == 1001
 
 
 @pytest.mark.skipif("motor" not in PLANTS, reason="the motor-driven plant is not registered")
