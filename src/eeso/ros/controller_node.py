@@ -117,8 +117,8 @@ class ControllerNode(Node):
                                    ParameterDescriptor(description=f"the {side} wheel's "
                                    "joint in joint_states"))  # fmt: skip
         # values given with --ros-args -p key:=value count as if set at run time
-        given = [p for p in self._parameters.values() if p.name in self._keys
-                 and p.value != P.value_of(self.scenario, p.name)]  # fmt: skip
+        given = [p for p in self.get_parameters(list(self._keys))
+                 if p.value != P.value_of(self.scenario, p.name)]  # fmt: skip
         if given:
             result = self._on_set(given)
             if not result.successful:
