@@ -105,8 +105,10 @@ class SimNode(Node):
             self.refused += 1
             self.get_logger().warning(f"command refused: {list(msg.data)} is not 2 finite efforts")
             return
-        self._held, self._held_ns = tau, ns
         self.commands += 1
+        if ns is not None and self._held_ns is not None and ns < self._held_ns:
+            return  # a late answer to an earlier sample: the newer command stays
+        self._held, self._held_ns = tau, ns
 
     def run(self, executor: Executor, *, warm: bool = True) -> Result:
         """Simulate the whole horizon, spinning ``executor`` (which holds this node) meanwhile.
