@@ -220,13 +220,15 @@ def test_error_codes_leave_state_unchanged() -> None:
 # -- CLI -------------------------------------------------------------------------------
 
 
-def test_cli_writes_both_files(tmp_path) -> None:
+def test_cli_writes_the_files(tmp_path) -> None:
     out = tmp_path / "c"
     res = CliRunner().invoke(
         cli, ["export", "c", "--controller", "eso", "--precision", "single", "--out", str(out)]
     )
     assert res.exit_code == 0, res.output
-    assert sorted(p.name for p in out.iterdir()) == ["eeso_controller.c", "eeso_controller.h"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "eeso_controller.c", "eeso_controller.h", "eeso_controller_misra.txt"
+    ]
     header = (out / "eeso_controller.h").read_text()
     assert "typedef float eeso_real;" in header
     assert '#define EESO_CONTROLLER_NAME "eso"' in header

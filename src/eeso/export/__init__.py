@@ -1,7 +1,8 @@
 """Export the controller as dependency-free C99 code for a robot (docs/c_export.md).
 
 :func:`generate_c` prints ``eeso_controller.h``/``.c`` from the same kernels the Python
-engines run; :func:`install` puts both into a folder together, never over a user's file;
+engines run (with ``eeso_controller_misra.txt``, the MISRA C:2012 deviation list,
+:mod:`eeso.export.misra`); :func:`install` puts them into a folder together, never over a user's file;
 :class:`CController` compiles and loads them behind the interface of
 :class:`eeso.Controller`; :func:`lockstep` checks the two against each other.
 
@@ -11,7 +12,7 @@ Examples
 >>> from eeso.export import generate_c
 >>> code = generate_c(eeso.load_scenario(), "eeso", precision="single")
 >>> sorted(code.files)
-['eeso_controller.c', 'eeso_controller.h']
+['eeso_controller.c', 'eeso_controller.h', 'eeso_controller_misra.txt']
 >>> "typedef float eeso_real;" in code.header
 True
 """

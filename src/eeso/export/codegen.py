@@ -79,11 +79,17 @@ class CCode:
 
     @property
     def files(self) -> dict[str, str]:
-        """``{file name: text}`` of the two files."""
-        return {f"{NAME}.h": self.header, f"{NAME}.c": self.source}
+        """``{file name: text}``: the header, the source and the MISRA deviation list."""
+        from eeso.export.misra import deviation_text
+
+        return {
+            f"{NAME}.h": self.header,
+            f"{NAME}.c": self.source,
+            f"{NAME}_misra.txt": deviation_text(T.MARKER),
+        }
 
     def write(self, folder: str | Path) -> list[Path]:
-        """Write both files into ``folder`` (created if needed); return their paths."""
+        """Write the files into ``folder`` (created if needed); return their paths."""
         out = Path(folder)
         out.mkdir(parents=True, exist_ok=True)
         paths = []

@@ -1,4 +1,4 @@
-"""Put the generated files into a user's folder: both or neither, never over a user's file.
+"""Put the generated files into a user's folder: all or none, never over a user's file.
 
 :func:`install` writes ``eeso_controller.h`` and ``.c`` into a staging folder inside the
 target folder, then moves both in, one rename right after the other (a failed second rename
@@ -60,7 +60,7 @@ def check_folder(folder: str | Path, names: Iterable[str], *, force: bool = Fals
 
 
 def install(code: CCode, folder: str | Path, *, force: bool = False) -> list[Path]:
-    """Write both files of ``code`` into ``folder`` together; return their paths.
+    """Write the files of ``code`` into ``folder`` together; return their paths.
 
     Parameters
     ----------
@@ -74,7 +74,7 @@ def install(code: CCode, folder: str | Path, *, force: bool = False) -> list[Pat
     Returns
     -------
     list of Path
-        The two files, header first.
+        The files, header first.
 
     Raises
     ------

@@ -58,6 +58,44 @@ class Printer(C99CodePrinter):
         other = sp.Piecewise(*rest)
         return f"(({self._print(cond)}) ? ({self._print(value)}) : ({self._print(other)}))"
 
+    # MISRA C:2012 rule 12.1 (precedence made explicit) and 10.3 (no integer value in a
+    # real object): every product or quotient inside a sum, a comparison or a negation is
+    # parenthesised and every number is a real literal. The order of evaluation is the
+    # same as without the parentheses, so the rounding is too.
+    def _print_Add(self, expr: Any) -> str:
+        out = ""
+        for term in expr.as_ordered_terms():
+            neg = term.could_extract_minus_sign()
+            text = self._term(-term if neg else term)
+            if not out:
+                out = f"-{text}" if neg else text
+            else:
+                out += f" - {text}" if neg else f" + {text}"
+        return out
+
+    def _term(self, expr: Any) -> str:
+        text = self._print(expr)
+        return text if expr.is_Atom or expr.is_Function or expr.is_Piecewise else f"({text})"
+
+    def _print_Mul(self, expr: Any) -> str:
+        if expr.could_extract_minus_sign():
+            return f"-{self._term(-expr)}"
+        return str(super()._print_Mul(expr))
+
+    def _print_Relational(self, expr: Any) -> str:
+        return f"{self._term(expr.lhs)} {expr.rel_op} {self._term(expr.rhs)}"
+
+    def _print_sign(self, expr: Any) -> str:
+        x = self._term(expr.args[0])
+        one, zero = self._print(sp.Integer(1)), self._print(sp.Integer(0))
+        return f"(({x} > {zero}) ? {one} : (({x} < {zero}) ? -{one} : {zero}))"
+
+    def _print_Integer(self, expr: Any) -> str:
+        return self._print_Float(sp.Float(int(expr)))
+
+    def _print_Rational(self, expr: Any) -> str:
+        return self._print_Float(sp.Float(expr, 17))
+
     def _print_Pow(self, expr: Any) -> str:
         base, exp = expr.args
         if exp.is_Integer and 2 <= int(exp) <= 4:
@@ -130,12 +168,19 @@ def block(
     names = [n for n, _ in outputs]
     exprs = [e.e if isinstance(e, Sym) else sp.sympify(e) for _, e in outputs]
     temps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(prefix), optimizations=None)
-    lines = [f"{indent}const eeso_real {s} = {printer.doprint(v)};" for s, v in temps]
+    lines = [f"{indent}const eeso_real {s} = {printer.doprint(_real(v))};" for s, v in temps]
     lines += [
-        f"{indent}const eeso_real {n} = {printer.doprint(v)};"
+        f"{indent}const eeso_real {n} = {printer.doprint(_real(v))};"
         for n, v in zip(names, reduced, strict=True)
     ]
     return lines
+
+
+def _real(expr: Any) -> Any:
+    """A truth value as the real 1 or 0 it stands for (MISRA C:2012 rule 10.3)."""
+    if isinstance(expr, sp.logic.boolalg.Boolean) and not expr.is_Atom:
+        return sp.Piecewise((1, expr), (0, True))
+    return expr
 
 
 def inputs(indent: str) -> list[str]:

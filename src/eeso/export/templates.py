@@ -205,6 +205,7 @@ SOURCE = """\
 
 #include <float.h>
 #include <math.h>
+#include <stddef.h>
 
 #ifndef EESO_TIME_TOLERANCE
 /* how far t may be from its sample time t0 + k Ts [s] (override with -DEESO_TIME_TOLERANCE=) */
@@ -242,11 +243,11 @@ static void eeso_observer_update(eeso_real z[6], const eeso_real obs_in[4])
 int eeso_controller_init(eeso_controller *c, eeso_time t0, const eeso_real pose[3],
                          const eeso_real ref[6])
 {{
-    if (!c) {{
+    if (c == NULL) {{
         return EESO_ERR_INPUT;
     }}
     c->ready = 0;
-    if (!pose || !ref || !eeso_time_finite(t0) || !eeso_all_finite(pose, 3) ||
+    if ((pose == NULL) || (ref == NULL) || !eeso_time_finite(t0) || !eeso_all_finite(pose, 3) ||
         !eeso_all_finite(ref, 6)) {{
         return EESO_ERR_INPUT;
     }}
@@ -268,7 +269,7 @@ int eeso_controller_init(eeso_controller *c, eeso_time t0, const eeso_real pose[
 
 void eeso_controller_set_wheel_speeds(eeso_controller *c, const eeso_real omega[2])
 {{
-    if (c && omega) {{
+    if ((c != NULL) && (omega != NULL)) {{
         c->omega[0] = omega[0];
         c->omega[1] = omega[1];
     }}
@@ -287,10 +288,10 @@ static int eeso_sample_index(const eeso_controller *c, eeso_time t, long long *k
     }}
     *k = (long long)(d + 0.5);
     off = t - (c->t0 + (eeso_time)*k * EESO_SAMPLE_PERIOD);
-    if (off < 0) {{
+    if (off < 0.0) {{
         off = -off;
     }}
-    if (off > EESO_TIME_TOLERANCE + 4 * DBL_EPSILON * (t < 0 ? -t : t)) {{
+    if (off > (EESO_TIME_TOLERANCE + (4.0 * DBL_EPSILON * ((t < 0.0) ? -t : t)))) {{
         return EESO_ERR_TIMING;
     }}
     return EESO_OK;
@@ -299,18 +300,21 @@ static int eeso_sample_index(const eeso_controller *c, eeso_time t, long long *k
 int eeso_controller_step(eeso_controller *c, eeso_time t, const eeso_real pose[3],
                          const eeso_real ref[6], eeso_real tau[2])
 {{
-    int i, rc;
-    long long k, late, n;
+    int i;
+    int rc;
+    long long k;
+    long long late;
+    long long n;
     eeso_real z[6];        /* observer state at this sample */
     eeso_real obs_in[4];   /* observer input [U; y] */
-    if (tau) {{
+    if (tau != NULL) {{
         tau[0] = {zero};
         tau[1] = {zero};
     }}
-    if (!c || c->ready != EESO_READY) {{
+    if ((c == NULL) || (c->ready != EESO_READY)) {{
         return EESO_ERR_NOT_INITIALISED;
     }}
-    if (!pose || !ref || !tau || !eeso_time_finite(t) || !eeso_all_finite(pose, 3) ||
+    if ((pose == NULL) || (ref == NULL) || (tau == NULL) || !eeso_time_finite(t) || !eeso_all_finite(pose, 3) ||
         !eeso_all_finite(ref, 6)) {{
         return EESO_ERR_INPUT;
     }}
@@ -380,8 +384,8 @@ static eeso_real eeso_cos(eeso_real a)
 """
 
 MIN_MAX = """
-static eeso_real eeso_min(eeso_real a, eeso_real b) { return a < b ? a : b; }
-static eeso_real eeso_max(eeso_real a, eeso_real b) { return a > b ? a : b; }
+static eeso_real eeso_min(eeso_real a, eeso_real b) { return (a < b) ? a : b; }
+static eeso_real eeso_max(eeso_real a, eeso_real b) { return (a > b) ? a : b; }
 """
 
 
