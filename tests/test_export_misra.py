@@ -26,6 +26,7 @@ LIMITS = {
     "actuator.wheel_speed_limit": 30.0,
 }
 FIXED = ("eeso", "eso", "eso-ff", "pid")  # the methods --precision fixed exports
+SHORT = {"simulation.duration": 2.5, "simulation.steady_state_from": 1.5}  # fixed: its range run
 
 
 def _cases() -> list[tuple[str, str]]:
@@ -39,7 +40,9 @@ def _cases() -> list[tuple[str, str]]:
 def test_no_finding_outside_the_deviation_list(
     tmp_path: Path, method: str, precision: str, limits: bool
 ) -> None:
-    sc = eeso.load_scenario(overrides=LIMITS if limits else None)
+    if precision == "fixed" and limits:
+        pytest.skip("precision 'fixed' refuses a torque limit (tests/test_export_fixed.py)")
+    sc = eeso.load_scenario(overrides=SHORT | (LIMITS if limits else {}))
     generate_c(sc, method, precision=precision).write(tmp_path)
     found = findings(tmp_path)
     assert found, "the addon reported nothing at all: was it run?"  # 2.5 on the header
@@ -51,7 +54,9 @@ def test_the_check_sees_a_finding_that_is_not_deviated(tmp_path: Path) -> None:
     early return (15.5, deviated only in the functions named) in another function."""
     generate_c(eeso.load_scenario(), "eso").write(tmp_path)
     src = tmp_path / "eeso_controller.c"
-    extra = "int eeso_extra(int a)\n{\n    if (a > 0) {\n        return 1;\n    }\n    return 0;\n}\n"
+    extra = (
+        "int eeso_extra(int a)\n{\n    if (a > 0) {\n        return 1;\n    }\n    return 0;\n}\n"
+    )
     src.write_text(src.read_text() + extra)
     left = undeviated(findings(tmp_path))
     assert {f.rule for f in left} == {"8.4", "15.5"}  # no prototype; an early return

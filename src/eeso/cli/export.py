@@ -36,10 +36,12 @@ def export_group() -> None:
 )
 @click.option(
     "--precision",
-    type=click.Choice(["double", "single"]),
+    type=click.Choice(["double", "single", "fixed"]),
     default="double",
     show_default=True,
-    help="Arithmetic and interface type: double, or float for an FPU without doubles.",
+    help="Arithmetic and interface type: double; single (float, for an FPU without "
+    "doubles); fixed (int32 Q formats chosen from a run of the scenario, integers only, "
+    "for a core without FPU; prints the a-priori bound of the torque error it adds).",
 )
 @click.option(
     "--out",
@@ -77,8 +79,15 @@ def export_c(
 
     --verify compiles it (eeso.export.CController), drives it and eeso.Controller with
     the measurements of a simulated run of the scenario and reports the largest torque
-    difference; double precision must agree to 1e-9 of the largest torque. Nothing is
-    written unless the check passes.
+    difference; double precision must agree to 1e-9 of the largest torque, fixed
+    precision to its a-priori bound at every sample. Nothing is written unless the check
+    passes.
+
+    --precision fixed simulates the scenario (NumPy engine) and steps eeso.Controller over
+    it to find every value's range: each value is an int32 in the Q format that holds 4
+    times its largest magnitude; the interface formats are the EESO_Q_* macros of the
+    header, time is integer nanoseconds. Only methods whose law has an integer form
+    (eeso, eso, eso-ff, pid) export in fixed point.
 
     Exit status: 0 written, 2 bad input, a file in OUT not written by eeso (without
     --force), or no working compiler for --verify, 4 the lockstep check failed (nothing
@@ -109,6 +118,8 @@ def export_c(
         fail(f"--out: cannot write into {out}: {err.strerror or err}")
     for path in paths:
         click.echo(f"wrote {path}")
+    if code.fixed is not None:
+        click.echo(code.fixed.line())
 
 
 def _verify(sc: Scenario, code: CCode) -> None:
@@ -141,6 +152,7 @@ def _as_option(message: str) -> str:
         ("force=True", "--force"),
         ("precision 'double'", "--precision double"),
         ("precision 'single'", "--precision single"),
+        ("precision 'fixed'", "--precision fixed"),
     ):
         message = message.replace(lib, cli)
     return message

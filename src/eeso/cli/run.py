@@ -33,6 +33,8 @@ from eeso.scenario import Scenario
 from eeso.sim import simulate_metrics, simulate_to_csv, simulate_to_parquet
 from eeso.sim.series_io import FORMATS, PRECISIONS, estimated_bytes
 
+C_PRECISIONS = ("double", "single", "fixed")  # --controller-impl c: eeso export c --precision
+
 MUJOCO_LOG = "mujoco_log.txt"
 #: what --plot writes under --out (the panels of eeso.plotting.result.PANELS)
 FIGURES = ("figures/overview.png", *(f"figures/{p}.png" for p in PANELS))
@@ -99,11 +101,12 @@ def mujoco_hint(sc: Scenario, res: Any) -> str:
 )
 @click.option(
     "--precision",
-    type=click.Choice(PRECISIONS),
+    type=click.Choice([*PRECISIONS, *C_PRECISIONS]),
     default="float64",
     show_default=True,
     help="With --format parquet: float32 stores about 7 significant digits in less than "
-    "half the file.",
+    "half the file. With --controller-impl c: double (the default), single or fixed, the "
+    "arithmetic of the generated controller (as eeso export c --precision).",
 )
 @force_option
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
@@ -214,6 +217,12 @@ def run(
     folder = OutFolder(out, force=force) if out is not None else None
     if plot and folder is None:
         fail("--plot: needs --out DIR (the figures are written under DIR/figures/)")
+    # -- --precision of the C controller (eeso export c): begin
+    c_precision = precision if precision in C_PRECISIONS else "double"
+    precision = "float64" if precision in C_PRECISIONS else precision
+    if c_precision != "double" and controller_impl != "c":
+        fail(f"--precision {c_precision}: for --controller-impl c only (the generated C's arithmetic)")
+    # -- --precision of the C controller: end
     if precision != "float64" and fmt != "parquet":
         fail(f"--precision {precision}: for --format parquet only (CSV prints 10 digits)")
     series = f"series.{fmt}"
@@ -248,7 +257,7 @@ def run(
         with mujoco_warnings(on_mujoco) as warnings:
             try:
                 if not streamed:
-                    res = _simulate(sc, backend, controller_impl)
+                    res = _simulate(sc, backend, controller_impl, c_precision)
                     metrics = dict(res.metrics)
                     if stage is not None and fmt == "parquet":
                         res.to_parquet(stage / series, precision=precision)
@@ -308,7 +317,7 @@ def _write_records(
         (stage / MUJOCO_LOG).write_text("\n".join(warnings) + "\n")
 
 
-def _simulate(sc: Any, backend: str, impl: str) -> Any:
+def _simulate(sc: Any, backend: str, impl: str, c_precision: str = "double") -> Any:
     """The run: the built-in loop, or the loop closed by the generated C controller."""
     if impl == "python":
         return simulate(sc, backend=backend)
@@ -318,7 +327,7 @@ def _simulate(sc: Any, backend: str, impl: str) -> Any:
     if sc.plant.type != "ideal":
         fail("--controller-impl c: runs on the ideal plant only (plant.type = 'ideal')")
     try:
-        ctrl = CController.from_scenario(sc)
+        ctrl = CController.from_scenario(sc, precision=c_precision)
     except CompilerError as err:
         fail(f"--controller-impl c: {err}")
     return run_external(sc, ctrl)

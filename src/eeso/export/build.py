@@ -156,13 +156,18 @@ class CController:
         self._tmp = None if folder is not None else tempfile.TemporaryDirectory(prefix="eeso-c-")
         where = Path(folder) if folder is not None else Path(self._tmp.name)  # type: ignore[union-attr]
         self.library = compile_code(code, where)
-        real: Any = ctypes.c_float if code.precision == "single" else ctypes.c_double
+        real: Any = {"single": ctypes.c_float, "fixed": ctypes.c_int32}.get(
+            code.precision, ctypes.c_double
+        )
         self._real = real
+        self._fixed = code.fixed  # Q formats of the interface (precision "fixed")
+        time: Any = ctypes.c_longlong if code.fixed is not None else ctypes.c_double
+        kinds = {**_CTYPES, "eeso_time": time}
 
         class _State(ctypes.Structure):
             _fields_ = [
-                (name, (real if ctype == "eeso_real" else _CTYPES[ctype]) * n if n else
-                 (real if ctype == "eeso_real" else _CTYPES[ctype]))
+                (name, (real if ctype == "eeso_real" else kinds[ctype]) * n if n else
+                 (real if ctype == "eeso_real" else kinds[ctype]))
                 for name, n, ctype, _ in STRUCT_FIELDS
             ]  # fmt: skip
 
@@ -175,7 +180,6 @@ class CController:
             ) from None
         self._state = _State()
         p = ctypes.POINTER(real)
-        time = ctypes.c_double
         init.argtypes = [ctypes.POINTER(_State), time, p, p]
         init.restype = ctypes.c_int
         step.argtypes = [ctypes.POINTER(_State), time, p, p, p]
@@ -205,7 +209,8 @@ class CController:
     @property
     def z(self) -> FloatArray:
         """Observer state ``(z1x, z1y, z2x, z2y, z3x, z3y)`` for the next step (a copy)."""
-        return np.array(self._state.z[:], dtype=float)
+        z = np.array(self._state.z[:], dtype=float)
+        return z if self._fixed is None else z * 2.0 ** -np.array(self._fixed.z, dtype=float)
 
     @property
     def missed(self) -> int:
@@ -215,7 +220,8 @@ class CController:
     @property
     def tau(self) -> tuple[float, float]:
         """The torque returned by the last successful step (zero before the first)."""
-        return float(self._state.tau_prev[0]), float(self._state.tau_prev[1])
+        s = 1.0 if self._fixed is None else 2.0**-self._fixed.tau
+        return float(self._state.tau_prev[0]) * s, float(self._state.tau_prev[1]) * s
 
     def _load(
         self, t: float, measurement: Sequence[float], reference: Sequence[float] | None
@@ -240,8 +246,26 @@ class CController:
             raise ValueError(
                 f"reference must be 6 numbers (r_x, r_y, r_x', r_y', r_x'', r_y''); got {reference!r}"
             )
-        self._pose[:] = pose.tolist()
-        self._ref[:] = ref.tolist()
+        self._pose[:] = self._ints(pose, "pose")
+        self._ref[:] = self._ints(ref, "ref")
+
+    def _ints(self, values: Any, what: str) -> list[Any]:
+        """``values`` as the C interface takes them: as they are, or in the fixed Q formats."""
+        if self._fixed is None:
+            return [float(v) for v in values]
+        f = getattr(self._fixed, what) if what != "tau" else (self._fixed.tau,) * 2
+        if what == "omega":
+            f = (self._fixed.omega,) * 2
+        out = np.rint(np.asarray(values, dtype=float) * 2.0 ** np.array(f, dtype=float))
+        return np.clip(out, -(2**31), 2**31 - 1).astype(np.int64).tolist()
+
+    def _tc(self, t: float) -> Any:
+        """Time as the C interface takes it: seconds, or integer nanoseconds (fixed)."""
+        return t if self._fixed is None else int(round(t * 1e9))
+
+    def _out(self) -> tuple[float, float]:
+        s = 1.0 if self._fixed is None else 2.0**-self._fixed.tau
+        return float(self._tau[0]) * s, float(self._tau[1]) * s
 
     def reset(
         self, t0: float, measurement: Sequence[float], reference: Sequence[float] | None = None
@@ -252,7 +276,9 @@ class CController:
         """
         t0 = _time(t0, "t0")
         self._load(t0, measurement, reference)
-        rc = self._lib.eeso_controller_init(ctypes.byref(self._state), t0, self._pose, self._ref)
+        rc = self._lib.eeso_controller_init(
+            ctypes.byref(self._state), self._tc(t0), self._pose, self._ref
+        )
         self.last_code = int(rc)
         if rc != 0 or self._state.ready != _READY:
             raise ValueError(
@@ -285,11 +311,11 @@ class CController:
         t = _time(t, "t")
         self._load(t, measurement, reference)
         if wheel_speeds is not None:
-            omega = (self._real * 2)(*(float(v) for v in wheel_speeds))
+            omega = (self._real * 2)(*self._ints(wheel_speeds, "omega"))
             self._lib.eeso_controller_set_wheel_speeds(ctypes.byref(self._state), omega)
         rc = int(
             self._lib.eeso_controller_step(
-                ctypes.byref(self._state), t, self._pose, self._ref, self._tau
+                ctypes.byref(self._state), self._tc(t), self._pose, self._ref, self._tau
             )
         )
         self.last_code = rc
@@ -297,20 +323,20 @@ class CController:
             return math.nan, math.nan
         if rc < 0:
             raise StepError(rc)
-        return float(self._tau[0]), float(self._tau[1])
+        return self._out()
 
     def raw_step(
         self, t: float, pose: Sequence[float], ref: Sequence[float]
     ) -> tuple[int, tuple[float, float]]:
         """Call ``eeso_controller_step`` and return ``(code, (tau_r, tau_l))`` unchecked."""
-        self._pose[:] = [float(v) for v in pose]
-        self._ref[:] = [float(v) for v in ref]
+        self._pose[:] = self._ints(pose, "pose")
+        self._ref[:] = self._ints(ref, "ref")
         rc = int(
             self._lib.eeso_controller_step(
-                ctypes.byref(self._state), float(t), self._pose, self._ref, self._tau
+                ctypes.byref(self._state), self._tc(float(t)), self._pose, self._ref, self._tau
             )
         )
-        return rc, (float(self._tau[0]), float(self._tau[1]))
+        return rc, self._out()
 
     def __repr__(self) -> str:
         return f"CController({self.name!r}, precision={self.code.precision!r}, sample_period={self.sample_period})"

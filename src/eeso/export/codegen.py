@@ -19,7 +19,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import sympy as sp
 
@@ -40,8 +40,8 @@ from eeso.export.trace import MODEL_NAMES, STATE, Traced, trace_method
 from eeso.scenario import Scenario
 from eeso.sim import kernels as K
 
-Precision = Literal["double", "single"]
-PRECISIONS: tuple[str, ...] = ("double", "single")
+Precision = Literal["double", "single", "fixed"]
+PRECISIONS: tuple[str, ...] = ("double", "single", "fixed")
 NAME = "eeso_controller"
 #: Default EESO_TIME_TOLERANCE as a fraction of Ts (the C macro can override it).
 TIME_TOLERANCE_FRACTION = 0.1
@@ -63,11 +63,13 @@ class CCode:
     controller : str
         ``"eeso"``, ``"eso"`` or ``"eso-ff"``.
     precision : str
-        ``"double"`` or ``"single"``.
+        ``"double"``, ``"single"`` or ``"fixed"``.
     sample_period : float
         ``Ts`` [s] the code must be stepped at.
     libm : tuple of str
-        The libm functions the code may call.
+        The libm functions the code may call (none for ``"fixed"``).
+    fixed : FixedFormat, optional
+        For ``"fixed"``: the Q formats of the interface and the torque error bound.
     """
 
     header: str
@@ -76,6 +78,7 @@ class CCode:
     precision: str
     sample_period: float
     libm: tuple[str, ...]
+    fixed: Any = None
 
     @property
     def files(self) -> dict[str, str]:
@@ -105,6 +108,7 @@ def generate_c(
     *,
     precision: str = "double",
     command: str = "eeso export c",
+    run: Any = None,
 ) -> CCode:
     """Generate the C controller of ``scenario``.
 
@@ -119,6 +123,9 @@ def generate_c(
     command : str
         The command line quoted in the header (how to regenerate); escaped, like every
         piece of text in the files, by :func:`eeso.export.templates.c_text`.
+    run : Result, optional
+        For ``"fixed"``: the run whose ranges choose the Q formats (default
+        ``eeso.simulate(scenario, controller=..., backend="numpy")``).
 
     Returns
     -------
@@ -150,7 +157,11 @@ def generate_c(
         name: (value, comment, keys.get(name, name))
         for name, (value, comment) in traced.constants.items()
     }
-    values["TINY"] = (TINY[precision], "floor of a divisor in the limits", "TINY")
+    values["TINY"] = (TINY.get(precision, K.TINY), "floor of a divisor in the limits", "TINY")
+    if precision == "fixed":
+        from eeso.export.fixed_code import generate_fixed
+
+        return generate_fixed(scenario, ctrl, traced, values, command=command, run=run)
     ind = " " * 8
     state = _state_inputs()
     # init: every state zero, then the first sample's start (observer z1, z2; law state)
@@ -248,8 +259,9 @@ def assemble(
             "marker": T.MARKER,
             "name": NAME,
             "guard": "EESO_CONTROLLER_H",
-            "ctype": "float" if precision == "single" else "double",
-            "ts": repr(float(sample_period)),
+            "types": T.TYPES.format(
+                ctype="float" if precision == "single" else "double", ts=repr(float(sample_period))
+            ),
             "codes": T.error_code_macros(),
             "fields": T.header_fields(),
         },

@@ -46,6 +46,12 @@ class LockstepReport:
     closed_loop : dict or None
         ``{"rms_error_python", "rms_error_c", "rms_error_rel_diff"}`` from closed-loop runs
         with each controller, or None where ``eeso.sim.run_external`` is not available.
+    bound : float or None
+        Precision ``"fixed"``: the export's a-priori bound of the torque error [N m]
+        (largest over the run); the check is that every sample's difference is within
+        that sample's bound (``within_bound``).
+    within_bound : bool
+        Every sample within its bound (True where there is no bound).
     """
 
     controller: str
@@ -55,6 +61,8 @@ class LockstepReport:
     max_torque: float
     tolerance: float | None
     closed_loop: dict[str, float] | None
+    bound: float | None = None
+    within_bound: bool = True
 
     @property
     def max_rel_diff(self) -> float:
@@ -64,6 +72,8 @@ class LockstepReport:
     @property
     def passed(self) -> bool:
         """Within ``tolerance`` (always True when there is none, single precision)."""
+        if self.bound is not None:  # no finite bound: nothing is promised, so no pass
+            return bool(self.within_bound and math.isfinite(self.bound))
         if self.tolerance is None:
             return math.isfinite(self.max_abs_diff)
         ok = self.max_rel_diff <= self.tolerance
@@ -74,6 +84,10 @@ class LockstepReport:
     def lines(self) -> list[str]:
         """The report as text lines."""
         tol = "reported only" if self.tolerance is None else f"tolerance {self.tolerance:.0e}"
+        if self.bound is not None:
+            tol = f"a-priori bound {self.bound:.3e} N m, " + (
+                "every sample within its bound" if self.within_bound else "EXCEEDED"
+            )
         out = [
             f"lockstep {self.controller} ({self.precision}): {self.steps} samples, largest torque "
             f"difference {self.max_abs_diff:.3e} N m = {self.max_rel_diff:.3e} of the largest "
@@ -109,7 +123,8 @@ def lockstep(
     controller : str, optional
         ``"eeso"``, ``"eso"`` or ``"eso-ff"``; default the scenario's.
     precision : str
-        Precision of the generated code.
+        Precision of the generated code (``"fixed"``: its Q formats and bound come from
+        the same run of the scenario as the measurements).
     backend : str
         Engine of the run that supplies the measurements.
     closed_loop : bool
@@ -125,7 +140,7 @@ def lockstep(
 
     res = simulate(scenario, controller=controller, backend=backend)
     c = c_controller or CController(
-        generate_c(scenario, controller, precision=precision), scenario.reference.build()
+        generate_c(scenario, controller, precision=precision, run=res), scenario.reference.build()
     )
     py = Controller.from_scenario(scenario, controller)
     t, meas, ref = res.t, res.measurement, res.reference
@@ -145,6 +160,13 @@ def lockstep(
             tau_c[k] = c.step(t[k], meas[k], ref[k])
             tau_py[k] = py.step(t[k], meas[k], ref[k])
     diff = float(np.max(np.abs(tau_c - tau_py))) if t.size else 0.0
+    fixed = c.code.fixed
+    within = True
+    if fixed is not None and t.size:
+        per = np.max(np.abs(tau_c - tau_py), axis=1)
+        bound = np.asarray(fixed.bound) if np.size(fixed.bound) == t.size else fixed.torque_bound
+        # the Python reference itself rounds (double): DOUBLE_TOLERANCE of the largest torque
+        within = bool(np.all(per <= bound + DOUBLE_TOLERANCE * np.max(np.abs(tau_py))))
     cl = _closed_loop(scenario, controller, c) if closed_loop else None
     return LockstepReport(
         controller=py.name,
@@ -154,6 +176,8 @@ def lockstep(
         max_torque=float(np.max(np.abs(tau_py))) if t.size else 0.0,
         tolerance=DOUBLE_TOLERANCE if c.code.precision == "double" else None,
         closed_loop=cl,
+        bound=None if fixed is None else fixed.torque_bound,
+        within_bound=within,
     )
 
 
