@@ -1,8 +1,8 @@
-/* Memory of QEMU's mps2-an386 (Cortex-M4): 4 MiB SSRAM at 0 (code), 4 MiB at 0x20000000. */
+/* Memory of QEMU's microbit (nRF51822, Cortex-M0): 256 KiB flash at 0, 16 KiB RAM at 0x20000000. */
 MEMORY
 {
-    CODE (rx) : ORIGIN = 0x00000000, LENGTH = 4M
-    RAM (rwx) : ORIGIN = 0x20000000, LENGTH = 4M
+    CODE (rx) : ORIGIN = 0x00000000, LENGTH = 256K
+    RAM (rwx) : ORIGIN = 0x20000000, LENGTH = 16K
 }
 ENTRY(reset_handler)
 SECTIONS
@@ -28,6 +28,6 @@ SECTIONS
         . = ALIGN(4);
         _bss_end = .;
     } > RAM
-    _stack_bottom = ORIGIN(RAM) + LENGTH(RAM) - 0x10000;  /* 64 KiB of stack at the top */
+    _stack_bottom = ORIGIN(RAM) + LENGTH(RAM) - 0x1000;  /* 4 KiB of stack at the top */
     _stack_top = ORIGIN(RAM) + LENGTH(RAM);
 }

@@ -1,4 +1,5 @@
-/* Bare-metal start-up for QEMU mps2-an386: vector table, .data/.bss, FPU on, main, exit.
+/* Bare-metal start-up for QEMU's microbit (Cortex-M0), mps2-an385 (M3) and mps2-an386 (M4):
+ * vector table, .data/.bss, the FPU on where there is one, main, exit.
  * Output goes through Arm semihosting (bkpt 0xAB); no C library start-up is used. */
 #include <stdint.h>
 
@@ -51,8 +52,10 @@ void reset_handler(void)
     for (dst = &_stack_bottom; dst < sp - 16; ++dst) {
         *dst = 0xDEADBEEFu;
     }
+#ifdef __ARM_FP
     *(volatile uint32_t *)0xE000ED88u |= 0xFu << 20;  /* CPACR: CP10, CP11 full access */
     __asm__ volatile("dsb\n isb");
+#endif
     sh_exit(main() == 0);
 }
 
