@@ -13,8 +13,9 @@ state's errors ``E``): rounding of each operation, quantisation of constants and
 the table's interpolation error. Iterated over the samples of a run (``E(k+1) = G E(k) +
 H``) it bounds the torque error at every sample (:func:`torque_bound`). The bound holds
 while no node leaves its range (nothing saturates), every comparison decides as in exact
-arithmetic, and every node's error stays under :data:`CAP_BITS` of its own units in the
-last place (checked; otherwise no bound is given).
+arithmetic, and every node's error stays under the cap assumed for the products' second-order
+terms (``2^CAP_BITS`` units in its last place, or the errors of a first pass: checked;
+otherwise no bound is given).
 """
 
 from __future__ import annotations
@@ -98,12 +99,17 @@ class Graph:
         Samples of the run.
     """
 
-    def __init__(self, n_state: int, n: int) -> None:
+    def __init__(self, n_state: int, n: int, caps: dict[str, float] | None = None) -> None:
+        self.caps = caps or {}
         self.nodes: list[Node] = []
         self.memo: dict[Any, Node] = {}
         self.symbols: dict[str, Node] = {}
         self.consts: dict[str, float] = {}
         self.n_state, self.n = n_state, n
+
+    def cap(self, node: Node) -> float:
+        """The error ``node`` is assumed to stay under: given, or ``2^CAP_BITS`` units in its last place."""
+        return self.caps.get(node.name, 2.0**CAP_BITS * node.lsb)
 
     def _zero(self) -> Any:
         return np.zeros(self.n_state)
@@ -214,7 +220,7 @@ class Graph:
     def _mul(self, a: Node, b: Node) -> Node:
         val = a.val * b.val
         f = frac_bits(val)
-        ma, mb = a.big + 2.0**CAP_BITS * a.lsb, b.big + 2.0**CAP_BITS * b.lsb
+        ma, mb = a.big + self.cap(a), b.big + self.cap(b)
         g = ma * b.err[0] + mb * a.err[0]
         h = ma * b.err[1] + mb * a.err[1] + (_half(f) if a.f + b.f > f else 0.0)
         return self.add_node(Node("mul", (a, b), val, f, (g, h)))

@@ -18,7 +18,7 @@ import numpy as np
 import sympy as sp
 
 from eeso.export import fixed_text as FT
-from eeso.export.fixed import CAP_BITS, Graph, Node, frac_bits, reachable, torque_bound
+from eeso.export.fixed import Graph, Node, frac_bits, reachable, torque_bound
 from eeso.export.fixed_range import POSE, REF, SLOTS, FixedFormat, constant_map, record
 from eeso.export.printing import identifiers
 
@@ -114,7 +114,11 @@ def _interface(g: Graph, data: dict[str, Any], fmt: dict[str, int], half: bool) 
 
 
 def build(
-    traced: Any, consts: dict[str, float], run: tuple[Any, Any, Any], has_observer: bool
+    traced: Any,
+    consts: dict[str, float],
+    run: tuple[Any, Any, Any],
+    has_observer: bool,
+    caps: dict[str, dict[str, float]] | None = None,
 ) -> dict[str, Any]:
     """The three graphs, their formats, C bodies and the torque error bound."""
     data, states, taus = run
@@ -132,6 +136,7 @@ def build(
     ind, ind4 = " " * 8, " " * 4
     zero = {sp.Symbol(s, real=True): 0 for s in SLOTS}
     # init: the start from pose and reference (state zero)
+    caps = caps or {}
     gi = Graph(len(SLOTS), n)
     gi.consts = consts
     _interface(gi, data, fmt, True)
@@ -150,7 +155,7 @@ def build(
         e0[slot] = h
     init += _inputs(gi, _sources(), starts_out, ind) + body
     # step: the traced sample
-    gs = Graph(len(SLOTS), n)
+    gs = Graph(len(SLOTS), n, caps.get("step"))
     gs.consts = consts
     _interface(gs, data, fmt, True)
     for i, s in enumerate(SLOTS):
@@ -204,10 +209,10 @@ def build(
         np.array([conv["tau_r"][2], conv["tau_l"][2]]),
     )
     commit = [f"{ind}c->law[{k[4:-1]}] = law_next_{k[4:-1]};" for k in laws]
-    graphs = [gs]
+    graphs = {"step": gs}
     # observer update, with obs_in = the step's outputs (their errors carried over)
     if has_observer:
-        go = Graph(len(SLOTS), n)
+        go = Graph(len(SLOTS), n, caps.get("observer"))
         go.consts = consts
         for q in range(6):
             go.input(f"z_{q}", states[:, q], f_state[q], (_e(q), 0.0))
@@ -229,7 +234,7 @@ def build(
         for q, node in enumerate(znext):
             text, G[q], H[q] = _conv(node, f_state[q])
             obs.append(f"{ind4}z[{q}] = {text};")
-        graphs.append(go)
+        graphs["observer"] = go
         catch = [
             f"{ind}obs_in[{2 + q}] = {_conv_var(f'z[{q}]', f_state[q], f_obs[2 + q])};"
             for q in range(2)
@@ -239,12 +244,16 @@ def build(
         catch = [f"{ind}obs_in[2] = z[0];", f"{ind}obs_in[3] = z[1];"]
     M = constant_map(data["jacobians"])
     bound, worst = torque_bound(G, H, torque, e0, n, M)
-    for g in graphs:  # the bound needs every error under its cap
+    errors: dict[str, dict[str, float]] = {}
+    for label, g in graphs.items():  # the bound needs every error under its cap
+        errors[label] = {}
         for node in g.nodes:
-            if node.op not in ("const",) and node.err[0] is not None:
-                if float(node.err[0] @ worst + node.err[1]) > 2.0**CAP_BITS * node.lsb:
+            if node.op != "const" and node.err[0] is not None:
+                errors[label][node.name] = e = float(node.err[0] @ worst + node.err[1])
+                if not e <= g.cap(node):
                     bound = np.full(n, math.inf)
     return {
+        "errors": errors,
         "init": init, "step": step, "commit": commit, "observer": obs, "catch_up": catch,
         "format": FixedFormat(
             pose=tuple(fmt[k] for k in POSE), ref=tuple(fmt[k] for k in REF), tau=f_tau,
@@ -321,7 +330,11 @@ def generate_fixed(
 
         run = simulate(scenario, controller=ctrl.name, backend="numpy")
     consts = {k: float(v[0]) for k, v in values.items()}
-    parts = build(traced, consts, record(scenario, ctrl.name, run), ctrl.law.observer is not None)
+    data = record(scenario, ctrl.name, run)
+    parts = build(traced, consts, data, ctrl.law.observer is not None)
+    if not math.isfinite(parts["format"].torque_bound):  # again, with the errors found as caps
+        caps = {k: {n: 1.25 * e for n, e in v.items()} for k, v in parts["errors"].items()}
+        parts = build(traced, consts, data, ctrl.law.observer is not None, caps)
     fmt: FixedFormat = parts["format"]
     used = identifiers("\n".join(parts["init"] + parts["step"] + parts["observer"]))
     text = {"controller": ctrl.name, "version": _version(), "command": command,
