@@ -12,7 +12,7 @@ painted), ``.text``/``.data``/``.bss`` of ``eeso_controller.o`` and the largest 
 difference from Python (relative to the largest torque).
 
     python benchmarks/bench_cores.py                 # 1500 samples (about 30 s)
-    python benchmarks/bench_cores.py --samples 200   # harness check
+    python benchmarks/bench_cores.py --tiny          # harness check (100 samples)
 
 Needs ``arm-none-eabi-gcc``, newlib and ``qemu-system-arm``.
 """
@@ -33,11 +33,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "cortex_m
 import harness  # noqa: E402
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[str]:
+    """Measure and print the table; return its rows."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--samples", type=int, default=1500)
+    ap.add_argument("--tiny", action="store_true", help="100 samples: a harness check")
     ap.add_argument("--controller", default="eeso")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    if args.tiny:
+        args.samples = 100
+    rows: list[str] = []
     why = harness.missing()
     if why:
         sys.exit(why)
@@ -71,13 +76,14 @@ def main() -> None:
                 if code.fixed is not None:
                     extra = f" (bound {code.fixed.torque_bound / np.max(np.abs(want)):.1e})"
                 su = m["su"]
-                print(
+                rows.append(
                     f"| {c.name} ({c.machine}) | {precision} | {m['insn_per_step']:.0f} "
                     f"({m['insn_max']:.0f}) | {su['eeso_controller_step']} / "
                     f"{su['eeso_controller_init']}, {m['stack_painted']} | {m['text']} / "
-                    f"{m['data']} / {m['bss']} | {diff:.1e}{extra} |",
-                    flush=True,
+                    f"{m['data']} / {m['bss']} | {diff:.1e}{extra} |"
                 )
+                print(rows[-1], flush=True)
+    return rows
 
 
 if __name__ == "__main__":

@@ -135,3 +135,18 @@ def test_matches_the_host_build_over_the_missed_sample(
     else:
         tol = 1e-12 if precision == "double" else 1e-4
         assert float(np.max(np.abs(got - want))) <= tol * float(np.max(np.abs(want)))
+
+
+def test_the_table_benchmark_measures_every_core_and_precision(scenario_run) -> None:
+    """benchmarks/bench_cores.py (the table of docs/c_export.md) at a tiny size."""
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_cores.py"
+    spec = importlib.util.spec_from_file_location("bench_cores", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rows = mod.main(["--tiny"])
+    assert len(rows) == len(CASES)
+    for (core, precision), row in zip(CASES, rows, strict=True):
+        assert row.startswith(f"| {harness.CORES[core].name} (") and f"| {precision} |" in row
