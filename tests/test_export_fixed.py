@@ -56,6 +56,29 @@ def test_the_object_needs_nothing_from_outside(short, tmp_path: Path) -> None:
     assert undefined_symbols(obj) == set()
 
 
+@needs_cc
+def test_the_integer_sine_is_within_the_error_the_bound_assumes(short, tmp_path: Path) -> None:
+    """eeso_sin_turn against numpy's sin over 400 001 turns: within TABLE_ERROR (and not
+    far below it: the bound is not a loose guess)."""
+    import ctypes
+    from dataclasses import replace
+
+    from eeso.export.fixed import F_TRIG, TABLE_ERROR
+
+    sc, run = short
+    code = generate_c(sc, "eeso", precision="fixed", run=run)
+    probe = "int32_t eeso_probe_sin(uint32_t u);\n"
+    probe += "int32_t eeso_probe_sin(uint32_t u) { return eeso_sin_turn(u); }\n"
+    lib = ctypes.CDLL(str(compile_code(replace(code, source=code.source + probe), tmp_path)))
+    lib.eeso_probe_sin.argtypes, lib.eeso_probe_sin.restype = [ctypes.c_uint32], ctypes.c_int32
+    rng = np.random.default_rng(1)
+    u = np.concatenate([np.linspace(0, 2**32 - 1, 200_001), rng.uniform(0, 2**32, 200_000)])
+    u = u.astype(np.uint64)
+    got = np.array([lib.eeso_probe_sin(int(x)) for x in u]) * 2.0**-F_TRIG
+    err = float(np.max(np.abs(got - np.sin(2 * np.pi * u / 2.0**32))))
+    assert TABLE_ERROR / 10 < err <= TABLE_ERROR, (err, TABLE_ERROR)
+
+
 def test_the_integer_check_refuses_floating_point() -> None:
     check_integer_only("/* 1.5 double */ int32_t x = 3;")
     for bad in ("int32_t x = 1.5;", "double y;", "int32_t z = 1e3;", "float w;"):

@@ -25,7 +25,7 @@ LIMITS = {
     "actuator.torque_rate_limit": 5000.0,
     "actuator.wheel_speed_limit": 30.0,
 }
-FIXED = ("eeso", "eso", "eso-ff", "pid")  # the methods --precision fixed exports
+FIXED = ("eeso", "eso", "eso-ff", "pid", "smc")  # the methods --precision fixed exports
 SHORT = {"simulation.duration": 2.5, "simulation.steady_state_from": 1.5}  # fixed: its range run
 
 

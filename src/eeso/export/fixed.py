@@ -221,7 +221,8 @@ class Graph:
         val = a.val * b.val
         f = frac_bits(val)
         ma, mb = a.big + self.cap(a), b.big + self.cap(b)
-        g = ma * b.err[0] + mb * a.err[0]
+        with np.errstate(over="ignore", invalid="ignore"):
+            g = ma * b.err[0] + mb * a.err[0]
         h = ma * b.err[1] + mb * a.err[1] + (_half(f) if a.f + b.f > f else 0.0)
         return self.add_node(Node("mul", (a, b), val, f, (g, h)))
 
@@ -316,11 +317,12 @@ def torque_bound(
     worst = e0.copy()
     if M is None:
         e = e0
-        for k in range(n):
-            out[k] = float(np.max(gt @ e + ht))
-            worst = np.maximum(worst, e)
-            e = G @ e + H
-        return out, worst
+        with np.errstate(over="ignore", invalid="ignore"):  # a recursion that grows: inf
+            for k in range(n):
+                out[k] = float(np.max(gt @ e + ht))
+                worst = np.maximum(worst, e)
+                e = np.nan_to_num(G @ e + H, nan=math.inf)
+        return np.nan_to_num(out, nan=math.inf), worst
     P = np.eye(len(H))
     S = np.zeros(len(H))
     for k in range(n):

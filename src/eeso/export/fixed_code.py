@@ -249,7 +249,9 @@ def build(
         errors[label] = {}
         for node in g.nodes:
             if node.op != "const" and node.err[0] is not None:
-                errors[label][node.name] = e = float(node.err[0] @ worst + node.err[1])
+                with np.errstate(over="ignore", invalid="ignore"):
+                    e = float(np.nan_to_num(node.err[0] @ worst + node.err[1], nan=math.inf))
+                errors[label][node.name] = e
                 if not e <= g.cap(node):
                     bound = np.full(n, math.inf)
     return {
@@ -332,7 +334,9 @@ def generate_fixed(
     consts = {k: float(v[0]) for k, v in values.items()}
     data = record(scenario, ctrl.name, run)
     parts = build(traced, consts, data, ctrl.law.observer is not None)
-    if not math.isfinite(parts["format"].torque_bound):  # again, with the errors found as caps
+    errs = [e for v in parts["errors"].values() for e in v.values()]
+    if not math.isfinite(parts["format"].torque_bound) and all(map(math.isfinite, errs)):
+        # again, with the errors found as the caps of the products' second-order terms
         caps = {k: {n: 1.25 * e for n, e in v.items()} for k, v in parts["errors"].items()}
         parts = build(traced, consts, data, ctrl.law.observer is not None, caps)
     fmt: FixedFormat = parts["format"]

@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 
 from eeso._rows import S_LAW, S_TAU, S_Z, W_S
-from eeso.export.fixed import CAP_BITS
 
 #: The state the error bound follows: z (6), tau_prev (2), law (8), and their rows.
 SLOTS = [f"z_{q}" for q in range(6)] + ["tau_prev_0", "tau_prev_1"] + [f"law_{q}" for q in range(8)]
@@ -57,8 +56,10 @@ class FixedFormat:
     def line(self) -> str:
         """One line: the bound, for the export to print."""
         if not math.isfinite(self.torque_bound):
-            return ("fixed point: no a-priori torque error bound (a value's error would pass "
-                    f"2^{CAP_BITS} units in its last place)")  # fmt: skip
+            return (
+                "fixed point: no a-priori torque error bound could be shown (the error "
+                "recursion grows without limit, or passes the caps of its products)"
+            )
         return (
             f"fixed point: a-priori torque error bound {self.torque_bound:.3e} N m over the "
             f"{np.size(self.bound)} samples of the scenario's run (Q formats from that run)"
