@@ -67,13 +67,16 @@ def export_c(
 ) -> None:
     """Write OUT/eeso_controller.h and OUT/eeso_controller.c for SCENARIO (C99).
 
+    Beside them, OUT/eeso_controller_misra.txt: the MISRA C:2012 deviation list (the rules
+    cppcheck's MISRA addon reports, where and why; any other finding is a bug).
+
     The code (eeso.export.generate_c) is printed by sympy from the kernels the
     simulator runs, with the scenario's gains, observer discretisation, sample period,
     nominal model ([controller.model]) and actuator limits as constants. It uses no
     heap, no I/O, no mutable globals and from libm only sin, cos, sqrt and fabs. Every
     constant must fit the chosen precision (a key whose value does not is refused).
 
-    Both files are written together (staged, then moved in). A file in OUT that this
+    The files are written together (staged, then moved in). A file in OUT that this
     command did not write (its first line is not the eeso marker) is not replaced
     unless --force is given.
 
@@ -87,7 +90,8 @@ def export_c(
     it to find every value's range: each value is an int32 in the Q format that holds 4
     times its largest magnitude; the interface formats are the EESO_Q_* macros of the
     header, time is integer nanoseconds. Only methods whose law has an integer form
-    (eeso, eso, eso-ff, pid) export in fixed point.
+    (eeso, eso, eso-ff, pid; smc without a bound) export in fixed point, and no
+    actuator.torque_limit or torque_rate_limit.
 
     Exit status: 0 written, 2 bad input, a file in OUT not written by eeso (without
     --force), or no working compiler for --verify, 4 the lockstep check failed (nothing

@@ -209,7 +209,7 @@ def build(
         np.array([conv["tau_r"][2], conv["tau_l"][2]]),
     )
     commit = [f"{ind}c->law[{k[4:-1]}] = law_next_{k[4:-1]};" for k in laws]
-    graphs = {"step": gs}
+    graphs = {"init": gi, "step": gs}
     # observer update, with obs_in = the step's outputs (their errors carried over)
     if has_observer:
         go = Graph(len(SLOTS), n, caps.get("observer"))

@@ -50,8 +50,8 @@ class Deviation:
 DEVIATIONS: tuple[Deviation, ...] = (
     Deviation(
         "2.5 (advisory: unused macro)",
-        "eeso_controller.h: EESO_CONTROLLER_NAME, EESO_PRECISION and the EESO_Q_* / "
-        "EESO_*_NS macros of the interface",
+        "eeso_controller.h: EESO_CONTROLLER_NAME, EESO_PRECISION and the EESO_Q_* "
+        "formats of fixed point",
         "they describe the interface to the caller (which method, which precision, the "
         "fixed-point formats); the controller itself needs none of them.",
         lambda f: f.file.endswith(".h") and re.match(r"#define EESO_", f.text) is not None,
