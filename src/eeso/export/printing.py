@@ -27,6 +27,9 @@ RANGES = {
 }
 
 
+_LEADING = re.compile(r"[A-Za-z_]\w*(?!\w|\()|\d+\.?\d*(?:[eE][-+]?\d+)?F?(?![\w.])")
+
+
 class Printer(C99CodePrinter):
     """C99 printer whose min/max, ternaries and small powers need no libm beyond sin/cos.
 
@@ -66,11 +69,10 @@ class Printer(C99CodePrinter):
         out = ""
         for term in expr.as_ordered_terms():
             neg = term.could_extract_minus_sign()
-            text = self._term(-term if neg else term)
-            if not out:
-                out = f"-{text}" if neg else text
+            if not out:  # a leading minus stays on the first factor, as sympy prints it
+                out = self._term(term)
             else:
-                out += f" - {text}" if neg else f" + {text}"
+                out += f" - {self._term(-term)}" if neg else f" + {self._term(term)}"
         return out
 
     def _term(self, expr: Any) -> str:
@@ -78,8 +80,12 @@ class Printer(C99CodePrinter):
         return text if expr.is_Atom or expr.is_Function or expr.is_Piecewise else f"({text})"
 
     def _print_Mul(self, expr: Any) -> str:
-        if expr.could_extract_minus_sign():
-            return f"-{self._term(-expr)}"
+        if expr.could_extract_minus_sign():  # -a*b as (-a)*b: the same value and rounding
+            text = str(super()._print_Mul(-expr))
+            if expr.as_coeff_Mul()[0].is_Float and float(expr.as_coeff_Mul()[0]) == -1.0:
+                return f"-{text}"  # -1.0*x as sympy prints it (eeso.analysis.operations reads it)
+            m = _LEADING.match(text)
+            return f"(-{m.group(0)}){text[m.end():]}" if m else f"-({text})"
         return str(super()._print_Mul(expr))
 
     def _print_Relational(self, expr: Any) -> str:
