@@ -113,6 +113,21 @@ def _interface(g: Graph, data: dict[str, Any], fmt: dict[str, int], half: bool) 
         g.input(name, data[name], f, (np.zeros(len(SLOTS)), 0.5 * 2.0**-f if half else 0.0))
 
 
+def _formats(data: dict[str, Any], states: Any, taus: Any) -> tuple[Any, Any, list[int]]:
+    """Interface formats by input, ``{group: (F, largest |value|)}``, and the state's formats."""
+    fmt: dict[str, int] = {}
+    groups = {}
+    for grp, names in GROUPS.items():
+        values = np.concatenate([data[k] for k in names])
+        groups[grp] = (frac_bits(values), float(np.max(np.abs(values))))
+        fmt |= dict.fromkeys(names, groups[grp][0])
+    f_tau = frac_bits(taus)
+    groups["TAU"] = (f_tau, float(np.max(np.abs(taus))))
+    f_state = [frac_bits(states[:, i]) for i in range(6)] + [f_tau, f_tau]
+    f_state += [frac_bits(states[:, 8 + q]) for q in range(8)]
+    return fmt, groups, f_state
+
+
 def build(
     traced: Any,
     consts: dict[str, float],
@@ -123,16 +138,8 @@ def build(
     """The three graphs, their formats, C bodies and the torque error bound."""
     data, states, taus = run
     n = states.shape[0]
-    fmt = {}
-    groups = {}
-    for grp, names in GROUPS.items():
-        f = frac_bits(np.concatenate([data[k] for k in names]))
-        groups[grp] = (f, float(np.max(np.abs(np.concatenate([data[k] for k in names])))))
-        fmt |= dict.fromkeys(names, f)
-    f_tau = frac_bits(taus)
-    groups["TAU"] = (f_tau, float(np.max(np.abs(taus))))
-    f_state = [frac_bits(states[:, i]) for i in range(6)] + [f_tau, f_tau]
-    f_state += [frac_bits(states[:, 8 + q]) for q in range(8)]
+    fmt, groups, f_state = _formats(data, states, taus)
+    f_tau = groups["TAU"][0]
     ind, ind4 = " " * 8, " " * 4
     zero = {sp.Symbol(s, real=True): 0 for s in SLOTS}
     # init: the start from pose and reference (state zero)
