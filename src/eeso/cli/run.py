@@ -221,7 +221,9 @@ def run(
     c_precision = precision if precision in C_PRECISIONS else "double"
     precision = "float64" if precision in C_PRECISIONS else precision
     if c_precision != "double" and controller_impl != "c":
-        fail(f"--precision {c_precision}: for --controller-impl c only (the generated C's arithmetic)")
+        fail(
+            f"--precision {c_precision}: for --controller-impl c only (the generated C's arithmetic)"
+        )
     # -- --precision of the C controller: end
     if precision != "float64" and fmt != "parquet":
         fail(f"--precision {precision}: for --format parquet only (CSV prints 10 digits)")
