@@ -150,7 +150,7 @@ def test_histogram_integer_ticks_and_three_classes() -> None:
     ticks = [t for t in ax.get_yticks() if ax.get_ylim()[0] <= t <= ax.get_ylim()[1]]
     assert ticks and all(float(t).is_integer() for t in ticks)
     (text,) = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert text == "eeso: 3 converged, 2 not converged (> 0.5 m), 1 diverged"
+    assert text == "eeso: 3 converged, 2 not converged (> 0.5 m, or growing), 1 diverged"
 
 
 def test_bode_in_db_with_phase_and_overlapping_curves_visible() -> None:

@@ -18,7 +18,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("scenario",),
     ("sim", "metrics"),
     ("embedded", "analysis", "export", "sweep", "response", "plotting", "api"),
-    ("bench", "gym", "reproduce", "explore", "plants.mujoco", "plants.mjcf"),
+    ("bench", "gym", "ros", "reproduce", "explore", "plants.mujoco", "plants.mjcf"),
     ("cli", "__main__"),
 )
 #: Lazy imports allowed to point up (inside a function): name -> what it may import.

@@ -71,7 +71,9 @@ def run_plant(sc: Scenario, exchange: Exchange) -> Result:
     Examples
     --------
     >>> import eeso
-    >>> sc = eeso.load_scenario(overrides={"simulation.duration": 1.0})
+    >>> sc = eeso.load_scenario(
+    ...     overrides={"simulation.duration": 1.0, "simulation.steady_state_from": 0.5}
+    ... )
     >>> ctrl = eeso.Controller.from_scenario(sc)
     >>> def exchange(t, pose, speeds):
     ...     if t == 0.0:
