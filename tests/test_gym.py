@@ -191,13 +191,15 @@ def test_seeding_is_deterministic() -> None:
     assert env.episode_scenario == eeso.load_scenario(overrides=RANDOM)
 
 
-@pytest.mark.parametrize("n", [4, 40])  # 40: two blocks of robots, stepped in parallel
-def test_vector_env_matches_single_envs(n: int) -> None:
+@pytest.mark.parametrize(
+    ("n", "plant"), [(4, "ideal"), (40, "ideal"), (40, "motor")]
+)  # 40: two blocks of robots, stepped in parallel; the motor plant keeps its drives' states
+def test_vector_env_matches_single_envs(n: int, plant: str) -> None:
     """Gymnasium's make_vec route, next-step autoreset and the metrics of ended robots,
     against single environments stepped by hand (a consistency check; the single env is
     checked against the simulator above)."""
     keys = {**RANDOM, "simulation.duration": 0.2, "simulation.steady_state_from": 0.1,
-            "simulation.divergence_threshold": 2.3}  # fmt: skip
+            "simulation.divergence_threshold": 2.3, "plant.type": plant}  # fmt: skip
     envs = gymnasium.make_vec(
         "eeso/Tracking-v0", num_envs=n, vectorization_mode="vector_entry_point",
         scenario=keys, observe_eeso=True,
@@ -239,6 +241,22 @@ def test_vector_env_matches_single_envs(n: int) -> None:
             else:
                 assert "_metrics" not in info or not info["_metrics"][i]
     assert ended >= n and terminated_seen >= 2
+
+
+def test_motor_plant_episode_is_run_external_bit_for_bit() -> None:
+    """The motor-driven plant in the environment: eeso.Controller's episode has the metrics
+    and the poses of run_external on the same scenario (the same torques, the same plant)."""
+    keys = {**RANDOM, "plant.type": "motor", "plant.voltage": 30.0}
+    env = TrackingEnv(keys)
+    _, info = env.reset(seed=3)
+    sc = env.episode_scenario
+    last = drive(env, eeso.Controller.from_scenario(sc), info)
+    expected = run_external(sc, eeso.Controller.from_scenario(sc)).metrics
+    for name, value in expected.items():
+        assert last["metrics"][name] == value, name
+    rigid = run_external(eeso.with_overrides(sc, {"plant.type": "ideal", "plant.voltage": None}),
+                         eeso.Controller.from_scenario(sc)).metrics  # fmt: skip
+    assert last["metrics"]["rms_error"] != rigid["rms_error"]  # the drives were there
 
 
 @pytest.mark.parametrize("fresh", [True, False])  # new output arrays, or overwritten

@@ -102,6 +102,49 @@ def test_no_import_circle() -> None:
             walk(v)
 
 
+#: circles through imports inside functions that are still to be removed (none in the loop's
+#: modules: eeso.sim, eeso.plants, eeso.scenario, eeso.metrics)
+KNOWN_LAZY_CIRCLES = {
+    frozenset({"eeso.reproduce.claims", "eeso.reproduce.computing"}),
+    frozenset({"eeso.reproduce.report", "eeso.reproduce.statements"}),
+}
+
+
+def test_no_import_circle_with_the_imports_inside_functions() -> None:
+    graph = {
+        n: {
+            d for d in _imports(n, False) | _imports(n, True)
+            if d in MODULES and d != n and not any(d.startswith(a) for a in LAZY_UP.get(n, ()))
+        }
+        for n in MODULES
+    }  # fmt: skip
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    circles = set()
+
+    def strong(v: str) -> None:  # Tarjan: the strongly connected parts of the graph
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            part = {stack.pop()}
+            while v not in part:
+                part.add(stack.pop())
+            if len(part) > 1:
+                circles.add(frozenset(part))
+
+    for v in sorted(graph):
+        if v not in index:
+            strong(v)
+    assert circles == KNOWN_LAZY_CIRCLES, sorted(map(sorted, circles - KNOWN_LAZY_CIRCLES))
+
+
 @pytest.mark.parametrize("lazy", [False, True])
 def test_no_library_module_imports_the_face_or_the_cli(lazy: bool) -> None:
     bad = []

@@ -85,7 +85,12 @@ def metric_arrays(
     )
     A = ST.new_accumulators(e2.shape[1])
     with np.errstate(all="ignore"):
-        ST.fold_all(A, *args)
+        try:  # every robot through the compiled fold, else over the batch at once
+            from eeso.sim.compiled import fold_robots
+        except ImportError:  # pragma: no cover - numba is a dependency
+            ST.fold(A, slice(None), *args)
+        else:
+            fold_robots(A, *args)
     return ST.finalize(A, trace.diverged_step, dt, convergence_tolerance)
 
 

@@ -1,9 +1,9 @@
 """N robots of one scenario stepped together: the state behind both environments.
 
 A :class:`Fleet` holds the work array of the sampled loop (:func:`eeso.sim.layout.work_array`,
-its changing rows, one column per robot, in blocks: :func:`eeso.gym.kernel.blocked`), each
+its changing rows, one column per robot, in blocks: :func:`eeso.gym.plant_steps.blocked`), each
 robot's sensor-delay line and the input table its next samples are read from, and calls
-the compiled step (:func:`eeso.gym.kernel.step_robots`) once per controller sample for the
+the compiled step (:func:`eeso.gym.plant_steps.step_robots`) once per controller sample for the
 whole fleet. :class:`eeso.gym.TrackingEnv` is a fleet of one,
 :class:`eeso.gym.TrackingVectorEnv` a fleet of ``num_envs``: both run the same code.
 
@@ -26,7 +26,9 @@ import numpy as np
 from eeso._types import FloatArray
 from eeso.disturbances import Sum
 from eeso.gym import kernel as K
+from eeso.gym import plant_steps as PS
 from eeso.metrics import metrics_row
+from eeso.plants import PLANTS
 from eeso.scenario import Scenario, with_overrides
 from eeso.sim import layout as L
 from eeso.sim import streaming as ST
@@ -81,7 +83,7 @@ class Fleet:
     torque_penalty, divergence_penalty : float
         Reward weights (see :mod:`eeso.gym.env`).
     parallel : bool or None
-        Step the robots in parallel over the cores (see :func:`eeso.gym.kernel.step_robots`);
+        Step the robots in parallel over the cores (see :func:`eeso.gym.plant_steps.step_robots`);
         None: when there are more robots than one block, as :func:`eeso.simulate_batch`.
     """
 
@@ -95,9 +97,11 @@ class Fleet:
         divergence_penalty: float = 0.0,
         parallel: bool | None = None,
     ) -> None:
-        if scenario.plant.type != "ideal":
+        if PLANTS[scenario.plant.type].member is None:
+            loops = [n for n, p in PLANTS.items() if p.member is not None]
             raise ValueError(
-                f"plant.type must be 'ideal' for the environment; got {scenario.plant.type!r}"
+                f"plant.type must be one of {loops} for the environment (a plant of eeso's own "
+                f"loop); got {scenario.plant.type!r}"
             )
         for name, value in (
             ("torque_penalty", torque_penalty),
@@ -114,7 +118,7 @@ class Fleet:
         self.bound = torque_bound(plan)
         self.n_obs = K.N_OBS_BASE + (6 if self.observe else 0)
         self.W0 = np.ascontiguousarray(L.work_array(plan))
-        self.W = K.blocked(self.W0, n)  # the changing rows, robots in blocks
+        self.W = PS.blocked(self.W0, n, plan.plant)  # the changing rows, robots in blocks
         self.ring = np.zeros((n, plan.delay + 1, 3))
         d = plan.disturbance
         self.n_ou = (len(d.ou_v.terms), len(d.ou_w.terms))
@@ -147,7 +151,7 @@ class Fleet:
         if parallel is None:
             parallel = n > K.BLOCK
         self.parallel = bool(parallel)
-        self._step = K.step_robots(self.parallel)
+        self._step = PS.step_robots(self.parallel, plan.plant)
         self._workers = min(numba.get_num_threads(), len(self.W)) if self.parallel else 1
 
     # -- episodes ---------------------------------------------------------------------
@@ -245,7 +249,7 @@ class Fleet:
 
     def column(self, i: int) -> FloatArray:
         """Robot ``i``'s column of the work array (a copy)."""
-        return K.column(self.W, self.W0, i)
+        return PS.column(self.W, self.W0, i, self.plan.plant)
 
     def metrics(self, i: int) -> dict[str, Any]:
         """Robot ``i``'s metrics so far, as ``eeso run --json`` prints them."""

@@ -408,36 +408,7 @@ STEP_ROBOTS = {
 }
 
 
-def blocked(W0, n):  # type: ignore[no-untyped-def]
-    """The changing rows of ``n`` robots' work arrays, ``(blocks, N_DYNAMIC, COLS)``.
-
-    Robot ``i`` in column ``i % BLOCK`` of block ``i // BLOCK``, every robot at the
-    template ``W0`` (``(W_ROWS, 1)``).
-    """
-    nblocks = (n + BLOCK - 1) // BLOCK
-    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in DYNAMIC])
-    return np.ascontiguousarray(np.broadcast_to(rows[None, :, None], (nblocks, N_DYNAMIC, COLS)))
-
-
-def column(D, W0, i):  # type: ignore[no-untyped-def]
-    """Robot ``i``'s whole work-array column (a copy): the template with ``D``'s rows in."""
-    col = W0[:, 0].copy()
-    d = D[i // BLOCK, :, i % BLOCK]
-    col[:FIRST] = d[:FIRST]
-    col[L.W_M : L.W_OUT] = d[FIRST:]
-    return col
-
-
-def step_robots(parallel: bool = False):  # type: ignore[no-untyped-def]
-    """The compiled step: serial, or parallel over the cores (its ``workers`` argument).
-
-    Parallel is worth it on idle cores only: every step ends at a barrier, which a loaded
-    machine makes wait for a time slice.
-    """
-    return STEP_ROBOTS["parallel" if parallel else "serial"]
-
-
 __all__ = [
     "BLOCK", "C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "DYNAMIC", "IDLE", "N_DYNAMIC",
-    "N_OBS_BASE", "PAD", "RESET", "STEP", "blocked", "column", "n_columns", "step_robots",
+    "N_OBS_BASE", "PAD", "RESET", "STEP", "STEP_ROBOTS", "n_columns",
 ]  # fmt: skip

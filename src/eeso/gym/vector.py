@@ -3,7 +3,7 @@
 ``gymnasium.make_vec("eeso/Tracking-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 builds a :class:`TrackingVectorEnv`: the robots are the columns of one work array of the
 sampled loop and every :meth:`~TrackingVectorEnv.step` is one call of
-:func:`eeso.gym.kernel.step_robots` (over the cores when there are more robots than one
+:func:`eeso.gym.plant_steps.step_robots` (over the cores when there are more robots than one
 block, as :func:`eeso.simulate_batch` does; ``parallel=False`` keeps it on one core). Each robot
 is exactly :class:`eeso.gym.TrackingEnv` (same observation, reward, ending, ``info``),
 with Gymnasium's default autoreset: the step after an episode ends resets that robot (its

@@ -41,7 +41,7 @@ from eeso.plants.mujoco_kernels import compiled_helpers
 from eeso.scenario import Scenario
 from eeso.sim import layout as L
 from eeso.sim.inputs import InputStream
-from eeso.sim.loop import clock
+from eeso.sim.loop import clock, finished
 from eeso.sim.plan import build_plan
 from eeso.sim.result import Result
 from eeso.sim.trace_build import finish_trace
@@ -254,16 +254,16 @@ def simulate_mujoco(
                      w_s, w_m)  # fmt: skip
                 tk, steady = clock_(k, ts, steady_from)
                 bad = plant_sample(W, k, tk, steady, thr2, w_out)
-                last = k == n_steps
-                push(Wv, rec, k, w_rec, ctrl, w_tau, slip, c, not (bad or last), xmat, xfrc,
+                end = bool(finished(W, 0, k, n_steps))
+                push(Wv, rec, k, w_rec, ctrl, w_tau, slip, c, not end, xmat, xfrc,
                      chassis, fv[c][0], tw[c][0])  # fmt: skip
-                if bad:
+                if end and bad:
                     diverged_step = k
-                    break
-                if last:
+                if end and not bad:
                     # the last sample's p'' is that of the held torque over the next interval
                     mj.mj_forward(model, data)
                     acc[k] = _heading_acceleration(data, st[2], st[4], nom_l)
+                if end:
                     break
                 for i in range(steps):
                     if i > 0:

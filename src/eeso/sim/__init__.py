@@ -16,8 +16,8 @@ from eeso.sim.backends import BACKENDS, get_backend, resolve
 from eeso.sim.external import run_external
 from eeso.sim.fast_plan import vary_plan
 from eeso.sim.plan import Plan, build_plan
-from eeso.sim.result import BatchResult, Result
-from eeso.sim.series_io import check_format, stream_series
+from eeso.sim.result import BatchResult, Result, stream_series
+from eeso.sim.series_io import check_format
 from eeso.sim.trace import Trace
 
 if TYPE_CHECKING:

@@ -44,6 +44,7 @@ BLOCK = 32  # robots per parallel work item
 sample = scalar(loop.sample)  # the paper's EESO; each method's copy: shells()
 supervise = scalar(loop.supervise)
 clock = scalar(loop.clock)
+finished = scalar(loop.finished)
 advance = scalar(loop.advance)
 fold = scalar(streaming.fold)
 _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
@@ -156,8 +157,11 @@ def _advance_py(  # type: ignore[no-untyped-def]
                 for q in range(L.N_RECORD):
                     for i in range(nb):
                         rec[row, q, i0 + i] = W[L.W_OUT + q, i]
-            if k == n_steps:
-                break
+            alive = 0
+            for i in range(nb):
+                alive += not finished(W, i, k, n_steps)
+            if alive == 0:
+                break  # the horizon, or every robot of the block diverged (its record stays NaN)
             for p in range(plant_steps):
                 if p > 0:
                     for q in range(3):
@@ -165,11 +169,6 @@ def _advance_py(  # type: ignore[no-untyped-def]
                         _fill(W, L.W_D + 3 + q, nb, dw, c, 2 * p + q, i0)
                 for i in range(nb):
                     advance(W, i, h)
-            alive = 0
-            for i in range(nb):
-                alive += W[L.W_DIV, i] < 0
-            if alive == 0:
-                break  # every robot of the block diverged: the rest of its record stays NaN
         for q in range(L.W_ROWS):
             for i in range(nb):
                 G[q, i0 + i] = W[q, i]
@@ -347,6 +346,19 @@ def _plant_kernels(plant: Any) -> tuple[Any, Any]:
     return (loop.supervise, loop.advance) if plant is RIGID else loop.plant_kernels(plant)
 
 
+def kernel_tag(name: str, kernels: Any) -> str:
+    """``_<name>_<hash>``: a compiled copy's name part for ``kernels`` (their sources, inlined).
+
+    An edited kernel (a user's member too) then compiles afresh instead of loading stale
+    machine code from the disk cache.
+    """
+    seen: dict[Any, str] = {}
+    for fn in kernels:
+        _sources(fn, seen)
+    digest = hashlib.sha256("".join(sorted(seen.values())).encode()).hexdigest()[:10]
+    return "_" + re.sub(r"\W", "_", name) + "_" + digest
+
+
 _PLANT_SHELLS: dict[Any, tuple[Any, Any]] = {}
 
 
@@ -359,11 +371,7 @@ def plant_shells(plant: Any) -> tuple[Any, Any]:
         return external_sample, plant_advance
     if plant not in _PLANT_SHELLS:
         sup, adv = (scalar(f) for f in _plant_kernels(plant))
-        seen: dict[Any, str] = {}
-        for fn in _plant_kernels(plant):
-            _sources(fn, seen)
-        h = hashlib.sha256("".join(sorted(seen.values())).encode()).hexdigest()[:10]
-        tag = "_" + re.sub(r"\W", "_", plant.name) + "_" + h
+        tag = kernel_tag(plant.name, _plant_kernels(plant))
         out = []
         for fn in (_external_sample_py, _plant_advance_py):
             glb = {**fn.__globals__, "supervise": sup, "advance": adv}
@@ -385,6 +393,7 @@ __all__ = [
     "compile_cached",
     "external_sample",
     "fold_robots",
+    "kernel_tag",
     "plant_advance",
     "plant_shells",
     "shells",

@@ -19,7 +19,7 @@ from eeso.scenario import Scenario
 from eeso.sim import layout as L
 from eeso.sim import streaming as ST
 from eeso.sim.inputs import InputStream
-from eeso.sim.loop import clock
+from eeso.sim.loop import clock, finished
 from eeso.sim.plan import build_plan
 from eeso.sim.result import Result
 from eeso.sim.trace_build import finish_trace
@@ -136,9 +136,9 @@ def run_external(
                 tr, tl = controller.step(tk, pose, ref, wheel_speeds=wheel_speeds(W))
             else:
                 tr, tl = controller.step(tk, pose, ref)
-            bad = external_sample(W, k, tk, steady, thr2, float(tr), float(tl))
+            external_sample(W, k, tk, steady, thr2, float(tr), float(tl))
             rec[k] = W[L.W_OUT : L.W_OUT + L.N_RECORD]
-            if bad or k == plan.n_steps:
+            if finished(W, 0, k, plan.n_steps):
                 done = True
                 break
             for p in range(plan.plant_steps):

@@ -96,6 +96,17 @@ def clock(k, ts, steady_from):  # type: ignore[no-untyped-def]
 
 
 @jitable
+def finished(W, i, k, n_steps):  # type: ignore[no-untyped-def]
+    """Whether the run of robot(s) ``i`` ends with sample ``k``: the stop rule of every shell.
+
+    At the horizon (``k = n_steps``, the last recorded sample) or once diverged
+    (:func:`supervise` set ``W_DIV``); a batch stops when every robot has finished, with no
+    plant step after that sample.
+    """
+    return np.logical_or(k >= n_steps, W[W_DIV, i] >= 0.0)
+
+
+@jitable
 def start(W, i, yx, yy):  # type: ignore[no-untyped-def]
     """The observer's start at the first sample (every member alike).
 
@@ -347,6 +358,7 @@ __all__ = [
     "begin",
     "clock",
     "compose",
+    "finished",
     "measured_errors",
     "plant_kernels",
     "sample",

@@ -23,6 +23,7 @@ from eeso.sim import trig
 from eeso.sim.compiled import BLOCK, shells
 from eeso.sim.inputs import InputStream
 from eeso.sim.jit import scalar
+from eeso.sim.loop import finished
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
 from eeso.sim.trace_build import Recorder
@@ -55,8 +56,8 @@ def run(
             *args, thr2, plan.steady_state_from,
         )  # fmt: skip
         recorder.flush(G[L.W_DIV].astype(np.int64))
-        if np.all(G[L.W_DIV] >= 0) and k0 + ref.shape[0] <= plan.n_steps:
-            break  # every robot diverged: the NumPy engine stops here too
+        if np.all(finished(G, slice(None), k0 + ref.shape[0] - 1, plan.n_steps)):
+            break  # every robot diverged (or the horizon): the NumPy engine stops here too
     div = G[L.W_DIV].astype(np.int64)
     metrics = ST.finalize(G[: ST.N_ACC], div, plan.ts, plan.convergence_tolerance)
     return recorder.trace(div), metrics

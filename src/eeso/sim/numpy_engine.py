@@ -4,11 +4,13 @@ A thin shell: per sample it fills the input rows of the work array (measured pos
 the sensor delay and noise, reference, disturbances, slip), calls :func:`~eeso.sim.loop.sample`
 and :func:`~eeso.sim.loop.supervise` on every robot at once (``i`` is a slice), copies the
 record out and calls :func:`~eeso.sim.loop.advance` per RK4 step. The kernels run against
-:func:`eeso.sim.trig.numpy_namespace`, so their trigonometry is the compiled engine's.
+:func:`numpy_namespace`, so their trigonometry is the compiled engine's.
 """
 
 from __future__ import annotations
 
+import functools
+import types
 from collections.abc import Callable
 from typing import Any
 
@@ -22,11 +24,52 @@ from eeso.sim import loop
 from eeso.sim import streaming as ST
 from eeso.sim.inputs import InputStream
 from eeso.sim.layout import N_RECORD, W_DIV, W_OUT, work_array
-from eeso.sim.loop import clock
+from eeso.sim.loop import clock, finished
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
 from eeso.sim.trace_build import Recorder
-from eeso.sim.trig import numpy_namespace
+from eeso.sim.trig import PLAIN_NAMES, fast_cos, fast_mod, fast_sin
+
+
+@functools.cache
+def numpy_namespace() -> types.ModuleType:
+    """The ``np`` the NumPy engine runs the shared kernels against (see the module docstring).
+
+    Examples
+    --------
+    >>> ns = numpy_namespace()
+    >>> bool(ns.sin(np.array([1.0]))[0] == fast_sin(1.0))
+    True
+    """
+    ns = types.ModuleType("eeso_numpy_engine_np")
+    for name in PLAIN_NAMES:
+        setattr(ns, name, getattr(np, name))
+    ns.where = np.where  # type: ignore[attr-defined]
+    ns.sin, ns.cos = _ufuncs()  # type: ignore[attr-defined]
+    ns.mod = fast_mod  # type: ignore[attr-defined]
+    return ns
+
+
+def _ufuncs() -> tuple[Any, Any]:
+    """``fast_sin``/``fast_cos`` over arrays: compiled by Numba when installed, else NumPy.
+
+    The compiled ones (:func:`eeso.sim.compiled.sin_array`) are one call instead of some
+    thirty array operations of the NumPy polynomial. Both give the same bits.
+    """
+    try:
+        from eeso.sim.compiled import cos_array, sin_array
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return fast_sin, fast_cos
+
+    def over(compiled: Any) -> Any:
+        def call(x: Any) -> Any:
+            a = np.asarray(x, dtype=float)
+            return compiled(a) if a.ndim == 1 else compiled(a.ravel()).reshape(a.shape)
+
+        return call
+
+    return over(sin_array), over(cos_array)
+
 
 _KERNELS: dict[tuple[str, LoopPlant], tuple[Any, Any, Any]] = {}
 
@@ -84,7 +127,7 @@ def run_numpy_full(
                 sample(W, batch, k == 0)
                 supervise(W, batch, k, tk, steady, thr2, w_out)
                 rec[rows[c]] = W[W_OUT : W_OUT + N_RECORD]
-                if k == plan.n_steps or np.all(W[W_DIV] >= 0):
+                if np.all(finished(W, batch, k, plan.n_steps)):
                     done = True
                     break
                 for p in range(plan.plant_steps):
@@ -105,4 +148,4 @@ def run_numpy(plan: Plan) -> Trace:
     return trace
 
 
-__all__ = ["plant_kernel", "run_numpy", "run_numpy_full"]
+__all__ = ["numpy_namespace", "plant_kernel", "run_numpy", "run_numpy_full"]

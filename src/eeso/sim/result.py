@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import html
 import json
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,25 +16,11 @@ import numpy as np
 from eeso._io import json_ready
 from eeso._types import FloatArray, readonly
 from eeso.metrics import heading_error, orientation_error
-from eeso.sim.trace import Trace
+from eeso.sim.trace import COLUMNS, Trace
 
 if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
-
-COLUMNS = {
-    "state": ("x", "y", "phi", "v", "w"),
-    "measurement": ("mx", "my", "mphi"),
-    "heading": ("px", "py"),
-    "reference": ("rx", "ry", "drx", "dry", "ddrx", "ddry"),
-    "error": ("ex", "ey"),
-    "u": ("ux", "uy"),
-    "u_observer": ("uox", "uoy"),
-    "tau": ("tau_r", "tau_l"),
-    "observer": ("z1x", "z1y", "z2x", "z2y", "z3x", "z3y"),
-    "disturbance": ("dx", "dy"),
-    "estimate_target": ("target_x", "target_y"),
-}
 
 #: metrics shown by ``repr`` and the notebook view, with their units
 UNITS = {
@@ -404,3 +391,42 @@ def _num(v: Any) -> str:
     if isinstance(v, (bool, np.bool_)):
         return str(bool(v))
     return f"{float(v):.4g}"
+
+
+def stream_series(
+    engine: Any,
+    plan: Any,
+    path: str | os.PathLike[str],
+    fmt: str = "csv",
+    precision: str = "float64",
+    *,
+    every: int = 1,
+) -> dict[str, FloatArray]:
+    """Run ``engine`` on the one-robot ``plan``, its series going to ``path`` as computed.
+
+    Parameters
+    ----------
+    engine : callable
+        ``engine(plan, every, record, sink)``, as :func:`eeso.sim.backends.get_backend` returns.
+    plan : Plan
+        One robot.
+    path, fmt, precision
+        As in :class:`SeriesWriter`.
+    every : int
+        Keep every ``every``-th sample.
+
+    Returns
+    -------
+    dict
+        The engine's metric arrays (streamed over every sample).
+    """
+    from eeso.sim.series_io import SeriesWriter
+
+    name = plan.controller.name
+    with SeriesWriter(path, fmt, precision) as writer:
+
+        def sink(trace: Any) -> None:
+            writer.write(Result.from_trace(trace, 0, {}, name))
+
+        _, arrays = engine(plan, every, True, sink)
+    return dict(arrays)

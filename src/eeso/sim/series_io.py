@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from eeso._types import FloatArray
-from eeso.sim.result import COLUMNS
+from eeso.sim.trace import COLUMNS
 
 FORMATS = ("csv", "parquet")
 PRECISIONS = ("float64", "float32")
@@ -194,45 +194,6 @@ class SeriesWriter:
                 self._flush(last=True)
             self._parquet.close()
             self._parquet = None
-
-
-def stream_series(
-    engine: Any,
-    plan: Any,
-    path: str | os.PathLike[str],
-    fmt: str = "csv",
-    precision: str = "float64",
-    *,
-    every: int = 1,
-) -> dict[str, FloatArray]:
-    """Run ``engine`` on the one-robot ``plan``, its series going to ``path`` as computed.
-
-    Parameters
-    ----------
-    engine : callable
-        ``engine(plan, every, record, sink)``, as :func:`eeso.sim.backends.get_backend` returns.
-    plan : Plan
-        One robot.
-    path, fmt, precision
-        As in :class:`SeriesWriter`.
-    every : int
-        Keep every ``every``-th sample.
-
-    Returns
-    -------
-    dict
-        The engine's metric arrays (streamed over every sample).
-    """
-    from eeso.sim.result import Result
-
-    name = plan.controller.name
-    with SeriesWriter(path, fmt, precision) as writer:
-
-        def sink(trace: Any) -> None:
-            writer.write(Result.from_trace(trace, 0, {}, name))
-
-        _, arrays = engine(plan, every, True, sink)
-    return dict(arrays)
 
 
 def format_csv(block: FloatArray) -> bytes:
@@ -427,5 +388,4 @@ __all__ = [
     "check_format",
     "estimated_bytes",
     "format_csv",
-    "stream_series",
 ]

@@ -127,24 +127,3 @@ def finalize(
             "converged": (~diverged & (max_error <= tolerance)).astype(float),
             "diverged_at": np.where(diverged, np.maximum(diverged_step, 0) * ts, np.nan),
         }
-
-
-def fold_all(
-    A: FloatArray,
-    e2: FloatArray,
-    tr: FloatArray,
-    tl: FloatArray,
-    est_x: FloatArray,
-    est_y: FloatArray,
-    ori: FloatArray,
-    t: FloatArray,
-    div: np.ndarray,
-    steady_from: float,
-) -> None:
-    """:func:`fold` for every robot: compiled when Numba is installed, else over the batch."""
-    try:
-        from eeso.sim.compiled import fold_robots
-    except ImportError:  # pragma: no cover - numba is a dependency
-        fold(A, slice(None), e2, tr, tl, est_x, est_y, ori, t, div, steady_from)
-        return
-    fold_robots(A, e2, tr, tl, est_x, est_y, ori, t, div, steady_from)

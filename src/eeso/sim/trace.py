@@ -8,6 +8,21 @@ import numpy as np
 
 from eeso._types import BoolArray, FloatArray
 
+#: the series of a run by group, and their column names (:meth:`eeso.Result.to_pandas`)
+COLUMNS = {
+    "state": ("x", "y", "phi", "v", "w"),
+    "measurement": ("mx", "my", "mphi"),
+    "heading": ("px", "py"),
+    "reference": ("rx", "ry", "drx", "dry", "ddrx", "ddry"),
+    "error": ("ex", "ey"),
+    "u": ("ux", "uy"),
+    "u_observer": ("uox", "uoy"),
+    "tau": ("tau_r", "tau_l"),
+    "observer": ("z1x", "z1y", "z2x", "z2y", "z3x", "z3y"),
+    "disturbance": ("dx", "dy"),
+    "estimate_target": ("target_x", "target_y"),
+}
+
 
 @dataclass(frozen=True)
 class Trace:

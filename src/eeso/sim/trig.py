@@ -7,7 +7,7 @@ kernels below, so the NumPy engine and the compiled engine evaluate the same ari
 (Numba from PyPI has no SVML, so a library ``sin`` would keep LLVM from vectorising the
 compiled loop across robots; the polynomial is within 1 ulp of ``np.sin`` on ``|x| < 1e5``).
 
-- :func:`numpy_namespace`: for the NumPy engine; ``sin``/``cos`` map :func:`fast_sin`/
+- :func:`eeso.sim.numpy_engine.numpy_namespace`: for the NumPy engine; ``sin``/``cos`` map :func:`fast_sin`/
   :func:`fast_cos` over arrays (compiled by Numba when it is installed, otherwise the same
   polynomial in NumPy), ``where`` is ``np.where``.
 - :func:`eeso.sim.jit.jit_namespace`: for the compiled engine; the same functions inlined,
@@ -15,10 +15,6 @@ compiled loop across robots; the polynomial is within 1 ulp of ``np.sin`` on ``|
 """
 
 from __future__ import annotations
-
-import functools
-import types
-from typing import Any
 
 import numpy as np
 
@@ -91,44 +87,4 @@ def fast_mod(a, b):  # type: ignore[no-untyped-def]
     return a - b * np.floor(a / b)
 
 
-@functools.cache
-def numpy_namespace() -> types.ModuleType:
-    """The ``np`` the NumPy engine runs the shared kernels against (see the module docstring).
-
-    Examples
-    --------
-    >>> ns = numpy_namespace()
-    >>> bool(ns.sin(np.array([1.0]))[0] == fast_sin(1.0))
-    True
-    """
-    ns = types.ModuleType("eeso_numpy_engine_np")
-    for name in PLAIN_NAMES:
-        setattr(ns, name, getattr(np, name))
-    ns.where = np.where  # type: ignore[attr-defined]
-    ns.sin, ns.cos = _ufuncs()  # type: ignore[attr-defined]
-    ns.mod = fast_mod  # type: ignore[attr-defined]
-    return ns
-
-
-def _ufuncs() -> tuple[Any, Any]:
-    """``fast_sin``/``fast_cos`` over arrays: compiled by Numba when installed, else NumPy.
-
-    The compiled ones (:func:`eeso.sim.compiled.sin_array`) are one call instead of some
-    thirty array operations of the NumPy polynomial. Both give the same bits.
-    """
-    try:
-        from eeso.sim.compiled import cos_array, sin_array
-    except ImportError:  # pragma: no cover - numba is a dependency
-        return fast_sin, fast_cos
-
-    def over(compiled: Any) -> Any:
-        def call(x: Any) -> Any:
-            a = np.asarray(x, dtype=float)
-            return compiled(a) if a.ndim == 1 else compiled(a.ravel()).reshape(a.shape)
-
-        return call
-
-    return over(sin_array), over(cos_array)
-
-
-__all__ = ["PLAIN_NAMES", "fast_cos", "fast_mod", "fast_sin", "numpy_namespace"]
+__all__ = ["PLAIN_NAMES", "fast_cos", "fast_mod", "fast_sin"]

@@ -1,0 +1,93 @@
+"""The environment's step for any plant member of the loop: its changing rows and kernels.
+
+The compiled step of :mod:`eeso.gym.kernel` copies, per robot block, only the rows of the work
+array that change from sample to sample (:data:`eeso.gym.kernel.FIRST`, ``MOVED``). A plant
+with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps those among them, and
+its own supervision and step (:func:`eeso.sim.loop.plant_kernels`) replace the rigid
+plant's in a copy of that step compiled for it; the rigid plant runs the module's own.
+"""
+
+from __future__ import annotations
+
+import types
+from typing import Any
+
+import numpy as np
+
+from eeso.gym import kernel as K
+from eeso.plants.rigid import RIGID
+from eeso.sim import layout as L
+from eeso.sim import loop
+from eeso.sim.compiled import compile_cached, kernel_tag
+from eeso.sim.jit import scalar
+
+
+def dynamic_rows(plant: Any = RIGID) -> tuple[int, tuple[tuple[int, int], ...]]:
+    """``(first, moved)`` of :data:`FIRST` and :data:`MOVED` for the plant member ``plant``.
+
+    A plant with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps them among the
+    changing rows: ``first`` then reaches past them (the law's rows between come along).
+    """
+    extra = len(plant.states)
+    if not extra:
+        return K.FIRST, K.MOVED
+    lo = L.W_S + L.S_PLANT
+    return lo + extra, ((L.W_S, L.W_S + 5), (lo, lo + extra), (L.W_M, L.W_OUT))
+
+
+def blocked(W0, n, plant=RIGID):  # type: ignore[no-untyped-def]
+    """The changing rows of ``n`` robots' work arrays, ``(blocks, N_DYNAMIC, COLS)``.
+
+    Robot ``i`` in column ``i % BLOCK`` of block ``i // BLOCK``, every robot at the
+    template ``W0`` (``(W_ROWS, 1)``).
+    """
+    first, _ = dynamic_rows(plant)
+    nblocks = (n + K.BLOCK - 1) // K.BLOCK
+    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in ((0, first), (L.W_M, L.W_OUT))])
+    return np.ascontiguousarray(np.broadcast_to(rows[None, :, None], (nblocks, rows.size, K.COLS)))
+
+
+def column(D, W0, i, plant=RIGID):  # type: ignore[no-untyped-def]
+    """Robot ``i``'s whole work-array column (a copy): the template with ``D``'s rows in."""
+    first, _ = dynamic_rows(plant)
+    col = W0[:, 0].copy()
+    d = D[i // K.BLOCK, :, i % K.BLOCK]
+    col[:first] = d[:first]
+    col[L.W_M : L.W_OUT] = d[first:]
+    return col
+
+
+_PLANT_STEPS: dict[Any, dict[str, Any]] = {}
+
+
+def _plant_step_robots(plant: Any) -> dict[str, Any]:
+    """:data:`STEP_ROBOTS` for another plant member: its supervision, step and changing rows."""
+    if plant not in _PLANT_STEPS:
+        sup, adv = (scalar(f) for f in loop.plant_kernels(plant))
+        first, moved = dynamic_rows(plant)
+        glb = {**K._step_robots_py.__globals__, "_supervise": sup, "_advance": adv,
+               "FIRST": first, "MOVED": moved, "N_MOVED": sum(hi - lo for lo, hi in moved),
+               "N_DYNAMIC": first + L.W_OUT - L.W_M, "SHIFT": L.W_M - first}  # fmt: skip
+        for name in ("_moved", "_step_block"):
+            fn = glb[name]
+            glb[name] = K._inline(types.FunctionType(fn.__code__, glb, name, fn.__defaults__))
+        fn = types.FunctionType(K._step_robots_py.__code__, glb, "_step_robots_py")
+        tag = kernel_tag(plant.name, loop.plant_kernels(plant))
+        _PLANT_STEPS[plant] = {
+            "serial": compile_cached(fn, tag=tag),
+            "parallel": compile_cached(fn, True, tag + "_par"),
+        }
+    return _PLANT_STEPS[plant]
+
+
+def step_robots(parallel: bool = False, plant: Any = RIGID):  # type: ignore[no-untyped-def]
+    """The compiled step: serial, or parallel over the cores (its ``workers`` argument).
+
+    Parallel is worth it on idle cores only: every step ends at a barrier, which a loaded
+    machine makes wait for a time slice. ``plant``: the plant member the robots are.
+    """
+    steps = K.STEP_ROBOTS if plant is RIGID else _plant_step_robots(plant)
+    return steps["parallel" if parallel else "serial"]
+
+
+__all__ = ["blocked", "column", "dynamic_rows", "step_robots"]
