@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import eeso
-from eeso._rows import P_ROBOT, S_PLANT, S_TAU, W_D, W_P, W_S, W_SLIP
+from eeso._rows import P_ROBOT, S_TAU, W_D, W_P, W_PLANT_S, W_S, W_SLIP
 from eeso.model import plant_rhs
 from eeso.observers.family import Param
 from eeso.plants import PLANTS, LoopPlant, PlantKind, register_plant
@@ -41,7 +41,7 @@ def lag_rhs(W, i, s, dv, dw):  # type: ignore[no-untyped-def]
 @eeso.jitable
 def lag_step(W, i, h):  # type: ignore[no-untyped-def]
     """One RK4 step of the lagged plant."""
-    e = W_S + S_PLANT
+    e = W_PLANT_S
     rows = (W_S, W_S + 1, W_S + 2, W_S + 3, W_S + 4, e, e + 1)
     x = (W[rows[0], i], W[rows[1], i], W[rows[2], i], W[rows[3], i], W[rows[4], i],
          W[rows[5], i], W[rows[6], i])  # fmt: skip
@@ -64,7 +64,7 @@ def lag_step(W, i, h):  # type: ignore[no-untyped-def]
 @eeso.jitable
 def lag_torque(W, i):  # type: ignore[no-untyped-def]
     """What the drives deliver now."""
-    return W[W_S + S_PLANT, i], W[W_S + S_PLANT + 1, i]
+    return W[W_PLANT_S, i], W[W_PLANT_S + 1, i]
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -14,8 +14,7 @@ N_ACC = 16  # the streaming metrics' accumulator rows (eeso.sim.streaming)
 # the observer's output weight (y = p - w_out r), its input flag (1: the applied input)
 # and the sample period Ts;
 # then N_MEMBER rows for the chosen observer's parameters and N_MEMBER for the law's
-# (:mod:`eeso.observers.family`, :mod:`eeso.controllers.family`), then N_PLANT rows for
-# the plant member's (:mod:`eeso.plants.base`)
+# (:mod:`eeso.observers.family`, :mod:`eeso.controllers.family`)
 P_ROBOT, P_MODEL, P_KP, P_KD, P_STEP, P_LIMIT, P_SPEED, P_AD, P_BD = (
     0,
     5,
@@ -32,16 +31,12 @@ P_Z1, P_Z2 = 78, 79  # observer start: z1 from the first output (1) or 0; z2 at 
 N_MEMBER = 8  # parameter rows (and state rows) a family member may use
 P_OBS = 80
 P_LAW = P_OBS + N_MEMBER
-N_PLANT = 8  # parameter rows (and state rows beyond x, y, phi, v, w) a plant member may use
-P_PLANT = P_LAW + N_MEMBER
-N_PARAMS = P_PLANT + N_PLANT
+N_PARAMS = P_LAW + N_MEMBER
 # state rows (offsets inside the block of W_S): plant x, y, phi, v, w; observer z (6);
-# the held torque tau (2); the law's own state (N_MEMBER rows: integrators, filters);
-# the plant member's states beyond the rigid body's five (N_PLANT rows: drive torques)
+# the held torque tau (2); the law's own state (N_MEMBER rows: integrators, filters)
 S_Z, S_TAU = 5, 11
 S_LAW = 13
-S_PLANT = S_LAW + N_MEMBER
-N_STATE = S_PLANT + N_PLANT
+N_STATE = S_LAW + N_MEMBER
 
 # the record of one sample (rows of W_OUT, and of an engine's (T, N_RECORD, N) record)
 RECORD = {
@@ -73,7 +68,13 @@ W_PHIR = W_REF + 6  # orientation reference
 W_SLIP = W_PHIR + 1  # slip factors (2) of the right and left wheel
 W_D = W_SLIP + 2  # d_v at the 3 stage times of one RK4 step, then d_w (6)
 W_OUT = W_D + 6  # the N_RECORD record values of the sample
-W_ROWS = W_OUT + N_RECORD
+# the plant member's (eeso.plants.base) states beyond the rigid body's five (drive torques)
+# and its parameter rows, N_PLANT each, after the rows every plant uses (which keep their
+# places, and so the batch loop's memory layout)
+N_PLANT = 8
+W_PLANT_S = W_OUT + N_RECORD
+W_PLANT_P = W_PLANT_S + N_PLANT
+W_ROWS = W_PLANT_P + N_PLANT
 
 
 __all__ = [name for name in dir() if name.isupper()]

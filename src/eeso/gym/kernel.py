@@ -211,6 +211,9 @@ N_DYNAMIC = FIRST + L.W_OUT - L.W_M
 COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
 SHIFT = L.W_M - FIRST  # row of W = row of D + SHIFT in the second range
 
+# the parameter rows, the template's (the loop's, then the plant member's)
+PARAMETERS = ((L.W_P, L.W_M), (L.W_PLANT_P, L.W_ROWS))
+
 # rows the plant step and the next sample's load change: kept for robots that end their episode
 MOVED = ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT))
 N_MOVED = 5 + L.W_OUT - L.W_M
@@ -267,10 +270,11 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
     for t in prange(workers):
         W = np.empty((L.W_ROWS, COLS))
         Wf = W.reshape(L.W_ROWS * COLS)
-        for q in range(L.W_P, L.W_M):
-            v = W0[q, 0]
-            for i in range(COLS):
-                W[q, i] = v
+        for lo, hi in PARAMETERS:
+            for q in range(lo, hi):
+                v = W0[q, 0]
+                for i in range(COLS):
+                    W[q, i] = v
         kl = np.empty(BLOCK, dtype=np.int64)
         cost = np.empty(BLOCK)
         on = np.empty(BLOCK, dtype=np.bool_)  # steps on after this sample

@@ -1,7 +1,7 @@
 """The environment's step for any plant member of the loop: its changing rows and kernels.
 
 The compiled step of :mod:`eeso.gym.kernel` copies, per robot block, only the rows of the work
-array that change from sample to sample (:data:`eeso.gym.kernel.FIRST`, ``MOVED``). A plant
+array that change from sample to sample (:data:`eeso.gym.kernel.DYNAMIC`, ``MOVED``). A plant
 with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps those among them, and
 its own supervision and step (:func:`eeso.sim.loop.plant_kernels`) replace the rigid
 plant's in a copy of that step compiled for it; the rigid plant runs the module's own.
@@ -22,17 +22,18 @@ from eeso.sim.compiled import compile_cached, kernel_tag
 from eeso.sim.jit import scalar
 
 
-def dynamic_rows(plant: Any = RIGID) -> tuple[int, tuple[tuple[int, int], ...]]:
-    """``(first, moved)`` of :data:`FIRST` and :data:`MOVED` for the plant member ``plant``.
+def dynamic_rows(plant: Any = RIGID) -> tuple[int, int, tuple[tuple[int, int], ...]]:
+    """``(first, last, moved)``: the changing rows ``0 .. first`` and ``W_M .. last``, and the
+    rows a robot ending its episode keeps (:data:`eeso.gym.kernel.MOVED`), for ``plant``.
 
-    A plant with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps them among the
-    changing rows: ``first`` then reaches past them (the law's rows between come along).
+    A plant with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps them, after
+    the record rows, among the changing rows (the record rows between come along).
     """
     extra = len(plant.states)
     if not extra:
-        return K.FIRST, K.MOVED
-    lo = L.W_S + L.S_PLANT
-    return lo + extra, ((L.W_S, L.W_S + 5), (lo, lo + extra), (L.W_M, L.W_OUT))
+        return K.FIRST, L.W_OUT, K.MOVED
+    lo = L.W_PLANT_S
+    return K.FIRST, lo + extra, ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT), (lo, lo + extra))
 
 
 def blocked(W0, n, plant=RIGID):  # type: ignore[no-untyped-def]
@@ -41,19 +42,19 @@ def blocked(W0, n, plant=RIGID):  # type: ignore[no-untyped-def]
     Robot ``i`` in column ``i % BLOCK`` of block ``i // BLOCK``, every robot at the
     template ``W0`` (``(W_ROWS, 1)``).
     """
-    first, _ = dynamic_rows(plant)
+    first, last, _ = dynamic_rows(plant)
     nblocks = (n + K.BLOCK - 1) // K.BLOCK
-    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in ((0, first), (L.W_M, L.W_OUT))])
+    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in ((0, first), (L.W_M, last))])
     return np.ascontiguousarray(np.broadcast_to(rows[None, :, None], (nblocks, rows.size, K.COLS)))
 
 
 def column(D, W0, i, plant=RIGID):  # type: ignore[no-untyped-def]
     """Robot ``i``'s whole work-array column (a copy): the template with ``D``'s rows in."""
-    first, _ = dynamic_rows(plant)
+    first, last, _ = dynamic_rows(plant)
     col = W0[:, 0].copy()
     d = D[i // K.BLOCK, :, i % K.BLOCK]
     col[:first] = d[:first]
-    col[L.W_M : L.W_OUT] = d[first:]
+    col[L.W_M : last] = d[first:]
     return col
 
 
@@ -64,10 +65,10 @@ def _plant_step_robots(plant: Any) -> dict[str, Any]:
     """:data:`STEP_ROBOTS` for another plant member: its supervision, step and changing rows."""
     if plant not in _PLANT_STEPS:
         sup, adv = (scalar(f) for f in loop.plant_kernels(plant))
-        first, moved = dynamic_rows(plant)
+        first, last, moved = dynamic_rows(plant)
         glb = {**K._step_robots_py.__globals__, "_supervise": sup, "_advance": adv,
-               "FIRST": first, "MOVED": moved, "N_MOVED": sum(hi - lo for lo, hi in moved),
-               "N_DYNAMIC": first + L.W_OUT - L.W_M, "SHIFT": L.W_M - first}  # fmt: skip
+               "MOVED": moved, "N_MOVED": sum(hi - lo for lo, hi in moved),
+               "N_DYNAMIC": first + last - L.W_M}  # fmt: skip
         for name in ("_moved", "_step_block"):
             fn = glb[name]
             glb[name] = K._inline(types.FunctionType(fn.__code__, glb, name, fn.__defaults__))

@@ -6,9 +6,9 @@ controller samples. Every member's first five states are the rigid body's
 sensors measure, ``v, w`` what the wheel encoders see. A member declares
 
 - ``states``: the names of its further states (at most :data:`eeso._rows.N_PLANT`, rows
-  ``W_S + S_PLANT + q``, zero at the start), e.g. the torques of its drives;
+  ``W_PLANT_S + q``, zero at the start), e.g. the torques of its drives;
 - ``params``: its ``[plant]`` scenario keys (:class:`~eeso.observers.family.Param`: default,
-  unit, allowed range); their values become its parameter rows ``W_P + P_PLANT + q`` in that
+  unit, allowed range); their values become its parameter rows ``W_PLANT_P + q`` in that
   order through ``rows`` (by default the values themselves);
 - ``step(W, i, h)``: the ``jitable`` kernel of one step of length ``h`` of robot(s) ``i``,
   with the torque the controller holds (``W_S + S_TAU``), the slip factors (``W_SLIP``) and
@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from eeso._jit import jitable
-from eeso._rows import N_PLANT, P_PLANT, W_P
+from eeso._rows import N_PLANT, W_PLANT_P
 from eeso._types import FloatArray
 from eeso.observers.family import Param
 
@@ -103,8 +103,8 @@ class LoopPlant:
 
 @jitable
 def plant_param(W, i, q):  # type: ignore[no-untyped-def]
-    """Parameter row ``q`` of the plant member (``W[W_P + P_PLANT + q, i]``)."""
-    return W[W_P + P_PLANT + q, i]
+    """Parameter row ``q`` of the plant member (``W[W_PLANT_P + q, i]``)."""
+    return W[W_PLANT_P + q, i]
 
 
 __all__ = ["LoopPlant", "plant_param", "value_rows"]

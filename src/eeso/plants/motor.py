@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from eeso._jit import jitable
-from eeso._rows import N_PLANT, P_PLANT, P_ROBOT, S_PLANT, S_TAU, W_D, W_P, W_S, W_SLIP
+from eeso._rows import N_PLANT, P_ROBOT, S_TAU, W_D, W_P, W_PLANT_P, W_PLANT_S, W_S, W_SLIP
 from eeso._types import FloatArray
 from eeso.model import plant_rhs
 from eeso.observers.family import Param
@@ -94,7 +94,7 @@ def smooth_tanh(x):  # type: ignore[no-untyped-def]
 def drives(W, i, v, w, a_r, a_l):  # type: ignore[no-untyped-def]
     """The wheel torques (before slip) and the drives' ``a'`` at ``v, w, a``: ``(tau_r, tau_l, a_r', a_l')``."""
     q = W_P + P_ROBOT
-    p = W_P + P_PLANT
+    p = W_PLANT_P
     r, R = W[q + 2, i], W[q + 3, i]
     k, ra, volt, inv_lag, no_lag = W[p, i], W[p + 1, i], W[p + 2, i], W[p + 3, i], W[p + 4, i]
     b, tc, inv_os = W[p + 5, i], W[p + 6, i], W[p + 7, i]
@@ -138,7 +138,7 @@ def _along(s, h, d):  # type: ignore[no-untyped-def]
 @jitable
 def motor_step(W, i, h):  # type: ignore[no-untyped-def]
     """One RK4 step of length ``h`` of the motor-driven plant with the held command."""
-    s, e = W_S, W_S + S_PLANT
+    s, e = W_S, W_PLANT_S
     x = (W[s, i], W[s + 1, i], W[s + 2, i], W[s + 3, i], W[s + 4, i], W[e, i], W[e + 1, i])
     hh = 0.5 * h
     a = motor_rhs(W, i, x, W[W_D, i], W[W_D + 3, i])
@@ -158,7 +158,7 @@ def motor_step(W, i, h):  # type: ignore[no-untyped-def]
 @jitable
 def motor_torque(W, i):  # type: ignore[no-untyped-def]
     """The torques the drives deliver to the wheels now (before slip)."""
-    e = W_S + S_PLANT
+    e = W_PLANT_S
     tr, tl, _, _ = drives(W, i, W[W_S + 3, i], W[W_S + 4, i], W[e, i], W[e + 1, i])
     return tr, tl
 

@@ -32,7 +32,6 @@ from eeso._rows import (
     P_LIMIT,
     P_MODEL,
     P_OBS,
-    P_PLANT,
     P_ROBOT,
     P_SPEED,
     P_STEP,
@@ -53,7 +52,6 @@ from eeso._rows import (
     R_Z,
     RECORD,
     S_LAW,
-    S_PLANT,
     S_TAU,
     S_Z,
     W_ACC,
@@ -63,6 +61,8 @@ from eeso._rows import (
     W_OUT,
     W_P,
     W_PHIR,
+    W_PLANT_P,
+    W_PLANT_S,
     W_REF,
     W_ROWS,
     W_S,
@@ -92,7 +92,6 @@ def fill_params(
     members: FloatArray | None = None,
     z1_from_output: Any = 1.0,
     z2_at_rest: Any = 0.0,
-    plant: FloatArray | None = None,
 ) -> None:
     """Write the parameter rows ``P`` (``(N_PARAMS, N)``).
 
@@ -118,8 +117,6 @@ def fill_params(
     members : numpy.ndarray, optional
         The observer's and the law's parameter rows, ``(2 N_MEMBER,)`` or
         ``(2 N_MEMBER, N)`` (default zeros).
-    plant : numpy.ndarray, optional
-        The plant member's parameter rows, ``(N_PLANT,)`` or ``(N_PLANT, N)`` (default zeros).
     """
     n = P.shape[1]
     for k in range(5):
@@ -134,8 +131,6 @@ def fill_params(
     P[P_Z1], P[P_Z2] = z1_from_output, z2_at_rest
     rows = np.zeros(2 * N_MEMBER) if members is None else np.asarray(members, dtype=float)
     P[P_OBS : P_OBS + 2 * N_MEMBER] = rows.reshape(2 * N_MEMBER, -1)
-    rows = np.zeros(N_PLANT) if plant is None else np.asarray(plant, dtype=float)
-    P[P_PLANT : P_PLANT + N_PLANT] = rows.reshape(N_PLANT, -1)
 
 
 def work_array(plan: Plan, pad: int = 0) -> FloatArray:
@@ -154,7 +149,9 @@ def work_array(plan: Plan, pad: int = 0) -> FloatArray:
     W[W_S + S_Z : W_S + S_Z + 6] = np.nan if plan.controller.observer is None else 0.0
     W[W_S + S_TAU : W_S + S_TAU + 2] = 0.0
     W[W_S + S_LAW : W_S + S_LAW + N_MEMBER] = 0.0
-    W[W_S + S_PLANT : W_S + S_PLANT + N_PLANT] = 0.0  # the plant member's further states
+    W[W_PLANT_S : W_PLANT_S + N_PLANT] = 0.0  # the plant member's further states
+    rows = np.zeros(N_PLANT) if plan.plant_params is None else plan.plant_params
+    W[W_PLANT_P : W_PLANT_P + N_PLANT, :n] = np.asarray(rows, dtype=float).reshape(N_PLANT, -1)
     fill_params(
         W[W_P : W_P + N_PARAMS, :n],
         [getattr(plan.robot, k) for k in ("m", "j", "r", "R", "l")],
@@ -162,7 +159,7 @@ def work_array(plan: Plan, pad: int = 0) -> FloatArray:
         plan.kp, plan.kd, plan.torque_step, plan.torque_limit, plan.wheel_speed_limit,
         plan.gains.ad, plan.gains.bd, plan.controller.output_weight, plan.observer_applied,
         plan.ts, plan.member_params, float(plan.z1_from_measurement),
-        float(plan.z2_from_reference), plan.plant_params,
+        float(plan.z2_from_reference),
     )  # fmt: skip
     if pad:  # padding robots copy the last real one (finite arithmetic, results unused)
         W[:, n:] = W[:, n - 1 : n]
@@ -185,7 +182,6 @@ __all__ = [
     "P_LIMIT",
     "P_MODEL",
     "P_OBS",
-    "P_PLANT",
     "P_ROBOT",
     "P_SPEED",
     "P_STEP",
@@ -206,7 +202,6 @@ __all__ = [
     "R_UO",
     "R_Z",
     "S_LAW",
-    "S_PLANT",
     "S_TAU",
     "S_Z",
     "W_ACC",
@@ -216,6 +211,8 @@ __all__ = [
     "W_OUT",
     "W_P",
     "W_PHIR",
+    "W_PLANT_P",
+    "W_PLANT_S",
     "W_REF",
     "W_ROWS",
     "W_S",

@@ -66,7 +66,6 @@ from eeso.sim.layout import (
     R_U,
     R_UO,
     R_Z,
-    S_PLANT,
     S_TAU,
     S_Z,
     W_D,
@@ -75,6 +74,7 @@ from eeso.sim.layout import (
     W_OUT,
     W_P,
     W_PHIR,
+    W_PLANT_S,
     W_REF,
     W_S,
     W_SLIP,
@@ -269,7 +269,7 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     for q in range(S_TAU):
         W[W_S + q, i] = W[W_S + q, i] * keep
     for q in range(N_PLANT_STATES):
-        W[W_S + S_PLANT + q, i] = W[W_S + S_PLANT + q, i] * keep
+        W[W_PLANT_S + q, i] = W[W_PLANT_S + q, i] * keep
 
 
 @jitable

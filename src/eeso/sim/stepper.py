@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from eeso._rows import P_ROBOT, S_PLANT, S_TAU, W_M, W_P, W_S
+from eeso._rows import P_ROBOT, S_TAU, W_M, W_P, W_PLANT_S, W_S
 from eeso._types import FloatArray
 from eeso.scenario import Scenario
 from eeso.sim.inputs import Chunk, InputStream, chunk_length
@@ -76,7 +76,7 @@ class PlantStepper:
     def state(self) -> FloatArray:
         """A copy of the true state at :attr:`t` (see :attr:`names`)."""
         extra = len(self.plan.plant.states)
-        rows = [W_S + q for q in range(5)] + [W_S + S_PLANT + q for q in range(extra)]
+        rows = [W_S + q for q in range(5)] + [W_PLANT_S + q for q in range(extra)]
         return self.W[rows, 0].copy()
 
     def wheel_speeds(self) -> tuple[float, float]:
