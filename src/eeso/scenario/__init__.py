@@ -2,12 +2,23 @@
 
 - :mod:`eeso.scenario.types`: value types, the documented limits and :class:`ScenarioError`;
 - :mod:`eeso.scenario.schema`: one model per section, :class:`Scenario`
-  (:mod:`eeso.scenario.reference_specs`: the ``[reference]`` types);
+  (:mod:`eeso.scenario.reference_specs`: the ``[reference]`` types;
+  :mod:`eeso.scenario.disturbance_specs`: the ``[disturbance]`` terms);
 - :mod:`eeso.scenario.loading`: :func:`load_scenario`, dotted-key overrides;
 - :mod:`eeso.scenario.errors`: :func:`format_error`, the messages of refused values;
 - :mod:`eeso.scenario.toml`: :func:`scenario_toml`, the resolved scenario as a loadable file.
 """
 
+from eeso.scenario.disturbance_specs import (
+    TERMS,
+    ConstantDist,
+    Disturbance,
+    OUDist,
+    SineDist,
+    SlipDist,
+    StepDist,
+    TermSpec,
+)
 from eeso.scenario.errors import format_error
 from eeso.scenario.loading import (
     load_scenario,
@@ -27,25 +38,17 @@ from eeso.scenario.reference_specs import (
     WaypointsRef,
 )
 from eeso.scenario.schema import (
-    TERMS,
     Actuator,
-    ConstantDist,
     ControllerSection,
-    Disturbance,
     GainSpec,
     Initial,
     NominalModel,
     Observer,
-    OUDist,
     PlantSection,
     Robot,
     Scenario,
     Sensor,
     Simulation,
-    SineDist,
-    SlipDist,
-    StepDist,
-    TermSpec,
 )
 from eeso.scenario.toml import resolved_scenario, scenario_toml, to_toml
 from eeso.scenario.types import (

@@ -14,13 +14,14 @@ from typing import Any
 
 from pydantic import BaseModel, ValidationError
 
+from eeso.scenario import disturbance_specs as D
 from eeso.scenario import reference_specs as R
 from eeso.scenario import schema as S
 
 Loc = tuple[str | int, ...]
 
 # discriminator tag -> section model: pydantic puts the tag into an error's location
-_TAGGED: dict[str, type[BaseModel]] = {**R.REFERENCES, **S.TERMS}
+_TAGGED: dict[str, type[BaseModel]] = {**R.REFERENCES, **D.TERMS}
 _NUMERIC_ERRORS = {
     "float_type",
     "float_parsing",

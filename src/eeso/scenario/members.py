@@ -7,7 +7,7 @@ declarations, so a key's range is written once.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field, create_model, field_validator, model_validator
 
@@ -180,7 +180,10 @@ def _plant_section() -> type[_PlantBase]:
     return model
 
 
-PlantSection = _plant_section()
+if TYPE_CHECKING:  # the type checker sees the section's own keys; the plants' come at run time
+    PlantSection = _PlantBase
+else:
+    PlantSection = _plant_section()
 
 
 __all__ = [

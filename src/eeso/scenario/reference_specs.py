@@ -1,18 +1,17 @@
 """Reference sections of the scenario schema, and their registry.
 
 ``[reference]`` with ``type`` circle, lemniscate, line, waypoints or csv
-(docs/reference/contracts.md). Each section is registered in :data:`REFERENCES` under its
-``type``; the schema's ``reference`` union, the error messages and the batch planner's fast
-route (:mod:`eeso.sim.fast_plan`) read the registry. A section's ``fast_fields`` are the
-numeric keys that no other key constrains and that become the same-named field of the
-reference it builds.
+(docs/reference/contracts.md). The schema's ``reference`` union is the registry: the error
+messages and the batch planner's fast route (:mod:`eeso.sim.fast_plan`) read its members
+(:data:`REFERENCES`, by ``type``). A section's ``fast_fields`` are the numeric keys that no
+other key constrains and that become the same-named field of the reference it builds.
 """
 
 from __future__ import annotations
 
 import typing
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field, ValidationInfo, field_validator
@@ -125,26 +124,16 @@ def tag(section: type[Section]) -> str:
     return str(typing.get_args(section.model_fields["type"].annotation)[0])
 
 
-REFERENCES: dict[str, type[Section]] = {}
-"""The reference sections by ``reference.type``."""
+def members(union: Any) -> dict[str, type[Section]]:
+    """The sections of the discriminated ``union`` by their ``type``: the registry it is."""
+    return {tag(m): m for m in typing.get_args(typing.get_args(union)[0])}
 
 
-def register_reference(section: type[Section]) -> type[Section]:
-    """Add the reference ``section`` (a :class:`Section` with a ``type`` literal and ``build``)."""
-    REFERENCES[tag(section)] = section
-    return section
-
-
-for _spec in (CircleRef, LemniscateRef, LineRef, WaypointsRef, CsvRef):
-    register_reference(_spec)
-
-
-def tagged_union(sections: Any) -> Any:
-    """The discriminated union (on ``type``) of ``sections``."""
-    return Annotated[Union[tuple(sections)], Field(discriminator="type")]  # noqa: UP007
-
-
-ReferenceSpec = tagged_union(REFERENCES.values())
+ReferenceSpec = Annotated[
+    CircleRef | LemniscateRef | LineRef | WaypointsRef | CsvRef, Field(discriminator="type")
+]
+REFERENCES: dict[str, type[Section]] = members(ReferenceSpec)
+"""The reference sections by ``reference.type`` (a new one: a section here, in the union)."""
 
 
 __all__ = [
@@ -156,7 +145,6 @@ __all__ = [
     "REFERENCES",
     "ReferenceSpec",
     "WaypointsRef",
-    "register_reference",
+    "members",
     "tag",
-    "tagged_union",
 ]

@@ -8,15 +8,17 @@ messages that name the key.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, ClassVar, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import Field, field_validator, model_validator
 
-import eeso.disturbances as dist
 from eeso._constants import CONVERGENCE_TOLERANCE
 from eeso.controllers import get_controller
 from eeso.model import RobotParams
 from eeso.observers import ObserverGains, bandwidth_gains, gain_matrix
+from eeso.scenario.disturbance_specs import (
+    Disturbance,
+)
 from eeso.scenario.members import (
     PlantSection,
     check_discretisation,
@@ -25,16 +27,10 @@ from eeso.scenario.members import (
     registered_params,
     sub_sections,
 )
-from eeso.scenario.reference_specs import (
-    CircleRef,
-    ReferenceSpec,
-    tag,
-    tagged_union,
-)
+from eeso.scenario.reference_specs import CircleRef, ReferenceSpec
 from eeso.scenario.types import (
     MAX_GAIN,
     MAX_STEPS,
-    MAX_TERMS,
     TRACE_BYTES_PER_STEP,
     Fixed,
     Gain,
@@ -79,122 +75,6 @@ class Initial(_Section):
     phi: Real = 0.0
     v: Real = 0.0
     w: Real = 0.0
-
-
-class ConstantDist(_Section):
-    """``{type = "constant", value}``: ``d(t) = value``."""
-
-    type: Literal["constant"]
-    value: Real = 0.0
-    group: ClassVar[str] = "additive"  # how the term enters (DisturbanceSet: v/w, ou, slip)
-    fast_fields: ClassVar[tuple[str, ...]] = ("value",)
-
-    def build(self) -> dist.Constant:
-        """The :class:`~eeso.disturbances.Constant` this section describes."""
-        return dist.Constant(self.value)
-
-
-class SineDist(_Section):
-    """``{type = "sine", amplitude, omega, phase}``: ``d(t) = amplitude sin(omega t + phase)``."""
-
-    type: Literal["sine"]
-    amplitude: Real = 0.0
-    omega: Real = 1.0
-    phase: Real = 0.0
-    group: ClassVar[str] = "additive"
-    fast_fields: ClassVar[tuple[str, ...]] = ("amplitude", "omega", "phase")
-
-    def build(self) -> dist.Sine:
-        """The :class:`~eeso.disturbances.Sine` this section describes."""
-        return dist.Sine(self.amplitude, self.omega, self.phase)
-
-
-class StepDist(_Section):
-    """``{type = "step", amplitude, time}``: ``d(t) = amplitude`` from ``time`` on, 0 before."""
-
-    type: Literal["step"]
-    amplitude: Real = 0.0
-    time: Time = 0.0
-    group: ClassVar[str] = "additive"
-    fast_fields: ClassVar[tuple[str, ...]] = ("amplitude", "time")
-
-    def build(self) -> dist.Step:
-        """The :class:`~eeso.disturbances.Step` this section describes."""
-        return dist.Step(self.amplitude, self.time)
-
-
-class OUDist(_Section):
-    """Seeded Ornstein-Uhlenbeck process: stationary ``std``, correlation time ``tau`` [s]."""
-
-    type: Literal["ou"]
-    std: NonNegative = 0.0
-    tau: Positive = 1.0
-    seed: Seed = 0
-    group: ClassVar[str] = "ou"
-    fast_fields: ClassVar[tuple[str, ...]] = ("std", "tau", "seed")
-
-    def build(self) -> dist.OU:
-        """The :class:`~eeso.disturbances.OU` this section describes."""
-        return dist.OU(self.std, self.tau, self.seed)
-
-
-class SlipDist(_Section):
-    """Torque loss ``fraction`` (0..1) on one ``wheel`` for ``start <= t < stop``."""
-
-    type: Literal["slip"]
-    wheel: Literal["left", "right"] = "left"
-    start: Time = 0.0
-    stop: Time = 0.0
-    fraction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
-    cross_field: ClassVar[frozenset[str]] = frozenset({"start", "stop"})
-    group: ClassVar[str] = "slip"
-    fast_fields: ClassVar[tuple[str, ...]] = ("fraction",)
-
-    @model_validator(mode="after")
-    def _window(self) -> SlipDist:
-        if self.stop <= self.start:
-            raise ValueError(f"slip stop ({self.stop}) must be after start ({self.start})")
-        return self
-
-    def build(self) -> dist.Slip:
-        """The :class:`~eeso.disturbances.Slip` this section describes."""
-        return dist.Slip(0 if self.wheel == "right" else 1, self.start, self.stop, self.fraction)
-
-
-TERMS: dict[str, type[_Section]] = {
-    tag(t): t for t in (ConstantDist, SineDist, StepDist, OUDist, SlipDist)
-}
-"""The disturbance term sections by ``type``; ``group`` says how each enters the plant."""
-TermSpec = tagged_union(TERMS.values())
-
-
-class Disturbance(_Section):
-    """``[disturbance]``: ``v`` and ``w`` are one term or a list of terms (summed); ``[]`` is none."""
-
-    v: Annotated[list[TermSpec], Field(max_length=MAX_TERMS)] = [
-        SineDist(type="sine", amplitude=1.5, omega=1.0)
-    ]
-    w: Annotated[list[TermSpec], Field(max_length=MAX_TERMS)] = [
-        SineDist(type="sine", amplitude=-1.5, omega=1.0)
-    ]
-
-    @field_validator("v", "w", mode="before")
-    @classmethod
-    def _one_or_many(cls, value: Any) -> Any:
-        return [value] if isinstance(value, dict) else value
-
-    def build(self) -> dist.DisturbanceSet:
-        """The disturbances of the section, sorted by how they enter (:class:`~eeso.disturbances.DisturbanceSet`)."""
-        def pick(terms: list[Any], group: str) -> dist.Sum:
-            return dist.Sum(tuple(t.build() for t in terms if t.group == group))
-
-        return dist.DisturbanceSet(
-            v=pick(self.v, "additive"),
-            w=pick(self.w, "additive"),
-            ou_v=pick(self.v, "ou"),
-            ou_w=pick(self.w, "ou"),
-            slip=pick([*self.v, *self.w], "slip"),
-        )
 
 
 GainSpec = Fixed[
@@ -243,9 +123,12 @@ class _ObserverBase(_Section):
         return ObserverGains.build(*self.gains(), dt=dt, method=self.discretisation)
 
 
-Observer = extend(
-    _ObserverBase, "Observer", member_fields(registered_params("observer").get("", ()))
-)
+if TYPE_CHECKING:  # the type checker sees the section's own keys; the members' come at run time
+    Observer = _ObserverBase
+else:
+    Observer = extend(
+        _ObserverBase, "Observer", member_fields(registered_params("observer").get("", ()))
+    )
 
 
 class NominalModel(_Section):
@@ -273,6 +156,17 @@ class _ControllerBase(_Section):
     ``[controller.smc]``; ``[controller.kinematic]``).
     """
 
+    if TYPE_CHECKING:  # its fields, built below with the registered methods' keys
+        type: str = "eeso"
+        kp: float = 103.0
+        kd: float = 20.0
+        ki: float = 200.0
+        derivative_filter: float = 0.01
+        sample_period: float | None = None
+        model: NominalModel = NominalModel()
+        smc: Any = None
+        kinematic: Any = None
+
     @field_validator("type", check_fields=False)
     @classmethod
     def _known(cls, name: str) -> str:
@@ -281,13 +175,16 @@ class _ControllerBase(_Section):
 
 
 _CONTROLLER_KEYS = registered_params("controller")
-ControllerSection = extend(
-    _ControllerBase, "ControllerSection",
-    {"type": (str, "eeso"), "kp": (Gain, 103.0), "kd": (Gain, 20.0),
-     **member_fields(_CONTROLLER_KEYS.get("", ())),
-     "sample_period": (Period | None, None), "model": (NominalModel, NominalModel()),
-     **sub_sections("controller", _CONTROLLER_KEYS)},
-)  # fmt: skip
+if TYPE_CHECKING:
+    ControllerSection = _ControllerBase
+else:
+    ControllerSection = extend(
+        _ControllerBase, "ControllerSection",
+        {"type": (str, "eeso"), "kp": (Gain, 103.0), "kd": (Gain, 20.0),
+         **member_fields(_CONTROLLER_KEYS.get("", ())),
+         "sample_period": (Period | None, None), "model": (NominalModel, NominalModel()),
+         **sub_sections("controller", _CONTROLLER_KEYS)},
+    )  # fmt: skip
 
 
 class Sensor(_Section):
