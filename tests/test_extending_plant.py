@@ -5,7 +5,8 @@ first-order lag ``a' = (c - a) / T`` (7 states: the rigid body's five and ``a_r,
 integrated by classical RK4 written only in this file. Registered through the public API,
 it runs in :func:`eeso.simulate` on both engines (bit for bit), in
 :func:`eeso.simulate_batch`, under :func:`~eeso.sim.external.run_external` with
-:class:`eeso.Controller`, and in :class:`~eeso.sim.stepper.PlantStepper`; it is checked
+:class:`eeso.Controller`, in :class:`~eeso.sim.stepper.PlantStepper` and in the Gymnasium
+environments (single, and vector over two blocks of robots); it is checked
 against the built-in motor plant with every motor effect but the lag switched off (the same
 equations written by someone else).
 """
@@ -127,3 +128,28 @@ def test_every_driver_runs_it() -> None:
     for k in range(50):
         stepper.step(*a.tau[k])
     np.testing.assert_array_equal(stepper.state[:5], a.state[50])
+
+
+def test_the_gymnasium_env_runs_it() -> None:
+    pytest.importorskip("gymnasium")
+    from eeso.gym import TrackingEnv, TrackingVectorEnv
+    from eeso.sim.external import run_external
+
+    keys = {"plant.type": "lagged-test", "simulation.duration": 0.5,
+            "simulation.steady_state_from": 0.2}  # fmt: skip
+    env = TrackingEnv(keys)
+    _, info = env.reset(seed=1)
+    sc = env.episode_scenario
+    ctrl = eeso.Controller.from_scenario(sc)
+    ctrl.reset(info["t"], info["measured_pose"], info["reference"])
+    while True:
+        tau = ctrl.step(info["t"], info["measured_pose"], info["reference"])
+        _, _, terminated, truncated, info = env.step(np.array(tau))
+        if terminated or truncated:
+            break
+    expected = run_external(sc, eeso.Controller.from_scenario(sc)).metrics
+    assert info["metrics"] == expected
+    vec = TrackingVectorEnv(40, keys)  # two blocks of robots, stepped in parallel
+    vec.reset(seed=1)
+    obs, *_ = vec.step(np.zeros((40, 2)))
+    assert np.isfinite(obs).all()
