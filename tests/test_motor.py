@@ -177,3 +177,6 @@ def test_plant_stepper_replays_a_run_bit_for_bit(plant: str, backend: str) -> No
         state = stepper.step(*res.tau[k])
         np.testing.assert_array_equal(state[:5], res.state[k + 1])
     assert stepper.t == pytest.approx(0.5)
+    stepper.reset()  # the same run again, from the start
+    np.testing.assert_array_equal(stepper.measured_pose(), res.measurement[0])
+    np.testing.assert_array_equal(stepper.step(*res.tau[0])[:5], res.state[1])

@@ -53,13 +53,18 @@ class PlantStepper:
     def __init__(self, scenario: Scenario, backend: str = "auto") -> None:
         from eeso.sim import _ideal_plan
 
-        self.plan = plan = _ideal_plan(scenario, None, "PlantStepper")
+        self.plan = _ideal_plan(scenario, None, "PlantStepper")
+        self._advance = _advance(self.plan, backend)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to ``t = 0``: the initial state, the inputs (noise, random disturbances) anew."""
+        plan = self.plan
         self.W = work_array(plan)
         self.k = 0
         self._ring = np.repeat(plan.initial.T[None, :3], plan.delay + 1, axis=0)
         self._stream = InputStream(plan)
         self._chunk: Chunk | None = None
-        self._advance = _advance(plan, backend)
         self._loaded = -1
 
     @property
