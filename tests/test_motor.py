@@ -1,6 +1,6 @@
 """The motor-driven plant (``plant.type = "motor"``) against an independent solution.
 
-The reference here is written from the contract's equations with NumPy and SciPy only: the
+`eeso run --set plant.type=motor ... --json` is compared with a reference written from the contract's equations with NumPy and SciPy only: the
 sampled EESO controller (forward-Euler observer on ``y = p - r``, ``U = -k_p e - k_d z2 -
 z3``, ``tau = Pi^-1 U`` held over the sample) and the motor-driven robot integrated over
 each sample by ``solve_ivp`` (DOP853, ``rtol = 1e-11``), not by eeso's RK4. The engine's
@@ -10,6 +10,7 @@ and 3e-9 on the two others: RK4's error over the drive lag is what remains).
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -103,14 +104,23 @@ CASES = {
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_motor_plant_matches_an_independent_solution(case: str) -> None:
     duration, steady, x0, radius, omega, motor = CASES[case]
-    over = {"initial.x": x0[0], "initial.y": x0[1], "initial.phi": x0[2],
-            "reference.radius": radius, "reference.omega": omega, **motor}  # fmt: skip
-    res = eeso.simulate(_motor(duration, steady, **over))
+    from click.testing import CliRunner
+
+    from eeso.cli import cli
+
+    sets = {"plant.type": "motor", "simulation.duration": duration,
+            "simulation.steady_state_from": steady, "initial.x": x0[0], "initial.y": x0[1],
+            "initial.phi": x0[2], "reference.radius": radius, "reference.omega": omega,
+            **{f"plant.{KEYS[n]}": v for n, v in motor.items()}}  # fmt: skip
+    args = ["run", "--json"] + [a for k, v in sets.items() for a in ("--set", f"{k}={v!r}")]
+    out = CliRunner().invoke(cli, [a.replace("'", '"') for a in args])
+    assert out.exit_code == 0, out.output
+    metrics = json.loads(out.stdout)  # eeso run --set plant.type=motor ... --json
     ref = _independent_rms(duration, steady, x0, radius, omega, {**DEFAULTS, **motor})
-    assert not res.metrics["diverged"]
-    assert res.metrics["rms_error"] == pytest.approx(ref, rel=1e-6)
+    assert not metrics["diverged"]
+    assert metrics["rms_error"] == pytest.approx(ref, rel=1e-6)
     if case == "paper":  # the figure quoted for the defaults: viscous friction is most of it
-        assert res.metrics["rms_error"] == pytest.approx(0.0144, abs=0.00005)
+        assert metrics["rms_error"] == pytest.approx(0.0144, abs=0.00005)
 
 
 def test_without_lag_friction_or_voltage_limit_it_is_the_rigid_plant_bit_for_bit() -> None:
