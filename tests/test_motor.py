@@ -1,7 +1,7 @@
 """The motor-driven plant (``plant.type = "motor"``) against an independent solution.
 
-`eeso run --set plant.type=motor ... --json` is compared with a reference written from the contract's equations with NumPy and SciPy only: the
-sampled EESO controller (forward-Euler observer on ``y = p - r``, ``U = -k_p e - k_d z2 -
+``eeso run --set plant.type=motor ... --json`` is compared with a reference written from the
+contract's equations with NumPy and SciPy only: the sampled EESO controller (forward-Euler observer on ``y = p - r``, ``U = -k_p e - k_d z2 -
 z3``, ``tau = Pi^-1 U`` held over the sample) and the motor-driven robot integrated over
 each sample by ``solve_ivp`` (DOP853, ``rtol = 1e-11``), not by eeso's RK4. The engine's
 steady RMS error must agree to 1e-6 relative (measured: 7e-13 on the paper scenario, 1e-8
