@@ -180,22 +180,43 @@ def _draw_off(rng: np.random.Generator) -> dict[str, float]:
     return d
 
 
-@pytest.mark.slow
-def test_certificate_is_sound_on_a_study_of_scenarios() -> None:
-    """130 random scenarios, 65 off the reference: wherever certified, 60 s stay in the bound."""
+#: the study: per method, starts near the reference and off it (0.3 to 4 m out)
+STUDY = (("eeso", 45, 45), ("eso-ff", 10, 10), ("eso", 10, 10))
+STUDY_FIXED = {"simulation.duration": 60.0, "simulation.steady_state_from": 5.0}
+
+
+def _study_groups() -> list[tuple[str, str, list[dict[str, float]]]]:
+    """The study's 130 scenarios in six groups (method, near/off), drawn in one seeded order."""
     rng = np.random.default_rng(25)
-    fixed = {"simulation.duration": 60.0, "simulation.steady_state_from": 5.0}
-    base = eeso.load_scenario(overrides=fixed)
-    rows = []
-    for controller, near, off in (("eeso", 45, 45), ("eso-ff", 10, 10), ("eso", 10, 10)):
-        rows += _check_sound(base, fixed, [_draw(rng) for _ in range(near)], controller)
-        rows += _check_sound(base, fixed, [_draw_off(rng) for _ in range(off)], controller)
-    assert len(rows) >= 100
+    groups = []
+    for controller, near, off in STUDY:
+        groups.append((controller, "near", [_draw(rng) for _ in range(near)]))
+        groups.append((controller, "off", [_draw_off(rng) for _ in range(off)]))
+    return groups
+
+
+def test_the_study_has_over_100_scenarios_half_off_the_reference() -> None:
+    groups = _study_groups()
+    assert sum(len(d) for _, _, d in groups) >= 100
+    assert sum(len(d) for _, w, d in groups if w == "off") * 2 == sum(len(d) for _, _, d in groups)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "group", range(2 * len(STUDY)), ids=lambda i: f"{STUDY[i // 2][0]}-{('near', 'off')[i % 2]}"
+)
+def test_certificate_is_sound_on_a_study_of_scenarios(group: int) -> None:
+    """130 random scenarios, 65 off the reference, in six groups run apart (they spread over
+    the test workers): wherever certified, 60 s stay in the bound."""
+    controller, where, draws = _study_groups()[group]
+    base = eeso.load_scenario(overrides=STUDY_FIXED)
+    rows = _check_sound(base, STUDY_FIXED, draws, controller)
     certified = [r for r in rows if r[1]]
-    assert len(certified) >= 30  # the study is not vacuous
+    assert len(certified) >= len(rows) // 4, (controller, where)  # the group is not vacuous
     print(
-        f"certified {len(certified)} of {len(rows)}; bound / simulated between "
-        f"{min(r[2] / r[3] for r in certified):.3g} and {max(r[2] / r[3] for r in certified):.3g}"
+        f"{controller}, {where}: certified {len(certified)} of {len(rows)}; bound / simulated "
+        f"between {min(r[2] / r[3] for r in certified):.3g} and "
+        f"{max(r[2] / r[3] for r in certified):.3g}"
     )
 
 

@@ -211,6 +211,9 @@ N_DYNAMIC = FIRST + L.W_OUT - L.W_M
 COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
 SHIFT = L.W_M - FIRST  # row of W = row of D + SHIFT in the second range
 
+# the parameter rows, the template's (the loop's, then the plant member's)
+PARAMETERS = ((L.W_P, L.W_M), (L.W_PLANT_P, L.W_ROWS))
+
 # rows the plant step and the next sample's load change: kept for robots that end their episode
 MOVED = ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT))
 N_MOVED = 5 + L.W_OUT - L.W_M
@@ -267,10 +270,11 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
     for t in prange(workers):
         W = np.empty((L.W_ROWS, COLS))
         Wf = W.reshape(L.W_ROWS * COLS)
-        for q in range(L.W_P, L.W_M):
-            v = W0[q, 0]
-            for i in range(COLS):
-                W[q, i] = v
+        for lo, hi in PARAMETERS:
+            for q in range(lo, hi):
+                v = W0[q, 0]
+                for i in range(COLS):
+                    W[q, i] = v
         kl = np.empty(BLOCK, dtype=np.int64)
         cost = np.empty(BLOCK)
         on = np.empty(BLOCK, dtype=np.bool_)  # steps on after this sample
@@ -408,36 +412,7 @@ STEP_ROBOTS = {
 }
 
 
-def blocked(W0, n):  # type: ignore[no-untyped-def]
-    """The changing rows of ``n`` robots' work arrays, ``(blocks, N_DYNAMIC, COLS)``.
-
-    Robot ``i`` in column ``i % BLOCK`` of block ``i // BLOCK``, every robot at the
-    template ``W0`` (``(W_ROWS, 1)``).
-    """
-    nblocks = (n + BLOCK - 1) // BLOCK
-    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in DYNAMIC])
-    return np.ascontiguousarray(np.broadcast_to(rows[None, :, None], (nblocks, N_DYNAMIC, COLS)))
-
-
-def column(D, W0, i):  # type: ignore[no-untyped-def]
-    """Robot ``i``'s whole work-array column (a copy): the template with ``D``'s rows in."""
-    col = W0[:, 0].copy()
-    d = D[i // BLOCK, :, i % BLOCK]
-    col[:FIRST] = d[:FIRST]
-    col[L.W_M : L.W_OUT] = d[FIRST:]
-    return col
-
-
-def step_robots(parallel: bool = False):  # type: ignore[no-untyped-def]
-    """The compiled step: serial, or parallel over the cores (its ``workers`` argument).
-
-    Parallel is worth it on idle cores only: every step ends at a barrier, which a loaded
-    machine makes wait for a time slice.
-    """
-    return STEP_ROBOTS["parallel" if parallel else "serial"]
-
-
 __all__ = [
     "BLOCK", "C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "DYNAMIC", "IDLE", "N_DYNAMIC",
-    "N_OBS_BASE", "PAD", "RESET", "STEP", "blocked", "column", "n_columns", "step_robots",
+    "N_OBS_BASE", "PAD", "RESET", "STEP", "STEP_ROBOTS", "n_columns",
 ]  # fmt: skip

@@ -66,7 +66,6 @@ from eeso.sim.layout import (
     R_U,
     R_UO,
     R_Z,
-    S_PLANT,
     S_TAU,
     S_Z,
     W_D,
@@ -75,6 +74,7 @@ from eeso.sim.layout import (
     W_OUT,
     W_P,
     W_PHIR,
+    W_PLANT_S,
     W_REF,
     W_S,
     W_SLIP,
@@ -93,6 +93,17 @@ def clock(k, ts, steady_from):  # type: ignore[no-untyped-def]
     """
     tk = k * ts
     return tk, tk >= steady_from - 1e-12
+
+
+@jitable
+def finished(W, i, k, n_steps):  # type: ignore[no-untyped-def]
+    """Whether the run of robot(s) ``i`` ends with sample ``k``: the stop rule of every shell.
+
+    At the horizon (``k = n_steps``, the last recorded sample) or once diverged
+    (:func:`supervise` set ``W_DIV``); a batch stops when every robot has finished, with no
+    plant step after that sample.
+    """
+    return np.logical_or(k >= n_steps, W[W_DIV, i] >= 0.0)
 
 
 @jitable
@@ -258,7 +269,7 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     for q in range(S_TAU):
         W[W_S + q, i] = W[W_S + q, i] * keep
     for q in range(N_PLANT_STATES):
-        W[W_S + S_PLANT + q, i] = W[W_S + S_PLANT + q, i] * keep
+        W[W_PLANT_S + q, i] = W[W_PLANT_S + q, i] * keep
 
 
 @jitable
@@ -347,6 +358,7 @@ __all__ = [
     "begin",
     "clock",
     "compose",
+    "finished",
     "measured_errors",
     "plant_kernels",
     "sample",

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from eeso._rows import P_ROBOT, S_PLANT, S_TAU, W_M, W_P, W_S
+from eeso._rows import P_ROBOT, S_TAU, W_M, W_P, W_PLANT_S, W_S
 from eeso._types import FloatArray
 from eeso.scenario import Scenario
 from eeso.sim.inputs import Chunk, InputStream, chunk_length
@@ -53,13 +53,18 @@ class PlantStepper:
     def __init__(self, scenario: Scenario, backend: str = "auto") -> None:
         from eeso.sim import _ideal_plan
 
-        self.plan = plan = _ideal_plan(scenario, None, "PlantStepper")
+        self.plan = _ideal_plan(scenario, None, "PlantStepper")
+        self._advance = _advance(self.plan, backend)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to ``t = 0``: the initial state, the inputs (noise, random disturbances) anew."""
+        plan = self.plan
         self.W = work_array(plan)
         self.k = 0
         self._ring = np.repeat(plan.initial.T[None, :3], plan.delay + 1, axis=0)
         self._stream = InputStream(plan)
         self._chunk: Chunk | None = None
-        self._advance = _advance(plan, backend)
         self._loaded = -1
 
     @property
@@ -76,7 +81,7 @@ class PlantStepper:
     def state(self) -> FloatArray:
         """A copy of the true state at :attr:`t` (see :attr:`names`)."""
         extra = len(self.plan.plant.states)
-        rows = [W_S + q for q in range(5)] + [W_S + S_PLANT + q for q in range(extra)]
+        rows = [W_S + q for q in range(5)] + [W_PLANT_S + q for q in range(extra)]
         return self.W[rows, 0].copy()
 
     def wheel_speeds(self) -> tuple[float, float]:

@@ -185,24 +185,3 @@ def trend(
         )
     late_max = np.where(~diverged & (mq[2] > -np.inf), second, np.nan)
     return growing, np.where(judged & np.isfinite(rate), rate, np.nan), late_max
-
-
-def fold_all(
-    A: FloatArray,
-    e2: FloatArray,
-    tr: FloatArray,
-    tl: FloatArray,
-    est_x: FloatArray,
-    est_y: FloatArray,
-    ori: FloatArray,
-    t: FloatArray,
-    div: np.ndarray,
-    steady_from: float,
-) -> None:
-    """:func:`fold` for every robot: compiled when Numba is installed, else over the batch."""
-    try:
-        from eeso.sim.compiled import fold_robots
-    except ImportError:  # pragma: no cover - numba is a dependency
-        fold(A, slice(None), e2, tr, tl, est_x, est_y, ori, t, div, steady_from)
-        return
-    fold_robots(A, e2, tr, tl, est_x, est_y, ori, t, div, steady_from)
