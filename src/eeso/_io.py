@@ -1,7 +1,14 @@
-"""Atomic file writes (a finished output appears whole or not at all) and JSON-ready values.
+"""Reading input files, atomic file writes and JSON-ready values.
 
-Used by every layer that writes files (the reproduction, the sweep summary, the CLI), so it
-sits below all of them.
+Every file eeso reads (scenario, suite, sweep, CSV reference) goes through :func:`read_input`:
+regular files only (a folder, a device such as ``/dev/zero`` or a named pipe is refused
+without reading or waiting), at most a documented size, UTF-8 errors named with the byte
+and offset; :func:`read_toml_file` also bounds the nesting depth. Every output goes through
+:func:`write_atomic` (a finished output appears whole or not at all); :func:`os_reason`
+words an ``OSError`` for a one-line message (a symbolic link loop named as such).
+
+Used by every layer that reads or writes files (the scenario loader, the sweep, the CLI),
+so it sits below all of them.
 """
 
 from __future__ import annotations
@@ -9,16 +16,225 @@ from __future__ import annotations
 import errno
 import math
 import os
+import re
+import stat
 import tempfile
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+MAX_TOML_BYTES = 16 * 2**20
+"""Largest TOML file eeso reads (scenario, suite, sweep): 16 MiB, about 100 times a
+1000-case suite."""
+MAX_CSV_BYTES = 256 * 2**20
+"""Largest CSV reference eeso reads: 256 MiB, room for the 10^6 samples a reference may have."""
+MAX_DEPTH = 32
+"""Deepest nesting of tables and arrays in a TOML file (a scenario needs 4)."""
+MAX_WORD = 200
+"""Longest word a message shows whole (:func:`clip_message`)."""
+
 
 class OutputError(OSError):
     """An output could not be written (full disk, no permission); the CLI exits 1 with one line."""
+
+
+class InputError(ValueError):
+    """An input file was refused (missing, not a regular file, too big, not UTF-8, not TOML)."""
+
+
+def read_input(path: str | Path, what: str, max_bytes: int = MAX_TOML_BYTES) -> bytes:
+    """The bytes of the regular file ``path``, at most ``max_bytes`` of them.
+
+    The file is opened without blocking and checked before anything is read, so a folder,
+    a device (``/dev/zero``), a named pipe or a socket is refused at once.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        Its role, for messages (``"scenario file"``).
+    max_bytes : int
+        The size limit.
+
+    Raises
+    ------
+    InputError
+        One line naming ``what``, the path and the reason.
+
+    Examples
+    --------
+    >>> read_input("/dev/zero", "scenario file")
+    Traceback (most recent call last):
+    ...
+    eeso._io.InputError: scenario file /dev/zero is not a regular file (a character device); give a file
+    """
+    p = Path(path)
+    try:
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise InputError(f"{what} not found: {p}") from None
+    except OSError as err:
+        raise InputError(f"{what} {p} cannot be read: {os_reason(err)}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if stat.S_ISDIR(mode):
+            raise InputError(f"{what} {p} is a directory; give a file")
+        if not stat.S_ISREG(mode):
+            raise InputError(f"{what} {p} is not a regular file ({_kind(mode)}); give a file")
+        chunks, size = [], 0
+        while size <= max_bytes:  # the size stat reports may be wrong (/proc) or change
+            chunk = os.read(fd, min(1 << 20, max_bytes + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as err:
+        raise InputError(f"{what} {p} cannot be read: {os_reason(err)}") from None
+    finally:
+        os.close(fd)
+    if size > max_bytes:
+        raise InputError(
+            f"{what} {p} is larger than the {human_size(max_bytes)} eeso reads; give a smaller file"
+        )
+    return b"".join(chunks)
+
+
+def read_text(path: str | Path, what: str, max_bytes: int = MAX_TOML_BYTES) -> str:
+    r""":func:`read_input` decoded as UTF-8; a decoding error names the byte and its offset.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> p = Path(tempfile.mkdtemp()) / "s.toml"
+    >>> _ = p.write_bytes(b"# r\xe9glage")
+    >>> read_text(p, "scenario file")
+    Traceback (most recent call last):
+    ...
+    eeso._io.InputError: scenario file ... is not UTF-8 text (byte 0xe9 at offset 3); save it as UTF-8
+    """
+    raw = read_input(path, what, max_bytes)
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise InputError(
+            f"{what} {path} is not UTF-8 text (byte 0x{raw[err.start]:02x} at offset "
+            f"{err.start}); save it as UTF-8"
+        ) from None
+
+
+def parse_toml(text: str, where: str) -> dict[str, Any]:
+    """``text`` parsed as TOML, its tables and arrays nested at most :data:`MAX_DEPTH` deep.
+
+    ``where`` names the text in messages (``"scenario file s.toml"``, ``"--set value"``).
+
+    Examples
+    --------
+    >>> parse_toml("x = " + "[" * 40 + "]" * 40, "scenario file s.toml")
+    Traceback (most recent call last):
+    ...
+    eeso._io.InputError: scenario file s.toml nests tables or arrays more than 32 deep
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"{where} is not valid TOML: {err}") from None
+    except RecursionError:  # deeper than the parser's own recursion allows
+        data = None
+    if data is None or _deeper_than(data, MAX_DEPTH):
+        raise InputError(f"{where} nests tables or arrays more than {MAX_DEPTH} deep")
+    return data
+
+
+def read_toml_file(path: str | Path, what: str) -> tuple[dict[str, Any], str]:
+    """The TOML file ``path`` (:func:`read_text`, :func:`parse_toml`) and its text."""
+    text = read_text(path, what, MAX_TOML_BYTES)
+    return parse_toml(text, f"{what} {path}"), text
+
+
+def _deeper_than(node: Any, limit: int) -> bool:
+    stack = [(node, 0)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, dict | list):
+            if depth >= limit:
+                return True
+            stack.extend(
+                (v, depth + 1) for v in (item.values() if isinstance(item, dict) else item)
+            )
+    return False
+
+
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISFIFO, "a named pipe"), (stat.S_ISSOCK, "a socket")):  # fmt: skip
+        if test(mode):
+            return name
+    return "not a file"
+
+
+def human_size(n: float) -> str:
+    """``n`` bytes for a message, in binary units: ``"16 MiB"``."""
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024:
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} TiB"
+
+
+_LONG_WORD = re.compile(r"\S{" + str(MAX_WORD + 1) + ",}")
+
+
+def clip_message(text: str) -> str:
+    """``text`` with every word longer than :data:`MAX_WORD` characters cut in the middle.
+
+    A message that quotes a value (a 100 kB key or string) stays readable.
+
+    Examples
+    --------
+    >>> clip_message("robot." + "a" * 500 + ": unknown key")
+    'robot.aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa...aaaaaaaaaa (506 characters): unknown key'
+    """
+
+    def cut(m: re.Match[str]) -> str:
+        word = m.group(0)
+        tail = ":" if word.endswith(":") else ""
+        word = word.removesuffix(tail)
+        return f"{word[:60]}...{word[-10:]} ({len(word)} characters){tail}"
+
+    return _LONG_WORD.sub(cut, text)
+
+
+def os_reason(err: OSError) -> str:
+    """Why an ``OSError`` happened, in words; a symbolic link loop is named as such.
+
+    Examples
+    --------
+    >>> os_reason(OSError(errno.ELOOP, "Too many levels of symbolic links"))
+    'a symbolic link loop (a link that points back to itself)'
+    """
+    if err.errno == errno.ELOOP:
+        return "a symbolic link loop (a link that points back to itself)"
+    if err.errno in (errno.ENOSPC, errno.EDQUOT):
+        return "no space left on the device"
+    return str(err.strerror or err)
+
+
+def fsync_dir(folder: Path) -> None:
+    """Flush a folder's entries (a rename into it) to disk; a file system without it is fine."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
@@ -110,7 +326,44 @@ def json_ready(obj: Any) -> Any:
 def _os_message(err: OSError, path: Path) -> str:
     if err.errno in (errno.ENOSPC, errno.EDQUOT):
         return f"no space left on the device writing {path}; free some space and rerun"
-    return f"cannot write {path}: {err.strerror or err}"
+    return f"cannot write {path}: {os_reason(err)}"
 
 
-__all__ = ["OutputError", "json_ready", "temp_prefix", "write_atomic", "write_text"]
+def output_message(err: OSError) -> str:
+    """One line for an ``OSError`` raised while writing an output: the path and the reason."""
+    if isinstance(err, OutputError):
+        return str(err)
+    where = err.filename if err.filename is not None else "the output"
+    if err.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"no space left on the device writing {where}; free some space and rerun"
+    if isinstance(err, FileExistsError) and err.filename is not None:
+        try:
+            os.stat(err.filename)
+        except OSError as again:  # a link that resolves nowhere: say why
+            if again.errno == errno.ELOOP:
+                return f"cannot write {where}: {os_reason(again)}"
+            return f"cannot write {where}: it is a symbolic link to nothing ({os_reason(again)})"
+    return f"cannot write {where}: {os_reason(err)}"
+
+
+__all__ = [
+    "MAX_CSV_BYTES",
+    "MAX_DEPTH",
+    "MAX_TOML_BYTES",
+    "MAX_WORD",
+    "InputError",
+    "OutputError",
+    "clip_message",
+    "fsync_dir",
+    "human_size",
+    "json_ready",
+    "os_reason",
+    "output_message",
+    "parse_toml",
+    "read_input",
+    "read_text",
+    "read_toml_file",
+    "temp_prefix",
+    "write_atomic",
+    "write_text",
+]

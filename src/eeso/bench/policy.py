@@ -14,7 +14,12 @@ The per-sample inputs are the ones the Gymnasium environment (``eeso.gym``) hand
 
 If the object has a ``reset(t0, measured_pose, reference)`` method it is called once at the
 start of every case, before the first call. A class is instantiated (without arguments)
-afresh for every case. The loop around it is the simulator's own
+afresh for every case. Everything the user's code does runs inside one guard
+(:func:`eeso._user.call_user`): the import, the instantiation, ``reset`` and every call.
+Whatever it raises, ``SystemExit`` included, is a :class:`PolicyError` naming the policy,
+the case and the time; what it prints goes to stderr; a call may be given a time limit
+(:attr:`Policy.timeout`). The torques must be two real numbers: a string, a complex
+number or a non-finite value is refused, not coerced. The loop around it is the simulator's own
 (:func:`eeso.sim.external.run_external`): same plant, inputs, limits and metrics as the
 built-in methods, the scenario's actuator limits included (applied to the torques the
 policy returns, as to the built-in methods' commands).
@@ -33,14 +38,16 @@ from typing import Any
 
 import numpy as np
 
+from eeso._io import clip_message
 from eeso._types import override
+from eeso._user import DEFAULT_TIMEOUT, UserCodeError, call_user
 from eeso.scenario import Scenario
 from eeso.sim.external import run_external
 from eeso.sim.kernels import actuate
 from eeso.sim.result import Result
 
 
-class PolicyError(ValueError):
+class PolicyError(UserCodeError):
     """A policy that cannot be loaded, or that raised or returned something other than two torques."""
 
 
@@ -50,13 +57,18 @@ class Policy:
 
     name: str
     target: Any
+    timeout: float | None = DEFAULT_TIMEOUT
+    """Seconds one call (instantiation, ``reset``, a step) may take; None: no limit."""
 
-    def fresh(self) -> Any:
+    def fresh(self, where: str = "") -> Any:
         """The object to run one case with: a new instance for a class, else the object."""
-        return self.target() if isinstance(self.target, type) else self.target
+        if not isinstance(self.target, type):
+            return self.target
+        what = f"policy: {where or self.name}: creating {self.target.__name__}()"
+        return call_user(self.target, what, timeout=self.timeout, error=PolicyError)
 
 
-def load_policy(spec: str) -> Policy:
+def load_policy(spec: str, timeout: float | None = DEFAULT_TIMEOUT) -> Policy:
     """Import ``module:callable`` (or ``path/to/file.py:callable``) as a :class:`Policy`.
 
     The current folder is searched first, so a module next to the command's working folder
@@ -82,12 +94,12 @@ def load_policy(spec: str) -> Policy:
         raise PolicyError(
             f"policy: expected MODULE:CALLABLE (such as mypkg.ctrl:policy); got {spec!r}"
         )
-    try:
-        module = _import(module_name.strip())
-    except Exception as err:  # the user's module may raise anything at import
-        raise PolicyError(
-            f"policy: cannot import {module_name!r}: {type(err).__name__}: {err}"
-        ) from None
+    if timeout is not None and not (isinstance(timeout, int | float) and timeout >= 0):
+        raise PolicyError(f"policy_timeout: expected seconds >= 0 or None; got {timeout!r}")
+    # the import runs the module: the user's code, guarded (SystemExit too), no time limit
+    module = call_user(
+        _import, f"policy: importing {module_name!r}", module_name.strip(), error=PolicyError
+    )
     target: Any = module
     for part in attr.strip().split("."):
         try:
@@ -96,7 +108,7 @@ def load_policy(spec: str) -> Policy:
             raise PolicyError(f"policy: {module_name!r} has no attribute {attr!r}") from None
     if not callable(target):
         raise PolicyError(f"policy: {spec!r} is a {type(target).__name__}, not a callable")
-    return Policy(name=spec, target=target)
+    return Policy(name=spec, target=target, timeout=timeout or None)
 
 
 def _import(name: str) -> Any:
@@ -141,9 +153,16 @@ class PolicyStep:
 
     law = _Encoders()
 
-    def __init__(self, policy: Callable[..., Any], where: str, scenario: Scenario) -> None:
+    def __init__(
+        self,
+        policy: Callable[..., Any],
+        where: str,
+        scenario: Scenario,
+        timeout: float | None = None,
+    ) -> None:
         self.policy = policy
         self.where = where
+        self.timeout = timeout
         act, robot = scenario.actuator, scenario.robot
         self.limit = _limit(act.torque_limit)
         self.max_step = _limit(act.torque_rate_limit) * scenario.sample_period
@@ -169,14 +188,12 @@ class PolicyStep:
     ) -> tuple[float, float]:
         """The policy's torques at ``t``, bound by the scenario's actuator limits."""
         out = self._call(self.policy, "call", t, measurement, reference)
-        try:
-            tau = np.asarray(out, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            tau = np.zeros(0)
-        if tau.size != 2:
+        tau = _torques(out)
+        if tau is None:
+            shown = clip_message(repr(out)) if len(repr(out)) < 10_000 else type(out).__name__
             raise PolicyError(
-                f"policy: {self.where}: at t = {t:g} s it returned {out!r}; expected two wheel "
-                "torques (tau_r, tau_l)"
+                f"policy: {self.where}: at t = {t:g} s it returned {shown}; expected two finite "
+                "real wheel torques (tau_r, tau_l) [N m]"
             )
         v = w = 0.0
         speed_limit = math.inf
@@ -190,15 +207,25 @@ class PolicyStep:
         return self.prev
 
     def _call(self, fn: Callable[..., Any], what: str, t: float, pose: Any, ref: Any) -> Any:
-        try:
-            return fn(float(t), np.array(pose, dtype=float), np.array(ref, dtype=float))
-        except PolicyError:
-            raise
-        except Exception as err:  # the user's code may raise anything
-            raise PolicyError(
-                f"policy: {self.where}: its {what} at t = {t:g} s raised "
-                f"{type(err).__name__}: {err}"
-            ) from err
+        where = f"policy: {self.where}: its {what} at t = {t:g} s"
+        args = (float(t), np.array(pose, dtype=float), np.array(ref, dtype=float))
+        return call_user(fn, where, *args, timeout=self.timeout, error=PolicyError)
+
+
+def _torques(out: Any) -> Any:
+    """``out`` as two finite float torques, or None.
+
+    Strings, complex and object values are refused rather than coerced
+    (``np.asarray("1.5", dtype=float)`` would read a string).
+    """
+    try:
+        tau = np.asarray(out)
+    except Exception:  # an object NumPy cannot read  # noqa: BLE001
+        return None
+    if tau.dtype.kind not in "iuf" or tau.size != 2:
+        return None
+    tau = tau.astype(float).reshape(-1)
+    return tau if np.all(np.isfinite(tau)) else None
 
 
 def run_policy(scenario: Scenario, policy: Policy, case_id: str = "") -> Result:
@@ -219,11 +246,12 @@ def run_policy(scenario: Scenario, policy: Policy, case_id: str = "") -> Result:
     0.0
     """
     where = f'{policy.name} on case "{case_id}"' if case_id else policy.name
-    return run_external(scenario, PolicyStep(policy.fresh(), where, scenario))
+    step = PolicyStep(policy.fresh(where), where, scenario, policy.timeout)
+    return run_external(scenario, step)
 
 
 def _limit(value: float | None) -> float:
     return math.inf if value is None else float(value)
 
 
-__all__ = ["Policy", "PolicyError", "PolicyStep", "load_policy", "run_policy"]
+__all__ = ["DEFAULT_TIMEOUT", "Policy", "PolicyError", "PolicyStep", "load_policy", "run_policy"]

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from eeso._io import InputError, read_toml_file
 from eeso.scenario import Scenario, ScenarioError, read_toml, set_dotted, validate
 from eeso.scenario.toml import resolved_scenario
 
@@ -146,8 +147,7 @@ def load_suite(path: str | Path) -> Suite:
     """
     p = Path(path)
     where = f"suite file {p}"
-    data = read_toml(p, "suite file")
-    text = p.read_text(encoding="utf-8")
+    data, text = _read(p)
     head = data.get("suite")
     if not isinstance(head, dict):
         raise SuiteError(f"{where}: [suite]: required, with name and version")
@@ -160,6 +160,8 @@ def load_suite(path: str | Path) -> Suite:
     if extra:
         raise SuiteError(f"{where}: {extra[0]}: unknown table; allowed: [suite], [[case]]")
     raw = data.get("case")
+    if isinstance(raw, dict):
+        raise SuiteError(f"{where}: [case]: cases are an array of tables; write [[case]]")
     if not isinstance(raw, list) or not raw:
         raise SuiteError(f"{where}: [[case]]: at least one case is required")
     if len(raw) > MAX_CASES:
@@ -173,6 +175,28 @@ def load_suite(path: str | Path) -> Suite:
         seen.add(case.id)
         cases.append(case)
     return Suite(name=name.strip(), version=version.strip(), cases=tuple(cases), path=p, text=text)  # type: ignore[union-attr]
+
+
+def _read(path: Path) -> tuple[dict[str, Any], str]:
+    """The suite file's table and text, read once (:func:`eeso._io.read_toml_file`)."""
+    try:
+        return read_toml_file(path, "suite file")
+    except InputError as err:
+        raise SuiteError(str(err)) from None
+
+
+def _dotted_keys(table: Mapping[str, Any], prefix: str = "") -> list[str]:
+    """Every key of ``table`` spelled in full, nested tables included.
+
+    ``{ controller.type = ... }`` (TOML's dotted, unquoted key: a nested table) and
+    ``{ "controller.type" = ... }`` both give ``controller.type``.
+    """
+    keys = []
+    for key, value in table.items():
+        keys.append(prefix + key)
+        if isinstance(value, Mapping):
+            keys.extend(_dotted_keys(value, f"{prefix}{key}."))
+    return keys
 
 
 def _no_unknown(table: Mapping[str, Any], allowed: tuple[str, ...], where: str) -> None:
@@ -215,7 +239,7 @@ def _case(item: Any, index: int, folder: Path, where: str) -> Case:
         except ScenarioError as err:
             raise SuiteError(f"{here}: scenario: {err}") from None
         base_dir = file.parent
-    if "controller.type" in overrides:
+    if "controller.type" in _dotted_keys(overrides):
         raise SuiteError(
             f"{here}: controller.type: the methods are chosen per run, not per case; leave it out"
         )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -10,14 +11,38 @@ import click
 
 from eeso import __version__
 from eeso._io import write_text
+from eeso._user import DEFAULT_TIMEOUT
 from eeso.cli.common import EXIT_FAILED, as_option, backend_option, fail, progress_option
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance
 from eeso.cli.signals import exit_code, interrupted_message
 from eeso.cli.sweep import _scheduler, quiet_local_workers
+from eeso.scenario import ScenarioError
 
 #: library arguments of eeso.bench that are options of this command
 BENCH_ARGUMENTS = ("methods", "policy")
+
+
+def _names(folder: Path) -> set[str] | None:
+    """What ``folder`` holds before the run (None: it does not exist)."""
+    return set(p.name for p in folder.iterdir()) if folder.is_dir() else None
+
+
+def _discard(folder: Path, before: set[str] | None) -> str:
+    """Remove what this run added to ``folder`` at its top level; say what is left."""
+    if before is None:
+        shutil.rmtree(folder, ignore_errors=True)
+        return "nothing was written"
+    for path in folder.iterdir() if folder.is_dir() else ():
+        if path.name in before:
+            continue
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+    if all(name.startswith(".") for name in before):
+        return "nothing was written"
+    return f"the runs {folder} held before are kept"
 
 
 def _as_option(message: str) -> str:
@@ -51,6 +76,15 @@ def _as_option(message: str) -> str:
     "(tau_r, tau_l), with an optional reset(t0, measured_pose, reference); a class is "
     "instantiated once per case. MODULE may be a .py file; the current folder is searched.",
 )
+@click.option(
+    "--policy-timeout",
+    type=click.FloatRange(min=0.0),
+    default=DEFAULT_TIMEOUT,
+    show_default=True,
+    metavar="SECONDS",
+    help="Longest time one call of the --policy (creating it, reset, a step) may take; "
+    "a slower call ends the benchmark with exit 2. 0: no limit.",
+)
 @backend_option()
 @click.option(
     "--scheduler",
@@ -81,6 +115,7 @@ def bench(
     out: str,
     methods: str | None,
     policy: str | None,
+    policy_timeout: float,
     backend: str,
     scheduler: str | None,
     workers: int | None,
@@ -112,7 +147,7 @@ def bench(
     written, 130 / 143 when interrupted.
     """
     from eeso.bench import (
-        SuiteError,
+        PolicyError,
         load_policy,
         load_suite,
         resolve_methods,
@@ -127,15 +162,16 @@ def bench(
         fail("--workers sizes the embedded cluster; it cannot be combined with --scheduler")
     try:
         suite = load_suite(suite_file) if suite_file is not None else standard_suite()
-    except SuiteError as err:
+    except ScenarioError as err:  # SuiteError, and a file that cannot be read
         fail(f"SUITE: {err}")
     try:
         names = None if methods is None else [m for m in methods.split(",") if m.strip()]
         picked = resolve_methods(names)
-        user = load_policy(policy) if policy is not None else None
+        user = load_policy(policy, policy_timeout) if policy is not None else None
         check_out(out, bench_manifest(suite, picked, backend, user))
     except ValueError as err:  # PolicyError and ScenarioError included
         fail(_as_option(str(err)))
+    before = _names(Path(out))
 
     n_total = len(suite.cases) * (len(picked) + (user is not None))
     bar = Progress("eeso bench", n_total, unit="runs", enabled=not no_progress)
@@ -168,7 +204,10 @@ def bench(
             )
             prov = provenance(backend, None, suite=suite.name, version=suite.version)
             write_text(Path(out) / "provenance.json", json.dumps(prov, indent=2) + "\n")
-    except ValueError as err:  # a policy that raised, ScenarioError included
+    except PolicyError as err:  # the user's code raised, returned garbage or overran
+        kept = _discard(Path(out), before)
+        fail(f"{_as_option(str(err))}; {kept}")
+    except ValueError as err:  # ScenarioError included
         fail(_as_option(str(err)))
     except SweepError as err:
         click.echo(

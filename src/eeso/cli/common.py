@@ -13,7 +13,7 @@ from typing import Any, NoReturn
 
 import click
 
-from eeso._io import OutputError, temp_prefix, write_atomic, write_text
+from eeso._io import OutputError, clip_message, temp_prefix, write_atomic, write_text
 from eeso.scenario import Scenario, ScenarioError, load_scenario, parse_value
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
@@ -22,7 +22,7 @@ EXIT_SIGINT, EXIT_SIGTERM = 130, 143
 
 def fail(message: str) -> NoReturn:
     """Print ``message`` to stderr and exit with status 2 (bad input)."""
-    click.echo(f"error: {message}", err=True)
+    click.echo(f"error: {clip_message(message)}", err=True)
     sys.exit(EXIT_BAD_INPUT)
 
 

@@ -7,12 +7,14 @@ at the first point, after the last at the last point (zero velocity and accelera
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from eeso._io import MAX_CSV_BYTES, InputError, read_input
 from eeso._types import ArrayLike, FloatArray, override
 from eeso.references.base import RefSample
 
@@ -70,10 +72,12 @@ def read_csv_trajectory(path: str | Path) -> tuple[FloatArray, FloatArray, Float
 
     p = Path(path)
     what = f"reference.path ({p})"
+    try:  # a regular file of at most MAX_CSV_BYTES: never a device or a pipe
+        raw = read_input(p, "file", MAX_CSV_BYTES)
+    except InputError as err:
+        raise ValueError(f"{what}: {str(err).removeprefix('file ')}") from None
     try:
-        df = pd.read_csv(p)
-    except FileNotFoundError:
-        raise ValueError(f"{what}: file not found") from None
+        df = pd.read_csv(io.BytesIO(raw))
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
         raise ValueError(f"{what}: not a readable CSV file ({err})") from None
     missing = [c for c in ("t", "x", "y") if c not in df.columns]

@@ -14,6 +14,7 @@ from typing import Any
 
 from pydantic import BaseModel, ValidationError
 
+from eeso._io import clip_message
 from eeso.scenario import reference_specs as R
 from eeso.scenario import schema as S
 
@@ -192,7 +193,7 @@ def format_error(err: ValidationError, names: Mapping[Loc, str] | None = None) -
         shown = "" if isinstance(given, (dict, list)) else f" (got {_cut(repr(given))})"
         if clean[-1:] == ("l",) and isinstance(given, (int, float)) and given <= 0:
             shown += "; l = 0 makes Pi singular"
-        lines[loc] = f"{loc}: {msg}{shown}"
+        lines[loc] = clip_message(f"{loc}: {msg}") + shown
     return "invalid scenario:\n  " + "\n  ".join(lines.values())
 
 

@@ -12,13 +12,13 @@ from __future__ import annotations
 import copy
 import functools
 import os
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
 
+from eeso._io import InputError, parse_toml, read_toml_file
 from eeso.scenario import schema as S
 from eeso.scenario.errors import Loc, format_error
 from eeso.scenario.types import ScenarioError
@@ -111,8 +111,8 @@ def parse_value(text: str) -> Any:
     (1.5, [1, 2], 'eeso', 18446744073709551616)
     """
     try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+        return parse_toml(f"v = {text}", "value")["v"]
+    except InputError:  # not TOML, or nested too deep: the text, refused by the key's type
         return text
 
 
@@ -133,31 +133,16 @@ def validate(
 
 
 def read_toml(path: str | Path, what: str = "scenario file") -> dict[str, Any]:
-    """Read a TOML file as a mapping.
+    """Read a TOML file as a mapping (:func:`eeso._io.read_toml_file`).
 
-    A missing, unreadable, non-UTF-8 or malformed file is a :class:`ScenarioError` saying so
-    (``what`` names the file's role).
+    A missing or unreadable file, a folder, a device or named pipe, a file above
+    :data:`eeso._io.MAX_TOML_BYTES`, a non-UTF-8, malformed or too deeply nested one is a
+    :class:`ScenarioError` saying so (``what`` names the file's role).
     """
-    p = Path(path)
-    if p.is_dir():
-        raise ScenarioError(f"{what} {p} is a directory; give a TOML file")
     try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError(f"{what} not found: {p}") from None
-    except OSError as err:
-        raise ScenarioError(f"{what} {p} cannot be read: {err.strerror or err}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ScenarioError(
-            f"{what} {p} is not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start}); "
-            "save it as UTF-8"
-        ) from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{what} {p} is not valid TOML: {err}") from None
+        return read_toml_file(path, what)[0]
+    except InputError as err:
+        raise ScenarioError(str(err)) from None
 
 
 def _overrides(overrides: Any) -> Mapping[str, Any]:
