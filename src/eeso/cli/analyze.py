@@ -15,10 +15,12 @@ from eeso.cli.common import (
     EXIT_DIVERGED,
     backend_option,
     fail,
+    progress_option,
     scenario_from_cli,
     scenario_options,
     write_atomic,
 )
+from eeso.cli.outputs import OutFolder
 from eeso.controllers import CONTROLLERS
 from eeso.scenario import ScenarioError, parse_value
 
@@ -267,6 +269,7 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
     help="Write analysis.json and bode.png (|D -> e|, |r'' -> e| for EESO and ESO) here.",
 )
 @backend_option()
+@progress_option
 def analyze(
     scenario: str | None,
     sets: tuple[str, ...],
@@ -283,6 +286,7 @@ def analyze(
     tradeoff: bool,
     out: str | None,
     backend: str,
+    no_progress: bool,
 ) -> None:
     """Stability and bounds of SCENARIO's gains (default: the paper scenario).
 
@@ -366,17 +370,14 @@ def analyze(
     if front is not None:
         d["tradeoff"] = json_ready(front.to_dict())
     text = json.dumps(d, indent=2)
-    if out is not None:
-        folder = Path(out)
-        write_atomic(
-            folder / "analysis.json", lambda p: None if p.write_text(text + "\n") else None
-        )
-        write_bode(an, sc, folder / "bode.png")
-        if front is not None:
-            from eeso.analysis.tradeoff import plot_tradeoff
+    if out is not None:  # staged: all files or none (this command replaces its own files)
+        with OutFolder(out, force=True).staging() as stage:
+            (stage / "analysis.json").write_text(text + "\n")
+            write_bode(an, sc, stage / "bode.png")
+            if front is not None:
+                from eeso.analysis.tradeoff import plot_tradeoff
 
-            fig = plot_tradeoff(front)
-            write_atomic(folder / "tradeoff.png", lambda p: fig.savefig(p, format="png", dpi=110))
+                plot_tradeoff(front).savefig(stage / "tradeoff.png", format="png", dpi=110)
     if as_json:
         click.echo(text)
     else:

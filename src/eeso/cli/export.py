@@ -10,7 +10,13 @@ from typing import TYPE_CHECKING
 
 import click
 
-from eeso.cli.common import fail, force_option, scenario_from_cli, scenario_options
+from eeso.cli.common import (
+    fail,
+    force_option,
+    progress_option,
+    scenario_from_cli,
+    scenario_options,
+)
 from eeso.embedded import embeddable
 
 if TYPE_CHECKING:
@@ -54,6 +60,7 @@ def export_group() -> None:
     "eeso.Controller over the scenario and report the largest torque difference.",
 )
 @force_option
+@progress_option
 def export_c(
     scenario: str | None,
     sets: tuple[str, ...],
@@ -62,6 +69,7 @@ def export_c(
     out: str,
     verify: bool,
     force: bool,
+    no_progress: bool,
 ) -> None:
     """Write OUT/eeso_controller.h and OUT/eeso_controller.c for SCENARIO (C99).
 

@@ -8,6 +8,7 @@ from typing import Any
 import click
 import numpy as np
 
+from eeso._io import human_size
 from eeso.analysis.maps import (
     DEFAULT_X,
     DEFAULT_Y,
@@ -32,6 +33,11 @@ from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import Scenario, ScenarioError
 
 NUMERIC_METRICS = [m for m in METRIC_NAMES if m not in BOOL_METRICS]
+MAX_CELLS = 10**6
+"""Most cells of one map (1000 x 1000)."""
+MAX_GRID_STEPS = 10**10
+"""Most integration steps of one map in all (cells x samples per cell)."""
+BYTES_PER_CELL = 8 * (len(METRIC_NAMES) + 3)  # a row of the results table
 
 
 def _current(sc: Scenario, key: str) -> float | None:
@@ -119,9 +125,9 @@ def _grid_on_dask(
 @click.option(
     "--out",
     type=click.Path(file_okay=False),
-    default="map",
-    show_default=True,
-    help="Write map.png, map.csv, map.json (summary, provenance) and scenario.toml here.",
+    default=None,
+    help="Write map.png, map.csv, map.json (summary, provenance) and scenario.toml here "
+    "(without it nothing is written; the summary is printed).",
 )
 @force_option
 @click.option(
@@ -149,7 +155,7 @@ def map_command(
     controller: str | None,
     metric: str,
     tolerance: float | None,
-    out: str,
+    out: str | None,
     force: bool,
     scheduler: str | None,
     workers: int | None,
@@ -160,12 +166,15 @@ def map_command(
     """Stability map of SCENARIO over two scenario keys (default: the paper scenario).
 
     Simulates the grid in batched simulations (or on Dask with --scheduler or --workers)
-    and writes OUT/map.csv (one row per cell: the two keys, controller, every metric and
-    converged), OUT/map.png (the three classes: converged cells coloured by --metric on a
-    log scale, not-converged cells light red, diverged cells dark red), OUT/map.json (the
-    summary and a provenance block) and OUT/scenario.toml. The default shows where the
-    paper's gains stop converging as robot.l shrinks. Exit status 0 on success, 2 on bad
-    input (nothing written), 130/143 when interrupted (nothing written).
+    and prints the summary; with --out it writes OUT/map.csv (one row per cell: the two
+    keys, controller, every metric and converged), OUT/map.png (the three classes:
+    converged cells coloured by --metric on a log scale, not-converged cells light red,
+    diverged cells dark red), OUT/map.json (the summary and a provenance block) and
+    OUT/scenario.toml. The default shows where the paper's gains stop converging as
+    robot.l shrinks. A grid of more than 10^6 cells, or of more than 10^10 integration
+    steps in all (cells x simulation.duration / simulation.dt), is refused before anything
+    runs. Exit status 0 on success, 1 when the output could not be written, 2 on bad input
+    (nothing written), 130/143 when interrupted (nothing written).
     """
     # the engine's converged metric carries the tolerance: set it before simulating
     sc = scenario_from_cli(scenario, sets, **{"simulation.convergence_tolerance": tolerance})
@@ -181,9 +190,11 @@ def map_command(
     if scheduler is not None and workers is not None:
         fail("--workers sizes a local Dask cluster; it cannot be combined with --scheduler")
     tol = sc.simulation.convergence_tolerance  # for the labels only
-    folder = OutFolder(out, force=force)
-    folder.check(["map.png", "map.csv", "map.json", "scenario.toml"])
     n = x.values.size * y.values.size
+    check_grid(x.values.size, y.values.size, sc.simulation.n_steps)
+    folder = OutFolder(out, force=force) if out is not None else None
+    if folder is not None:
+        folder.check(["map.png", "map.csv", "map.json", "scenario.toml"])
     try:
         with Progress("eeso map", n, unit="cells", enabled=not no_progress) as bar:
             if scheduler is not None or workers is not None:
@@ -193,20 +204,6 @@ def map_command(
     except (ScenarioError, ValueError) as err:
         fail(f"--x {x.key} / --y {y.key}: {err}" if "map over" not in str(err) else str(err))
     name = str(df["controller"].iloc[0]) if len(df) else (controller or sc.controller.type)
-
-    from eeso.plotting.maps import heat_map, save
-
-    mx, my = _current(sc, x.key), _current(sc, y.key)
-    marker = (mx, my) if mx is not None and my is not None else None
-    fig = heat_map(
-        df,
-        x.key,
-        y.key,
-        metric=metric,
-        title=f"{name}: {metric}",
-        marker=marker,
-        tolerance=tol,
-    )
     summary = map_summary(df, x.key, y.key)
     doc = {
         "controller": name,
@@ -217,22 +214,19 @@ def map_command(
         "boundary": [[k, v] for k, v in summary["boundary"].items()],
     }
     text = json.dumps(doc, indent=2)
-    prov = provenance(
-        backend, sc, x=x_text, y=y_text, metric=metric, tolerance=tol, controller=name
-    )
-    with folder.staging() as stage:
-        df.to_csv(stage / "map.csv", index=False, float_format="%.10g")
-        save(fig, stage / "map.png")
-        (stage / "map.json").write_text(json.dumps({**doc, "provenance": prov}, indent=2) + "\n")
-        (stage / "scenario.toml").write_text(scenario_toml(sc, prov["command"]))
+    if folder is not None:
+        prov = provenance(
+            backend, sc, x=x_text, y=y_text, metric=metric, tolerance=tol, controller=name
+        )
+        _write(folder, sc, df, (x.key, y.key), metric, name, {**doc, "provenance": prov})
     if as_json:
         click.echo(text)
         return
     click.echo(
         f"{name}: {summary['cells']} cells over {x.key} x {y.key}: {summary['converged']} converged, "
         f"{summary['not_converged']} not converged (steady max error > {tol:g} m), "
-        f"{summary['diverged']} diverged; wrote {folder.path / 'map.png'} and "
-        f"{folder.path / 'map.csv'}"
+        f"{summary['diverged']} diverged"
+        + (f"; wrote {folder.path / 'map.png'} and {folder.path / 'map.csv'}" if folder else "")
     )
     shown = list(summary["boundary"].items())
     step = max(1, len(shown) // 8)
@@ -241,6 +235,46 @@ def map_command(
         click.echo(f"  {y.key} = {yv:.4g}: {edge}")
     if not np.isfinite(df[metric].to_numpy(dtype=float)).any():
         click.echo(f"  (no finite {metric} anywhere on the grid)")
+
+
+def check_grid(nx: int, ny: int, n_steps: int) -> None:
+    """Exit 2 for a grid above :data:`MAX_CELLS` cells or :data:`MAX_GRID_STEPS` steps.
+
+    Checked before anything is simulated, as ``eeso sweep`` checks its run count.
+    """
+    cells = nx * ny
+    steps = cells * (n_steps + 1)
+    if cells > MAX_CELLS or steps > MAX_GRID_STEPS:
+        fail(
+            f"--x/--y: {nx} x {ny} = {cells:.3g} cells of {n_steps + 1} steps each "
+            f"({steps:.3g} integration steps in all; its results table alone about "
+            f"{human_size(cells * BYTES_PER_CELL)}) is more than one map may take "
+            f"({MAX_CELLS:.0e} cells, {MAX_GRID_STEPS:.0e} steps); lower NUM, shorten "
+            "simulation.duration, or run the grid as an eeso sweep"
+        )
+
+
+def _write(
+    folder: OutFolder,
+    sc: Scenario,
+    df: Any,
+    keys: tuple[str, str],
+    metric: str,
+    name: str,
+    doc: dict[str, Any],
+) -> None:
+    """map.csv, map.png, map.json and scenario.toml, staged into ``folder``."""
+    from eeso.plotting.maps import heat_map, save
+
+    mx, my = _current(sc, keys[0]), _current(sc, keys[1])
+    marker = (mx, my) if mx is not None and my is not None else None
+    fig = heat_map(df, *keys, metric=metric, title=f"{name}: {metric}", marker=marker,
+                   tolerance=doc["tolerance"])  # fmt: skip
+    with folder.staging() as stage:
+        df.to_csv(stage / "map.csv", index=False, float_format="%.10g")
+        save(fig, stage / "map.png")
+        (stage / "map.json").write_text(json.dumps(doc, indent=2) + "\n")
+        (stage / "scenario.toml").write_text(scenario_toml(sc, doc["provenance"]["command"]))
 
 
 def _grid(

@@ -19,6 +19,7 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from eeso._io import os_reason, output_message
 from eeso.cli.common import OutputError, fail
 
 LEDGER = ".eeso-written.json"
@@ -138,15 +139,27 @@ class OutFolder:
 
     @contextmanager
     def staging(self) -> Iterator[Path]:
-        """A fresh staging folder; its files move into :attr:`path` when the block succeeds."""
-        created = not self.path.exists()
-        self.path.mkdir(parents=True, exist_ok=True)
+        """A fresh staging folder; its files move into :attr:`path` when the block succeeds.
+
+        Any ``OSError`` of a write (a full disk, a read-only file system, a symbolic link
+        loop in the path) is an :class:`~eeso.cli.common.OutputError` naming the path and
+        the reason; the staging folder is removed, so no partial output remains.
+        """
+        created = not self.path.exists() and not self.path.is_symlink()
         stage = self.path / f"{STAGING_PREFIX}{os.getpid()}"
-        shutil.rmtree(stage, ignore_errors=True)
-        stage.mkdir()
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            shutil.rmtree(stage, ignore_errors=True)
+            stage.mkdir()
+        except OSError as err:
+            raise OutputError(output_message(err)) from None
         try:
             yield stage
             self.commit(stage)
+        except OutputError:
+            raise
+        except OSError as err:
+            raise OutputError(output_message(err)) from None
         finally:
             shutil.rmtree(stage, ignore_errors=True)
             if created and self.path.is_dir() and not any(self.path.iterdir()):
@@ -193,7 +206,7 @@ class OutFolder:
             tmp.write_text(json.dumps({"files": ledger}, indent=1, sort_keys=True) + "\n")
             os.replace(tmp, self.path / LEDGER)
         except OSError as err:
-            raise OutputError(f"cannot write into {self.path}: {err.strerror or err}") from None
+            raise OutputError(f"cannot write into {self.path}: {os_reason(err)}") from None
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
         return [self.path / n for n in names]

@@ -4,8 +4,9 @@
 ``KeyboardInterrupt``, so every ``finally`` and cleanup that handles Ctrl-C handles it
 too), ignores further signals while the command cleans up, and prints one line. Output
 folders are staged (:mod:`eeso.cli.outputs`), so an interrupted command leaves no
-partial output. A full disk or a refused write (:class:`~eeso.cli.common.OutputError`)
-ends with one ``error:`` line and exit 1.
+partial output. A full disk or a refused write (:class:`~eeso.cli.common.OutputError`, or
+any ``OSError`` a command did not handle itself) ends with one ``error:`` line naming the
+path and the reason, and exit 1.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from typing import Any
 
 import click
 
-from eeso.cli.common import EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM, OutputError
+from eeso._io import output_message
+from eeso.cli.common import EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 #: where :class:`EesoGroup` keeps the arguments it was given (``click.Context.meta``)
@@ -85,8 +87,8 @@ class EesoGroup(click.Group):
                 sub = ctx.invoked_subcommand or ""
                 click.echo(interrupted_message(f"eeso {sub}".strip(), err), err=True)
                 sys.exit(exit_code(err))
-            except OutputError as err:
-                click.echo(f"error: {err}", err=True)
+            except OSError as err:  # OutputError, and any write a command left unguarded
+                click.echo(f"error: {output_message(err)}", err=True)
                 sys.exit(EXIT_FAILED)
 
 

@@ -67,7 +67,11 @@ class StepError(ValueError):
 
 def find_compiler() -> list[str]:
     """The C compiler command: ``$CC`` if set, else ``cc``; :class:`CompilerError` if absent."""
-    cmd = shlex.split(os.environ.get("CC", "cc")) or ["cc"]
+    text = os.environ.get("CC", "cc")
+    try:
+        cmd = shlex.split(text) or ["cc"]
+    except ValueError as err:  # an unbalanced quote
+        raise CompilerError(f"CC: {text!r} is not a command line ({err})") from None
     if shutil.which(cmd[0]) is None:
         raise CompilerError(f"no C compiler: {cmd[0]!r} not found (set CC to one)")
     return cmd
