@@ -70,7 +70,8 @@ def is_kernel(fn: Callable[..., Any]) -> bool:
     That is eeso's own or a user's ``jitable`` kernel (e.g. an observer registered from
     outside the package).
     """
-    return fn.__module__.startswith("eeso.") or any(fn is k for k in KERNELS)
+    module = getattr(fn, "__module__", None)  # None for code run with exec()
+    return (isinstance(module, str) and module.startswith("eeso.")) or any(fn is k for k in KERNELS)
 
 
 def rebind(

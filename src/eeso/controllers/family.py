@@ -144,6 +144,12 @@ class Method:
     embeddable: bool = True
     measures_wheel_speeds: bool = False
 
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        """A registered method pickles as its name: its members hold compiled kernels."""
+        if CONTROLLERS.get(self.name) is self:
+            return (_registered, (self.name,))
+        return super().__reduce_ex__(protocol)
+
     @property
     def params(self) -> tuple[Param, ...]:
         """Every scenario key the method's members read."""
@@ -189,6 +195,16 @@ class Method:
 
 
 CONTROLLERS: dict[str, Method] = {}
+
+
+def _registered(name: str) -> Method:
+    """The registered method ``name`` (unpickling: it must be registered here too)."""
+    if name not in CONTROLLERS:
+        raise ValueError(
+            f"controller {name!r} is not registered in this process; register it before "
+            "unpickling what uses it"
+        )
+    return CONTROLLERS[name]
 
 
 def register_method(method: Method) -> Method:

@@ -29,6 +29,8 @@ from eeso.sim.plan import build_plan
 
 EMBEDDABLE = tuple(embeddable())  # the built-in ones; embeddable() includes later registrations
 TIME_TOLERANCE = 1e-6  # a step's time may differ from t_prev + Ts by this fraction of Ts
+MAX_GAP_SAMPLES = 1000
+"""Longest gap, in sample periods, that ``rediscretise=True`` bridges (as the C's catch-up)."""
 
 
 class Controller:
@@ -105,9 +107,7 @@ class Controller:
         z2_from_reference: bool = False,
     ) -> None:
         if not isinstance(law, Method) or not law.embeddable:
-            raise ValueError(
-                f"controller.type must be one of {embeddable()} to embed; got {law!r}"
-            )
+            raise ValueError(f"controller.type must be one of {embeddable()} to embed; got {law!r}")
         for name, value in (("sample_period", sample_period), ("kp", kp), ("kd", kd)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0; got {value}")
@@ -431,6 +431,12 @@ class Controller:
         dt = t - self._t
         if not dt > 0.0:
             raise ValueError(f"t must increase from step to step; got {t} after {self._t}")
+        if dt > MAX_GAP_SAMPLES * ts:
+            raise ValueError(
+                f"t: a gap of {dt:g} s after {self._t} is more than the {MAX_GAP_SAMPLES} "
+                f"sample periods ({MAX_GAP_SAMPLES * ts:g} s) rediscretise may bridge (the "
+                "exported C's EESO_MAX_CATCH_UP); reset the controller after such a gap"
+            )
         if self.gains is None:
             raise ValueError("rediscretise needs the observer gains (build with from_scenario)")
         if self.law.observer is None or not self.law.observer.linear:
@@ -447,4 +453,4 @@ class Controller:
         )
 
 
-__all__ = ["EMBEDDABLE", "TIME_TOLERANCE", "Controller", "embeddable"]
+__all__ = ["EMBEDDABLE", "MAX_GAP_SAMPLES", "TIME_TOLERANCE", "Controller", "embeddable"]

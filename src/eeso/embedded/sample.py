@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from eeso._io import clip_message
 from eeso._types import FloatArray
+from eeso.scenario.types import MAX_MAGNITUDE
 
 
 @dataclass(frozen=True)
@@ -31,15 +32,29 @@ class Sample:
 
 
 def finite(values: Any, size: int, name: str, shape: str) -> tuple[float, ...]:
-    """``values`` as ``size`` finite floats, or ``ValueError`` naming ``name``."""
+    """``values`` as ``size`` real numbers of magnitude at most ``MAX_MAGNITUDE``.
+
+    Strings and booleans are refused, not converted (``float("1.5")`` would read one), and
+    so are NaN, inf and values beyond the scenario's own limit on physical values (1e6),
+    whose torques would be meaningless. Otherwise ``ValueError`` naming ``name``.
+    """
     try:
-        out = tuple(map(float, values))
+        out = tuple(map(_real, values))
     except (TypeError, ValueError):
         out = ()
-    # sum() is the fast check; a finite sum of huge values can overflow, hence the second test
-    if len(out) != size or (not math.isfinite(sum(out)) and not all(map(math.isfinite, out))):
-        raise ValueError(f"{name} must be {size} finite numbers {shape}; got {values!r}")
+    if len(out) != size or not all(map(MAX_MAGNITUDE.__ge__, map(abs, out))):
+        shown = clip_message(repr(values)) if len(repr(values)) < 10_000 else type(values).__name__
+        raise ValueError(
+            f"{name} must be {size} finite numbers {shape} of magnitude at most "
+            f"{MAX_MAGNITUDE:g}; got {shown}"
+        )
     return out
+
+
+def _real(value: Any) -> float:
+    if isinstance(value, str | bytes | bool | np.bool_):
+        raise TypeError(value)
+    return float(value)
 
 
 def redo_update(last: Sample, gains: Any, dt: float, discretisation: str) -> FloatArray:

@@ -103,12 +103,19 @@ def check_action(action: Any, shape: tuple[int, ...]) -> FloatArray:
     """``action`` as a C-ordered float64 array of ``shape``; ValueError naming it otherwise.
 
     Finiteness is checked by the compiled step before it changes anything
-    (:meth:`eeso.gym.fleet.Fleet.advance`).
+    (:meth:`eeso.gym.fleet.Fleet.advance`). Only real numbers are taken: strings, complex
+    numbers, booleans and objects are refused rather than converted.
     """
     try:
-        a = np.ascontiguousarray(action, dtype=np.float64)
+        raw = action if isinstance(action, np.ndarray) else np.asarray(action)
     except (TypeError, ValueError):
-        raise ValueError(f"action must be {shape} numbers (tau_r, tau_l per robot)") from None
+        raw = np.asarray(None)
+    if raw.dtype.kind not in "iuf":
+        raise ValueError(
+            f"action must be {shape} real numbers (tau_r, tau_l per robot); got "
+            f"{type(action).__name__} of {raw.dtype}"
+        )
+    a = np.ascontiguousarray(raw, dtype=np.float64)
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape} (tau_r, tau_l per robot); got {a.shape}")
     return a

@@ -29,6 +29,9 @@ from eeso.gym.fleet import Fleet
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import Scenario
 
+MAX_ENVS = 10**6
+"""Most robots of one vector environment (its work arrays take about 1.2 kB per robot, 1.2 GB at the limit)."""
+
 
 class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
     """``num_envs`` robots tracking the scenario's reference (see the module docstring).
@@ -77,9 +80,9 @@ class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):
         if (
             isinstance(num_envs, bool)
             or not isinstance(num_envs, (int, np.integer))
-            or num_envs < 1
+            or not 1 <= num_envs <= MAX_ENVS
         ):
-            raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
+            raise ValueError(f"num_envs must be an integer in [1, {MAX_ENVS}]; got {num_envs!r}")
         if render_mode is not None:
             raise ValueError(
                 f"render_mode must be None for the vector environment; got {render_mode!r} "

@@ -7,6 +7,7 @@ declarations, so a key's range is written once.
 
 from __future__ import annotations
 
+import sys
 from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import Field, create_model, field_validator, model_validator
@@ -36,13 +37,16 @@ def member_section(name: str, params: tuple[Param, ...], doc: str) -> type[Secti
     """A scenario section whose fields are ``params`` (named by the last part of each key).
 
     ``lambda``, a Python keyword, is the field ``lambda_`` read and written as ``lambda``.
+    The class belongs to the calling module (which must keep it under ``name``), so that a
+    scenario holding it pickles.
     """
     fields: dict[str, Any] = {}
     for p in params:
         last = p.key.split(".")[-1]
         attr = f"{last}_" if last == "lambda" else last
         fields[attr] = (param_type(p), Field(default=p.default, alias=last))
-    model = create_model(name, __base__=Section, __doc__=doc, **fields)
+    module = sys._getframe(1).f_globals.get("__name__", __name__)
+    model = create_model(name, __base__=Section, __doc__=doc, __module__=module, **fields)
     model.model_config["populate_by_name"] = True
     model.model_rebuild(force=True)
     return model

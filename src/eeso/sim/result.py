@@ -5,7 +5,7 @@ from __future__ import annotations
 import html
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
@@ -101,6 +101,11 @@ class Result:
     def diverged(self) -> bool:
         """Whether the run diverged (its series then stop at ``metrics["diverged_at"]``)."""
         return bool(self.metrics["diverged"])
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickle by value: the metrics as a dict (a mapping proxy does not pickle)."""
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return (_unpickle_result, (values | {"metrics": dict(self.metrics)},))
 
     def __repr__(self) -> str:
         return (
@@ -298,6 +303,14 @@ class Result:
             Indented JSON; undefined metrics are ``null``.
         """
         return json.dumps(dict(self.metrics), indent=2)
+
+
+def _unpickle_result(values: dict[str, Any]) -> Result:
+    """A pickled :class:`Result` back, its series read-only and its metrics a proxy again."""
+    for name, value in values.items():
+        if isinstance(value, np.ndarray):
+            values[name] = readonly(value)
+    return Result(**{**values, "metrics": MappingProxyType(values["metrics"])})
 
 
 @dataclass(frozen=True)
