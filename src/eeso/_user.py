@@ -1,5 +1,8 @@
 """The one guard around code a user hands to eeso (a ``--policy``, a registered member's hook).
 
+:func:`call_member` applies it to the hooks of registered members (an observer's or a
+law's parameter rows, a plant's runner) that are not eeso's own.
+
 :func:`call_user` runs such code so that nothing it does can end eeso without a message:
 any exception it raises, ``SystemExit`` included (a ``sys.exit()`` in a policy must not
 end the benchmark silently with that status), becomes a :class:`UserCodeError` naming the
@@ -93,6 +96,25 @@ def call_user(
     return out
 
 
+def call_member(fn: Callable[..., T], where: str, *args: Any) -> T:
+    """A registered member's hook ``fn(*args)``, guarded when it is a user's.
+
+    A user's hook runs in :func:`call_user`; eeso's own is called as it is (its errors
+    are already eeso's messages).
+
+    Examples
+    --------
+    >>> call_member(eval, "observer 'mine': its rows", "1/0")
+    Traceback (most recent call last):
+    ...
+    eeso._user.UserCodeError: observer 'mine': its rows raised ZeroDivisionError: division by zero
+    """
+    module = getattr(fn, "__module__", None)
+    if isinstance(module, str) and (module == "eeso" or module.startswith("eeso.")):
+        return fn(*args)
+    return call_user(fn, where, *args)
+
+
 def _text(err: BaseException) -> str:
     try:
         text = str(err)
@@ -124,4 +146,4 @@ def _alarm(seconds: float | None) -> Iterator[None]:
         signal.signal(signal.SIGALRM, old)
 
 
-__all__ = ["DEFAULT_TIMEOUT", "UserCodeError", "call_user"]
+__all__ = ["DEFAULT_TIMEOUT", "UserCodeError", "call_member", "call_user"]

@@ -31,6 +31,7 @@ import numpy as np
 from eeso._jit import jitable
 from eeso._rows import N_MEMBER, P_LAW, S_LAW, W_P, W_S
 from eeso._types import FloatArray
+from eeso._user import call_member
 from eeso.observers.family import ObserverKind, Param
 
 LawRows = Callable[[Mapping[str, Any]], FloatArray]
@@ -182,9 +183,11 @@ class Method:
         obs = (
             np.zeros(N_MEMBER)
             if self.observer is None
-            else np.asarray(self.observer.rows(values, gains, ts), dtype=float)
-        )
-        law = np.asarray(self.law.rows(values), dtype=float)
+            else np.asarray(call_member(self.observer.rows, f"observer {self.observer.name!r}: "
+                                        "its rows", values, gains, ts), dtype=float)
+        )  # fmt: skip
+        law = np.asarray(call_member(self.law.rows, f"law {self.law.name!r}: its rows", values),
+                         dtype=float)  # fmt: skip
         n = max(a.shape[1] if a.ndim == 2 else 1 for a in (obs, law))
         if obs.ndim == 2 or law.ndim == 2:
             obs = np.broadcast_to(obs.reshape(N_MEMBER, -1), (N_MEMBER, n))

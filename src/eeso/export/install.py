@@ -14,6 +14,7 @@ import tempfile
 from collections.abc import Iterable
 from pathlib import Path
 
+from eeso._io import fsync_dir
 from eeso.export.codegen import CCode
 from eeso.export.templates import MARKER
 
@@ -109,7 +110,7 @@ def install(code: CCode, folder: str | Path, *, force: bool = False) -> list[Pat
                 else:
                     (out / name).unlink(missing_ok=True)
             raise
-        _fsync_dir(out)
+        fsync_dir(out)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         if created:
@@ -117,19 +118,6 @@ def install(code: CCode, folder: str | Path, *, force: bool = False) -> list[Pat
         raise
     shutil.rmtree(stage, ignore_errors=True)
     return [out / name for name in code.files]
-
-
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 __all__ = ["check_folder", "install", "is_generated"]

@@ -16,10 +16,13 @@ The schema's ``plant.type``, the CLI's choices and :func:`eeso.simulate`'s dispa
 
 from __future__ import annotations
 
+import functools
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
+
+from eeso._user import UserCodeError, call_user
 
 
 @dataclass(frozen=True)
@@ -53,10 +56,23 @@ class PlantKind:
                 f"backend applies to the ideal plant only; got {backend!r} with plant {self.name!r}"
             )
         module, _, attr = self.runner.partition(":")
+        kwargs = {"controller": controller, **({"backend": backend} if self.backends else {})}
+        if not (module == "eeso" or module.startswith("eeso.")):
+            where = f"plant {self.name!r}: its runner {self.runner!r}"  # the user's code
+            run = functools.partial(_runner(module, attr, where), scenario, **kwargs)
+            return call_user(run, where)
         fn: Callable[..., Any] = getattr(importlib.import_module(module), attr)
         if self.backends:
             return fn(scenario, controller=controller, backend=backend)
         return fn(scenario, controller=controller)
+
+
+def _runner(module: str, attr: str, where: str) -> Callable[..., Any]:
+    imported = call_user(importlib.import_module, where, module)
+    fn = getattr(imported, attr, None)
+    if not callable(fn):
+        raise UserCodeError(f"{where}: {module!r} has no function {attr!r}")
+    return fn  # type: ignore[no-any-return]
 
 
 PLANTS: dict[str, PlantKind] = {}

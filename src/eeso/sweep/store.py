@@ -37,6 +37,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
+from eeso._io import fsync_dir, read_input
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import ScenarioError
 from eeso.sweep.plan import Chunk
@@ -147,7 +148,7 @@ class SweepStore:
             }
             _write_bytes(self.out / MANIFEST, (json.dumps(manifest, indent=2) + "\n").encode())
         if sweep.source is not None and not (self.out / "sweep.toml").exists():
-            _write_bytes(self.out / "sweep.toml", Path(sweep.source).read_bytes())
+            _write_bytes(self.out / "sweep.toml", read_input(sweep.source, "sweep file"))
         self.results.mkdir(parents=True, exist_ok=True)
         for stale in self.results.glob(".*.tmp"):
             stale.unlink(missing_ok=True)
@@ -293,7 +294,7 @@ class SweepStore:
         except BaseException:
             tmp.unlink(missing_ok=True)
             raise
-        _fsync_dir(self.results)
+        fsync_dir(self.results)
         return path
 
     # -- log ---------------------------------------------------------------------------
@@ -369,19 +370,6 @@ def _free_name(path: Path) -> Path:
         k += 1
         candidate = path.with_name(f"{path.name}-{k}")
     return candidate
-
-
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 def _version() -> str:
