@@ -309,3 +309,41 @@ def test_run_without_plot_leaves_no_stale_figures(tmp_path: Path) -> None:
     (out / "figures" / "errors.png").write_bytes(b"my notes")
     assert invoke("run", *short, "--out", str(out)).exit_code == 0
     assert sorted(p.name for p in (out / "figures").iterdir()) == ["errors.png"]
+
+
+# -- rough edges of issue 33 ------------------------------------------------------------------
+
+TINY = ["--set", "simulation.duration=0.2", "--set", "simulation.steady_state_from=0.1"]
+
+
+def test_bench_with_a_missing_suite_file_is_one_line_exit_2(tmp_path: Path) -> None:
+    out = tmp_path / "X"
+    r = invoke("bench", str(tmp_path / "nosuch.toml"), "--out", str(out))
+    assert r.exit_code == 2 and isinstance(r.exception, SystemExit), r.output
+    assert r.stderr.strip().splitlines() == [
+        f"error: SUITE: suite file not found: {tmp_path / 'nosuch.toml'}"
+    ]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["analyze", "--no-sim", "--h-bar", "2"], ["export", "c", "--out", "OUT"]],
+    ids=["analyze", "export-c"],
+)
+def test_every_command_takes_no_progress(tmp_path: Path, args: list[str]) -> None:
+    args = [str(tmp_path / a) if a == "OUT" else a for a in args]
+    r = invoke(*args, "--no-progress")
+    assert r.exit_code == 0, r.output
+    assert "--no-progress" in invoke(*args[: 2 if args[0] == "export" else 1], "--help").output
+
+
+def test_map_without_out_writes_nothing_and_prints_the_result(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    r = invoke("map", "--x", "robot.l=0.6:1.0:2", "--y", "observer.bandwidth=30:30:1", *TINY,
+               "--no-progress")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert "2 cells over robot.l x observer.bandwidth" in r.stdout and "wrote" not in r.stdout
+    assert list(tmp_path.iterdir()) == []

@@ -131,3 +131,137 @@ def test_cli_run_exits_0_2_or_3_never_a_traceback(tiny: Path, key: str, text: st
     assert res.exit_code in (0, 2, 3), (key, text, res.output, res.exception)
     assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
     assert "Traceback" not in res.output
+
+
+# --- issue 39: the reader, the suite file, the policy's answers, gym actions, Controller inputs
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(st.binary(max_size=200) | st.text(max_size=200).map(str.encode))
+def test_any_bytes_as_a_file_give_a_scenario_or_a_scenario_error(
+    tmp_path_factory: pytest.TempPathFactory, raw: bytes
+) -> None:
+    path = tmp_path_factory.mktemp("bytes") / "s.toml"
+    path.write_bytes(raw)
+    accept_or_refuse({}, path)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 3000), st.sampled_from(["[", "{ a = ", "[[", "{b={c="]))
+def test_nesting_of_any_depth_parses_or_is_refused_naming_the_depth(
+    depth: int, opener: str
+) -> None:
+    from eeso._io import MAX_DEPTH, InputError, parse_toml
+
+    closer = {"[": "]", "{ a = ": "}", "[[": "]]", "{b={c=": "}}"}[opener]
+    text = "x = " + opener * depth + "1" + closer * depth
+    try:
+        data = parse_toml(text, "file f.toml")
+    except InputError as err:
+        msg = str(err)
+        assert f"more than {MAX_DEPTH} deep" in msg or "not valid TOML" in msg
+    else:
+        node, seen = data["x"], 0
+        while isinstance(node, dict | list):
+            node = node[0] if isinstance(node, list) else next(iter(node.values()))
+            seen += 1
+        assert node == 1 and seen < MAX_DEPTH
+
+
+suite_values = st.one_of(
+    st.text(max_size=8), st.integers(), st.floats(allow_nan=True), st.booleans(),
+    st.dictionaries(st.text(max_size=20), st.one_of(st.floats(), st.text(max_size=4)), max_size=3),
+)  # fmt: skip
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    st.dictionaries(st.sampled_from(["suite", "case", "x"]),
+                    st.one_of(st.dictionaries(st.sampled_from(["name", "version", "id", "zz"]),
+                                              suite_values, max_size=3),
+                              st.lists(st.dictionaries(st.sampled_from(
+                                  ["id", "family", "description", "overrides", "scenario", "q"]),
+                                  suite_values, max_size=6), max_size=3)),
+                    max_size=3)
+)  # fmt: skip
+def test_suite_files_give_a_suite_or_a_suite_error(
+    tmp_path_factory: pytest.TempPathFactory, data: dict[str, Any]
+) -> None:
+    import tomli_w
+
+    from eeso.bench import Suite, SuiteError, load_suite
+
+    path = tmp_path_factory.mktemp("suite") / "suite.toml"
+    path.write_bytes(tomli_w.dumps(data).encode())
+    try:
+        assert isinstance(load_suite(path), Suite)
+    except SuiteError as err:
+        assert str(err).startswith(("suite file", "invalid scenario")), err
+
+
+answers = st.one_of(
+    st.none(), st.text(max_size=4), st.complex_numbers(), st.floats(),
+    st.lists(st.one_of(st.floats(), st.text(max_size=3), st.complex_numbers(), st.booleans()),
+             max_size=3),
+    st.tuples(st.floats(), st.floats()), st.builds(object),
+)  # fmt: skip
+
+
+@settings(max_examples=80, deadline=None)
+@given(answers)
+def test_a_policy_answer_is_two_finite_torques_or_a_policy_error(answer: Any) -> None:
+    from eeso.bench import PolicyError
+    from eeso.bench.policy import PolicyStep
+
+    step = PolicyStep(lambda t, pose, ref: answer, "fuzz:policy", load_scenario())
+    try:
+        tau = step.step(0.0, (3.0, 1.0, 0.0), (0.0,) * 6)
+    except PolicyError as err:
+        assert "fuzz:policy" in str(err) and "expected two finite real" in str(err)
+    else:
+        assert len(tau) == 2 and all(isinstance(v, float) and math.isfinite(v) for v in tau)
+        assert all(isinstance(v, int | float) and not isinstance(v, bool) for v in answer)
+
+
+@settings(max_examples=80, deadline=None)
+@given(answers)
+def test_gym_actions_are_real_pairs_or_a_value_error(action: Any) -> None:
+    import numpy as np
+
+    from eeso.gym.env import check_action
+
+    try:
+        a = check_action(action, (2,))
+    except ValueError as err:
+        assert "action must" in str(err)
+    else:
+        assert a.dtype == np.float64 and a.shape == (2,)
+        assert np.asarray(action).dtype.kind in "iuf"
+
+
+@settings(max_examples=80, deadline=None)
+@given(answers | st.tuples(st.floats(), st.floats(), st.floats()))
+def test_controller_inputs_are_bounded_reals_or_a_value_error(values: Any) -> None:
+    from eeso.embedded.sample import finite
+
+    try:
+        out = finite(values, 3, "measurement", "(x, y, phi)")
+    except ValueError as err:
+        assert str(err).startswith("measurement must be 3 finite numbers") and len(str(err)) < 400
+    else:
+        assert len(out) == 3 and all(abs(v) <= 1e6 for v in out)
+        assert not any(isinstance(v, str | bytes | bool) for v in values)
+
+
+@given(st.text(max_size=2000))
+def test_messages_keep_short_words_and_cut_long_ones(text: str) -> None:
+    from eeso._io import MAX_WORD, clip_message
+
+    out = clip_message(text)
+    assert max((len(w) for w in out.split()), default=0) <= max(MAX_WORD, 60 + 3 + 10 + 1)
+    if all(len(w) <= MAX_WORD for w in text.split()):
+        assert out == text
