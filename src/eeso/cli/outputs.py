@@ -19,7 +19,7 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from eeso._io import os_reason, output_message
+from eeso._io import os_reason, output_message, read_text
 from eeso.cli.common import OutputError, fail
 
 LEDGER = ".eeso-written.json"
@@ -98,7 +98,7 @@ class OutFolder:
 
     def _ledger(self) -> dict[str, int]:
         try:
-            data = json.loads((self.path / LEDGER).read_text())
+            data = json.loads(read_text(self.path / LEDGER, "ledger", 2**24))
             return {str(k): int(v) for k, v in data.get("files", {}).items()}
         except (OSError, ValueError, AttributeError):
             return {}

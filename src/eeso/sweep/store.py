@@ -37,7 +37,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
-from eeso._io import fsync_dir, read_input
+from eeso._io import MAX_CSV_BYTES, InputError, fsync_dir, read_input, read_text
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import ScenarioError
 from eeso.sweep.plan import Chunk
@@ -112,7 +112,7 @@ class SweepStore:
                 )
             return False
         try:
-            info = json.loads(manifest.read_text())
+            info = json.loads(_text(manifest))
         except (OSError, json.JSONDecodeError) as err:
             raise ScenarioError(f"out: {manifest} is unreadable: {err}") from None
         if info.get("sweep_digest") != sweep.digest:
@@ -256,12 +256,12 @@ class SweepStore:
         if not path.exists():
             manifest = self.out / MANIFEST
             try:
-                fmt = json.loads(manifest.read_text()).get("format", 1)
+                fmt = json.loads(_text(manifest)).get("format", 1)
             except (OSError, json.JSONDecodeError):
                 fmt = STORE_FORMAT
             return None if fmt < 2 else {}
         out: dict[str, dict[str, Any]] = {}
-        for text in path.read_text().splitlines():
+        for text in _text(path).splitlines():
             try:
                 entry = json.loads(text)
             except json.JSONDecodeError:
@@ -310,7 +310,7 @@ class SweepStore:
         if not path.exists():
             return []
         out = []
-        for text in path.read_text().splitlines():
+        for text in _text(path).splitlines():
             try:
                 out.append(json.loads(text))
             except json.JSONDecodeError:
@@ -376,6 +376,14 @@ def _version() -> str:
     from eeso._version import __version__
 
     return __version__
+
+
+def _text(path: Path) -> str:
+    """A bookkeeping file of the folder through the one reader (a pipe in its place is refused)."""
+    try:
+        return read_text(path, "sweep folder file", MAX_CSV_BYTES)
+    except InputError as err:
+        raise ScenarioError(f"out: {err}") from None
 
 
 __all__ = ["META_COLUMNS", "SweepStore", "arrow_schema", "chunk_table", "load_results"]
