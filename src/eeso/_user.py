@@ -78,11 +78,19 @@ def call_user(
     >>> call_user(max, "max", 1, 2)
     2
     """
-    limit = timeout if timeout is not None and timeout > 0 and math.isfinite(timeout) else None
+    limit = _limit(timeout)
+    on_main = threading.current_thread() is threading.main_thread()
+    own = limit is not None and on_main and not _watchdog  # outside time_limits()
+    old_handler = signal.signal(signal.SIGALRM, _tick) if own else None
+    stdout, sys.stdout = sys.stdout, sys.stderr  # what the user's code prints is not output
     start = time.perf_counter()
     try:
-        with contextlib.redirect_stdout(sys.stderr), _alarm(limit):
-            out = fn(*args)
+        if limit is not None and on_main:
+            _watch[:] = (start, limit)
+            if own:  # outside time_limits(): a timer for this call alone
+                signal.setitimer(signal.ITIMER_REAL, limit, limit / 4)
+        out = fn(*args)
+        _watch.clear()
     except KeyboardInterrupt:
         raise
     except _Overrun:
@@ -91,9 +99,54 @@ def call_user(
         raise
     except BaseException as err:  # SystemExit, GeneratorExit and every Exception
         raise error(f"{where} raised {type(err).__name__}: {_text(err)}") from err
-    if limit is not None and time.perf_counter() - start > limit:
+    finally:
+        _watch.clear()
+        if own:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old_handler)
+        sys.stdout = stdout
+    if limit is not None and time.perf_counter() - start > limit:  # not interrupted (thread)
         raise error(f"{where} took longer than its time limit of {limit:g} s")
     return out
+
+
+@contextlib.contextmanager
+def time_limits(timeout: float | None) -> Iterator[None]:
+    """One watchdog for a block of many guarded calls with time limit ``timeout``.
+
+    A call to the user's code (a policy is called at every sample) then costs no system
+    call: the watchdog, a ``SIGALRM`` every quarter of the limit, stops a guarded call that
+    has run longer than its limit (within a quarter of it).
+    """
+    limit = _limit(timeout)
+    if limit is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGALRM, _tick)
+    signal.setitimer(signal.ITIMER_REAL, limit / 4, limit / 4)
+    _watchdog.append(True)
+    try:
+        yield
+    finally:
+        _watchdog.pop()
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+        _watch.clear()
+
+
+_watch: list[float] = []  # (start, limit) of the guarded call in progress on the main thread
+_watchdog: list[bool] = []  # non-empty inside time_limits() (signal.getsignal costs 6 us)
+
+
+def _tick(signum: int, frame: Any) -> None:
+    if _watch and time.perf_counter() - _watch[0] > _watch[1]:
+        _watch.clear()
+        raise _Overrun
+
+
+def _limit(timeout: float | None) -> float | None:
+    ok = timeout is not None and timeout > 0 and math.isfinite(timeout)
+    return float(timeout) if ok else None  # type: ignore[arg-type]
 
 
 def call_member(fn: Callable[..., T], where: str, *args: Any) -> T:
@@ -123,27 +176,4 @@ def _text(err: BaseException) -> str:
     return text or repr(err)
 
 
-@contextlib.contextmanager
-def _alarm(seconds: float | None) -> Iterator[None]:
-    """Raise :class:`_Overrun` in this (main) thread after ``seconds``."""
-    if (
-        seconds is None
-        or threading.current_thread() is not threading.main_thread()
-        or not hasattr(signal, "setitimer")
-    ):
-        yield
-        return
-
-    def overrun(signum: int, frame: Any) -> None:
-        raise _Overrun
-
-    old = signal.signal(signal.SIGALRM, overrun)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
-
-
-__all__ = ["DEFAULT_TIMEOUT", "UserCodeError", "call_member", "call_user"]
+__all__ = ["DEFAULT_TIMEOUT", "UserCodeError", "call_member", "call_user", "time_limits"]

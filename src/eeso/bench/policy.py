@@ -40,7 +40,7 @@ import numpy as np
 
 from eeso._io import clip_message
 from eeso._types import override
-from eeso._user import DEFAULT_TIMEOUT, UserCodeError, call_user
+from eeso._user import DEFAULT_TIMEOUT, UserCodeError, call_user, time_limits
 from eeso.scenario import Scenario
 from eeso.sim.external import run_external
 from eeso.sim.kernels import actuate
@@ -246,8 +246,9 @@ def run_policy(scenario: Scenario, policy: Policy, case_id: str = "") -> Result:
     0.0
     """
     where = f'{policy.name} on case "{case_id}"' if case_id else policy.name
-    step = PolicyStep(policy.fresh(where), where, scenario, policy.timeout)
-    return run_external(scenario, step)
+    with time_limits(policy.timeout):
+        step = PolicyStep(policy.fresh(where), where, scenario, policy.timeout)
+        return run_external(scenario, step)
 
 
 def _limit(value: float | None) -> float:
