@@ -183,6 +183,13 @@ class NeedsArgs:
     def __call__(self, t, pose, ref):
         return (0.0, 0.0)
 
+class ResetExits:
+    def reset(self, t0, pose, ref):
+        sys.exit(7)
+
+    def __call__(self, t, pose, ref):
+        return (0.0, 0.0)
+
 class Broken:
     def __init__(self):
         raise SystemExit(4)
@@ -209,6 +216,7 @@ def policies(tmp_path: Path) -> Path:
         ("infinite", "returned (inf, 0.0)"),
         ("NeedsArgs", "creating NeedsArgs() raised TypeError"),
         ("Broken", "creating Broken() raised SystemExit: 4"),
+        ("ResetExits", "its reset at t = 0 s raised SystemExit: 7"),
         ("slow", "took longer than its time limit of 0.2 s"),
         ("busy", "took longer than its time limit of 0.2 s"),
     ],

@@ -174,7 +174,8 @@ class PolicyStep:
     def reset(self, t0: float, measurement: Any, reference: Any = None) -> None:
         """Start over: zero previous torque; the policy's own ``reset`` if it has one."""
         self.prev = (0.0, 0.0)
-        hook = getattr(self.policy, "reset", None)
+        where = f"policy: {self.where}: looking up its reset"  # a property is user code too
+        hook = call_user(getattr, where, self.policy, "reset", None, error=PolicyError)
         if callable(hook) and not isinstance(self.policy, type):
             self._call(hook, "reset", t0, measurement, reference)
 
