@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from eeso import __version__
-from eeso._io import write_text
+from eeso._io import output_message, write_text
 from eeso._user import DEFAULT_TIMEOUT
 from eeso.cli.common import EXIT_FAILED, as_option, backend_option, fail, progress_option
 from eeso.cli.progress import Progress
@@ -215,7 +215,7 @@ def bench(
         )
         sys.exit(EXIT_FAILED)
     except OSError as err:
-        click.echo(f"error: cannot write the benchmark's output: {err}", err=True)
+        click.echo(f"error: {output_message(err)}", err=True)
         sys.exit(EXIT_FAILED)
     except KeyboardInterrupt as err:
         note = "finished runs are kept; rerun the same command to resume"
