@@ -484,3 +484,13 @@ def test_a_kernel_without_a_module_is_not_eeso_s() -> None:
     exec("def kernel(x):\n    return x\n", namespace)  # no __name__: __module__ is None
     assert namespace["kernel"].__module__ is None
     assert is_kernel(namespace["kernel"]) is False
+
+
+def test_a_sweep_into_a_link_loop_names_the_loop(tmp_path: Path) -> None:
+    (tmp_path / "base.toml").write_text("[simulation]\nduration = 0.2\nsteady_state_from = 0.1\n")
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('base = "base.toml"\ncontrollers = ["eeso"]\n[grid]\n"robot.l" = [0.8, 1.2]\n')
+    os.symlink("out", tmp_path / "out")
+    r = invoke("sweep", str(sweep), "--out", str(tmp_path / "out"), "--workers", "1")
+    assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.output
+    assert "a symbolic link loop" in r.stderr and "Traceback" not in r.output

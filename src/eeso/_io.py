@@ -336,14 +336,23 @@ def output_message(err: OSError) -> str:
     where = err.filename if err.filename is not None else "the output"
     if err.errno in (errno.ENOSPC, errno.EDQUOT):
         return f"no space left on the device writing {where}; free some space and rerun"
+    return f"cannot write {where}: {write_reason(err)}"
+
+
+def write_reason(err: OSError) -> str:
+    """:func:`os_reason` of a failed write; "file exists" on a broken link says why.
+
+    Making a folder where a symbolic link loop or a link to nothing stands fails with
+    ``FileExistsError``: the link is looked at to name the real cause.
+    """
     if isinstance(err, FileExistsError) and err.filename is not None:
         try:
             os.stat(err.filename)
-        except OSError as again:  # a link that resolves nowhere: say why
+        except OSError as again:
             if again.errno == errno.ELOOP:
-                return f"cannot write {where}: {os_reason(again)}"
-            return f"cannot write {where}: it is a symbolic link to nothing ({os_reason(again)})"
-    return f"cannot write {where}: {os_reason(err)}"
+                return os_reason(again)
+            return f"it is a symbolic link to nothing ({os_reason(again)})"
+    return os_reason(err)
 
 
 __all__ = [
@@ -364,6 +373,7 @@ __all__ = [
     "read_text",
     "read_toml_file",
     "temp_prefix",
+    "write_reason",
     "write_atomic",
     "write_text",
 ]

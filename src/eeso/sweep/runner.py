@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
+from eeso._io import write_reason
 from eeso.metrics import METRIC_NAMES
 from eeso.scenario import Scenario, ScenarioError
 from eeso.sweep.cluster import SweepError, check_scheduler_address, connect
@@ -195,7 +196,7 @@ def run_sweep(
     except OSError as err:  # disk full, read-only or vanished folder: say so, keep what is done
         where = err.filename or store.out
         raise SweepError(
-            f"cannot write the sweep's output ({where}): {err.strerror or err}; the chunks "
+            f"cannot write the sweep's output ({where}): {write_reason(err)}; the chunks "
             "finished before are kept, free space (or fix the folder) and rerun to resume"
         ) from err
 
