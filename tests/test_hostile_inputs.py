@@ -176,6 +176,9 @@ def chatty(t, pose, ref):
 def interrupt(t, pose, ref):
     raise KeyboardInterrupt
 
+def wordy(t, pose, ref):
+    raise ValueError("much to say " * 100000)
+
 class NeedsArgs:
     def __init__(self, gain):
         self.gain = gain
@@ -217,6 +220,7 @@ def policies(tmp_path: Path) -> Path:
         ("NeedsArgs", "creating NeedsArgs() raised TypeError"),
         ("Broken", "creating Broken() raised SystemExit: 4"),
         ("ResetExits", "its reset at t = 0 s raised SystemExit: 7"),
+        ("wordy", "much to say (1200000 characters)"),
         ("slow", "took longer than its time limit of 0.2 s"),
         ("busy", "took longer than its time limit of 0.2 s"),
     ],
@@ -233,6 +237,7 @@ def test_whatever_the_policy_does_is_a_policy_error_naming_it(
         with pytest.raises(PolicyError) as err:
             run_policy(load_scenario(overrides=TINY), policy, "case-1")
     assert f'{policies}:{name} on case "case-1"' in str(err.value) and expected in str(err.value)
+    assert len(str(err.value)) < 1000 and "\n" not in str(err.value)
     assert time.perf_counter() - start < 20  # the 30 s sleep was cut short
 
 
@@ -260,6 +265,18 @@ def test_a_policy_module_that_exits_on_import_is_refused(tmp_path: Path) -> None
     mod.write_text("import sys\nsys.exit(0)\n")
     with pytest.raises(PolicyError, match=r"importing .*exits_on_import.py.* raised SystemExit: 0"):
         load_policy(f"{mod}:f")
+
+
+def test_a_policy_module_that_hangs_on_import_is_stopped(tmp_path: Path, monkeypatch: Any) -> None:
+    from eeso.bench import PolicyError, load_policy
+
+    monkeypatch.setattr("eeso.bench.policy.IMPORT_TIMEOUT", 0.3)
+    mod = tmp_path / "hangs_on_import.py"
+    mod.write_text("import time\ntime.sleep(60)\n")
+    start = time.perf_counter()
+    with pytest.raises(PolicyError, match=r"importing .* took longer than its time limit of 0.3 s"):
+        load_policy(f"{mod}:f")
+    assert time.perf_counter() - start < 30
 
 
 def test_bench_with_a_policy_that_exits_0_is_exit_2_with_nothing_left_in_out(

@@ -28,6 +28,10 @@ T = TypeVar("T")
 
 DEFAULT_TIMEOUT = 5.0
 """Seconds one call of a user's policy may take unless told otherwise (``--policy-timeout``)."""
+IMPORT_TIMEOUT = 60.0
+"""Seconds the import of a policy's module may take when its calls have a time limit."""
+MAX_SHOWN = 400
+"""Most characters of a user's exception message shown."""
 
 
 class UserCodeError(ValueError):
@@ -169,11 +173,21 @@ def call_member(fn: Callable[..., T], where: str, *args: Any) -> T:
 
 
 def _text(err: BaseException) -> str:
+    """The message of the user's exception, at most :data:`MAX_SHOWN` characters of it."""
     try:
-        text = str(err)
-    except Exception:  # a user's exception whose __str__ raises  # noqa: BLE001
-        text = ""
-    return text or repr(err)
+        text = str(err) or repr(err)
+    except Exception:  # a user's exception whose __str__ (or __repr__) raises  # noqa: BLE001
+        text = type(err).__name__
+    if len(text) > MAX_SHOWN:
+        text = f"{text[: MAX_SHOWN // 2]} ... {text[-40:]} ({len(text)} characters)"
+    return " ".join(text.split())  # one line
 
 
-__all__ = ["DEFAULT_TIMEOUT", "UserCodeError", "call_member", "call_user", "time_limits"]
+__all__ = [
+    "DEFAULT_TIMEOUT",
+    "IMPORT_TIMEOUT",
+    "UserCodeError",
+    "call_member",
+    "call_user",
+    "time_limits",
+]

@@ -40,7 +40,13 @@ import numpy as np
 
 from eeso._io import clip_message
 from eeso._types import override
-from eeso._user import DEFAULT_TIMEOUT, UserCodeError, call_user, time_limits
+from eeso._user import (
+    DEFAULT_TIMEOUT,
+    IMPORT_TIMEOUT,
+    UserCodeError,
+    call_user,
+    time_limits,
+)
 from eeso.scenario import Scenario
 from eeso.sim.external import run_external
 from eeso.sim.kernels import actuate
@@ -96,10 +102,11 @@ def load_policy(spec: str, timeout: float | None = DEFAULT_TIMEOUT) -> Policy:
         )
     if timeout is not None and not (isinstance(timeout, int | float) and timeout >= 0):
         raise PolicyError(f"policy_timeout: expected seconds >= 0 or None; got {timeout!r}")
-    # the import runs the module: the user's code, guarded (SystemExit too), no time limit
-    module = call_user(
-        _import, f"policy: importing {module_name!r}", module_name.strip(), error=PolicyError
-    )
+    # the import runs the module: the user's code, guarded (SystemExit too); a module may
+    # import heavy libraries, so it gets IMPORT_TIMEOUT, not the limit of one call
+    where = f"policy: importing {module_name!r}"
+    limit = IMPORT_TIMEOUT if timeout else None
+    module = call_user(_import, where, module_name.strip(), timeout=limit, error=PolicyError)
     target: Any = module
     for part in attr.strip().split("."):
         try:
