@@ -160,6 +160,8 @@ def bench(
 
     if scheduler is not None and workers is not None:
         fail("--workers sizes the embedded cluster; it cannot be combined with --scheduler")
+    if policy_timeout != policy_timeout:  # NaN passes the range check
+        fail("--policy-timeout: expected seconds >= 0 (0: no limit); got nan")
     try:
         suite = load_suite(suite_file) if suite_file is not None else standard_suite()
     except ScenarioError as err:  # SuiteError, and a file that cannot be read
