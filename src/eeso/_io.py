@@ -218,8 +218,6 @@ def os_reason(err: OSError) -> str:
     """
     if err.errno == errno.ELOOP:
         return "a symbolic link loop (a link that points back to itself)"
-    if err.errno in (errno.ENOSPC, errno.EDQUOT):
-        return "no space left on the device"
     return str(err.strerror or err)
 
 
