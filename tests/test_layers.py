@@ -13,7 +13,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "eeso"
 #: Layers from the bottom; a module may import only its own layer and those below it at
 #: module level. ``eeso`` itself (the package face) and ``eeso.cli`` sit on top.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("_rows", "_types", "_jit", "_version", "_constants", "_io", "_startup", "model"),
+    ("_rows", "_types", "_jit", "_version", "_constants", "_io", "_user", "_startup", "model"),
     ("references", "disturbances", "observers", "controllers", "plants"),
     ("scenario",),
     ("sim", "metrics"),
