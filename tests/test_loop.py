@@ -101,7 +101,7 @@ def test_controller_refuses_off_period_and_non_finite() -> None:
     with pytest.raises(ValueError, match="sample period"):
         ctrl.step(1e6, (3.0, 1.0, 0.0))
     z = ctrl.z
-    with pytest.raises(ValueError, match="non-finite torques"):
+    with pytest.raises(ValueError, match="magnitude at most"):  # refused before any torque
         ctrl.step(10.001, (1e308, 1e308, 0.0))
     np.testing.assert_array_equal(ctrl.z, z)  # state unchanged
     with pytest.raises(ValueError, match="reference"):

@@ -49,8 +49,10 @@ class Controller:
     The discrete observer is built for ``Ts``: a step whose time is not the previous one
     plus ``Ts`` (within :data:`TIME_TOLERANCE` of ``Ts``) is refused, unless it is asked
     for with ``rediscretise=True`` (the observer is then discretised for that interval).
-    Non-finite inputs, and inputs whose torques overflow, are refused with ``ValueError``
-    and leave the state unchanged. Sensor noise, delay and bias of ``[sensor]`` belong to
+    Inputs that are not real numbers (strings are not read), are not finite or exceed the
+    scenario's limit on physical values (1e6), inputs whose torques overflow and a
+    ``rediscretise`` gap of more than :data:`MAX_GAP_SAMPLES` periods are refused with
+    ``ValueError`` and leave the state unchanged. Sensor noise, delay and bias of ``[sensor]`` belong to
     the plant side and are not added here.
 
     Parameters
