@@ -511,3 +511,19 @@ def test_a_sweep_into_a_link_loop_names_the_loop(tmp_path: Path) -> None:
     r = invoke("sweep", str(sweep), "--out", str(tmp_path / "out"), "--workers", "1")
     assert r.exit_code == 1 and isinstance(r.exception, SystemExit), r.output
     assert "a symbolic link loop" in r.stderr and "Traceback" not in r.output
+
+
+def test_the_bench_eta_holds_for_a_slow_policy() -> None:
+    """100 built-in runs in 10 s, then 4 policy cases of 20 s each: after each case the ETA
+    is the cases left x 20 s (counted in runs, it would say under a second)."""
+    from eeso.cli.bench import PolicyWeights
+    from eeso.cli.progress import eta_seconds
+
+    times = iter([0.0, 10.0, 30.0, 50.0, 70.0])
+    weigh = PolicyWeights(100, 4, lambda: next(times))
+    weigh(100, 104)  # the built-in runs are done at t = 10 s
+    for case, now in enumerate([30.0, 50.0, 70.0], start=1):
+        done, total, label = weigh(100 + case, 104)
+        assert eta_seconds(now, done, total) == pytest.approx((4 - case) * 20.0)
+        assert label == f"policy case {case}/4"
+    assert eta_seconds(30.0, 101, 104) < 1.0  # what the count of runs alone would say

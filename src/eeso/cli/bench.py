@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import shutil
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import click
@@ -21,6 +23,47 @@ from eeso.scenario import ScenarioError
 
 #: library arguments of eeso.bench that are options of this command
 BENCH_ARGUMENTS = ("methods", "policy")
+
+
+class PolicyWeights:
+    """The progress of a benchmark with a policy, in units of one built-in run's time.
+
+    The built-in runs come first (on the cluster), then the policy's cases, one at a time in
+    this process, at a speed unknown until one has finished. Each policy case counts as the
+    time the finished ones took on average, in built-in runs, so that the bar's time-based
+    ETA (elapsed x work left / work done) is the policy's remaining cases at that pace.
+
+    Examples
+    --------
+    >>> clock = iter([0.0, 10.0, 30.0]).__next__  # start; built-in runs done; one case done
+    >>> w = PolicyWeights(100, 4, clock)
+    >>> w(100, 104)[:2]
+    (100.0, 104.0)
+    >>> w(101, 104)  # a case took 20 s, 200 built-in runs' time
+    (300.0, 900.0, 'policy case 1/4')
+    """
+
+    def __init__(
+        self, n_builtin: int, n_policy: int, clock: Callable[[], float] = time.monotonic
+    ) -> None:
+        self.n_builtin, self.n_policy, self.clock = n_builtin, n_policy, clock
+        self.start = clock()
+        self.builtin_done: float | None = None
+
+    def __call__(self, done: int, total: int) -> tuple[float, float, str | None]:
+        """``(done, total, label)`` for :meth:`Progress.update` from runs done of ``total``."""
+        if not self.n_policy or done < self.n_builtin:
+            return float(done), float(total), None
+        now = self.clock()
+        if self.builtin_done is None:
+            self.builtin_done = now
+        cases = done - self.n_builtin
+        if not cases:
+            return float(done), float(total), None
+        per_run = max(self.builtin_done - self.start, 1e-9) / max(self.n_builtin, 1)
+        weight = max(now - self.builtin_done, 1e-9) / cases / per_run
+        label = f"policy case {cases}/{self.n_policy}"
+        return self.n_builtin + weight * cases, self.n_builtin + weight * self.n_policy, label
 
 
 def _names(folder: Path) -> set[str] | None:
@@ -175,8 +218,11 @@ def bench(
         fail(_as_option(str(err)))
     before = _names(Path(out))
 
-    n_total = len(suite.cases) * (len(picked) + (user is not None))
-    bar = Progress("eeso bench", n_total, unit="runs", enabled=not no_progress)
+    n_policy = len(suite.cases) if user is not None else 0
+    n_total = len(suite.cases) * len(picked) + n_policy
+    # with a policy, the bar counts time (its cases' speed is learnt as they run), not runs
+    weigh = PolicyWeights(n_total - n_policy, n_policy)
+    bar = Progress("eeso bench", n_total, unit="%" if user else "runs", enabled=not no_progress)
     try:
         if scheduler is None and processes:
             quiet_local_workers()
@@ -190,10 +236,10 @@ def bench(
                 scheduler=scheduler,
                 workers=workers,
                 processes=processes,
-                progress=lambda done, total: bar.update(done, total),
+                progress=lambda done, total: bar.update(*weigh(done, total)),
                 traces=not no_figures,
             )
-            bar.update(n_total, label="leaderboard")
+            bar.update(bar.total, label="leaderboard")
             sc = write_leaderboard(
                 out,
                 suite,
@@ -202,7 +248,7 @@ def bench(
                 backend=backend,
                 figures=not no_figures,
                 version=__version__,
-                progress=lambda label: bar.update(n_total, label=label),
+                progress=lambda label: bar.update(bar.total, label=label),
             )
             prov = provenance(backend, None, suite=suite.name, version=suite.version)
             write_text(Path(out) / "provenance.json", json.dumps(prov, indent=2) + "\n")
@@ -237,4 +283,4 @@ def bench(
     click.echo(f"leaderboard: {Path(out) / 'leaderboard.md'}", err=True)
 
 
-__all__ = ["bench"]
+__all__ = ["PolicyWeights", "bench"]
