@@ -85,7 +85,7 @@ def _discard(folder: Path, before: set[str] | None) -> str:
             path.unlink(missing_ok=True)
     if all(name.startswith(".") for name in before):
         return "nothing was written"
-    return f"the runs {folder} held before are kept"
+    return f"{folder} was a benchmark folder before: its finished runs are kept"
 
 
 def _as_option(message: str) -> str:
