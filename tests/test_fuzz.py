@@ -241,6 +241,9 @@ def test_gym_actions_are_real_pairs_or_a_value_error(action: Any) -> None:
     else:
         assert a.dtype == np.float64 and a.shape == (2,)
         assert np.asarray(action).dtype.kind in "iuf"
+        assert not any(
+            isinstance(v, str | bool) for v in np.ravel(np.asarray(action, dtype=object))
+        )
 
 
 @settings(max_examples=80, deadline=None)

@@ -220,12 +220,17 @@ class PolicyStep:
         return call_user(fn, where, *args, timeout=self.timeout, error=PolicyError)
 
 
+_NOT_REAL = (str, bytes, bool, np.bool_)
+
+
 def _torques(out: Any) -> Any:
     """``out`` as two finite float torques, or None.
 
     Strings, complex and object values are refused rather than coerced
     (``np.asarray("1.5", dtype=float)`` would read a string).
     """
+    if isinstance(out, list | tuple) and any(isinstance(v, _NOT_REAL) for v in out):
+        return None  # NumPy would read (0.0, False) or (1, "2") as numbers
     try:
         tau = np.asarray(out)
     except Exception:  # an object NumPy cannot read  # noqa: BLE001

@@ -110,7 +110,10 @@ def check_action(action: Any, shape: tuple[int, ...]) -> FloatArray:
         raw = action if isinstance(action, np.ndarray) else np.asarray(action)
     except (TypeError, ValueError):
         raw = np.asarray(None)
-    if raw.dtype.kind not in "iuf":
+    mixed = isinstance(action, list | tuple) and any(
+        isinstance(v, str | bytes | bool | np.bool_) for v in action
+    )  # NumPy would read [1.0, True] as two numbers
+    if mixed or raw.dtype.kind not in "iuf":
         raise ValueError(
             f"action must be {shape} real numbers (tau_r, tau_l per robot); got "
             f"{type(action).__name__} of {raw.dtype}"
