@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import json
+import shutil
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import click
 
 from eeso import __version__
-from eeso._io import write_text
+from eeso._io import output_message, write_text
+from eeso._user import DEFAULT_TIMEOUT
 from eeso.cli.bench_verify import EXIT_CHANGED, print_changes, tolerance_options, verify
 from eeso.cli.common import (
     EXIT_FAILED,
@@ -23,6 +27,7 @@ from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance
 from eeso.cli.signals import exit_code, interrupted_message
 from eeso.cli.sweep import _scheduler, quiet_local_workers
+from eeso.scenario import ScenarioError
 
 #: library arguments of eeso.bench that are options of this command
 BENCH_ARGUMENTS = ("methods", "policy")
@@ -63,6 +68,69 @@ class SuiteArgument(click.Argument):
         return super().get_usage_pieces(ctx) if isinstance(ctx.command, BenchGroup) else []
 
 
+class PolicyWeights:
+    """The progress of a benchmark with a policy, in units of one built-in run's time.
+
+    The built-in runs come first (on the cluster), then the policy's cases, one at a time in
+    this process, at a speed unknown until one has finished. Each policy case counts as the
+    time the finished ones took on average, in built-in runs, so that the bar's time-based
+    ETA (elapsed x work left / work done) is the policy's remaining cases at that pace.
+
+    Examples
+    --------
+    >>> clock = iter([0.0, 10.0, 30.0]).__next__  # start; built-in runs done; one case done
+    >>> w = PolicyWeights(100, 4, clock)
+    >>> w(100, 104)[:2]
+    (100.0, 104.0)
+    >>> w(101, 104)  # a case took 20 s, 200 built-in runs' time
+    (300.0, 900.0, 'policy case 1/4')
+    """
+
+    def __init__(
+        self, n_builtin: int, n_policy: int, clock: Callable[[], float] = time.monotonic
+    ) -> None:
+        self.n_builtin, self.n_policy, self.clock = n_builtin, n_policy, clock
+        self.start = clock()
+        self.builtin_done: float | None = None
+
+    def __call__(self, done: int, total: int) -> tuple[float, float, str | None]:
+        """``(done, total, label)`` for :meth:`Progress.update` from runs done of ``total``."""
+        if not self.n_policy or done < self.n_builtin:
+            return float(done), float(total), None
+        now = self.clock()
+        if self.builtin_done is None:
+            self.builtin_done = now
+        cases = done - self.n_builtin
+        if not cases:
+            return float(done), float(total), None
+        per_run = max(self.builtin_done - self.start, 1e-9) / max(self.n_builtin, 1)
+        weight = max(now - self.builtin_done, 1e-9) / cases / per_run
+        label = f"policy case {cases}/{self.n_policy}"
+        return self.n_builtin + weight * cases, self.n_builtin + weight * self.n_policy, label
+
+
+def _names(folder: Path) -> set[str] | None:
+    """What ``folder`` holds before the run (None: it does not exist)."""
+    return set(p.name for p in folder.iterdir()) if folder.is_dir() else None
+
+
+def _discard(folder: Path, before: set[str] | None) -> str:
+    """Remove what this run added to ``folder`` at its top level; say what is left."""
+    if before is None:
+        shutil.rmtree(folder, ignore_errors=True)
+        return "nothing was written"
+    for path in folder.iterdir() if folder.is_dir() else ():
+        if path.name in before:
+            continue
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+    if all(name.startswith(".") for name in before):
+        return "nothing was written"
+    return f"{folder} was a benchmark folder before: its finished runs are kept"
+
+
 def _as_option(message: str) -> str:
     head, sep, rest = message.partition(": ")
     if sep and head in BENCH_ARGUMENTS:
@@ -101,6 +169,15 @@ def _as_option(message: str) -> str:
     help="Also score your own controller: policy(t, measured_pose[3], reference[6]) -> "
     "(tau_r, tau_l), with an optional reset(t0, measured_pose, reference); a class is "
     "instantiated once per case. MODULE may be a .py file; the current folder is searched.",
+)
+@click.option(
+    "--policy-timeout",
+    type=click.FloatRange(min=0.0),
+    default=DEFAULT_TIMEOUT,
+    show_default=True,
+    metavar="SECONDS",
+    help="Longest time one call of the --policy (creating it, reset, a step) may take; "
+    "a slower call ends the benchmark with exit 2. 0: no limit.",
 )
 @backend_option()
 @click.option(
@@ -143,6 +220,7 @@ def bench(
     out: str,
     methods: str | None,
     policy: str | None,
+    policy_timeout: float,
     backend: str,
     scheduler: str | None,
     workers: int | None,
@@ -182,7 +260,7 @@ def bench(
     """
     require_extra("eeso bench", "sweep")
     from eeso.bench import (
-        SuiteError,
+        PolicyError,
         load_policy,
         load_suite,
         resolve_methods,
@@ -196,6 +274,8 @@ def bench(
 
     if scheduler is not None and workers is not None:
         fail("--workers sizes the embedded cluster; it cannot be combined with --scheduler")
+    if policy_timeout != policy_timeout:  # NaN passes the range check
+        fail("--policy-timeout: expected seconds >= 0 (0: no limit); got nan")
     if suite_file is not None and suite_version is not None:
         fail("--suite-version picks a standard suite; it cannot be combined with SUITE.toml")
     old = _old_results(compare_dir) if compare_dir is not None else None
@@ -204,18 +284,22 @@ def bench(
             suite = load_suite(suite_file)
         else:
             suite = standard_suite(suite_version) if suite_version else standard_suite()
-    except SuiteError as err:
+    except ScenarioError as err:  # SuiteError, and a file that cannot be read
         fail(f"SUITE: {err}")
     try:
         names = None if methods is None else [m for m in methods.split(",") if m.strip()]
         picked = resolve_methods(names)
-        user = load_policy(policy) if policy is not None else None
+        user = load_policy(policy, policy_timeout) if policy is not None else None
         check_out(out, bench_manifest(suite, picked, backend, user))
     except ValueError as err:  # PolicyError and ScenarioError included
         fail(_as_option(str(err)))
+    before = _names(Path(out))
 
-    n_total = len(suite.cases) * (len(picked) + (user is not None))
-    bar = Progress("eeso bench", n_total, unit="runs", enabled=not no_progress)
+    n_policy = len(suite.cases) if user is not None else 0
+    n_total = len(suite.cases) * len(picked) + n_policy
+    # with a policy, the bar counts time (its cases' speed is learnt as they run), not runs
+    weigh = PolicyWeights(n_total - n_policy, n_policy)
+    bar = Progress("eeso bench", n_total, unit="%" if user else "runs", enabled=not no_progress)
     try:
         if scheduler is None and processes:
             quiet_local_workers()
@@ -229,10 +313,10 @@ def bench(
                 scheduler=scheduler,
                 workers=workers,
                 processes=processes,
-                progress=lambda done, total: bar.update(done, total),
+                progress=lambda done, total: bar.update(*weigh(done, total)),
                 traces=not no_figures,
             )
-            bar.update(n_total, label="leaderboard")
+            bar.update(bar.total, label="leaderboard")
             sc = write_leaderboard(
                 out,
                 suite,
@@ -241,13 +325,16 @@ def bench(
                 backend=backend,
                 figures=not no_figures,
                 version=__version__,
-                progress=lambda label: bar.update(n_total, label=label),
+                progress=lambda label: bar.update(bar.total, label=label),
             )
             prov = provenance(backend, None, suite=suite.name, version=suite.version)
             write_text(Path(out) / "provenance.json", json.dumps(prov, indent=2) + "\n")
             doc = manifest(out, suite, report.methods, prov["backend_resolved"], user)
             write_manifest(out, doc)
-    except ValueError as err:  # a policy that raised, ScenarioError included
+    except PolicyError as err:  # the user's code raised, returned garbage or overran
+        kept = _discard(Path(out), before)
+        fail(f"{_as_option(str(err))}; {kept}")
+    except ValueError as err:  # ScenarioError included
         fail(_as_option(str(err)))
     except SweepError as err:
         click.echo(
@@ -255,7 +342,7 @@ def bench(
         )
         sys.exit(EXIT_FAILED)
     except OSError as err:
-        click.echo(f"error: cannot write the benchmark's output: {err}", err=True)
+        click.echo(f"error: {output_message(err)}", err=True)
         sys.exit(EXIT_FAILED)
     except KeyboardInterrupt as err:
         note = "finished runs are kept; rerun the same command to resume"
@@ -303,4 +390,4 @@ def _compare_and_exit(old: object, new: object, rtol: float, atol: float, where:
 bench.add_command(verify)
 
 
-__all__ = ["EXIT_CHANGED", "BenchGroup", "bench"]
+__all__ = ["EXIT_CHANGED", "BenchGroup", "PolicyWeights", "bench"]

@@ -31,6 +31,7 @@ import numpy as np
 from eeso._jit import jitable
 from eeso._rows import N_MEMBER, P_LAW, S_LAW, W_P, W_S
 from eeso._types import FloatArray
+from eeso._user import call_member
 from eeso.observers.family import ObserverKind, Param
 
 LawRows = Callable[[Mapping[str, Any]], FloatArray]
@@ -144,6 +145,12 @@ class Method:
     embeddable: bool = True
     measures_wheel_speeds: bool = False
 
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        """A registered method pickles as its name: its members hold compiled kernels."""
+        if CONTROLLERS.get(self.name) is self:
+            return (_registered, (self.name,))
+        return super().__reduce_ex__(protocol)
+
     @property
     def params(self) -> tuple[Param, ...]:
         """Every scenario key the method's members read."""
@@ -176,9 +183,11 @@ class Method:
         obs = (
             np.zeros(N_MEMBER)
             if self.observer is None
-            else np.asarray(self.observer.rows(values, gains, ts), dtype=float)
-        )
-        law = np.asarray(self.law.rows(values), dtype=float)
+            else np.asarray(call_member(self.observer.rows, f"observer {self.observer.name!r}: "
+                                        "its rows", values, gains, ts), dtype=float)
+        )  # fmt: skip
+        law = np.asarray(call_member(self.law.rows, f"law {self.law.name!r}: its rows", values),
+                         dtype=float)  # fmt: skip
         n = max(a.shape[1] if a.ndim == 2 else 1 for a in (obs, law))
         if obs.ndim == 2 or law.ndim == 2:
             obs = np.broadcast_to(obs.reshape(N_MEMBER, -1), (N_MEMBER, n))
@@ -189,6 +198,16 @@ class Method:
 
 
 CONTROLLERS: dict[str, Method] = {}
+
+
+def _registered(name: str) -> Method:
+    """The registered method ``name`` (unpickling: it must be registered here too)."""
+    if name not in CONTROLLERS:
+        raise ValueError(
+            f"controller {name!r} is not registered in this process; register it before "
+            "unpickling what uses it"
+        )
+    return CONTROLLERS[name]
 
 
 def register_method(method: Method) -> Method:

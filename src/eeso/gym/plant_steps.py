@@ -23,8 +23,10 @@ from eeso.sim.jit import scalar
 
 
 def dynamic_rows(plant: Any = RIGID) -> tuple[int, int, tuple[tuple[int, int], ...]]:
-    """``(first, last, moved)``: the changing rows ``0 .. first`` and ``W_M .. last``, and the
-    rows a robot ending its episode keeps (:data:`eeso.gym.kernel.MOVED`), for ``plant``.
+    """``(first, last, moved)``: the changing rows and those an ending robot keeps.
+
+    The changing rows are ``0 .. first`` and ``W_M .. last``; ``moved`` are the rows a robot
+    ending its episode keeps (:data:`eeso.gym.kernel.MOVED`), for ``plant``.
 
     A plant with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps them, after
     the record rows, among the changing rows (the record rows between come along).

@@ -37,6 +37,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
+from eeso._io import MAX_CSV_BYTES, InputError, fsync_dir, read_input, read_text
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import ScenarioError
 from eeso.sweep.plan import Chunk
@@ -111,7 +112,7 @@ class SweepStore:
                 )
             return False
         try:
-            info = json.loads(manifest.read_text())
+            info = json.loads(_text(manifest))
         except (OSError, json.JSONDecodeError) as err:
             raise ScenarioError(f"out: {manifest} is unreadable: {err}") from None
         if info.get("sweep_digest") != sweep.digest:
@@ -147,7 +148,7 @@ class SweepStore:
             }
             _write_bytes(self.out / MANIFEST, (json.dumps(manifest, indent=2) + "\n").encode())
         if sweep.source is not None and not (self.out / "sweep.toml").exists():
-            _write_bytes(self.out / "sweep.toml", Path(sweep.source).read_bytes())
+            _write_bytes(self.out / "sweep.toml", read_input(sweep.source, "sweep file"))
         self.results.mkdir(parents=True, exist_ok=True)
         for stale in self.results.glob(".*.tmp"):
             stale.unlink(missing_ok=True)
@@ -255,12 +256,12 @@ class SweepStore:
         if not path.exists():
             manifest = self.out / MANIFEST
             try:
-                fmt = json.loads(manifest.read_text()).get("format", 1)
+                fmt = json.loads(_text(manifest)).get("format", 1)
             except (OSError, json.JSONDecodeError):
                 fmt = STORE_FORMAT
             return None if fmt < 2 else {}
         out: dict[str, dict[str, Any]] = {}
-        for text in path.read_text().splitlines():
+        for text in _text(path).splitlines():
             try:
                 entry = json.loads(text)
             except json.JSONDecodeError:
@@ -293,7 +294,7 @@ class SweepStore:
         except BaseException:
             tmp.unlink(missing_ok=True)
             raise
-        _fsync_dir(self.results)
+        fsync_dir(self.results)
         return path
 
     # -- log ---------------------------------------------------------------------------
@@ -309,7 +310,7 @@ class SweepStore:
         if not path.exists():
             return []
         out = []
-        for text in path.read_text().splitlines():
+        for text in _text(path).splitlines():
             try:
                 out.append(json.loads(text))
             except json.JSONDecodeError:
@@ -371,23 +372,18 @@ def _free_name(path: Path) -> Path:
     return candidate
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 def _version() -> str:
     from eeso._version import __version__
 
     return __version__
+
+
+def _text(path: Path) -> str:
+    """A bookkeeping file of the folder through the one reader (a pipe in its place is refused)."""
+    try:
+        return read_text(path, "sweep folder file", MAX_CSV_BYTES)
+    except InputError as err:
+        raise ScenarioError(f"out: {err}") from None
 
 
 __all__ = ["META_COLUMNS", "SweepStore", "arrow_schema", "chunk_table", "load_results"]
