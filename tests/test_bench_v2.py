@@ -86,7 +86,7 @@ steady_state_from = 1.0
 """
 METHODS = "eeso,smc,pid"  # ideal is added
 POLICY = "test_bench:HandPID"
-V1_DIGEST = "fbfa2efcf509ac9500dbe9097c75103b39297ab8d9798e79e209074741a2cd0d"  # portable digest
+V1_DIGEST = "a5b4a689b6c7a9ef844749cbe02ebec5292c4e2fdecb2ef265102043734074ad"  # portable digest
 
 
 def invoke(*args: str) -> Any:

@@ -174,6 +174,8 @@ def compare(
     A number moved when ``|new - old| > atol + rtol |old|`` or one of them is NaN and the
     other not; a flag when it differs; a row (case x method) present in one table only is a
     change of its ``row`` (old or new ``absent``). Rows in the order of ``old``, then the new.
+    The metrics compared are ``old``'s: a metric that only ``new`` has (added by a later
+    version, such as ``growing``) has nothing to move from; one that ``new`` lost is a change.
 
     Examples
     --------
@@ -186,7 +188,7 @@ def compare(
     """
     key = ["case", "method"]
     a, b = old.set_index(key), new.set_index(key)
-    metrics = [m for m in METRIC_NAMES if m in a.columns or m in b.columns]
+    metrics = [m for m in METRIC_NAMES if m in a.columns]
     out: list[Change] = []
     for idx in [*a.index, *(i for i in b.index if i not in a.index)]:
         if idx not in a.index or idx not in b.index:

@@ -143,7 +143,9 @@ class Suite:
             if c.group != c.id or c.stress:
                 item.update(group=c.group, stress=c.stress)
             payload.append(item)
-        text = json.dumps({"name": self.name, "version": self.version, "cases": payload})
+        text = json.dumps(
+            {"name": self.name, "version": self.version, "cases": payload}, sort_keys=True
+        )
         return hashlib.sha256(text.encode()).hexdigest()
 
 
