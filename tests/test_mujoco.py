@@ -164,6 +164,7 @@ def test_cli_runs_on_mujoco(tmp_path) -> None:  # type: ignore[no-untyped-def]
     assert res.exit_code == 0, res.output
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics.pop("provenance")["backend_resolved"]  # the rest: the metrics themselves
+    assert metrics.pop("linearised_decay_rate") is None  # the linearised loop is the ideal plant's
     sc = eeso.load_scenario(
         overrides={
             "simulation.duration": 1.0,

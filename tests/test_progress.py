@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 import re
 import subprocess
 import sys
@@ -55,6 +56,8 @@ def test_run_animate_reports_progress_off_terminal(tmp_path: Path) -> None:
         capture_output=True,
         text=True,
         check=False,
+        # the first line at once and one every 0.2 s, so that a fast machine prints some too
+        env={**os.environ, "EESO_PROGRESS_DELAY": "0", "EESO_PROGRESS_INTERVAL": "0.2"},
     )
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if LINE.match(ln)]

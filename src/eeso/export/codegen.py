@@ -15,16 +15,17 @@ over the finished text, whatever printed it), and every piece of text goes throu
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Literal
 
 import sympy as sp
 
 from eeso.embedded import Controller
 from eeso.export import templates as T
+from eeso.export.ccode import NAME, CCode
+from eeso.export.ccode import observer_eq as _observer_eq
+from eeso.export.ccode import summary as _summary
+from eeso.export.ccode import version as _version
 from eeso.export.printing import RANGES, check_literals, check_range
 from eeso.export.printing import Printer as _Printer
 from eeso.export.printing import block as _block
@@ -42,66 +43,15 @@ from eeso.sim import kernels as K
 
 Precision = Literal["double", "single", "fixed"]
 PRECISIONS: tuple[str, ...] = ("double", "single", "fixed")
-NAME = "eeso_controller"
 #: Default EESO_TIME_TOLERANCE as a fraction of Ts (the C macro can override it).
 TIME_TOLERANCE_FRACTION = 0.1
 #: The ``TINY`` of :func:`eeso.sim.kernels.actuate` per precision (1e-300 underflows a float).
 TINY = {"double": K.TINY, "single": 1e-30}
 LIBM = {"double": ("sin", "cos", "sqrt", "fabs"), "single": ("sinf", "cosf", "sqrtf", "fabsf")}
+
+
 #: ``(smallest normal, largest)`` magnitude a constant may have per precision (a smaller
 #: nonzero one would be a subnormal or zero in the C type, a larger one infinite).
-@dataclass(frozen=True)
-class CCode:
-    """Generated ``eeso_controller.h`` and ``eeso_controller.c`` (text) and what they hold.
-
-    Parameters
-    ----------
-    header : str
-        Text of ``eeso_controller.h``.
-    source : str
-        Text of ``eeso_controller.c``.
-    controller : str
-        ``"eeso"``, ``"eso"`` or ``"eso-ff"``.
-    precision : str
-        ``"double"``, ``"single"`` or ``"fixed"``.
-    sample_period : float
-        ``Ts`` [s] the code must be stepped at.
-    libm : tuple of str
-        The libm functions the code may call (none for ``"fixed"``).
-    fixed : FixedFormat, optional
-        For ``"fixed"``: the Q formats of the interface and the torque error bound.
-    """
-
-    header: str
-    source: str
-    controller: str
-    precision: str
-    sample_period: float
-    libm: tuple[str, ...]
-    fixed: Any = None
-
-    @property
-    def files(self) -> dict[str, str]:
-        """``{file name: text}``: the header, the source and the MISRA deviation list."""
-        from eeso.export.misra import deviation_text
-
-        return {
-            f"{NAME}.h": self.header,
-            f"{NAME}.c": self.source,
-            f"{NAME}_misra.txt": deviation_text(T.MARKER),
-        }
-
-    def write(self, folder: str | Path) -> list[Path]:
-        """Write the files into ``folder`` (created if needed); return their paths."""
-        out = Path(folder)
-        out.mkdir(parents=True, exist_ok=True)
-        paths = []
-        for fname, text in self.files.items():
-            (out / fname).write_text(text)
-            paths.append(out / fname)
-        return paths
-
-
 def generate_c(
     scenario: Scenario,
     controller: str | None = None,
@@ -366,32 +316,6 @@ def _observer_body(traced: Traced, printer: _Printer, precision: str) -> list[st
     lines += _block(outs, printer, ind, "o")
     lines = _prune(lines, {f"z_next_{q}" for q in range(6)})
     return lines + [f"{ind}z[{q}] = z_next_{q};" for q in range(6)]
-
-
-def _observer_eq(scenario: Scenario, ctrl: Controller) -> str:
-    obs = ctrl.law.observer
-    if obs is None:
-        return f"no observer ({ctrl.name})"
-    output = "y = p - r" if ctrl.law.output_weight else "y = p"
-    kind = f"{obs.name} observer on {output}"
-    method = scenario.observer.discretisation
-    how = "forward Euler" if method == "euler" else "exact zero-order hold"
-    return f"{kind}, {how} at Ts = {ctrl.sample_period!r} s"
-
-
-def _summary(scenario: Scenario, ctrl: Controller, precision: str) -> str:
-    lim = ctrl.torque_limit
-    return (
-        f"Controller {ctrl.name!r}, {precision} precision, Ts = {ctrl.sample_period!r} s, "
-        f"k_p = {ctrl.kp!r}, k_d = {ctrl.kd!r}, torque limit "
-        f"{'none' if math.isinf(lim) else repr(lim)}."
-    )
-
-
-def _version() -> str:
-    from eeso._version import __version__
-
-    return str(__version__)
 
 
 __all__ = [

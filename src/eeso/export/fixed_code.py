@@ -318,7 +318,10 @@ def generate_fixed(
 ) -> Any:
     """The fixed-point :class:`~eeso.export.codegen.CCode` of ``ctrl`` (see the module)."""
     from eeso.export import templates as T
-    from eeso.export.codegen import NAME, CCode, _observer_eq, _summary, _version
+    from eeso.export.ccode import NAME, CCode
+    from eeso.export.ccode import observer_eq as _observer_eq
+    from eeso.export.ccode import summary as _summary
+    from eeso.export.ccode import version as _version
 
     if ctrl.law.measures_wheel_speeds:
         raise ValueError(
