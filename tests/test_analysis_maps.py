@@ -106,6 +106,7 @@ def test_boundary_and_classes_read_the_converged_metric() -> None:
         outcomes(df.drop(columns="converged"))
 
 
+@pytest.mark.slow
 def test_outcomes_agree_with_the_series() -> None:
     """Independent route: the class from each run's own time series (error |p - r| after
     steady_state_from against simulation.convergence_tolerance), not from the metrics code."""

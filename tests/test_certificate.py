@@ -139,6 +139,7 @@ def _check_sound(base: eeso.Scenario, fixed: dict, draws: list[dict], controller
     return rows
 
 
+@pytest.mark.slow
 def test_the_papers_five_starts_are_certified_and_hold_for_60_s() -> None:
     # from the state the model's run reaches at the handover (1 s), every one of them
     draws = [{"initial.x": x, "initial.y": y, "initial.phi": p} for x, y, p in PAPER_STARTS]

@@ -130,6 +130,7 @@ def test_not_converged_exits_3_and_says_why(tmp_path: Path) -> None:
     assert f"steady max error {steady:.3g} m is above" in strict.stderr
 
 
+@pytest.mark.slow
 def test_installed_command_runs_paper_scenario() -> None:
     exe = Path(sys.executable).with_name("eeso")
     r = subprocess.run(

@@ -205,6 +205,7 @@ def test_ci_runs_the_readme_commands_as_written_before_anything_else() -> None:
     assert any(ln.startswith('cd "$WORK"') for ln in code[:first])
 
 
+@pytest.mark.slow
 def test_example_notebook_runs_and_shows_the_headline() -> None:
     nbclient = pytest.importorskip("nbclient", reason="needs the docs extra")
     nbformat = pytest.importorskip("nbformat", reason="needs the docs extra")

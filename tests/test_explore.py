@@ -272,6 +272,7 @@ def _slider_title(page: object, name: str) -> str:
     return page.locator(f".eeso-slider-{name} .bk-slider-title").inner_text()  # type: ignore[attr-defined]
 
 
+@pytest.mark.slow
 def test_page_in_chromium(server: str, tmp_path: Path) -> None:
     from playwright.sync_api import sync_playwright
 
@@ -385,6 +386,7 @@ LEGEND_JS = """() => {
 }"""
 
 
+@pytest.mark.slow
 def test_layout_fits_a_1400_px_window(server: str, tmp_path: Path) -> None:
     """At 1400 px: nothing clipped on the right, every slider value in view, the command
     line labelled and clear of the figures, the error legend only for drawn lines."""

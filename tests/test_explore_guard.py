@@ -156,6 +156,7 @@ def _pump(doc: Any, until: Any, timeout: float = 60.0) -> None:
         time.sleep(0.01)
 
 
+@pytest.mark.slow
 def test_the_page_simulates_off_the_event_loop_and_newer_changes_win() -> None:
     pytest.importorskip("bokeh", reason="bokeh is not installed (eeso[explore])")
     from bokeh.document import Document

@@ -157,6 +157,7 @@ def test_first_steps_match_the_spec_formulas() -> None:
         np.testing.assert_allclose(c.z, z, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_lockstep_double(name: str) -> None:
@@ -227,7 +228,9 @@ def test_cli_writes_the_files(tmp_path) -> None:
     )
     assert res.exit_code == 0, res.output
     assert sorted(p.name for p in out.iterdir()) == [
-        "eeso_controller.c", "eeso_controller.h", "eeso_controller_misra.txt"
+        "eeso_controller.c",
+        "eeso_controller.h",
+        "eeso_controller_misra.txt",
     ]
     header = (out / "eeso_controller.h").read_text()
     assert "typedef float eeso_real;" in header
@@ -420,9 +423,10 @@ def test_init_returns_a_status() -> None:
     nan_pose = (c._real * 3)(math.nan, 0.0, 0.0)
     ref = (c._real * 6)(*([0.0] * 6))
     assert init(ctypes.byref(c._state), 0.0, nan_pose, ref) == CODES["EESO_ERR_INPUT"]
-    assert init(ctypes.byref(c._state), math.inf, (c._real * 3)(0, 0, 0), ref) == CODES[
-        "EESO_ERR_INPUT"
-    ]
+    assert (
+        init(ctypes.byref(c._state), math.inf, (c._real * 3)(0, 0, 0), ref)
+        == CODES["EESO_ERR_INPUT"]
+    )
     assert init(None, 0.0, (c._real * 3)(0, 0, 0), ref) == CODES["EESO_ERR_INPUT"]
     assert init(ctypes.byref(c._state), 0.0, (c._real * 3)(0, 0, 0), ref) == CODES["EESO_OK"]
     assert "int eeso_controller_init(" in c.code.header

@@ -254,7 +254,9 @@ def test_a_users_file_is_not_overwritten_without_force(tmp_path: Path) -> None:
     res = CliRunner().invoke(cli, ["export", "c", "--out", str(tmp_path), "--set", "robot.l=0.7"])
     assert res.exit_code == 0, res.output
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "eeso_controller.c", "eeso_controller.h", "eeso_controller_misra.txt"
+        "eeso_controller.c",
+        "eeso_controller.h",
+        "eeso_controller_misra.txt",
     ]
 
 

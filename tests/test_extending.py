@@ -56,6 +56,8 @@ def registered():  # type: ignore[no-untyped-def]
     yield method
     CONTROLLERS.pop(method.name)
     OBSERVERS.pop(kind.name)
+
+
 OVERRIDES = {
     "simulation.duration": 2.0,
     "simulation.steady_state_from": 1.0,

@@ -88,6 +88,7 @@ def _scenario(**over: object) -> eeso.Scenario:
     )
 
 
+@pytest.mark.slow
 def test_it_is_the_motor_plant_with_only_its_lag() -> None:
     motor = eeso.load_scenario(
         overrides={

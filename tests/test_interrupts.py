@@ -49,6 +49,7 @@ def _done(line: str) -> float:
         return 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_run_animate_interrupted(tmp_path: Path, sig: int, code: int) -> None:
     gif = tmp_path / "a.gif"
@@ -62,6 +63,7 @@ def test_run_animate_interrupted(tmp_path: Path, sig: int, code: int) -> None:
     assert not gif.exists() and not list(tmp_path.glob(".*"))
 
 
+@pytest.mark.slow
 def test_reproduce_interrupted_leaves_no_figures(tmp_path: Path) -> None:
     out = tmp_path / "rep"
     rc, err = interrupt(

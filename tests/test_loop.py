@@ -40,6 +40,7 @@ def edge_map() -> dict[str, tuple[dict, dict]]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ctrl", ["eeso", "eso"])
 def test_map_across_the_edge_same_classes_and_rms(edge_map, ctrl: str) -> None:  # type: ignore[no-untyped-def]
     a, b = edge_map[ctrl]
@@ -149,7 +150,15 @@ def test_layers_point_down() -> None:
 
     import eeso.sim
 
-    above = ("eeso.plants.mujoco", "eeso.plants.mjcf", "eeso.api", "eeso.cli", "eeso.embedded", "eeso.export", "eeso.explore")
+    above = (
+        "eeso.plants.mujoco",
+        "eeso.plants.mjcf",
+        "eeso.api",
+        "eeso.cli",
+        "eeso.embedded",
+        "eeso.export",
+        "eeso.explore",
+    )
     for path in Path(eeso.sim.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module:
@@ -159,6 +168,7 @@ def test_layers_point_down() -> None:
                     assert not alias.name.startswith(above), f"{path.name} imports {alias.name}"
 
 
+@pytest.mark.slow
 def test_eeso_map_numpy_and_numba_write_the_same_cells(tmp_path) -> None:  # type: ignore[no-untyped-def]
     import pandas as pd
     from click.testing import CliRunner

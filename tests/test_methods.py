@@ -303,6 +303,7 @@ def test_bad_parameters_exit_2_naming_the_key_and_range(tmp_path, args, words) -
     assert not out.exists()  # nothing written
 
 
+@pytest.mark.slow
 def test_run_json_for_each_new_method_on_a_short_horizon() -> None:
     # the CLI's --controller takes each name and prints the metrics simulate computes
     for method in NEW:

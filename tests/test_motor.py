@@ -101,6 +101,7 @@ CASES = {
 }  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_motor_plant_matches_an_independent_solution(case: str) -> None:
     duration, steady, x0, radius, omega, motor = CASES[case]
@@ -123,6 +124,7 @@ def test_motor_plant_matches_an_independent_solution(case: str) -> None:
         assert metrics["rms_error"] == pytest.approx(0.0144, abs=0.00005)
 
 
+@pytest.mark.slow
 def test_without_lag_friction_or_voltage_limit_it_is_the_rigid_plant_bit_for_bit() -> None:
     rigid = eeso.load_scenario(overrides={"simulation.duration": 6.0})
     motor = _motor(6.0, 5.0, Ta=0.0, b=0.0, tc=0.0, V=1e6)

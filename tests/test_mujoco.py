@@ -132,7 +132,9 @@ def test_plant_options_refused_by_name() -> None:
         MujocoOptions(integrator="leapfrog")
     with pytest.raises(ValueError, match=r"plant\.wheel_mass"):
         build_model(eeso.load_scenario(), {"wheel_mass": 5.0})
-    with pytest.raises(ValueError, match=r"plant.type must be one of \['ideal', 'motor', 'mujoco'\]"):
+    with pytest.raises(
+        ValueError, match=r"plant.type must be one of \['ideal', 'motor', 'mujoco'\]"
+    ):
         check_plant("gazebo")
     with pytest.raises(ValueError, match=r"controller\.type"):
         simulate_mujoco(eeso.load_scenario(), controller="ideal")

@@ -48,6 +48,7 @@ def test_disabled_prints_nothing() -> None:
     assert buf.getvalue() == ""
 
 
+@pytest.mark.slow
 def test_run_animate_reports_progress_off_terminal(tmp_path: Path) -> None:
     exe = Path(sys.executable).with_name("eeso")
     gif = tmp_path / "run.gif"

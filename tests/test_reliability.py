@@ -425,8 +425,12 @@ def test_a_huge_series_batch_is_refused_like_a_sweep() -> None:
     msg = str(err.value)
     assert "1e+06 runs" in msg and "TiB" in msg and "keep='metrics'" in msg
     assert "eeso.sweep" in msg and "every=k" in msg
-    short = load_scenario(overrides={"simulation.duration": 0.1, "simulation.steady_state_from": 0.0})
-    batch = eeso.simulate_batch(short, vary={"initial.x": [0.0, 1.0]}, keep="series", backend="numpy")
+    short = load_scenario(
+        overrides={"simulation.duration": 0.1, "simulation.steady_state_from": 0.0}
+    )
+    batch = eeso.simulate_batch(
+        short, vary={"initial.x": [0.0, 1.0]}, keep="series", backend="numpy"
+    )
     assert batch.trace.t.size == 101  # a small batch still runs
 
 
@@ -458,7 +462,9 @@ def test_temp_folders_of_a_killed_sweep_are_removed_at_the_next_start(
     proc = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, timeout=300)
     assert proc.returncode == -9, proc.stderr.decode()[-2000:]
     left = sorted(p.name for p in temp.iterdir())
-    assert any(n.startswith("eeso-dask-") for n in left) and any(n.startswith("pymp-") for n in left)
+    assert any(n.startswith("eeso-dask-") for n in left) and any(
+        n.startswith("pymp-") for n in left
+    )
     live = temp / f"eeso-dask-{os.getppid()}-alive"  # a live process's: kept
     live.mkdir()
     legacy = temp / "eeso-dask-nopid"  # no owner to ask: kept
@@ -468,6 +474,4 @@ def test_temp_folders_of_a_killed_sweep_are_removed_at_the_next_start(
     monkeypatch.setattr(tempfile, "tempdir", str(temp))
     with connect(workers=1, processes=False) as c:
         assert c.submit(sum, [1, 2]).result() == 3
-    assert sorted(p.name for p in temp.iterdir()) == sorted(
-        [live.name, legacy.name, foreign.name]
-    )
+    assert sorted(p.name for p in temp.iterdir()) == sorted([live.name, legacy.name, foreign.name])

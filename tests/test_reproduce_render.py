@@ -69,6 +69,7 @@ def test_worker_failure_is_an_error_naming_its_jobs(tmp_path: Path) -> None:
                lambda n, f: None, workers=2)  # fmt: skip
 
 
+@pytest.mark.slow
 @needs_fork
 def test_interrupt_stops_the_worker_before_it_writes(tmp_path: Path) -> None:
     late = tmp_path / "late.txt"
@@ -90,6 +91,7 @@ def test_interrupt_stops_the_worker_before_it_writes(tmp_path: Path) -> None:
     assert not late.exists()
 
 
+@pytest.mark.slow
 @needs_fork
 def test_two_workers_write_the_same_files(tmp_path: Path) -> None:
     """Consistency check (the same code on one process or two), with the progress contract."""
@@ -158,6 +160,7 @@ def test_png_drawn_once_has_savefig_pixels(tmp_path: Path, run: eeso.Result, nam
         pp.save_figure(make(), tmp_path / "f.jpg", "jpg")
 
 
+@pytest.mark.slow
 def test_interrupt_while_drawing_leaves_nothing(tmp_path: Path) -> None:
     """SIGINT to the process group (as Ctrl-C) at the first progress line, while the
     figures and the GIF are drawn (on two processes where there are two CPUs)."""

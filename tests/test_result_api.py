@@ -230,6 +230,7 @@ def test_run_plot_needs_out(tmp_path: pytest.TempPathFactory) -> None:
     assert "--plot: needs --out" in result.output
 
 
+@pytest.mark.slow
 def test_response_info_defaults_to_the_run_s_own_window() -> None:
     # a 4 s run with its steady state from 2 s: a fixed 5 s default would lie outside it
     sc = eeso.load_scenario(

@@ -70,6 +70,7 @@ def _continuous_closed_loop(sc: eeso.Scenario):  # type: ignore[no-untyped-def]
     return rhs
 
 
+@pytest.mark.slow
 def test_small_dt_loop_agrees_with_solve_ivp(paper: eeso.Scenario) -> None:
     duration = 2.0
     rhs = _continuous_closed_loop(paper)
@@ -129,6 +130,7 @@ def test_eeso_z3_tracks_negative_disturbance(paper_results: dict[str, eeso.Resul
         assert gap < 0.01 * size
 
 
+@pytest.mark.slow
 def test_estimation_error_shrinks_with_bandwidth(paper: eeso.Scenario) -> None:
     errs = []
     for bw in (20.0, 40.0, 80.0):
@@ -137,6 +139,7 @@ def test_estimation_error_shrinks_with_bandwidth(paper: eeso.Scenario) -> None:
     assert errs[0] > errs[1] > errs[2]
 
 
+@pytest.mark.slow
 def test_zoh_discretisation_close_to_euler(paper: eeso.Scenario) -> None:
     base = {"simulation.duration": 8.0}
     euler = eeso.simulate(eeso.with_overrides(paper, base), backend="numpy")
@@ -147,6 +150,7 @@ def test_zoh_discretisation_close_to_euler(paper: eeso.Scenario) -> None:
     assert not np.array_equal(zoh.observer, euler.observer)
 
 
+@pytest.mark.slow
 def test_z1_init_measurement_avoids_observer_peak(paper: eeso.Scenario) -> None:
     base = {"simulation.duration": 6.0}
     meas = eeso.simulate(eeso.with_overrides(paper, base), backend="numpy")
@@ -158,6 +162,7 @@ def test_z1_init_measurement_avoids_observer_peak(paper: eeso.Scenario) -> None:
     assert zero.metrics["max_torque"] > 2 * meas.metrics["max_torque"]
 
 
+@pytest.mark.slow
 def test_divergence_is_reported(paper: eeso.Scenario) -> None:
     res = eeso.simulate(eeso.with_overrides(paper, {"robot.l": 0.2}), backend="numpy")
     m = res.metrics
@@ -168,6 +173,7 @@ def test_divergence_is_reported(paper: eeso.Scenario) -> None:
     assert res.t[-1] < m["diverged_at"]
 
 
+@pytest.mark.slow
 def test_same_scenario_same_result(paper: eeso.Scenario) -> None:
     sc = eeso.with_overrides(paper, {"simulation.duration": 6.0})
     a = eeso.simulate(sc, backend="numpy")
@@ -177,6 +183,7 @@ def test_same_scenario_same_result(paper: eeso.Scenario) -> None:
     assert dict(a.metrics) == dict(b.metrics)
 
 
+@pytest.mark.slow
 def test_batch_equals_single_runs(paper: eeso.Scenario) -> None:
     sc = eeso.with_overrides(paper, {"simulation.duration": 6.0})
     xs, ls = [-2.0, 0.0, 3.0], [1.0, 0.8, 1.2]

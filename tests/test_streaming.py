@@ -11,6 +11,7 @@ import eeso
 from eeso.sim import simulate_to_csv
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", ["numba", "numpy"])
 def test_streamed_csv_equals_result_to_csv(tmp_path: Path, backend: str) -> None:
     sc = eeso.load_scenario(

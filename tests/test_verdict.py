@@ -33,6 +33,7 @@ def _halves(res: eeso.Result, steady_from: float) -> tuple[float, float, float, 
     return float(e[first].max()), float(e[second].max()), rms[0], rms[1]
 
 
+@pytest.mark.slow
 def test_growing_run_at_l_029_is_not_converged_at_20_s() -> None:
     # the old label said converged (steady max 29.8 mm < 0.5 m); the error grows and the
     # 60 s run diverges at 53.2 s
@@ -56,7 +57,12 @@ def test_l_0295_over_60_s_is_converged() -> None:
     m = eeso.simulate(sc, backend="numba").metrics
     assert verdict(m) == "converged" and m["growing"] is False
     assert m["growth_rate"] < 0.0  # still decaying, within the tolerance
-    assert m == eeso.simulate(sc, backend="numpy").metrics
+
+
+@pytest.mark.slow
+def test_l_0295_over_60_s_the_engines_agree() -> None:
+    sc = _on_reference(0.295, 60.0)
+    assert eeso.simulate(sc, backend="numba").metrics == eeso.simulate(sc, backend="numpy").metrics
 
 
 def test_eeso_run_exits_3_and_prints_the_linearised_decay_rate() -> None:
@@ -95,6 +101,7 @@ def test_exponential_growth_is_found_with_its_rate(rate: float) -> None:
     assert grown["growth_rate"] == pytest.approx(rate, rel=1e-3)  # ln of the halves' RMS
 
 
+@pytest.mark.slow
 def test_periodic_noisy_and_decaying_errors_are_not_growing() -> None:
     ts = 0.001
     t = np.arange(20001) * ts
