@@ -116,3 +116,16 @@ def test_periodic_noisy_and_decaying_errors_are_not_growing() -> None:
         m = _trend(e, ts, 5.0)
         assert m["growing"] == 0.0, name
         assert m["converged"] == 1.0, name
+
+
+def test_a_standing_reference_has_no_linearised_decay_rate() -> None:
+    # a circle with omega = 0 stands still: the turning-frame loop is undefined (it divided
+    # by the reference's speed and crashed eeso run, found by tests/test_fuzz.py)
+    from eeso.analysis.margins import linearised_decay_rate
+
+    sc = eeso.load_scenario(overrides={"reference.omega": 0.0})
+    assert linearised_decay_rate(sc, "eeso") is None
+    r = CliRunner().invoke(cli, ["run", "--set", "reference.omega=0.0", "--set",
+                                 "simulation.duration=6", "--json"])  # fmt: skip
+    assert r.exit_code in (0, 3) and r.exception is None or isinstance(r.exception, SystemExit)
+    assert json.loads(r.stdout)["linearised_decay_rate"] is None

@@ -175,6 +175,8 @@ def _build(
     """The scenario's turning-frame loop (:func:`eeso.analysis.rotating.turning_loop`)."""
     speed, turn = reference_class(sc)
     l = float(sc.robot.l)
+    if speed == 0.0:
+        raise NoCertificate("the reference stands still: the heading has no loop to linearise")
     if abs(l * turn / speed) >= 1.0:
         raise NoCertificate(
             f"l |Omega| / S = {abs(l * turn / speed):.3g} >= 1: the heading point cannot run the "
