@@ -221,6 +221,17 @@ def os_reason(err: OSError) -> str:
     return str(err.strerror or err)
 
 
+def file_sha256(path: Path) -> str:
+    """The sha256 of the file ``path`` (hex), read in blocks of 1 MiB."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 def fsync_dir(folder: Path) -> None:
     """Flush a folder's entries (a rename into it) to disk; a file system without it is fine."""
     try:

@@ -12,7 +12,6 @@ beyond a tolerance; :func:`rerun_suite` rebuilds the suite a folder ran from its
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import json
 import os
 import platform
@@ -24,7 +23,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from eeso._io import write_text
+from eeso._io import file_sha256, write_text
 from eeso._version import __version__
 from eeso.bench.policy import Policy
 from eeso.bench.suite import Case, Suite, SuiteError
@@ -36,13 +35,7 @@ SKIPPED = ("runs", FILE)  # top-level entries the manifest does not hash
 RTOL, ATOL = 1e-9, 1e-12  # default tolerance of a moved cell: |new - old| > ATOL + RTOL |old|
 
 
-def sha256(path: Path) -> str:
-    """The sha256 of the file ``path`` (hex)."""
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+sha256 = file_sha256  # the sha256 of a file (hex)
 
 
 def file_digests(folder: Path) -> dict[str, str]:

@@ -22,7 +22,6 @@ backend is refused.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -37,7 +36,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
-from eeso._io import MAX_CSV_BYTES, InputError, fsync_dir, read_input, read_text
+from eeso._io import MAX_CSV_BYTES, InputError, file_sha256, fsync_dir, read_input, read_text
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import ScenarioError
 from eeso.sweep.plan import Chunk
@@ -225,7 +224,7 @@ class SweepStore:
             if not legacy and entry is None:
                 problems.append((path, "foreign: no digest recorded for it in " + DIGESTS))
                 continue
-            if entry is not None and _sha256(path) != entry.get("sha256"):
+            if entry is not None and file_sha256(path) != entry.get("sha256"):
                 problems.append((path, "corrupt: its content does not match its sha256"))
                 continue
             try:
@@ -281,7 +280,7 @@ class SweepStore:
                 os.fsync(f.fileno())
             entry = {
                 "file": path.name,
-                "sha256": _sha256(tmp),
+                "sha256": file_sha256(tmp),
                 "rows": table.num_rows,
                 "first_run_id": int(ids[0]),
                 "last_run_id": int(ids[-1]),
@@ -353,14 +352,6 @@ def _write_bytes(path: Path, data: bytes) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _free_name(path: Path) -> Path:
