@@ -149,7 +149,8 @@ def test_built_wheel_runs_the_main_job(tmp_path: Path) -> None:
             check=True,
         ).stdout.strip()
     )
-    (site / "outer.pth").write_text(sysconfig.get_path("purelib") + "\n")
+    # the wheel first, into a venv that sees nothing else (through the .pth pip would find
+    # this environment's eeso and install nothing), then the path to the dependencies
     subprocess.run(
         [
             sys.executable,
@@ -165,6 +166,7 @@ def test_built_wheel_runs_the_main_job(tmp_path: Path) -> None:
         check=True,
         timeout=600,
     )
+    (site / "outer.pth").write_text(sysconfig.get_path("purelib") + "\n")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     where = subprocess.run(
         [str(py), "-c", "import eeso; print(eeso.__file__)"],
