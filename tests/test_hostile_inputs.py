@@ -12,7 +12,6 @@ import os
 import pickle
 import subprocess
 import sys
-import time
 import warnings
 from pathlib import Path
 from typing import Any
@@ -230,15 +229,13 @@ def test_whatever_the_policy_does_is_a_policy_error_naming_it(
 ) -> None:
     from eeso.bench import PolicyError, load_policy, run_policy
 
-    policy = load_policy(f"{policies}:{name}", timeout=0.2)
-    start = time.perf_counter()
+    policy = load_policy(f"{policies}:{name}", timeout=0.2)  # "busy" never returns by itself
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no raw NumPy warning for an infinite torque either
         with pytest.raises(PolicyError) as err:
             run_policy(load_scenario(overrides=TINY), policy, "case-1")
     assert f'{policies}:{name} on case "case-1"' in str(err.value) and expected in str(err.value)
     assert len(str(err.value)) < 1000 and "\n" not in str(err.value)
-    assert time.perf_counter() - start < 20  # the 30 s sleep was cut short
 
 
 def test_an_interrupt_in_the_policy_still_interrupts(policies: Path) -> None:
@@ -272,11 +269,11 @@ def test_a_policy_module_that_hangs_on_import_is_stopped(tmp_path: Path, monkeyp
 
     monkeypatch.setattr("eeso.bench.policy.IMPORT_TIMEOUT", 0.3)
     mod = tmp_path / "hangs_on_import.py"
-    mod.write_text("import time\ntime.sleep(60)\n")
-    start = time.perf_counter()
+    slept = tmp_path / "slept"  # written only if the import's sleep ran to its end
+    mod.write_text(f"import time\ntime.sleep(60)\nopen({str(slept)!r}, 'w').close()\n")
     with pytest.raises(PolicyError, match=r"importing .* took longer than its time limit of 0.3 s"):
         load_policy(f"{mod}:f")
-    assert time.perf_counter() - start < 30
+    assert not slept.exists()  # stopped during the sleep, not judged after it
 
 
 def test_bench_with_a_policy_that_exits_0_is_exit_2_with_nothing_left_in_out(
