@@ -9,7 +9,6 @@ one-robot work array. No wall clock (time is an argument) and no global state.
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -17,7 +16,7 @@ import numpy as np
 from eeso._types import FloatArray, readonly
 from eeso.controllers import Method
 from eeso.embedded.methods import embeddable, gains_or_default
-from eeso.embedded.sample import Sample, redo_update
+from eeso.embedded.sample import Sample, redo_update, sample_time
 from eeso.embedded.sample import finite as _finite
 from eeso.model import RobotParams, heading_point
 from eeso.observers import ObserverGains
@@ -286,15 +285,6 @@ class Controller:
             return tuple(float(np.asarray(v).reshape(-1)[0]) for v in sample)
         return self._grid.at(k)
 
-    @staticmethod
-    def _time(t: float, what: str = "t") -> float:
-        if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real):
-            raise ValueError(f"{what} must be a real number [s]; got {type(t).__name__} {t!r}")
-        t = float(t)
-        if not math.isfinite(t):
-            raise ValueError(f"{what} must be finite; got {t}")
-        return t
-
     # -- loop --------------------------------------------------------------------------
 
     def reset(
@@ -316,7 +306,7 @@ class Controller:
         reference : sequence of float, optional
             ``(r_x, r_y, r_x', r_y', r_x'', r_y'')`` at ``t0``; default the scenario's.
         """
-        t0 = self._time(t0, "t0")
+        t0 = sample_time(t0, "t0")
         pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
         ref = self._reference(t0, reference)
         self._zero_state()
@@ -376,7 +366,7 @@ class Controller:
             For a non-finite or malformed input, a time that is not one sample period after
             the last step (or the reset time for the first), or torques that overflow.
         """
-        t = self._time(t)
+        t = sample_time(t)
         pose = _finite(measurement, 3, "measurement", "(x, y, phi)")
         if self._t is None and self._t0 is None:
             raise ValueError(
@@ -386,7 +376,7 @@ class Controller:
         expected = self._t0 if self._t is None else self._t + self.sample_period
         k = self._k + 1
         if rediscretise or not abs(t - expected) <= TIME_TOLERANCE * self.sample_period:  # type: ignore[operator]
-            self._check_time(self._time(t), rediscretise)
+            self._check_time(sample_time(t), rediscretise)
             k = -1  # off the sample grid from here on
         if reference is not None:
             ref = _finite(reference, 6, "reference", "(r_x, r_y, r_x', r_y', r_x'', r_y'')")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,6 +59,16 @@ def _real(value: Any) -> float:
     return float(value)
 
 
+def sample_time(t: Any, what: str = "t") -> float:
+    """``t`` as a finite real time [s], or a ValueError naming ``what``."""
+    if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real):
+        raise ValueError(f"{what} must be a real number [s]; got {type(t).__name__} {t!r}")
+    t = float(t)
+    if not math.isfinite(t):
+        raise ValueError(f"{what} must be finite; got {t}")
+    return t
+
+
 def redo_update(last: Sample, gains: Any, dt: float, discretisation: str) -> FloatArray:
     """The linear observer's update of ``last`` redone over the real interval ``dt`` [s].
 
@@ -70,4 +82,4 @@ def redo_update(last: Sample, gains: Any, dt: float, discretisation: str) -> Flo
     return np.asarray(ad @ last.z + bd @ np.concatenate([last.u_observer, last.y]))
 
 
-__all__ = ["Sample", "finite", "redo_update"]
+__all__ = ["Sample", "finite", "redo_update", "sample_time"]
