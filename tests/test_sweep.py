@@ -449,7 +449,8 @@ def test_sigkill_then_resume_keeps_finished_chunks(
         deadline = time.monotonic() + 120
         while len(list((out / "results").glob("part-*.parquet"))) < 2:
             assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
-            assert time.monotonic() < deadline, "the sweep wrote no chunk in time"
+            if time.monotonic() > deadline:  # a guard against a hang, not a timing check
+                pytest.fail("the sweep wrote no result chunk within 120 s")
             time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
