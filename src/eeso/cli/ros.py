@@ -15,7 +15,7 @@ import click
 from eeso.cli.common import EXIT_DIVERGED, fail, force_option, scenario_from_cli, scenario_options
 from eeso.cli.outputs import OutFolder
 from eeso.cli.provenance import provenance
-from eeso.cli.run import _decay_rate, _summary, _write_records, not_converged_reason
+from eeso.cli.run import decay_rate, not_converged_reason, print_summary, write_records
 from eeso.controllers import CONTROLLERS
 from eeso.metrics import CONVERGED, outcomes
 from eeso.scenario import Scenario
@@ -223,10 +223,10 @@ def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
             res.to_csv(stage / "series.csv")
             doc = {
                 **res.metrics,
-                "linearised_decay_rate": _decay_rate(sc),
+                "linearised_decay_rate": decay_rate(sc),
                 "provenance": provenance("auto", sc, ros={"sim": node.summary()}),
             }
-            _write_records(stage, sc, doc, json.dumps(doc, indent=2, allow_nan=False), [])
+            write_records(stage, sc, doc, json.dumps(doc, indent=2, allow_nan=False), [])
     _report(sc, metrics, text if as_json else None)
 
 
@@ -274,11 +274,11 @@ def run_command(scenario: str | None, sets: tuple[str, ...], controller: str | N
         ros = {"controller": run.controller, "sim": run.sim, "bag": run.bag}
         doc = {
             **metrics,
-            "linearised_decay_rate": _decay_rate(sc),
+            "linearised_decay_rate": decay_rate(sc),
             "provenance": provenance("auto", sc, ros=ros),
         }
         text = json.dumps(doc, indent=2, allow_nan=False)
-        _write_records(stage, sc, doc, text, [])
+        write_records(stage, sc, doc, text, [])
     _report(sc, metrics, text if as_json else None)
 
 
@@ -288,7 +288,7 @@ def _report(sc: Scenario, metrics: dict[str, Any], text: str | None) -> None:
     if text is not None:
         click.echo(text)
     else:
-        _summary(sc.controller.type, metrics, tol)
+        print_summary(sc.controller.type, metrics, tol)
     if outcomes(metrics) != CONVERGED:
         click.echo(f"eeso ros: {not_converged_reason(metrics, tol)}", err=True)
         sys.exit(EXIT_DIVERGED)

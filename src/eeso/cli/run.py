@@ -286,12 +286,12 @@ def run(
         bar.update(sim_weight, label="simulated")
         doc = {
             **metrics,
-            "linearised_decay_rate": _decay_rate(sc),
+            "linearised_decay_rate": decay_rate(sc),
             "provenance": provenance(backend, sc),
         }
         text = json.dumps(doc, indent=2, allow_nan=False)
         if stage is not None:
-            _write_records(stage, sc, doc, text, warnings)
+            write_records(stage, sc, doc, text, warnings)
             if plot:
                 _write_figures(res, stage)
         if animate_to is not None:
@@ -309,7 +309,7 @@ def run(
     if as_json:
         click.echo(text)
     else:
-        _summary(sc.controller.type, doc, sc.simulation.convergence_tolerance)
+        print_summary(sc.controller.type, doc, sc.simulation.convergence_tolerance)
     outcome = outcomes(metrics)
     if on_mujoco and outcome != CONVERGED:
         click.echo(mujoco_hint(sc, res), err=True)
@@ -322,14 +322,14 @@ def run(
         sys.exit(EXIT_DIVERGED)  # 3: diverged, or steady max error above the tolerance
 
 
-def _decay_rate(sc: Any) -> float | None:
+def decay_rate(sc: Any) -> float | None:
     """The linearised loop's decay rate [1/s] for the linear methods (None otherwise)."""
     from eeso.analysis.margins import linearised_decay_rate
 
     return linearised_decay_rate(sc) if sc.plant.type == "ideal" else None
 
 
-def _write_records(
+def write_records(
     stage: Path, sc: Any, doc: dict[str, Any], text: str, warnings: list[str]
 ) -> None:
     """metrics.json, scenario.toml (and MuJoCo's log) into the staging folder."""
@@ -377,7 +377,8 @@ def not_converged_reason(m: dict[str, Any], tol: float) -> str:
     return f"not converged, {verdict_reason(m, tol)} (exit status 3)"
 
 
-def _summary(name: str, m: dict[str, Any], tol: float) -> None:
+def print_summary(name: str, m: dict[str, Any], tol: float) -> None:
+    """The run's summary line: on stderr when it diverged, else on stdout."""
     outcome = outcomes(m)
     if outcome == DIVERGED:
         click.echo(f"{name}: DIVERGED at t = {m['diverged_at']:.3f} s", err=True)
@@ -398,4 +399,12 @@ def _summary(name: str, m: dict[str, Any], tol: float) -> None:
     )
 
 
-__all__ = ["mujoco_hint", "mujoco_warnings", "not_converged_reason", "run"]
+__all__ = [
+    "decay_rate",
+    "mujoco_hint",
+    "mujoco_warnings",
+    "not_converged_reason",
+    "print_summary",
+    "run",
+    "write_records",
+]
