@@ -14,30 +14,30 @@ import pytest
 
 import eeso
 from eeso.controllers.tracking import EESO
-from eeso.observers.family import axis_gains, member_param, sample_period
+from eeso.observers.family import OBS_Z, axis_gains, member_param, observer_state, sample_period
 from eeso.observers.nleso import DELTA
 
 
 @eeso.jitable
-def clipped_update(W, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy):  # type: ignore[no-untyped-def]
+def clipped_update(W, i, ux, uy, yx, yy):  # type: ignore[no-untyped-def]
     """Forward Euler of the EESO with the innovation clipped to [-delta, delta]."""
     ts, d = sample_period(W, i), member_param(W, 6, i)
+    z0, z1, z2 = observer_state(W, 0, i), observer_state(W, 1, i), observer_state(W, 2, i)
+    z3, z4, z5 = observer_state(W, 3, i), observer_state(W, 4, i), observer_state(W, 5, i)
     ex = np.minimum(np.maximum(yx - z0, -d), d)
     ey = np.minimum(np.maximum(yy - z1, -d), d)
-    return (
-        z0 + ts * (z2 + member_param(W, 0, i) * ex),
-        z1 + ts * (z3 + member_param(W, 1, i) * ey),
-        z2 + ts * (z4 + member_param(W, 2, i) * ex + ux),
-        z3 + ts * (z5 + member_param(W, 3, i) * ey + uy),
-        z4 + ts * (member_param(W, 4, i) * ex),
-        z5 + ts * (member_param(W, 5, i) * ey),
-    )
+    W[OBS_Z, i] = z0 + ts * (z2 + member_param(W, 0, i) * ex)
+    W[OBS_Z + 1, i] = z1 + ts * (z3 + member_param(W, 1, i) * ey)
+    W[OBS_Z + 2, i] = z2 + ts * (z4 + member_param(W, 2, i) * ex + ux)
+    W[OBS_Z + 3, i] = z3 + ts * (z5 + member_param(W, 3, i) * ey + uy)
+    W[OBS_Z + 4, i] = z4 + ts * (member_param(W, 4, i) * ex)
+    W[OBS_Z + 5, i] = z5 + ts * (member_param(W, 5, i) * ey)
 
 
 def clipped_rows(settings, gains, ts):  # type: ignore[no-untyped-def]
     g = axis_gains(gains, "clipped")
     delta = np.broadcast_to(np.asarray(settings["observer.delta"], dtype=float), g.shape[1:])
-    return np.concatenate([g, delta[None], np.zeros((1, *g.shape[1:]))])
+    return np.concatenate([g, delta[None]])
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -48,7 +48,7 @@ def registered():  # type: ignore[no-untyped-def]
     from eeso.observers import OBSERVERS
 
     kind = eeso.register_observer(
-        eeso.ObserverKind("clipped-test", clipped_update, clipped_rows, (DELTA,))
+        eeso.ObserverKind("clipped-test", clipped_update, clipped_rows, (DELTA,), n_params=7)
     )
     method = eeso.register_method(
         eeso.Method("clipped-eso-test", kind, 1.0, EESO.law, summary="test observer", linear=False)

@@ -9,34 +9,16 @@ from __future__ import annotations
 
 N_ACC = 24  # the streaming metrics' accumulator rows (eeso.sim.streaming)
 
-# parameter rows (offsets inside the block of W_P): the plant's and the nominal robot's
-# m, j, r, R, l; the gains; the limits; the linear observer's Ad (6 x 6) and Bd (6 x 4);
-# the observer's output weight (y = p - w_out r), its input flag (1: the applied input)
-# and the sample period Ts;
-# then N_MEMBER rows for the chosen observer's parameters and N_MEMBER for the law's
-# (:mod:`eeso.observers.family`, :mod:`eeso.controllers.family`)
-P_ROBOT, P_MODEL, P_KP, P_KD, P_STEP, P_LIMIT, P_SPEED, P_AD, P_BD = (
-    0,
-    5,
-    10,
-    11,
-    12,
-    13,
-    14,
-    15,
-    51,
-)
-P_WOUT, P_APPLIED, P_TS = 75, 76, 77
-P_Z1, P_Z2 = 78, 79  # observer start: z1 from the first output (1) or 0; z2 at rest (1) or 0
-N_MEMBER = 8  # parameter rows (and state rows) a family member may use
-P_OBS = 80
-P_LAW = P_OBS + N_MEMBER
-N_PARAMS = P_LAW + N_MEMBER
-# state rows (offsets inside the block of W_S): plant x, y, phi, v, w; observer z (6);
-# the held torque tau (2); the law's own state (N_MEMBER rows: integrators, filters)
-S_Z, S_TAU = 5, 11
-S_LAW = 13
-N_STATE = S_LAW + N_MEMBER
+# parameter rows (offsets inside the block of W_P) every method shares: the plant's and the
+# nominal robot's m, j, r, R, l; the gains; the limits; the observer's output weight
+# (y = p - w_out r), its input flag (1: the applied input) and the sample period Ts
+P_ROBOT, P_MODEL, P_KP, P_KD, P_STEP, P_LIMIT, P_SPEED = 0, 5, 10, 11, 12, 13, 14
+P_WOUT, P_APPLIED, P_TS = 15, 16, 17
+P_Z1, P_Z2 = 18, 19  # observer start: z1 from the first output (1) or 0; z2 at rest (1) or 0
+N_PARAMS = 20
+# state rows (offsets inside the block of W_S): plant x, y, phi, v, w; the held torque tau (2)
+S_TAU = 5
+N_STATE = S_TAU + 2
 
 # the record of one sample (rows of W_OUT, and of an engine's (T, N_RECORD, N) record)
 RECORD = {
@@ -74,7 +56,21 @@ W_OUT = W_D + 6  # the N_RECORD record values of the sample
 N_PLANT = 8
 W_PLANT_S = W_OUT + N_RECORD
 W_PLANT_P = W_PLANT_S + N_PLANT
-W_ROWS = W_PLANT_P + N_PLANT
+W_MEMBERS = W_PLANT_P + N_PLANT
+# then the method's members, each as many rows as it declares (eeso.sim.layout.member_layout):
+# the observer's state, the law's state, the observer's parameters, the law's parameters.
+# Their first rows are compile-time constants of each compiled combination: the member
+# kernels read these names, and eeso.sim.loop.compose binds each method's own. The values
+# here are those of the paper's EESO (6 observer states, no law state, Ad and Bd as the
+# observer's 60 parameters, the law's 2 weights), the default the unbound kernels run.
+OBS_Z = W_MEMBERS  # the observer's first state row
+LAW_S = OBS_Z + 6  # the law's first state row
+OBS_P = LAW_S  # the observer's first parameter row
+LAW_P = OBS_P + 60  # the law's first parameter row
+W_ROWS = LAW_P + 2  # the paper's EESO's row count (each method's: its layout's rows)
+# the rows of the six standard estimates z1x, z1y, z2x, z2y, z3x, z3y (the law's z0 .. z5,
+# the record's "observer" rows), bound per combination as the observer declares them
+Z0, Z1, Z2, Z3, Z4, Z5 = (OBS_Z + q for q in range(6))
 
 
 __all__ = [name for name in dir() if name.isupper()]

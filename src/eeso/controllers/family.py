@@ -1,15 +1,16 @@
 """The law family and the methods users pick by name (``controller.type``).
 
 A **law** is a small module that declares its parameters (scenario keys, :class:`Param`),
-its parameter rows (``rows(settings)``, at most :data:`eeso._rows.N_MEMBER`, read from
-``W[W_P + P_LAW + q, i]``) and three ``jitable`` kernels over the work array:
+its sizes (``n_params`` parameter rows, ``rows(settings)``, read with :func:`law_param`,
+``W[LAW_P + q, i]``; ``n_states`` state rows, :func:`law_state`, ``W[LAW_S + q, i]``) and
+three ``jitable`` kernels over the work array:
 
 - ``start(W, i, e_x, e_y)``: at the first sample, set the law's own state
-  (``W[W_S + S_LAW + q, i]``: integrators, filters, the previous error);
+  (``W[LAW_S + q, i]``: integrators, filters, the previous error);
 - ``control(W, i, e_x, e_y, phi, z0, ..., z5) -> (U_x, U_y, tau_r, tau_l)``: the commanded
   heading-point acceleration and wheel torques from the measured tracking error
-  ``e = p_meas - r`` (model ``l``), the measured heading ``phi``, the observer state ``z``
-  (NaN without an observer) and whatever else it reads from ``W`` (the reference sample
+  ``e = p_meas - r`` (model ``l``), the measured heading ``phi``, the observer's six
+  standard estimates ``z = (z1x, z1y, z2x, z2y, z3x, z3y)`` (NaN without an observer) and whatever else it reads from ``W`` (the reference sample
   ``W_REF``, the parameter rows, the plant state for the ``ideal`` law);
 - ``after(W, i, e_x, e_y, tau_r_cmd, tau_l_cmd, tau_r, tau_l)``: after the actuator limits,
   update the law's state knowing the torque that was applied.
@@ -18,6 +19,10 @@ A **method** (:class:`Method`) is an observer member (:mod:`eeso.observers.famil
 none), the output it observes (``y = p - w_out r``) and a law; it registers under the
 name users type with :func:`register_method`. The CLI choices, the scenario schema and
 the engines' dispatch all read :data:`CONTROLLERS`.
+
+``LAW_S`` and ``LAW_P`` are the first rows of the law's slot in the work array; each
+compiled combination binds its own (:func:`eeso.sim.loop.compose`), so a kernel names them
+as module globals imported from this module (or :mod:`eeso._rows`).
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from eeso._jit import jitable
-from eeso._rows import N_MEMBER, P_LAW, S_LAW, W_P, W_S
+from eeso._rows import LAW_P, LAW_S
 from eeso._types import FloatArray
 from eeso._user import call_member
 from eeso.observers.family import ObserverKind, Param
@@ -39,14 +44,14 @@ LawRows = Callable[[Mapping[str, Any]], FloatArray]
 
 @jitable
 def law_param(W, q, i):  # type: ignore[no-untyped-def]
-    """Parameter row ``q`` of the chosen law."""
-    return W[W_P + P_LAW + q, i]
+    """Parameter row ``q`` of the chosen law (``W[LAW_P + q, i]``)."""
+    return W[LAW_P + q, i]
 
 
 @jitable
 def law_state(W, q, i):  # type: ignore[no-untyped-def]
-    """State row ``q`` of the chosen law."""
-    return W[W_S + S_LAW + q, i]
+    """State row ``q`` of the chosen law (``W[LAW_S + q, i]``)."""
+    return W[LAW_S + q, i]
 
 
 @jitable
@@ -62,18 +67,19 @@ def no_after(W, i, ex, ey, trc, tlc, tr, tl):  # type: ignore[no-untyped-def]
 
 
 def param_rows(settings: Mapping[str, Any], params: tuple[Param, ...]) -> FloatArray:
-    """The values of ``params`` as parameter rows, padded with zeros to ``N_MEMBER`` rows.
+    """The values of ``params`` as parameter rows, one each in the declared order.
 
-    ``settings`` maps each key to a float or an ``(N,)`` array; rows keep the declared order.
+    ``settings`` maps each key to a float or an ``(N,)`` array.
     """
+    if not params:
+        return np.zeros(0)
     values = np.broadcast_arrays(*(np.asarray(settings[p.key], dtype=float) for p in params))
-    pad = np.zeros((N_MEMBER - len(values), *values[0].shape))
-    return np.concatenate([np.stack(values), pad])
+    return np.stack(values)
 
 
 def no_law_rows(settings: Mapping[str, Any]) -> FloatArray:
-    """No parameter rows (all zero)."""
-    return np.zeros(N_MEMBER)
+    """No parameter rows."""
+    return np.zeros(0)
 
 
 @dataclass(frozen=True)
@@ -97,6 +103,10 @@ class Law:
         to its value (a float, or an ``(N,)`` array over a batch).
     params : tuple of Param
         The scenario keys it reads.
+    n_states : int
+        Its state rows (default none).
+    n_params : int, optional
+        Its parameter rows (default one per key of ``params``).
     """
 
     name: str
@@ -105,6 +115,18 @@ class Law:
     after: Callable[..., Any] = no_after
     rows: LawRows = no_law_rows
     params: tuple[Param, ...] = ()
+    n_states: int = 0
+    n_params: int = -1
+
+    def __post_init__(self) -> None:
+        if self.n_params == -1:
+            object.__setattr__(self, "n_params", len(self.params))
+        if not (isinstance(self.n_states, int) and isinstance(self.n_params, int)
+                and self.n_states >= 0 and self.n_params >= 0):  # fmt: skip
+            raise ValueError(
+                f"law {self.name!r}: n_states and n_params must be integers >= 0; got "
+                f"{self.n_states!r}, {self.n_params!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -162,39 +184,40 @@ class Method:
         """The compiled combination: observer and law names (one compiled copy each)."""
         return f"{self.observer.name if self.observer else 'none'}+{self.law.name}"
 
-    def rows(
-        self,
-        settings: Mapping[str, Any],
-        gains: tuple[FloatArray, FloatArray, FloatArray],
-        ts: float,
-    ) -> FloatArray:
-        """The observer's and the law's parameter rows, ``(2 N_MEMBER,)`` or ``(2 N_MEMBER, N)``.
+    def rows(self, settings: Mapping[str, Any], gains: Any, ts: float) -> FloatArray:
+        """The observer's then the law's parameter rows, ``(n,)`` or ``(n, N)``.
+
+        ``n`` is the observer's ``n_params`` plus the law's (:func:`eeso.sim.layout.member_layout`).
 
         Parameters
         ----------
         settings : mapping
             The value of each key of :attr:`params` (float or ``(N,)``).
-        gains : tuple of numpy.ndarray
-            ``beta1, beta2, beta3`` (2 x 2, or ``(N, 2, 2)``).
+        gains : ObserverGains
+            ``beta1, beta2, beta3`` (2 x 2, or ``(N, 2, 2)``) by iteration, ``ad``, ``bd``.
         ts : float
             The sample period [s].
         """
         values = dict(settings)
-        obs = (
-            np.zeros(N_MEMBER)
-            if self.observer is None
-            else np.asarray(call_member(self.observer.rows, f"observer {self.observer.name!r}: "
-                                        "its rows", values, gains, ts), dtype=float)
-        )  # fmt: skip
-        law = np.asarray(call_member(self.law.rows, f"law {self.law.name!r}: its rows", values),
-                         dtype=float)  # fmt: skip
-        n = max(a.shape[1] if a.ndim == 2 else 1 for a in (obs, law))
-        if obs.ndim == 2 or law.ndim == 2:
-            obs = np.broadcast_to(obs.reshape(N_MEMBER, -1), (N_MEMBER, n))
-            law = np.broadcast_to(law.reshape(N_MEMBER, -1), (N_MEMBER, n))
-        if obs.shape[0] != N_MEMBER or law.shape[0] != N_MEMBER:
-            raise ValueError(f"method {self.name!r}: members must give {N_MEMBER} rows each")
-        return np.concatenate([obs, law])
+        parts = []
+        if self.observer is not None:
+            where = f"observer {self.observer.name!r}: its rows"
+            obs = call_member(self.observer.rows, where, values, gains, ts)
+            parts.append((np.asarray(obs, dtype=float), self.observer.n_params, where))
+        where = f"law {self.law.name!r}: its rows"
+        law = call_member(self.law.rows, where, values)
+        parts.append((np.asarray(law, dtype=float), self.law.n_params, where))
+        for rows, count, where in parts:
+            if rows.ndim not in (1, 2) or rows.shape[0] != count:
+                raise ValueError(
+                    f"method {self.name!r}: {where} must be {count} rows (its n_params); got "
+                    f"shape {rows.shape}"
+                )
+        n = max([r.shape[1] for r, _, _ in parts if r.ndim == 2], default=0)
+        if n == 0:
+            return np.concatenate([r for r, _, _ in parts])
+        return np.concatenate([np.broadcast_to(r if r.ndim == 2 else r[:, None], (r.shape[0], n))
+                               for r, _, _ in parts])  # fmt: skip
 
 
 CONTROLLERS: dict[str, Method] = {}

@@ -20,8 +20,16 @@ from __future__ import annotations
 import numpy as np
 
 from eeso._jit import jitable
-from eeso._rows import P_ROBOT, P_TS, S_LAW, W_P, W_REF, W_S
-from eeso.controllers.family import Law, Method, law_param, law_state, param_rows, register_method
+from eeso._rows import P_ROBOT, P_TS, W_P, W_REF, W_S
+from eeso.controllers.family import (
+    LAW_S,
+    Law,
+    Method,
+    law_param,
+    law_state,
+    param_rows,
+    register_method,
+)
 from eeso.controllers.tracking import nominal
 from eeso.model import apply_pi
 from eeso.observers.family import Param
@@ -50,7 +58,7 @@ def kinematic_control(W, i, ex, ey, mphi, z0, z1, z2, z3, z4, z5):  # type: igno
     v, w = W[W_S + 3, i], W[W_S + 4, i]
     err_r = (vc + nR * wc) / nr - (v + R * w) / r
     err_l = (vc - nR * wc) / nr - (v - R * w) / r
-    st = W_S + S_LAW
+    st = LAW_S
     W[st + ERROR, i] = err_r
     W[st + ERROR + 1, i] = err_l
     tr = kp * err_r + ki * law_state(W, INTEGRAL, i)
@@ -62,7 +70,7 @@ def kinematic_control(W, i, ex, ey, mphi, z0, z1, z2, z3, z4, z5):  # type: igno
 @jitable
 def kinematic_after(W, i, ex, ey, trc, tlc, tr, tl):  # type: ignore[no-untyped-def]
     """``I = I + Ts err`` per wheel."""
-    st = W_S + S_LAW
+    st = LAW_S
     ts = W[W_P + P_TS, i]
     W[st + INTEGRAL, i] = law_state(W, INTEGRAL, i) + ts * law_state(W, ERROR, i)
     W[st + INTEGRAL + 1, i] = law_state(W, INTEGRAL + 1, i) + ts * law_state(W, ERROR + 1, i)
@@ -77,7 +85,7 @@ KINEMATIC = register_method(
     Method(
         "kinematic", None, 1.0,
         Law("kinematic", kinematic_control, after=kinematic_after, rows=kinematic_rows,
-            params=PARAMS),
+            params=PARAMS, n_states=4),
         summary="look-ahead kinematic law with wheel-speed PI loops (the ROS diff-drive way)",
         source="e.g. Siegwart, Nourbakhsh, Introduction to Autonomous Mobile Robots",
         linear=False, measures_wheel_speeds=True,

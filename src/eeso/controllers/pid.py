@@ -15,8 +15,16 @@ from __future__ import annotations
 import numpy as np
 
 from eeso._jit import jitable
-from eeso._rows import P_KD, P_KP, P_TS, S_LAW, W_P, W_REF, W_S
-from eeso.controllers.family import Law, Method, law_param, law_state, param_rows, register_method
+from eeso._rows import P_KD, P_KP, P_TS, W_P, W_REF
+from eeso.controllers.family import (
+    LAW_S,
+    Law,
+    Method,
+    law_param,
+    law_state,
+    param_rows,
+    register_method,
+)
 from eeso.controllers.tracking import nominal
 from eeso.model import apply_pi_inverse
 from eeso.observers.family import Param
@@ -32,7 +40,7 @@ D, E_PREV, INTEGRAL = 0, 2, 4
 @jitable
 def pid_start(W, i, ex, ey):  # type: ignore[no-untyped-def]
     """``e_prev = e``, ``d = I = 0`` at the first sample."""
-    s = W_S + S_LAW
+    s = LAW_S
     W[s + D, i] = 0.0 * ex
     W[s + D + 1, i] = 0.0 * ey
     W[s + E_PREV, i] = ex
@@ -44,7 +52,7 @@ def pid_start(W, i, ex, ey):  # type: ignore[no-untyped-def]
 @jitable
 def pid_control(W, i, ex, ey, mphi, z0, z1, z2, z3, z4, z5):  # type: ignore[no-untyped-def]
     """The filtered derivative, then ``U`` and ``tau`` (see the module docstring)."""
-    s = W_S + S_LAW
+    s = LAW_S
     ts, tf = W[W_P + P_TS, i], law_param(W, 1, i)
     kp, kd, ki = W[W_P + P_KP, i], W[W_P + P_KD, i], law_param(W, 0, i)
     dx = (tf * law_state(W, D, i) + (ex - law_state(W, E_PREV, i))) / (tf + ts)
@@ -61,7 +69,7 @@ def pid_control(W, i, ex, ey, mphi, z0, z1, z2, z3, z4, z5):  # type: ignore[no-
 @jitable
 def pid_after(W, i, ex, ey, trc, tlc, tr, tl):  # type: ignore[no-untyped-def]
     """``e_prev = e``; the integral grows unless the torque was limited."""
-    s = W_S + S_LAW
+    s = LAW_S
     free = 1.0 * (np.abs(trc - tr) + np.abs(tlc - tl) <= 0.0)  # neither wheel was limited
     ts = W[W_P + P_TS, i]
     W[s + E_PREV, i] = ex
@@ -78,7 +86,7 @@ def pid_rows(settings):  # type: ignore[no-untyped-def]
 PID = register_method(
     Method(
         "pid", None, 1.0,
-        Law("pid", pid_control, pid_start, pid_after, pid_rows, PARAMS),
+        Law("pid", pid_control, pid_start, pid_after, pid_rows, PARAMS, n_states=6),
         summary="PID on the measured heading point with r'' feed-forward, no observer",
         source="the usual first attempt", linear=False,
     )

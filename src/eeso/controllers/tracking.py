@@ -42,16 +42,14 @@ def tracking_control(W, i, ex, ey, mphi, z0, z1, z2, z3, z4, z5):  # type: ignor
 
 def _weights(w_vel: float, w_ff: float):  # type: ignore[no-untyped-def]
     def rows(settings):  # type: ignore[no-untyped-def]
-        out = np.zeros(8)
-        out[0], out[1] = w_vel, w_ff
-        return out
+        return np.array([w_vel, w_ff])
 
     return rows
 
 
 def _method(name: str, w_out: float, w_vel: float, w_ff: float, summary: str, source: str) -> Method:
     """One of the three: the same law kernel, its weights in parameter rows (one compiled copy)."""
-    law = Law("tracking", tracking_control, rows=_weights(w_vel, w_ff))
+    law = Law("tracking", tracking_control, rows=_weights(w_vel, w_ff), n_params=2)
     return register_method(Method(name, LINEAR, w_out, law, summary=summary, source=source))
 
 

@@ -141,15 +141,17 @@ class Controller:
         self._w_out = float(law.output_weight)
         if member_params is None:
             member_params = law.rows({p.key: p.default for p in law.params},
-                                     gains_or_default(gains), self.sample_period)  # fmt: skip
-        self._W = np.full((L.W_ROWS, 1), np.nan)
+                                     ObserverGains(*gains_or_default(gains), ad, bd),
+                                     self.sample_period)  # fmt: skip
+        self._layout = lay = L.member_layout(law)
+        self._W = np.full((lay.rows, 1), np.nan)
         L.fill_params(  # the wheel-speed limit uses the nominal r, R: the plant's are unknown
             self._W[L.W_P : L.W_P + L.N_PARAMS], self._nominal, self._nominal, self.kp, self.kd,
             self.torque_rate_limit * self.sample_period, self.torque_limit,
-            self.wheel_speed_limit, ad, bd, self._w_out, float(observer_applied),
-            self.sample_period, member_params, float(z1_from_measurement),
-            float(z2_from_reference),
+            self.wheel_speed_limit, self._w_out, float(observer_applied), self.sample_period,
+            z1_from_output=float(z1_from_measurement), z2_at_rest=float(z2_from_reference),
         )  # fmt: skip
+        L.fill_members(self._W, lay, law.observer is not None, member_params)
         self._t: float | None = None  # time of the last step
         self._t0: float | None = None  # time of the reset, before the first step
         self._grid: GridReference | None = None  # the scenario reference on the sample grid
@@ -163,6 +165,8 @@ class Controller:
 
     def _zero_state(self) -> None:
         self._W[L.W_S : L.W_S + L.N_STATE, 0] = 0.0
+        lo, hi = self._layout.states
+        self._W[lo:hi, 0] = 0.0
 
     @classmethod
     def from_scenario(cls, sc: Scenario, controller: str | None = None) -> Controller:
@@ -226,8 +230,17 @@ class Controller:
 
     @property
     def z(self) -> FloatArray:
-        """Observer state ``(z1x, z1y, z2x, z2y, z3x, z3y)`` for the next step (a copy)."""
-        return self._W[L.W_S + L.S_Z : L.W_S + L.S_Z + 6, 0].copy()
+        """The observer's estimates ``(z1x, z1y, z2x, z2y, z3x, z3y)`` for the next step (a copy).
+
+        Those six of its states (:attr:`observer_state` has them all).
+        """
+        return self._W[list(self._layout.estimates), 0].copy()
+
+    @property
+    def observer_state(self) -> FloatArray:
+        """The observer's whole state for the next step (a copy; its member's own rows)."""
+        lay = self._layout
+        return self._W[lay.obs_z : lay.obs_z + lay.n_obs_z, 0].copy()
 
     @property
     def disturbance_estimate(self) -> FloatArray:
@@ -313,8 +326,8 @@ class Controller:
         if self.z1_from_measurement:  # the first step starts the observer again, alike
             w_out = self._w_out
             px, py = heading_point(pose[0], pose[1], pose[2], self._nominal[4])
-            z = L.W_S + L.S_Z
-            self._W[z, 0], self._W[z + 1, 0] = px - w_out * ref[0], py - w_out * ref[1]
+            z0, z1 = self._layout.estimates[:2]
+            self._W[z0, 0], self._W[z1, 0] = px - w_out * ref[0], py - w_out * ref[1]
         self._first = True
         self._t = None
         self._t0 = t0
@@ -436,7 +449,7 @@ class Controller:
         last = self.last
         assert last is not None
         z = redo_update(last, self.gains, dt, self.discretisation)
-        self._W[L.W_S + L.S_Z : L.W_S + L.S_Z + 6, 0] = z
+        self._W[list(self._layout.estimates), 0] = z
 
     def __repr__(self) -> str:
         return (

@@ -172,7 +172,7 @@ class CController:
             _fields_ = [
                 (name, (real if ctype == "eeso_real" else kinds[ctype]) * n if n else
                  (real if ctype == "eeso_real" else kinds[ctype]))
-                for name, n, ctype, _ in STRUCT_FIELDS
+                for name, n, ctype, _ in (code.fields or STRUCT_FIELDS)
             ]  # fmt: skip
 
         try:

@@ -42,6 +42,9 @@ class CCode:
         The libm functions the code may call (none for ``"fixed"``).
     fixed : FixedFormat, optional
         For ``"fixed"``: the Q formats of the interface and the torque error bound.
+    fields : tuple, optional
+        ``struct eeso_controller``'s members, ``(name, length, C type, comment)``, sized for
+        the method's observer and law (default those of the paper's EESO).
     """
 
     header: str
@@ -51,6 +54,7 @@ class CCode:
     sample_period: float
     libm: tuple[str, ...]
     fixed: Any = None
+    fields: tuple[tuple[str, int, str, str], ...] | None = None
 
     @property
     def files(self) -> dict[str, str]:

@@ -37,7 +37,7 @@ from eeso.export.printing import printer as _printer
 from eeso.export.printing import prune as _prune
 from eeso.export.printing import zero as _zero
 from eeso.export.symbolic import Sym
-from eeso.export.trace import MODEL_NAMES, STATE, Traced, trace_method
+from eeso.export.trace import MODEL_NAMES, Traced, state_blocks, trace_method
 from eeso.scenario import Scenario
 from eeso.sim import kernels as K
 
@@ -113,10 +113,14 @@ def generate_c(
 
         return generate_fixed(scenario, ctrl, traced, values, command=command, run=run)
     ind = " " * 8
-    state = _state_inputs()
+    lay = ctrl._layout
+    state = _state_inputs(state_blocks(ctrl.law))
     # init: every state zero, then the first sample's start (observer z1, z2; law state)
     zero = {sp.Symbol(n, real=True): 0 for n in state}
-    init = [f"{ind}c->{name}[{q}] = {_zero(precision)};" for name, q in _state_slots(traced)]
+    init = [
+        f"{ind}c->{name}[{q}] = {_zero(precision)};"
+        for name, q in _state_slots(traced, lay.n_obs_z)
+    ]
     start = [(f"start_{_ident(k)}", v.e.subs(zero)) for k, v in traced.start.items()]
     init += _bound(traced.bindings["start"], zero, pr, ind)
     init += _block(start, pr, ind, "s")
@@ -150,7 +154,7 @@ def generate_c(
     keep = {"tau_r", "tau_l", "uox", "uoy", "y_x", "y_y"} | {f"law_next_{k[4:-1]}" for k in laws}
     body = _prune(_inputs(ind) + state_decls(state, ind) + body, keep)
     commit = [f"{ind}c->law[{k[4:-1]}] = law_next_{k[4:-1]};" for k in laws]
-    observer = _observer_body(traced, pr, precision)
+    observer = _observer_body(traced, pr, precision, lay.n_obs_z)
     text_used = _identifiers("\n".join(body + init + observer))
     if ctrl.law.measures_wheel_speeds:
         text_used |= {"NOM_WHEEL_R", "NOM_HALF_TRACK"}
@@ -169,6 +173,9 @@ def generate_c(
         summary=_summary(scenario, ctrl, precision),
         observer_eq=_observer_eq(scenario, ctrl),
         command=command,
+        n_z=lay.n_obs_z,
+        z1=(lay.estimates[0] - lay.obs_z, lay.estimates[1] - lay.obs_z),
+        n_law=max(8, lay.n_law_s),
     )
 
 
@@ -186,14 +193,20 @@ def assemble(
     summary: str,
     observer_eq: str,
     command: str,
+    n_z: int = 6,
+    z1: tuple[int, int] = (0, 1),
+    n_law: int = 8,
 ) -> CCode:
     """The two files around an init body and a step body, however those were produced.
 
     The bodies and ``constants``/``helpers`` are C that eeso printed; ``controller``,
     ``summary``, ``observer_eq`` and ``command`` are text, escaped by
     :func:`eeso.export.templates.c_text`. Every number in the finished files is checked
-    against the range of ``precision`` (:func:`check_literals`).
+    against the range of ``precision`` (:func:`check_literals`). ``n_z``, ``n_law``: the
+    observer's and the law's states; ``z1``: which observer states are ``z1x, z1y`` (the
+    measurement a missed sample is advanced with).
     """
+    fields = T.struct_fields(n_z, n_law)
     text = {
         "controller": controller,
         "version": _version(),
@@ -213,7 +226,7 @@ def assemble(
                 ctype="float" if precision == "single" else "double", ts=repr(float(sample_period))
             ),
             "codes": T.error_code_macros(),
-            "fields": T.header_fields(),
+            "fields": T.header_fields(fields),
         },
     )
     source = T.fill(
@@ -232,11 +245,16 @@ def assemble(
             "law_finite": _law_finite(commit_body),
             "observer_body": "\n".join(observer_body),
             "zero": _zero(precision),
+            "n_z": str(n_z),
+            "z1x": str(z1[0]),
+            "z1y": str(z1[1]),
+            "z_doc": "(z1x, z1y, z2x, z2y, z3x, z3y)" if n_z == 6 else f"its {n_z} states",
         },
     )
     check_literals(header, "double")  # the header's numbers are double (EESO_SAMPLE_PERIOD)
     check_literals(source, precision)
-    return CCode(header, source, controller, precision, float(sample_period), LIBM[precision])
+    return CCode(header, source, controller, precision, float(sample_period), LIBM[precision],
+                 fields=fields)  # fmt: skip
 
 
 def _model_keys(scenario: Scenario) -> dict[str, str]:
@@ -281,18 +299,18 @@ def _ident(entry: str) -> str:
     return entry.replace("[", "_").replace("]", "")
 
 
-def _state_inputs() -> dict[str, str]:
+def _state_inputs(blocks: dict[str, tuple[int, int]]) -> dict[str, str]:
     """State symbol -> where the step reads it (``z`` after the catch-up, the struct's rest)."""
     out = {}
-    for name, (_, size) in STATE.items():
+    for name, (_, size) in blocks.items():
         for q in range(size):
             out[f"{name}_{q}"] = f"z[{q}]" if name == "z" else f"c->{name}[{q}]"
     return out
 
 
-def _state_slots(traced: Traced) -> list[tuple[str, int]]:
-    """Every state entry the struct holds: ``z`` (6), ``tau_prev`` (2), ``law`` (used ones)."""
-    return [("z", q) for q in range(6)] + [("law", q) for q in range(traced.state.get("law", 0))]
+def _state_slots(traced: Traced, n_z: int = 6) -> list[tuple[str, int]]:
+    """Every state entry the struct holds: ``z`` (``n_z``), ``tau_prev`` (2), ``law`` (used ones)."""
+    return [("z", q) for q in range(n_z)] + [("law", q) for q in range(traced.state.get("law", 0))]
 
 
 def state_decls(state: dict[str, str], indent: str) -> list[str]:
@@ -300,7 +318,7 @@ def state_decls(state: dict[str, str], indent: str) -> list[str]:
     return [f"{indent}const eeso_real {n} = {src};" for n, src in state.items()]
 
 
-def _observer_body(traced: Traced, printer: _Printer, precision: str) -> list[str]:
+def _observer_body(traced: Traced, printer: _Printer, precision: str, n_z: int = 6) -> list[str]:
     """The body of ``eeso_observer_update(z, obs_in)``: the member's update, traced."""
     ind = " " * 4
     if not traced.observer:
@@ -310,12 +328,12 @@ def _observer_body(traced: Traced, printer: _Printer, precision: str) -> list[st
         for q, n in enumerate(("u_obs_x", "u_obs_y", "y_x", "y_y"))
     }
     outs = [(f"z_next_{k[2:-1]}", v.e.subs(sub)) for k, v in traced.observer.items()]
-    lines = [f"{ind}const eeso_real z_{q} = z[{q}];" for q in range(6)]
+    lines = [f"{ind}const eeso_real z_{q} = z[{q}];" for q in range(n_z)]
     lines += [f"{ind}const eeso_real obs_in_{q} = obs_in[{q}];" for q in range(4)]
     lines += _bound(traced.bindings["observer"], sub, printer, ind)
     lines += _block(outs, printer, ind, "o")
-    lines = _prune(lines, {f"z_next_{q}" for q in range(6)})
-    return lines + [f"{ind}z[{q}] = z_next_{q};" for q in range(6)]
+    lines = _prune(lines, {f"z_next_{q}" for q in range(n_z)})
+    return lines + [f"{ind}z[{q}] = z_next_{q};" for q in range(n_z)]
 
 
 __all__ = [

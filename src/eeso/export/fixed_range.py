@@ -15,12 +15,29 @@ from typing import Any
 
 import numpy as np
 
-from eeso._rows import S_LAW, S_TAU, S_Z, W_S
+from eeso._rows import S_TAU, W_S
 
-#: The state the error bound follows: z (6), tau_prev (2), law (8), and their rows.
+#: The state the error bound follows: z (6), tau_prev (2), law (8).
 SLOTS = [f"z_{q}" for q in range(6)] + ["tau_prev_0", "tau_prev_1"] + [f"law_{q}" for q in range(8)]
-ROWS = [W_S + S_Z + q for q in range(6)] + [W_S + S_TAU + q for q in range(2)]
-ROWS += [W_S + S_LAW + q for q in range(8)]
+
+
+def state_rows(ctrl: Any) -> list[int | None]:
+    """The work-array row of each of :data:`SLOTS` for ``ctrl`` (None: a law slot it lacks)."""
+    lay = ctrl._layout
+    if lay.n_obs_z != 6 or lay.n_law_s > 8:
+        raise ValueError(
+            f"precision 'fixed' exports observers of 6 states and laws of at most 8; "
+            f"{ctrl.name!r} has {lay.n_obs_z} and {lay.n_law_s} (export it in 'double' or 'single')"
+        )
+    rows: list[int | None] = [lay.obs_z + q for q in range(6)]
+    rows += [W_S + S_TAU + q for q in range(2)]
+    return rows + [lay.law_s + q if q < lay.n_law_s else None for q in range(8)]
+
+
+def _state(W: Any, rows: list[int | None]) -> Any:
+    return np.array([0.0 if r is None else W[r, 0] for r in rows])
+
+
 POSE = ("mx", "my", "mphi")
 REF = ("rx", "ry", "rdx", "rdy", "rddx", "rddy")
 #: Samples at which the state map's Jacobian is taken (it must be the same at all of them
@@ -71,6 +88,7 @@ def record(scenario: Any, controller: str | None, run: Any) -> tuple[dict[str, A
     from eeso.embedded import Controller
 
     ctrl = Controller.from_scenario(scenario, controller)
+    rows = state_rows(ctrl)
     t, meas, ref = run.t, run.measurement, run.reference
     data = {n: meas[:, i] for i, n in enumerate(POSE)} | {n: ref[:, i] for i, n in enumerate(REF)}
     ctrl.reset(t[0], meas[0], ref[0])
@@ -79,25 +97,28 @@ def record(scenario: Any, controller: str | None, run: Any) -> tuple[dict[str, A
     probe = set(np.linspace(1, t.size - 1, JACOBIAN_SAMPLES).astype(int).tolist())
     jac = []
     for k in range(t.size):
-        states[k] = ctrl._W[ROWS, 0]
+        states[k] = _state(ctrl._W, rows)
         if k in probe:
-            jac.append(_jacobian(ctrl, meas[k], ref[k]))
+            jac.append(_jacobian(ctrl, rows, meas[k], ref[k]))
         taus[k] = ctrl.step(t[k], meas[k], ref[k])
     data["jacobians"] = np.array(jac)
     return data, states, taus
 
 
-def _jacobian(ctrl: Any, pose: Any, ref: Any) -> Any:
+def _jacobian(ctrl: Any, rows: list[int | None], pose: Any, ref: Any) -> Any:
     """d(state after the sample) / d(state before it) of the double controller, by differences."""
 
     def after(W: Any) -> Any:
         W = W.copy()
         ctrl._sample(W, *pose, *ref, 0.0, 0.0, False)
-        return W[ROWS, 0]
+        return _state(W, rows)
 
     base = after(ctrl._W)
     out = np.zeros((len(SLOTS), len(SLOTS)))
-    for i, row in enumerate(ROWS):
+    for i, row in enumerate(rows):
+        if row is None:  # a law slot the law lacks: nothing reads it, it carries itself
+            out[i, i] = 1.0
+            continue
         W = ctrl._W.copy()
         W[row, 0] += DELTA
         out[:, i] = (after(W) - base) / DELTA
@@ -121,5 +142,5 @@ def constant_map(J: Any) -> Any:
     return M
 
 
-__all__ = ["DELTA", "JACOBIAN_SAMPLES", "POSE", "REF", "ROWS", "SLOTS", "FixedFormat",
-           "constant_map", "record"]  # fmt: skip
+__all__ = ["DELTA", "JACOBIAN_SAMPLES", "POSE", "REF", "SLOTS", "FixedFormat",
+           "constant_map", "record", "state_rows"]  # fmt: skip

@@ -85,9 +85,16 @@ def fill(template: str, *, text: Mapping[str, object], code: Mapping[str, str]) 
     return template.format(**{k: c_text(v) for k, v in text.items()}, **code)
 
 
-#: ``(name, length or 0 for a scalar, C type, comment)`` of ``struct eeso_controller``.
-STRUCT_FIELDS: tuple[tuple[str, int, str, str], ...] = (
-    ("z", 6, "eeso_real", "observer state z1x, z1y, z2x, z2y, z3x, z3y for the next sample"),
+def struct_fields(n_z: int = 6, n_law: int = 8) -> tuple[tuple[str, int, str, str], ...]:
+    """:data:`STRUCT_FIELDS` for an observer of ``n_z`` states and a law of ``n_law``."""
+    z = "observer state z1x, z1y, z2x, z2y, z3x, z3y for the next sample"
+    if n_z != 6:
+        z = f"the observer's {n_z} states for the next sample"
+    return (("z", n_z, "eeso_real", z),) + _FIELDS[:1] + (
+        ("law", n_law, "eeso_real", _FIELDS[1][3]),) + _FIELDS[2:]  # fmt: skip
+
+
+_FIELDS: tuple[tuple[str, int, str, str], ...] = (
     ("tau_prev", 2, "eeso_real", "torques returned by the last step (torque rate limit)"),
     ("law", 8, "eeso_real", "the law's own state (integrators, filters), as the method uses it"),
     ("omega", 2, "eeso_real", "measured wheel speeds [rad/s] (eeso_controller_set_wheel_speeds)"),
@@ -97,6 +104,9 @@ STRUCT_FIELDS: tuple[tuple[str, int, str, str], ...] = (
     ("missed", 0, "long long", "samples caught up by late steps since init"),
     ("ready", 0, "int", "EESO_READY after a successful init, anything else before"),
 )
+#: ``(name, length or 0 for a scalar, C type, comment)`` of ``struct eeso_controller``
+#: (the paper's EESO's sizes; :func:`struct_fields` sizes them for another method).
+STRUCT_FIELDS = struct_fields()
 
 #: Return codes of ``eeso_controller_init`` / ``eeso_controller_step`` (name, value, meaning).
 ERROR_CODES: tuple[tuple[str, int, str], ...] = (
@@ -239,8 +249,8 @@ static int eeso_all_finite(const eeso_real *v, int n)
 }}
 {helpers}
 /* observer update in place, traced from the observer's kernel: {observer_eq}
- * z = (z1x, z1y, z2x, z2y, z3x, z3y), obs_in = (U_x, U_y, y_x, y_y) */
-static void eeso_observer_update(eeso_real z[6], const eeso_real obs_in[4])
+ * z = {z_doc}, obs_in = (U_x, U_y, y_x, y_y) */
+static void eeso_observer_update(eeso_real z[{n_z}], const eeso_real obs_in[4])
 {{
 {observer_body}
 }}
@@ -310,7 +320,7 @@ int eeso_controller_step(eeso_controller *c, eeso_time t, const eeso_real pose[3
     long long k;
     long long late;
     long long n;
-    eeso_real z[6];        /* observer state at this sample */
+    eeso_real z[{n_z}];        /* observer state at this sample */
     eeso_real obs_in[4];   /* observer input [U; y] */
     if (tau != NULL) {{
         tau[0] = {zero};
@@ -334,7 +344,7 @@ int eeso_controller_step(eeso_controller *c, eeso_time t, const eeso_real pose[3
     if (late > EESO_MAX_CATCH_UP) {{
         return EESO_ERR_TIMING;
     }}
-    for (i = 0; i < 6; ++i) {{
+    for (i = 0; i < {n_z}; ++i) {{
         z[i] = c->z[i];
     }}
     /* overrun policy: each missed sample advances the observer with the input it was told
@@ -342,8 +352,8 @@ int eeso_controller_step(eeso_controller *c, eeso_time t, const eeso_real pose[3
     for (n = 0; n < late; ++n) {{
         obs_in[0] = c->u_obs[0];
         obs_in[1] = c->u_obs[1];
-        obs_in[2] = z[0];
-        obs_in[3] = z[1];
+        obs_in[2] = z[{z1x}];
+        obs_in[3] = z[{z1y}];
         eeso_observer_update(z, obs_in);
     }}
     {{
@@ -353,11 +363,11 @@ int eeso_controller_step(eeso_controller *c, eeso_time t, const eeso_real pose[3
         obs_in[2] = y_x;
         obs_in[3] = y_y;
         eeso_observer_update(z, obs_in);
-        if (!eeso_finite(tau_r) || !eeso_finite(tau_l) || !eeso_all_finite(z, 6){law_finite}) {{
+        if (!eeso_finite(tau_r) || !eeso_finite(tau_l) || !eeso_all_finite(z, {n_z}){law_finite}) {{
             return EESO_ERR_NUMERIC;
         }}
 {commit_body}
-        for (i = 0; i < 6; ++i) {{
+        for (i = 0; i < {n_z}; ++i) {{
             c->z[i] = z[i];
         }}
         c->tau_prev[0] = tau_r;
@@ -394,10 +404,10 @@ static eeso_real eeso_max(eeso_real a, eeso_real b) { return (a > b) ? a : b; }
 """
 
 
-def header_fields() -> str:
+def header_fields(fields: tuple[tuple[str, int, str, str], ...] = STRUCT_FIELDS) -> str:
     """The members of ``struct eeso_controller``, one commented line each."""
     lines = []
-    for name, n, ctype, comment in STRUCT_FIELDS:
+    for name, n, ctype, comment in fields:
         decl = f"{ctype} {name}[{n}];" if n else f"{ctype} {name};"
         lines.append(f"    {decl:<22}/* {c_text(comment)} */")
     return "\n".join(lines)
@@ -426,4 +436,5 @@ __all__ = [
     "TYPES",
     "c_text",
     "fill",
+    "struct_fields",
 ]

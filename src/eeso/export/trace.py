@@ -25,15 +25,11 @@ import numpy as np
 import sympy as sp
 
 from eeso._rows import (
-    N_MEMBER,
-    P_AD,
     P_APPLIED,
     P_KD,
     P_KP,
-    P_LAW,
     P_LIMIT,
     P_MODEL,
-    P_OBS,
     P_ROBOT,
     P_SPEED,
     P_STEP,
@@ -44,9 +40,7 @@ from eeso._rows import (
     R_TAU,
     R_U,
     R_UO,
-    S_LAW,
     S_TAU,
-    S_Z,
     W_M,
     W_OUT,
     W_P,
@@ -55,8 +49,19 @@ from eeso._rows import (
 )
 from eeso.export.symbolic import SYMPY_NP, Sym, _expr
 
-#: C names of the struct's state arrays, by state block.
-STATE = {"z": (S_Z, 6), "tau_prev": (S_TAU, 2), "law": (S_LAW, N_MEMBER)}
+
+def state_blocks(method: Any) -> dict[str, tuple[int, int]]:
+    """The C names of the struct's state arrays of ``method``: name -> (first row of ``W``, size).
+
+    ``z`` is the observer's whole state, ``law`` the law's (:func:`eeso.sim.layout.member_layout`).
+    """
+    from eeso.sim.layout import member_layout
+
+    lay = member_layout(method)
+    return {"z": (lay.obs_z, lay.n_obs_z), "tau_prev": (W_S + S_TAU, 2),
+            "law": (lay.law_s, lay.n_law_s)}  # fmt: skip
+
+
 MODEL_NAMES = ("NOM_M", "NOM_J", "NOM_WHEEL_R", "NOM_HALF_TRACK", "NOM_L")
 
 
@@ -215,16 +220,14 @@ class Traced:
     bindings: dict[str, list[tuple[sp.Symbol, sp.Expr]]] = field(default_factory=dict)
 
 
-def _state_name(row: int) -> str:
-    for name, (first, size) in STATE.items():
-        if W_S + first <= row < W_S + first + size:
-            return f"{name}[{row - W_S - first}]"
+def _state_name(row: int, blocks: dict[str, tuple[int, int]]) -> str:
+    for name, (first, size) in blocks.items():
+        if first <= row < first + size:
+            return f"{name}[{row - first}]"
     raise KeyError(row)
 
 
-def _work(
-    W0: Any, constants: dict[str, tuple[float, str]], member_docs: list[str]
-) -> dict[int, Any]:
+def _work(W0: Any, constants: dict[str, tuple[float, str]], method: Any) -> dict[int, Any]:
     """Symbols for the rows of the controller's work array ``W0`` (one robot)."""
     cells: dict[int, Any] = {}
 
@@ -251,30 +254,30 @@ def _work(
     const(p + P_TS, "TS", "sample period Ts [s]")
     for row in (P_WOUT, P_APPLIED, P_Z1, P_Z2):  # switches: folded into the expressions
         cells[p + row] = float(W0[p + row, 0])
-    for q in range(N_MEMBER):
-        const(p + P_OBS + q, f"OBS_P{q}", member_docs[q], fold=True)
-        const(p + P_LAW + q, f"LAW_P{q}", member_docs[N_MEMBER + q], fold=True)
-    for q in range(36 + 24):  # the linear observer's Ad, Bd: numbers (zeros fold away)
-        cells[p + P_AD + q] = float(W0[p + P_AD + q, 0])
+    from eeso.sim.layout import member_layout
+
+    lay = member_layout(method)
+    obs = method.observer
+    for q in range(lay.n_obs_p):
+        if obs is not None and obs.linear:  # the linear observer's Ad, Bd: numbers (zeros fold)
+            cells[lay.obs_p + q] = float(W0[lay.obs_p + q, 0])
+        else:
+            const(lay.obs_p + q, f"OBS_P{q}", f"observer parameter {q} of {obs.name}", fold=True)  # type: ignore[union-attr]
+    for q in range(lay.n_law_p):
+        const(lay.law_p + q, f"LAW_P{q}", f"law parameter {q} of {method.law.name}", fold=True)
     for q, name in enumerate(("mx", "my", "mphi")):
         cells[W_M + q] = Sym(sp.Symbol(name, real=True))
     for q, name in enumerate(("rx", "ry", "rdx", "rdy", "rddx", "rddy")):
         cells[W_REF + q] = Sym(sp.Symbol(name, real=True))
     cells[W_S + 3] = Sym(sp.Symbol("v", real=True))
     cells[W_S + 4] = Sym(sp.Symbol("w", real=True))
-    for first, size in STATE.values():
+    blocks = state_blocks(method)
+    for first, size in blocks.values():
         for q in range(size):
-            row = W_S + first + q
-            cells[row] = Sym(sp.Symbol(_state_name(row).replace("[", "_").replace("]", ""), real=True))
+            row = first + q
+            name = _state_name(row, blocks).replace("[", "_").replace("]", "")
+            cells[row] = Sym(sp.Symbol(name, real=True))
     return cells
-
-
-def _member_docs(method: Any) -> list[str]:
-    """A comment for each member parameter row (the keys the member declares, in order)."""
-    obs = [f"observer parameter {q} of {method.observer.name if method.observer else '-'}"
-           for q in range(N_MEMBER)]  # fmt: skip
-    law = [f"law parameter {q} of {method.law.name}" for q in range(N_MEMBER)]
-    return obs + law
 
 
 def trace_method(method: Any, W0: Any, replace: dict[str, Any] | None = None) -> Traced:
@@ -306,12 +309,13 @@ def trace_method(method: Any, W0: Any, replace: dict[str, Any] | None = None) ->
     from eeso.sim import loop
 
     constants: dict[str, tuple[float, str]] = {}
-    cells = _work(W0, constants, _member_docs(method))
+    cells = _work(W0, constants, method)
+    blocks = state_blocks(method)
+    z_first, n_z = blocks["z"]
     captured: dict[str, Any] = {}
 
-    def observer_stub(W, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy):  # type: ignore[no-untyped-def]
+    def observer_stub(W, i, ux, uy, yx, yy):  # type: ignore[no-untyped-def]
         captured.update(u_obs_x=ux, u_obs_y=uy, y_x=yx, y_y=yy)
-        return z0, z1, z2, z3, z4, z5
 
     composed = loop.compose(method)
     glb = composed.__globals__
@@ -324,7 +328,7 @@ def trace_method(method: Any, W0: Any, replace: dict[str, Any] | None = None) ->
     Bindings.active, Bindings.prefix = bindings["start"], "bi"
     try:
         begin(W, 0)
-        start = {_state_name(r): W.cells[r] for r in sorted(W.written)}
+        start = {_state_name(r, blocks): W.cells[r] for r in sorted(W.written)}
         W = SymbolicWork(cells)
         sample = _copy(composed, {}, {**(replace or {}), "observer_update": observer_stub})
         Bindings.active, Bindings.prefix = bindings["step"], "bs"
@@ -332,9 +336,9 @@ def trace_method(method: Any, W0: Any, replace: dict[str, Any] | None = None) ->
     finally:
         Bindings.active = None
     step = {
-        _state_name(r): W.cells[r]
+        _state_name(r, blocks): W.cells[r]
         for r in sorted(W.written)
-        if W_S <= r < W_OUT and not (W_S + S_Z <= r < W_S + S_Z + 6)
+        if (W_S <= r < W_OUT or r >= z_first) and not (z_first <= r < z_first + n_z)
     }
     step["tau_r"], step["tau_l"] = W.cells[W_OUT + R_TAU], W.cells[W_OUT + R_TAU + 1]
     step["u_x"], step["u_y"] = W.cells[W_OUT + R_U], W.cells[W_OUT + R_U + 1]
@@ -342,15 +346,15 @@ def trace_method(method: Any, W0: Any, replace: dict[str, Any] | None = None) ->
     if method.observer is not None:
         step["u_obs_x"], step["u_obs_y"] = W.cells[W_OUT + R_UO], W.cells[W_OUT + R_UO + 1]
         step.update({k: captured[k] for k in ("y_x", "y_y")})
-        z = [cells[W_S + S_Z + q] for q in range(6)]
         u = [Sym(sp.Symbol(n, real=True)) for n in ("u_obs_x", "u_obs_y", "y_x", "y_y")]
-        update = _copy(method.observer.update, {}, {})
+        update = _copy(glb["observer_update"], {}, {})
         Bindings.active, Bindings.prefix = bindings["observer"], "bo"
+        Wz = SymbolicWork(cells)
         try:
-            new = update(SymbolicWork(cells), 0, *z, *u)
+            update(Wz, 0, *u)
         finally:
             Bindings.active = None
-        observer = {f"z[{q}]": Sym(_expr(e)) for q, e in enumerate(new)}
+        observer = {f"z[{q}]": Sym(_expr(Wz.cells[z_first + q])) for q in range(n_z)}
     used = set()
     for group in (start, step, observer):
         for e in group.values():
@@ -361,7 +365,7 @@ def trace_method(method: Any, W0: Any, replace: dict[str, Any] | None = None) ->
     state = {
         name: max((q + 1 for q in range(size) if f"{name}_{q}" in used or f"{name}[{q}]" in
                    {*start, *step, *observer}), default=0)
-        for name, (_, size) in STATE.items()
+        for name, (_, size) in blocks.items()
     }  # fmt: skip
     return Traced(
         {k: Sym(_expr(v)) for k, v in start.items()},
@@ -373,4 +377,6 @@ def trace_method(method: Any, W0: Any, replace: dict[str, Any] | None = None) ->
     )
 
 
-__all__ = ["STATE", "TRACE_NP", "Bindings", "SymbolicWork", "Traced", "trace_method"]
+__all__ = [
+    "TRACE_NP", "Bindings", "SymbolicWork", "Traced", "state_blocks", "trace_method",
+]  # fmt: skip

@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 from eeso._types import FloatArray
+from eeso.controllers import get_controller
 from eeso.disturbances import Sum
 from eeso.gym import kernel as K
 from eeso.gym import plant_steps as PS
@@ -117,7 +118,8 @@ class Fleet:
         self.divergence_penalty = float(divergence_penalty)
         self.bound = torque_bound(plan)
         self.n_obs = K.N_OBS_BASE + (6 if self.observe else 0)
-        self.W0 = np.ascontiguousarray(L.work_array(plan))
+        # laid out for the EESO the environment observes with (whatever the scenario's method)
+        self.W0 = np.ascontiguousarray(L.work_array(plan, method=get_controller("eeso")))
         self.W = PS.blocked(self.W0, n, plan.plant)  # the changing rows, robots in blocks
         self.ring = np.zeros((n, plan.delay + 1, 3))
         d = plan.disturbance

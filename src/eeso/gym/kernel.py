@@ -116,7 +116,7 @@ def _observe(W, i, gi, obs, pose, ref, observe):  # type: ignore[no-untyped-def]
         pose[gi, q] = W[L.W_M + q, i]
     if observe:
         for q in range(6):
-            obs[gi, N_OBS_BASE + q] = W[L.W_S + L.S_Z + q, i]
+            obs[gi, N_OBS_BASE + q] = W[L.OBS_Z + q, i]
 
 
 @_inline
@@ -125,18 +125,8 @@ def _update_z(W, i, uox, uoy):  # type: ignore[no-untyped-def]
 
     That is :func:`eeso.observers.family.linear_update`.
     """
-    zs = L.W_S + L.S_Z
     ex, ey, yx, yy = _errors(W, i)
-    n0, n1, n2, n3, n4, n5 = _linear(
-        W, i, W[zs, i], W[zs + 1, i], W[zs + 2, i], W[zs + 3, i], W[zs + 4, i], W[zs + 5, i],
-        uox, uoy, yx, yy,
-    )  # fmt: skip
-    W[zs, i] = n0
-    W[zs + 1, i] = n1
-    W[zs + 2, i] = n2
-    W[zs + 3, i] = n3
-    W[zs + 4, i] = n4
-    W[zs + 5, i] = n5
+    _linear(W, i, uox, uoy, yx, yy)  # in the EESO's slot (the environment's work array's)
 
 
 @_inline
@@ -153,7 +143,7 @@ def _reset(W, W0, i, gi, ring, inp, rows, ks, mode, obs, pose, ref, times, rew, 
         W[q, i] = W0[q, 0]
     if observe:
         for q in range(6):
-            W[L.W_S + L.S_Z + q, i] = 0.0
+            W[L.OBS_Z + q, i] = 0.0
     ks[gi] = 0
     times[gi] = 0.0
     mode[gi] = STEP
@@ -189,7 +179,7 @@ def _act(W, i, a0, a1, bound, observe):  # type: ignore[no-untyped-def]
     W[L.W_S + L.S_TAU + 1, i] = tl
     if observe:
         for q in range(6):
-            W[o + L.R_Z + q, i] = W[L.W_S + L.S_Z + q, i]
+            W[o + L.R_Z + q, i] = W[L.OBS_Z + q, i]
         uox, uoy = _obs_input(
             W[L.W_M + 2, i], tr, tl, 0.0, 0.0, 1.0, W[p + L.P_MODEL, i],
             W[p + L.P_MODEL + 1, i], W[p + L.P_MODEL + 2, i], W[p + L.P_MODEL + 3, i],
@@ -204,15 +194,17 @@ def _act(W, i, a0, a1, bound, observe):  # type: ignore[no-untyped-def]
 # the rows of W that change from sample to sample: accumulators, divergence and state, then the
 # inputs (the record rows are written before they are read in every sample; the parameter rows
 # are the template's)
-# (not the law's state rows: the environment's torques come from outside)
-FIRST = L.W_S + L.S_LAW  # rows 0 .. FIRST, then W_M .. W_OUT
-DYNAMIC = ((0, FIRST), (L.W_M, L.W_OUT))
-N_DYNAMIC = FIRST + L.W_OUT - L.W_M
+# (its work array is laid out for the EESO it observes with: the observer's state after the
+# plant member's rows, the record and plant rows between come along)
+FIRST = L.W_S + L.N_STATE  # rows 0 .. FIRST, then W_M .. LAST
+LAST = L.OBS_Z + 6
+DYNAMIC = ((0, FIRST), (L.W_M, LAST))
+N_DYNAMIC = FIRST + LAST - L.W_M
 COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
 SHIFT = L.W_M - FIRST  # row of W = row of D + SHIFT in the second range
 
 # the parameter rows, the template's (the loop's, then the plant member's)
-PARAMETERS = ((L.W_P, L.W_M), (L.W_PLANT_P, L.W_ROWS))
+PARAMETERS = ((L.W_P, L.W_M), (L.W_PLANT_P, L.OBS_Z), (L.LAW_S, L.W_ROWS))
 
 # rows the plant step and the next sample's load change: kept for robots that end their episode
 MOVED = ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT))

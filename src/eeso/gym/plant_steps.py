@@ -33,9 +33,9 @@ def dynamic_rows(plant: Any = RIGID) -> tuple[int, int, tuple[tuple[int, int], .
     """
     extra = len(plant.states)
     if not extra:
-        return K.FIRST, L.W_OUT, K.MOVED
+        return K.FIRST, K.LAST, K.MOVED
     lo = L.W_PLANT_S
-    return K.FIRST, lo + extra, ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT), (lo, lo + extra))
+    return K.FIRST, K.LAST, ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT), (lo, lo + extra))
 
 
 def blocked(W0, n, plant=RIGID):  # type: ignore[no-untyped-def]

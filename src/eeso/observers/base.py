@@ -95,6 +95,14 @@ class ObserverGains:
     ad: FloatArray
     bd: FloatArray
 
+    def __iter__(self):  # type: ignore[no-untyped-def]
+        """``beta1, beta2, beta3``: what an observer member's ``rows`` unpacks as its gains."""
+        return iter((self.beta1, self.beta2, self.beta3))
+
+    def __getitem__(self, q: int) -> FloatArray:
+        """``(beta1, beta2, beta3)[q]``."""
+        return (self.beta1, self.beta2, self.beta3)[q]
+
     @classmethod
     def build(
         cls,

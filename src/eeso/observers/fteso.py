@@ -21,10 +21,12 @@ import numpy as np
 
 from eeso._jit import jitable
 from eeso.observers.family import (
+    OBS_Z,
     ObserverKind,
     Param,
     axis_gains,
     member_param,
+    observer_state,
     register_observer,
     sample_period,
 )
@@ -42,15 +44,17 @@ def sig_gain(x, a, d):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def fteso_update(W, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy):  # type: ignore[no-untyped-def]
+def fteso_update(W, i, ux, uy, yx, yy):  # type: ignore[no-untyped-def]
     """One forward-Euler sample of the finite-time observer (see the module docstring)."""
     ts = sample_period(W, i)
     d = member_param(W, 6, i)
     a1 = member_param(W, 7, i)
     a2 = 2.0 * a1 - 1.0
     a3 = 3.0 * a1 - 2.0
+    z0, z1, z2 = observer_state(W, 0, i), observer_state(W, 1, i), observer_state(W, 2, i)
+    z3, z4, z5 = observer_state(W, 3, i), observer_state(W, 4, i), observer_state(W, 5, i)
     ex, ey = yx - z0, yy - z1
-    return (
+    new = (
         z0 + ts * (z2 + member_param(W, 0, i) * sig_gain(ex, a1, d)),
         z1 + ts * (z3 + member_param(W, 1, i) * sig_gain(ey, a1, d)),
         z2 + ts * (z4 + member_param(W, 2, i) * sig_gain(ex, a2, d) + ux),
@@ -58,6 +62,8 @@ def fteso_update(W, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy):  # type: ignore[
         z4 + ts * (member_param(W, 4, i) * sig_gain(ex, a3, d)),
         z5 + ts * (member_param(W, 5, i) * sig_gain(ey, a3, d)),
     )
+    for q in range(6):
+        W[OBS_Z + q, i] = new[q]
 
 
 def fteso_rows(settings, gains, ts):  # type: ignore[no-untyped-def]
@@ -71,8 +77,9 @@ def fteso_rows(settings, gains, ts):  # type: ignore[no-untyped-def]
 
 FTESO = register_observer(
     ObserverKind(
-        "fteso", fteso_update, fteso_rows, (DELTA, ALPHA), doc="finite-time (homogeneous) ESO"
+        "fteso", fteso_update, fteso_rows, (DELTA, ALPHA), doc="finite-time (homogeneous) ESO",
+        n_params=8,
     )
-)
+)  # fmt: skip
 
 __all__ = ["ALPHA", "FTESO", "fteso_update", "sig_gain"]

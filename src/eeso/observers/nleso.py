@@ -22,10 +22,12 @@ import numpy as np
 
 from eeso._jit import jitable
 from eeso.observers.family import (
+    OBS_Z,
     ObserverKind,
     Param,
     axis_gains,
     member_param,
+    observer_state,
     register_observer,
     sample_period,
 )
@@ -44,12 +46,14 @@ def fal_gain(x, a, d):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def nleso_update(W, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy):  # type: ignore[no-untyped-def]
+def nleso_update(W, i, ux, uy, yx, yy):  # type: ignore[no-untyped-def]
     """One forward-Euler sample of the fal observer (see the module docstring)."""
     ts = sample_period(W, i)
     d = member_param(W, 6, i)
+    z0, z1, z2 = observer_state(W, 0, i), observer_state(W, 1, i), observer_state(W, 2, i)
+    z3, z4, z5 = observer_state(W, 3, i), observer_state(W, 4, i), observer_state(W, 5, i)
     ex, ey = yx - z0, yy - z1
-    return (
+    new = (
         z0 + ts * (z2 + member_param(W, 0, i) * fal_gain(ex, 1.0, d)),
         z1 + ts * (z3 + member_param(W, 1, i) * fal_gain(ey, 1.0, d)),
         z2 + ts * (z4 + member_param(W, 2, i) * fal_gain(ex, 0.5, d) + ux),
@@ -57,19 +61,22 @@ def nleso_update(W, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy):  # type: ignore[
         z4 + ts * (member_param(W, 4, i) * fal_gain(ex, 0.25, d)),
         z5 + ts * (member_param(W, 5, i) * fal_gain(ey, 0.25, d)),
     )
+    for q in range(6):
+        W[OBS_Z + q, i] = new[q]
 
 
 def nleso_rows(settings, gains, ts):  # type: ignore[no-untyped-def]
     """Rows: the per-axis gains ``l1x .. l3y`` and ``delta``."""
     g = axis_gains(gains, "nleso")
     delta = np.broadcast_to(np.asarray(settings["observer.delta"], dtype=float), g.shape[1:])
-    return np.concatenate([g, delta[None], np.zeros((1, *g.shape[1:]))])
+    return np.concatenate([g, delta[None]])
 
 
 NLESO = register_observer(
     ObserverKind(
-        "nleso", nleso_update, nleso_rows, (DELTA,), doc="Han's fal observer (nonlinear ESO)"
+        "nleso", nleso_update, nleso_rows, (DELTA,), doc="Han's fal observer (nonlinear ESO)",
+        n_params=7,
     )
-)
+)  # fmt: skip
 
 __all__ = ["DELTA", "NLESO", "fal_gain", "nleso_update"]

@@ -34,12 +34,14 @@ import numpy as np
 from numba import njit, prange
 from numba.extending import overload
 
+from eeso.controllers import get_controller
 from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
 from eeso.sim import loop, streaming, trig
 from eeso.sim.jit import FASTMATH, rebound, scalar
 
 BLOCK = 32  # robots per parallel work item
+MEMBER_S0, MEMBER_S1 = L.member_layout(get_controller("eeso")).states  # shells() binds each
 
 sample = scalar(loop.sample)  # the paper's EESO; each method's copy: shells()
 supervise = scalar(loop.supervise)
@@ -107,16 +109,16 @@ def _advance_py(  # type: ignore[no-untyped-def]
     work array ``W``, stepped there and copied back. ``sample`` is the method's (a global
     bound per compiled copy, :func:`shells`).
     """
-    n = G.shape[1]
+    n_rows, n = G.shape
     nblocks = (n + BLOCK - 1) // BLOCK
     d1 = delay + 1
     scratch = rec.shape[0] - 1
     for b in prange(nblocks):
         i0 = b * BLOCK
         nb = min(n, i0 + BLOCK) - i0
-        W = np.empty((L.W_ROWS, BLOCK + 8))  # padded: rows spread over the cache sets
+        W = np.empty((n_rows, BLOCK + 8))  # padded: rows spread over the cache sets
         alive = 0
-        for q in range(L.W_ROWS):
+        for q in range(n_rows):
             for i in range(nb):
                 W[q, i] = G[q, i0 + i]
         for i in range(nb):
@@ -169,7 +171,7 @@ def _advance_py(  # type: ignore[no-untyped-def]
                         _fill(W, L.W_D + 3 + q, nb, dw, c, 2 * p + q, i0)
                 for i in range(nb):
                     advance(W, i, h)
-        for q in range(L.W_ROWS):
+        for q in range(n_rows):
             for i in range(nb):
                 G[q, i0 + i] = W[q, i]
 
@@ -182,15 +184,16 @@ def _controller_sample_py(  # type: ignore[no-untyped-def]
     The sample is :func:`~eeso.sim.loop.sample`. A sample whose torques or state are not
     finite is undone (state as before) and returns NaN torques.
     """
-    s0 = L.W_S + L.S_Z
-    keep = W[s0 : L.W_S + L.N_STATE, 0].copy()  # z, the held torque and the law's state
+    s0, s1 = L.W_S + L.S_TAU, L.W_S + L.N_STATE  # the held torque, then the members' state
+    keep, keep_m = W[s0:s1, 0].copy(), W[MEMBER_S0:MEMBER_S1, 0].copy()
     W[L.W_M, 0], W[L.W_M + 1, 0], W[L.W_M + 2, 0] = mx, my, mphi
     W[L.W_REF, 0], W[L.W_REF + 1, 0], W[L.W_REF + 2, 0] = rx, ry, rdx
     W[L.W_REF + 3, 0], W[L.W_REF + 4, 0], W[L.W_REF + 5, 0] = rdy, rddx, rddy
     W[L.W_S + 3, 0], W[L.W_S + 4, 0] = v, w
     sample(W, 0, first)
-    if not np.all(np.isfinite(W[s0 : L.W_S + L.N_STATE, 0])):
-        W[s0 : L.W_S + L.N_STATE, 0] = keep
+    if not (np.all(np.isfinite(W[s0:s1, 0])) and np.all(np.isfinite(W[MEMBER_S0:MEMBER_S1, 0]))):
+        W[s0:s1, 0] = keep
+        W[MEMBER_S0:MEMBER_S1, 0] = keep_m
         return np.nan, np.nan
     return W[L.W_OUT + L.R_TAU, 0], W[L.W_OUT + L.R_TAU + 1, 0]
 
@@ -315,7 +318,8 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
     seen: dict[Any, str] = {}
     for fn in (composed, sup, adv):
         _sources(fn, seen)
-    h = hashlib.sha256(STAMP.encode())
+    lay = L.member_layout(method)
+    h = hashlib.sha256((STAMP + repr(lay)).encode())  # the slots' rows: constants compiled in
     for text in sorted(seen.values()):
         h.update(text.encode())
     name = method.key if plant is RIGID else f"{method.key}_{plant.name}"
@@ -328,6 +332,7 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
         glb["sample"] = smp
         glb["supervise"] = sup
         glb["advance"] = adv
+        glb["MEMBER_S0"], glb["MEMBER_S1"] = lay.states
         copy = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
         copy.__qualname__ = fn.__qualname__
         return compile_cached(copy, parallel, tag + extra)

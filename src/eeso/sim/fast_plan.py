@@ -17,7 +17,7 @@ from pydantic import BaseModel
 from eeso.disturbances import Sum
 from eeso.observers import ObserverGains
 from eeso.scenario import Scenario
-from eeso.sim.plan import Plan, build_plan
+from eeso.sim.plan import Plan, build_plan, member_rows
 
 # ``vary_plan`` builds the same Plan as ``build_plan(expand_vary(base, vary))`` without one
 # Scenario per robot, for the numeric keys below. Each key's values are validated in one
@@ -253,7 +253,8 @@ def vary_plan(
             gains = _bandwidth_gains(vals, plan.ts, sc.observer.discretisation)
             if gains is None:
                 return None
-            changes["gains"] = gains
+            changes["gains"] = gains  # and the observer's rows built from them (Ad, Bd ...)
+            changes["member_params"] = member_rows([sc], plan.controller, gains, plan.ts)
     for k in _ROBOT_FIELDS:  # the nominal model follows [robot] where controller.model omits k
         if k not in model and k in robot and getattr(sc.controller.model, k) is None:
             model[k] = robot[k]

@@ -1,10 +1,13 @@
 """The loop's memory layout, written once: the work array's rows and the record's rows.
 
 Every engine keeps the whole closed loop of a batch in one work array ``W`` of shape
-``(W_ROWS, N)`` (robots on the last axis): the streaming-metric accumulators, the
-divergence step, the state (plant, observer, held torques), the parameters, this
-sample's inputs and the values recorded for it. :mod:`eeso.sim.loop` reads and writes
-these rows; the engines fill the input rows and copy the record rows out.
+``(rows, N)`` (robots on the last axis): the streaming-metric accumulators, the
+divergence step, the state (plant, held torques), the parameters every method shares, this
+sample's inputs, the values recorded for it, the plant member's rows and then the method's
+members' rows, as many as its observer and law declare (:func:`member_layout`; the first
+row of each member block is a compile-time constant of each compiled combination,
+:func:`eeso.sim.loop.compose`). :mod:`eeso.sim.loop` reads and writes these rows; the
+engines fill the input rows and copy the record rows out.
 
 The record (:data:`RECORD`, ``N_RECORD`` rows per sample) is what a :class:`~eeso.sim.trace.Trace`
 is assembled from (:func:`eeso.sim.trace_build.finish_trace`).
@@ -12,26 +15,27 @@ is assembled from (:func:`eeso.sim.trace_build.finish_trace`).
 
 from __future__ import annotations
 
+import functools
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from eeso._rows import (
+    LAW_P,
+    LAW_S,
     N_ACC,
-    N_MEMBER,
     N_PARAMS,
     N_PLANT,
     N_RECORD,
     N_STATE,
-    P_AD,
+    OBS_P,
+    OBS_Z,
     P_APPLIED,
-    P_BD,
     P_KD,
     P_KP,
-    P_LAW,
     P_LIMIT,
     P_MODEL,
-    P_OBS,
     P_ROBOT,
     P_SPEED,
     P_STEP,
@@ -51,13 +55,12 @@ from eeso._rows import (
     R_UO,
     R_Z,
     RECORD,
-    S_LAW,
     S_TAU,
-    S_Z,
     W_ACC,
     W_D,
     W_DIV,
     W_M,
+    W_MEMBERS,
     W_OUT,
     W_P,
     W_PHIR,
@@ -67,12 +70,96 @@ from eeso._rows import (
     W_ROWS,
     W_S,
     W_SLIP,
+    Z0,
+    Z1,
+    Z2,
+    Z3,
+    Z4,
+    Z5,
 )
 from eeso._types import FloatArray
 from eeso.sim import streaming as ST
 
 if TYPE_CHECKING:
     from eeso.sim.plan import Plan
+
+
+@dataclass(frozen=True)
+class MemberLayout:
+    """Where one method's members keep their rows in the work array, and its row count.
+
+    After the rows every method shares (:mod:`eeso._rows`, up to ``W_MEMBERS``): the
+    observer's state (``n_obs_z`` rows from ``obs_z``), the law's state, the observer's
+    parameters, the law's parameters, each as many rows as the member declares. A method
+    without an observer keeps six NaN observer rows (its law's ``z`` is NaN).
+
+    Parameters
+    ----------
+    obs_z, law_s, obs_p, law_p : int
+        The first row of each block.
+    n_obs_z, n_law_s, n_obs_p, n_law_p : int
+        Their sizes.
+    estimates : tuple of int
+        The rows of the six standard estimates ``z1x, z1y, z2x, z2y, z3x, z3y``.
+    rows : int
+        The work array's row count.
+    """
+
+    obs_z: int
+    n_obs_z: int
+    law_s: int
+    n_law_s: int
+    obs_p: int
+    n_obs_p: int
+    law_p: int
+    n_law_p: int
+    estimates: tuple[int, ...]
+    rows: int
+
+    @property
+    def names(self) -> dict[str, int]:
+        """The compile-time constants the kernels read (``OBS_Z`` ... ``Z0 .. Z5``, ``W_ROWS``)."""
+        out = {"OBS_Z": self.obs_z, "LAW_S": self.law_s, "OBS_P": self.obs_p,
+               "LAW_P": self.law_p, "W_ROWS": self.rows}  # fmt: skip
+        out.update({f"Z{q}": row for q, row in enumerate(self.estimates)})
+        return out
+
+    @property
+    def states(self) -> tuple[int, int]:
+        """The rows of the members' states (observer, then law): ``(first, end)``."""
+        return self.obs_z, self.law_s + self.n_law_s
+
+    @property
+    def params(self) -> tuple[int, int]:
+        """The rows of the members' parameters (observer, then law): ``(first, end)``."""
+        return self.obs_p, self.law_p + self.n_law_p
+
+
+@functools.cache
+def _layout(n_z: int, est: tuple[int, ...], n_op: int, n_ls: int, n_lp: int) -> MemberLayout:
+    obs_z = W_MEMBERS
+    law_s = obs_z + n_z
+    obs_p = law_s + n_ls
+    law_p = obs_p + n_op
+    return MemberLayout(obs_z, n_z, law_s, n_ls, obs_p, n_op, law_p, n_lp,
+                        tuple(obs_z + e for e in est), law_p + n_lp)  # fmt: skip
+
+
+def member_layout(method: Any) -> MemberLayout:
+    """The work array's layout for ``method`` (:class:`eeso.controllers.Method`): its members' sizes.
+
+    Examples
+    --------
+    >>> from eeso.controllers import get_controller
+    >>> lay = member_layout(get_controller("eeso"))
+    >>> lay.n_obs_z, lay.n_obs_p, lay.rows == W_ROWS
+    (6, 60, True)
+    """
+    obs = method.observer
+    if obs is None:
+        return _layout(6, tuple(range(6)), 0, method.law.n_states, method.law.n_params)
+    return _layout(obs.n_states, tuple(obs.estimates), obs.n_params, method.law.n_states,
+                   method.law.n_params)  # fmt: skip
 
 
 def fill_params(
@@ -84,16 +171,14 @@ def fill_params(
     torque_step: Any,
     torque_limit: Any,
     speed_limit: Any,
-    ad: Any,
-    bd: Any,
     w_out: Any = 1.0,
     applied: Any = 1.0,
     ts: Any = np.nan,
-    members: FloatArray | None = None,
+    *,
     z1_from_output: Any = 1.0,
     z2_at_rest: Any = 0.0,
 ) -> None:
-    """Write the parameter rows ``P`` (``(N_PARAMS, N)``).
+    """Write the parameter rows every method shares, ``P`` (``(N_PARAMS, N)``).
 
     Parameters
     ----------
@@ -105,8 +190,6 @@ def fill_params(
         The gains, shared or one per robot.
     torque_step, torque_limit, speed_limit : float or numpy.ndarray
         The limits: torque step per sample, torque, wheel speed.
-    ad, bd : numpy.ndarray
-        The linear observer's ``Ad`` (6 x 6), ``Bd`` (6 x 4), shared or one per robot.
     w_out, applied : float
         The observer's output weight and input flag.
     ts : float
@@ -114,42 +197,50 @@ def fill_params(
     z1_from_output, z2_at_rest : float
         The observer's start: 1 puts ``z1`` at the first measured output, 1 puts ``z2`` at
         what the robot at rest has (``-w_out r'``); 0 leaves them at zero.
-    members : numpy.ndarray, optional
-        The observer's and the law's parameter rows, ``(2 N_MEMBER,)`` or
-        ``(2 N_MEMBER, N)`` (default zeros).
     """
-    n = P.shape[1]
     for k in range(5):
         P[P_ROBOT + k] = robot[k]
         P[P_MODEL + k] = model[k]
     P[P_KP], P[P_KD] = kp, kd
     P[P_STEP], P[P_LIMIT], P[P_SPEED] = torque_step, torque_limit, speed_limit
-    ad, bd = np.asarray(ad, dtype=float), np.asarray(bd, dtype=float)
-    P[P_AD : P_AD + 36] = ad.reshape(36, 1) if ad.ndim == 2 else ad.reshape(n, 36).T
-    P[P_BD : P_BD + 24] = bd.reshape(24, 1) if bd.ndim == 2 else bd.reshape(n, 24).T
     P[P_WOUT], P[P_APPLIED], P[P_TS] = w_out, applied, ts
     P[P_Z1], P[P_Z2] = z1_from_output, z2_at_rest
-    rows = np.zeros(2 * N_MEMBER) if members is None else np.asarray(members, dtype=float)
-    P[P_OBS : P_OBS + 2 * N_MEMBER] = rows.reshape(2 * N_MEMBER, -1)
 
 
-def work_array(plan: Plan, pad: int = 0) -> FloatArray:
-    """The initial work array of ``plan``, ``(W_ROWS, N + pad)``.
+def fill_members(W: FloatArray, lay: MemberLayout, has_observer: bool, rows: Any) -> None:
+    """The members' rows of ``W`` (``(lay.rows, N)``): state at rest, then their parameters.
 
-    Accumulators fresh, nobody diverged, the initial state, ``z = 0`` (NaN without an
-    observer), zero held torque and every robot's parameters. Input and record rows are
-    left NaN for the loop to fill.
+    ``rows``: the observer's and the law's parameter rows (:meth:`eeso.controllers.Method.rows`),
+    ``(n,)`` or ``(n, N)``. Without an observer its six rows are NaN.
+    """
+    lo, hi = lay.states
+    W[lo:hi] = 0.0
+    if not has_observer:
+        W[lay.obs_z : lay.obs_z + lay.n_obs_z] = np.nan
+    lo, hi = lay.params
+    rows = np.asarray(rows, dtype=float)
+    W[lo:hi] = rows if rows.ndim == 2 else rows[:, None]
+
+
+def work_array(plan: Plan, pad: int = 0, method: Any = None) -> FloatArray:
+    """The initial work array of ``plan``, ``(rows, N + pad)``, laid out for its method.
+
+    Accumulators fresh, nobody diverged, the initial state, the observer state zero (NaN
+    without an observer), zero held torque and every robot's parameters. Input and record
+    rows are left NaN for the loop to fill. ``method``: lay it out for another method than
+    the plan's (its members' parameters at their defaults), as the Gymnasium environment
+    does for the EESO it observes with.
     """
     n = plan.n
-    W = np.full((W_ROWS, n + pad), np.nan)
+    ctrl = plan.controller if method is None else method
+    lay = member_layout(ctrl)
+    W = np.full((lay.rows, n + pad), np.nan)
     W[W_ACC : W_ACC + ST.N_ACC] = 0.0
     window = (plan.steady_state_from, plan.n_steps * plan.ts)  # the verdict's steady window
     W[W_ACC : W_ACC + ST.N_ACC, :n] = ST.new_accumulators(n, *window)
     W[W_DIV] = -1.0
     W[W_S : W_S + 5, :n] = plan.initial.T
-    W[W_S + S_Z : W_S + S_Z + 6] = np.nan if plan.controller.observer is None else 0.0
     W[W_S + S_TAU : W_S + S_TAU + 2] = 0.0
-    W[W_S + S_LAW : W_S + S_LAW + N_MEMBER] = 0.0
     W[W_PLANT_S : W_PLANT_S + N_PLANT] = 0.0  # the plant member's further states
     rows = np.zeros(N_PLANT) if plan.plant_params is None else plan.plant_params
     W[W_PLANT_P : W_PLANT_P + N_PLANT, :n] = np.asarray(rows, dtype=float).reshape(N_PLANT, -1)
@@ -158,31 +249,33 @@ def work_array(plan: Plan, pad: int = 0) -> FloatArray:
         [getattr(plan.robot, k) for k in ("m", "j", "r", "R", "l")],
         [getattr(plan.model, k) for k in ("m", "j", "r", "R", "l")],
         plan.kp, plan.kd, plan.torque_step, plan.torque_limit, plan.wheel_speed_limit,
-        plan.gains.ad, plan.gains.bd, plan.controller.output_weight, plan.observer_applied,
-        plan.ts, plan.member_params, float(plan.z1_from_measurement),
-        float(plan.z2_from_reference),
+        plan.controller.output_weight, plan.observer_applied, plan.ts,
+        z1_from_output=float(plan.z1_from_measurement),
+        z2_at_rest=float(plan.z2_from_reference),
     )  # fmt: skip
+    members = plan.member_params if method is None else method.rows({}, plan.gains, plan.ts)
+    fill_members(W[:, :n], lay, ctrl.observer is not None, members)
     if pad:  # padding robots copy the last real one (finite arithmetic, results unused)
         W[:, n:] = W[:, n - 1 : n]
     return W
 
 
 __all__ = [
+    "LAW_P",
+    "LAW_S",
+    "MemberLayout",
     "N_ACC",
-    "N_MEMBER",
     "N_PARAMS",
     "N_PLANT",
     "N_RECORD",
     "N_STATE",
-    "P_AD",
+    "OBS_P",
+    "OBS_Z",
     "P_APPLIED",
-    "P_BD",
     "P_KD",
     "P_KP",
-    "P_LAW",
     "P_LIMIT",
     "P_MODEL",
-    "P_OBS",
     "P_ROBOT",
     "P_SPEED",
     "P_STEP",
@@ -191,8 +284,8 @@ __all__ = [
     "P_Z1",
     "P_Z2",
     "RECORD",
-    "R_DV",
     "R_D",
+    "R_DV",
     "R_DW",
     "R_MEAS",
     "R_SLIP",
@@ -202,13 +295,12 @@ __all__ = [
     "R_U",
     "R_UO",
     "R_Z",
-    "S_LAW",
     "S_TAU",
-    "S_Z",
     "W_ACC",
     "W_D",
     "W_DIV",
     "W_M",
+    "W_MEMBERS",
     "W_OUT",
     "W_P",
     "W_PHIR",
@@ -218,6 +310,14 @@ __all__ = [
     "W_ROWS",
     "W_S",
     "W_SLIP",
+    "Z0",
+    "Z1",
+    "Z2",
+    "Z3",
+    "Z4",
+    "Z5",
+    "fill_members",
     "fill_params",
+    "member_layout",
     "work_array",
 ]

@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from eeso._jit import jitable
+from eeso._jit import is_kernel, jitable
 from eeso.controllers import Method, get_controller
 from eeso.model import heading_point, wrap_angle
 from eeso.plants.base import LoopPlant
@@ -67,7 +67,6 @@ from eeso.sim.layout import (
     R_UO,
     R_Z,
     S_TAU,
-    S_Z,
     W_D,
     W_DIV,
     W_M,
@@ -78,6 +77,13 @@ from eeso.sim.layout import (
     W_REF,
     W_S,
     W_SLIP,
+    Z0,
+    Z1,
+    Z2,
+    Z3,
+    Z4,
+    Z5,
+    member_layout,
 )
 from eeso.sim.streaming import accumulate
 
@@ -110,18 +116,18 @@ def finished(W, i, k, n_steps):  # type: ignore[no-untyped-def]
 def start(W, i, yx, yy):  # type: ignore[no-untyped-def]
     """The observer's start at the first sample (every member alike).
 
-    ``z1`` at the first measured output ``y`` (``observer.z1_init = "measurement"``) or
-    zero; ``z2`` at zero or, with ``observer.z2_init = "reference"``, at ``-w_out r'`` (the
-    robot at rest); ``z3 = 0``.
+    The estimate ``z1`` (rows ``Z0``, ``Z1``) at the first measured output ``y``
+    (``observer.z1_init = "measurement"``) or zero; ``z2`` (``Z2``, ``Z3``) at zero or,
+    with ``observer.z2_init = "reference"``, at ``-w_out r'`` (the robot at rest); every
+    other state as it is (zero).
     """
-    zs = W_S + S_Z
     from_y = W[W_P + P_Z1, i] > 0.5
     at_rest = W[W_P + P_Z2, i] > 0.5
     w_out = W[W_P + P_WOUT, i]
-    W[zs, i] = np.where(from_y, yx, W[zs, i])
-    W[zs + 1, i] = np.where(from_y, yy, W[zs + 1, i])
-    W[zs + 2, i] = np.where(at_rest, -w_out * W[W_REF + 2, i], W[zs + 2, i])
-    W[zs + 3, i] = np.where(at_rest, -w_out * W[W_REF + 3, i], W[zs + 3, i])
+    W[Z0, i] = np.where(from_y, yx, W[Z0, i])
+    W[Z1, i] = np.where(from_y, yy, W[Z1, i])
+    W[Z2, i] = np.where(at_rest, -w_out * W[W_REF + 2, i], W[Z2, i])
+    W[Z3, i] = np.where(at_rest, -w_out * W[W_REF + 3, i], W[Z3, i])
 
 
 @jitable
@@ -149,14 +155,16 @@ def begin(W, i):  # type: ignore[no-untyped-def]
 def sample(W, i, first):  # type: ignore[no-untyped-def]
     """One controller sample of robot(s) ``i``: law, limits, observer input, record, update.
 
-    Reads the measured pose ``W_M``, the reference ``W_REF``, the observer and law state and
-    held torque (``W_S``; ``v, w`` there feed the wheel-speed limit and the encoders) and the
+    Reads the measured pose ``W_M``, the reference ``W_REF``, the held torque (``W_S``;
+    ``v, w`` there feed the wheel-speed limit and the encoders), the members' state and the
     parameters; writes the controller's record rows (measurement, ``U``, the observer's
-    ``U``, ``tau``, the ``z`` the law used), the updated state and the new held torque.
-    ``first``: the first sample (the observer and the law start here).
+    ``U``, ``tau``, the six estimates ``z`` the law used: rows ``Z0 .. Z5`` of the
+    observer's state), the updated state and the new held torque. ``first``: the first
+    sample (the observer and the law start here).
 
     The method's members are the module globals ``law_control``, ``law_start``,
-    ``law_after``, ``observer_update`` and ``HAS_OBSERVER``; :func:`compose` binds them.
+    ``law_after``, ``observer_update`` and ``HAS_OBSERVER``, and the rows of their slots
+    (``Z0 .. Z5``, ``OBS_Z`` ...); :func:`compose` binds them.
     """
     p = W_P
     nm, nj, nr, nR, nl = (
@@ -168,10 +176,7 @@ def sample(W, i, first):  # type: ignore[no-untyped-def]
     ex, ey, yx, yy = measured_errors(W, i)
     if first:
         begin(W, i)
-    zs = W_S + S_Z
-    z0, z1, z2, z3, z4, z5 = (
-        W[zs, i], W[zs + 1, i], W[zs + 2, i], W[zs + 3, i], W[zs + 4, i], W[zs + 5, i],
-    )  # fmt: skip
+    z0, z1, z2, z3, z4, z5 = W[Z0, i], W[Z1, i], W[Z2, i], W[Z3, i], W[Z4, i], W[Z5, i]
     ux, uy, trc, tlc = law_control(W, i, ex, ey, mphi, z0, z1, z2, z3, z4, z5)
     tr, tl = actuate(
         trc, tlc, W[W_S + S_TAU, i], W[W_S + S_TAU + 1, i], v, w, W[p + P_STEP, i],
@@ -200,15 +205,7 @@ def sample(W, i, first):  # type: ignore[no-untyped-def]
         W[o + R_Z + 3, i] = z3
         W[o + R_Z + 4, i] = z4
         W[o + R_Z + 5, i] = z5
-        n0, n1, n2, n3, n4, n5 = observer_update(
-            W, i, z0, z1, z2, z3, z4, z5, uox, uoy, yx, yy
-        )  # fmt: skip
-        W[zs, i] = n0
-        W[zs + 1, i] = n1
-        W[zs + 2, i] = n2
-        W[zs + 3, i] = n3
-        W[zs + 4, i] = n4
-        W[zs + 5, i] = n5
+        observer_update(W, i, uox, uoy, yx, yy)  # the observer's state, in its slot
     else:  # no observer: U_observer and z are NaN
         W[o + R_UO, i] = np.nan
         W[o + R_UO + 1, i] = np.nan
@@ -304,6 +301,35 @@ def _copy(name: str, glb: dict[str, Any], tag: str) -> Any:
     return jitable(fn)
 
 
+def bind_rows(fn: Any, rows: dict[str, int], done: dict[Any, Any]) -> Any:
+    """A copy of the kernel ``fn`` reading the slot rows ``rows`` (``OBS_Z`` ...) as its globals.
+
+    The kernels it calls are copied alike where they (or what they call) read one of the
+    names; a kernel that reads none is returned as it is. Memoised in ``done``.
+    """
+    if fn in done:
+        return done[fn]
+    done[fn] = fn  # (a kernel calling itself is not copied again)
+    glb = fn.__globals__
+    calls = {}
+    for name in fn.__code__.co_names:
+        obj = glb.get(name)
+        if isinstance(obj, types.FunctionType) and is_kernel(obj):
+            new = bind_rows(obj, rows, done)
+            if new is not obj:
+                calls[name] = new
+    names = {n: rows[n] for n in fn.__code__.co_names if n in rows and n in glb}
+    if not calls and not names:
+        return fn
+    copy = types.FunctionType(fn.__code__, {**glb, **calls, **names}, fn.__name__,
+                              fn.__defaults__, fn.__closure__)  # fmt: skip
+    copy.__qualname__ = fn.__qualname__
+    copy.__module__ = fn.__module__
+    copy.__doc__ = fn.__doc__
+    done[fn] = jitable(copy)
+    return copy
+
+
 def plant_kernels(plant: LoopPlant) -> tuple[Any, Any]:
     """Copies of :func:`supervise` and :func:`advance` running the plant member ``plant``.
 
@@ -324,9 +350,15 @@ def plant_kernels(plant: LoopPlant) -> tuple[Any, Any]:
     return _copy("supervise", glb, plant.name), _copy("advance", glb, plant.name)
 
 
+_COMPOSED: dict[Any, Any] = {}
+
+
 def compose(method: Method) -> Any:
     """A copy of :func:`sample` running ``method``'s members (its observer and law kernels).
 
+    The members' kernels, and :func:`sample`, :func:`begin` and :func:`start`, read the
+    rows of the members' slots laid out for this method
+    (:func:`eeso.sim.layout.member_layout`) as compile-time constants (:func:`bind_rows`).
     The copy is an ordinary ``jitable`` function; the engines rebind it to their namespace
     and compile it (:mod:`eeso.sim.compiled` keeps one compiled copy per combination).
 
@@ -340,22 +372,32 @@ def compose(method: Method) -> Any:
     function
         ``sample(W, i, first)`` for that method.
     """
+    lay = member_layout(method)
+    obs = method.observer
+    law = method.law
+    key = (method.key, obs.update if obs else None, law.control, law.start, law.after, lay)
+    if key in _COMPOSED:
+        return _COMPOSED[key]
+    rows = lay.names
+    done: dict[Any, Any] = {}
     glb = dict(sample.__globals__)
-    glb["HAS_OBSERVER"] = method.observer is not None
-    glb["observer_update"] = (
-        method.observer.update if method.observer is not None else _DEFAULT.observer.update  # type: ignore[union-attr]
-    )
-    glb["law_control"] = method.law.control
-    glb["law_start"] = method.law.start
-    glb["law_after"] = method.law.after
-    for name in ("begin", "sample"):
+    glb.update(rows)
+    glb["HAS_OBSERVER"] = obs is not None
+    update = obs.update if obs is not None else _DEFAULT.observer.update  # type: ignore[union-attr]
+    glb["observer_update"] = bind_rows(update, rows, done)
+    glb["law_control"] = bind_rows(law.control, rows, done)
+    glb["law_start"] = bind_rows(law.start, rows, done)
+    glb["law_after"] = bind_rows(law.after, rows, done)
+    for name in ("start", "begin", "sample"):
         glb[name] = _copy(name, glb, method.key)
+    _COMPOSED[key] = glb["sample"]
     return glb["sample"]
 
 
 __all__ = [
     "advance",
     "begin",
+    "bind_rows",
     "clock",
     "compose",
     "finished",

@@ -60,7 +60,7 @@ class Plan:
     steady_state_from: float
     divergence_threshold: float
     convergence_tolerance: float = CONVERGENCE_TOLERANCE
-    member_params: FloatArray | None = None  # (16,) or (16, N): the method's members' rows
+    member_params: FloatArray | None = None  # (n,) or (n, N): the method's members' rows
     z2_from_reference: bool = False
     plant: LoopPlant = RIGID  # the plant member the loop integrates
     plant_params: FloatArray | None = None  # (N_PLANT,) or (N_PLANT, N): its parameter rows
@@ -147,7 +147,7 @@ def member_rows(
     """The method's members' parameter rows for a batch (shared when every robot agrees)."""
     settings = {p.key: _stack([setting(sc, p.key) for sc in scenarios], p.key) for p in ctrl.params}
     try:
-        return ctrl.rows(settings, (gains.beta1, gains.beta2, gains.beta3), ts)
+        return ctrl.rows(settings, gains, ts)
     except ValueError as err:
         raise ScenarioError(str(err)) from None
 
