@@ -16,7 +16,7 @@ from eeso._jit import jitable  # noqa: E402
 from eeso.api import simulate  # noqa: E402
 from eeso.controllers import CONTROLLERS, Law, Method, get_controller, register_method  # noqa: E402
 from eeso.embedded import Controller  # noqa: E402
-from eeso.metrics import METRIC_NAMES  # noqa: E402
+from eeso.metrics import METRIC_NAMES, METRICS, Metric, Output, register_metric  # noqa: E402
 from eeso.model import RobotParams  # noqa: E402
 from eeso.observers import ObserverKind, Param, register_observer  # noqa: E402
 from eeso.plants import PLANTS, PlantKind, register_plant  # noqa: E402
@@ -26,13 +26,16 @@ from eeso.sim import BatchResult, Result, simulate_batch  # noqa: E402
 
 __all__ = [
     "CONTROLLERS",
+    "METRICS",
     "METRIC_NAMES",
     "PLANTS",
     "BatchResult",
     "Controller",
     "Law",
     "Method",
+    "Metric",
     "ObserverKind",
+    "Output",
     "Param",
     "PlantKind",
     "ResponseInfo",
@@ -45,6 +48,7 @@ __all__ = [
     "jitable",
     "load_scenario",
     "register_method",
+    "register_metric",
     "register_observer",
     "register_plant",
     "response_info",

@@ -7,8 +7,6 @@ kernels and the family members' kernels read and write these rows.
 
 from __future__ import annotations
 
-N_ACC = 24  # the streaming metrics' accumulator rows (eeso.sim.streaming)
-
 # parameter rows (offsets inside the block of W_P): the plant's and the nominal robot's
 # m, j, r, R, l; the gains; the limits; the linear observer's Ad (6 x 6) and Bd (6 x 4);
 # the observer's output weight (y = p - w_out r), its input flag (1: the applied input)
@@ -58,8 +56,7 @@ R_STATE, R_MEAS, R_U, R_UO, R_TAU, R_Z, R_SLIP, R_DV, R_DW, R_D, R_TARGET = (
 )  # fmt: skip
 
 # rows of W
-W_ACC = 0  # the N_ACC streaming accumulators (eeso.sim.streaming)
-W_DIV = N_ACC  # divergence step (-1: not diverged)
+W_DIV = 0  # divergence step (-1: not diverged)
 W_S = W_DIV + 1  # the N_STATE state rows
 W_P = W_S + N_STATE  # the N_PARAMS parameter rows
 W_M = W_P + N_PARAMS  # measured pose (3)
@@ -74,7 +71,11 @@ W_OUT = W_D + 6  # the N_RECORD record values of the sample
 N_PLANT = 8
 W_PLANT_S = W_OUT + N_RECORD
 W_PLANT_P = W_PLANT_S + N_PLANT
-W_ROWS = W_PLANT_P + N_PLANT
+W_ROWS = W_PLANT_P + N_PLANT  # the loop's own rows
+# then the metrics' accumulators (eeso.sim.streaming): as many rows as the registered metric
+# members use (eeso.metrics.family.n_rows), laid out when the kernels are composed; a work
+# array has W_ROWS + n_rows() rows
+W_ACC = W_ROWS
 
 
 __all__ = [name for name in dir() if name.isupper()]

@@ -255,7 +255,7 @@ class Fleet:
         """Robot ``i``'s metrics so far, as ``eeso run --json`` prints them."""
         col = self.column(i)[:, None]
         arrays = ST.finalize(
-            col[: ST.N_ACC],
+            ST.metric_block(col),
             col[L.W_DIV].astype(np.int64),
             self.plan.ts,
             self.plan.convergence_tolerance,

@@ -5,7 +5,7 @@
 
 - ``advance`` (``"serial"``, ``"parallel"``): the batch engine. Robots are cut in blocks of
   :data:`BLOCK`, run in parallel (``prange``) over the cores for large batches. Each block
-  is copied into one local work array ``W`` (``W_ROWS x BLOCK``) whose row stride is a
+  is copied into one local work array ``W`` (its rows x ``BLOCK``) whose row stride is a
   compile-time constant, so LLVM can prove that the branch-free loops over the robots of a
   block (gather the inputs, one controller sample, the RK4 steps) carry no memory
   dependence and vectorises them (packed ``*pd`` instructions).
@@ -38,6 +38,7 @@ from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
 from eeso.sim import loop, streaming, trig
 from eeso.sim.jit import FASTMATH, rebound, scalar
+from eeso.metrics.family import layout_key, registered
 
 BLOCK = 32  # robots per parallel work item
 
@@ -114,9 +115,9 @@ def _advance_py(  # type: ignore[no-untyped-def]
     for b in prange(nblocks):
         i0 = b * BLOCK
         nb = min(n, i0 + BLOCK) - i0
-        W = np.empty((L.W_ROWS, BLOCK + 8))  # padded: rows spread over the cache sets
+        W = np.empty((G.shape[0], BLOCK + 8))  # padded: rows spread over the cache sets
         alive = 0
-        for q in range(L.W_ROWS):
+        for q in range(G.shape[0]):
             for i in range(nb):
                 W[q, i] = G[q, i0 + i]
         for i in range(nb):
@@ -169,7 +170,7 @@ def _advance_py(  # type: ignore[no-untyped-def]
                         _fill(W, L.W_D + 3 + q, nb, dw, c, 2 * p + q, i0)
                 for i in range(nb):
                     advance(W, i, h)
-        for q in range(L.W_ROWS):
+        for q in range(G.shape[0]):
             for i in range(nb):
                 G[q, i0 + i] = W[q, i]
 
@@ -231,7 +232,7 @@ def _plant_advance_py(W, h):  # type: ignore[no-untyped-def]
 
 
 def _fold_robots_py(A, e2, tr, tl, est_x, est_y, ori, t, div, steady_from):  # type: ignore[no-untyped-def]
-    """:func:`eeso.sim.streaming.fold` for every robot of a stored trace."""
+    """:func:`eeso.sim.streaming.fold` for every robot of a stored trace (see :func:`metrics_fold`)."""
     for i in range(A.shape[1]):
         fold(A, i, e2, tr, tl, est_x, est_y, ori, t, div, steady_from)
 
@@ -292,7 +293,7 @@ class Shells:
     plant_sample: Any  # sample + supervise, for a plant stepped elsewhere
 
 
-_SHELLS: dict[tuple[str, Any], Shells] = {}
+_SHELLS: dict[tuple[Any, ...], Shells] = {}
 
 
 def shells(method: Any, plant: Any = RIGID) -> Shells:
@@ -307,7 +308,7 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
     plant : eeso.plants.LoopPlant
         The plant member ``advance`` integrates (default the rigid plant).
     """
-    key = (method.key, plant)
+    key = (method.key, plant, registered())  # and the metric members registered now
     if key in _SHELLS:
         return _SHELLS[key]
     composed = loop.compose(method)
@@ -315,7 +316,7 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
     seen: dict[Any, str] = {}
     for fn in (composed, sup, adv):
         _sources(fn, seen)
-    h = hashlib.sha256(STAMP.encode())
+    h = hashlib.sha256((STAMP + layout_key()).encode())
     for text in sorted(seen.values()):
         h.update(text.encode())
     name = method.key if plant is RIGID else f"{method.key}_{plant.name}"
@@ -342,8 +343,9 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
 
 
 def _plant_kernels(plant: Any) -> tuple[Any, Any]:
-    """``supervise`` and ``advance`` of :mod:`eeso.sim.loop` running ``plant``."""
-    return (loop.supervise, loop.advance) if plant is RIGID else loop.plant_kernels(plant)
+    """``supervise`` and ``advance`` of :mod:`eeso.sim.loop` running ``plant`` (and the metrics)."""
+    default = plant is RIGID and streaming.composed() is streaming.accumulate
+    return (loop.supervise, loop.advance) if default else loop.plant_kernels(plant)
 
 
 def kernel_tag(name: str, kernels: Any) -> str:
@@ -355,29 +357,48 @@ def kernel_tag(name: str, kernels: Any) -> str:
     seen: dict[Any, str] = {}
     for fn in kernels:
         _sources(fn, seen)
-    digest = hashlib.sha256("".join(sorted(seen.values())).encode()).hexdigest()[:10]
+    text = layout_key() + "".join(sorted(seen.values()))  # and the metrics' row layout
+    digest = hashlib.sha256(text.encode()).hexdigest()[:10]
     return "_" + re.sub(r"\W", "_", name) + "_" + digest
 
 
-_PLANT_SHELLS: dict[Any, tuple[Any, Any]] = {}
+_PLANT_SHELLS: dict[tuple[Any, ...], tuple[Any, Any]] = {}
 
 
 def plant_shells(plant: Any) -> tuple[Any, Any]:
     """:func:`external_sample` and :func:`plant_advance` on the plant member ``plant``.
 
-    One compiled pair per plant (the rigid plant's are the module's own).
+    One compiled pair per plant and set of metric members (the rigid plant's with the
+    built-in metrics are the module's own).
     """
-    if plant is RIGID:
+    if plant is RIGID and streaming.composed() is streaming.accumulate:
         return external_sample, plant_advance
-    if plant not in _PLANT_SHELLS:
+    key = (plant, registered())
+    if key not in _PLANT_SHELLS:
         sup, adv = (scalar(f) for f in _plant_kernels(plant))
         tag = kernel_tag(plant.name, _plant_kernels(plant))
         out = []
         for fn in (_external_sample_py, _plant_advance_py):
             glb = {**fn.__globals__, "supervise": sup, "advance": adv}
             out.append(compile_cached(types.FunctionType(fn.__code__, glb, fn.__name__), tag=tag))
-        _PLANT_SHELLS[plant] = (out[0], out[1])
-    return _PLANT_SHELLS[plant]
+        _PLANT_SHELLS[key] = (out[0], out[1])
+    return _PLANT_SHELLS[key]
+
+
+_FOLDS: dict[tuple[Any, ...], Any] = {}
+
+
+def metrics_fold() -> Any:
+    """:func:`fold_robots` over the metric members registered now (compiled once per set)."""
+    fn = streaming.folder()
+    if fn is streaming.fold:
+        return fold_robots
+    key = registered()
+    if key not in _FOLDS:
+        glb = {**_fold_robots_py.__globals__, "fold": scalar(fn)}
+        copy = types.FunctionType(_fold_robots_py.__code__, glb, "_fold_robots_py")
+        _FOLDS[key] = compile_cached(copy, tag=kernel_tag("fold", [fn]))
+    return _FOLDS[key]
 
 
 external_sample = compile_cached(_external_sample_py)
@@ -394,6 +415,7 @@ __all__ = [
     "external_sample",
     "fold_robots",
     "kernel_tag",
+    "metrics_fold",
     "plant_advance",
     "plant_shells",
     "shells",

@@ -147,7 +147,7 @@ def run_external(
         if done:
             break
     div = W[L.W_DIV].astype(np.int64)
-    metrics = ST.finalize(W[: ST.N_ACC], div, plan.ts, plan.convergence_tolerance)
+    metrics = ST.finalize(ST.metric_block(W), div, plan.ts, plan.convergence_tolerance)
     trace = finish_trace(plan, rec, ref_rec, div)
     return Result.from_trace(trace, 0, metrics_row(metrics, 0), plan.controller.name)
 

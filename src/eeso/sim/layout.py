@@ -1,9 +1,10 @@
 """The loop's memory layout, written once: the work array's rows and the record's rows.
 
 Every engine keeps the whole closed loop of a batch in one work array ``W`` of shape
-``(W_ROWS, N)`` (robots on the last axis): the streaming-metric accumulators, the
-divergence step, the state (plant, observer, held torques), the parameters, this
-sample's inputs and the values recorded for it. :mod:`eeso.sim.loop` reads and writes
+``(W_ROWS + n_acc, N)`` (robots on the last axis): the divergence step, the state
+(plant, observer, held torques), the parameters, this sample's inputs, the values recorded
+for it, the plant member's rows and, from ``W_ACC``, the ``n_acc`` accumulator rows of the
+registered metrics (:mod:`eeso.sim.streaming`). :mod:`eeso.sim.loop` reads and writes
 these rows; the engines fill the input rows and copy the record rows out.
 
 The record (:data:`RECORD`, ``N_RECORD`` rows per sample) is what a :class:`~eeso.sim.trace.Trace`
@@ -17,7 +18,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from eeso._rows import (
-    N_ACC,
     N_MEMBER,
     N_PARAMS,
     N_PLANT,
@@ -134,17 +134,18 @@ def fill_params(
 
 
 def work_array(plan: Plan, pad: int = 0) -> FloatArray:
-    """The initial work array of ``plan``, ``(W_ROWS, N + pad)``.
+    """The initial work array of ``plan``, ``(W_ROWS + n_acc, N + pad)``.
 
     Accumulators fresh, nobody diverged, the initial state, ``z = 0`` (NaN without an
     observer), zero held torque and every robot's parameters. Input and record rows are
     left NaN for the loop to fill.
     """
     n = plan.n
-    W = np.full((W_ROWS, n + pad), np.nan)
-    W[W_ACC : W_ACC + ST.N_ACC] = 0.0
     window = (plan.steady_state_from, plan.n_steps * plan.ts)  # the verdict's steady window
-    W[W_ACC : W_ACC + ST.N_ACC, :n] = ST.new_accumulators(n, *window)
+    acc = ST.new_accumulators(n, *window)
+    W = np.full((W_ROWS + acc.shape[0], n + pad), np.nan)
+    W[W_ACC:] = 0.0
+    W[W_ACC:, :n] = acc
     W[W_DIV] = -1.0
     W[W_S : W_S + 5, :n] = plan.initial.T
     W[W_S + S_Z : W_S + S_Z + 6] = np.nan if plan.controller.observer is None else 0.0
@@ -168,7 +169,6 @@ def work_array(plan: Plan, pad: int = 0) -> FloatArray:
 
 
 __all__ = [
-    "N_ACC",
     "N_MEMBER",
     "N_PARAMS",
     "N_PLANT",

@@ -79,6 +79,8 @@ from eeso.sim.layout import (
     W_S,
     W_SLIP,
 )
+from eeso.sim import streaming
+from eeso.metrics.family import Sample
 from eeso.sim.streaming import accumulate
 
 _DEFAULT = get_controller("eeso")
@@ -259,10 +261,10 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     W[o + R_D + 1, i] = dy
     W[o + R_TARGET, i] = tx
     W[o + R_TARGET + 1, i] = ty
-    accumulate(
-        W, i, k, tk, valid, bad, steady, e2, tr, tl, W[o + R_Z + 4, i] - tx,
+    accumulate(W, i, Sample(
+        k, tk, valid, bad, steady, e2, np.sqrt(e2), tr, tl, W[o + R_Z + 4, i] - tx,
         W[o + R_Z + 5, i] - ty, wrap_angle(phi - W[W_PHIR, i]),
-    )  # fmt: skip
+    ))  # fmt: skip
     keep = np.where(valid, 1.0, np.nan)  # diverged now or before: nothing of it is recorded
     for q in range(N_RECORD):
         W[o + q, i] = W[o + q, i] * keep  # x * 1 is x exactly (a select per row costs more)
@@ -307,6 +309,8 @@ def _copy(name: str, glb: dict[str, Any], tag: str) -> Any:
 def plant_kernels(plant: LoopPlant) -> tuple[Any, Any]:
     """Copies of :func:`supervise` and :func:`advance` running the plant member ``plant``.
 
+    ``supervise`` folds each sample into the metric members registered now.
+
     Parameters
     ----------
     plant : LoopPlant
@@ -321,6 +325,7 @@ def plant_kernels(plant: LoopPlant) -> tuple[Any, Any]:
     glb["plant_step"] = plant.step
     glb["plant_torque"] = plant.torque
     glb["N_PLANT_STATES"] = len(plant.states)
+    glb["accumulate"] = streaming.composed()  # the metric members registered now
     return _copy("supervise", glb, plant.name), _copy("advance", glb, plant.name)
 
 

@@ -59,7 +59,7 @@ def run(
         if np.all(finished(G, slice(None), k0 + ref.shape[0] - 1, plan.n_steps)):
             break  # every robot diverged (or the horizon): the NumPy engine stops here too
     div = G[L.W_DIV].astype(np.int64)
-    metrics = ST.finalize(G[: ST.N_ACC], div, plan.ts, plan.convergence_tolerance)
+    metrics = ST.finalize(ST.metric_block(G), div, plan.ts, plan.convergence_tolerance)
     return recorder.trace(div), metrics
 
 

@@ -25,6 +25,7 @@ from eeso.sim import streaming as ST
 from eeso.sim.inputs import InputStream
 from eeso.sim.layout import N_RECORD, W_DIV, W_OUT, work_array
 from eeso.sim.loop import clock, finished
+from eeso.metrics.family import registered
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
 from eeso.sim.trace_build import Recorder
@@ -71,7 +72,7 @@ def _ufuncs() -> tuple[Any, Any]:
     return over(sin_array), over(cos_array)
 
 
-_KERNELS: dict[tuple[str, LoopPlant], tuple[Any, Any, Any]] = {}
+_KERNELS: dict[tuple[Any, ...], tuple[Any, Any, Any]] = {}
 
 
 def _kernels(method: Method, plant: LoopPlant) -> tuple[Any, Any, Any]:
@@ -79,7 +80,7 @@ def _kernels(method: Method, plant: LoopPlant) -> tuple[Any, Any, Any]:
 
     One set per observer, law and plant combination.
     """
-    key = (method.key, plant)
+    key = (method.key, plant, registered())  # and the metric members registered now
     if key not in _KERNELS:
         cache: dict[Any, Any] = {}
         ns = numpy_namespace()
@@ -137,7 +138,7 @@ def run_numpy_full(
             if done:
                 break
     div = W[W_DIV].astype(np.int64)
-    metrics = ST.finalize(W[: ST.N_ACC], div, plan.ts, plan.convergence_tolerance)
+    metrics = ST.finalize(ST.metric_block(W), div, plan.ts, plan.convergence_tolerance)
     return recorder.trace(div), metrics
 
 

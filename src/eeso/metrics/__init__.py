@@ -1,5 +1,9 @@
 """Tracking metrics (docs/reference/contracts.md), computed for a whole batch from its :class:`Trace`.
 
+The metrics are the members of the metric family (:mod:`eeso.metrics.family`; the built-in
+ones in :mod:`eeso.metrics.members`); :func:`register_metric` adds one, and every run,
+table and store reports it from then on.
+
 Heading-point error ``e(t) = |p - r|``. ``rms_error``, ``max_error``,
 ``orientation_rms_error`` and ``disturbance_estimate_rms_error`` use the steady-state
 window ``t >= steady_state_from``; ``iae``, ``ise``, ``itae`` integrate (trapezoidal
@@ -16,36 +20,18 @@ import numpy as np
 
 from eeso._constants import CONVERGENCE_TOLERANCE
 from eeso._types import FloatArray
+from eeso.metrics import members as _members  # noqa: F401  (registers the built-in metrics)
+from eeso.metrics.family import METRICS, Metric, Names, Output, Run, Sample, register_metric
 from eeso.model import wrap_angle
 
 if TYPE_CHECKING:
     from eeso.sim.trace import Trace
 
-METRIC_NAMES = (
-    "rms_error",
-    "max_error",
-    "final_error",
-    "iae",
-    "ise",
-    "itae",
-    "settling_time",
-    "max_torque",
-    "control_energy",
-    "orientation_rms_error",
-    "disturbance_estimate_rms_error",
-    "diverged",
-    "diverged_at",
-    "converged",
-    "growing",
-    "growth_rate",
-    "late_max_error",
-)
-
-BOOL_METRICS = (
-    "diverged",
-    "converged",
-    "growing",
-)  # stored as booleans (JSON true/false, Parquet bool)
+#: the outputs of the registered metric members (:mod:`eeso.metrics.family`), in order: a
+#: live view, so a metric registered later is among them
+METRIC_NAMES = Names()
+#: those stored as booleans (JSON true/false, Parquet bool)
+BOOL_METRICS = Names("bool")
 #: the three outcome classes of a run, worst first; a class's index is its code
 OUTCOMES = ("diverged", "not converged", "converged")
 DIVERGED, NOT_CONVERGED, CONVERGED = 0, 1, 2
@@ -94,11 +80,11 @@ def metric_arrays(
     A = ST.new_accumulators(e2.shape[1], float(steady_state_from), t_end)
     with np.errstate(all="ignore"):
         try:  # every robot through the compiled fold, else over the batch at once
-            from eeso.sim.compiled import fold_robots
+            from eeso.sim.compiled import metrics_fold
         except ImportError:  # pragma: no cover - numba is a dependency
-            ST.fold(A, slice(None), *args)
+            ST.folder()(A, slice(None), *args)
         else:
-            fold_robots(A, *args)
+            metrics_fold()(A, *args)
     return ST.finalize(A, trace.diverged_step, dt, convergence_tolerance)
 
 
