@@ -149,7 +149,7 @@ def _reset(W, W0, i, gi, ring, inp, rows, ks, mode, obs, pose, ref, times, rew, 
     rew[gi] = 0.0
     term[gi] = False
     trunc[gi] = False
-    for q in range(L.W_ROWS):
+    for q in range(W0.shape[0]):
         W[q, i] = W0[q, 0]
     if observe:
         for q in range(6):
@@ -205,11 +205,14 @@ def _act(W, i, a0, a1, bound, observe):  # type: ignore[no-untyped-def]
 # inputs (the record rows are written before they are read in every sample; the parameter rows
 # are the template's)
 # (not the law's state rows: the environment's torques come from outside)
-FIRST = L.W_S + L.S_LAW  # rows 0 .. FIRST, then W_M .. W_OUT
-DYNAMIC = ((0, FIRST), (L.W_M, L.W_OUT))
-N_DYNAMIC = FIRST + L.W_OUT - L.W_M
+FIRST = L.W_S + L.S_LAW  # rows 0 .. FIRST, then W_M .. W_OUT, then the metrics' accumulators
+N_ACC = ST.n_rows()  # the accumulator rows of the metrics registered at import
+DYNAMIC = ((0, FIRST), (L.W_M, L.W_OUT), (L.W_ACC, L.W_ACC + N_ACC))
+N_LOOP = FIRST + L.W_OUT - L.W_M  # rows of D before the accumulators
+N_DYNAMIC = N_LOOP + N_ACC
 COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
 SHIFT = L.W_M - FIRST  # row of W = row of D + SHIFT in the second range
+ACC_SHIFT = L.W_ACC - N_LOOP  # ... and + ACC_SHIFT in the third
 
 # the parameter rows, the template's (the loop's, then the plant member's)
 PARAMETERS = ((L.W_P, L.W_M), (L.W_PLANT_P, L.W_ROWS))
@@ -268,8 +271,8 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
     last = inp.shape[0] - 1
     w_sup = w_out if observe else 0.0
     for t in prange(workers):
-        W = np.empty((L.W_ROWS, COLS))
-        Wf = W.reshape(L.W_ROWS * COLS)
+        W = np.empty((W0.shape[0], COLS))
+        Wf = W.reshape(W0.shape[0] * COLS)
         for lo, hi in PARAMETERS:
             for q in range(lo, hi):
                 v = W0[q, 0]
@@ -278,7 +281,7 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
         kl = np.empty(BLOCK, dtype=np.int64)
         cost = np.empty(BLOCK)
         on = np.empty(BLOCK, dtype=np.bool_)  # steps on after this sample
-        keep = np.empty((L.W_ROWS, BLOCK))  # idle robots' columns
+        keep = np.empty((W0.shape[0], BLOCK))  # idle robots' columns
         held = np.empty((N_MOVED, BLOCK))  # MOVED rows of those ending their episode
         for b in range(t * nblocks // workers, (t + 1) * nblocks // workers):
             i0 = b * BLOCK
@@ -293,8 +296,10 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
             Df = D[b].reshape(N_DYNAMIC * COLS)
             for j in range(FIRST * COLS):  # flat copies: vectorised
                 Wf[j] = Df[j]
-            for j in range(FIRST * COLS, N_DYNAMIC * COLS):
+            for j in range(FIRST * COLS, N_LOOP * COLS):
                 Wf[j + SHIFT * COLS] = Df[j]
+            for j in range(N_LOOP * COLS, N_DYNAMIC * COLS):
+                Wf[j + ACC_SHIFT * COLS] = Df[j]
             if going > 0:
                 ended += _step_block(
                     W, i0, nb, keep, held, kl, cost, on, ring, inp, rows, ks, mode, act, obs,
@@ -308,8 +313,10 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
                            term, trunc, delay, n_stage, observe, z1_meas)  # fmt: skip
             for j in range(FIRST * COLS):
                 Df[j] = Wf[j]
-            for j in range(FIRST * COLS, N_DYNAMIC * COLS):
+            for j in range(FIRST * COLS, N_LOOP * COLS):
                 Df[j] = Wf[j + SHIFT * COLS]
+            for j in range(N_LOOP * COLS, N_DYNAMIC * COLS):
+                Df[j] = Wf[j + ACC_SHIFT * COLS]
     return ended
 
 
@@ -326,7 +333,7 @@ def _step_block(  # type: ignore[no-untyped-def]
     j = 0  # idle robots' columns into keep, put back at the end
     for i in range(nb):
         if mode[i0 + i] == IDLE:
-            for q in range(L.W_ROWS):
+            for q in range(keep.shape[0]):
                 keep[q, j] = W[q, i]
             j += 1
     for i in range(nb):
@@ -390,7 +397,7 @@ def _step_block(  # type: ignore[no-untyped-def]
             j += 1
             mode[gi] = IDLE
         elif mode[gi] == IDLE:
-            for q in range(L.W_ROWS):
+            for q in range(keep.shape[0]):
                 W[q, i] = keep[q, jj]
             jj += 1
     # the reward of those going on; every observation (of the others: as it was, from the

@@ -19,13 +19,16 @@ from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
 from eeso.sim import loop
 from eeso.sim.compiled import compile_cached, kernel_tag
+from eeso.metrics.family import n_rows, registered
 from eeso.sim.jit import scalar
+from eeso.sim.streaming import accumulate, composed
 
 
 def dynamic_rows(plant: Any = RIGID) -> tuple[int, int, tuple[tuple[int, int], ...]]:
     """``(first, last, moved)``: the changing rows and those an ending robot keeps.
 
-    The changing rows are ``0 .. first`` and ``W_M .. last``; ``moved`` are the rows a robot
+    The changing rows are ``0 .. first``, ``W_M .. last`` and the metrics' accumulators
+    (``W_ACC ..``, as many as registered); ``moved`` are the rows a robot
     ending its episode keeps (:data:`eeso.gym.kernel.MOVED`), for ``plant``.
 
     A plant with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps them, after
@@ -46,7 +49,8 @@ def blocked(W0, n, plant=RIGID):  # type: ignore[no-untyped-def]
     """
     first, last, _ = dynamic_rows(plant)
     nblocks = (n + K.BLOCK - 1) // K.BLOCK
-    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in ((0, first), (L.W_M, last))])
+    ranges = ((0, first), (L.W_M, last), (L.W_ACC, W0.shape[0]))
+    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in ranges])
     return np.ascontiguousarray(np.broadcast_to(rows[None, :, None], (nblocks, rows.size, K.COLS)))
 
 
@@ -55,32 +59,39 @@ def column(D, W0, i, plant=RIGID):  # type: ignore[no-untyped-def]
     first, last, _ = dynamic_rows(plant)
     col = W0[:, 0].copy()
     d = D[i // K.BLOCK, :, i % K.BLOCK]
+    n_loop = first + last - L.W_M
     col[:first] = d[:first]
-    col[L.W_M : last] = d[first:]
+    col[L.W_M : last] = d[first:n_loop]
+    col[L.W_ACC :] = d[n_loop:]
     return col
 
 
-_PLANT_STEPS: dict[Any, dict[str, Any]] = {}
+_PLANT_STEPS: dict[tuple[Any, ...], dict[str, Any]] = {}
 
 
 def _plant_step_robots(plant: Any) -> dict[str, Any]:
-    """:data:`STEP_ROBOTS` for another plant member: its supervision, step and changing rows."""
-    if plant not in _PLANT_STEPS:
+    """:data:`STEP_ROBOTS` for another plant member (or other metric members).
+
+    Its supervision (folding the metrics registered now), step and changing rows.
+    """
+    key = (plant, registered())
+    if key not in _PLANT_STEPS:
         sup, adv = (scalar(f) for f in loop.plant_kernels(plant))
         first, last, moved = dynamic_rows(plant)
         glb = {**K._step_robots_py.__globals__, "_supervise": sup, "_advance": adv,
                "MOVED": moved, "N_MOVED": sum(hi - lo for lo, hi in moved),
-               "N_DYNAMIC": first + last - L.W_M}  # fmt: skip
+               "N_LOOP": first + last - L.W_M, "N_DYNAMIC": first + last - L.W_M + n_rows(),
+               "ACC_SHIFT": L.W_ACC - (first + last - L.W_M)}  # fmt: skip
         for name in ("_moved", "_step_block"):
             fn = glb[name]
             glb[name] = K._inline(types.FunctionType(fn.__code__, glb, name, fn.__defaults__))
         fn = types.FunctionType(K._step_robots_py.__code__, glb, "_step_robots_py")
         tag = kernel_tag(plant.name, loop.plant_kernels(plant))
-        _PLANT_STEPS[plant] = {
+        _PLANT_STEPS[key] = {
             "serial": compile_cached(fn, tag=tag),
             "parallel": compile_cached(fn, True, tag + "_par"),
         }
-    return _PLANT_STEPS[plant]
+    return _PLANT_STEPS[key]
 
 
 def step_robots(parallel: bool = False, plant: Any = RIGID):  # type: ignore[no-untyped-def]
@@ -89,7 +100,8 @@ def step_robots(parallel: bool = False, plant: Any = RIGID):  # type: ignore[no-
     Parallel is worth it on idle cores only: every step ends at a barrier, which a loaded
     machine makes wait for a time slice. ``plant``: the plant member the robots are.
     """
-    steps = K.STEP_ROBOTS if plant is RIGID else _plant_step_robots(plant)
+    default = plant is RIGID and composed() is accumulate  # the metrics of import time
+    steps = K.STEP_ROBOTS if default else _plant_step_robots(plant)
     return steps["parallel" if parallel else "serial"]
 
 
