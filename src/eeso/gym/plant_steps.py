@@ -15,11 +15,11 @@ from typing import Any
 import numpy as np
 
 from eeso.gym import kernel as K
+from eeso.metrics.family import n_rows, registered
 from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
 from eeso.sim import loop
 from eeso.sim.compiled import compile_cached, kernel_tag
-from eeso.metrics.family import n_rows, registered
 from eeso.sim.jit import scalar
 from eeso.sim.streaming import accumulate, composed
 

@@ -192,3 +192,27 @@ def metrics_row(arrays: dict[str, FloatArray], i: int) -> dict[str, Any]:
         else:
             row[name] = value if np.isfinite(value) else None
     return row
+
+
+__all__ = [
+    "BOOL_METRICS",
+    "CONVERGED",
+    "DIVERGED",
+    "METRICS",
+    "METRIC_NAMES",
+    "NOT_CONVERGED",
+    "OUTCOMES",
+    "VERDICTS",
+    "Metric",
+    "Output",
+    "Run",
+    "Sample",
+    "heading_error",
+    "metric_arrays",
+    "metrics_row",
+    "orientation_error",
+    "outcomes",
+    "register_metric",
+    "verdict",
+    "verdict_reason",
+]

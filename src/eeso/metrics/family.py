@@ -111,21 +111,27 @@ class Metric:
         if not self.name or not self.outputs:
             raise ValueError(f"metric needs a name and at least one output; got {self!r}")
         if not isinstance(self.rows, int) or self.rows < 0:
-            raise ValueError(f"metric {self.name!r}: rows must be an integer >= 0; got {self.rows!r}")
+            raise ValueError(
+                f"metric {self.name!r}: rows must be an integer >= 0; got {self.rows!r}"
+            )
         if self.rows and (self.accumulate is None or not is_kernel(self.accumulate)):
             raise ValueError(
                 f"metric {self.name!r}: accumulate must be a kernel marked with eeso.jitable"
             )
         kinds = {o.kind for o in self.outputs} - {"float", "bool"}
         if kinds:
-            raise ValueError(f"metric {self.name!r}: output kind must be 'float' or 'bool'; got {kinds}")
+            raise ValueError(
+                f"metric {self.name!r}: output kind must be 'float' or 'bool'; got {kinds}"
+            )
 
     def initial(self, n: int, steady_from: float, t_end: float) -> FloatArray:
         """Its initial accumulator rows for ``n`` robots, ``(rows, n)``."""
         a = (self.start or zero_start(self.rows))(n, steady_from, t_end)
         a = np.asarray(a, dtype=float)
         if a.shape != (self.rows, n):
-            raise ValueError(f"metric {self.name!r}: start must give {(self.rows, n)}; got {a.shape}")
+            raise ValueError(
+                f"metric {self.name!r}: start must give {(self.rows, n)}; got {a.shape}"
+            )
         return a
 
 

@@ -136,9 +136,7 @@ def estimate_accumulate(A, i, a, s):  # type: ignore[no-untyped-def]
 
 
 def _estimate_finish(A: FloatArray, run: Run) -> dict[str, FloatArray]:
-    return {
-        "disturbance_estimate_rms_error": np.where(A[1] > 0, np.sqrt(A[0] / A[1]), np.nan)
-    }
+    return {"disturbance_estimate_rms_error": np.where(A[1] > 0, np.sqrt(A[0] / A[1]), np.nan)}
 
 
 def _divergence_finish(A: FloatArray, run: Run) -> dict[str, FloatArray]:

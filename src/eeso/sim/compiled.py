@@ -34,11 +34,11 @@ import numpy as np
 from numba import njit, prange
 from numba.extending import overload
 
+from eeso.metrics.family import layout_key, registered
 from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
 from eeso.sim import loop, streaming, trig
 from eeso.sim.jit import FASTMATH, rebound, scalar
-from eeso.metrics.family import layout_key, registered
 
 BLOCK = 32  # robots per parallel work item
 

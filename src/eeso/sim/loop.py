@@ -41,9 +41,11 @@ import numpy as np
 
 from eeso._jit import jitable
 from eeso.controllers import Method, get_controller
+from eeso.metrics.family import Sample
 from eeso.model import heading_point, wrap_angle
 from eeso.plants.base import LoopPlant
 from eeso.plants.rigid import RIGID
+from eeso.sim import streaming
 from eeso.sim.kernels import actuate, estimate_target, observer_input
 from eeso.sim.layout import (
     N_RECORD,
@@ -79,8 +81,6 @@ from eeso.sim.layout import (
     W_S,
     W_SLIP,
 )
-from eeso.sim import streaming
-from eeso.metrics.family import Sample
 from eeso.sim.streaming import accumulate
 
 _DEFAULT = get_controller("eeso")

@@ -19,13 +19,13 @@ import numpy as np
 from eeso._jit import rebind
 from eeso._types import FloatArray
 from eeso.controllers import Method, get_controller
+from eeso.metrics.family import registered
 from eeso.plants.base import LoopPlant
 from eeso.sim import loop
 from eeso.sim import streaming as ST
 from eeso.sim.inputs import InputStream
 from eeso.sim.layout import N_RECORD, W_DIV, W_OUT, work_array
 from eeso.sim.loop import clock, finished
-from eeso.metrics.family import registered
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
 from eeso.sim.trace_build import Recorder
