@@ -7,8 +7,6 @@ kernels and the family members' kernels read and write these rows.
 
 from __future__ import annotations
 
-N_ACC = 24  # the streaming metrics' accumulator rows (eeso.sim.streaming)
-
 # parameter rows (offsets inside the block of W_P) every method shares: the plant's and the
 # nominal robot's m, j, r, R, l; the gains; the limits; the observer's output weight
 # (y = p - w_out r), its input flag (1: the applied input) and the sample period Ts
@@ -40,8 +38,7 @@ R_STATE, R_MEAS, R_U, R_UO, R_TAU, R_Z, R_SLIP, R_DV, R_DW, R_D, R_TARGET = (
 )  # fmt: skip
 
 # rows of W
-W_ACC = 0  # the N_ACC streaming accumulators (eeso.sim.streaming)
-W_DIV = N_ACC  # divergence step (-1: not diverged)
+W_DIV = 0  # divergence step (-1: not diverged)
 W_S = W_DIV + 1  # the N_STATE state rows
 W_P = W_S + N_STATE  # the N_PARAMS parameter rows
 W_M = W_P + N_PARAMS  # measured pose (3)
@@ -56,7 +53,11 @@ W_OUT = W_D + 6  # the N_RECORD record values of the sample
 N_PLANT = 8
 W_PLANT_S = W_OUT + N_RECORD
 W_PLANT_P = W_PLANT_S + N_PLANT
-W_MEMBERS = W_PLANT_P + N_PLANT
+# then the metrics' accumulators (eeso.sim.streaming): as many rows as the registered metric
+# members use (eeso.metrics.family.n_rows), in registry order
+W_ACC = W_PLANT_P + N_PLANT
+N_ACC_BUILTIN = 24  # the built-in metrics' rows: where the members' rows start by default
+W_MEMBERS = W_ACC + N_ACC_BUILTIN
 # then the method's members, each as many rows as it declares (eeso.sim.layout.member_layout):
 # the observer's state, the law's state, the observer's parameters, the law's parameters.
 # Their first rows are compile-time constants of each compiled combination: the member

@@ -1,10 +1,10 @@
 """The loop's memory layout, written once: the work array's rows and the record's rows.
 
 Every engine keeps the whole closed loop of a batch in one work array ``W`` of shape
-``(rows, N)`` (robots on the last axis): the streaming-metric accumulators, the
-divergence step, the state (plant, held torques), the parameters every method shares, this
-sample's inputs, the values recorded for it, the plant member's rows and then the method's
-members' rows, as many as its observer and law declare (:func:`member_layout`; the first
+``(rows, N)`` (robots on the last axis): the divergence step, the state (plant, held
+torques), the parameters every method shares, this sample's inputs, the values recorded for
+it, the plant member's rows, from ``W_ACC`` the accumulator rows of the registered metrics
+(:mod:`eeso.sim.streaming`, as many as they declare) and then the method's members' rows, as many as its observer and law declare (:func:`member_layout`; the first
 row of each member block is a compile-time constant of each compiled combination,
 :func:`eeso.sim.loop.compose`). :mod:`eeso.sim.loop` reads and writes these rows; the
 engines fill the input rows and copy the record rows out.
@@ -24,7 +24,6 @@ import numpy as np
 from eeso._rows import (
     LAW_P,
     LAW_S,
-    N_ACC,
     N_PARAMS,
     N_PLANT,
     N_RECORD,
@@ -88,7 +87,7 @@ if TYPE_CHECKING:
 class MemberLayout:
     """Where one method's members keep their rows in the work array, and its row count.
 
-    After the rows every method shares (:mod:`eeso._rows`, up to ``W_MEMBERS``): the
+    After the rows every method shares (:mod:`eeso._rows`) and the metrics' accumulators: the
     observer's state (``n_obs_z`` rows from ``obs_z``), the law's state, the observer's
     parameters, the law's parameters, each as many rows as the member declares. A method
     without an observer keeps six NaN observer rows (its law's ``z`` is NaN).
@@ -136,8 +135,10 @@ class MemberLayout:
 
 
 @functools.cache
-def _layout(n_z: int, est: tuple[int, ...], n_op: int, n_ls: int, n_lp: int) -> MemberLayout:
-    obs_z = W_MEMBERS
+def _layout(
+    n_acc: int, n_z: int, est: tuple[int, ...], n_op: int, n_ls: int, n_lp: int
+) -> MemberLayout:
+    obs_z = W_ACC + n_acc
     law_s = obs_z + n_z
     obs_p = law_s + n_ls
     law_p = obs_p + n_op
@@ -157,8 +158,9 @@ def member_layout(method: Any) -> MemberLayout:
     """
     obs = method.observer
     if obs is None:
-        return _layout(6, tuple(range(6)), 0, method.law.n_states, method.law.n_params)
-    return _layout(obs.n_states, tuple(obs.estimates), obs.n_params, method.law.n_states,
+        return _layout(ST.n_rows(), 6, tuple(range(6)), 0, method.law.n_states,
+                       method.law.n_params)  # fmt: skip
+    return _layout(ST.n_rows(), obs.n_states, tuple(obs.estimates), obs.n_params, method.law.n_states,
                    method.law.n_params)  # fmt: skip
 
 
@@ -235,9 +237,10 @@ def work_array(plan: Plan, pad: int = 0, method: Any = None) -> FloatArray:
     ctrl = plan.controller if method is None else method
     lay = member_layout(ctrl)
     W = np.full((lay.rows, n + pad), np.nan)
-    W[W_ACC : W_ACC + ST.N_ACC] = 0.0
     window = (plan.steady_state_from, plan.n_steps * plan.ts)  # the verdict's steady window
-    W[W_ACC : W_ACC + ST.N_ACC, :n] = ST.new_accumulators(n, *window)
+    acc = ST.new_accumulators(n, *window)
+    W[W_ACC : W_ACC + acc.shape[0]] = 0.0
+    W[W_ACC : W_ACC + acc.shape[0], :n] = acc
     W[W_DIV] = -1.0
     W[W_S : W_S + 5, :n] = plan.initial.T
     W[W_S + S_TAU : W_S + S_TAU + 2] = 0.0
@@ -264,7 +267,6 @@ __all__ = [
     "LAW_P",
     "LAW_S",
     "MemberLayout",
-    "N_ACC",
     "N_PARAMS",
     "N_PLANT",
     "N_RECORD",

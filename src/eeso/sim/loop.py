@@ -41,9 +41,11 @@ import numpy as np
 
 from eeso._jit import is_kernel, jitable
 from eeso.controllers import Method, get_controller
+from eeso.metrics.family import Sample
 from eeso.model import heading_point, wrap_angle
 from eeso.plants.base import LoopPlant
 from eeso.plants.rigid import RIGID
+from eeso.sim import streaming
 from eeso.sim.kernels import actuate, estimate_target, observer_input
 from eeso.sim.layout import (
     N_RECORD,
@@ -256,10 +258,10 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     W[o + R_D + 1, i] = dy
     W[o + R_TARGET, i] = tx
     W[o + R_TARGET + 1, i] = ty
-    accumulate(
-        W, i, k, tk, valid, bad, steady, e2, tr, tl, W[o + R_Z + 4, i] - tx,
+    accumulate(W, i, Sample(
+        k, tk, valid, bad, steady, e2, np.sqrt(e2), tr, tl, W[o + R_Z + 4, i] - tx,
         W[o + R_Z + 5, i] - ty, wrap_angle(phi - W[W_PHIR, i]),
-    )  # fmt: skip
+    ))  # fmt: skip
     keep = np.where(valid, 1.0, np.nan)  # diverged now or before: nothing of it is recorded
     for q in range(N_RECORD):
         W[o + q, i] = W[o + q, i] * keep  # x * 1 is x exactly (a select per row costs more)
@@ -333,6 +335,8 @@ def bind_rows(fn: Any, rows: dict[str, int], done: dict[Any, Any]) -> Any:
 def plant_kernels(plant: LoopPlant) -> tuple[Any, Any]:
     """Copies of :func:`supervise` and :func:`advance` running the plant member ``plant``.
 
+    ``supervise`` folds each sample into the metric members registered now.
+
     Parameters
     ----------
     plant : LoopPlant
@@ -347,6 +351,7 @@ def plant_kernels(plant: LoopPlant) -> tuple[Any, Any]:
     glb["plant_step"] = plant.step
     glb["plant_torque"] = plant.torque
     glb["N_PLANT_STATES"] = len(plant.states)
+    glb["accumulate"] = streaming.composed()  # the metric members registered now
     return _copy("supervise", glb, plant.name), _copy("advance", glb, plant.name)
 
 
