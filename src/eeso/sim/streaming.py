@@ -136,8 +136,8 @@ def finalize(
 
 
 def metric_block(W: FloatArray) -> FloatArray:
-    """The accumulator rows of a work array ``W``."""
-    return W[W_ACC:]
+    """The accumulator rows of a work array ``W`` (the members' rows follow them)."""
+    return W[W_ACC : W_ACC + n_rows()]
 
 
 __all__ = [
