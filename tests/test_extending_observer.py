@@ -135,7 +135,7 @@ def test_the_record_holds_its_six_estimates() -> None:
     ctrl = eeso.Controller.from_scenario(sc)
     ctrl.reset(res.t[0], res.measurement[0], res.reference[0])
     for k in range(5):
-        np.testing.assert_array_equal(ctrl.z, res.z[k])  # the estimates the law used
+        np.testing.assert_array_equal(ctrl.z, res.observer[k])  # the estimates the law used
         ctrl.step(res.t[k], res.measurement[k], res.reference[k])
     assert ctrl.observer_state.shape == (8,)
     np.testing.assert_array_equal(ctrl.observer_state[[0, 4, 1, 5, 2, 6]], ctrl.z)
@@ -145,7 +145,7 @@ def test_the_record_holds_its_six_estimates() -> None:
 def test_every_shell_runs_it() -> None:
     sc = eeso.load_scenario(overrides={**SHORT, "sensor.noise_std": [1e-3, 1e-3, 1e-3]})
     a, b = eeso.simulate(sc, backend="numpy"), eeso.simulate(sc, backend="numba")
-    for name in ("state", "tau", "z", "u", "u_observer"):
+    for name in ("state", "tau", "observer", "u", "u_observer"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))  # bit for bit
     assert a.metrics == b.metrics
     batch = eeso.simulate_batch(sc, vary={"initial.x": [3.0, 2.5]}, backend="numba")
