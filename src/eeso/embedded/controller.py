@@ -393,7 +393,7 @@ class Controller:
             wr, wl = _finite(wheel_speeds, 2, "wheel_speeds", "(omega_r, omega_l)")
             nr, nR = self._nominal[2], self._nominal[3]
             v, w = 0.5 * nr * (wr + wl), 0.5 * nr * (wr - wl) / nR
-        tr, tl = self._sample(self._W, *pose, *ref, v, w, self._first)
+        tr, tl = self._sample(self._W, (*pose,), (*ref,), (v, w), self._first)
         if not (math.isfinite(tr) and math.isfinite(tl)):
             raise ValueError(
                 f"measurement {pose} and reference {ref} give non-finite torques "

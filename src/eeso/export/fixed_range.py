@@ -92,7 +92,7 @@ def _jacobian(ctrl: Any, pose: Any, ref: Any) -> Any:
 
     def after(W: Any) -> Any:
         W = W.copy()
-        ctrl._sample(W, *pose, *ref, 0.0, 0.0, False)
+        ctrl._sample(W, (*pose,), (*ref,), (0.0, 0.0), False)
         return W[ROWS, 0]
 
     base = after(ctrl._W)

@@ -185,7 +185,7 @@ def simulate_mujoco(
     >>> simulate_mujoco(sc).metrics["rms_error"] < 0.01  # doctest: +SKIP
     True
     """
-    from eeso.sim.compiled import shells
+    from eeso.sim.compiled import load_one, shells
 
     name = controller or sc.controller.type
     if name not in embeddable():
@@ -208,7 +208,7 @@ def simulate_mujoco(
 
     n_t = plan.n_steps + 1
     W = L.work_array(plan)
-    rec = np.full((n_t, L.N_RECORD), np.nan)
+    rec = np.full((n_t, L.N_RECORD, 1), np.nan)
     acc = np.full((n_t, 2), np.nan)  # heading-point acceleration p'' over each interval
     ref_rec = np.full((n_t, 6), np.nan)
     diverged_step = -1
@@ -220,15 +220,13 @@ def simulate_mujoco(
         mj.set_mju_user_warning(lambda message: None)
     # per-sample Python kept to the calls into MuJoCo, the controller sample and BLAS (the
     # rotated velocities, as NumPy computes them); the rest is compiled: the inputs of a
-    # chunk are laid out once as the work array's contiguous input rows (W_M .. W_OUT)
+    # chunk are the input table that every shell loads (eeso.sim.loop.load)
     jit = compiled_helpers()
-    load, push, force = jit["load"], jit["push"], jit["force"]
+    push, force = jit["push"], jit["force"]
     rotation, finish = jit["rotation"], jit["finish"]
     step, clock_ = mj.mj_step, clock
-    Wv, d1, steps, delay = W[:, 0], plan.delay + 1, plan.plant_steps, plan.delay
+    Wv, steps, delay = W[:, 0], plan.plant_steps, plan.delay
     ts, steady_from, n_steps = plan.ts, plan.steady_state_from, plan.n_steps
-    w_s, w_m, w_rec, w_tau = L.W_S, L.W_M, L.W_OUT, L.W_S + L.S_TAU
-    ring2 = np.ascontiguousarray(ring[:, :, 0])
     ctrl, xmat, xfrc, qpos, qvel = data.ctrl, data.xmat, data.xfrc_applied, data.qpos, data.qvel
     qacc, qacc3, qvel3, chassis = data.qacc, data.qacc[3:6], data.qvel[3:6], hd.chassis
     unstable = data.warning[int(mj.mjtWarning.mjWARN_BADQACC)]  # a live view
@@ -238,25 +236,16 @@ def simulate_mujoco(
         for chunk in InputStream(plan).chunks():
             size, ref = chunk.size, chunk.ref[:, :, 0]
             ref_rec[chunk.k0 : chunk.k0 + size] = ref
-            rows = np.empty((size, L.W_OUT - L.W_M))
-            rows[:, 0:3] = chunk.noise[:, :, 0]
-            rows[:, 3:9] = ref
-            rows[:, 9] = np.arctan2(*(np.ascontiguousarray(ref[:, q]) for q in (3, 2)))
-            rows[:, 10:12] = chunk.slip[:, :, 0]
-            rows[:, 12:15] = chunk.dv[:, 0:3, 0]
-            rows[:, 15:18] = chunk.dw[:, 0:3, 0]
-            slip = np.ascontiguousarray(chunk.slip[:, :, 0])
+            table = chunk.table
             fv = (m * chunk.dv[:, 0 : 2 * steps : 2, 0]).tolist()  # m d_v and j d_w at each
             tw = (j * chunk.dw[:, 0 : 2 * steps : 2, 0]).tolist()  # MuJoCo step's start
             for c in range(size):
                 k = chunk.k0 + c
-                load(Wv, st, ring2, k % d1, (k - delay) % d1 if k >= delay else 0, rows, c,
-                     w_s, w_m)  # fmt: skip
+                load_one(W, st, table, c, ring, k, delay)
                 tk, steady = clock_(k, ts, steady_from)
-                bad = plant_sample(W, k, tk, steady, thr2, w_out)
+                bad = plant_sample(W, k, tk, steady, thr2, w_out, rec)
                 end = bool(finished(W, 0, k, n_steps))
-                push(Wv, rec, k, w_rec, ctrl, w_tau, slip, c, not end, xmat, xfrc,
-                     chassis, fv[c][0], tw[c][0])  # fmt: skip
+                push(Wv, ctrl, not end, xmat, xfrc, chassis, fv[c][0], tw[c][0])
                 if end and bad:
                     diverged_step = k
                 if end and not bad:
@@ -301,6 +290,7 @@ def _result(
 ) -> Result:
     rob, nom_l = plan.robot, float(plan.model.l)
     R = L.RECORD
+    rec = rec[:, :, 0]
     phi, tau, slip, uo = rec[:, 2], rec[:, R["tau"]], rec[:, R["slip"]], rec[:, R["u_observer"]]
     tau_p = tau * slip
     pi_x, pi_y = apply_pi(phi, tau_p[:, 0], tau_p[:, 1], rob.m, rob.j, rob.r, rob.R, nom_l)

@@ -1,8 +1,9 @@
 """The compiled per-sample helpers of the MuJoCo loop (:func:`eeso.plants.mujoco.simulate_mujoco`).
 
-Everything a sample does besides calling MuJoCo, the controller sample and BLAS: loading the
-work array's input rows, the record row, the torques, the disturbance force, the chassis
-rotation, the heading acceleration and the state read. Each is the Python function it
+Everything a sample does besides calling MuJoCo, the controller sample (with the input load
+and the record copy of every shell, :func:`eeso.sim.compiled.load_one`) and BLAS: the
+torques, the disturbance force, the chassis rotation, the heading acceleration and the
+state read. Each is the Python function it
 replaces written with the same operations in the same order, so the results are the same to
 the last bit (``tests/test_mujoco_shell.py``); :func:`compiled_helpers` compiles them with
 Numba on first use (cached on disk).
@@ -15,37 +16,18 @@ from typing import Any
 
 import numpy as np
 
-
-def _load_py(Wv, st, ring, slot, back, rows, c, w_s, w_m):  # type: ignore[no-untyped-def]
-    """``Chunk.load`` of one sample for one robot, compiled.
-
-    The state ``st`` (5) goes into ``Wv`` (rows ``w_s``..) and the delay line ``ring`` (row
-    ``slot``), then the input rows ``Wv[w_m:]`` = ``rows[c]`` (noise, reference, its
-    orientation, slip, first-stage ``d_v``, ``d_w``) with the delayed pose ``ring[back]``
-    added to the noise.
-    """
-    row = rows[c]
-    for q in range(5):
-        Wv[w_s + q] = st[q]
-    for q in range(3):
-        ring[slot, q] = st[q]
-    for q in range(row.shape[0]):
-        Wv[w_m + q] = row[q]
-    for q in range(3):
-        Wv[w_m + q] += ring[back, q]
+from eeso._rows import S_TAU, W_S, W_SLIP
 
 
-def _push_py(Wv, rec, k, w_out, ctrl, w_tau, slip, c, step, xmat, xfrc, chassis, f, tw):  # type: ignore[no-untyped-def]
-    """After the controller sample: the record row, the torques and the disturbance force.
+def _push_py(Wv, ctrl, step, xmat, xfrc, chassis, f, tw):  # type: ignore[no-untyped-def]
+    """After the controller sample: the torques and the disturbance force.
 
-    The record row goes into ``rec[k]``, the torques times the slip factors ``slip[c]``
-    into ``ctrl`` and, if MuJoCo is to ``step``, the force ``f`` along the heading and the
+    The held torques times the slip factors (both in the work array column ``Wv``) into
+    ``ctrl`` and, if MuJoCo is to ``step``, the force ``f`` along the heading and the
     torque ``tw`` about the vertical onto the chassis.
     """
-    for q in range(rec.shape[1]):
-        rec[k, q] = Wv[w_out + q]
-    ctrl[0] = Wv[w_tau] * slip[c, 0]
-    ctrl[1] = Wv[w_tau + 1] * slip[c, 1]
+    ctrl[0] = Wv[W_S + S_TAU] * Wv[W_SLIP]
+    ctrl[1] = Wv[W_S + S_TAU + 1] * Wv[W_SLIP + 1]
     if step:
         _force_py(xmat, xfrc, chassis, f, tw)
 
@@ -133,7 +115,7 @@ def compiled_helpers() -> dict[str, Any]:
         import numba
 
         jit = numba.njit(cache=True)
-        for f in (_force_py, _acceleration_py, _state_py, _load_py, _push_py, _rotation_py,
+        for f in (_force_py, _acceleration_py, _state_py, _push_py, _rotation_py,
                   _finish_py):  # fmt: skip
             globals()[f.__name__] = _JIT[f.__name__[1:-3]] = jit(f)  # callees first
     return _JIT

@@ -32,7 +32,6 @@ from typing import Any
 import numba
 import numpy as np
 from numba import njit, prange
-from numba.extending import overload
 
 from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
@@ -46,74 +45,31 @@ supervise = scalar(loop.supervise)
 clock = scalar(loop.clock)
 finished = scalar(loop.finished)
 advance = scalar(loop.advance)
+load, load_stage, record = scalar(loop.load), scalar(loop.load_stage), scalar(loop.record)
 fold = scalar(streaming.fold)
 _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
 
 
-# ---------------------------------------------------------------------------------------
-# input access: shared inputs have no robot axis (one compiled variant per combination)
-def _fill(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
-    """``W[row, :nb] = a[c, q]`` (shared input) or ``a[c, q, i0 : i0 + nb]`` (per robot)."""
-
-
-@overload(_fill, inline="always")
-def _fill_ol(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
-    if a.ndim == 2:
-
-        def shared(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
-            value = a[c, q]
-            for i in range(nb):
-                W[row, i] = value
-
-        return shared
-
-    def per_robot(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
-        for i in range(nb):
-            W[row, i] = a[c, q, i0 + i]
-
-    return per_robot
-
-
-def _fill1(W, row, nb, a, c, i0):  # type: ignore[no-untyped-def]
-    """:func:`_fill` for an input without a component axis (``(C,)`` or ``(C, n)``)."""
-
-
-@overload(_fill1, inline="always")
-def _fill1_ol(W, row, nb, a, c, i0):  # type: ignore[no-untyped-def]
-    if a.ndim == 1:
-
-        def shared(W, row, nb, a, c, i0):  # type: ignore[no-untyped-def]
-            value = a[c]
-            for i in range(nb):
-                W[row, i] = value
-
-        return shared
-
-    def per_robot(W, row, nb, a, c, i0):  # type: ignore[no-untyped-def]
-        for i in range(nb):
-            W[row, i] = a[c, i0 + i]
-
-    return per_robot
-
-
-def _advance_py(  # type: ignore[no-untyped-def]
-    k0, size, G, ring, rec, rows, ref, dv, dw, noise, slip, phir, w_out, n_steps, ts, h,
-    plant_steps, delay, thr2, steady_from,
-):  # fmt: skip
+def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-untyped-def]
     """Advance every robot of the work array ``G`` over samples ``k0 .. k0 + size - 1``.
 
-    ``rows[c]`` is the record row of sample ``c`` (the last row of ``rec`` is scratch: not
-    kept); ``w_out`` the observer's output weight. Each block of robots is copied into its
-    work array ``W``, stepped there and copied back. ``sample`` is the method's (a global
-    bound per compiled copy, :func:`shells`).
+    ``inp`` is the chunk's input table (:attr:`eeso.sim.inputs.Chunk.table`; one column
+    shared by the batch or one per robot), ``ring`` the delay line; ``rows[c]`` is the
+    record row of sample ``c`` (the last row of ``rec`` is scratch: not kept). ``cfg``:
+    ``(n_steps, ts, h, plant_steps, delay, thr2, steady_from, w_out)``. Each block of
+    robots is copied into its work array ``W``, stepped there and copied back. ``sample``
+    is the method's (a global bound per compiled copy, :func:`shells`).
     """
+    n_steps, ts, h, plant_steps, delay, thr2, steady_from, w_out = cfg
     n = G.shape[1]
     nblocks = (n + BLOCK - 1) // BLOCK
-    d1 = delay + 1
+    wide = inp.shape[2] > 1  # one input column per robot (else shared by the batch)
     scratch = rec.shape[0] - 1
     for b in prange(nblocks):
         i0 = b * BLOCK
         nb = min(n, i0 + BLOCK) - i0
+        j0 = i0 if wide else 0
+        dj = 1 if wide else 0
         W = np.empty((L.W_ROWS, BLOCK + 8))  # padded: rows spread over the cache sets
         alive = 0
         for q in range(L.W_ROWS):
@@ -123,40 +79,16 @@ def _advance_py(  # type: ignore[no-untyped-def]
             alive += W[L.W_DIV, i] < 0
         for c in range(size if alive > 0 else 0):
             k = k0 + c
-            slot = k % d1
-            ms = (k - delay) % d1 if k >= delay else 0
             tk, steady = clock(k, ts, steady_from)
-            # gather this sample's inputs into W (loops that touch W and one input only)
-            if delay == 0:
-                for q in range(3):
-                    _fill(W, L.W_M + q, nb, noise, c, q, i0)
-                for q in range(3):
-                    for i in range(nb):
-                        W[L.W_M + q, i] += W[L.W_S + q, i]
-            else:
-                for q in range(3):
-                    for i in range(nb):
-                        ring[slot, q, i0 + i] = W[L.W_S + q, i]
-                for q in range(3):
-                    _fill(W, L.W_M + q, nb, noise, c, q, i0)
-                    for i in range(nb):
-                        W[L.W_M + q, i] += ring[ms, q, i0 + i]
-            for q in range(6):
-                _fill(W, L.W_REF + q, nb, ref, c, q, i0)
-            _fill1(W, L.W_PHIR, nb, phir, c, i0)
-            _fill(W, L.W_SLIP, nb, slip, c, 0, i0)
-            _fill(W, L.W_SLIP + 1, nb, slip, c, 1, i0)
-            for q in range(3):
-                _fill(W, L.W_D + q, nb, dv, c, q, i0)
-                _fill(W, L.W_D + 3 + q, nb, dw, c, q, i0)
+            for i in range(nb):
+                load(W, i, inp, c, j0 + dj * i, ring, i0 + i, k, delay)
             for i in range(nb):
                 sample(W, i, k == 0)
                 supervise(W, i, k, tk, steady, thr2, w_out)
             row = rows[c]
             if row != scratch:
-                for q in range(L.N_RECORD):
-                    for i in range(nb):
-                        rec[row, q, i0 + i] = W[L.W_OUT + q, i]
+                for i in range(nb):
+                    record(W, i, rec, row, i0 + i)
             alive = 0
             for i in range(nb):
                 alive += not finished(W, i, k, n_steps)
@@ -164,9 +96,8 @@ def _advance_py(  # type: ignore[no-untyped-def]
                 break  # the horizon, or every robot of the block diverged (its record stays NaN)
             for p in range(plant_steps):
                 if p > 0:
-                    for q in range(3):
-                        _fill(W, L.W_D + q, nb, dv, c, 2 * p + q, i0)
-                        _fill(W, L.W_D + 3 + q, nb, dw, c, 2 * p + q, i0)
+                    for i in range(nb):
+                        load_stage(W, i, inp, c, j0 + dj * i, p)
                 for i in range(nb):
                     advance(W, i, h)
         for q in range(L.W_ROWS):
@@ -174,20 +105,20 @@ def _advance_py(  # type: ignore[no-untyped-def]
                 G[q, i0 + i] = W[q, i]
 
 
-def _controller_sample_py(  # type: ignore[no-untyped-def]
-    W, mx, my, mphi, rx, ry, rdx, rdy, rddx, rddy, v, w, first
-):  # fmt: skip
+def _controller_sample_py(W, meas, ref, speeds, first):  # type: ignore[no-untyped-def]
     """One :class:`eeso.Controller` sample: inputs into ``W``, the sample, the held torque out.
 
-    The sample is :func:`~eeso.sim.loop.sample`. A sample whose torques or state are not
-    finite is undone (state as before) and returns NaN torques.
+    ``meas`` is the measured pose ``(x, y, phi)``, ``ref`` the reference sample (6),
+    ``speeds`` the ``v, w`` the law's wheel-speed limit uses. The sample is
+    :func:`~eeso.sim.loop.sample`. A sample whose torques or state are not finite is undone
+    (state as before) and returns NaN torques.
     """
     s0 = L.W_S + L.S_Z
     keep = W[s0 : L.W_S + L.N_STATE, 0].copy()  # z, the held torque and the law's state
-    W[L.W_M, 0], W[L.W_M + 1, 0], W[L.W_M + 2, 0] = mx, my, mphi
-    W[L.W_REF, 0], W[L.W_REF + 1, 0], W[L.W_REF + 2, 0] = rx, ry, rdx
-    W[L.W_REF + 3, 0], W[L.W_REF + 4, 0], W[L.W_REF + 5, 0] = rdy, rddx, rddy
-    W[L.W_S + 3, 0], W[L.W_S + 4, 0] = v, w
+    W[L.W_M, 0], W[L.W_M + 1, 0], W[L.W_M + 2, 0] = meas
+    W[L.W_REF, 0], W[L.W_REF + 1, 0], W[L.W_REF + 2, 0] = ref[0], ref[1], ref[2]
+    W[L.W_REF + 3, 0], W[L.W_REF + 4, 0], W[L.W_REF + 5, 0] = ref[3], ref[4], ref[5]
+    W[L.W_S + 3, 0], W[L.W_S + 4, 0] = speeds
     sample(W, 0, first)
     if not np.all(np.isfinite(W[s0 : L.W_S + L.N_STATE, 0])):
         W[s0 : L.W_S + L.N_STATE, 0] = keep
@@ -195,18 +126,20 @@ def _controller_sample_py(  # type: ignore[no-untyped-def]
     return W[L.W_OUT + L.R_TAU, 0], W[L.W_OUT + L.R_TAU + 1, 0]
 
 
-def _plant_sample_py(W, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
-    """:func:`~eeso.sim.loop.sample` then :func:`~eeso.sim.loop.supervise` for one robot.
+def _plant_sample_py(W, k, tk, steady, thr2, w_out, rec):  # type: ignore[no-untyped-def]
+    """:func:`~eeso.sim.loop.sample`, :func:`~eeso.sim.loop.supervise` and the record of one robot.
 
-    The caller (a plant stepped elsewhere) wrote its state and inputs into ``W``.
+    The caller (a plant stepped elsewhere) loaded its state and inputs into ``W``
+    (:func:`load_one`); the record row goes into ``rec[k]`` (``(T, N_RECORD, 1)``).
     """
     sample(W, 0, k == 0)
     supervise(W, 0, k, tk, steady, thr2, w_out)
+    record(W, 0, rec, k, 0)
     return W[L.W_DIV, 0] >= 0
 
 
-def _external_sample_py(W, k, tk, steady, thr2, tr, tl):  # type: ignore[no-untyped-def]
-    """:func:`~eeso.sim.loop.supervise` for one robot driven from outside the loop.
+def _external_sample_py(W, k, tk, steady, thr2, tr, tl, rec):  # type: ignore[no-untyped-def]
+    """:func:`~eeso.sim.loop.supervise` and the record (into ``rec[k]``) of one robot driven from outside.
 
     Its torque ``tr, tl`` came from a controller outside the loop
     (:func:`eeso.sim.external.run_external`); the record rows the controller does not
@@ -222,12 +155,30 @@ def _external_sample_py(W, k, tk, steady, thr2, tr, tl):  # type: ignore[no-unty
     W[o + L.R_TAU, 0], W[o + L.R_TAU + 1, 0] = tr, tl
     W[L.W_S + L.S_TAU, 0], W[L.W_S + L.S_TAU + 1, 0] = tr, tl
     supervise(W, 0, k, tk, steady, thr2, 0.0)
+    record(W, 0, rec, k, 0)
     return W[L.W_DIV, 0] >= 0
 
 
-def _plant_advance_py(W, h):  # type: ignore[no-untyped-def]
-    """:func:`~eeso.sim.loop.advance` for one robot."""
-    advance(W, 0, h)
+def _plant_advance_py(W, h, inp, c, steps):  # type: ignore[no-untyped-def]
+    """The ``steps`` plant steps of one robot's sample ``c`` (:func:`~eeso.sim.loop.advance`).
+
+    Each with its stages' disturbances from the input table ``inp``
+    (:func:`~eeso.sim.loop.load_stage`).
+    """
+    for p in range(steps):
+        load_stage(W, 0, inp, c, 0, p)
+        advance(W, 0, h)
+
+
+def _load_one_py(W, st, inp, c, ring, k, delay):  # type: ignore[no-untyped-def]
+    """:func:`~eeso.sim.loop.load` of sample ``k`` (table row ``c``) for one robot.
+
+    ``st``: the state a plant stepped elsewhere read (MuJoCo), written into ``W`` first;
+    empty when ``W`` holds it.
+    """
+    for q in range(st.shape[0]):
+        W[L.W_S + q, 0] = st[q]
+    load(W, 0, inp, c, 0, ring, 0, k, delay)
 
 
 def _fold_robots_py(A, e2, tr, tl, est_x, est_y, ori, t, div, steady_from):  # type: ignore[no-untyped-def]
@@ -382,6 +333,7 @@ def plant_shells(plant: Any) -> tuple[Any, Any]:
 
 external_sample = compile_cached(_external_sample_py)
 plant_advance = compile_cached(_plant_advance_py)
+load_one = compile_cached(_load_one_py)
 fold_robots = compile_cached(_fold_robots_py)
 sin_array = compile_cached(_sin_array_py)
 cos_array = compile_cached(_cos_array_py)
@@ -394,6 +346,7 @@ __all__ = [
     "external_sample",
     "fold_robots",
     "kernel_tag",
+    "load_one",
     "plant_advance",
     "plant_shells",
     "shells",

@@ -110,24 +110,26 @@ def run_external(
     >>> abs(res.metrics["rms_error"] / eeso.simulate(sc).metrics["rms_error"] - 1) < 1e-9
     True
     """
-    from eeso.sim.compiled import plant_shells
+    from eeso.sim.compiled import load_one, plant_shells
 
     plan = build_plan([scenario], name)
     external_sample, plant_advance = plant_shells(plan.plant)
     encoders = bool(getattr(getattr(controller, "law", None), "measures_wheel_speeds", False))
-    n_t, h = plan.n_steps + 1, plan.h
+    n_t, h, steps, delay = plan.n_steps + 1, plan.h, plan.plant_steps, plan.delay
     W = L.work_array(plan)
     rec = np.full((n_t, L.N_RECORD, 1), np.nan)
     ref_rec = np.full((n_t, 6, 1), np.nan)
-    ring = np.repeat(plan.initial.T[None, :3], plan.delay + 1, axis=0)
+    ring = np.repeat(plan.initial.T[None, :3], delay + 1, axis=0)
     thr2 = plan.divergence_threshold**2
+    no_state = np.empty(0)
     done = False
     for chunk in InputStream(plan).chunks():
         ref_rec[chunk.k0 : chunk.k0 + chunk.size] = chunk.ref
+        table = chunk.table
         for c in range(chunk.size):
             k = chunk.k0 + c
             tk, steady = clock(k, plan.ts, plan.steady_state_from)
-            chunk.load(W, c, ring, k, plan.delay)
+            load_one(W, no_state, table, c, ring, k, delay)
             pose = W[L.W_M : L.W_M + 3, 0].tolist()
             ref = W[L.W_REF : L.W_REF + 6, 0].tolist()
             if k == 0:
@@ -136,14 +138,11 @@ def run_external(
                 tr, tl = controller.step(tk, pose, ref, wheel_speeds=wheel_speeds(W))
             else:
                 tr, tl = controller.step(tk, pose, ref)
-            external_sample(W, k, tk, steady, thr2, float(tr), float(tl))
-            rec[k] = W[L.W_OUT : L.W_OUT + L.N_RECORD]
+            external_sample(W, k, tk, steady, thr2, float(tr), float(tl), rec)
             if finished(W, 0, k, plan.n_steps):
                 done = True
                 break
-            for p in range(plan.plant_steps):
-                chunk.load_stage(W, c, p)
-                plant_advance(W, h)
+            plant_advance(W, h, table, c, steps)
         if done:
             break
     div = W[L.W_DIV].astype(np.int64)

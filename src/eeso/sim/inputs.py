@@ -15,6 +15,7 @@ import numpy as np
 
 from eeso._types import FloatArray
 from eeso.disturbances import OUPath, Sum, slip_factor
+from eeso.sim.loop import I_DV, I_NOISE, I_PHIR, I_REF, I_SLIP, load, load_stage
 from eeso.sim.plan import Plan, per_robot
 
 MAX_CHUNK = 4096
@@ -23,46 +24,64 @@ CHUNK_BUDGET = 4_000_000  # floats per chunk of per-robot inputs
 
 @dataclass(frozen=True)
 class Chunk:
-    """Inputs for samples ``k0 .. k0 + size - 1``; last axis is the batch (size N or 1)."""
+    """Inputs for samples ``k0 .. k0 + size - 1``: one table, last axis the batch (N or 1).
+
+    ``table[c, :, j]`` is sample ``k0 + c``'s row for robot ``j`` in the columns of
+    :data:`eeso.sim.loop.I_NOISE` ... (0 for every robot when the batch shares its inputs);
+    :func:`eeso.sim.loop.load` writes it into the work array. The named inputs are views of it.
+    """
 
     k0: int
-    ref: FloatArray  # (C, 6, n): r_x, r_y, r_x', r_y', r_x'', r_y''
-    dv: FloatArray  # (C, G, n): d_v at the G = 2 P + 1 stage times of each sample
-    dw: FloatArray  # (C, G, n)
-    noise: FloatArray  # (C, 3, n): additive pose measurement noise incl. bias
-    slip: FloatArray  # (C, 2, n): torque factors of the right and left wheel
+    table: FloatArray  # (C, I_DV + 2 G, n)
 
     @property
     def size(self) -> int:
         """The number of samples in the chunk."""
-        return int(self.ref.shape[0])
+        return int(self.table.shape[0])
+
+    @property
+    def ref(self) -> FloatArray:
+        """``(C, 6, n)``: r_x, r_y, r_x', r_y', r_x'', r_y''."""
+        return self.table[:, I_REF : I_REF + 6]
+
+    @property
+    def phir(self) -> FloatArray:
+        """``(C, n)``: the orientation reference."""
+        return self.table[:, I_PHIR]
+
+    @property
+    def dv(self) -> FloatArray:
+        """``(C, G, n)``: ``d_v`` at the ``G = 2 P + 1`` stage times of each sample."""
+        return self.table[:, I_DV : I_DV + self._stages]
+
+    @property
+    def dw(self) -> FloatArray:
+        """``(C, G, n)``: ``d_w`` at the stage times."""
+        return self.table[:, I_DV + self._stages :]
+
+    @property
+    def noise(self) -> FloatArray:
+        """``(C, 3, n)``: additive pose measurement noise incl. bias."""
+        return self.table[:, I_NOISE : I_NOISE + 3]
+
+    @property
+    def slip(self) -> FloatArray:
+        """``(C, 2, n)``: torque factors of the right and left wheel."""
+        return self.table[:, I_SLIP : I_SLIP + 2]
+
+    @property
+    def _stages(self) -> int:
+        return (self.table.shape[1] - I_DV) // 2
 
     def load(self, W: FloatArray, c: int, ring: FloatArray, k: int, delay: int) -> None:
-        """Write sample ``c`` (global sample ``k``) of this chunk into the input rows of ``W``.
-
-        ``W`` is the work array (``(W_ROWS, N)``, :mod:`eeso.sim.layout`); every Python
-        shell of the loop loads it so: the true pose enters the delay line ``ring``
-        (``(delay + 1, 3, N)``) and the measured pose is the one ``delay`` samples back plus
-        noise; then the reference, its orientation, the slip factors and the disturbances of
-        the first RK4 step's stages.
-        """
-        from eeso.sim import layout as L
-
-        d1 = delay + 1
-        ring[k % d1] = W[L.W_S : L.W_S + 3]
-        W[L.W_M : L.W_M + 3] = ring[(k - delay) % d1 if k >= delay else 0]
-        W[L.W_M : L.W_M + 3] += self.noise[c]
-        W[L.W_REF : L.W_REF + 6] = self.ref[c]
-        W[L.W_PHIR] = np.arctan2(self.ref[c, 3], self.ref[c, 2])
-        W[L.W_SLIP : L.W_SLIP + 2] = self.slip[c]
-        self.load_stage(W, c, 0)
+        """:func:`eeso.sim.loop.load` of sample ``c`` (global sample ``k``) for every robot of ``W``."""
+        everyone = slice(0, W.shape[1])
+        load(W, everyone, self.table, c, everyone, ring, everyone, k, delay)
 
     def load_stage(self, W: FloatArray, c: int, p: int) -> None:
-        """``d_v, d_w`` at the three stage times of RK4 step ``p`` of sample ``c`` into ``W``."""
-        from eeso.sim import layout as L
-
-        W[L.W_D : L.W_D + 3] = self.dv[c, 2 * p : 2 * p + 3]
-        W[L.W_D + 3 : L.W_D + 6] = self.dw[c, 2 * p : 2 * p + 3]
+        """:func:`eeso.sim.loop.load_stage`: ``d_v, d_w`` of RK4 step ``p`` of sample ``c``."""
+        everyone = slice(0, W.shape[1])
+        load_stage(W, everyone, self.table, c, everyone, p)
 
 
 def chunk_length(plan: Plan, width: int | None = None) -> int:
@@ -122,7 +141,7 @@ class InputStream:
         """The inputs of samples ``k0 .. k0 + size - 1``."""
         plan = self.plan
         t = (np.arange(k0, k0 + size) * plan.ts)[:, None]
-        ref = np.stack(np.broadcast_arrays(*plan.reference.evaluate(t)), axis=1)
+        ref = np.broadcast_arrays(*plan.reference.evaluate(t))
         times = (t + self.stage[None, :])[:, :, None]
         d = plan.disturbance
         dv, dw = d.v.evaluate(times), d.w.evaluate(times)
@@ -130,9 +149,6 @@ class InputStream:
             dv = dv + self._ou_chunk(0, size)
         if self._ou[1]:
             dw = dw + self._ou_chunk(1, size)
-        g = self.stage.size
-        dv = np.broadcast_to(dv, (size, g, np.shape(dv)[-1]))
-        dw = np.broadcast_to(dw, (size, g, np.shape(dw)[-1]))
 
         std = np.asarray(plan.noise_std, dtype=float).reshape(-1, 3)
         bias = np.asarray(plan.bias, dtype=float).reshape(-1, 3)
@@ -140,9 +156,9 @@ class InputStream:
             unit = np.stack([rng.standard_normal((size, 3)) for rng in self._noise_rngs], axis=-1)
             noise = unit[:, :, self._noise_index] * std.T[None] + bias.T[None]
         else:
-            noise = np.broadcast_to(bias.T[None], (size, 3, bias.shape[0]))
+            noise = bias.T[None]
 
-        slip = np.ones((size, 2, 1))
+        slip: FloatArray | float = 1.0
         for term in d.slip.terms:  # Slip terms
             term = cast(Any, term)
             f = slip_factor(t, term.start, term.stop, term.fraction)  # (C, 1 or N)
@@ -151,7 +167,18 @@ class InputStream:
                 [np.where(on_right, f, 1.0), np.where(on_right, 1.0, f)], axis=1
             ).reshape(size, 2, -1)
         self._first = False
-        return Chunk(k0=k0, ref=ref, dv=dv, dw=dw, noise=noise, slip=slip)
+        g = self.stage.size
+        shapes = [np.shape(a) for a in (ref[0], dv, dw, noise, slip)]
+        width = max(shape[-1] if shape else 1 for shape in shapes)
+        table = np.empty((size, I_DV + 2 * g, width))
+        table[:, I_NOISE : I_NOISE + 3] = noise
+        for q in range(6):
+            table[:, I_REF + q] = ref[q]
+        table[:, I_PHIR] = np.arctan2(table[:, I_REF + 3], table[:, I_REF + 2])
+        table[:, I_SLIP : I_SLIP + 2] = slip
+        table[:, I_DV : I_DV + g] = dv
+        table[:, I_DV + g :] = dw
+        return Chunk(k0=k0, table=table)
 
     def chunks(self):  # type: ignore[no-untyped-def]
         """All chunks covering samples ``0 .. n_steps``."""
@@ -159,9 +186,7 @@ class InputStream:
         width = 1
         if self.plan.n > 1:  # a copy: this stream's RNGs stay put
             probe = InputStream(self.plan).chunk(0, 1)
-            width = max(
-                a.shape[-1] for a in (probe.ref, probe.dv, probe.dw, probe.noise, probe.slip)
-            )
+            width = probe.table.shape[-1]
         step = chunk_length(self.plan, width)
         for k0 in range(0, total, step):
             yield self.chunk(k0, min(step, total - k0))

@@ -1,7 +1,7 @@
 """The compiled engine: the sampled loop of :mod:`eeso.sim.loop`, compiled and batched over robots.
 
 The driver here prepares the work array (:func:`eeso.sim.layout.work_array`), streams the
-inputs (:class:`eeso.sim.inputs.InputStream`, the NumPy engine's very inputs) through the compiled shell
+input tables (:class:`eeso.sim.inputs.InputStream`, the NumPy engine's very inputs) through the compiled shell
 (the method's ``advance`` of :func:`eeso.sim.compiled.shells`) and assembles the trace and the metrics. Outputs: the
 full record (every ``every``-th sample) and, always, the streaming metric accumulators of
 :mod:`eeso.sim.streaming`, whose memory does not depend on the number of steps.
@@ -47,16 +47,14 @@ def run(
     ring[:] = plan.initial.T[None, :3]
     recorder = Recorder(plan, every, record, sink)
     advance = shells(plan.controller, plan.plant).advance[_variant(n)]
-    args = (plan.n_steps, plan.ts, plan.h, plan.plant_steps, plan.delay)
-    thr2 = plan.divergence_threshold**2
-    for k0, ref, dv, dw, noise, slip, phir in _chunks(plan):
-        rec, rows = recorder.chunk(k0, ref)
-        advance(
-            k0, ref.shape[0], G, ring, rec, rows, ref, dv, dw, noise, slip, phir, w_out,
-            *args, thr2, plan.steady_state_from,
-        )  # fmt: skip
+    cfg = (int(plan.n_steps), float(plan.ts), float(plan.h), int(plan.plant_steps),
+           int(plan.delay), float(plan.divergence_threshold**2),
+           float(plan.steady_state_from), w_out)  # fmt: skip
+    for chunk in InputStream(plan).chunks():
+        rec, rows = recorder.chunk(chunk.k0, chunk.ref)
+        advance(chunk.k0, chunk.size, G, ring, rec, rows, chunk.table, cfg)
         recorder.flush(G[L.W_DIV].astype(np.int64))
-        if np.all(finished(G, slice(None), k0 + ref.shape[0] - 1, plan.n_steps)):
+        if np.all(finished(G, slice(None), chunk.k0 + chunk.size - 1, plan.n_steps)):
             break  # every robot diverged (or the horizon): the NumPy engine stops here too
     div = G[L.W_DIV].astype(np.int64)
     metrics = ST.finalize(G[: ST.N_ACC], div, plan.ts, plan.convergence_tolerance)
@@ -74,24 +72,6 @@ def _variant(n: int) -> str:
 
 # the engine's trigonometry, callable from user njit code (and from Python)
 fast_sin, fast_cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
-
-
-def _chunks(plan: Plan):  # type: ignore[no-untyped-def]
-    """``(k0, ref, dv, dw, noise, slip, phir)`` per chunk of :class:`InputStream`.
-
-    These are the NumPy engine's very inputs; inputs the batch shares are passed without a
-    robot axis.
-    """
-    for chunk in InputStream(plan).chunks():
-        phir = np.arctan2(chunk.ref[:, 3], chunk.ref[:, 2])
-        yield (chunk.k0, *(_squeeze(a) for a in (chunk.ref, chunk.dv, chunk.dw, chunk.noise)),
-               _squeeze(chunk.slip), _squeeze(phir))  # fmt: skip
-
-
-def _squeeze(a: FloatArray) -> FloatArray:
-    """Drop a broadcast robot axis (size 1) so the compiled code sees a shared input."""
-    a = a[..., 0] if a.shape[-1] == 1 else a
-    return np.ascontiguousarray(a, dtype=float)
 
 
 def run_numba(plan: Plan) -> Trace:

@@ -23,8 +23,9 @@ from eeso.plants.base import LoopPlant
 from eeso.sim import loop
 from eeso.sim import streaming as ST
 from eeso.sim.inputs import InputStream
-from eeso.sim.layout import N_RECORD, W_DIV, W_OUT, work_array
+from eeso.sim.layout import W_DIV, work_array
 from eeso.sim.loop import clock, finished
+from eeso.sim.loop import record as record_row
 from eeso.sim.plan import Plan
 from eeso.sim.trace import Trace
 from eeso.sim.trace_build import Recorder
@@ -126,7 +127,7 @@ def run_numpy_full(
                 chunk.load(W, c, ring, k, plan.delay)
                 sample(W, batch, k == 0)
                 supervise(W, batch, k, tk, steady, thr2, w_out)
-                rec[rows[c]] = W[W_OUT : W_OUT + N_RECORD]
+                record_row(W, batch, rec, rows[c], batch)
                 if np.all(finished(W, batch, k, plan.n_steps)):
                     done = True
                     break

@@ -103,9 +103,7 @@ class PlantStepper:
         """
         chunk, c = self._load()
         self.W[W_S + S_TAU, 0], self.W[W_S + S_TAU + 1, 0] = float(tau_r), float(tau_l)
-        for p in range(self.plan.plant_steps):
-            chunk.load_stage(self.W, c, p)
-            self._advance(self.W, self.plan.h)
+        self._advance(self.W, self.plan.h, chunk.table, c, self.plan.plant_steps)
         self.k += 1
         return self.state
 
@@ -123,7 +121,10 @@ class PlantStepper:
 
 
 def _advance(plan: Any, backend: str) -> Any:
-    """``advance(W, h)`` of ``plan``'s plant member for robot 0 on ``backend``."""
+    """``advance(W, h, table, c, steps)``: one sample of ``plan``'s plant member, robot 0, on ``backend``.
+
+    The ``steps`` plant steps of input table row ``c``, each with its stages' disturbances.
+    """
     from eeso.sim.backends import resolve
 
     if resolve(backend) == "numba":
@@ -132,8 +133,16 @@ def _advance(plan: Any, backend: str) -> Any:
         return plant_shells(plan.plant)[1]
     from eeso.sim.numpy_engine import plant_kernel
 
-    step = plant_kernel(plan.plant)
-    return lambda W, h: step(W, slice(0, 1), h)
+    from eeso.sim.loop import load_stage
+
+    step, one = plant_kernel(plan.plant), slice(0, 1)
+
+    def advance(W: FloatArray, h: float, table: FloatArray, c: int, steps: int) -> None:
+        for p in range(steps):
+            load_stage(W, one, table, c, one, p)
+            step(W, one, h)
+
+    return advance
 
 
 __all__ = ["PlantStepper"]
