@@ -37,8 +37,8 @@ def _by_hand(sc: eeso.Scenario, name: str) -> tuple[np.ndarray, np.ndarray, np.n
                 break
             dv, dw = chunk.dv[c, :, 0], chunk.dw[c, :, 0]
             s = K.rk4_step(
-                *s, tr, tl, dv[0], dv[1], dv[2], dw[0], dw[1], dw[2], plan.h,
-                rob.m, rob.j, rob.r, rob.R,
+                s, (tr, tl), (dv[0], dv[1], dv[2]), (dw[0], dw[1], dw[2]), plan.h,
+                (rob.m, rob.j, rob.r, rob.R),
             )  # fmt: skip
     return np.array(states), np.array(taus), np.array(zs)
 

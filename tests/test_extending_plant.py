@@ -32,7 +32,7 @@ def lag_rhs(W, i, s, dv, dw):  # type: ignore[no-untyped-def]
     q = W_P + P_ROBOT
     d = plant_rhs(
         s[0], s[1], s[2], s[3], s[4], s[5] * W[W_SLIP, i], s[6] * W[W_SLIP + 1, i], dv, dw,
-        W[q, i], W[q + 1, i], W[q + 2, i], W[q + 3, i],
+        (W[q, i], W[q + 1, i], W[q + 2, i], W[q + 3, i]),
     )  # fmt: skip
     lag = plant_param(W, i, 0)
     return (d[0], d[1], d[2], d[3], d[4], (W[W_S + S_TAU, i] - s[5]) / lag,

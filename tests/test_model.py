@@ -70,9 +70,10 @@ def test_pi_determinant_and_inverse() -> None:
 def test_plant_rhs_batch_equals_scalar() -> None:
     rng = np.random.default_rng(3)
     args = rng.uniform(0.1, 2.0, (13, 7))
-    batch = np.array(plant_rhs(*args))
+    batch = np.array(plant_rhs(*args[:9], tuple(args[9:])))
     for i in range(7):
-        np.testing.assert_array_equal(batch[:, i], np.array(plant_rhs(*args[:, i])))
+        scalar = plant_rhs(*args[:9, i], tuple(args[9:, i]))
+        np.testing.assert_array_equal(batch[:, i], np.array(scalar))
 
 
 @pytest.mark.parametrize("field", ["l", "m", "r"])

@@ -61,7 +61,7 @@ class RobotParams:
 
 
 @jitable
-def plant_rhs(x, y, phi, v, w, tau_r, tau_l, d_v, d_w, m, j, r, R):  # type: ignore[no-untyped-def]
+def plant_rhs(x, y, phi, v, w, tau_r, tau_l, d_v, d_w, robot):  # type: ignore[no-untyped-def]
     """Right-hand side of the kinematics (eq. 1) and dynamics (eq. 4).
 
     Parameters
@@ -72,8 +72,8 @@ def plant_rhs(x, y, phi, v, w, tau_r, tau_l, d_v, d_w, m, j, r, R):  # type: ign
         Right and left wheel torques [N m].
     d_v, d_w : float or ndarray
         Acceleration-level disturbances on ``v`` [m/s^2] and ``w`` [rad/s^2].
-    m, j, r, R : float or ndarray
-        Robot parameters (see :class:`RobotParams`).
+    robot : tuple of float or ndarray
+        Robot parameters ``(m, j, r, R)`` (see :class:`RobotParams`).
 
     Returns
     -------
@@ -82,9 +82,10 @@ def plant_rhs(x, y, phi, v, w, tau_r, tau_l, d_v, d_w, m, j, r, R):  # type: ign
 
     Examples
     --------
-    >>> plant_rhs(0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 10.0, 0.5, 0.05, 0.25)[3]
+    >>> plant_rhs(0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, (10.0, 0.5, 0.05, 0.25))[3]
     4.0
     """
+    m, j, r, R = robot
     c = np.cos(phi)
     s = np.sin(phi)
     return (

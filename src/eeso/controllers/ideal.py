@@ -15,8 +15,16 @@ from eeso.model import apply_pi_inverse, heading_point, heading_velocity, lumped
 
 
 @jitable
-def ideal_control(x, y, phi, v, w, dv, dw, rx, ry, rdx, rdy, rddx, rddy, kp, kd, m, j, r, R, l):  # type: ignore[no-untyped-def]
-    """Exact feedback linearisation with the true state, ``D`` and plant parameters."""
+def ideal_control(state, d, ref, kp, kd, robot, l):  # type: ignore[no-untyped-def]
+    """Exact feedback linearisation with the true state, ``D`` and plant parameters.
+
+    ``state = (x, y, phi, v, w)``, ``d = (d_v, d_w)``, ``ref`` the reference sample (6),
+    ``robot = (m, j, r, R)``.
+    """
+    x, y, phi, v, w = state
+    dv, dw = d
+    rx, ry, rdx, rdy, rddx, rddy = ref
+    m, j, r, R = robot
     px, py = heading_point(x, y, phi, l)
     dpx, dpy = heading_velocity(phi, v, w, l)
     dx, dy = lumped_disturbance(phi, v, w, dv, dw, l)
@@ -31,9 +39,9 @@ def ideal_law(W, i, ex, ey, mphi, z0, z1, z2, z3, z4, z5):  # type: ignore[no-un
     """`ideal_control` on the true state and disturbance."""
     p, s, r = W_P, W_S, W_REF
     return ideal_control(
-        W[s, i], W[s + 1, i], W[s + 2, i], W[s + 3, i], W[s + 4, i], W[W_D, i], W[W_D + 3, i],
-        W[r, i], W[r + 1, i], W[r + 2, i], W[r + 3, i], W[r + 4, i], W[r + 5, i],
-        W[p + P_KP, i], W[p + P_KD, i], W[p, i], W[p + 1, i], W[p + 2, i], W[p + 3, i],
+        (W[s, i], W[s + 1, i], W[s + 2, i], W[s + 3, i], W[s + 4, i]), (W[W_D, i], W[W_D + 3, i]),
+        (W[r, i], W[r + 1, i], W[r + 2, i], W[r + 3, i], W[r + 4, i], W[r + 5, i]),
+        W[p + P_KP, i], W[p + P_KD, i], (W[p, i], W[p + 1, i], W[p + 2, i], W[p + 3, i]),
         W[p + P_MODEL + 4, i],
     )  # fmt: skip
 

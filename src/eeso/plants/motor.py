@@ -121,7 +121,7 @@ def motor_rhs(W, i, s, dv, dw):  # type: ignore[no-untyped-def]
     tr, tl, da_r, da_l = drives(W, i, s[3], s[4], s[5], s[6])
     d = plant_rhs(
         s[0], s[1], s[2], s[3], s[4], tr * W[W_SLIP, i], tl * W[W_SLIP + 1, i], dv, dw,
-        W[q, i], W[q + 1, i], W[q + 2, i], W[q + 3, i],
+        (W[q, i], W[q + 1, i], W[q + 2, i], W[q + 3, i]),
     )  # fmt: skip
     return d[0], d[1], d[2], d[3], d[4], da_r, da_l
 

@@ -54,15 +54,21 @@ def observer_input(mphi, tr, tl, ux, uy, applied, nm, nj, nr, nR, nl):  # type: 
 
 
 @jitable
-def estimate_target(
-    phi, v, w, tr_plant, tl_plant, dv, dw, uox, uoy, rddx, rddy, w_out, m, j, r, R, nl
-):  # type: ignore[no-untyped-def]
+def estimate_target(phi, v, w, tau, d, uo, rdd, w_out, robot, nl):  # type: ignore[no-untyped-def]
     """What ``z3`` estimates, then the true lumped disturbance ``D``: ``(t_x, t_y, D_x, D_y)``.
 
-    The target is the true acceleration of the tracked point minus the ``U`` the observer
-    was told, minus ``r''`` for the EESO. Equals ``D`` (ESO) or ``D - r''`` (EESO) when the
-    model matches and nothing saturates; otherwise it includes the mismatch.
+    At the true ``phi, v, w`` with the torques ``tau = (tau_r, tau_l)`` on the wheels, the
+    disturbances ``d = (d_v, d_w)``, the ``U`` the observer was told ``uo = (U_x, U_y)``,
+    the reference's ``rdd = r''``, the output weight ``w_out``, the true
+    ``robot = (m, j, r, R)`` and the controller's ``l``. The target is the true
+    acceleration of the tracked point minus ``uo``, minus ``r''`` for the EESO. Equals
+    ``D`` (ESO) or ``D - r''`` (EESO) when the model matches and nothing saturates;
+    otherwise it includes the mismatch.
     """
-    ax, ay = apply_pi(phi, tr_plant, tl_plant, m, j, r, R, nl)
+    m, j, r, R = robot
+    dv, dw = d
+    uox, uoy = uo
+    rddx, rddy = rdd
+    ax, ay = apply_pi(phi, tau[0], tau[1], m, j, r, R, nl)
     dx, dy = lumped_disturbance(phi, v, w, dv, dw, nl)
     return ax + dx - uox - w_out * rddx, ay + dy - uoy - w_out * rddy, dx, dy

@@ -300,8 +300,8 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     W[W_DIV, i] = np.where(bad, 1.0 * k, d_old)
     valid = np.logical_and(d_old < 0.0, np.logical_not(bad))
     tx, ty, dx, dy = estimate_target(
-        phi, v, w, ar * s0, al * s1, dv0, dw0, W[o + R_UO, i], W[o + R_UO + 1, i],
-        W[W_REF + 4, i], W[W_REF + 5, i], w_out, m, j, r, R, nl,
+        phi, v, w, (ar * s0, al * s1), (dv0, dw0), (W[o + R_UO, i], W[o + R_UO + 1, i]),
+        (W[W_REF + 4, i], W[W_REF + 5, i]), w_out, (m, j, r, R), nl,
     )  # fmt: skip
     W[o + R_D, i] = dx
     W[o + R_D + 1, i] = dy
