@@ -227,7 +227,7 @@ def batch_table(
 
 
 def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
-    """The ratios issue 26 sets, from the two tables of this run (NaN where a case was skipped).
+    """The ratios issues 26 and 37 set, from the two tables of this run (NaN where a case was skipped).
 
     - ``episode_metrics_vs_batched``: one episode, metrics only (``simulate_batch`` of one
       robot, a DataFrame of one row), over ``n_steps`` times the batched cost per robot-step
@@ -239,7 +239,11 @@ def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
     - ``batched_vs_c_all_cores``: batched eeso over the C kernel on all cores (at least 0.8);
     - ``c_one_robot_vs_batched``: the C kernel's one-robot episode over the same bar as the
       first: what hand-written scalar C reaches, so no one-robot loop on this machine can do
-      better than about this.
+      better than about this;
+    - issue 37, against that floor (the C kernel's one-robot episode of this run):
+      ``one_run_metrics_vs_c_one_robot`` (``simulate_metrics``, at most 1.5),
+      ``series_vs_c_one_robot`` (``eeso.simulate`` with the series, at most 3), beside
+      ``batched_vs_c_all_cores`` (at least 0.8).
     """
     ep = {r["case"]: r["seconds"] for r in out["episodes"]}
     bt = {r["case"]: r for r in out["batches"]}
@@ -262,6 +266,9 @@ def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
             else nan
         ),
     }
+    c_one = ep.get(C_ONE_ROBOT, nan)
+    res["one_run_metrics_vs_c_one_robot"] = ep["eeso simulate_metrics (compiled, one run)"] / c_one
+    res["series_vs_c_one_robot"] = ep["eeso.simulate (compiled, series)"] / c_one
     print(f"targets (issue 26): batched cost {res['batched_us_per_robot_step']:.3f} us per "
           f"robot-step; one episode, metrics only, {res['episode_metrics_vs_batched']:.1f}x "
           f"{paper.n_steps + 1} of them (target <= 1.5; simulate_metrics "
@@ -271,6 +278,10 @@ def targets(out: dict[str, Any], paper: Paper) -> dict[str, float]:
           f"batched {res['batched_vs_c_all_cores']:.2f} of the C kernel on all cores (>= 0.8); "
           f"the C kernel's own one-robot episode {res['c_one_robot_vs_batched']:.1f}x the "
           "metrics-only bar (the floor for one robot here)")  # fmt: skip
+    print(f"targets (issue 37): simulate_metrics {res['one_run_metrics_vs_c_one_robot']:.2f}x the "
+          f"C kernel's one-robot episode (target <= 1.5); eeso.simulate with the series "
+          f"{res['series_vs_c_one_robot']:.2f}x (<= 3); batched metrics-only "
+          f"{res['batched_vs_c_all_cores']:.2f} of the C kernel on all cores (>= 0.8)")  # fmt: skip
     return res
 
 

@@ -35,6 +35,7 @@ from eeso.sim import layout as L  # noqa: E402
 from eeso.sim import numba_engine as NE  # noqa: E402
 from eeso.sim import simulate_metrics  # noqa: E402
 from eeso.sim.compiled import shells  # noqa: E402
+from eeso.sim.inputs import InputStream  # noqa: E402
 from eeso.sim.plan import build_plan  # noqa: E402
 from eeso.sim.result import Result  # noqa: E402
 from eeso.sim.trace_build import Recorder  # noqa: E402
@@ -54,20 +55,20 @@ def stages(duration: float, repeats: int) -> dict[str, float]:
     sc = eeso.load_scenario(overrides={"simulation.duration": duration,
                                        "simulation.steady_state_from": duration / 4})  # fmt: skip
     plan = build_plan([sc], None)
-    chunks = list(NE._chunks(plan))
+    chunks = list(InputStream(plan).chunks())
     advance = shells(plan.controller).advance["serial"]
+    cfg = (int(plan.n_steps), float(plan.ts), float(plan.h), int(plan.plant_steps),
+           int(plan.delay), float(plan.divergence_threshold**2),
+           float(plan.steady_state_from), float(plan.controller.output_weight))  # fmt: skip
 
     def loop(record: bool) -> Recorder:
         G = L.work_array(plan)
         ring = np.empty((plan.delay + 1, 3, 1))
         ring[:] = plan.initial.T[None, :3]
         recorder = Recorder(plan, 1, record)
-        for k0, ref, dv, dw, noise, slip, phir in chunks:
-            rec, rows = recorder.chunk(k0, ref)
-            advance(k0, ref.shape[0], G, ring, rec, rows, ref, dv, dw, noise, slip, phir,
-                    float(plan.controller.output_weight), plan.n_steps, plan.ts, plan.h,
-                    plan.plant_steps, plan.delay, plan.divergence_threshold**2,
-                    plan.steady_state_from)  # fmt: skip
+        for chunk in chunks:
+            rec, rows = recorder.chunk(chunk.k0, chunk.ref)
+            advance(chunk.k0, chunk.size, G, ring, rec, rows, chunk.table, cfg)
         return recorder
 
     eeso.simulate(sc, backend="numba")  # compile or load
@@ -78,7 +79,7 @@ def stages(duration: float, repeats: int) -> dict[str, float]:
     n_t = plan.n_steps + 1
     values = np.linspace(0.0, duration, n_t * (2 + 2 * (2 * plan.plant_steps + 1) + 1))
     return {
-        "inputs (InputStream, NumPy)": _best(lambda: list(NE._chunks(plan)), repeats),
+        "inputs (InputStream, NumPy)": _best(lambda: list(InputStream(plan).chunks()), repeats),
         "  floor: np.sin over the inputs' transcendental values": _best(
             lambda: np.sin(values), repeats
         ),

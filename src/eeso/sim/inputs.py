@@ -11,10 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, cast
 
+import math
+
 import numpy as np
 
 from eeso._types import FloatArray
-from eeso.disturbances import OUPath, Sum, slip_factor
+from eeso.disturbances import OUPath, Sine, Sum, slip_factor
 from eeso.sim.loop import I_DV, I_NOISE, I_PHIR, I_REF, I_SLIP, load, load_stage
 from eeso.sim.plan import Plan, per_robot
 
@@ -84,6 +86,33 @@ class Chunk:
         load_stage(W, everyone, self.table, c, everyone, p)
 
 
+def _evaluate_pair(v: Sum, w: Sum, times: FloatArray) -> tuple[Any, Any]:
+    """``v.evaluate(times)`` and ``w.evaluate(times)``, the same numbers, with fewer sines.
+
+    A :class:`~eeso.disturbances.Sine` term of scalar parameters is ``amplitude *
+    sin(omega t + phase)``; each frequency and phase's sine is evaluated once for both
+    channels (the paper's ``d_v`` and ``d_w`` share theirs), the rest as their own
+    ``evaluate`` does, summed in the same order as :meth:`Sum.evaluate`.
+    """
+    memo: dict[tuple[float, float, float], Any] = {}
+
+    def value(term: Any) -> Any:
+        if type(term) is not Sine or any(np.ndim(a) for a in (term.amplitude, term.omega, term.phase)):
+            return term.evaluate(times)
+        key = (float(term.omega), float(term.phase), math.copysign(1.0, float(term.phase)))
+        if key not in memo:
+            memo[key] = np.sin(term.omega * times + term.phase)
+        return term.amplitude * memo[key]
+
+    out = []
+    for channel in (v, w):
+        total: Any = 0.0 * np.asarray(times, dtype=float)
+        for term in channel.terms:
+            total = total + value(term)
+        out.append(total)
+    return out[0], out[1]
+
+
 def chunk_length(plan: Plan, width: int | None = None) -> int:
     """Samples per chunk: bounded so the inputs stay within ``CHUNK_BUDGET`` floats.
 
@@ -144,7 +173,7 @@ class InputStream:
         ref = np.broadcast_arrays(*plan.reference.evaluate(t))
         times = (t + self.stage[None, :])[:, :, None]
         d = plan.disturbance
-        dv, dw = d.v.evaluate(times), d.w.evaluate(times)
+        dv, dw = _evaluate_pair(d.v, d.w, times)
         if self._ou[0]:  # without OU terms nothing is added (the sum is exact as it is)
             dv = dv + self._ou_chunk(0, size)
         if self._ou[1]:

@@ -32,6 +32,9 @@ def finish_trace(
     :func:`eeso.sim.loop.supervise`); a plant other than the paper's model passes its own
     ``disturbance`` and ``estimate_target``, ``(T, 2, N)``. The heading point is derived
     from the recorded state. ``t`` (default every sample) labels the rows.
+
+    The series are ``(T, N, C)`` views of ``rec`` and ``ref_rec`` (no copies: whoever
+    keeps one robot's series, :meth:`eeso.Result.from_trace`, copies that robot's).
     """
     x, y, phi = (rec[:, RECORD["state"].start + q] for q in range(3))
     d = rec[:, RECORD["disturbance"]] if disturbance is None else disturbance
@@ -39,17 +42,17 @@ def finish_trace(
     if target is None:
         target = d if plan.controller.observer is None else rec[:, RECORD["estimate_target"]]
     with np.errstate(all="ignore"):
-        heading = np.stack(heading_point(x, y, phi, plan.model.l), axis=1)
+        heading = np.stack(heading_point(x, y, phi, plan.model.l), axis=-1)
 
     def tnc(a: FloatArray) -> FloatArray:
-        return np.ascontiguousarray(a.transpose(0, 2, 1))
+        return a.transpose(0, 2, 1)
 
     return Trace(
         t=np.arange(plan.n_steps + 1) * plan.ts if t is None else t,
         state=tnc(rec[:, RECORD["state"]]),
         measurement=tnc(rec[:, RECORD["measurement"]]),
         reference=tnc(ref_rec),
-        heading=tnc(heading),
+        heading=heading,
         u=tnc(rec[:, RECORD["u"]]),
         u_observer=tnc(rec[:, RECORD["u_observer"]]),
         tau=tnc(rec[:, RECORD["tau"]]),
