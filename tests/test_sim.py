@@ -17,7 +17,9 @@ ROBOT = RobotParams(m=10.0, j=0.5, r=0.05, R=0.25, l=1.0)
 def _open_loop_rhs(t: float, s: np.ndarray) -> np.ndarray:
     tr, tl = 0.4, 0.3
     return np.array(
-        plant_rhs(*s, tr, tl, 1.5 * np.sin(t), -1.5 * np.sin(t), (ROBOT.m, ROBOT.j, ROBOT.r, ROBOT.R))
+        plant_rhs(
+            *s, tr, tl, 1.5 * np.sin(t), -1.5 * np.sin(t), (ROBOT.m, ROBOT.j, ROBOT.r, ROBOT.R)
+        )
     )
 
 
@@ -25,7 +27,9 @@ def _rk4_open_loop(s0: np.ndarray, duration: float, h: float) -> np.ndarray:
     s = tuple(s0)
     for k in range(int(round(duration / h))):
         d = np.sin(np.array([k * h, k * h + h / 2, k * h + h]))
-        s = rk4_step(s, (0.4, 0.3), tuple(1.5 * d), tuple(-1.5 * d), h, (ROBOT.m, ROBOT.j, ROBOT.r, ROBOT.R))
+        s = rk4_step(
+            s, (0.4, 0.3), tuple(1.5 * d), tuple(-1.5 * d), h, (ROBOT.m, ROBOT.j, ROBOT.r, ROBOT.R)
+        )
     return np.array(s)
 
 

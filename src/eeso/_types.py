@@ -75,3 +75,17 @@ def readonly(values: ArrayLike | list[float] | tuple[float, ...]) -> FloatArray:
     a = np.array(values, dtype=float)
     a.setflags(write=False)
     return a
+
+
+def frozen(values: FloatArray) -> FloatArray:
+    """A read-only view of the array ``values`` (no copy; :func:`readonly` copies).
+
+    Examples
+    --------
+    >>> a = np.zeros(2)
+    >>> frozen(a).flags.writeable, a.flags.writeable
+    (False, True)
+    """
+    view = values.view()
+    view.setflags(write=False)
+    return view

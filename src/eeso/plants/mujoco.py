@@ -301,7 +301,7 @@ def _result(
         disturbance=d[:, :, None], estimate_target=target[:, :, None],
     )  # fmt: skip
     arrays = metric_arrays(trace, plan.steady_state_from, plan.convergence_tolerance)
-    return Result.from_trace(trace, 0, metrics_row(arrays, 0), name)
+    return Result.from_trace(trace, 0, metrics_row(arrays, 0), name, copy=False)
 
 
 def model_disturbance(res: Result, sc: Scenario) -> np.ndarray:

@@ -67,8 +67,8 @@ def simulate(
     plan = _ideal_plan(scenario, controller, "eeso.sim.simulate")
     trace, arrays = get_backend(backend)(plan, 1, True)
     assert trace is not None
-    window = scenario.simulation.steady_state_from
-    return Result.from_trace(trace, 0, metrics_row(arrays, 0), plan.controller.name, window)
+    row, window = metrics_row(arrays, 0), scenario.simulation.steady_state_from
+    return Result.from_trace(trace, 0, row, plan.controller.name, window, copy=False)
 
 
 def simulate_metrics(

@@ -148,7 +148,7 @@ def run_external(
     div = W[L.W_DIV].astype(np.int64)
     metrics = ST.finalize(W[: ST.N_ACC], div, plan.ts, plan.convergence_tolerance)
     trace = finish_trace(plan, rec, ref_rec, div)
-    return Result.from_trace(trace, 0, metrics_row(metrics, 0), plan.controller.name)
+    return Result.from_trace(trace, 0, metrics_row(metrics, 0), plan.controller.name, copy=False)
 
 
 __all__ = ["StepController", "run_external", "wheel_speeds"]

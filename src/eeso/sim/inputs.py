@@ -8,10 +8,12 @@ not depend on the batch it runs in or on how the horizon is cut into chunks.
 
 from __future__ import annotations
 
+import math
+import queue
+import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, cast
-
-import math
 
 import numpy as np
 
@@ -86,6 +88,48 @@ class Chunk:
         load_stage(W, everyone, self.table, c, everyone, p)
 
 
+def prefetched(chunks: Iterator[Chunk], depth: int = 2) -> Iterator[Chunk]:
+    """The chunks of ``chunks``, computed by a worker thread up to ``depth`` ahead of their use.
+
+    A shell whose compiled loop releases the GIL then steps one chunk while the next
+    chunk's inputs are evaluated (NumPy), so the inputs leave the critical path of a run
+    but the first chunk's. The chunks and their numbers are those of ``chunks`` itself
+    (one thread draws every random number, in order); an error there is raised here.
+    Stopping early (the run diverged) stops the worker.
+    """
+    box: queue.Queue[Any] = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+    end = object()
+
+    def work() -> None:
+        try:
+            for chunk in chunks:
+                if stop.is_set():
+                    break
+                box.put(chunk)
+        except BaseException as err:  # handed to the consumer, raised there
+            box.put(err)
+        box.put(end)
+
+    worker = threading.Thread(target=work, name="eeso-inputs", daemon=True)
+    worker.start()
+    done = False
+    try:
+        while True:
+            item = box.get()
+            if item is end:
+                done = True
+                return
+            if isinstance(item, BaseException):
+                raise item
+            yield item
+    finally:
+        stop.set()
+        while not done:  # unblock its put; it stops at the next chunk
+            done = box.get() is end
+        worker.join()
+
+
 def _evaluate_pair(v: Sum, w: Sum, times: FloatArray) -> tuple[Any, Any]:
     """``v.evaluate(times)`` and ``w.evaluate(times)``, the same numbers, with fewer sines.
 
@@ -97,7 +141,8 @@ def _evaluate_pair(v: Sum, w: Sum, times: FloatArray) -> tuple[Any, Any]:
     memo: dict[tuple[float, float, float], Any] = {}
 
     def value(term: Any) -> Any:
-        if type(term) is not Sine or any(np.ndim(a) for a in (term.amplitude, term.omega, term.phase)):
+        scalar = type(term) is Sine and not any(np.ndim(a) for a in (term.amplitude, term.omega))
+        if not scalar or np.ndim(term.phase):
             return term.evaluate(times)
         key = (float(term.omega), float(term.phase), math.copysign(1.0, float(term.phase)))
         if key not in memo:

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from eeso._io import json_ready
-from eeso._types import FloatArray, readonly
+from eeso._types import FloatArray, frozen, readonly
 from eeso.metrics import heading_error, orientation_error
 from eeso.sim.trace import COLUMNS, Trace
 
@@ -155,6 +155,8 @@ class Result:
         metrics: Mapping[str, Any],
         controller: str,
         steady_state_from: float | None = None,
+        *,
+        copy: bool = True,
     ) -> Result:
         """Robot ``i`` of a batch trace, cut at its divergence step.
 
@@ -170,6 +172,8 @@ class Result:
             Name of the controller that ran.
         steady_state_from : float, optional
             Start [s] of the steady-state window the metrics used.
+        copy : bool
+            Copy the series (default); False: read-only views of a trace no one else keeps.
 
         Returns
         -------
@@ -178,23 +182,24 @@ class Result:
         """
         stop = int(trace.diverged_step[i]) if trace.diverged_step[i] >= 0 else trace.t.size
         sl = slice(0, stop)
+        keep = readonly if copy else frozen
         e_vec = trace.heading[sl, i] - trace.reference[sl, i, :2]
         return cls(
             controller=controller,
-            t=readonly(trace.t[sl]),
-            state=readonly(trace.state[sl, i]),
-            measurement=readonly(trace.measurement[sl, i]),
-            heading=readonly(trace.heading[sl, i]),
-            reference=readonly(trace.reference[sl, i]),
-            error=readonly(e_vec),
-            heading_error=readonly(heading_error(trace)[sl, i]),
-            orientation_error=readonly(orientation_error(trace)[sl, i]),
-            u=readonly(trace.u[sl, i]),
-            u_observer=readonly(trace.u_observer[sl, i]),
-            tau=readonly(trace.tau[sl, i]),
-            observer=readonly(trace.observer[sl, i]),
-            disturbance=readonly(trace.disturbance[sl, i]),
-            estimate_target=readonly(trace.estimate_target[sl, i]),
+            t=keep(trace.t[sl]),
+            state=keep(trace.state[sl, i]),
+            measurement=keep(trace.measurement[sl, i]),
+            heading=keep(trace.heading[sl, i]),
+            reference=keep(trace.reference[sl, i]),
+            error=frozen(e_vec),
+            heading_error=frozen(heading_error(trace)[sl, i]),
+            orientation_error=frozen(orientation_error(trace)[sl, i]),
+            u=keep(trace.u[sl, i]),
+            u_observer=keep(trace.u_observer[sl, i]),
+            tau=keep(trace.tau[sl, i]),
+            observer=keep(trace.observer[sl, i]),
+            disturbance=keep(trace.disturbance[sl, i]),
+            estimate_target=keep(trace.estimate_target[sl, i]),
             metrics=MappingProxyType(dict(metrics)),
             steady_state_from=None if steady_state_from is None else float(steady_state_from),
         )
@@ -439,7 +444,7 @@ def stream_series(
     with SeriesWriter(path, fmt, precision) as writer:
 
         def sink(trace: Any) -> None:
-            writer.write(Result.from_trace(trace, 0, {}, name))
+            writer.write(Result.from_trace(trace, 0, {}, name, copy=False))
 
         _, arrays = engine(plan, every, True, sink)
     return dict(arrays)

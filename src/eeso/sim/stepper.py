@@ -131,9 +131,8 @@ def _advance(plan: Any, backend: str) -> Any:
         from eeso.sim.compiled import plant_shells
 
         return plant_shells(plan.plant)[1]
-    from eeso.sim.numpy_engine import plant_kernel
-
     from eeso.sim.loop import load_stage
+    from eeso.sim.numpy_engine import plant_kernel
 
     step, one = plant_kernel(plan.plant), slice(0, 1)
 
