@@ -24,8 +24,10 @@ one compiled copy per combination (:func:`eeso.sim.compiled.shells`). The plant 
 :func:`advance` (:func:`plant_kernels`). :func:`clock` is the
 per-sample schedule's arithmetic (``t_k``, the steady window) that every shell calls.
 
-Every engine is a shell that fills the input rows, calls ``sample`` then ``supervise``,
-copies the record out and calls ``advance`` ``plant_steps`` times: the NumPy engine, the
+Every engine is a shell that loads the sample's inputs (:func:`load`, from the chunk's input
+table, :attr:`eeso.sim.inputs.Chunk.table`), calls ``sample`` then ``supervise``, copies the
+record out (:func:`record`), stops by :func:`finished` and calls ``advance`` ``plant_steps``
+times (each after :func:`load_stage`): the NumPy engine, the
 compiled engine (one robot and many), :class:`eeso.Controller` (``sample`` only), the
 MuJoCo plant (``sample`` and ``supervise``, MuJoCo in place of ``advance``), the generated C
 (traced from ``begin`` and ``sample``) and the Gymnasium environment (``supervise`` and

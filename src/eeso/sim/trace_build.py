@@ -86,8 +86,10 @@ class Recorder:
         self.record = record or sink is not None
         n_t = plan.n_steps + 1
         self.n_rec = (n_t - 1) // self.every + 1 if self.record and sink is None else 0
-        self.rec = np.full((self.n_rec + 1, N_RECORD, plan.n), np.nan)
-        self.ref = np.full((self.n_rec, 6, plan.n), np.nan)
+        # written by the shell up to each robot's end; trace() sets what was not to NaN
+        self.rec = np.empty((self.n_rec + 1, N_RECORD, plan.n))
+        self.ref = np.empty((self.n_rec, 6, plan.n))
+        self._filled = 0  # reference rows written so far
         self._kept: np.ndarray = np.empty(0, dtype=np.int64)
 
     def chunk(self, k0: int, ref: FloatArray) -> tuple[FloatArray, np.ndarray]:
@@ -101,6 +103,7 @@ class Recorder:
         if self.sink is None:
             rows = np.where(keep, k // self.every, self.n_rec).astype(np.int64)
             self.ref[rows[keep]] = ref3[keep]
+            self._filled = max(self._filled, int(rows[keep].max(initial=-1)) + 1)
             return self.rec, rows
         m = int(keep.sum())
         self.rec = np.full((m + 1, N_RECORD, self.plan.n), np.nan)
@@ -123,10 +126,12 @@ class Recorder:
         if not self.record or self.sink is not None:
             return None
         every, n_rec = self.every, self.n_rec
-        if np.all(diverged_step >= 0):  # samples after the last divergence were never simulated
-            self.rec[int(diverged_step.max()) // every + 1 : n_rec] = np.nan
-        t = np.arange(n_rec) * every * self.plan.ts
         div = np.where(diverged_step >= 0, -(-diverged_step // every), -1)
+        self.ref[self._filled :] = np.nan  # the run stopped before (every robot diverged)
+        if np.any(div >= 0):  # a diverged robot's rows are NaN (those after its block stopped unwritten)
+            after = np.arange(n_rec)[:, None] >= np.where(div >= 0, div, n_rec)[None, :]
+            self.rec[:n_rec] = np.where(after[:, None, :], np.nan, self.rec[:n_rec])
+        t = np.arange(n_rec) * every * self.plan.ts
         return finish_trace(self.plan, self.rec[:n_rec], self.ref, div, t)
 
 
