@@ -128,7 +128,7 @@ class Recorder:
         every, n_rec = self.every, self.n_rec
         div = np.where(diverged_step >= 0, -(-diverged_step // every), -1)
         self.ref[self._filled :] = np.nan  # the run stopped before (every robot diverged)
-        if np.any(div >= 0):  # a diverged robot's rows are NaN (those after its block stopped unwritten)
+        if np.any(div >= 0):  # a diverged robot's rows are NaN (unwritten once its block stopped)
             after = np.arange(n_rec)[:, None] >= np.where(div >= 0, div, n_rec)[None, :]
             self.rec[:n_rec] = np.where(after[:, None, :], np.nan, self.rec[:n_rec])
         t = np.arange(n_rec) * every * self.plan.ts
