@@ -8,6 +8,7 @@ not depend on the batch it runs in or on how the horizon is cut into chunks.
 
 from __future__ import annotations
 
+import contextvars
 import math
 import queue
 import threading
@@ -94,7 +95,8 @@ def prefetched(chunks: Iterator[Chunk], depth: int = 2) -> Iterator[Chunk]:
     A shell whose compiled loop releases the GIL then steps one chunk while the next
     chunk's inputs are evaluated (NumPy), so the inputs leave the critical path of a run
     but the first chunk's. The chunks and their numbers are those of ``chunks`` itself
-    (one thread draws every random number, in order); an error there is raised here.
+    (one thread draws every random number, in order, in the caller's ``np.errstate``); an
+    error there is raised here.
     Stopping early (the run diverged) stops the worker.
     """
     box: queue.Queue[Any] = queue.Queue(maxsize=depth)
@@ -111,7 +113,9 @@ def prefetched(chunks: Iterator[Chunk], depth: int = 2) -> Iterator[Chunk]:
             box.put(err)
         box.put(end)
 
-    worker = threading.Thread(target=work, name="eeso-inputs", daemon=True)
+    # the caller's context (NumPy's errstate is a context variable) holds in the worker too
+    context = contextvars.copy_context()
+    worker = threading.Thread(target=context.run, args=(work,), name="eeso-inputs", daemon=True)
     worker.start()
     done = False
     try:
