@@ -9,7 +9,9 @@ another process's load inflates it less than wall time), beside the whole
 ``eeso.sim.simulate_metrics`` and ``eeso.simulate`` calls and a floor for the inputs: NumPy's
 ``sin`` over as many values as the inputs evaluate transcendentally (reference ``sin`` and
 ``cos``, ``d_v`` and ``d_w`` at the ``2 P + 1`` RK4 stage times, the reference heading's
-``arctan2``).
+``arctan2``). The whole calls are timed in thread CPU time and in wall time: the compiled
+engine evaluates a chunk's inputs on a second thread while its loop steps the one before
+(:func:`eeso.sim.inputs.prefetched`), so the main thread's CPU time leaves them out.
 
     python benchmarks/bench_one_robot.py            # 20 s paper episode
     python benchmarks/bench_one_robot.py --quick    # 2 s
@@ -35,17 +37,20 @@ from eeso.sim import layout as L  # noqa: E402
 from eeso.sim import numba_engine as NE  # noqa: E402
 from eeso.sim import simulate_metrics  # noqa: E402
 from eeso.sim.compiled import shells  # noqa: E402
+from eeso.sim.inputs import InputStream  # noqa: E402
 from eeso.sim.plan import build_plan  # noqa: E402
 from eeso.sim.result import Result  # noqa: E402
 from eeso.sim.trace_build import Recorder  # noqa: E402
 
 
-def _best(fn: Callable[[], Any], repeats: int) -> float:
+def _best(
+    fn: Callable[[], Any], repeats: int, clock: Callable[[], float] = time.thread_time
+) -> float:
     times = []
     for _ in range(repeats):
-        t0 = time.thread_time()
+        t0 = clock()
         fn()
-        times.append(time.thread_time() - t0)
+        times.append(clock() - t0)
     return min(times)
 
 
@@ -54,20 +59,20 @@ def stages(duration: float, repeats: int) -> dict[str, float]:
     sc = eeso.load_scenario(overrides={"simulation.duration": duration,
                                        "simulation.steady_state_from": duration / 4})  # fmt: skip
     plan = build_plan([sc], None)
-    chunks = list(NE._chunks(plan))
+    chunks = list(InputStream(plan).chunks())
     advance = shells(plan.controller).advance["serial"]
+    cfg = (int(plan.n_steps), float(plan.ts), float(plan.h), int(plan.plant_steps),
+           int(plan.delay), float(plan.divergence_threshold**2),
+           float(plan.steady_state_from), float(plan.controller.output_weight))  # fmt: skip
 
     def loop(record: bool) -> Recorder:
         G = L.work_array(plan)
         ring = np.empty((plan.delay + 1, 3, 1))
         ring[:] = plan.initial.T[None, :3]
         recorder = Recorder(plan, 1, record)
-        for k0, ref, dv, dw, noise, slip, phir in chunks:
-            rec, rows = recorder.chunk(k0, ref)
-            advance(k0, ref.shape[0], G, ring, rec, rows, ref, dv, dw, noise, slip, phir,
-                    float(plan.controller.output_weight), plan.n_steps, plan.ts, plan.h,
-                    plan.plant_steps, plan.delay, plan.divergence_threshold**2,
-                    plan.steady_state_from)  # fmt: skip
+        for chunk in chunks:
+            rec, rows = recorder.chunk(chunk.k0, chunk.ref)
+            advance(chunk.k0, chunk.size, G, ring, rec, rows, chunk.table, cfg)
         return recorder
 
     eeso.simulate(sc, backend="numba")  # compile or load
@@ -78,7 +83,7 @@ def stages(duration: float, repeats: int) -> dict[str, float]:
     n_t = plan.n_steps + 1
     values = np.linspace(0.0, duration, n_t * (2 + 2 * (2 * plan.plant_steps + 1) + 1))
     return {
-        "inputs (InputStream, NumPy)": _best(lambda: list(NE._chunks(plan)), repeats),
+        "inputs (InputStream, NumPy)": _best(lambda: list(InputStream(plan).chunks()), repeats),
         "  floor: np.sin over the inputs' transcendental values": _best(
             lambda: np.sin(values), repeats
         ),
@@ -93,6 +98,13 @@ def stages(duration: float, repeats: int) -> dict[str, float]:
             lambda: simulate_metrics(sc, backend="numba"), repeats
         ),
         "whole: eeso.simulate (series)": _best(lambda: eeso.simulate(sc, backend="numba"), repeats),
+        # the inputs are computed by a second thread while the loop runs: wall time too
+        "whole, wall clock: eeso.sim.simulate_metrics": _best(
+            lambda: simulate_metrics(sc, backend="numba"), repeats, time.perf_counter
+        ),
+        "whole, wall clock: eeso.simulate (series)": _best(
+            lambda: eeso.simulate(sc, backend="numba"), repeats, time.perf_counter
+        ),
     }
 
 

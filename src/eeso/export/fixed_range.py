@@ -110,7 +110,7 @@ def _jacobian(ctrl: Any, rows: list[int | None], pose: Any, ref: Any) -> Any:
 
     def after(W: Any) -> Any:
         W = W.copy()
-        ctrl._sample(W, *pose, *ref, 0.0, 0.0, False)
+        ctrl._sample(W, (*pose,), (*ref,), (0.0, 0.0), False)
         return _state(W, rows)
 
     base = after(ctrl._W)

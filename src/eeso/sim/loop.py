@@ -24,8 +24,10 @@ one compiled copy per combination (:func:`eeso.sim.compiled.shells`). The plant 
 :func:`advance` (:func:`plant_kernels`). :func:`clock` is the
 per-sample schedule's arithmetic (``t_k``, the steady window) that every shell calls.
 
-Every engine is a shell that fills the input rows, calls ``sample`` then ``supervise``,
-copies the record out and calls ``advance`` ``plant_steps`` times: the NumPy engine, the
+Every engine is a shell that loads the sample's inputs (:func:`load`, from the chunk's input
+table, :attr:`eeso.sim.inputs.Chunk.table`), calls ``sample`` then ``supervise``, copies the
+record out (:func:`record`), stops by :func:`finished` and calls ``advance`` ``plant_steps``
+times (each after :func:`load_stage`): the NumPy engine, the
 compiled engine (one robot and many), :class:`eeso.Controller` (``sample`` only), the
 MuJoCo plant (``sample`` and ``supervise``, MuJoCo in place of ``advance``), the generated C
 (traced from ``begin`` and ``sample``) and the Gymnasium environment (``supervise`` and
@@ -89,6 +91,16 @@ from eeso.sim.layout import (
 )
 from eeso.sim.streaming import accumulate
 
+# the input table of a chunk of samples (:attr:`eeso.sim.inputs.Chunk.table`, ``(C, cols, n)``):
+# per sample the columns of the work array's input rows from ``W_M`` on, the measurement
+# noise in place of the measured pose, then ``d_v`` at all ``G = 2 P + 1`` stage times of
+# the sample's ``P`` plant steps and ``d_w`` at the same times
+I_NOISE = 0  # additive pose measurement noise with its bias (3)
+I_REF = W_REF - W_M  # r_x, r_y, r_x', r_y', r_x'', r_y''
+I_PHIR = W_PHIR - W_M  # orientation reference
+I_SLIP = W_SLIP - W_M  # slip factors of the right and left wheel (2)
+I_DV = W_D - W_M  # d_v at the G stage times, then d_w at them
+
 _DEFAULT = get_controller("eeso")
 
 
@@ -112,6 +124,44 @@ def finished(W, i, k, n_steps):  # type: ignore[no-untyped-def]
     plant step after that sample.
     """
     return np.logical_or(k >= n_steps, W[W_DIV, i] >= 0.0)
+
+
+@jitable
+def load(W, i, inp, c, j, ring, g, k, delay):  # type: ignore[no-untyped-def]
+    """Sample ``k``'s inputs into the input rows of robot(s) ``i``: the input load of every shell.
+
+    ``inp[c, :, j]`` is the sample's row of the input table (:data:`I_NOISE` ...; ``j`` the
+    robot's column there, 0 when the batch shares its inputs). The true pose enters the
+    delay line ``ring`` (``(delay + 1, 3, N)``, robot column ``g``) and the measured pose
+    is the one ``delay`` samples back plus the noise; then the reference, its orientation,
+    the slip factors and the disturbances of the first plant step's stages
+    (:func:`load_stage`).
+    """
+    d1 = delay + 1
+    back = (k - delay) % d1 if k >= delay else 0
+    for q in range(3):
+        ring[k % d1, q, g] = W[W_S + q, i]
+    for q in range(3):
+        W[W_M + q, i] = ring[back, q, g] + inp[c, I_NOISE + q, j]
+    for q in range(I_REF, I_DV):
+        W[W_M + q, i] = inp[c, q, j]
+    load_stage(W, i, inp, c, j, 0)
+
+
+@jitable
+def load_stage(W, i, inp, c, j, p):  # type: ignore[no-untyped-def]
+    """``d_v, d_w`` at the three stage times of plant step ``p`` of sample row ``c`` into ``W_D``."""
+    g = (inp.shape[1] - I_DV) // 2
+    for q in range(3):
+        W[W_D + q, i] = inp[c, I_DV + 2 * p + q, j]
+        W[W_D + 3 + q, i] = inp[c, I_DV + g + 2 * p + q, j]
+
+
+@jitable
+def record(W, i, rec, row, j):  # type: ignore[no-untyped-def]
+    """The record rows of robot(s) ``i`` into ``rec[row, :, j]``: the record copy of every shell."""
+    for q in range(N_RECORD):
+        rec[row, q, j] = W[W_OUT + q, i]
 
 
 @jitable
@@ -251,8 +301,8 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     W[W_DIV, i] = np.where(bad, 1.0 * k, d_old)
     valid = np.logical_and(d_old < 0.0, np.logical_not(bad))
     tx, ty, dx, dy = estimate_target(
-        phi, v, w, ar * s0, al * s1, dv0, dw0, W[o + R_UO, i], W[o + R_UO + 1, i],
-        W[W_REF + 4, i], W[W_REF + 5, i], w_out, m, j, r, R, nl,
+        phi, v, w, (ar * s0, al * s1), (dv0, dw0), (W[o + R_UO, i], W[o + R_UO + 1, i]),
+        (W[W_REF + 4, i], W[W_REF + 5, i]), w_out, (m, j, r, R), nl,
     )  # fmt: skip
     W[o + R_D, i] = dx
     W[o + R_D + 1, i] = dy
@@ -406,8 +456,11 @@ __all__ = [
     "clock",
     "compose",
     "finished",
+    "load",
+    "load_stage",
     "measured_errors",
     "plant_kernels",
+    "record",
     "sample",
     "start",
     "supervise",

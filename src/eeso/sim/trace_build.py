@@ -32,6 +32,9 @@ def finish_trace(
     :func:`eeso.sim.loop.supervise`); a plant other than the paper's model passes its own
     ``disturbance`` and ``estimate_target``, ``(T, 2, N)``. The heading point is derived
     from the recorded state. ``t`` (default every sample) labels the rows.
+
+    The series are ``(T, N, C)`` views of ``rec`` and ``ref_rec`` (no copies: whoever
+    keeps one robot's series, :meth:`eeso.Result.from_trace`, copies that robot's).
     """
     x, y, phi = (rec[:, RECORD["state"].start + q] for q in range(3))
     d = rec[:, RECORD["disturbance"]] if disturbance is None else disturbance
@@ -39,17 +42,17 @@ def finish_trace(
     if target is None:
         target = d if plan.controller.observer is None else rec[:, RECORD["estimate_target"]]
     with np.errstate(all="ignore"):
-        heading = np.stack(heading_point(x, y, phi, plan.model.l), axis=1)
+        heading = np.stack(heading_point(x, y, phi, plan.model.l), axis=-1)
 
     def tnc(a: FloatArray) -> FloatArray:
-        return np.ascontiguousarray(a.transpose(0, 2, 1))
+        return a.transpose(0, 2, 1)
 
     return Trace(
         t=np.arange(plan.n_steps + 1) * plan.ts if t is None else t,
         state=tnc(rec[:, RECORD["state"]]),
         measurement=tnc(rec[:, RECORD["measurement"]]),
         reference=tnc(ref_rec),
-        heading=tnc(heading),
+        heading=heading,
         u=tnc(rec[:, RECORD["u"]]),
         u_observer=tnc(rec[:, RECORD["u_observer"]]),
         tau=tnc(rec[:, RECORD["tau"]]),
@@ -83,8 +86,10 @@ class Recorder:
         self.record = record or sink is not None
         n_t = plan.n_steps + 1
         self.n_rec = (n_t - 1) // self.every + 1 if self.record and sink is None else 0
-        self.rec = np.full((self.n_rec + 1, N_RECORD, plan.n), np.nan)
-        self.ref = np.full((self.n_rec, 6, plan.n), np.nan)
+        # written by the shell up to each robot's end; trace() sets what was not to NaN
+        self.rec = np.empty((self.n_rec + 1, N_RECORD, plan.n))
+        self.ref = np.empty((self.n_rec, 6, plan.n))
+        self._filled = 0  # reference rows written so far
         self._kept: np.ndarray = np.empty(0, dtype=np.int64)
 
     def chunk(self, k0: int, ref: FloatArray) -> tuple[FloatArray, np.ndarray]:
@@ -98,6 +103,7 @@ class Recorder:
         if self.sink is None:
             rows = np.where(keep, k // self.every, self.n_rec).astype(np.int64)
             self.ref[rows[keep]] = ref3[keep]
+            self._filled = max(self._filled, int(rows[keep].max(initial=-1)) + 1)
             return self.rec, rows
         m = int(keep.sum())
         self.rec = np.full((m + 1, N_RECORD, self.plan.n), np.nan)
@@ -120,10 +126,12 @@ class Recorder:
         if not self.record or self.sink is not None:
             return None
         every, n_rec = self.every, self.n_rec
-        if np.all(diverged_step >= 0):  # samples after the last divergence were never simulated
-            self.rec[int(diverged_step.max()) // every + 1 : n_rec] = np.nan
-        t = np.arange(n_rec) * every * self.plan.ts
         div = np.where(diverged_step >= 0, -(-diverged_step // every), -1)
+        self.ref[self._filled :] = np.nan  # the run stopped before (every robot diverged)
+        if np.any(div >= 0):  # a diverged robot's rows are NaN (unwritten once its block stopped)
+            after = np.arange(n_rec)[:, None] >= np.where(div >= 0, div, n_rec)[None, :]
+            self.rec[:n_rec] = np.where(after[:, None, :], np.nan, self.rec[:n_rec])
+        t = np.arange(n_rec) * every * self.plan.ts
         return finish_trace(self.plan, self.rec[:n_rec], self.ref, div, t)
 
 
