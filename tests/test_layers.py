@@ -102,14 +102,6 @@ def test_no_import_circle() -> None:
             walk(v)
 
 
-#: circles through imports inside functions that are still to be removed (none in the loop's
-#: modules: eeso.sim, eeso.plants, eeso.scenario, eeso.metrics)
-KNOWN_LAZY_CIRCLES = {
-    frozenset({"eeso.reproduce.claims", "eeso.reproduce.computing"}),
-    frozenset({"eeso.reproduce.report", "eeso.reproduce.statements"}),
-}
-
-
 def test_no_import_circle_with_the_imports_inside_functions() -> None:
     graph = {
         n: {
@@ -142,7 +134,7 @@ def test_no_import_circle_with_the_imports_inside_functions() -> None:
     for v in sorted(graph):
         if v not in index:
             strong(v)
-    assert circles == KNOWN_LAZY_CIRCLES, sorted(map(sorted, circles - KNOWN_LAZY_CIRCLES))
+    assert not circles, sorted(map(sorted, circles))
 
 
 @pytest.mark.parametrize("lazy", [False, True])

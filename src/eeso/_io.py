@@ -246,6 +246,17 @@ def fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+def pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (one of another user counts as alive)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # PermissionError: another user's process
+        return True
+    return True
+
+
 def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
     """Write through a temporary file in the same folder, then rename into place.
 
@@ -378,6 +389,7 @@ __all__ = [
     "os_reason",
     "output_message",
     "parse_toml",
+    "pid_alive",
     "read_input",
     "read_text",
     "read_toml_file",

@@ -38,7 +38,7 @@ def simulate(
     Returns
     -------
     Result
-        The frozen time series and metrics.
+        The run's frozen time series and metrics.
 
     Raises
     ------

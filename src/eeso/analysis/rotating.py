@@ -29,6 +29,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from eeso._types import FloatArray
+from eeso.analysis.sampled import block_powers
 from eeso.observers import continuous_matrices, discretise, gain_matrix
 
 NODES = 6
@@ -223,16 +224,7 @@ def powers(loop: TurningLoop, c: FloatArray) -> FloatArray:
     count = int(np.ceil(DECADES_E / -np.log(rho))) + 8
     if count > MAX_SAMPLES:
         raise ValueError(f"linearised loop too slow: spectral radius {rho:.9g}")
-    out = np.empty((count, *c.shape))
-    out[0] = c
-    block = 256
-    for k in range(1, min(block, count)):
-        out[k] = out[k - 1] @ loop.phi
-    jump = np.linalg.matrix_power(loop.phi, block)
-    for start in range(block, count, block):
-        stop = min(start + block, count)
-        out[start:stop] = out[start - block : stop - block] @ jump
-    return out
+    return block_powers(c, loop.phi, count)
 
 
 @dataclass(frozen=True)

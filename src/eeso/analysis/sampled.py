@@ -195,14 +195,22 @@ def _powers(loop: SampledLoop, c: FloatArray) -> FloatArray:
         raise ValueError(
             f"sampled loop too slow for the L1 norm: spectral radius {rho:.9g} needs {n} samples"
         )
-    out = np.empty((n, 2, 10))
+    return block_powers(c, loop.phi, n)
+
+
+def block_powers(c: FloatArray, phi: FloatArray, count: int, block: int = 256) -> FloatArray:
+    """``c phi^j`` for ``j = 0..count-1``, as ``(count, *c.shape)``.
+
+    The first ``block`` powers one product at a time, the rest ``block`` at a time (one
+    product of the block before with ``phi^block``).
+    """
+    out = np.empty((count, *c.shape))
     out[0] = c
-    block = 256
-    for k in range(1, min(block, n)):
-        out[k] = out[k - 1] @ loop.phi
-    jump = np.linalg.matrix_power(loop.phi, block)
-    for start in range(block, n, block):
-        stop = min(start + block, n)
+    for k in range(1, min(block, count)):
+        out[k] = out[k - 1] @ phi
+    jump = np.linalg.matrix_power(phi, block)
+    for start in range(block, count, block):
+        stop = min(start + block, count)
         out[start:stop] = out[start - block : stop - block] @ jump
     return out
 
@@ -367,6 +375,7 @@ __all__ = [
     "SampledBound",
     "SampledLoop",
     "SignalBounds",
+    "block_powers",
     "channel_gains",
     "sampled_bound",
     "sampled_loop",

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from eeso.bench.score import PENALTY_FACTOR
+from eeso.bench.score import PENALTY_FACTOR, RankedMethods
 from eeso.metrics import OUTCOMES, outcomes
 
 #: criterion -> (metric of results.parquet, aggregate over the variants, floor, unit)
@@ -63,7 +63,7 @@ TWIN_RTOL = 1e-2  # two groups within 1 % in every method's q and with the same 
 
 
 @dataclass(frozen=True)
-class Board:
+class Board(RankedMethods):
     """The scored benchmark.
 
     Attributes
@@ -86,11 +86,6 @@ class Board:
     groups: pd.DataFrame
     families: pd.DataFrame
     overall: pd.DataFrame
-
-    @property
-    def methods(self) -> list[str]:
-        """The methods, best overall first (oracles last)."""
-        return self.overall["method"].tolist()
 
     @property
     def cases(self) -> pd.DataFrame:

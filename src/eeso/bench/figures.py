@@ -125,9 +125,8 @@ def family_bars(sc: Score | Board, families: Sequence[str]) -> Figure:
     --------
     >>> import pandas as pd
     >>> from eeso.bench.score import score
-    >>> df = pd.DataFrame({"case": ["a", "a"], "family": ["f", "f"], "method": ["ideal", "x"],
-    ...                    "rms_error": [1e-4, 1e-3], "diverged": [False, False],
-    ...                    "converged": [True, True]})
+    >>> df = pd.DataFrame({"case": "a", "family": "f", "method": ["ideal", "x"],
+    ...                    "rms_error": [1e-4, 1e-3], "diverged": False, "converged": True})
     >>> family_bars(score(df), ["f"]).axes[0].get_yscale()
     'log'
     """

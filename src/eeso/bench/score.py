@@ -42,8 +42,19 @@ REFERENCE_FLOOR = 1e-6  # [m]: below a micrometre the errors are numerical, not 
 REFERENCE_METHOD = "ideal"
 
 
+class RankedMethods:
+    """What a scored table shares: the methods in the order of its ``overall`` table."""
+
+    overall: pd.DataFrame
+
+    @property
+    def methods(self) -> list[str]:
+        """The methods, best overall first (an oracle, unranked, last)."""
+        return self.overall["method"].tolist()
+
+
 @dataclass(frozen=True)
-class Score:
+class Score(RankedMethods):
     """The scored benchmark.
 
     Attributes
@@ -62,11 +73,6 @@ class Score:
     cases: pd.DataFrame
     families: pd.DataFrame
     overall: pd.DataFrame
-
-    @property
-    def methods(self) -> list[str]:
-        """The methods, best overall first."""
-        return self.overall["method"].tolist()
 
 
 def _geomean(values: pd.Series) -> float:
@@ -149,4 +155,4 @@ def score(
     return Score(cases=df.drop(columns=["diverged", "converged"]), families=fam, overall=overall)
 
 
-__all__ = ["PENALTY_FACTOR", "REFERENCE_FLOOR", "Score", "score"]
+__all__ = ["PENALTY_FACTOR", "REFERENCE_FLOOR", "RankedMethods", "Score", "score"]

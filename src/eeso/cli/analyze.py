@@ -14,7 +14,9 @@ from eeso._io import json_ready
 from eeso.cli.common import (
     EXIT_DIVERGED,
     backend_option,
+    controller_option,
     fail,
+    out_option,
     progress_option,
     scenario_from_cli,
     scenario_options,
@@ -198,13 +200,11 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
 
 @click.command()
 @scenario_options
-@click.option(
-    "--controller",
-    type=click.Choice(sorted(n for n, m in CONTROLLERS.items() if m.embeddable)),
-    default=None,
-    help="Error system to analyse (default: controller.type of the scenario). The bounds, "
+@controller_option(
+    "Error system to analyse (default: controller.type of the scenario). The bounds, "
     "the certificate and the margins hold for the linear methods (eeso, eso, eso-ff); for "
     "another method it says that it is not linear instead of printing them.",
+    sorted(n for n, m in CONTROLLERS.items() if m.embeddable),
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the analysis as JSON.")
 @click.option(
@@ -272,12 +272,7 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
     "(x0.5 to x4), steady error against noise gain and steady torque RMS with 1 mm / 1 mrad "
     "noise on the measured pose (with --out: tradeoff.png).",
 )
-@click.option(
-    "--out",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Write analysis.json and bode.png (|D -> e|, |r'' -> e| for EESO and ESO) here.",
-)
+@out_option("Write analysis.json and bode.png (|D -> e|, |r'' -> e| for EESO and ESO) here.")
 @backend_option()
 @progress_option
 def analyze(

@@ -19,14 +19,17 @@ from eeso.cli.common import (
     EXIT_FAILED,
     as_option,
     backend_option,
+    dask_options,
     fail,
+    one_cluster,
+    out_option,
     progress_option,
     require_extra,
 )
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance
-from eeso.cli.signals import exit_code, interrupted_message
-from eeso.cli.sweep import _scheduler, quiet_local_workers
+from eeso.cli.signals import resumable
+from eeso.cli.sweep import quiet_local_workers
 from eeso.scenario import ScenarioError
 
 #: library arguments of eeso.bench that are options of this command
@@ -148,12 +151,10 @@ def _as_option(message: str) -> str:
     default=None,
     help="Version of the standard suite to run (without SUITE.toml). [default: 2]",
 )
-@click.option(
-    "--out",
-    required=True,
-    type=click.Path(file_okay=False),
-    help="Output folder: results.parquet, cases/<id>.toml, suite.toml, leaderboard.md, "
+@out_option(
+    "Output folder: results.parquet, cases/<id>.toml, suite.toml, leaderboard.md, "
     "leaderboard.html, figures/, runs/ (one resumable sweep folder per case).",
+    required=True,
 )
 @click.option(
     "--methods",
@@ -180,19 +181,9 @@ def _as_option(message: str) -> str:
     "a slower call ends the benchmark with exit 2. 0: no limit.",
 )
 @backend_option()
-@click.option(
-    "--scheduler",
-    metavar="ADDRESS",
-    default=None,
-    callback=lambda ctx, param, value: _scheduler(value),
-    help="Run on the Dask scheduler at ADDRESS (tcp://host:port); default: an embedded "
-    "LocalCluster.",
-)
-@click.option(
-    "--workers",
-    type=click.IntRange(min=1),
-    default=None,
-    help="Workers of the embedded cluster (threads, or processes with --processes). "
+@dask_options(
+    "Run on the Dask scheduler at ADDRESS (tcp://host:port); default: an embedded LocalCluster.",
+    "Workers of the embedded cluster (threads, or processes with --processes). "
     "[default: CPU count]",
 )
 @click.option(
@@ -270,10 +261,8 @@ def bench(
     )
     from eeso.bench.dataset import manifest, write_manifest
     from eeso.bench.run import bench_manifest, check_out
-    from eeso.sweep import SweepError
 
-    if scheduler is not None and workers is not None:
-        fail("--workers sizes the embedded cluster; it cannot be combined with --scheduler")
+    one_cluster(scheduler, workers)
     if policy_timeout != policy_timeout:  # NaN passes the range check
         fail("--policy-timeout: expected seconds >= 0 (0: no limit); got nan")
     if suite_file is not None and suite_version is not None:
@@ -301,53 +290,45 @@ def bench(
     weigh = PolicyWeights(n_total - n_policy, n_policy)
     bar = Progress("eeso bench", n_total, unit="%" if user else "runs", enabled=not no_progress)
     try:
-        if scheduler is None and processes:
-            quiet_local_workers()
-        with bar:
-            report = run_bench(
-                suite,
-                out,
-                methods=picked,
-                policy=user,
-                backend=backend,
-                scheduler=scheduler,
-                workers=workers,
-                processes=processes,
-                progress=lambda done, total: bar.update(*weigh(done, total)),
-                traces=not no_figures,
-            )
-            bar.update(bar.total, label="leaderboard")
-            sc = write_leaderboard(
-                out,
-                suite,
-                report.results,
-                traces=report.traces,
-                backend=backend,
-                figures=not no_figures,
-                version=__version__,
-                progress=lambda label: bar.update(bar.total, label=label),
-            )
-            prov = provenance(backend, None, suite=suite.name, version=suite.version)
-            write_text(Path(out) / "provenance.json", json.dumps(prov, indent=2) + "\n")
-            doc = manifest(out, suite, report.methods, prov["backend_resolved"], user)
-            write_manifest(out, doc)
+        with resumable("eeso bench", "runs"):
+            if scheduler is None and processes:
+                quiet_local_workers()
+            with bar:
+                report = run_bench(
+                    suite,
+                    out,
+                    methods=picked,
+                    policy=user,
+                    backend=backend,
+                    scheduler=scheduler,
+                    workers=workers,
+                    processes=processes,
+                    progress=lambda done, total: bar.update(*weigh(done, total)),
+                    traces=not no_figures,
+                )
+                bar.update(bar.total, label="leaderboard")
+                sc = write_leaderboard(
+                    out,
+                    suite,
+                    report.results,
+                    traces=report.traces,
+                    backend=backend,
+                    figures=not no_figures,
+                    version=__version__,
+                    progress=lambda label: bar.update(bar.total, label=label),
+                )
+                prov = provenance(backend, None, suite=suite.name, version=suite.version)
+                write_text(Path(out) / "provenance.json", json.dumps(prov, indent=2) + "\n")
+                doc = manifest(out, suite, report.methods, prov["backend_resolved"], user)
+                write_manifest(out, doc)
     except PolicyError as err:  # the user's code raised, returned garbage or overran
         kept = _discard(Path(out), before)
         fail(f"{_as_option(str(err))}; {kept}")
     except ValueError as err:  # ScenarioError included
         fail(_as_option(str(err)))
-    except SweepError as err:
-        click.echo(
-            f"error: {as_option(str(err))}\nfinished runs are kept; rerun to resume", err=True
-        )
-        sys.exit(EXIT_FAILED)
     except OSError as err:
         click.echo(f"error: {output_message(err)}", err=True)
         sys.exit(EXIT_FAILED)
-    except KeyboardInterrupt as err:
-        note = "finished runs are kept; rerun the same command to resume"
-        click.echo(interrupted_message("eeso bench", err, note), err=True)
-        sys.exit(exit_code(err))
     click.echo(
         f"{suite.name} v{suite.version}: {len(suite.cases)} cases x {len(report.methods)} "
         f"methods, {report.kept} runs kept, {report.computed} computed in "

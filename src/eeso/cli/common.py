@@ -7,7 +7,7 @@ outcome classes of a run in :func:`eeso.metrics.outcomes`.
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -122,6 +122,58 @@ def backend_option(help_text: str = "Simulation engine.") -> Callable[..., Any]:
     )
 
 
+def _scheduler(value: str | None) -> str | None:
+    """``--scheduler`` checked before any work: a typo fails at once, exit 2."""
+    if value is None:
+        return None
+    require_extra("--scheduler", "sweep")
+    from eeso.sweep.cluster import check_scheduler_address
+
+    try:
+        return check_scheduler_address(value)
+    except ValueError as err:
+        raise click.BadParameter(str(err).removeprefix("scheduler: ")) from None
+
+
+def dask_options(
+    scheduler_help: str, workers_help: str, *, check_address: bool = True
+) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``--scheduler ADDRESS`` (checked at once with ``check_address``) and ``--workers N``.
+
+    Pair it with :func:`one_cluster`: the two options name two clusters.
+    """
+
+    def add(f: Callable[..., Any]) -> Callable[..., Any]:
+        f = click.option("--workers", type=click.IntRange(min=1), default=None, help=workers_help)(
+            f
+        )
+        check = (lambda ctx, param, value: _scheduler(value)) if check_address else None
+        return click.option(
+            "--scheduler", metavar="ADDRESS", default=None, callback=check, help=scheduler_help
+        )(f)
+
+    return add
+
+
+def one_cluster(scheduler: str | None, workers: int | None, local: str = "the embedded") -> None:
+    """Exit 2 when both ``--scheduler`` and ``--workers`` are given."""
+    if scheduler is not None and workers is not None:
+        fail(f"--workers sizes {local} cluster; it cannot be combined with --scheduler")
+
+
+def controller_option(help_text: str, choices: Sequence[str] | None = None) -> Callable[..., Any]:
+    """``--controller NAME``: a registered controller (sorted), or one of ``choices``."""
+    from eeso.controllers import CONTROLLERS
+
+    names = sorted(CONTROLLERS) if choices is None else list(choices)
+    return click.option("--controller", type=click.Choice(names), default=None, help=help_text)
+
+
+def out_option(help_text: str, **extra: Any) -> Callable[..., Any]:
+    """``--out DIR`` (a folder; ``extra``: ``required``, ``default``, ``show_default``)."""
+    return click.option("--out", type=click.Path(file_okay=False), help=help_text, **extra)
+
+
 def force_option(f: Callable[..., Any]) -> Callable[..., Any]:
     """``--force``: let ``--out`` replace files that eeso did not write there."""
     return click.option(
@@ -147,8 +199,12 @@ __all__ = [
     "EXIT_SIGTERM",
     "OutputError",
     "backend_option",
+    "controller_option",
+    "dask_options",
     "fail",
     "force_option",
+    "one_cluster",
+    "out_option",
     "parse_sets",
     "progress_option",
     "scenario_from_cli",

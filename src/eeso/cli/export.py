@@ -11,8 +11,10 @@ from typing import TYPE_CHECKING
 import click
 
 from eeso.cli.common import (
+    controller_option,
     fail,
     force_option,
+    out_option,
     progress_option,
     require_extra,
     scenario_from_cli,
@@ -35,11 +37,9 @@ def export_group() -> None:
 
 @export_group.command(name="c")
 @scenario_options
-@click.option(
-    "--controller",
-    type=click.Choice(list(EMBEDDABLE)),
-    default=None,
-    help="Controller to export (overrides controller.type; 'ideal' needs the true state).",
+@controller_option(
+    "Controller to export (overrides controller.type; 'ideal' needs the true state).",
+    list(EMBEDDABLE),
 )
 @click.option(
     "--precision",
@@ -50,11 +50,9 @@ def export_group() -> None:
     "doubles); fixed (int32 Q formats chosen from a run of the scenario, integers only, "
     "for a core without FPU; prints the a-priori bound of the torque error it adds).",
 )
-@click.option(
-    "--out",
-    type=click.Path(file_okay=False),
+@out_option(
+    "Folder for eeso_controller.h and eeso_controller.c.",
     required=True,
-    help="Folder for eeso_controller.h and eeso_controller.c.",
 )
 @click.option(
     "--verify",

@@ -19,8 +19,12 @@ from eeso.analysis.maps import (
 )
 from eeso.cli.common import (
     backend_option,
+    controller_option,
+    dask_options,
     fail,
     force_option,
+    one_cluster,
+    out_option,
     progress_option,
     scenario_from_cli,
     scenario_options,
@@ -28,7 +32,6 @@ from eeso.cli.common import (
 from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
-from eeso.controllers import CONTROLLERS
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import Scenario, ScenarioError
 
@@ -102,12 +105,7 @@ def _grid_on_dask(
     metavar="KEY=START:STOP:NUM",
     help="Vertical axis, as --x.",
 )
-@click.option(
-    "--controller",
-    type=click.Choice(sorted(CONTROLLERS)),
-    default=None,
-    help="Controller to map (default: controller.type of the scenario).",
-)
+@controller_option("Controller to map (default: controller.type of the scenario).")
 @click.option(
     "--metric",
     type=click.Choice(NUMERIC_METRICS),
@@ -123,25 +121,15 @@ def _grid_on_dask(
     "(or whose error grows over the steady window) have not converged (light red). "
     "[default: the scenario's, 0.5 m]",
 )
-@click.option(
-    "--out",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Write map.png, map.csv, map.json (summary, provenance) and scenario.toml here "
+@out_option(
+    "Write map.png, map.csv, map.json (summary, provenance) and scenario.toml here "
     "(without it nothing is written; the summary is printed).",
 )
 @force_option
-@click.option(
-    "--scheduler",
-    default=None,
-    metavar="ADDRESS",
-    help="Run the grid on a Dask cluster at ADDRESS (eeso.sweep.grid_on_dask).",
-)
-@click.option(
-    "--workers",
-    type=click.IntRange(min=1),
-    default=None,
-    help="Run the grid on a local Dask cluster of N workers (eeso.sweep.grid_on_dask).",
+@dask_options(
+    "Run the grid on a Dask cluster at ADDRESS (eeso.sweep.grid_on_dask).",
+    "Run the grid on a local Dask cluster of N workers (eeso.sweep.grid_on_dask).",
+    check_address=False,
 )
 @click.option(
     "--json", "as_json", is_flag=True, help="Print the summary (cells, diverged, boundary) as JSON."
@@ -188,8 +176,7 @@ def map_command(
     x, y = axes
     if x.key == y.key:
         fail(f"--x and --y must be different keys; both are {x.key!r}")
-    if scheduler is not None and workers is not None:
-        fail("--workers sizes a local Dask cluster; it cannot be combined with --scheduler")
+    one_cluster(scheduler, workers, local="a local Dask")
     tol = sc.simulation.convergence_tolerance  # for the labels only
     n = x.values.size * y.values.size
     check_grid(x.values.size, y.values.size, sc.simulation.n_steps)

@@ -19,24 +19,12 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from eeso._io import os_reason, output_message, read_text
+from eeso._io import os_reason, output_message, pid_alive, read_text
 from eeso.cli.common import OutputError, fail
 
 LEDGER = ".eeso-written.json"
 STAGING_PREFIX = ".eeso-staging-"
 _TEMP = re.compile(r"^\..+\.eeso(\d+)\..*\.tmp$")
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def clean_stale(folder: Path) -> list[Path]:
@@ -53,12 +41,12 @@ def clean_stale(folder: Path) -> list[Path]:
         for p in list(sub.iterdir()):
             if sub is folder and p.name.startswith(STAGING_PREFIX) and p.is_dir():
                 pid = p.name[len(STAGING_PREFIX) :]
-                if pid.isdigit() and not _alive(int(pid)):
+                if pid.isdigit() and not pid_alive(int(pid)):
                     shutil.rmtree(p, ignore_errors=True)
                     removed.append(p)
                 continue
             m = _TEMP.match(p.name)
-            if m and p.is_file() and not _alive(int(m.group(1))):
+            if m and p.is_file() and not pid_alive(int(m.group(1))):
                 p.unlink(missing_ok=True)
                 removed.append(p)
     return removed

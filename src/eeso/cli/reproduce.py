@@ -6,19 +6,17 @@ import json
 
 import click
 
-from eeso.cli.common import backend_option, fail, force_option, progress_option
+from eeso.cli.common import backend_option, fail, force_option, out_option, progress_option
 from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
 
 
 @click.command()
-@click.option(
-    "--out",
-    type=click.Path(file_okay=False),
+@out_option(
+    "Output folder: figures/, the report, metrics.json.",
     default="reproduction",
     show_default=True,
-    help="Output folder: figures/, the report, metrics.json.",
 )
 @click.option(
     "--format",

@@ -12,11 +12,18 @@ from typing import Any
 
 import click
 
-from eeso.cli.common import EXIT_DIVERGED, fail, force_option, scenario_from_cli, scenario_options
+from eeso.cli.common import (
+    EXIT_DIVERGED,
+    controller_option,
+    fail,
+    force_option,
+    out_option,
+    scenario_from_cli,
+    scenario_options,
+)
 from eeso.cli.outputs import OutFolder
 from eeso.cli.provenance import provenance
 from eeso.cli.run import decay_rate, not_converged_reason, print_summary, write_records
-from eeso.controllers import CONTROLLERS
 from eeso.metrics import CONVERGED, outcomes
 from eeso.scenario import Scenario
 from eeso.sim.series_io import estimated_bytes
@@ -24,9 +31,7 @@ from eeso.sim.series_io import estimated_bytes
 OUT_FILES = ("series.csv", "metrics.json", "scenario.toml", "run.mcap")
 
 
-def _controller_option(f: Any) -> Any:
-    return click.option("--controller", type=click.Choice(sorted(CONTROLLERS)), default=None,
-                        help="Method (overrides controller.type); any but 'ideal'.")(f)  # fmt: skip
+_controller_option = controller_option("Method (overrides controller.type); any but 'ideal'.")
 
 
 def _timeout_option(f: Any) -> Any:
@@ -175,9 +180,7 @@ def controller_command(scenario: str | None, sets: tuple[str, ...], controller: 
 @click.option("--wait", type=float, default=60.0, show_default=True,
               help="Seconds to wait for a controller to appear on the graph.")  # fmt: skip
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
-@click.option("--out", type=click.Path(file_okay=False), default=None,
-              help="Also write series.csv, metrics.json and scenario.toml here (as eeso run "
-              "--out).")  # fmt: skip
+@out_option("Also write series.csv, metrics.json and scenario.toml here (as eeso run --out).")
 @force_option
 @_remap_option
 @_realtime_option
@@ -233,9 +236,8 @@ def sim_command(scenario: str | None, sets: tuple[str, ...], lockstep: bool,
 @ros_group.command("run")
 @scenario_options
 @_controller_option
-@click.option("--out", type=click.Path(file_okay=False), required=True,
-              help="Write series.csv, metrics.json, scenario.toml (as eeso run --out) and "
-              "run.mcap, a rosbag2 MCAP file of every topic.")  # fmt: skip
+@out_option("Write series.csv, metrics.json, scenario.toml (as eeso run --out) and run.mcap, "
+            "a rosbag2 MCAP file of every topic.", required=True)  # fmt: skip
 @_timeout_option
 @_drop_option
 @force_option

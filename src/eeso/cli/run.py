@@ -15,8 +15,10 @@ from eeso.api import simulate
 from eeso.cli.common import (
     EXIT_DIVERGED,
     backend_option,
+    controller_option,
     fail,
     force_option,
+    out_option,
     progress_option,
     require_extra,
     scenario_from_cli,
@@ -25,7 +27,6 @@ from eeso.cli.common import (
 from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
-from eeso.controllers import CONTROLLERS
 from eeso.metrics import CONVERGED, DIVERGED, outcomes, verdict_reason
 from eeso.plants import PLANTS
 from eeso.plants.mjcf import GRAVITY, INTEGRATORS, MujocoOptions
@@ -78,17 +79,9 @@ def mujoco_hint(sc: Scenario, res: Any) -> str:
 
 @click.command()
 @scenario_options
-@click.option(
-    "--controller",
-    type=click.Choice(sorted(CONTROLLERS)),
-    default=None,
-    help="Controller to use (overrides controller.type).",
-)
-@click.option(
-    "--out",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Write series.csv (or series.parquet), metrics.json and scenario.toml (the resolved "
+@controller_option("Controller to use (overrides controller.type).")
+@out_option(
+    "Write series.csv (or series.parquet), metrics.json and scenario.toml (the resolved "
     "scenario) here. Without --out nothing is written.",
 )
 @click.option(

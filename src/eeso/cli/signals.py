@@ -22,7 +22,7 @@ from typing import Any
 import click
 
 from eeso._io import output_message
-from eeso.cli.common import EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM
+from eeso.cli.common import EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM, as_option
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 #: where :class:`EesoGroup` keeps the arguments it was given (``click.Context.meta``)
@@ -70,6 +70,28 @@ def interrupted_message(command: str, err: BaseException, note: str = "") -> str
     return f"{command}: interrupted by {name}; {note or 'no partial output was written'}"
 
 
+@contextmanager
+def resumable(command: str, kept: str) -> Iterator[None]:
+    """A resumable run on Dask that ends in one line: exit 1 if a task failed, 130/143 if stopped.
+
+    The line says that the finished ``kept`` (``"runs"``, ``"chunks"``) are kept and that the
+    same command resumes. Needs the sweep extra.
+    """
+    from eeso.sweep import SweepError
+
+    try:
+        yield
+    except SweepError as err:
+        click.echo(
+            f"error: {as_option(str(err))}\nfinished {kept} are kept; rerun to resume", err=True
+        )
+        sys.exit(EXIT_FAILED)
+    except KeyboardInterrupt as err:
+        note = f"finished {kept} are kept; rerun the same command to resume"
+        click.echo(interrupted_message(command, err, note), err=True)
+        sys.exit(exit_code(err))
+
+
 class EesoGroup(click.Group):
     """The ``eeso`` command group: clean exits on signals and write errors."""
 
@@ -92,4 +114,11 @@ class EesoGroup(click.Group):
                 sys.exit(EXIT_FAILED)
 
 
-__all__ = ["EesoGroup", "Interrupted", "exit_code", "interrupted_message", "signals_raise"]
+__all__ = [
+    "EesoGroup",
+    "Interrupted",
+    "exit_code",
+    "interrupted_message",
+    "resumable",
+    "signals_raise",
+]

@@ -17,7 +17,10 @@ from eeso.cli.common import (
     EXIT_FAILED,
     as_option,
     backend_option,
+    dask_options,
     fail,
+    one_cluster,
+    out_option,
     progress_option,
     require_extra,
     write_atomic,
@@ -25,7 +28,7 @@ from eeso.cli.common import (
 )
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
-from eeso.cli.signals import exit_code, interrupted_message
+from eeso.cli.signals import resumable
 from eeso.metrics import CONVERGED, CONVERGENCE_TOLERANCE, DIVERGED, NOT_CONVERGED, outcomes
 from eeso.scenario import Scenario, ScenarioError
 
@@ -34,26 +37,15 @@ TABLE_METRICS = ("rms_error", "max_error", "settling_time", "max_torque", "contr
 
 @click.command()
 @click.argument("sweep_file", metavar="SWEEP.toml", type=click.Path(dir_okay=False))
-@click.option(
-    "--out",
-    required=True,
-    type=click.Path(file_okay=False),
-    help="Output folder (results/, manifest.json, summary.csv, figures/); an existing "
+@out_option(
+    "Output folder (results/, manifest.json, summary.csv, figures/); an existing "
     "one of the same sweep is resumed.",
+    required=True,
 )
-@click.option(
-    "--scheduler",
-    metavar="ADDRESS",
-    default=None,
-    callback=lambda ctx, param, value: _scheduler(value),
-    help="Run on the Dask scheduler at ADDRESS (tcp://host:port); default: an embedded "
+@dask_options(
+    "Run on the Dask scheduler at ADDRESS (tcp://host:port); default: an embedded "
     "LocalCluster (its scratch space in a private temp folder, removed at exit).",
-)
-@click.option(
-    "--workers",
-    type=click.IntRange(min=1),
-    default=None,
-    help="Workers of the embedded cluster (one process, one thread each). [default: CPU count]",
+    "Workers of the embedded cluster (one process, one thread each). [default: CPU count]",
 )
 @click.option(
     "--chunk-size",
@@ -95,10 +87,9 @@ def sweep(
     deleted, and its runs are computed again.
     """
     require_extra("eeso sweep", "sweep")
-    from eeso.sweep import SweepError, SweepStore, load_sweep, run_sweep
+    from eeso.sweep import SweepStore, load_sweep, run_sweep
 
-    if scheduler is not None and workers is not None:
-        fail("--workers sizes the embedded cluster; it cannot be combined with --scheduler")
+    one_cluster(scheduler, workers)
     try:
         sw = load_sweep(sweep_file)
         SweepStore(out).check(sw, backend)
@@ -107,29 +98,21 @@ def sweep(
 
     bar = Progress("eeso sweep", sw.n_runs, unit="runs", enabled=not no_progress)
     try:
-        if scheduler is None:
-            quiet_local_workers()
-        with bar:
-            report = run_sweep(
-                sw,
-                out,
-                scheduler=scheduler,
-                workers=workers,
-                chunk_size=chunk_size,
-                backend=backend,
-                progress=lambda done, total: bar.update(done, total),
-            )
+        with resumable("eeso sweep", "chunks"):
+            if scheduler is None:
+                quiet_local_workers()
+            with bar:
+                report = run_sweep(
+                    sw,
+                    out,
+                    scheduler=scheduler,
+                    workers=workers,
+                    chunk_size=chunk_size,
+                    backend=backend,
+                    progress=lambda done, total: bar.update(done, total),
+                )
     except ValueError as err:  # ScenarioError included
         fail(as_option(str(err)))
-    except SweepError as err:
-        click.echo(
-            f"error: {as_option(str(err))}\nfinished chunks are kept; rerun to resume", err=True
-        )
-        sys.exit(EXIT_FAILED)
-    except KeyboardInterrupt as err:
-        note = "finished chunks are kept; rerun the same command to resume"
-        click.echo(interrupted_message("eeso sweep", err, note), err=True)
-        sys.exit(exit_code(err))
     for message in report.set_aside:
         click.echo(f"warning: {message}", err=True)
     click.echo(
@@ -153,19 +136,6 @@ def sweep(
             err=True,
         )
         sys.exit(EXIT_FAILED)
-
-
-def _scheduler(value: str | None) -> str | None:
-    """``--scheduler`` checked before any work: a typo fails at once, exit 2."""
-    if value is None:
-        return None
-    require_extra("--scheduler", "sweep")
-    from eeso.sweep.cluster import check_scheduler_address
-
-    try:
-        return check_scheduler_address(value)
-    except ValueError as err:
-        raise click.BadParameter(str(err).removeprefix("scheduler: ")) from None
 
 
 def quiet_local_workers() -> None:

@@ -10,8 +10,10 @@ import click
 from eeso.analysis.tuning import tunable
 from eeso.cli.common import (
     backend_option,
+    controller_option,
     fail,
     force_option,
+    out_option,
     progress_option,
     scenario_from_cli,
     scenario_options,
@@ -40,11 +42,8 @@ def _range(text: str | None, name: str) -> tuple[float, float] | None:
 
 @click.command()
 @scenario_options
-@click.option(
-    "--controller",
-    type=click.Choice(sorted(CONTROLLERS)),
-    default=None,
-    help="Controller to tune (default: controller.type of the scenario). Tuning applies to "
+@controller_option(
+    "Controller to tune (default: controller.type of the scenario). Tuning applies to "
     f"{', '.join(tunable())}; the gains of {', '.join(sorted(set(CONTROLLERS) - set(tunable())))} "
     "are not these two bandwidths, and they are refused (exit 2): search their own keys "
     "with eeso map or eeso sweep.",
@@ -103,11 +102,8 @@ def _range(text: str | None, name: str) -> tuple[float, float] | None:
     help="Population per parameter (2 x popsize runs per batch).",
 )
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the search.")
-@click.option(
-    "--out",
-    type=click.Path(file_okay=False),
-    default=None,
-    help="Write tuned.toml (the fragment), tune.json (costs, metrics, provenance) and "
+@out_option(
+    "Write tuned.toml (the fragment), tune.json (costs, metrics, provenance) and "
     "scenario.toml (the scenario tuned on) here.",
 )
 @force_option

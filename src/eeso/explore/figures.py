@@ -23,6 +23,14 @@ if TYPE_CHECKING:
     from eeso.sim.result import Result
 
 
+def _panel(title: str, name: str, **options: Any) -> Any:
+    """A figure of the page's size with the CSS class ``eeso-fig-NAME`` (the page's layout)."""
+    options.setdefault("tools", "pan,wheel_zoom,box_zoom,reset,save")
+    return figure(
+        title=title, width=PLOT_W, height=PLOT_H, css_classes=[f"eeso-fig-{name}"], **options
+    )
+
+
 class PageFigures:
     """The five figures of one page and the data sources they draw.
 
@@ -36,15 +44,7 @@ class PageFigures:
 
     def __init__(self, ex: Explorer, controller: str) -> None:
         self.ex = ex
-        tools = "pan,wheel_zoom,box_zoom,reset,save"
-        self.traj_fig = figure(
-            title="trajectory",
-            width=PLOT_W,
-            height=PLOT_H,
-            match_aspect=True,
-            tools=tools,
-            css_classes=["eeso-fig-traj"],
-        )
+        self.traj_fig = _panel("trajectory", "traj", match_aspect=True)
         self.traj_src = ColumnDataSource(
             data={"rx": [], "ry": [], "px": [], "py": [], "x": [], "y": []}
         )
@@ -73,14 +73,7 @@ class PageFigures:
         f.legend.label_text_font_size = "8pt"
         f.xaxis.axis_label, f.yaxis.axis_label = "x [m]", "y [m]"
 
-        self.err_fig = figure(
-            title="heading-point error |p - r| (log)",
-            width=PLOT_W,
-            height=PLOT_H,
-            y_axis_type="log",
-            tools=tools,
-            css_classes=["eeso-fig-err"],
-        )
+        self.err_fig = _panel("heading-point error |p - r| (log)", "err", y_axis_type="log")
         self.err_src: dict[str, ColumnDataSource] = {}
         self.err_lines = {}
         self.err_items: dict[str, LegendItem] = {}
@@ -102,27 +95,14 @@ class PageFigures:
         self.err_fig.add_layout(self.err_legend)
         self.err_fig.xaxis.axis_label, self.err_fig.yaxis.axis_label = "t [s]", "|p - r| [m]"
 
-        self.tau_fig = figure(
-            title="wheel torques",
-            width=PLOT_W,
-            height=PLOT_H,
-            tools=tools,
-            css_classes=["eeso-fig-tau"],
-        )
+        self.tau_fig = _panel("wheel torques", "tau")
         self.tau_src = ColumnDataSource(data={"t": [], "r": [], "l": []})
         self.tau_fig.line("t", "r", source=self.tau_src, color="#1f78b4", legend_label="tau_r")
         self.tau_fig.line("t", "l", source=self.tau_src, color="#e31a1c", legend_label="tau_l")
         self.tau_fig.xaxis.axis_label, self.tau_fig.yaxis.axis_label = "t [s]", "torque [N m]"
 
         self.dist_range = Range1d(start=-1.0, end=1.0)
-        self.dist_fig = figure(
-            title="disturbance estimate z3 vs truth",
-            width=PLOT_W,
-            height=PLOT_H,
-            tools=tools,
-            y_range=self.dist_range,
-            css_classes=["eeso-fig-dist"],
-        )
+        self.dist_fig = _panel("disturbance estimate z3 vs truth", "dist", y_range=self.dist_range)
         self.dist_src = ColumnDataSource(data={"t": [], "tx": [], "ty": [], "zx": [], "zy": []})
         d = self.dist_fig
         d.line(
@@ -146,13 +126,11 @@ class PageFigures:
         d.legend.label_text_font_size = "8pt"
         d.xaxis.axis_label, d.yaxis.axis_label = "t [s]", "[m/s^2]"
 
-        self.map_fig = figure(
-            title="stability map at the start values",
-            width=PLOT_W,
-            height=PLOT_H,
+        self.map_fig = _panel(
+            "stability map at the start values",
+            "map",
             y_axis_type="log",
             tools="pan,wheel_zoom,reset,save",
-            css_classes=["eeso-fig-map"],
         )
         self.map_src = ColumnDataSource(data=map_data(ex, controller))
         quads = self.map_fig.quad(

@@ -18,6 +18,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
@@ -123,6 +124,16 @@ def heading_offset(radius: float, l: float) -> float:
     return -float(np.arcsin(l / radius))
 
 
+def _in_the_plane(fig: Figure, ax: Axes, title: str, ncol: int) -> Figure:
+    """``fig`` with ``ax`` as a map of the plane: equal axes in metres, title, legend below."""
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title)
+    fig.legend(loc="outside lower center", ncol=ncol, fontsize=8)
+    return fig
+
+
 def _pose_indices(t: FloatArray, times: Sequence[float]) -> list[int]:
     return sorted({int(np.clip(np.searchsorted(t, tt), 0, t.size - 1)) for tt in times})
 
@@ -156,12 +167,7 @@ def plot_trajectory(
     for i in _pose_indices(result.t, list(np.arange(0.0, stop + 1e-9, body_every))):
         draw_robot(ax, *pose(result, i), robot, color)
     ax.plot(*result.heading[0], "o", color=color, ms=5, mec="k", label="start of p")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(title or f"{result.controller}: trajectory in the plane")
-    fig.legend(loc="outside lower center", ncol=4, fontsize=8)
-    return fig
+    return _in_the_plane(fig, ax, title or f"{result.controller}: trajectory in the plane", ncol=4)
 
 
 def _unwrapped_pair(result: Result) -> tuple[FloatArray, FloatArray]:
@@ -311,12 +317,9 @@ def plot_initial_conditions(
             xytext=(-14, -14),
             fontsize=8,
         )
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(title or f"{results[0].controller}: five initial conditions")
-    fig.legend(loc="outside lower center", ncol=3, fontsize=8)
-    return fig
+    return _in_the_plane(
+        fig, ax, title or f"{results[0].controller}: five initial conditions", ncol=3
+    )
 
 
 def plot_torques(

@@ -180,19 +180,19 @@ def plot_result(result: Result, panels: str | Sequence[str] | None = None) -> Fi
     Returns
     -------
     matplotlib.figure.Figure
-        One axes per panel, sharing the time axis.
+        One axes per panel, top to bottom, sharing the time axis.
 
     Raises
     ------
     ValueError
-        If ``panels`` names an unknown panel.
+        If ``panels`` names a panel not in :data:`PANELS`.
 
     Examples
     --------
     >>> import eeso
-    >>> res = eeso.simulate(eeso.load_scenario(overrides={"simulation.duration": 0.5,
-    ...                     "simulation.steady_state_from": 0.1}))
-    >>> fig = plot_result(res, panels=("tracking", "errors"))
+    >>> sc = eeso.load_scenario(overrides={"simulation.duration": 0.5,
+    ...                                    "simulation.steady_state_from": 0.1})
+    >>> fig = plot_result(eeso.simulate(sc), panels=("tracking", "errors"))
     >>> [ax.get_title(loc="left") for ax in fig.axes]
     ['tracking', 'errors']
     """

@@ -8,8 +8,9 @@ numbers; :func:`reproduce` writes the figures, ``report.md`` (or another name) a
 ``metrics.json``, and an animation.
 
 The package's modules point down: ``runs`` (the runs and :class:`Reproduction`) <-
-``measures`` <- ``conditions`` <- ``claims`` <- ``computing`` <- ``report`` <- ``statements``, ``render``
-<- ``files``; this face only re-exports them.
+``measures`` <- ``conditions`` <- ``verdicts`` (:class:`Claim`) <- ``computing`` <- ``claims``
+<- ``tables`` <- ``statements`` <- ``report`` <- ``render`` <- ``files``; this face only
+re-exports them.
 
 Examples
 --------

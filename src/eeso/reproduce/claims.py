@@ -10,12 +10,12 @@ matched-performance comparison (:func:`eeso.analysis.match_performance`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from eeso.reproduce.computing import computing_claim
 from eeso.reproduce.measures import (
     OVERSHOOT_BAND,
     PHI_BAND,
@@ -27,13 +27,12 @@ from eeso.reproduce.measures import (
     window_energy,
 )
 from eeso.reproduce.runs import PAPER_INITIAL_CONDITIONS, PAPER_START, Reproduction
+from eeso.reproduce.verdicts import VERDICTS, Claim
 from eeso.sim import Result
 
 if TYPE_CHECKING:
     from eeso.analysis.matching import MatchResult
     from eeso.reproduce.conditions import Conditions
-
-VERDICTS = ("holds", "partly holds", "does not hold")
 
 
 def _mm(v: float) -> str:
@@ -44,63 +43,6 @@ def _span(values: Sequence[float], digits: int = 3) -> str:
     """``"a to b"`` (or ``"a"`` when they agree to ``digits`` significant digits)."""
     lo, hi = f"{min(values):.{digits}g}", f"{max(values):.{digits}g}"
     return lo if lo == hi else f"{lo} to {hi}"
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One of the paper's claims, judged.
-
-    ``paper`` quotes the claim, ``figure`` names what it is about; ``verdict`` and
-    ``detail`` hold under the paper's own conditions (``conditions``), ``broader_verdict``
-    and ``broader`` under the broader ones (``broader_conditions``). Verdicts are
-    "holds", "partly holds" or "does not hold".
-    """
-
-    key: str
-    paper: str
-    figure: str
-    conditions: str
-    verdict: str
-    detail: str
-    broader_conditions: str
-    broader_verdict: str
-    broader: str
-    numbers: Mapping[str, Any]
-
-    @property
-    def holds(self) -> bool:
-        """Whether the claim holds under the paper's own conditions."""
-        return self.verdict == "holds"
-
-    def to_json(self) -> dict[str, Any]:
-        """The claim and its verdict as a JSON-ready dict."""
-        return {
-            "key": self.key,
-            "paper": self.paper,
-            "figure": self.figure,
-            "conditions": self.conditions,
-            "verdict": self.verdict,
-            "holds": self.holds,
-            "detail": self.detail,
-            "broader_conditions": self.broader_conditions,
-            "broader_verdict": self.broader_verdict,
-            "broader": self.broader,
-            "numbers": dict(self.numbers),
-        }
-
-    def markdown(self) -> str:
-        """The report's bullet: the quote, the figure, both verdicts with their numbers."""
-
-        def cap(text: str) -> str:
-            return text[:1].upper() + text[1:]
-
-        return (
-            f'- **"{self.paper}"** ({self.figure}).\n'
-            f"  - *Paper's conditions ({self.conditions}):* **{self.verdict}**. "
-            f"{cap(self.detail)}\n"
-            f"  - *Broader ({self.broader_conditions}):* **{self.broader_verdict}**. "
-            f"{cap(self.broader)}"
-        )
 
 
 def _matched(matched: MatchResult | None, controller: str, knob: str) -> Any:
@@ -125,6 +67,10 @@ def check_claims(
     computing resources (operations per sample of the generated C).
     """
     labels = [ic[0] for ic in PAPER_INITIAL_CONDITIONS]
+
+    def by_start(values: Sequence[Any]) -> dict[str, Any]:
+        return dict(zip(labels, values, strict=True))
+
     n_ic = len(labels)
     ee = [rep.result("eeso", i) for i in range(n_ic)]
     es = [rep.result("eso", i) for i in range(n_ic)]
@@ -168,8 +114,8 @@ def check_claims(
                 f"error, from {labels[worst]})."
             ),
             numbers={
-                "overshoot_m": dict(zip(labels, ov, strict=True)),
-                "overshoot_fraction": dict(zip(labels, ov_rel, strict=True)),
+                "overshoot_m": by_start(ov),
+                "overshoot_fraction": by_start(ov_rel),
                 "phi_overshoot_rad_at_start": ph,
                 "axis_overshoot_m_at_start": {"x": ox, "y": oy},
                 "axis_overshoot_fraction_at_start": {"x": fx, "y": fy},
@@ -207,9 +153,9 @@ def check_claims(
                 f"(band {PHI_BAND} rad) from every start, on the same residual and offset."
             ),
             numbers={
-                "settling_time_s": dict(zip(labels, ts, strict=True)),
+                "settling_time_s": by_start(ts),
                 "steady_rms_error_m": rms,
-                "phi_settling_time_s": dict(zip(labels, tphi, strict=True)),
+                "phi_settling_time_s": by_start(tphi),
                 "phi_steady_offset_rad": offset,
             },
         )
@@ -244,16 +190,14 @@ def check_claims(
                 f"yet `eso-ff` still has {_span(ff_ratio, 2)} times the EESO's steady error."
             ),
             numbers={
-                "rms_ratio_eso_over_eeso": dict(zip(labels, rms_ratio, strict=True)),
-                "iae_ratio_eso_over_eeso": dict(zip(labels, iae_ratio, strict=True)),
-                "rms_ratio_esoff_over_eeso": dict(zip(labels, ff_ratio, strict=True)),
+                "rms_ratio_eso_over_eeso": by_start(rms_ratio),
+                "iae_ratio_eso_over_eeso": by_start(iae_ratio),
+                "rms_ratio_esoff_over_eeso": by_start(ff_ratio),
             },
         )
     )
     claims.append(_energy_claim(rep, ee, es, matched, conditions))
     if conditions is not None:
-        from eeso.reproduce.computing import computing_claim
-
         claims.append(computing_claim(conditions))
     return claims
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from eeso.reproduce.claims import Claim
+from eeso.reproduce.verdicts import Claim
 
 if TYPE_CHECKING:
     from eeso.reproduce.conditions import Conditions

@@ -16,6 +16,8 @@ from eeso._version import __version__
 from eeso.reproduce.claims import Claim
 from eeso.reproduce.measures import eso_error_floor, geometric_heading_offset
 from eeso.reproduce.runs import CONTROLLERS, PAPER_INITIAL_CONDITIONS, PAPER_START, Reproduction
+from eeso.reproduce.statements import conditions_markdown
+from eeso.reproduce.tables import fmt_cell, matched_table_md, md_table
 
 if TYPE_CHECKING:
     from eeso.analysis.matching import MatchResult
@@ -92,19 +94,6 @@ def figure_list() -> list[Figure]:
     return out
 
 
-def _fmt(v: Any) -> str:
-    """Table cell: 3 significant digits (no exponent from 1000 up); ``None`` -> "n/a".
-
-    ``None`` is an undefined metric, e.g. a settling time when the error never settles.
-    """
-    if v is None:
-        return "n/a"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    v = float(v)
-    return f"{v:.0f}" if 1e3 <= abs(v) < 1e6 else f"{v:.3g}"
-
-
 def _angle(phi: float) -> str:
     """``pi/2``-style text for the angles of the paper's initial conditions."""
     for k, text in ((0.5, "π/2"), (-0.5, "-π/2"), (1.0, "π"), (0.0, "0")):
@@ -118,20 +107,14 @@ def pose_label(label: str, x: float, y: float, phi: float) -> str:
     return f"{label} ({x:g}, {y:g}, {_angle(phi)})"
 
 
-def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
-
-
 def comparison_table(rep: Reproduction) -> str:
     """Markdown table of every controller (and ``ideal``) from the paper's start."""
     header = ["controller", *(METRIC_HEADERS[m] for m in TABLE_METRICS)]
     rows = [
-        [f"`{c}`", *(_fmt(rep.result(c).metrics[m]) for m in TABLE_METRICS)]
+        [f"`{c}`", *(fmt_cell(rep.result(c).metrics[m]) for m in TABLE_METRICS)]
         for c in (*CONTROLLERS, "ideal")
     ]
-    return _md_table(header, rows)
+    return md_table(header, rows)
 
 
 def metrics_table_md(rep: Reproduction) -> str:
@@ -142,9 +125,9 @@ def metrics_table_md(rep: Reproduction) -> str:
         for c in CONTROLLERS:
             m = rep.result(c, i).metrics
             rows.append(
-                [pose_label(lab, x, y, phi), f"`{c}`", *(_fmt(m[k]) for k in TABLE_METRICS)]
+                [pose_label(lab, x, y, phi), f"`{c}`", *(fmt_cell(m[k]) for k in TABLE_METRICS)]
             )
-    return _md_table(header, rows)
+    return md_table(header, rows)
 
 
 def report_markdown(
@@ -179,8 +162,8 @@ def report_markdown(
         )
     add("## Scenario and physical parameters\n")
     add(
-        f"Paper scenario (paper §4): reference r = ({_fmt(getattr(ref, 'radius', None))} cos t, "
-        f"{_fmt(getattr(ref, 'radius', None))} sin t); disturbances d_v = 1.5 sin t, d_w = -1.5 sin t; "
+        f"Paper scenario (paper §4): reference r = ({fmt_cell(getattr(ref, 'radius', None))} cos t, "
+        f"{fmt_cell(getattr(ref, 'radius', None))} sin t); disturbances d_v = 1.5 sin t, d_w = -1.5 sin t; "
         f"observer bandwidth w_o = {obs_bw:g} (the paper's eps = diag(-90, -2700, -27000)); "
         f"controller gains k_p = {sc.controller.kp:g}, k_d = {sc.controller.kd:g}; "
         f"{sc.simulation.duration:g} s at dt = {sc.simulation.dt:g} s (controller and RK4 step); "
@@ -188,7 +171,7 @@ def report_markdown(
         "and 6-8: (3, 1, 0); Fig. 5 adds four more starts.\n"
     )
     add(
-        _md_table(
+        md_table(
             ["parameter", "value", "why"],
             [
                 [
@@ -238,8 +221,6 @@ def report_markdown(
         )
         add(matched_table_md(matched) + "\n")
     if conditions is not None:
-        from eeso.reproduce.statements import conditions_markdown
-
         add(conditions_markdown(conditions))
     add("## Why the orientation error is about 0.2 rad\n")
     if offset is not None:
@@ -314,42 +295,6 @@ def metrics_document(
         "conditions": None if conditions is None else conditions.to_dict(),
         "figures": dict(figures),
     }
-
-
-def matched_table_md(matched: MatchResult) -> str:
-    """Markdown table of the matched-performance comparison (reference row first)."""
-    header = [
-        "controller",
-        "tuned",
-        "k_p",
-        "k_d",
-        "w_o",
-        "steady max error [m]",
-        "control energy [N² m² s]",
-        "x EESO",
-        "peak torque [N m]",
-        "x EESO",
-    ]
-    rows = []
-    for r in matched.table():
-        what = "paper's gains" if r["controller"] == "eeso" else f"{r['knob']} bandwidth"
-        if not r["reached"]:
-            what += " (target not reached)"
-        rows.append(
-            [
-                f"`{r['controller']}`",
-                what,
-                _fmt(r["kp"]),
-                _fmt(r["kd"]),
-                _fmt(r["observer_bandwidth"]),
-                _fmt(r["error"]),
-                _fmt(r["control_energy"]),
-                _fmt(r["energy_ratio"]),
-                _fmt(r["max_torque"]),
-                _fmt(r["torque_ratio"]),
-            ]
-        )
-    return _md_table(header, rows)
 
 
 __all__ = [

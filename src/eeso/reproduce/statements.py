@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from eeso.reproduce.report import _fmt, _md_table
+from eeso.reproduce.tables import fmt_cell, matched_table_md, md_table
 
 if TYPE_CHECKING:
     from eeso.reproduce.conditions import Conditions
@@ -28,7 +28,7 @@ def conditions_markdown(c: Conditions) -> str:
         "steady window (t >= 5 s) alone.\n"
     )
     out.append(
-        _md_table(
+        md_table(
             [
                 "start",
                 "EESO energy",
@@ -41,12 +41,12 @@ def conditions_markdown(c: Conditions) -> str:
             [
                 [
                     START_NAMES[r["start"]],
-                    _fmt(r["energy_eeso"]),
-                    _fmt(r["energy_eso"]),
-                    _fmt(r["energy_ratio"]),
-                    _fmt(r["window_energy_eeso"]),
-                    _fmt(r["window_energy_eso"]),
-                    _fmt(r["window_ratio"]),
+                    fmt_cell(r["energy_eeso"]),
+                    fmt_cell(r["energy_eso"]),
+                    fmt_cell(r["energy_ratio"]),
+                    fmt_cell(r["window_energy_eeso"]),
+                    fmt_cell(r["window_energy_eso"]),
+                    fmt_cell(r["window_ratio"]),
                 ]
                 for r in e
             ],  # fmt: skip
@@ -71,14 +71,14 @@ def conditions_markdown(c: Conditions) -> str:
         d = lk[key]
         at = lk["lookaheads"].index(0.3) if 0.3 in lk["lookaheads"] else None
         rows.append(
-            [START_NAMES[key], _fmt(d["edge"]), _fmt(d.get("edge_long")), _fmt(d["edge_tight"]),
-             _fmt(d.get("edge_tight_long")),
-             "diverges" if at is None or d["max_error"][at] is None else _fmt(d["max_error"][at]),
-             _fmt(d["final_error"][at]) if at is not None else "n/a"]
+            [START_NAMES[key], fmt_cell(d["edge"]), fmt_cell(d.get("edge_long")), fmt_cell(d["edge_tight"]),
+             fmt_cell(d.get("edge_tight_long")),
+             "diverges" if at is None or d["max_error"][at] is None else fmt_cell(d["max_error"][at]),
+             fmt_cell(d["final_error"][at]) if at is not None else "n/a"]
         )  # fmt: skip
     tol, tight = lk["tolerance"], lk["tight"]
     out.append(
-        _md_table(
+        md_table(
             [
                 "start",
                 f"edge, {tol:g} m, {hz:g} s [m]",
@@ -98,7 +98,7 @@ def conditions_markdown(c: Conditions) -> str:
         "with the reference. Metrics of the EESO, paper's gains:\n"
     )
     out.append(
-        _md_table(
+        md_table(
             [
                 "start",
                 "z2_init",
@@ -111,10 +111,10 @@ def conditions_markdown(c: Conditions) -> str:
                 [
                     START_NAMES[r["start"]],
                     f"`{r['z2_init']}`",
-                    _fmt(r["iae"]),
-                    _fmt(r["control_energy"]),
-                    _fmt(r["max_torque"]),
-                    _fmt(r["max_error"]),
+                    fmt_cell(r["iae"]),
+                    fmt_cell(r["control_energy"]),
+                    fmt_cell(r["max_torque"]),
+                    fmt_cell(r["max_error"]),
                 ]
                 for r in c.z2_init
             ],
@@ -134,7 +134,7 @@ def conditions_markdown(c: Conditions) -> str:
             "subexpressions shared, no reassociation).\n"
         )
         out.append(
-            _md_table(
+            md_table(
                 [
                     "controller",
                     "law, as written",
@@ -176,8 +176,6 @@ def conditions_markdown(c: Conditions) -> str:
         )
         out.append(tradeoff_markdown(c.tradeoff) + "\n")
     if c.noisy_matched is not None:
-        from eeso.reproduce.report import matched_table_md
-
         nm = c.noisy_matched
         out.append(
             "**Matched performance with a noisy sensor.** The matched comparison repeated with "

@@ -19,6 +19,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from eeso._io import pid_alive as alive
+
 PREFIX = "eeso-dask-"
 #: File in the scratch folder naming this process's multiprocessing temp folder.
 OWNED = "pymp-folders.txt"
@@ -28,19 +30,6 @@ def _owner(name: str) -> int | None:
     """The pid in ``eeso-dask-<pid>-...``, or None (another naming)."""
     head = name[len(PREFIX) :].split("-", 1)[0]
     return int(head) if name.startswith(PREFIX) and head.isdigit() else None
-
-
-def alive(pid: int) -> bool:
-    """Whether a process ``pid`` exists (one of another user counts as alive)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    except OSError:
-        return True
-    return True
 
 
 def clean_stale(root: str | Path | None = None) -> list[Path]:

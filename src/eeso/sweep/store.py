@@ -274,7 +274,7 @@ class SweepStore:
         ids = table["run_id"].to_numpy()
         path = self.results / f"part-{int(ids[0]):010d}-{int(ids[-1]):010d}.parquet"
         tmp = self.results / f".{path.name}.{os.getpid()}.tmp"
-        try:
+        with _renamed(tmp, path):
             pq.write_table(table, tmp)
             with tmp.open("rb") as f:
                 os.fsync(f.fileno())
@@ -289,10 +289,6 @@ class SweepStore:
                 f.write(json.dumps(entry) + "\n")
                 f.flush()
                 os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
         fsync_dir(self.results)
         return path
 
@@ -340,18 +336,24 @@ def load_results(out: str | Path) -> pd.DataFrame:
     return df.sort_values("run_id", kind="stable").reset_index(drop=True)
 
 
-def _write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+@contextmanager
+def _renamed(tmp: Path, path: Path) -> Iterator[None]:
+    """Rename ``tmp`` to ``path`` after the block that writes it; remove ``tmp`` if it fails."""
     try:
-        with tmp.open("wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
+        yield
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with _renamed(tmp, path), tmp.open("wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def _free_name(path: Path) -> Path:
