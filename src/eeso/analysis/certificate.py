@@ -141,7 +141,7 @@ def _bounds(st: _Setup, a: FloatArray) -> dict[str, FloatArray]:
     """Bounds of each output at every sample of the horizon, for the envelope ``a`` (3, H)."""
     rem = _remainders(st, a)
     h = a.shape[1]
-    out = {}
+    out: dict[str, FloatArray] = {}
     for name, k in st.kern.items():
         free = np.zeros(h)
         n = min(h, st.free[name].size)

@@ -169,7 +169,9 @@ def turning_loop(
     x, w = np.polynomial.legendre.leggauss(NODES)
     nodes = 0.5 * ts * (x + 1.0)
     weights = 0.5 * ts * w
-    dens, ints, tots = {}, {}, {}
+    dens: dict[str, FloatArray] = {}
+    ints: dict[str, FloatArray] = {}
+    tots: dict[str, FloatArray] = {}
     todo = (("f", b_u), ("rem_v", b_rem[:, 0:2]), ("rem_theta", b_rem[:, 2:3]))
     for name, cols in todo if channels else ():
         d = np.zeros((NODES, n, cols.shape[1]))
@@ -204,7 +206,7 @@ def reference_forcing(
     ``Ts``; ``psi(0)`` is the direction of ``r1_0``.
     """
     ts = float(sample_period)
-    ad, bd = discretise(*continuous_matrices(*(gain_matrix(x) for x in gains)), ts, discretisation)  # type: ignore[arg-type,arg-type]
+    ad, bd = discretise(*continuous_matrices(*(gain_matrix(x) for x in gains)), ts, discretisation)  # type: ignore[arg-type]
     w0 = np.concatenate([r0, r1_0, np.zeros(2)])
     w1 = np.concatenate([r_ts, r1_ts, np.zeros(2)])
     forcing = ad @ w0 + bd[:, 2:4] @ r0 - w1
@@ -257,7 +259,9 @@ def _spectral(m: FloatArray) -> FloatArray:
 def kernels(loop: TurningLoop, c: FloatArray) -> Kernels:
     """The kernels of output ``C`` (``p x n``) from every channel of ``loop``."""
     pw = powers(loop, np.atleast_2d(c))
-    dc, slope, amp = {}, {}, {}
+    dc: dict[str, float] = {}
+    slope: dict[str, FloatArray] = {}
+    amp: dict[str, FloatArray] = {}
     eye = np.eye(loop.size)
     for name, dens in loop.densities.items():
         steady = np.linalg.solve(eye - loop.phi, loop.totals[name])

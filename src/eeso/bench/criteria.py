@@ -41,6 +41,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -201,10 +202,10 @@ def board(
     scored = g[g["status"] == "scored"]
     rows = []
     for (family, method), part in scored.groupby(["family", "method"], sort=False):
-        row: dict[str, object] = {"family": family, "method": method}
+        row: dict[str, Any] = {"family": family, "method": method}
         for k in CRITERIA:
             row[k] = _gmean(part[f"{k}_q"])
-        ks = [k for k in CRITERIA if np.isfinite(row[k])]  # type: ignore[arg-type]
+        ks = [k for k in CRITERIA if np.isfinite(row[k])]
         row["score"] = _gmean(np.array([row[k] for k in ks]), np.array([WEIGHTS[k] for k in ks]))
         rows.append(row)
     fam = pd.DataFrame(rows, columns=["family", "method", *CRITERIA, "score"])

@@ -18,7 +18,7 @@ import platform
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -184,9 +184,10 @@ def compare(
     metrics = [m for m in METRIC_NAMES if m in a.columns]
     out: list[Change] = []
     for idx in [*a.index, *(i for i in b.index if i not in a.index)]:
+        case, method = cast(tuple[str, str], idx)
         if idx not in a.index or idx not in b.index:
             present = "present"
-            out.append(Change(*idx, "row", present if idx in a.index else None,
+            out.append(Change(case, method, "row", present if idx in a.index else None,
                               present if idx in b.index else None))  # fmt: skip
             continue
         ra, rb = a.loc[idx], b.loc[idx]
@@ -194,14 +195,14 @@ def compare(
             va, vb = ra.get(m), rb.get(m)
             if m in BOOL_METRICS:
                 if va is None or vb is None or bool(va) != bool(vb):
-                    out.append(Change(*idx, m, va, vb))
+                    out.append(Change(case, method, m, va, vb))
                 continue
             fa = float("nan") if va is None else float(va)
             fb = float("nan") if vb is None else float(vb)
             if np.isnan(fa) and np.isnan(fb):
                 continue
             if np.isnan(fa) != np.isnan(fb) or abs(fb - fa) > atol + rtol * abs(fa):
-                out.append(Change(*idx, m, va, vb))
+                out.append(Change(case, method, m, va, vb))
     return out
 
 

@@ -139,7 +139,11 @@ class Suite:
         """
         payload = []
         for c in self.cases:
-            item = {"id": c.id, "family": c.family, "scenario": _portable(c.scenario)}
+            item: dict[str, Any] = {
+                "id": c.id,
+                "family": c.family,
+                "scenario": _portable(c.scenario),
+            }
             if c.group != c.id or c.stress:
                 item.update(group=c.group, stress=c.stress)
             payload.append(item)

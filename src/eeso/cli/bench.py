@@ -342,7 +342,7 @@ def bench(
             f"failed {row.failed_groups} cases ({row.failed_runs} of {row.runs} runs)"
         )
     click.echo(f"leaderboard: {Path(out) / 'leaderboard.md'}", err=True)
-    if old is not None:
+    if compare_dir is not None:
         _compare_and_exit(old, report.results, rtol, atol, compare_dir)
 
 

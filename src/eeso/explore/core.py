@@ -203,7 +203,7 @@ class Explorer:
         self.backend = backend
         self.start = load_scenario(self.path, self.base_overrides)
         check_budget(self.start)
-        folder = data_dir if data_dir is not None else (Path(self.path).parent if path else None)
+        folder = data_dir if data_dir is not None else (Path(path).parent if path else None)
         self.data_dir = None if folder is None else Path(folder).resolve()
         if self.data_dir is not None and not self.data_dir.is_dir():
             raise ValueError(f"data_dir: {folder} is not a folder")

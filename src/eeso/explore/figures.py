@@ -10,7 +10,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from bokeh.models import ColumnDataSource, HoverTool, Legend, LegendItem, Range1d
+from bokeh.models import ColumnDataSource, HoverTool, Range1d
+from bokeh.models.annotations import Legend, LegendItem
 from bokeh.plotting import figure
 
 from eeso.explore.controls import CONTROLLER_NAMES, control_values, method_names
@@ -180,9 +181,9 @@ class PageFigures:
 
     def _list_drawn(self) -> None:
         """Legend entries for the methods whose error line has points, in menu order."""
-        drawn = [n for n, src in self.err_src.items() if len(src.data["t"])]
-        if [item.label.value for item in self.err_legend.items] != drawn:
-            self.err_legend.items = [self.err_items[n] for n in drawn]
+        drawn = [self.err_items[n] for n, src in self.err_src.items() if len(src.data["t"])]
+        if list(self.err_legend.items) != drawn:  # the same items (LegendItem == is identity)
+            self.err_legend.items = drawn
 
     def draw(self, res: Result, sc: Any) -> None:
         """Redraw every figure for the chosen controller's run ``res`` of scenario ``sc``."""

@@ -337,7 +337,8 @@ class ControllerNode(Node):
         self._window = (now, self.samples)
         last = self.ctrl.last
         if last is not None:
-            px, py = heading_point(*last.measurement, self.ctrl.model.l)
+            x, y, phi = last.measurement
+            px, py = heading_point(x, y, phi, self.ctrl.model.l)
             values["error_m"] = math.hypot(px - last.reference[0], py - last.reference[1])
             values["tau_r"], values["tau_l"] = (float(x) for x in last.tau)
             z3 = self.ctrl.disturbance_estimate

@@ -26,7 +26,7 @@ def param_type(param: Param) -> Any:
     >>> param_type(ALPHA).__metadata__[0].description
     'homogeneity degree alpha (1: linear) (0.666667, 1]'
     """
-    bounds: dict[str, float] = {"gt" if param.low_open else "ge": param.low}
+    bounds: dict[str, Any] = {"gt" if param.low_open else "ge": param.low}
     bounds["lt" if param.high_open else "le"] = param.high
     unit = f" [{param.unit}]" if param.unit else ""
     return Annotated[float, Field(description=f"{param.doc}{unit} {param.range_text()}", **bounds)]
