@@ -108,6 +108,21 @@ def test_bad_arguments_are_refused() -> None:
         generate_c(scenario("paper"), "ideal")
 
 
+def test_every_precision_fills_the_one_c_template() -> None:
+    """The float and the fixed-point .c text come from one template, each piece filled."""
+    from eeso.export import fixed_text, templates
+    from eeso.export.skeleton import c_source
+
+    policy = "overrun policy: each missed sample advances the observer"
+    for text in (templates.SOURCE, fixed_text.SOURCE):
+        assert "@" not in text and text.count(policy) == 1
+    assert "DBL_EPSILON" in templates.SOURCE and "LLONG_MIN" in fixed_text.SOURCE
+    with pytest.raises(ValueError, match="piece 'about' not given"):
+        c_source()
+    with pytest.raises(ValueError, match="no piece named 'bogus'"):
+        c_source(bogus="")
+
+
 # -- compiled --------------------------------------------------------------------------
 
 

@@ -14,7 +14,7 @@ import math
 import re
 
 from eeso.export.fixed import F_TRIG, TABLE_BITS
-from eeso.export.templates import c_source
+from eeso.export.skeleton import c_source
 
 TYPES = """\
 #include <stdint.h>
