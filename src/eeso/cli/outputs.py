@@ -171,10 +171,14 @@ class OutFolder:
             for parent in {p.parent for p in removed} - {self.path}:
                 if parent.is_dir() and not any(parent.iterdir()):
                     parent.rmdir()
-            tmp = self.path / f".{LEDGER}.eeso{os.getpid()}.ledger.tmp"
-            tmp.write_text(json.dumps({"files": ledger}, indent=1, sort_keys=True) + "\n")
-            os.replace(tmp, self.path / LEDGER)
+            self._write_ledger(ledger)
         return removed
+
+    def _write_ledger(self, ledger: dict[str, int]) -> None:
+        """The ledger (name -> size of each file eeso wrote here), replaced in one rename."""
+        tmp = self.path / f".{LEDGER}.eeso{os.getpid()}.ledger.tmp"
+        tmp.write_text(json.dumps({"files": ledger}, indent=1, sort_keys=True) + "\n")
+        os.replace(tmp, self.path / LEDGER)
 
     def commit(self, stage: Path) -> list[Path]:
         """Move every file of ``stage`` into :attr:`path` (signals held back meanwhile)."""
@@ -190,9 +194,7 @@ class OutFolder:
                 dest.parent.mkdir(parents=True, exist_ok=True)
                 os.replace(src, dest)
                 ledger[name] = dest.stat().st_size
-            tmp = self.path / f".{LEDGER}.eeso{os.getpid()}.ledger.tmp"
-            tmp.write_text(json.dumps({"files": ledger}, indent=1, sort_keys=True) + "\n")
-            os.replace(tmp, self.path / LEDGER)
+            self._write_ledger(ledger)
         except OSError as err:
             raise OutputError(f"cannot write into {self.path}: {os_reason(err)}") from None
         finally:
