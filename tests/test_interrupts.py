@@ -99,6 +99,20 @@ def test_sweep_interrupted_without_worker_tracebacks(tmp_path: Path) -> None:
     ]
 
 
+def test_a_failed_dask_task_ends_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    """``eeso sweep`` and ``eeso bench`` end a failed task the same way: one line, exit 1."""
+    pytest.importorskip("distributed")
+    from eeso.cli.signals import resumable
+    from eeso.sweep import SweepError
+
+    with pytest.raises(SystemExit) as end, resumable("eeso bench", "runs"):
+        raise SweepError("chunk_size: a task failed")
+    assert end.value.code == 1
+    assert capsys.readouterr().err == (
+        "error: --chunk-size: a task failed\nfinished runs are kept; rerun to resume\n"
+    )
+
+
 def test_python_m_eeso_is_the_eeso_command() -> None:
     r = subprocess.run(
         [sys.executable, "-m", "eeso", "--version"], capture_output=True, text=True, check=False
