@@ -29,6 +29,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from eeso._types import FloatArray
+from eeso.analysis.sampled import block_powers
 from eeso.observers import continuous_matrices, discretise, gain_matrix
 
 NODES = 6
@@ -168,7 +169,9 @@ def turning_loop(
     x, w = np.polynomial.legendre.leggauss(NODES)
     nodes = 0.5 * ts * (x + 1.0)
     weights = 0.5 * ts * w
-    dens, ints, tots = {}, {}, {}
+    dens: dict[str, FloatArray] = {}
+    ints: dict[str, FloatArray] = {}
+    tots: dict[str, FloatArray] = {}
     todo = (("f", b_u), ("rem_v", b_rem[:, 0:2]), ("rem_theta", b_rem[:, 2:3]))
     for name, cols in todo if channels else ():
         d = np.zeros((NODES, n, cols.shape[1]))
@@ -203,7 +206,7 @@ def reference_forcing(
     ``Ts``; ``psi(0)`` is the direction of ``r1_0``.
     """
     ts = float(sample_period)
-    ad, bd = discretise(*continuous_matrices(*(gain_matrix(x) for x in gains)), ts, discretisation)  # type: ignore[arg-type,arg-type]
+    ad, bd = discretise(*continuous_matrices(*(gain_matrix(x) for x in gains)), ts, discretisation)  # type: ignore[arg-type]
     w0 = np.concatenate([r0, r1_0, np.zeros(2)])
     w1 = np.concatenate([r_ts, r1_ts, np.zeros(2)])
     forcing = ad @ w0 + bd[:, 2:4] @ r0 - w1
@@ -223,16 +226,7 @@ def powers(loop: TurningLoop, c: FloatArray) -> FloatArray:
     count = int(np.ceil(DECADES_E / -np.log(rho))) + 8
     if count > MAX_SAMPLES:
         raise ValueError(f"linearised loop too slow: spectral radius {rho:.9g}")
-    out = np.empty((count, *c.shape))
-    out[0] = c
-    block = 256
-    for k in range(1, min(block, count)):
-        out[k] = out[k - 1] @ loop.phi
-    jump = np.linalg.matrix_power(loop.phi, block)
-    for start in range(block, count, block):
-        stop = min(start + block, count)
-        out[start:stop] = out[start - block : stop - block] @ jump
-    return out
+    return block_powers(c, loop.phi, count)
 
 
 @dataclass(frozen=True)
@@ -265,7 +259,9 @@ def _spectral(m: FloatArray) -> FloatArray:
 def kernels(loop: TurningLoop, c: FloatArray) -> Kernels:
     """The kernels of output ``C`` (``p x n``) from every channel of ``loop``."""
     pw = powers(loop, np.atleast_2d(c))
-    dc, slope, amp = {}, {}, {}
+    dc: dict[str, float] = {}
+    slope: dict[str, FloatArray] = {}
+    amp: dict[str, FloatArray] = {}
     eye = np.eye(loop.size)
     for name, dens in loop.densities.items():
         steady = np.linalg.solve(eye - loop.phi, loop.totals[name])

@@ -41,11 +41,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from eeso.bench.score import PENALTY_FACTOR
+from eeso.bench.score import PENALTY_FACTOR, RankedMethods
 from eeso.metrics import OUTCOMES, outcomes
 
 #: criterion -> (metric of results.parquet, aggregate over the variants, floor, unit)
@@ -63,7 +64,7 @@ TWIN_RTOL = 1e-2  # two groups within 1 % in every method's q and with the same 
 
 
 @dataclass(frozen=True)
-class Board:
+class Board(RankedMethods):
     """The scored benchmark.
 
     Attributes
@@ -86,11 +87,6 @@ class Board:
     groups: pd.DataFrame
     families: pd.DataFrame
     overall: pd.DataFrame
-
-    @property
-    def methods(self) -> list[str]:
-        """The methods, best overall first (oracles last)."""
-        return self.overall["method"].tolist()
 
     @property
     def cases(self) -> pd.DataFrame:
@@ -206,10 +202,10 @@ def board(
     scored = g[g["status"] == "scored"]
     rows = []
     for (family, method), part in scored.groupby(["family", "method"], sort=False):
-        row: dict[str, object] = {"family": family, "method": method}
+        row: dict[str, Any] = {"family": family, "method": method}
         for k in CRITERIA:
             row[k] = _gmean(part[f"{k}_q"])
-        ks = [k for k in CRITERIA if np.isfinite(row[k])]  # type: ignore[arg-type]
+        ks = [k for k in CRITERIA if np.isfinite(row[k])]
         row["score"] = _gmean(np.array([row[k] for k in ks]), np.array([WEIGHTS[k] for k in ks]))
         rows.append(row)
     fam = pd.DataFrame(rows, columns=["family", "method", *CRITERIA, "score"])

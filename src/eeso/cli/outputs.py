@@ -19,24 +19,12 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from eeso._io import os_reason, output_message, read_text
+from eeso._io import os_reason, output_message, pid_alive, read_text
 from eeso.cli.common import OutputError, fail
 
 LEDGER = ".eeso-written.json"
 STAGING_PREFIX = ".eeso-staging-"
 _TEMP = re.compile(r"^\..+\.eeso(\d+)\..*\.tmp$")
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def clean_stale(folder: Path) -> list[Path]:
@@ -53,12 +41,12 @@ def clean_stale(folder: Path) -> list[Path]:
         for p in list(sub.iterdir()):
             if sub is folder and p.name.startswith(STAGING_PREFIX) and p.is_dir():
                 pid = p.name[len(STAGING_PREFIX) :]
-                if pid.isdigit() and not _alive(int(pid)):
+                if pid.isdigit() and not pid_alive(int(pid)):
                     shutil.rmtree(p, ignore_errors=True)
                     removed.append(p)
                 continue
             m = _TEMP.match(p.name)
-            if m and p.is_file() and not _alive(int(m.group(1))):
+            if m and p.is_file() and not pid_alive(int(m.group(1))):
                 p.unlink(missing_ok=True)
                 removed.append(p)
     return removed
@@ -183,10 +171,14 @@ class OutFolder:
             for parent in {p.parent for p in removed} - {self.path}:
                 if parent.is_dir() and not any(parent.iterdir()):
                     parent.rmdir()
-            tmp = self.path / f".{LEDGER}.eeso{os.getpid()}.ledger.tmp"
-            tmp.write_text(json.dumps({"files": ledger}, indent=1, sort_keys=True) + "\n")
-            os.replace(tmp, self.path / LEDGER)
+            self._write_ledger(ledger)
         return removed
+
+    def _write_ledger(self, ledger: dict[str, int]) -> None:
+        """The ledger (name -> size of each file eeso wrote here), replaced in one rename."""
+        tmp = self.path / f".{LEDGER}.eeso{os.getpid()}.ledger.tmp"
+        tmp.write_text(json.dumps({"files": ledger}, indent=1, sort_keys=True) + "\n")
+        os.replace(tmp, self.path / LEDGER)
 
     def commit(self, stage: Path) -> list[Path]:
         """Move every file of ``stage`` into :attr:`path` (signals held back meanwhile)."""
@@ -202,9 +194,7 @@ class OutFolder:
                 dest.parent.mkdir(parents=True, exist_ok=True)
                 os.replace(src, dest)
                 ledger[name] = dest.stat().st_size
-            tmp = self.path / f".{LEDGER}.eeso{os.getpid()}.ledger.tmp"
-            tmp.write_text(json.dumps({"files": ledger}, indent=1, sort_keys=True) + "\n")
-            os.replace(tmp, self.path / LEDGER)
+            self._write_ledger(ledger)
         except OSError as err:
             raise OutputError(f"cannot write into {self.path}: {os_reason(err)}") from None
         finally:

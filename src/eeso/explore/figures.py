@@ -10,7 +10,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from bokeh.models import ColumnDataSource, HoverTool, Legend, LegendItem, Range1d
+from bokeh.models import ColumnDataSource, HoverTool, Range1d
+from bokeh.models.annotations import Legend, LegendItem
 from bokeh.plotting import figure
 
 from eeso.explore.controls import CONTROLLER_NAMES, control_values, method_names
@@ -21,6 +22,14 @@ from eeso.plotting.style import REFERENCE_COLOR, controller_color
 
 if TYPE_CHECKING:
     from eeso.sim.result import Result
+
+
+def _panel(title: str, name: str, **options: Any) -> Any:
+    """A figure of the page's size with the CSS class ``eeso-fig-NAME`` (the page's layout)."""
+    options.setdefault("tools", "pan,wheel_zoom,box_zoom,reset,save")
+    return figure(
+        title=title, width=PLOT_W, height=PLOT_H, css_classes=[f"eeso-fig-{name}"], **options
+    )
 
 
 class PageFigures:
@@ -36,15 +45,7 @@ class PageFigures:
 
     def __init__(self, ex: Explorer, controller: str) -> None:
         self.ex = ex
-        tools = "pan,wheel_zoom,box_zoom,reset,save"
-        self.traj_fig = figure(
-            title="trajectory",
-            width=PLOT_W,
-            height=PLOT_H,
-            match_aspect=True,
-            tools=tools,
-            css_classes=["eeso-fig-traj"],
-        )
+        self.traj_fig = _panel("trajectory", "traj", match_aspect=True)
         self.traj_src = ColumnDataSource(
             data={"rx": [], "ry": [], "px": [], "py": [], "x": [], "y": []}
         )
@@ -73,14 +74,7 @@ class PageFigures:
         f.legend.label_text_font_size = "8pt"
         f.xaxis.axis_label, f.yaxis.axis_label = "x [m]", "y [m]"
 
-        self.err_fig = figure(
-            title="heading-point error |p - r| (log)",
-            width=PLOT_W,
-            height=PLOT_H,
-            y_axis_type="log",
-            tools=tools,
-            css_classes=["eeso-fig-err"],
-        )
+        self.err_fig = _panel("heading-point error |p - r| (log)", "err", y_axis_type="log")
         self.err_src: dict[str, ColumnDataSource] = {}
         self.err_lines = {}
         self.err_items: dict[str, LegendItem] = {}
@@ -102,27 +96,14 @@ class PageFigures:
         self.err_fig.add_layout(self.err_legend)
         self.err_fig.xaxis.axis_label, self.err_fig.yaxis.axis_label = "t [s]", "|p - r| [m]"
 
-        self.tau_fig = figure(
-            title="wheel torques",
-            width=PLOT_W,
-            height=PLOT_H,
-            tools=tools,
-            css_classes=["eeso-fig-tau"],
-        )
+        self.tau_fig = _panel("wheel torques", "tau")
         self.tau_src = ColumnDataSource(data={"t": [], "r": [], "l": []})
         self.tau_fig.line("t", "r", source=self.tau_src, color="#1f78b4", legend_label="tau_r")
         self.tau_fig.line("t", "l", source=self.tau_src, color="#e31a1c", legend_label="tau_l")
         self.tau_fig.xaxis.axis_label, self.tau_fig.yaxis.axis_label = "t [s]", "torque [N m]"
 
         self.dist_range = Range1d(start=-1.0, end=1.0)
-        self.dist_fig = figure(
-            title="disturbance estimate z3 vs truth",
-            width=PLOT_W,
-            height=PLOT_H,
-            tools=tools,
-            y_range=self.dist_range,
-            css_classes=["eeso-fig-dist"],
-        )
+        self.dist_fig = _panel("disturbance estimate z3 vs truth", "dist", y_range=self.dist_range)
         self.dist_src = ColumnDataSource(data={"t": [], "tx": [], "ty": [], "zx": [], "zy": []})
         d = self.dist_fig
         d.line(
@@ -146,13 +127,11 @@ class PageFigures:
         d.legend.label_text_font_size = "8pt"
         d.xaxis.axis_label, d.yaxis.axis_label = "t [s]", "[m/s^2]"
 
-        self.map_fig = figure(
-            title="stability map at the start values",
-            width=PLOT_W,
-            height=PLOT_H,
+        self.map_fig = _panel(
+            "stability map at the start values",
+            "map",
             y_axis_type="log",
             tools="pan,wheel_zoom,reset,save",
-            css_classes=["eeso-fig-map"],
         )
         self.map_src = ColumnDataSource(data=map_data(ex, controller))
         quads = self.map_fig.quad(
@@ -202,9 +181,9 @@ class PageFigures:
 
     def _list_drawn(self) -> None:
         """Legend entries for the methods whose error line has points, in menu order."""
-        drawn = [n for n, src in self.err_src.items() if len(src.data["t"])]
-        if [item.label.value for item in self.err_legend.items] != drawn:
-            self.err_legend.items = [self.err_items[n] for n in drawn]
+        drawn = [self.err_items[n] for n, src in self.err_src.items() if len(src.data["t"])]
+        if list(self.err_legend.items) != drawn:  # the same items (LegendItem == is identity)
+            self.err_legend.items = drawn
 
     def draw(self, res: Result, sc: Any) -> None:
         """Redraw every figure for the chosen controller's run ``res`` of scenario ``sc``."""

@@ -366,7 +366,8 @@ def generate_fixed(
         code={"marker": T.MARKER, "name": NAME, "tol_divisor": "10", "helpers": FT.helpers(used),
               "init_body": "\n".join(parts["init"]), "step_body": "\n".join(parts["step"]),
               "commit_body": "\n".join(parts["commit"]), "observer_body": "\n".join(parts["observer"]),
-              "catch_up": "\n".join(parts["catch_up"])},
+              "catch_up": "\n".join(parts["catch_up"]),
+              "n_z": "6", "z_doc": "(z1x, z1y, z2x, z2y, z3x, z3y)"},
     )  # fmt: skip
     check_integer_only(header)
     check_integer_only(source)
