@@ -254,8 +254,8 @@ def _cos_array_py(x):  # type: ignore[no-untyped-def]
 
 
 def _source_stamp() -> str:
-    """Hash of every kernel source the compiled shells inline, and of Numba's version."""
-    h = hashlib.sha256(numba.__version__.encode())
+    """Hash of every kernel source the shells inline, the metrics' row layout, Numba's version."""
+    h = hashlib.sha256((numba.__version__ + layout_key()).encode())  # and the metrics' rows
     for fn in rebound():
         h.update(inspect.getsource(fn).encode())
     return h.hexdigest()[:12]
