@@ -178,3 +178,24 @@ class Zero:
 
     def step(self, t: float, measurement: object, reference: object = None) -> tuple[float, float]:
         return 0.0, 0.0
+
+
+def test_bad_members_are_refused_with_one_line() -> None:
+    def plain(A, i, a, s):  # type: ignore[no-untyped-def]  # not marked jitable
+        A[a, i] = 0.0
+
+    out = (eeso.Output("x_test"),)
+    with pytest.raises(ValueError, match="marked with eeso.jitable"):
+        eeso.Metric("bad-test", out, 1, plain, above_finish)
+    with pytest.raises(ValueError, match="rows must be an integer >= 0"):
+        eeso.Metric("bad-test", out, -1, above_accumulate, above_finish)
+    with pytest.raises(ValueError, match="output kind must be 'float' or 'bool'"):
+        eeso.Metric("bad-test", (eeso.Output("x_test", kind="int"),), 1, above_accumulate,
+                    above_finish)  # fmt: skip
+    clash = eeso.Metric("clash-test", (eeso.Output("rms_error"),), 1, above_accumulate,
+                        above_finish)  # fmt: skip
+    with pytest.raises(ValueError, match=r"outputs \['rms_error'\] are already reported"):
+        eeso.register_metric(clash)
+    with pytest.raises(ValueError, match="'tracking' is built in"):
+        eeso.register_metric(eeso.Metric("tracking", out, 1, above_accumulate, above_finish))
+    assert "clash-test" not in eeso.METRICS and "x_test" not in eeso.METRIC_NAMES
