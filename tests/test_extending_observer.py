@@ -201,3 +201,20 @@ def test_it_exports_to_c() -> None:
     assert "eeso_real z[8];" in generate_c(sc).header  # the struct holds its 8 states
     report = lockstep(sc, closed_loop=False)
     assert report.passed, report.lines()
+
+
+@pytest.mark.slow
+def test_eeso_bench_scores_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from eeso.bench import load_suite, run_bench
+
+    suite = tmp_path / "suite.toml"
+    suite.write_text(
+        '[suite]\nname = "gpi"\nversion = "0.1"\n\n[[case]]\nid = "circle"\nfamily = "plain"\n'
+        'description = "the paper circle, 2 s"\noverrides = { "simulation.duration" = 2.0, '
+        '"simulation.steady_state_from" = 1.0, "observer.delta" = 0.05 }\n'
+    )
+    report = run_bench(load_suite(suite), tmp_path / "out", methods=[NAME], processes=False,
+                       workers=1, traces=False)  # fmt: skip
+    row = report.results.set_index("method").loc[NAME]
+    expected = eeso.simulate(eeso.load_scenario(overrides=SHORT)).metrics
+    assert row["rms_error"] == expected["rms_error"]
