@@ -104,6 +104,12 @@ def test_values_reach_the_plan(paper: eeso.Scenario) -> None:
     np.testing.assert_array_equal(plan.gains.bd[:, 0, 2], [0.03, 0.06, 0.03])
 
 
+def test_bandwidth_reaches_a_nonlinear_observers_rows(paper: eeso.Scenario) -> None:
+    # nleso keeps its gains in its own parameter rows: they follow the varied bandwidth
+    plan = _fast_and_slow(paper, {"observer.bandwidth": [20.0, 60.0]}, "nleso")
+    np.testing.assert_array_equal(plan.member_params[0], [60.0, 180.0])  # l1x = 3 w
+
+
 def test_disturbance_terms_and_seeds() -> None:
     sc = eeso.load_scenario(
         overrides={
