@@ -11,7 +11,8 @@ poles at ``-w`` with ``w = beta3^(1/3)``, ``beta`` the scenario's observer gains
 Registered through the public API only, it runs in :func:`eeso.simulate` on both engines (bit
 for bit), in :func:`eeso.simulate_batch`, in :class:`eeso.Controller` under
 :func:`~eeso.sim.external.run_external` and in the Gymnasium environments, exports to C
-(lockstep check against :class:`eeso.Controller`), and its torques are checked against an
+(`eeso export c --verify`: lockstep with :class:`eeso.Controller` and the closed loop), is
+scored by `eeso bench` (:func:`eeso.bench.run_bench`), and its torques are checked against an
 independent loop written in this file from the equations.
 """
 
@@ -187,20 +188,25 @@ def test_the_gymnasium_envs_run_it() -> None:
 
 
 @pytest.mark.slow
-def test_it_exports_to_c() -> None:
+def test_eeso_export_c_verify_passes(tmp_path) -> None:  # type: ignore[no-untyped-def]
     pytest.importorskip("sympy")
+    from click.testing import CliRunner
+
+    from eeso.cli import cli
     from eeso.export.build import find_compiler
-    from eeso.export.codegen import generate_c
-    from eeso.export.verify import lockstep
 
     try:
         find_compiler()
     except Exception:
         pytest.skip("no C compiler")
-    sc = eeso.load_scenario(overrides=SHORT)
-    assert "eeso_real z[8];" in generate_c(sc).header  # the struct holds its 8 states
-    report = lockstep(sc, closed_loop=False)
-    assert report.passed, report.lines()
+    keys = [f"--set={k}={v}" for k, v in SHORT.items() if k != "controller.type"]
+    out = tmp_path / "c"
+    r = CliRunner().invoke(cli, ["export", "c", "--controller", NAME, *keys, "--verify",
+                                 "--out", str(out)])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert "PASS" in r.output  # the C in lockstep with eeso.Controller, and in closed loop
+    header = (out / "eeso_controller.h").read_text()
+    assert "eeso_real z[8];" in header  # the struct holds its 8 states
 
 
 @pytest.mark.slow

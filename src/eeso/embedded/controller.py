@@ -165,8 +165,7 @@ class Controller:
 
     def _zero_state(self) -> None:
         self._W[L.W_S : L.W_S + L.N_STATE, 0] = 0.0
-        lo, hi = self._layout.states
-        self._W[lo:hi, 0] = 0.0
+        self._W[slice(*self._layout.states), 0] = 0.0
 
     @classmethod
     def from_scenario(cls, sc: Scenario, controller: str | None = None) -> Controller:
@@ -202,24 +201,14 @@ class Controller:
         law = plan.controller
         ts = plan.ts
         return cls(
-            law,
-            plan.model,
-            float(plan.kp),
-            float(plan.kd),
-            plan.gains.ad,
-            plan.gains.bd,
-            ts,
-            plan.reference,
-            z1_from_measurement=plan.z1_from_measurement,
-            torque_limit=float(plan.torque_limit),
-            torque_rate_limit=float(plan.torque_step) / ts,
+            law, plan.model, float(plan.kp), float(plan.kd), plan.gains.ad, plan.gains.bd, ts,
+            plan.reference, z1_from_measurement=plan.z1_from_measurement,
+            torque_limit=float(plan.torque_limit), torque_rate_limit=float(plan.torque_step) / ts,
             wheel_speed_limit=float(plan.wheel_speed_limit),
-            observer_applied=bool(plan.observer_applied),
-            gains=plan.gains,
-            discretisation=sc.observer.discretisation,
-            member_params=plan.member_params,
+            observer_applied=bool(plan.observer_applied), gains=plan.gains,
+            discretisation=sc.observer.discretisation, member_params=plan.member_params,
             z2_from_reference=plan.z2_from_reference,
-        )
+        )  # fmt: skip
 
     # -- state -------------------------------------------------------------------------
 
@@ -230,17 +219,13 @@ class Controller:
 
     @property
     def z(self) -> FloatArray:
-        """The observer's estimates ``(z1x, z1y, z2x, z2y, z3x, z3y)`` for the next step (a copy).
-
-        Those six of its states (:attr:`observer_state` has them all).
-        """
+        """The estimates ``(z1x, z1y, z2x, z2y, z3x, z3y)`` for the next step (a copy)."""
         return self._W[list(self._layout.estimates), 0].copy()
 
     @property
     def observer_state(self) -> FloatArray:
-        """The observer's whole state for the next step (a copy; its member's own rows)."""
-        lay = self._layout
-        return self._W[lay.obs_z : lay.obs_z + lay.n_obs_z, 0].copy()
+        """The observer's whole state for the next step (a copy; :attr:`z` is six of it)."""
+        return self._W[self._layout.obs_z : self._layout.obs_z + self._layout.n_obs_z, 0].copy()
 
     @property
     def disturbance_estimate(self) -> FloatArray:

@@ -359,8 +359,8 @@ def trace_method(method: Any, W0: Any, replace: dict[str, Any] | None = None) ->
     for group in (start, step, observer):
         for e in group.values():
             used |= {s.name for s in _expr(e).free_symbols}
-    for group in bindings.values():
-        for _, e in group:
+    for bound in bindings.values():
+        for _, e in bound:
             used |= {s.name for s in e.free_symbols}
     state = {
         name: max((q + 1 for q in range(size) if f"{name}_{q}" in used or f"{name}[{q}]" in
