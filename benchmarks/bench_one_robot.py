@@ -90,8 +90,14 @@ def stages(duration: float, repeats: int) -> dict[str, float]:
         "compiled loop, metrics only": _best(lambda: loop(False), repeats),
         "compiled loop, recording the series": _best(lambda: loop(True), repeats),
         "trace assembly (finish_trace)": _best(lambda: recorded.trace(div), repeats),
-        "Result.from_trace": _best(
+        "Result.from_trace (copies)": _best(
             lambda: Result.from_trace(trace, 0, metrics_row(metrics, 0), "eeso", duration / 4),
+            repeats,
+        ),
+        "Result.from_trace (views, as eeso.simulate)": _best(
+            lambda: Result.from_trace(
+                trace, 0, metrics_row(metrics, 0), "eeso", duration / 4, copy=False
+            ),
             repeats,
         ),
         "whole: eeso.sim.simulate_metrics": _best(

@@ -68,8 +68,6 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
     for b in prange(nblocks):
         i0 = b * BLOCK
         nb = min(n, i0 + BLOCK) - i0
-        j0 = i0 if wide else 0
-        dj = 1 if wide else 0
         W = np.empty((L.W_ROWS, BLOCK + 8))  # padded: rows spread over the cache sets
         alive = 0
         for q in range(L.W_ROWS):
@@ -80,8 +78,12 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
         for c in range(size if alive > 0 else 0):
             k = k0 + c
             tk, steady = clock(k, ts, steady_from)
-            for i in range(nb):
-                load(W, i, inp, c, j0 + dj * i, ring, i0 + i, k, delay)
+            if wide:
+                for i in range(nb):
+                    load(W, i, inp, c, i0 + i, ring, i0 + i, k, delay)
+            else:  # every robot reads the one column: LLVM hoists its loads
+                for i in range(nb):
+                    load(W, i, inp, c, 0, ring, i0 + i, k, delay)
             for i in range(nb):
                 sample(W, i, k == 0)
                 supervise(W, i, k, tk, steady, thr2, w_out)
@@ -97,7 +99,7 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
             for p in range(plant_steps):
                 if p > 0:
                     for i in range(nb):
-                        load_stage(W, i, inp, c, j0 + dj * i, p)
+                        load_stage(W, i, inp, c, (i0 + i) if wide else 0, p)
                 for i in range(nb):
                     advance(W, i, h)
         for q in range(L.W_ROWS):

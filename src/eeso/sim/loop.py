@@ -129,12 +129,16 @@ def load(W, i, inp, c, j, ring, g, k, delay):  # type: ignore[no-untyped-def]
     the slip factors and the disturbances of the first plant step's stages
     (:func:`load_stage`).
     """
-    d1 = delay + 1
-    back = (k - delay) % d1 if k >= delay else 0
-    for q in range(3):
-        ring[k % d1, q, g] = W[W_S + q, i]
-    for q in range(3):
-        W[W_M + q, i] = ring[back, q, g] + inp[c, I_NOISE + q, j]
+    if delay > 0:
+        d1 = delay + 1
+        back = (k - delay) % d1 if k >= delay else 0
+        for q in range(3):
+            ring[k % d1, q, g] = W[W_S + q, i]
+        for q in range(3):
+            W[W_M + q, i] = ring[back, q, g] + inp[c, I_NOISE + q, j]
+    else:  # the pose of this sample (the delay line holds only it)
+        for q in range(3):
+            W[W_M + q, i] = W[W_S + q, i] + inp[c, I_NOISE + q, j]
     for q in range(I_REF, I_DV):
         W[W_M + q, i] = inp[c, q, j]
     load_stage(W, i, inp, c, j, 0)
