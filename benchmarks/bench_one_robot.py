@@ -9,9 +9,7 @@ another process's load inflates it less than wall time), beside the whole
 ``eeso.sim.simulate_metrics`` and ``eeso.simulate`` calls and a floor for the inputs: NumPy's
 ``sin`` over as many values as the inputs evaluate transcendentally (reference ``sin`` and
 ``cos``, ``d_v`` and ``d_w`` at the ``2 P + 1`` RK4 stage times, the reference heading's
-``arctan2``). The whole calls are timed in thread CPU time and in wall time: the compiled
-engine evaluates a chunk's inputs on a second thread while its loop steps the one before
-(:func:`eeso.sim.inputs.prefetched`), so the main thread's CPU time leaves them out.
+``arctan2``). The whole calls are also timed in wall time (best of ``--repeats``).
 
     python benchmarks/bench_one_robot.py            # 20 s paper episode
     python benchmarks/bench_one_robot.py --quick    # 2 s
@@ -104,7 +102,6 @@ def stages(duration: float, repeats: int) -> dict[str, float]:
             lambda: simulate_metrics(sc, backend="numba"), repeats
         ),
         "whole: eeso.simulate (series)": _best(lambda: eeso.simulate(sc, backend="numba"), repeats),
-        # the inputs are computed by a second thread while the loop runs: wall time too
         "whole, wall clock: eeso.sim.simulate_metrics": _best(
             lambda: simulate_metrics(sc, backend="numba"), repeats, time.perf_counter
         ),

@@ -1,45 +1,13 @@
-"""The shells' shared schedule: the input table, its prefetching thread, the lone-trace result."""
+"""The shells' shared schedule: the input table and its shared sines, the lone-trace result."""
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Iterator
-
 import numpy as np
-import pytest
 
 import eeso
 from eeso.disturbances import Constant, Sine, Sum
-from eeso.sim.inputs import InputStream, _evaluate_pair, prefetched
+from eeso.sim.inputs import InputStream, _evaluate_pair
 from eeso.sim.plan import build_plan
-
-
-def _count(n: int) -> Iterator[int]:
-    yield from range(n)
-
-
-def test_prefetched_keeps_the_order_and_stops_its_worker_early() -> None:
-    before = threading.active_count()
-    assert list(prefetched(_count(50))) == list(range(50))
-    for item in prefetched(_count(50), depth=1):
-        if item == 3:
-            break
-    assert threading.active_count() == before
-
-
-def test_prefetched_raises_the_producers_error_and_keeps_the_callers_errstate() -> None:
-    def failing() -> Iterator[int]:
-        yield 1
-        raise ValueError("reference failed")
-
-    with pytest.raises(ValueError, match="reference failed"):
-        list(prefetched(failing()))
-
-    def mode() -> Iterator[str]:
-        yield np.geterr()["over"]
-
-    with np.errstate(over="raise"):
-        assert list(prefetched(mode())) == ["raise"]
 
 
 def test_shared_sines_give_what_each_sum_evaluates() -> None:

@@ -216,17 +216,12 @@ def _source_stamp() -> str:
 STAMP = _source_stamp()
 
 
-def compile_cached(fn: Any, parallel: bool = False, tag: str = "", nogil: bool = False) -> Any:
-    """``fn`` compiled (cached on disk under a name carrying :data:`STAMP`).
-
-    ``nogil``: it releases the GIL while it runs (another thread may compute the next
-    inputs meanwhile, :func:`eeso.sim.inputs.prefetched`).
-    """
+def compile_cached(fn: Any, parallel: bool = False, tag: str = "") -> Any:
+    """``fn`` compiled (cached on disk under a name carrying :data:`STAMP`)."""
     copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__)
     copy.__qualname__ = f"{fn.__qualname__}{tag}_{STAMP}"
     copy.__module__ = fn.__module__
-    opts = {"parallel": parallel, "nogil": nogil, "cache": True, "fastmath": FASTMATH}
-    return njit(error_model="numpy", **opts)(copy)
+    return njit(parallel=parallel, cache=True, fastmath=FASTMATH, error_model="numpy")(copy)
 
 
 def _sources(fn: Any, seen: dict[Any, str]) -> None:
@@ -281,17 +276,17 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
     smp = scalar(composed)
     sup, adv = scalar(sup), scalar(adv)
 
-    def build(fn: Any, parallel: bool = False, extra: str = "", nogil: bool = False) -> Any:
+    def build(fn: Any, parallel: bool = False, extra: str = "") -> Any:
         glb = dict(fn.__globals__)
         glb["sample"] = smp
         glb["supervise"] = sup
         glb["advance"] = adv
         copy = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
         copy.__qualname__ = fn.__qualname__
-        return compile_cached(copy, parallel, tag + extra, nogil)
+        return compile_cached(copy, parallel, tag + extra)
 
     out = Shells(
-        {"serial": build(_advance_py, nogil=True), "parallel": build(_advance_py, True, "_par")},
+        {"serial": build(_advance_py), "parallel": build(_advance_py, True, "_par")},
         build(_controller_sample_py),
         build(_plant_sample_py),
     )

@@ -8,11 +8,7 @@ not depend on the batch it runs in or on how the horizon is cut into chunks.
 
 from __future__ import annotations
 
-import contextvars
 import math
-import queue
-import threading
-from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -87,51 +83,6 @@ class Chunk:
         """:func:`eeso.sim.loop.load_stage`: ``d_v, d_w`` of RK4 step ``p`` of sample ``c``."""
         everyone = slice(0, W.shape[1])
         load_stage(W, everyone, self.table, c, everyone, p)
-
-
-def prefetched(chunks: Iterator[Chunk], depth: int = 2) -> Iterator[Chunk]:
-    """The chunks of ``chunks``, computed by a worker thread up to ``depth`` ahead of their use.
-
-    A shell whose compiled loop releases the GIL then steps one chunk while the next
-    chunk's inputs are evaluated (NumPy), so the inputs leave the critical path of a run
-    but the first chunk's. The chunks and their numbers are those of ``chunks`` itself
-    (one thread draws every random number, in order, in the caller's ``np.errstate``); an
-    error there is raised here.
-    Stopping early (the run diverged) stops the worker.
-    """
-    box: queue.Queue[Any] = queue.Queue(maxsize=depth)
-    stop = threading.Event()
-    end = object()
-
-    def work() -> None:
-        try:
-            for chunk in chunks:
-                if stop.is_set():
-                    break
-                box.put(chunk)
-        except BaseException as err:  # handed to the consumer, raised there
-            box.put(err)
-        box.put(end)
-
-    # the caller's context (NumPy's errstate is a context variable) holds in the worker too
-    context = contextvars.copy_context()
-    worker = threading.Thread(target=context.run, args=(work,), name="eeso-inputs", daemon=True)
-    worker.start()
-    done = False
-    try:
-        while True:
-            item = box.get()
-            if item is end:
-                done = True
-                return
-            if isinstance(item, BaseException):
-                raise item
-            yield item
-    finally:
-        stop.set()
-        while not done:  # unblock its put; it stops at the next chunk
-            done = box.get() is end
-        worker.join()
 
 
 def _evaluate_pair(v: Sum, w: Sum, times: FloatArray) -> tuple[Any, Any]:

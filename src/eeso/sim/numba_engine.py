@@ -21,7 +21,7 @@ from eeso.sim import layout as L
 from eeso.sim import streaming as ST
 from eeso.sim import trig
 from eeso.sim.compiled import BLOCK, shells
-from eeso.sim.inputs import InputStream, prefetched
+from eeso.sim.inputs import InputStream
 from eeso.sim.jit import scalar
 from eeso.sim.loop import finished
 from eeso.sim.plan import Plan
@@ -50,7 +50,7 @@ def run(
     cfg = (int(plan.n_steps), float(plan.ts), float(plan.h), int(plan.plant_steps),
            int(plan.delay), float(plan.divergence_threshold**2),
            float(plan.steady_state_from), w_out)  # fmt: skip
-    for chunk in prefetched(InputStream(plan).chunks()):
+    for chunk in InputStream(plan).chunks():
         rec, rows = recorder.chunk(chunk.k0, chunk.ref)
         advance(chunk.k0, chunk.size, G, ring, rec, rows, chunk.table, cfg)
         recorder.flush(G[L.W_DIV].astype(np.int64))
