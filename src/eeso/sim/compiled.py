@@ -71,8 +71,6 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
     for b in prange(nblocks):
         i0 = b * BLOCK
         nb = min(n, i0 + BLOCK) - i0
-        j0 = i0 if wide else 0
-        dj = 1 if wide else 0
         W = np.empty((n_rows, BLOCK + 8))  # padded: rows spread over the cache sets
         alive = 0
         for q in range(n_rows):
@@ -83,8 +81,12 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
         for c in range(size if alive > 0 else 0):
             k = k0 + c
             tk, steady = clock(k, ts, steady_from)
-            for i in range(nb):
-                load(W, i, inp, c, j0 + dj * i, ring, i0 + i, k, delay)
+            if wide:
+                for i in range(nb):
+                    load(W, i, inp, c, i0 + i, ring, i0 + i, k, delay)
+            else:  # every robot reads the one column: LLVM hoists its loads
+                for i in range(nb):
+                    load(W, i, inp, c, 0, ring, i0 + i, k, delay)
             for i in range(nb):
                 sample(W, i, k == 0)
                 supervise(W, i, k, tk, steady, thr2, w_out)
@@ -100,7 +102,7 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
             for p in range(plant_steps):
                 if p > 0:
                     for i in range(nb):
-                        load_stage(W, i, inp, c, j0 + dj * i, p)
+                        load_stage(W, i, inp, c, (i0 + i) if wide else 0, p)
                 for i in range(nb):
                     advance(W, i, h)
         for q in range(n_rows):
@@ -218,17 +220,12 @@ def _source_stamp() -> str:
 STAMP = _source_stamp()
 
 
-def compile_cached(fn: Any, parallel: bool = False, tag: str = "", nogil: bool = False) -> Any:
-    """``fn`` compiled (cached on disk under a name carrying :data:`STAMP`).
-
-    ``nogil``: it releases the GIL while it runs (another thread may compute the next
-    inputs meanwhile, :func:`eeso.sim.inputs.prefetched`).
-    """
+def compile_cached(fn: Any, parallel: bool = False, tag: str = "") -> Any:
+    """``fn`` compiled (cached on disk under a name carrying :data:`STAMP`)."""
     copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__)
     copy.__qualname__ = f"{fn.__qualname__}{tag}_{STAMP}"
     copy.__module__ = fn.__module__
-    opts = {"parallel": parallel, "nogil": nogil, "cache": True, "fastmath": FASTMATH}
-    return njit(error_model="numpy", **opts)(copy)
+    return njit(parallel=parallel, cache=True, fastmath=FASTMATH, error_model="numpy")(copy)
 
 
 def _sources(fn: Any, seen: dict[Any, str]) -> None:
@@ -285,7 +282,7 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
     smp = scalar(composed)
     sup, adv = scalar(sup), scalar(adv)
 
-    def build(fn: Any, parallel: bool = False, extra: str = "", nogil: bool = False) -> Any:
+    def build(fn: Any, parallel: bool = False, extra: str = "") -> Any:
         glb = dict(fn.__globals__)
         glb["sample"] = smp
         glb["supervise"] = sup
@@ -293,10 +290,10 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
         glb["MEMBER_S0"], glb["MEMBER_S1"] = lay.states
         copy = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
         copy.__qualname__ = fn.__qualname__
-        return compile_cached(copy, parallel, tag + extra, nogil)
+        return compile_cached(copy, parallel, tag + extra)
 
     out = Shells(
-        {"serial": build(_advance_py, nogil=True), "parallel": build(_advance_py, True, "_par")},
+        {"serial": build(_advance_py), "parallel": build(_advance_py, True, "_par")},
         build(_controller_sample_py),
         build(_plant_sample_py),
     )
