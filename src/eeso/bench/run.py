@@ -1,12 +1,15 @@
 """Running a benchmark suite: every case with every method, on the sweep machinery.
 
 Each case is one sweep (:func:`eeso.sweep.build_sweep` on the case's scenario, the methods
-as its controllers) run by :func:`eeso.sweep.run_sweep` into ``OUT/runs/<case id>/``, all
-on one Dask client: an embedded ``LocalCluster`` of ``workers`` processes or the scheduler
-at an address. Every sweep folder is resumable on its own (finished runs are kept, checked
-against their sha256), so an interrupted benchmark reruns only what is missing. A user's
-policy (:mod:`eeso.bench.policy`) runs in this process, case by case, and is computed anew
-on every call (its code may have changed since).
+as its controllers) kept in ``OUT/runs/<case id>/``. The runs go to one Dask client (an
+embedded ``LocalCluster`` of ``workers`` threads or processes, or the scheduler at an
+address) in batches: a task runs one method on every case that shares its shape, in one
+engine call (:mod:`eeso.bench.batches`; each robot's result is the one it gets alone).
+Every sweep folder is resumable on its own (finished runs are kept, checked against their
+sha256), so an interrupted benchmark reruns only what is missing. A user's policy
+(:mod:`eeso.bench.policy`) runs in this process, case by case, and is computed anew on
+every call (its code may have changed since); when it fails, what this call added to
+``OUT`` is removed.
 
 Layout of ``OUT``::
 
@@ -22,10 +25,9 @@ Layout of ``OUT``::
 from __future__ import annotations
 
 import json
-import threading
+import shutil
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,8 +35,9 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
-from eeso._io import write_atomic, write_text
-from eeso.bench.policy import Policy, run_policy
+from eeso._io import InputError, read_text, write_atomic, write_text
+from eeso.bench.batches import run_cases
+from eeso.bench.policy import Policy, PolicyError, run_policy
 from eeso.bench.score import REFERENCE_METHOD
 from eeso.bench.suite import Case, Suite
 from eeso.bench.traces import FILE as TRACE_FILE
@@ -57,7 +60,6 @@ BENCH_FORMAT = 1
 ID_COLUMNS = ("case", "family", "method")
 #: after the metrics: the suite case a run belongs to, its variant (0: none), stress label
 CASE_COLUMNS = ("group", "variant", "stress")
-CASES_IN_FLIGHT = 4  # case sweeps run at once on the one client
 
 
 @dataclass(frozen=True)
@@ -155,8 +157,8 @@ def check_out(out: str | Path, manifest: dict[str, Any]) -> bool:
             )
         return False
     try:
-        old = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
+        old = json.loads(read_text(path, "benchmark folder file"))
+    except (InputError, OSError, json.JSONDecodeError) as err:
         raise ScenarioError(f"out: {path} is unreadable: {err}") from None
     if {**old, "backend": manifest["backend"]} == manifest and old.get("backend") != manifest[
         "backend"
@@ -232,6 +234,29 @@ def run_bench(
     sweeps = {c.id: case_sweep(c, picked) for c in suite.cases}
     for c in suite.cases:
         SweepStore(folder / "runs" / c.id).check(sweeps[c.id], backend)
+    before = _names(folder)
+    try:
+        return _run(suite, folder, manifest, picked, policy, backend, sweeps, progress, traces,
+                    lambda: connect(scheduler, workers, processes), t0)  # fmt: skip
+    except PolicyError:
+        _discard(folder, before)
+        raise
+
+
+def _run(
+    suite: Suite,
+    folder: Path,
+    manifest: dict[str, Any],
+    picked: tuple[str, ...],
+    policy: Policy | None,
+    backend: str,
+    sweeps: dict[str, Sweep],
+    progress: Progress | None,
+    traces: bool,
+    client: Callable[[], Any],
+    t0: float,
+) -> BenchReport:
+    """:func:`run_bench` once its arguments are checked (``client`` opens the Dask client)."""
     write_text(folder / MANIFEST, json.dumps(manifest, indent=2) + "\n")
     write_text(folder / "suite.toml", suite.text)
     for c in suite.cases:
@@ -247,11 +272,19 @@ def run_bench(
     trace_file = folder / TRACE_FILE
     series = load_traces(trace_file, suite, picked) if traces else None
     need = bool(todo) or (traces and series is None)
-    with connect(scheduler, workers, processes) if need else nullcontext(None) as client:
-        finished = _run_cases(client, [(sweeps[c.id], folder / "runs" / c.id) for c in todo],
-                              backend, finished, n_runs, progress)  # fmt: skip
-        if traces and series is None and client is not None:
-            series = compute_traces(client, suite, picked, backend)
+
+    def moved(count: int) -> None:
+        nonlocal finished
+        finished += count
+        if progress:
+            progress(finished, n_runs)
+
+    with client() if need else nullcontext(None) as dask:
+        if todo:
+            run_cases(dask, [(c, sweeps[c.id], folder / "runs" / c.id) for c in todo], backend,
+                      moved)  # fmt: skip
+        if traces and series is None and dask is not None:
+            series = compute_traces(dask, suite, picked, backend)
             save_traces(trace_file, series)
     shown = {c.id: family for family, c in shown_cases(suite).items()}
     rows = []
@@ -265,9 +298,7 @@ def run_bench(
             rows.append(_row(c, policy.name, dict(res.metrics)))
             if series is not None and c.id in shown:
                 series[shown[c.id]][policy.name] = thin(res)
-            finished += 1
-            if progress:
-                progress(finished, n_runs)
+            moved(1)
     results = results_frame(rows)
     write_atomic(folder / "results.parquet", lambda p: results.to_parquet(p, index=False))
     return BenchReport(
@@ -282,41 +313,26 @@ def run_bench(
     )
 
 
-def _run_cases(
-    client: Any,
-    jobs: Sequence[tuple[Sweep, Path]],
-    backend: str,
-    finished: int,
-    n_runs: int,
-    progress: Progress | None,
-) -> int:
-    """Run the case sweeps ``jobs`` on ``client``, :data:`CASES_IN_FLIGHT` at a time.
+def _names(folder: Path) -> set[str] | None:
+    """What ``folder`` holds at its top level before the run (None: it does not exist)."""
+    return {p.name for p in folder.iterdir()} if folder.is_dir() else None
 
-    Each case is a few runs only; several in flight keep the workers busy while this
-    process writes (and fsyncs) the finished chunks of the others. Returns the runs done.
+
+def _discard(folder: Path, before: set[str] | None) -> None:
+    """Remove what this run added to ``folder`` at its top level (the folder, if it made it).
+
+    A benchmark folder resumed keeps what it held before: its finished runs.
     """
-    lock = threading.Lock()
-    done = {path: SweepStore(path).verify(sw.n_runs)[0].size if (path / "manifest.json").exists()
-            else 0 for sw, path in jobs}  # fmt: skip
-    total = finished - sum(int(v) for v in done.values())
-
-    def moved(path: Path, count: int) -> None:
-        nonlocal total
-        with lock:
-            done[path] = count
-            now = total + sum(int(v) for v in done.values())
-        if progress:
-            progress(now, n_runs)
-
-    def one(job: tuple[Sweep, Path]) -> None:
-        sw, path = job
-        run_sweep(sw, path, scheduler=client, chunk_size=1, backend=backend,
-                  progress=lambda n, _total: moved(path, n))  # fmt: skip
-
-    with ThreadPoolExecutor(max_workers=CASES_IN_FLIGHT, thread_name_prefix="eeso-bench") as pool:
-        for future in [pool.submit(one, job) for job in jobs]:
-            future.result()
-    return total + sum(int(v) for v in done.values())
+    if before is None:
+        shutil.rmtree(folder, ignore_errors=True)
+        return
+    for path in folder.iterdir() if folder.is_dir() else ():
+        if path.name in before:
+            continue
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
 
 
 def _done(path: Path, sweep: Sweep) -> int:

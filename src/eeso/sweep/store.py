@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -73,14 +73,27 @@ def chunk_table(sweep: Sweep, chunk: Chunk, metrics: pd.DataFrame, schema: pa.Sc
     """One chunk's rows: run ids and parameters from the sweep, metrics from the engine."""
     if len(metrics) != chunk.n:
         raise RuntimeError(f"chunk {chunk.first}: {len(metrics)} result rows for {chunk.n} runs")
-    _, _, s = sweep.decompose(chunk.run_ids)
-    cols: dict[str, Any] = {"run_id": chunk.run_ids}
-    cols.update(chunk.vary(sweep))
-    cols["controller"] = [chunk.controller] * chunk.n
-    cols["seed"] = np.full(chunk.n, sweep.seed, dtype=np.int64)
+    return runs_table(sweep, chunk.run_ids, {m: metrics[m].to_numpy() for m in METRIC_NAMES},
+                      schema)  # fmt: skip
+
+
+def runs_table(
+    sweep: Sweep, run_ids: NDArray[np.int64], metrics: Mapping[str, Any], schema: pa.Schema
+) -> pa.Table:
+    """The rows of the runs ``run_ids`` (of any controllers): parameters from the sweep.
+
+    ``metrics`` maps every metric name to its values, one per run, in the order of
+    ``run_ids``.
+    """
+    run_ids = np.asarray(run_ids, dtype=np.int64)
+    c, _, s = sweep.decompose(run_ids)
+    cols: dict[str, Any] = {"run_id": run_ids}
+    cols.update(sweep.values(run_ids))
+    cols["controller"] = [sweep.controllers[int(k)] for k in c]
+    cols["seed"] = np.full(run_ids.size, sweep.seed, dtype=np.int64)
     cols["sample"] = s
     for m in METRIC_NAMES:
-        cols[m] = metrics[m].to_numpy(dtype=bool if m in BOOL_METRICS else float)
+        cols[m] = np.asarray(metrics[m], dtype=bool if m in BOOL_METRICS else float)
     return pa.table(cols, schema=schema)
 
 
@@ -377,4 +390,11 @@ def _text(path: Path) -> str:
         raise ScenarioError(f"out: {err}") from None
 
 
-__all__ = ["META_COLUMNS", "SweepStore", "arrow_schema", "chunk_table", "load_results"]
+__all__ = [
+    "META_COLUMNS",
+    "SweepStore",
+    "arrow_schema",
+    "chunk_table",
+    "load_results",
+    "runs_table",
+]
