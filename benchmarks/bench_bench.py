@@ -4,12 +4,14 @@
     python benchmarks/bench_bench.py --quick    # 3 cases of 2 s: a harness check
     python benchmarks/bench_bench.py --docs     # also write docs/bench.md and its figures
 
-Phases: the command end to end (``eeso bench --out DIR``, a fresh folder, a subprocess), then
-in this process the runs on the embedded cluster (``eeso.bench.run_bench``), a resume of the
-finished folder, and the leaderboard. The alternative a user would otherwise write, every
-case x method through ``eeso.simulate_batch`` in one process, one after the other, is timed
-on the same suite in the same session and its metrics compared with the benchmark's rows.
-Run it twice: the first run may compile the engine (Numba's disk cache), the second is warm.
+First the alternative a user would otherwise write, every case x method through
+``eeso.simulate_batch`` in this process, one after the other (the plain loop; run once
+before it is timed, so that the compiled code is loaded). Then, each as a ratio to the plain
+loop: the command end to end (``eeso bench --out DIR``, a fresh folder, a subprocess, with
+threads and with ``--processes``), in this process the runs on the embedded cluster
+(``eeso.bench.run_bench`` without and with the trajectory series), a resume of the finished
+folder, and the leaderboard. The benchmark's metrics are compared with the plain loop's, cell
+by cell. Run it twice: the first run may compile the engine (Numba's disk cache).
 """
 
 from __future__ import annotations
@@ -31,6 +33,9 @@ from eeso.bench.suite import Suite
 from eeso.metrics import METRIC_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from machine import describe  # noqa: E402
+
 QUICK = """[suite]
 name = "quick"
 version = "0"
@@ -80,52 +85,57 @@ def main() -> None:
     methods = resolve_methods()
     n = len(suite.cases) * len(methods)
     load = os.getloadavg()[0]
-    print(f"{suite.name} v{suite.version}: {len(suite.cases)} cases x {len(methods)} methods "
-          f"= {n} runs, {args.workers} workers; load average {load:.1f} on {os.cpu_count()} cores")  # fmt: skip
+    print(f"{describe()}\n{suite.name} v{suite.version}: {len(suite.cases)} cases x "
+          f"{len(methods)} methods = {n} runs, {args.workers} workers; load average {load:.1f} "
+          f"on {os.cpu_count()} cores")  # fmt: skip
 
-    times = {}
+    if not args.skip_serial:
+        serial(suite, methods)  # loads every method's compiled code
+    t = time.perf_counter()
+    ref = serial(suite, methods) if not args.skip_serial else {}
+    t_serial = time.perf_counter() - t
+    rows: list[tuple[str, float]] = []
     for label, extra in (("threads (default)", []), ("--processes", ["--processes"])):
         folder = work / ("cli" + "".join(extra))
         t = time.perf_counter()
         cmd = [sys.executable, "-m", "eeso", "bench", *suite_arg, "--out", str(folder),
                "--workers", str(args.workers), "--no-progress", *extra]  # fmt: skip
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        times[label] = time.perf_counter() - t
+        rows.append((f"eeso bench --out DIR, {label}, end to end", time.perf_counter() - t))
         if proc.returncode != 0:
             sys.exit(f"eeso bench failed ({proc.returncode}):\n{proc.stderr}")
-        print(f"eeso bench --out DIR, {label:18s} (end to end): {times[label]:6.1f} s")
     out = work / "cli"
-    print(f"  ratio --processes / threads: {times['--processes'] / times['threads (default)']:.2f}")
+    t = time.perf_counter()
+    bare = run_bench(suite, work / "bare", methods=methods, workers=args.workers,
+                     processes=False, traces=False)  # fmt: skip
+    rows.append(("runs alone (run_bench, threads, no trajectory series)", time.perf_counter() - t))
     lib = work / "lib"
     t = time.perf_counter()
     report = run_bench(suite, lib, methods=methods, workers=args.workers, processes=False)
-    t_runs = time.perf_counter() - t
+    rows.append(("runs and trajectory series (run_bench, threads)", time.perf_counter() - t))
     t = time.perf_counter()
     again = run_bench(suite, lib, methods=methods, workers=args.workers, processes=False)
-    t_resume = time.perf_counter() - t
+    rows.append(("resume of the finished folder (nothing to run)", time.perf_counter() - t))
     assert again.computed == 0 and again.results.equals(report.results)
+    assert bare.results.equals(report.results)
     t = time.perf_counter()
     write_leaderboard(lib, suite, report.results, traces=report.traces, version="bench")
-    t_board = time.perf_counter() - t
-    print(f"  runs and trajectory series (run_bench, threads): {t_runs:5.1f} s  "
-          f"({1e3 * t_runs / n:.0f} ms per run, cluster start included)")  # fmt: skip
-    print(f"  resume of the finished folder (nothing to run): {t_resume:6.1f} s")
-    print(f"  leaderboard, four figures:                      {t_board:6.1f} s")
-
+    rows.append(("leaderboard, four figures", time.perf_counter() - t))
     if not args.skip_serial:
-        t = time.perf_counter()
-        ref = serial(suite, methods)
-        t_serial = time.perf_counter() - t
-        rows = report.results.set_index(["case", "method"])
+        rows.append(("plain loop: every case x method through simulate_batch", t_serial))
+    for label, seconds in rows:
+        ratio = f"{seconds / t_serial:6.2f}" if not args.skip_serial else "     -"
+        print(f"  {label:60s} {seconds:7.2f} s  {ratio}  ({1e3 * seconds / n:5.1f} ms per run)")
+    if not args.skip_serial:
+        got = report.results.set_index(["case", "method"])
         worst = 0.0
         for key, metrics in ref.items():
             for k, v in metrics.items():
-                a, b = float(rows.loc[key, k]), float(v)
+                a, b = float(got.loc[key, k]), float(v)
                 if not (np.isnan(a) and np.isnan(b)) and a != b:
                     worst = max(worst, abs(a - b) / max(abs(b), 1e-300))
-        print(f"serial eeso.simulate_batch loop, one process:  {t_serial:6.1f} s  "
-              f"(ratio bench runs / serial = {t_runs / t_serial:.2f}; "
-              f"metrics identical: {worst == 0.0}, worst relative difference {worst:.1e})")  # fmt: skip
+        print(f"  (ratio: to the plain loop; metrics of the benchmark and the plain loop "
+              f"identical: {worst == 0.0}, worst relative difference {worst:.1e})")  # fmt: skip
 
     if args.docs:
         write_docs(out)

@@ -41,7 +41,11 @@ if TYPE_CHECKING:
 MAX_BATCH = 1024  # robots per engine call: beyond it a batch costs the same per robot
 #: scenario fields the engine holds per robot: left out of the key (section: fields, or
 #: None for every field)
-PER_ROBOT = {"initial": None, "robot": None, "sensor": ("bias", "seed")}
+PER_ROBOT: dict[str, tuple[str, ...] | None] = {
+    "initial": None,
+    "robot": None,
+    "sensor": ("bias", "seed"),
+}
 #: per-robot fields whose presence the key keeps (zero or not, a limit or none)
 FLAGGED = {"sensor": ("noise_std",),
            "actuator": ("torque_limit", "torque_rate_limit", "wheel_speed_limit")}  # fmt: skip
@@ -59,7 +63,7 @@ def batch_key(scenario: Scenario) -> str:
     """
     data = scenario.model_dump(mode="json")
     for section, fields in PER_ROBOT.items():
-        names = list(data[section]) if fields is None else fields
+        names = tuple(data[section]) if fields is None else fields
         data[section] = {k: v for k, v in data[section].items() if k not in names}
     for section, fields in FLAGGED.items():
         data[section] = {k: _presence(v) if k in fields else v for k, v in data[section].items()}
@@ -95,7 +99,7 @@ def group_runs(items: Sequence[tuple[Any, Scenario]]) -> list[list[Any]]:
     groups: dict[str, list[Any]] = {}
     for label, scenario in items:
         groups.setdefault(batch_key(scenario), []).append(label)
-    out = []
+    out: list[list[Any]] = []
     for labels in groups.values():
         out.extend(labels[i : i + MAX_BATCH] for i in range(0, len(labels), MAX_BATCH))
     return out
@@ -266,13 +270,14 @@ def _report(failed: list[tuple[CaseRuns, int, BaseException]]) -> None:
     """Raise for the runs that failed, each named by its case and method (nothing if none)."""
     if not failed:
         return
-    lines = [f"case {p.case.id}, method {p.sweep.controllers[k]}: {type(e).__name__}: {e}"
-             for p, k, e in failed]  # fmt: skip
+    scenario = all(isinstance(e, ScenarioError) for _, _, e in failed)
+    lines = [f"case {p.case.id}, method {p.sweep.controllers[k]}: "
+             + (str(e) if scenario else f"{type(e).__name__}: {e}") for p, k, e in failed]  # fmt: skip
     more = f" (and {len(lines) - 3} more)" if len(lines) > 3 else ""
     text = "; ".join(lines[:3]) + more
-    if all(isinstance(e, ScenarioError) for _, _, e in failed):
+    if scenario:
         raise ScenarioError(text)
-    raise SweepError(f"{len(lines)} run(s) failed: {text}")
+    raise SweepError(f"{len(lines)} run{'s' if len(lines) > 1 else ''} failed: {text}")
 
 
 __all__ = ["MAX_BATCH", "CaseRuns", "batch_key", "batch_task", "group_runs", "run_cases"]

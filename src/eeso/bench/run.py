@@ -46,7 +46,7 @@ from eeso.controllers import CONTROLLERS
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import ScenarioError
 from eeso.scenario.toml import scenario_toml
-from eeso.sweep import SweepStore, build_sweep, load_results, run_sweep
+from eeso.sweep import SweepStore, build_sweep, load_results
 from eeso.sweep.cluster import check_scheduler_address, connect
 
 if TYPE_CHECKING:
@@ -280,7 +280,7 @@ def _run(
             progress(finished, n_runs)
 
     with client() if need else nullcontext(None) as dask:
-        if todo:
+        if todo and dask is not None:
             run_cases(dask, [(c, sweeps[c.id], folder / "runs" / c.id) for c in todo], backend,
                       moved)  # fmt: skip
         if traces and series is None and dask is not None:

@@ -53,13 +53,20 @@ TABLE_METRICS = ("rms_error", "max_error", "settling_time", "max_torque", "contr
     "--workers",
     type=click.IntRange(min=1),
     default=None,
-    help="Workers of the embedded cluster (one process, one thread each). [default: CPU count]",
+    help="Workers of the embedded cluster (one thread each). [default: CPU count]",
+)
+@click.option(
+    "--processes/--threads",
+    default=None,
+    help="Embedded workers as processes or as threads of this process. [default: threads "
+    "with the compiled engine, which runs each chunk on every core itself and loads its "
+    "code once; processes with the NumPy engine]",
 )
 @click.option(
     "--chunk-size",
     type=click.IntRange(min=1),
     default=None,
-    help="Runs per engine call (one Dask task). [default: ~4 chunks per worker, <= 512]",
+    help="Runs per engine call (one Dask task). [default: ~4 chunks per worker, <= 4096]",
 )
 @backend_option()
 @progress_option
@@ -69,6 +76,7 @@ def sweep(
     out: str,
     scheduler: str | None,
     workers: int | None,
+    processes: bool | None,
     chunk_size: int | None,
     backend: str,
     no_progress: bool,
@@ -96,6 +104,7 @@ def sweep(
     """
     require_extra("eeso sweep", "sweep")
     from eeso.sweep import SweepError, SweepStore, load_sweep, run_sweep
+    from eeso.sweep.runner import embedded_processes
 
     if scheduler is not None and workers is not None:
         fail("--workers sizes the embedded cluster; it cannot be combined with --scheduler")
@@ -107,7 +116,8 @@ def sweep(
 
     bar = Progress("eeso sweep", sw.n_runs, unit="runs", enabled=not no_progress)
     try:
-        if scheduler is None:
+        processes = embedded_processes(processes, backend)
+        if scheduler is None and processes:
             quiet_local_workers()
         with bar:
             report = run_sweep(
@@ -115,6 +125,7 @@ def sweep(
                 out,
                 scheduler=scheduler,
                 workers=workers,
+                processes=processes,
                 chunk_size=chunk_size,
                 backend=backend,
                 progress=lambda done, total: bar.update(done, total),

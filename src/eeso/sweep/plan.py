@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from eeso.sweep.spec import Sweep
 
-MAX_DEFAULT_CHUNK = 512  # the NumPy engine's cost per step is nearly flat up to ~1e3 robots
+MAX_DEFAULT_CHUNK = 4096  # an engine call's fixed cost (plan, inputs, tables) spread thin
 CHUNKS_PER_THREAD = 4  # enough chunks for load balance and a live progress bar
 
 
@@ -54,7 +54,7 @@ def default_chunk_size(n_runs: int, n_threads: int) -> int:
     Examples
     --------
     >>> default_chunk_size(1000, 2), default_chunk_size(10**6, 8), default_chunk_size(3, 4)
-    (125, 512, 1)
+    (125, 4096, 1)
     """
     per = math.ceil(n_runs / max(1, CHUNKS_PER_THREAD * n_threads))
     return max(1, min(MAX_DEFAULT_CHUNK, per))

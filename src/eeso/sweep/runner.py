@@ -1,10 +1,14 @@
 """Running sweeps on Dask distributed: an embedded ``LocalCluster`` or a scheduler by address.
 
-Each task is one chunk (:class:`~eeso.sweep.plan.Chunk`) run through a single
-``eeso.simulate_batch`` call on a worker; only its metrics table travels back. The
-client keeps at most ``2 x`` (worker threads) chunks in flight, takes results as they
-complete, and writes each one (atomically) before submitting more, so memory stays flat,
-the progress bar moves chunk by chunk, and a crash loses at most the chunks in flight.
+Each task is one chunk (:class:`~eeso.sweep.plan.Chunk`: up to thousands of runs) run
+through a single ``eeso.simulate_batch`` call on a worker; only its metrics table travels
+back. The client keeps at most ``2 x`` (worker threads) chunks in flight, takes results as
+they complete, and writes each one (atomically) before submitting more, so memory stays
+flat, the progress bar moves chunk by chunk, and a crash loses at most the chunks in flight.
+
+The embedded cluster's workers are threads of this process with the compiled engine (it
+runs each chunk on every core itself, and its compiled code is loaded once, not once per
+worker process) and processes with the NumPy engine (:func:`embedded_processes`).
 
 An embedded cluster keeps its scratch space (``dask-scratch-space``: spill files, locks)
 in a private temporary folder removed when the sweep ends, never in the shared temp folder;
@@ -70,6 +74,34 @@ def simulate_chunk(
     return df[list(METRIC_NAMES)].reset_index(drop=True)
 
 
+def task_vary(vary: Mapping[str, list[Any]]) -> dict[str, Any]:
+    """A chunk's ``vary`` with every column of floats as a float array (what travels to a task).
+
+    ``eeso.simulate_batch`` reads a float array at once and a list value by value; both give
+    the same floats.
+    """
+    return {k: np.array(v, dtype=float) if v and all(type(x) is float for x in v) else v
+            for k, v in vary.items()}  # fmt: skip
+
+
+def embedded_processes(processes: bool | None, backend: str) -> bool:
+    """Whether an embedded cluster's workers are processes: ``processes``, or by the engine.
+
+    ``None`` picks threads for the compiled engine (each chunk runs on every core, and its
+    compiled code loads once) and processes for the NumPy engine (which holds Python's lock).
+
+    Examples
+    --------
+    >>> embedded_processes(None, "numpy"), embedded_processes(False, "numpy")
+    (True, False)
+    """
+    if processes is not None:
+        return processes
+    from eeso.sim.backends import resolve
+
+    return resolve(backend) != "numba"
+
+
 def execute(
     client: Client,
     sweep: Sweep,
@@ -107,7 +139,7 @@ def execute(
             simulate_chunk,
             sweep.base,
             chunk.controller,
-            chunk.vary(sweep),
+            task_vary(chunk.vary(sweep)),
             backend,
             key=key,
             retries=2,
@@ -148,7 +180,7 @@ def run_sweep(
     workers: int | None = None,
     chunk_size: int | None = None,
     backend: str = "auto",
-    processes: bool = True,
+    processes: bool | None = None,
     progress: Progress | None = None,
 ) -> SweepReport:
     """Run (or resume) ``sweep`` into the folder ``out``.
@@ -161,9 +193,10 @@ def run_sweep(
     scheduler : address of a running Dask scheduler (``tcp://host:port``) or a
         ``distributed.Client``; default an embedded ``LocalCluster``.
     workers : number of embedded workers (default: the CPU count).
-    chunk_size : runs per engine call (default: about 4 chunks per worker thread, <= 512).
+    chunk_size : runs per engine call (default: about 4 chunks per worker thread, <= 4096).
     backend : engine backend passed to ``eeso.simulate_batch``.
-    processes : embedded workers as processes (default) or threads.
+    processes : embedded workers as processes (True) or threads (False); default
+        (None) by the engine, :func:`embedded_processes`.
     progress : called as ``progress(runs_done, n_runs)`` at the start and after each chunk.
 
     Examples
@@ -176,6 +209,7 @@ def run_sweep(
     if isinstance(scheduler, str):
         scheduler = check_scheduler_address(scheduler)  # before anything is written
     t0 = time.perf_counter()
+    processes = embedded_processes(processes, backend)
     store = SweepStore(out)
     store.check(sweep, backend)
     schema = arrow_schema(sweep)
@@ -333,8 +367,10 @@ __all__ = [
     "SweepReport",
     "check_scheduler_address",
     "connect",
+    "embedded_processes",
     "execute",
     "grid_on_dask",
     "run_sweep",
     "simulate_chunk",
+    "task_vary",
 ]
