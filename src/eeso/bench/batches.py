@@ -168,6 +168,8 @@ class CaseRuns:
     store: SweepStore
     todo: set[int]
     """Run ids (one per method, in the order of the sweep's controllers) not yet answered."""
+    whole: bool = False
+    """Whether the folder held none of the case's runs: all of them are run now."""
     rows: dict[int, dict[str, Any]] = field(default_factory=dict)
     errors: dict[int, BaseException] = field(default_factory=dict)
 
@@ -198,7 +200,7 @@ def run_cases(
     cases: Sequence[tuple[Case, Sweep, Path]],
     backend: str,
     on_runs: Callable[[int], None] | None = None,
-) -> None:
+) -> dict[str, dict[int, dict[str, Any]]]:
     """Run every missing run of ``cases`` (``(case, its sweep, its folder)``) on ``client``.
 
     The runs of each method are cut into batches (:func:`group_runs`), one task each; a
@@ -207,6 +209,9 @@ def run_cases(
     ``k`` runs finish. A run that raised is reported after the others are written:
     :class:`~eeso.scenario.ScenarioError` or :class:`~eeso.sweep.SweepError` naming the
     case and the method.
+
+    Returns ``{case id: {run id: metrics}}`` for the cases whose runs were all run now (the
+    rows just written, so that they need not be read back).
     """
     from distributed import as_completed
 
@@ -216,13 +221,17 @@ def run_cases(
         futures: dict[Any, tuple[int, list[CaseRuns]]] = {}
         attempt = uuid.uuid4().hex[:8]  # task keys unique to this call (as a sweep's)
         methods = pending[0].sweep.controllers if pending else ()
-        for k, method in enumerate(methods):
-            items = [(p, p.case.scenario) for p in pending if k in p.todo]
-            for n, batch in enumerate(group_runs(items)):
-                fut = client.submit(batch_task, [p.case.scenario for p in batch], method,
-                                    backend, key=f"eeso-bench-{method}-{attempt}-{n}",
-                                    retries=2)  # fmt: skip
-                futures[fut] = (k, batch)
+        order = {id(p): i for i, p in enumerate(pending)}
+        tasks = [(k, batch) for k in range(len(methods))
+                 for batch in group_runs([(p, p.case.scenario) for p in pending if k in p.todo])]  # fmt: skip
+        # a batch's every method before the next batch: its cases finish (and are written)
+        # while the others run
+        tasks.sort(key=lambda task: (order[id(task[1][0])], task[0]))
+        for n, (k, batch) in enumerate(tasks):
+            fut = client.submit(batch_task, [p.case.scenario for p in batch], methods[k],
+                                backend, key=f"eeso-bench-{methods[k]}-{attempt}-{n}",
+                                retries=2)  # fmt: skip
+            futures[fut] = (k, batch)
         try:
             for fut in as_completed(list(futures), loop=client.loop):
                 k, batch = futures.pop(fut)
@@ -239,6 +248,7 @@ def run_cases(
             for fut in futures:
                 fut.cancel()
     _report([(p, k, err) for p in pending for k, err in sorted(p.errors.items())])
+    return {p.case.id: p.rows for p in pending if p.whole}
 
 
 def _open(stack: ExitStack, case: Case, sweep: Sweep, path: Path, backend: str) -> CaseRuns:
@@ -253,7 +263,8 @@ def _open(stack: ExitStack, case: Case, sweep: Sweep, path: Path, backend: str) 
     if todo:
         store.log("start", n_runs=sweep.n_runs, done=sweep.n_runs - len(todo), todo=len(todo),
                   backend=backend)  # fmt: skip
-    return CaseRuns(case=case, sweep=sweep, store=store, todo=todo)
+    return CaseRuns(case=case, sweep=sweep, store=store, todo=todo,
+                    whole=len(todo) == sweep.n_runs)  # fmt: skip
 
 
 def _lost(fut: Any, batch: list[CaseRuns], method: str) -> None:

@@ -279,20 +279,20 @@ def _run(
         if progress:
             progress(finished, n_runs)
 
+    fresh: dict[str, dict[int, dict[str, Any]]] = {}  # the rows of cases run whole now
     with client() if need else nullcontext(None) as dask:
         if todo and dask is not None:
-            run_cases(dask, [(c, sweeps[c.id], folder / "runs" / c.id) for c in todo], backend,
-                      moved)  # fmt: skip
+            fresh = run_cases(dask, [(c, sweeps[c.id], folder / "runs" / c.id) for c in todo],
+                              backend, moved)  # fmt: skip
         if traces and series is None and dask is not None:
             series = compute_traces(dask, suite, picked, backend)
             save_traces(trace_file, series)
     shown = {c.id: family for family, c in shown_cases(suite).items()}
-    rows = []
+    rows: list[dict[str, Any]] = []
     for c in suite.cases:
-        df = load_results(folder / "runs" / c.id)
-        for method in picked:
-            row = df[df["controller"] == method].iloc[0]
-            rows.append(_row(c, method, {m: row[m] for m in METRIC_NAMES}))
+        rows.extend(_row(c, method, metrics) for method, metrics in
+                    zip(picked, _case_metrics(folder / "runs" / c.id, picked, fresh.get(c.id)),
+                        strict=True))  # fmt: skip
         if policy is not None:
             res = run_policy(c.scenario, policy, c.id)
             rows.append(_row(c, policy.name, dict(res.metrics)))
@@ -311,6 +311,16 @@ def _run(
         seconds=time.perf_counter() - t0,
         traces=series,
     )
+
+
+def _case_metrics(
+    path: Path, methods: Sequence[str], rows: dict[int, dict[str, Any]] | None
+) -> list[dict[str, Any]]:
+    """Every method's metrics of one case: ``rows`` (by run id) if given, else its folder's."""
+    if rows is not None:
+        return [rows[k] for k in range(len(methods))]
+    df = load_results(path)
+    return [df[df["controller"] == m].iloc[0][list(METRIC_NAMES)].to_dict() for m in methods]
 
 
 def _names(folder: Path) -> set[str] | None:

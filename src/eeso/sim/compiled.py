@@ -268,7 +268,9 @@ def compile_cached(fn: Any, parallel: bool = False, tag: str = "") -> Any:
     copy = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__)
     copy.__qualname__ = f"{fn.__qualname__}{tag}_{STAMP}"
     copy.__module__ = fn.__module__
-    return njit(parallel=parallel, cache=True, fastmath=FASTMATH, error_model="numpy")(copy)
+    # nogil: the threads of one process (a benchmark's or a sweep's workers) step at once
+    return njit(parallel=parallel, cache=True, fastmath=FASTMATH, error_model="numpy",
+                nogil=True)(copy)  # fmt: skip
 
 
 def _sources(fn: Any, seen: dict[Any, str]) -> None:
