@@ -1,6 +1,6 @@
 """Time ``eeso sweep``: a Monte Carlo sweep beside one ``simulate_batch`` call over the same runs.
 
-    python benchmarks/bench_sweep.py                  # 20 000 runs of 2 s, 2 workers
+    python benchmarks/bench_sweep.py                  # 20 000 paper episodes (20 s), 2 workers
     python benchmarks/bench_sweep.py --quick          # 400 runs of 0.5 s: a harness check
     python benchmarks/bench_sweep.py --runs 5000 --duration 5 --workers 2 --json out.json
 
@@ -57,7 +57,7 @@ def same(a: Any, b: Any) -> bool:
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=20_000)
-    ap.add_argument("--duration", type=float, default=2.0, help="simulation.duration [s]")
+    ap.add_argument("--duration", type=float, default=20.0, help="simulation.duration [s]")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="400 runs of 0.5 s")
     ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")

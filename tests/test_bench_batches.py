@@ -227,3 +227,21 @@ def test_check_out_refuses_a_pipe_in_place_of_bench_json(suite: Any, tmp_path: P
     manifest = bench_manifest(suite, resolve_methods(METHODS), "numba", None)
     with pytest.raises(ScenarioError, match="out: .*bench.json is unreadable: .*not a regular"):
         check_out(tmp_path / "out", manifest)
+
+
+@pytest.mark.slow
+def test_the_sweep_benchmark_runs_and_its_sweep_equals_simulate_batch(tmp_path: Path) -> None:
+    import importlib.util
+    import sys
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_sweep.py"
+    sys.path.insert(0, str(path.parent))
+    spec = importlib.util.spec_from_file_location("bench_sweep", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = bench.main(["--quick", "--workers", "1", "--json", str(tmp_path / "s.json")])
+    assert out["identical"] and out["runs"] == 400
+    assert set(out["ratios"]) == {"simulate_batch", "run_sweep, worker processes",
+                                  "run_sweep, worker threads", "resume, nothing to run"}  # fmt: skip
+    assert (tmp_path / "s.json").stat().st_size > 0
