@@ -45,13 +45,20 @@ TABLE_METRICS = ("rms_error", "max_error", "settling_time", "max_torque", "contr
 @dask_options(
     "Run on the Dask scheduler at ADDRESS (tcp://host:port); default: an embedded "
     "LocalCluster (its scratch space in a private temp folder, removed at exit).",
-    "Workers of the embedded cluster (one process, one thread each). [default: CPU count]",
+    "Workers of the embedded cluster (one thread each). [default: CPU count]",
+)
+@click.option(
+    "--processes/--threads",
+    default=None,
+    help="Embedded workers as processes or as threads of this process. [default: threads "
+    "with the compiled engine, which runs each chunk on every core itself and loads its "
+    "code once; processes with the NumPy engine]",
 )
 @click.option(
     "--chunk-size",
     type=click.IntRange(min=1),
     default=None,
-    help="Runs per engine call (one Dask task). [default: ~4 chunks per worker, <= 512]",
+    help="Runs per engine call (one Dask task). [default: ~4 chunks per worker, <= 4096]",
 )
 @backend_option()
 @progress_option
@@ -61,6 +68,7 @@ def sweep(
     out: str,
     scheduler: str | None,
     workers: int | None,
+    processes: bool | None,
     chunk_size: int | None,
     backend: str,
     no_progress: bool,
@@ -88,6 +96,7 @@ def sweep(
     """
     require_extra("eeso sweep", "sweep")
     from eeso.sweep import SweepStore, load_sweep, run_sweep
+    from eeso.sweep.runner import embedded_processes
 
     one_cluster(scheduler, workers)
     try:
@@ -98,8 +107,9 @@ def sweep(
 
     bar = Progress("eeso sweep", sw.n_runs, unit="runs", enabled=not no_progress)
     try:
+        processes = embedded_processes(processes, backend)
         with resumable("eeso sweep", "chunks"):
-            if scheduler is None:
+            if scheduler is None and processes:
                 quiet_local_workers()
             with bar:
                 report = run_sweep(
@@ -107,6 +117,7 @@ def sweep(
                     out,
                     scheduler=scheduler,
                     workers=workers,
+                    processes=processes,
                     chunk_size=chunk_size,
                     backend=backend,
                     progress=lambda done, total: bar.update(done, total),
