@@ -196,12 +196,11 @@ def _act(W, i, a0, a1, bound, observe):  # type: ignore[no-untyped-def]
 # are the template's)
 # (its work array is laid out for the EESO it observes with: the observer's state after the
 # plant member's rows, the record and plant rows between come along)
-FIRST = L.W_S + L.N_STATE  # rows 0 .. FIRST, then W_M .. LAST
+FIRST = L.W_S + L.N_STATE  # rows 0 .. FIRST, W_M .. W_OUT, then the observer's state
 LAST = L.OBS_Z + 6
-DYNAMIC = ((0, FIRST), (L.W_M, LAST))
-N_DYNAMIC = FIRST + LAST - L.W_M
+DYNAMIC = ((0, FIRST), (L.W_M, L.W_OUT), (L.OBS_Z, LAST))
+N_DYNAMIC = sum(hi - lo for lo, hi in DYNAMIC)
 COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
-SHIFT = L.W_M - FIRST  # row of W = row of D + SHIFT in the second range
 
 # the parameter rows, the template's (the loop's, then the plant member's)
 PARAMETERS = ((L.W_P, L.W_M), (L.W_PLANT_P, L.OBS_Z), (L.LAW_S, L.W_ROWS))
@@ -283,10 +282,11 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
             if idle == nb:
                 continue
             Df = D[b].reshape(N_DYNAMIC * COLS)
-            for j in range(FIRST * COLS):  # flat copies: vectorised
-                Wf[j] = Df[j]
-            for j in range(FIRST * COLS, N_DYNAMIC * COLS):
-                Wf[j + SHIFT * COLS] = Df[j]
+            d = 0
+            for lo, hi in DYNAMIC:  # flat copies: vectorised
+                for j in range(lo * COLS, hi * COLS):
+                    Wf[j] = Df[j + (d - lo) * COLS]
+                d += hi - lo
             if going > 0:
                 ended += _step_block(
                     W, i0, nb, keep, held, kl, cost, on, ring, inp, rows, ks, mode, act, obs,
@@ -298,10 +298,11 @@ def _step_robots_py(  # type: ignore[no-untyped-def]
                 if mode[i0 + i] == RESET:  # once an episode
                     _reset(W, W0, i, i0 + i, ring, inp, rows, ks, mode, obs, pose, ref, times, rew,
                            term, trunc, delay, n_stage, observe, z1_meas)  # fmt: skip
-            for j in range(FIRST * COLS):
-                Df[j] = Wf[j]
-            for j in range(FIRST * COLS, N_DYNAMIC * COLS):
-                Df[j] = Wf[j + SHIFT * COLS]
+            d = 0
+            for lo, hi in DYNAMIC:
+                for j in range(lo * COLS, hi * COLS):
+                    Df[j + (d - lo) * COLS] = Wf[j]
+                d += hi - lo
     return ended
 
 

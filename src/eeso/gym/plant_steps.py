@@ -21,21 +21,24 @@ from eeso.sim import loop
 from eeso.sim.compiled import compile_cached, kernel_tag
 from eeso.sim.jit import scalar
 
+Ranges = tuple[tuple[int, int], ...]
 
-def dynamic_rows(plant: Any = RIGID) -> tuple[int, int, tuple[tuple[int, int], ...]]:
-    """``(first, last, moved)``: the changing rows and those an ending robot keeps.
 
-    The changing rows are ``0 .. first`` and ``W_M .. last``; ``moved`` are the rows a robot
-    ending its episode keeps (:data:`eeso.gym.kernel.MOVED`), for ``plant``.
+def dynamic_rows(plant: Any = RIGID) -> tuple[Ranges, Ranges]:
+    """``(dynamic, moved)``: the changing rows and those an ending robot keeps, for ``plant``.
 
-    A plant with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps them, after
-    the record rows, among the changing rows (the record rows between come along).
+    ``dynamic`` (:data:`eeso.gym.kernel.DYNAMIC`): ranges ``(lo, hi)`` of rows; ``moved`` the
+    rows a robot ending its episode keeps (:data:`eeso.gym.kernel.MOVED`).
+
+    A plant with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps them among
+    the changing rows: its rows up to the observer's state come along in the last range.
     """
     extra = len(plant.states)
     if not extra:
-        return K.FIRST, K.LAST, K.MOVED
+        return K.DYNAMIC, K.MOVED
     lo = L.W_PLANT_S
-    return K.FIRST, K.LAST, ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT), (lo, lo + extra))
+    dynamic = (*K.DYNAMIC[:2], (lo, K.LAST))
+    return dynamic, ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT), (lo, lo + extra))
 
 
 def blocked(W0, n, plant=RIGID):  # type: ignore[no-untyped-def]
@@ -44,19 +47,21 @@ def blocked(W0, n, plant=RIGID):  # type: ignore[no-untyped-def]
     Robot ``i`` in column ``i % BLOCK`` of block ``i // BLOCK``, every robot at the
     template ``W0`` (``(W_ROWS, 1)``).
     """
-    first, last, _ = dynamic_rows(plant)
+    dynamic, _ = dynamic_rows(plant)
     nblocks = (n + K.BLOCK - 1) // K.BLOCK
-    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in ((0, first), (L.W_M, last))])
+    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in dynamic])
     return np.ascontiguousarray(np.broadcast_to(rows[None, :, None], (nblocks, rows.size, K.COLS)))
 
 
 def column(D, W0, i, plant=RIGID):  # type: ignore[no-untyped-def]
     """Robot ``i``'s whole work-array column (a copy): the template with ``D``'s rows in."""
-    first, last, _ = dynamic_rows(plant)
+    dynamic, _ = dynamic_rows(plant)
     col = W0[:, 0].copy()
     d = D[i // K.BLOCK, :, i % K.BLOCK]
-    col[:first] = d[:first]
-    col[L.W_M : last] = d[first:]
+    q = 0
+    for lo, hi in dynamic:
+        col[lo:hi] = d[q : q + hi - lo]
+        q += hi - lo
     return col
 
 
@@ -67,10 +72,10 @@ def _plant_step_robots(plant: Any) -> dict[str, Any]:
     """:data:`STEP_ROBOTS` for another plant member: its supervision, step and changing rows."""
     if plant not in _PLANT_STEPS:
         sup, adv = (scalar(f) for f in loop.plant_kernels(plant))
-        first, last, moved = dynamic_rows(plant)
+        dynamic, moved = dynamic_rows(plant)
         glb = {**K._step_robots_py.__globals__, "_supervise": sup, "_advance": adv,
                "MOVED": moved, "N_MOVED": sum(hi - lo for lo, hi in moved),
-               "N_DYNAMIC": first + last - L.W_M}  # fmt: skip
+               "DYNAMIC": dynamic, "N_DYNAMIC": sum(hi - lo for lo, hi in dynamic)}  # fmt: skip
         for name in ("_moved", "_step_block"):
             fn = glb[name]
             glb[name] = K._inline(types.FunctionType(fn.__code__, glb, name, fn.__defaults__))
