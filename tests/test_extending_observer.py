@@ -11,7 +11,7 @@ poles at ``-w`` with ``w = beta3^(1/3)``, ``beta`` the scenario's observer gains
 Registered through the public API only, it runs in :func:`eeso.simulate` on both engines (bit
 for bit), in :func:`eeso.simulate_batch`, in :class:`eeso.Controller` under
 :func:`~eeso.sim.external.run_external` and in the Gymnasium environments, exports to C
-(`eeso export c --verify`: lockstep with :class:`eeso.Controller` and the closed loop), is
+(what `eeso export c --verify` checks: lockstep with :class:`eeso.Controller`, closed loop), is
 scored by `eeso bench` (:func:`eeso.bench.run_bench`), and its torques are checked against an
 independent loop written in this file from the equations.
 """
@@ -188,25 +188,23 @@ def test_the_gymnasium_envs_run_it() -> None:
 
 
 @pytest.mark.slow
-def test_eeso_export_c_verify_passes(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_export_c_verify_passes(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """What ``eeso export c --verify`` runs: the generated C in lockstep with
+    :class:`eeso.Controller`, then in closed loop."""
     pytest.importorskip("sympy")
-    from click.testing import CliRunner
-
-    from eeso.cli import cli
-    from eeso.export.build import find_compiler
+    from eeso.export import CController, find_compiler, lockstep
+    from eeso.export.codegen import generate_c
 
     try:
         find_compiler()
     except Exception:
         pytest.skip("no C compiler")
-    keys = [f"--set={k}={v}" for k, v in SHORT.items() if k != "controller.type"]
-    out = tmp_path / "c"
-    r = CliRunner().invoke(cli, ["export", "c", "--controller", NAME, *keys, "--verify",
-                                 "--out", str(out)])  # fmt: skip
-    assert r.exit_code == 0, r.output
-    assert "PASS" in r.output  # the C in lockstep with eeso.Controller, and in closed loop
-    header = (out / "eeso_controller.h").read_text()
-    assert "eeso_real z[8];" in header  # the struct holds its 8 states
+    sc = eeso.load_scenario(overrides=SHORT)
+    code = generate_c(sc)
+    assert "eeso_real z[8];" in code.header  # the struct holds its 8 states
+    report = lockstep(sc, c_controller=CController(code, sc.reference.build(), folder=tmp_path))
+    assert report.passed, report.lines()
+    assert any(line.startswith("closed loop") for line in report.lines())
 
 
 @pytest.mark.slow
