@@ -18,8 +18,11 @@ over the whole batch in the NumPy engine):
 
 The method's members (its observer's ``update``, its law's ``control``, ``start`` and
 ``after``) are module globals that :func:`compose` binds in a copy of :func:`sample` and
-:func:`begin`; each engine rebinds that copy to its own ``np`` and the compiled engine keeps
-one compiled copy per combination (:func:`eeso.sim.compiled.shells`). The plant member's
+:func:`begin`, together with the rows of the members' slots in the work array laid out for
+that method (:func:`eeso.sim.layout.member_layout`: ``OBS_Z``, ``OBS_P``, ``LAW_S``,
+``LAW_P``, the six estimates' rows ``Z0 .. Z5``), bound as constants into copies of the
+member kernels (:func:`bind_rows`); each engine rebinds that copy to its own ``np`` and the
+compiled engine keeps one compiled copy per combination (:func:`eeso.sim.compiled.shells`). The plant member's
 ``step`` and ``torque`` are bound the same way in copies of :func:`supervise` and
 :func:`advance` (:func:`plant_kernels`). :func:`clock` is the
 per-sample schedule's arithmetic (``t_k``, the steady window) that every shell calls.
