@@ -24,8 +24,9 @@ from typing import Any, TextIO
 DEFAULT_INTERVAL = 2.0
 #: the one line a command prints when it is about to compile the engine (a cold disk cache)
 COMPILE_NOTICE = (
-    "{what}: compiling the simulation engine (the first run after an install or an upgrade "
-    "takes a minute or two; the machine code is then cached on disk)"
+    "{what}: compiling the simulation engine (only after an install or an upgrade: about "
+    "5 s for each method on a quiet 2-core machine, about 8 s more for a batch of over 32 "
+    "robots; the machine code is then cached on disk)"
 )
 _notice_shown = False
 

@@ -209,6 +209,10 @@ def run(
     differential-drive robot built from [robot] (eeso.plants.mujoco); --friction,
     --wheel-mass and --integrator set that robot and are refused on the ideal plant.
     MuJoCo's warnings go to OUT/mujoco_log.txt (or nowhere), not to MUJOCO_LOG.TXT.
+
+    The first run after an install or an upgrade compiles the simulation engine for its
+    method (stderr says so): about 6 s for the paper scenario on a quiet 2-core machine,
+    8 s with --out, against under 2 s once the machine code is cached on disk.
     """
     sc = scenario_from_cli(
         scenario,
