@@ -13,7 +13,8 @@ busy machine). ``--explain`` runs each case cold once more with Numba's compile 
 recorded and lists what was compiled and how long each took.
 
     python benchmarks/bench_coldstart.py                  # eeso run, eeso run --out
-    python benchmarks/bench_coldstart.py --reproduce      # also eeso reproduce --quick
+    python benchmarks/bench_coldstart.py --reproduce      # also eeso reproduce
+    python benchmarks/bench_coldstart.py --quick          # eeso run only (harness check)
     python benchmarks/bench_coldstart.py --explain        # and what each cold run compiled
     python benchmarks/bench_coldstart.py --json out.json
 
@@ -107,10 +108,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--repeats", type=int, default=3, help="warm runs per case (median)")
-    ap.add_argument("--reproduce", action="store_true", help="also eeso reproduce --quick")
+    ap.add_argument("--reproduce", action="store_true", help="also eeso reproduce")
+    ap.add_argument("--quick", action="store_true", help="eeso run only, one warm run")
     ap.add_argument("--explain", action="store_true", help="list what each cold run compiles")
     ap.add_argument("--json", dest="json_path", default=None)
     a = ap.parse_args(argv)
+    repeats = 1 if a.quick else a.repeats
     print(f"eeso cold-start benchmark  ({describe()})")
     rows, compiles = [], {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -118,12 +121,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         cases = [("eeso run (paper scenario)", ["run"]),
                  ("eeso run --out", ["run", "--out", str(root / "run"), "--force"])]  # fmt: skip
         if a.reproduce:
-            cases.append(("eeso reproduce --quick", ["reproduce", "--quick", "--out",
-                          str(root / "rep"), "--force", "--no-progress"]))  # fmt: skip
+            cases.append(("eeso reproduce", ["reproduce", "--out", str(root / "rep"), "--force",
+                                             "--no-progress"]))  # fmt: skip
+        cases = cases[:1] if a.quick else cases
         print(f"{'case':28s} {'cold s':>7s} {'warm s':>7s} {'ratio':>6s} {'compile s':>9s}"
               f" {'CPU cold/warm s':>16s}  load")  # fmt: skip
         for label, args in cases:
-            r = case(label, args, a.repeats, root)
+            r = case(label, args, repeats, root)
             rows.append(r)
             print(f"{label:28s} {r['cold_s']:7.2f} {r['warm_s']:7.2f} {r['ratio']:6.1f}"
                   f" {r['compile_s']:9.2f} {r['cold_cpu_s']:7.2f} / {r['warm_cpu_s']:6.2f}"
@@ -134,11 +138,25 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             print(f"compiled by a cold {label} ({sum(s for _, s in recs):.2f} s in all):")
             for name, s in recs:
                 print(f"  {s:6.2f} s  {name}")
-    first = rows[0]["cold_s"]
+    first, cpu = rows[0]["cold_s"], rows[0]["cold_cpu_s"]
     verdict = "met" if first <= TARGET_S else "NOT met"
-    print(f"target: a fresh install's first eeso run at most {TARGET_S:.0f} s: "
-          f"{first:.1f} s, {verdict}")
-    out = {"machine": describe(), "cases": rows, "compiles": compiles, "target_met": first <= TARGET_S}
+    print(
+        f"target: a fresh install's first eeso run at most {TARGET_S:.0f} s: "
+        f"{first:.1f} s ({cpu:.1f} s CPU), {verdict}"
+    )
+    load, cpus = max(r["load_before"] for r in rows), os.cpu_count() or 1
+    if load > cpus:
+        print(
+            f"note: load {load:.1f} on {cpus} cpus stretches every wall time; the cold run's "
+            f"CPU seconds are about what a quiet machine's wall clock gives (the compile runs "
+            f"on one core)"
+        )
+    out = {
+        "machine": describe(),
+        "cases": rows,
+        "compiles": compiles,
+        "target_met": first <= TARGET_S,
+    }
     if a.json_path:
         Path(a.json_path).write_text(json.dumps(out, indent=2))
     return out
