@@ -70,7 +70,7 @@ def stages(duration: float, repeats: int) -> dict[str, float]:
         recorder = Recorder(plan, 1, record)
         for chunk in chunks:
             rec, rows = recorder.chunk(chunk.k0, chunk.ref)
-            advance(chunk.k0, chunk.size, G, ring, rec, rows, chunk.table, cfg)
+            advance(chunk.k0, chunk.size, G, ring, rec, rows, chunk.table[:, :, 0], cfg)
         return recorder
 
     eeso.simulate(sc, backend="numba")  # compile or load

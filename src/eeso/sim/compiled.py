@@ -32,11 +32,12 @@ from typing import Any
 import numba
 import numpy as np
 from numba import njit, prange
+from numba.extending import overload, register_jitable
 
 from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
 from eeso.sim import loop, streaming, trig
-from eeso.sim.jit import FASTMATH, rebound, scalar
+from eeso.sim.jit import FASTMATH, JIT_OPTIONS, rebound, scalar
 
 BLOCK = 32  # robots per parallel work item
 
@@ -50,11 +51,72 @@ fold = scalar(streaming.fold)
 _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
 
 
+# ---------------------------------------------------------------------------------------
+# the block's input load: the rows of eeso.sim.loop.load, one loop over the block's robots per
+# row so that LLVM vectorises each (the per-robot kernel in one loop measured 30-150 % more
+# CPU per robot-step); a shared table has no robot axis (one compiled variant per kind)
+def _fill(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
+    """``W[row, :nb] = a[c, q]`` (shared table, 2-D) or ``a[c, q, i0 : i0 + nb]`` (per robot)."""
+
+
+@overload(_fill, inline="always")
+def _fill_ol(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
+    if a.ndim == 2:
+
+        def shared(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
+            value = a[c, q]
+            for i in range(nb):
+                W[row, i] = value
+
+        return shared
+
+    def per_robot(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
+        for i in range(nb):
+            W[row, i] = a[c, q, i0 + i]
+
+    return per_robot
+
+
+def _load_block_py(W, nb, inp, c, i0, ring, k, delay):  # type: ignore[no-untyped-def]
+    """:func:`~eeso.sim.loop.load` of sample ``k`` (table row ``c``) for the block's robots."""
+    if delay == 0:
+        for q in range(3):
+            _fill(W, L.W_M + q, nb, inp, c, loop.I_NOISE + q, i0)
+        for q in range(3):
+            for i in range(nb):
+                W[L.W_M + q, i] += W[L.W_S + q, i]
+    else:
+        d1 = delay + 1
+        slot, back = k % d1, (k - delay) % d1 if k >= delay else 0
+        for q in range(3):
+            for i in range(nb):
+                ring[slot, q, i0 + i] = W[L.W_S + q, i]
+        for q in range(3):
+            _fill(W, L.W_M + q, nb, inp, c, loop.I_NOISE + q, i0)
+            for i in range(nb):
+                W[L.W_M + q, i] += ring[back, q, i0 + i]
+    for q in range(loop.I_REF, loop.I_DV):
+        _fill(W, L.W_M + q, nb, inp, c, q, i0)
+    _stage_block(W, nb, inp, c, i0, 0)
+
+
+def _stage_block_py(W, nb, inp, c, i0, p):  # type: ignore[no-untyped-def]
+    """:func:`~eeso.sim.loop.load_stage` of plant step ``p`` for the block's robots."""
+    g = (inp.shape[1] - loop.I_DV) // 2
+    for q in range(3):
+        _fill(W, L.W_D + q, nb, inp, c, loop.I_DV + 2 * p + q, i0)
+        _fill(W, L.W_D + 3 + q, nb, inp, c, loop.I_DV + g + 2 * p + q, i0)
+
+
+_stage_block = register_jitable(**JIT_OPTIONS)(_stage_block_py)
+_load_block = register_jitable(**JIT_OPTIONS)(_load_block_py)
+
+
 def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-untyped-def]
     """Advance every robot of the work array ``G`` over samples ``k0 .. k0 + size - 1``.
 
-    ``inp`` is the chunk's input table (:attr:`eeso.sim.inputs.Chunk.table`; one column
-    shared by the batch or one per robot), ``ring`` the delay line; ``rows[c]`` is the
+    ``inp`` is the chunk's input table (:attr:`eeso.sim.inputs.Chunk.table`; 2-D when
+    the batch shares it, else one column per robot), ``ring`` the delay line; ``rows[c]`` is the
     record row of sample ``c`` (the last row of ``rec`` is scratch: not kept). ``cfg``:
     ``(n_steps, ts, h, plant_steps, delay, thr2, steady_from, w_out)``. Each block of
     robots is copied into its work array ``W``, stepped there and copied back. ``sample``
@@ -63,7 +125,6 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
     n_steps, ts, h, plant_steps, delay, thr2, steady_from, w_out = cfg
     n = G.shape[1]
     nblocks = (n + BLOCK - 1) // BLOCK
-    wide = inp.shape[2] > 1  # one input column per robot (else shared by the batch)
     scratch = rec.shape[0] - 1
     for b in prange(nblocks):
         i0 = b * BLOCK
@@ -78,12 +139,7 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
         for c in range(size if alive > 0 else 0):
             k = k0 + c
             tk, steady = clock(k, ts, steady_from)
-            if wide:
-                for i in range(nb):
-                    load(W, i, inp, c, i0 + i, ring, i0 + i, k, delay)
-            else:  # every robot reads the one column: LLVM hoists its loads
-                for i in range(nb):
-                    load(W, i, inp, c, 0, ring, i0 + i, k, delay)
+            _load_block(W, nb, inp, c, i0, ring, k, delay)
             for i in range(nb):
                 sample(W, i, k == 0)
                 supervise(W, i, k, tk, steady, thr2, w_out)
@@ -98,8 +154,7 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
                 break  # the horizon, or every robot of the block diverged (its record stays NaN)
             for p in range(plant_steps):
                 if p > 0:
-                    for i in range(nb):
-                        load_stage(W, i, inp, c, (i0 + i) if wide else 0, p)
+                    _stage_block(W, nb, inp, c, i0, p)
                 for i in range(nb):
                     advance(W, i, h)
         for q in range(L.W_ROWS):

@@ -52,7 +52,8 @@ def run(
            float(plan.steady_state_from), w_out)  # fmt: skip
     for chunk in InputStream(plan).chunks():
         rec, rows = recorder.chunk(chunk.k0, chunk.ref)
-        advance(chunk.k0, chunk.size, G, ring, rec, rows, chunk.table, cfg)
+        table = chunk.table[:, :, 0] if chunk.table.shape[2] == 1 else chunk.table  # shared
+        advance(chunk.k0, chunk.size, G, ring, rec, rows, table, cfg)
         recorder.flush(G[L.W_DIV].astype(np.int64))
         if np.all(finished(G, slice(None), chunk.k0 + chunk.size - 1, plan.n_steps)):
             break  # every robot diverged (or the horizon): the NumPy engine stops here too
