@@ -15,5 +15,8 @@ def test_every_stage_is_timed() -> None:
     import bench_one_robot
 
     out = bench_one_robot.main(["--duration", "0.2", "--repeats", "1"])
-    assert len(out) == 8
+    assert len(out) == 11
+    for stage in ("inputs (InputStream, NumPy)", "compiled loop, metrics only",
+                  "Result.from_trace (views, as eeso.simulate)", "whole: eeso.simulate (series)"):
+        assert stage in out
     assert all(sec >= 0.0 for sec in out.values())
