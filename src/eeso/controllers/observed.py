@@ -13,18 +13,15 @@ from eeso.controllers.tracking import EESO
 from eeso.observers.fteso import FTESO
 from eeso.observers.nleso import NLESO
 
-NLESO_METHOD = register_method(
-    Method(
-        "nleso", NLESO, 1.0, EESO.law,
-        summary="Han's nonlinear (fal) ESO on p - r with the paper's law",
-        source="J. Han, IEEE TIE 56(3), 2009", linear=False,
-    )
-)  # fmt: skip
-FTESO_METHOD = register_method(
-    Method(
-        "fteso", FTESO, 1.0, EESO.law,
-        summary="finite-time ESO on p - r with the paper's law",
-        source="Perruquetti, Floquet, Moulay, IEEE TAC 53(1), 2008", linear=False,
+# (name, observer, summary, source): the same law on each nonlinear observer
+NLESO_METHOD, FTESO_METHOD = (
+    register_method(Method(name, observer, 1.0, EESO.law, summary=summary, source=source,
+                           linear=False))
+    for name, observer, summary, source in (
+        ("nleso", NLESO, "Han's nonlinear (fal) ESO on p - r with the paper's law",
+         "J. Han, IEEE TIE 56(3), 2009"),
+        ("fteso", FTESO, "finite-time ESO on p - r with the paper's law",
+         "Perruquetti, Floquet, Moulay, IEEE TAC 53(1), 2008"),
     )
 )  # fmt: skip
 

@@ -48,6 +48,11 @@ from eeso.scenario.types import (
 _Section = Section
 
 
+def _robot_default(name: str) -> float:
+    """The default of ``robot.<name>``: that of :class:`~eeso.model.RobotParams` (one home)."""
+    return float(getattr(RobotParams, name))
+
+
 class Robot(_Section):
     """``[robot]``: physical parameters. Defaults: a 10 kg robot with 10 cm wheels.
 
@@ -56,11 +61,11 @@ class Robot(_Section):
     conditions of Fig. 5 with it (they diverge for ``l = 0.2``).
     """
 
-    m: Positive = 10.0
-    j: Positive = 0.5
-    r: Positive = 0.05
-    R: Positive = 0.25
-    l: Positive = 1.0
+    m: Positive = _robot_default("m")
+    j: Positive = _robot_default("j")
+    r: Positive = _robot_default("r")
+    R: Positive = _robot_default("R")
+    l: Positive = _robot_default("l")
 
     def build(self) -> RobotParams:
         """The :class:`~eeso.model.RobotParams` this section describes."""
