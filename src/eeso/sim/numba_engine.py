@@ -35,10 +35,10 @@ def run(
     record: bool = True,
     sink: Callable[[Trace], None] | None = None,
 ) -> tuple[Trace | None, dict[str, FloatArray]]:
-    """Simulate ``plan``: the trace and the metrics streamed over every sample.
+    """Simulate ``plan`` on the compiled shells: the trace and the streamed metrics.
 
-    The trace holds every ``every``-th sample; it is None when not ``record`` or when each
-    chunk's trace goes to ``sink``.
+    Arguments and results as in :func:`~eeso.sim.numpy_engine.run_numpy_full`, whose
+    results these match.
     """
     n = plan.n
     w_out = float(plan.controller.output_weight)
