@@ -118,7 +118,7 @@ class Fleet:
         self.bound = torque_bound(plan)
         self.n_obs = K.N_OBS_BASE + (6 if self.observe else 0)
         self.W0 = np.ascontiguousarray(L.work_array(plan))
-        self.W = PS.blocked(self.W0, n, plan.plant)  # the changing rows, robots in blocks
+        self.F = PS.blocked(self.W0, n)  # the work arrays, robots in blocks
         self.ring = np.zeros((n, plan.delay + 1, 3))
         d = plan.disturbance
         self.n_ou = (len(d.ou_v.terms), len(d.ou_w.terms))
@@ -136,6 +136,8 @@ class Fleet:
         self.ks = np.zeros(n, dtype=np.int64)
         self.mode = np.full(n, K.IDLE, dtype=np.int8)
         self.seeds: list[Seeds | None] = [None] * n
+        # samples until a robot's input segment may run out (0: look at every step)
+        self._refill_in = 0
         # what the last sample shows, each robot a row: new arrays at every advance(), written
         # by the compiled step (the time too: ks * ts there costs nothing, in NumPy 2 us)
         self.obs = np.zeros((n, self.n_obs))
@@ -152,7 +154,15 @@ class Fleet:
             parallel = n > K.BLOCK
         self.parallel = bool(parallel)
         self._step = PS.step_robots(self.parallel, plan.plant)
-        self._workers = min(numba.get_num_threads(), len(self.W)) if self.parallel else 1
+        self._workers = min(numba.get_num_threads(), len(self.F)) if self.parallel else 1
+        self._robots = (self.ring, self.table, self.rows, self.ks, self.mode)  # kernel.Robots
+        self.spec = np.zeros(1, dtype=K.SPEC)  # the step's constants
+        self.spec[0] = (
+            self.bound, plan.n_steps, plan.ts, plan.h, plan.plant_steps, plan.delay,
+            plan.divergence_threshold**2, plan.steady_state_from, self.observe,
+            plan.z1_from_measurement, EESO_OUTPUT_WEIGHT if self.observe else 0.0,
+            self.torque_penalty, self.divergence_penalty,
+        )  # fmt: skip
 
     # -- episodes ---------------------------------------------------------------------
 
@@ -190,6 +200,7 @@ class Fleet:
             self._streams[i] = InputStream(self._seeded_plan(s))
             self._fill(i, 0)
             self.rows[i] = i * SEGMENT
+            self._refill_in = 0
 
     def _fill(self, i: int, k0: int, keep: int = 0) -> None:
         """Robot ``i``'s segment of the table: its stream's next samples from ``k0`` on.
@@ -217,39 +228,46 @@ class Fleet:
         when an action is not finite.
         """
         if not self.shared:
-            need = (self.mode == K.STEP) & (self.ks < self.plan.n_steps)
-            need &= self.rows + 1 >= self.seg_end
-            for i in np.flatnonzero(need):  # the segment restarts at the loaded sample
-                self.table[i * SEGMENT] = self.table[self.rows[i]]
-                self._fill(int(i), int(self.ks[i]) + 1, keep=1)
-                self.rows[i] = i * SEGMENT
-        plan = self.plan
-        before = [self.obs, self.pose, self.ref, self.times, self.reward, self.terminated,
-                  self.truncated]  # fmt: skip
-        out = [np.empty_like(a) for a in before] if fresh else before
+            self._refill()
+        before = (self.obs, self.pose, self.ref, self.times, self.reward, self.terminated,
+                  self.truncated)  # fmt: skip
+        out = tuple(np.empty_like(a) for a in before) if fresh else before
         idle = np.flatnonzero(self.mode == K.IDLE) if fresh and self.n_idle else None
-        ended = self._step(
-            self.W, self.W0, self.ring, self.table, self.rows, self.ks, self.mode, actions, *out,
-            self.bound, plan.n_steps, plan.ts,
-            plan.h, plan.plant_steps, plan.delay, plan.divergence_threshold**2,
-            plan.steady_state_from, self.observe, plan.z1_from_measurement,
-            EESO_OUTPUT_WEIGHT, self.torque_penalty, self.divergence_penalty, self._workers,
-        )  # fmt: skip
+        ended = self._step(self.F, self.W0, self._robots, actions, out, self.spec, self._workers)
         if ended < 0:
             raise ValueError("action must be finite (wheel torques in N m)")
-        if idle is not None:  # the kernel leaves an idle robot's entries: as they were
-            for new, old in zip(out, before, strict=True):
-                new[idle] = old[idle]
-        (self.obs, self.pose, self.ref, self.times, self.reward, self.terminated,
-         self.truncated) = out  # fmt: skip
+        if fresh:
+            if idle is not None:  # the kernel leaves an idle robot's entries: as they were
+                for new, old in zip(out, before, strict=True):
+                    new[idle] = old[idle]
+            (self.obs, self.pose, self.ref, self.times, self.reward, self.terminated,
+             self.truncated) = out  # fmt: skip
         self.n_idle += ended
         return int(ended)
+
+    def _refill(self) -> None:
+        """New input segments for the stepping robots whose segment runs out at this step.
+
+        A stepping robot moves one row a step, so no robot needs one for as many steps as the
+        fewest rows left to any: only then are the robots looked at.
+        """
+        self._refill_in -= 1
+        if self._refill_in > 0:
+            return
+        live = (self.mode != K.IDLE) & (self.ks < self.plan.n_steps)
+        need = live & (self.mode == K.STEP) & (self.rows + 1 >= self.seg_end)
+        for i in np.flatnonzero(need):  # the segment restarts at the loaded sample
+            self.table[i * SEGMENT] = self.table[self.rows[i]]
+            self._fill(int(i), int(self.ks[i]) + 1, keep=1)
+            self.rows[i] = i * SEGMENT
+        left = self.seg_end[live] - self.rows[live] - 1
+        self._refill_in = int(left.min()) if left.size else 0
 
     # -- what a robot shows -------------------------------------------------------------
 
     def column(self, i: int) -> FloatArray:
         """Robot ``i``'s column of the work array (a copy)."""
-        return PS.column(self.W, self.W0, i, self.plan.plant)
+        return PS.column(self.F, i)  # type: ignore[no-any-return]
 
     def metrics(self, i: int) -> dict[str, Any]:
         """Robot ``i``'s metrics so far, as ``eeso run --json`` prints them."""

@@ -8,6 +8,12 @@ steps) and loads the next sample's inputs, as :meth:`eeso.sim.inputs.Chunk.load`
 loop's kernels are the compiled engine's own copies (:func:`eeso.sim.jit.scalar`), so the
 arithmetic is that of every other engine.
 
+The step is a sequence of small parts, each a loop over the robots of one block (load the
+inputs, apply the policy's torques, supervise, end the episodes, advance the plant, put back
+what should not move, reward, observe), over three structs: :data:`SPEC` (the fleet's
+constants, one record), :class:`Robots` (the per-robot arrays the step reads and updates)
+and :class:`Shown` (what the sample shows, written by the step).
+
 Inputs come from a table (one row per sample, columns :data:`C_REF` ...) that the Python
 side fills from :class:`eeso.sim.inputs.InputStream`; ``rows[i]`` is the row of the sample
 robot ``i`` has loaded. ``mode[i]``: :data:`STEP`, :data:`RESET` (start over from the work
@@ -17,9 +23,13 @@ a robot whose episode ends becomes idle.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
-from numba import prange
-from numba.extending import register_jitable
+from numba import prange, types
+from numba.core.imputils import impl_ret_borrowed
+from numba.extending import intrinsic, register_jitable
+from numba.np.arrayobj import make_array, populate_array
 
 from eeso.model import heading_point
 from eeso.observers.family import linear_update
@@ -32,6 +42,7 @@ from eeso.sim.kernels import actuate, observer_input
 
 STEP, RESET, IDLE = 0, 1, 2
 PAD = 8  # spare columns of a block
+COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
 
 # columns of an input table row
 C_REF = 0  # r_x, r_y, r_x', r_y', r_x'', r_y''
@@ -47,6 +58,32 @@ def n_columns(plant_steps: int) -> int:
 
 
 N_OBS_BASE = 12  # measured x, y, cos phi, sin phi; reference (6); measured error (2)
+
+#: the fleet's constants, one record (``Fleet.spec``): the step reads them into a :class:`Config`
+SPEC = np.dtype(
+    [
+        ("bound", "f8"),  # action bound [N m]
+        ("n_steps", "i8"),  # the last sample of an episode
+        ("ts", "f8"),
+        ("h", "f8"),  # RK4 step
+        ("plant_steps", "i8"),
+        ("delay", "i8"),  # sensor delay [samples]
+        ("thr2", "f8"),  # squared divergence threshold
+        ("steady_from", "f8"),
+        ("observe", "?"),  # run the observer on the applied torques
+        ("z1_meas", "?"),  # its z1 starts at the first measured output
+        ("w_sup", "f8"),  # the output weight supervise() is told (0 unobserved)
+        ("torque_penalty", "f8"),
+        ("divergence_penalty", "f8"),
+    ]
+)
+Config = namedtuple("Config", [*SPEC.names, "n_stage", "last"])
+Robots = namedtuple("Robots", "ring inp rows ks mode act")
+"""Per robot: delay lines, input table, its row and sample, mode, the policy's action."""
+Shown = namedtuple("Shown", "obs pose ref times rew term trunc")
+"""What the sample shows, one row per robot (written by the step)."""
+Scratch = namedtuple("Scratch", "kl cost on keep held derived")
+"""One thread's work space for a block."""
 
 
 def _inline(fn):  # type: ignore[no-untyped-def]
@@ -67,56 +104,66 @@ _actuate = scalar(actuate)
 _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
 
 
-@_inline
-def _load(W, i, inp, row, k, ring, delay, n_stage, gi):  # type: ignore[no-untyped-def]
-    """Sample ``k`` (table row ``row``) into column ``i``, as ``Chunk.load``.
+@intrinsic
+def _block(typingctx, F, b):  # type: ignore[no-untyped-def]
+    """Block ``b`` of ``F`` (``(blocks, W_ROWS, COLS)``) as a work array, in place.
 
-    ``gi`` is the robot's index in the delay lines ``ring``.
+    Its shape and strides are constants of the compiled code, so LLVM sees that the rows
+    do not overlap and vectorises the loops over the robots (through ``F[b]``, whose row
+    stride it reads at run time, it does not).
     """
-    d1 = delay + 1
+    ret = types.Array(types.float64, 2, "C")
+
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        src = make_array(sig.args[0])(context, builder, args[0])
+        const = lambda v: context.get_constant(types.intp, v)  # noqa: E731
+        b = context.cast(builder, args[1], sig.args[1], types.intp)
+        data = builder.gep(src.data, [builder.mul(b, const(L.W_ROWS * COLS))])
+        view = make_array(ret)(context, builder)
+        populate_array(
+            view, data=data, shape=[const(L.W_ROWS), const(COLS)],
+            strides=[const(COLS * 8), const(8)], itemsize=const(8), meminfo=src.meminfo,
+        )  # fmt: skip
+        return impl_ret_borrowed(context, builder, ret, view._getvalue())
+
+    return ret(F, b), codegen
+
+
+@_inline
+def _config(spec, inp):  # type: ignore[no-untyped-def]
+    """The record ``spec[0]`` (:data:`SPEC`) as a :class:`Config` of values."""
+    s = spec[0]
+    return Config(
+        s.bound, s.n_steps, s.ts, s.h, s.plant_steps, s.delay, s.thr2, s.steady_from, s.observe,
+        s.z1_meas, s.w_sup, s.torque_penalty, s.divergence_penalty, 2 * s.plant_steps + 1,
+        inp.shape[0] - 1,
+    )  # fmt: skip
+
+
+@_inline
+def _load(W, i, r, row, k, gi, c):  # type: ignore[no-untyped-def]
+    """Sample ``k`` (table row ``row``) of robot ``gi`` into column ``i``, as ``Chunk.load``."""
+    d1 = c.delay + 1
     slot = k % d1
     for q in range(3):
-        ring[gi, slot, q] = W[L.W_S + q, i]
-    ms = (k - delay) % d1 if k >= delay else 0
+        r.ring[gi, slot, q] = W[L.W_S + q, i]
+    ms = (k - c.delay) % d1 if k >= c.delay else 0
     for q in range(3):
-        W[L.W_M + q, i] = ring[gi, ms, q] + inp[row, C_NOISE + q]
+        W[L.W_M + q, i] = r.ring[gi, ms, q] + r.inp[row, C_NOISE + q]
     for q in range(6):
-        W[L.W_REF + q, i] = inp[row, C_REF + q]
-    W[L.W_PHIR, i] = inp[row, C_PHIR]
-    W[L.W_SLIP, i] = inp[row, C_SLIP]
-    W[L.W_SLIP + 1, i] = inp[row, C_SLIP + 1]
-    for q in range(3):
-        W[L.W_D + q, i] = inp[row, C_DV + q]
-        W[L.W_D + 3 + q, i] = inp[row, C_DV + n_stage + q]
+        W[L.W_REF + q, i] = r.inp[row, C_REF + q]
+    W[L.W_PHIR, i] = r.inp[row, C_PHIR]
+    W[L.W_SLIP, i] = r.inp[row, C_SLIP]
+    W[L.W_SLIP + 1, i] = r.inp[row, C_SLIP + 1]
+    _stage(W, i, r.inp, row, 0, c)
 
 
 @_inline
-def _error(W, i, x, y, phi):  # type: ignore[no-untyped-def]
-    """``|p - r|`` of the point tracked at ``(x, y, phi)`` (the controller model's ``l``)."""
-    px, py = _heading(x, y, phi, W[L.W_P + L.P_MODEL + 4, i])
-    ex, ey = px - W[L.W_REF, i], py - W[L.W_REF + 1, i]
-    return np.sqrt(ex * ex + ey * ey)
-
-
-@_inline
-def _observe(W, i, gi, obs, pose, ref, observe):  # type: ignore[no-untyped-def]
-    """Robot ``gi``'s observation (and the ``info`` pose and reference) from column ``i``."""
-    mx, my, mphi = W[L.W_M, i], W[L.W_M + 1, i], W[L.W_M + 2, i]
-    px, py = _heading(mx, my, mphi, W[L.W_P + L.P_MODEL + 4, i])
-    obs[gi, 0] = mx
-    obs[gi, 1] = my
-    obs[gi, 2] = _cos(mphi)
-    obs[gi, 3] = _sin(mphi)
-    for q in range(6):
-        obs[gi, 4 + q] = W[L.W_REF + q, i]
-        ref[gi, q] = W[L.W_REF + q, i]
-    obs[gi, 10] = px - W[L.W_REF, i]
-    obs[gi, 11] = py - W[L.W_REF + 1, i]
+def _stage(W, i, inp, row, s, c):  # type: ignore[no-untyped-def]
+    """``d_v, d_w`` at the stage times of the sample's RK4 step ``s`` into column ``i``."""
     for q in range(3):
-        pose[gi, q] = W[L.W_M + q, i]
-    if observe:
-        for q in range(6):
-            obs[gi, N_OBS_BASE + q] = W[L.W_S + L.S_Z + q, i]
+        W[L.W_D + q, i] = inp[row, C_DV + 2 * s + q]
+        W[L.W_D + 3 + q, i] = inp[row, C_DV + c.n_stage + 2 * s + q]
 
 
 @_inline
@@ -140,32 +187,29 @@ def _update_z(W, i, uox, uoy):  # type: ignore[no-untyped-def]
 
 
 @_inline
-def _reset(W, W0, i, gi, ring, inp, rows, ks, mode, obs, pose, ref, times, rew, term, trunc, delay,
-           n_stage, observe, z1_meas):  # fmt: skip
+def _reset(W, W0, i, gi, r, out, c):  # type: ignore[no-untyped-def]
     """Robot ``gi`` (column ``i``) starts over from ``W0`` at its table row ``rows[gi]``.
 
-    Its mode becomes :data:`STEP`.
+    Its mode becomes :data:`STEP`; the block's observation follows (:func:`_observe`).
     """
-    rew[gi] = 0.0
-    term[gi] = False
-    trunc[gi] = False
+    out.rew[gi] = 0.0
+    out.term[gi] = False
+    out.trunc[gi] = False
     for q in range(L.W_ROWS):
         W[q, i] = W0[q, 0]
-    if observe:
+    if c.observe:
         for q in range(6):
             W[L.W_S + L.S_Z + q, i] = 0.0
-    ks[gi] = 0
-    times[gi] = 0.0
-    mode[gi] = STEP
-    _load(W, i, inp, rows[gi], 0, ring, delay, n_stage, gi)
-    if observe and z1_meas:
+    r.ks[gi] = 0
+    r.mode[gi] = STEP
+    _load(W, i, r, r.rows[gi], 0, gi, c)
+    if c.observe and c.z1_meas:
         ex, ey, yx, yy = _errors(W, i)
         _start(W, i, yx, yy)
-    _observe(W, i, gi, obs, pose, ref, observe)
 
 
 @_inline
-def _act(W, i, a0, a1, bound, observe):  # type: ignore[no-untyped-def]
+def _act(W, i, a0, a1, c):  # type: ignore[no-untyped-def]
     """The applied torques of column ``i`` and, observed, the observer's update.
 
     The action is clipped to the action space's bound, then the scenario's torque rate limit
@@ -173,9 +217,9 @@ def _act(W, i, a0, a1, bound, observe):  # type: ignore[no-untyped-def]
     pose does not tell speeds). The record is that of any controller outside the loop: no
     ``U``; ``z`` and ``U_observer`` when observed. Returns the torques.
     """
-    p, o = L.W_P, L.W_OUT
+    p, o, b = L.W_P, L.W_OUT, c.bound
     tr, tl = _actuate(
-        min(max(a0, -bound), bound), min(max(a1, -bound), bound),
+        min(max(a0, -b), b), min(max(a1, -b), b),
         W[L.W_S + L.S_TAU, i], W[L.W_S + L.S_TAU + 1, i], 0.0, 0.0, W[p + L.P_STEP, i],
         W[p + L.P_LIMIT, i], np.inf, W[p + 2, i], W[p + 3, i],
     )  # fmt: skip
@@ -187,7 +231,7 @@ def _act(W, i, a0, a1, bound, observe):  # type: ignore[no-untyped-def]
     W[o + L.R_TAU + 1, i] = tl
     W[L.W_S + L.S_TAU, i] = tr
     W[L.W_S + L.S_TAU + 1, i] = tl
-    if observe:
+    if c.observe:
         for q in range(6):
             W[o + L.R_Z + q, i] = W[L.W_S + L.S_Z + q, i]
         uox, uoy = _obs_input(
@@ -200,19 +244,6 @@ def _act(W, i, a0, a1, bound, observe):  # type: ignore[no-untyped-def]
         _update_z(W, i, uox, uoy)
     return tr, tl
 
-
-# the rows of W that change from sample to sample: accumulators, divergence and state, then the
-# inputs (the record rows are written before they are read in every sample; the parameter rows
-# are the template's)
-# (not the law's state rows: the environment's torques come from outside)
-FIRST = L.W_S + L.S_LAW  # rows 0 .. FIRST, then W_M .. W_OUT
-DYNAMIC = ((0, FIRST), (L.W_M, L.W_OUT))
-N_DYNAMIC = FIRST + L.W_OUT - L.W_M
-COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
-SHIFT = L.W_M - FIRST  # row of W = row of D + SHIFT in the second range
-
-# the parameter rows, the template's (the loop's, then the plant member's)
-PARAMETERS = ((L.W_P, L.W_M), (L.W_PLANT_P, L.W_ROWS))
 
 # rows the plant step and the next sample's load change: kept for robots that end their episode
 MOVED = ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT))
@@ -232,179 +263,257 @@ def _moved(W, i, held, j, save):  # type: ignore[no-untyped-def]
             r += 1
 
 
-def _step_robots_py(  # type: ignore[no-untyped-def]
-    D, W0, ring, inp, rows, ks, mode, act, obs, pose, ref, times, rew, term, trunc, bound,
-    n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, z1_meas, w_out,
-    torque_penalty, divergence_penalty, workers,
-):  # fmt: skip
-    """Step (or reset) every robot of ``D`` by one controller sample (see module docstring).
+# -- the parts of one sample, each over the robots i0 .. i0 + nb of the block in W --------
 
-    ``D`` holds the rows of the work array that change from sample to sample
-    (:data:`DYNAMIC`), the robots in blocks of :data:`BLOCK` (:func:`blocked`). Each of
-    ``workers`` threads takes a contiguous run of blocks (interleaved blocks would share the
-    cache lines of the per-robot flags between the cores) into its local work array ``W`` of
-    fixed row stride, as in the batch engine, whose parameter rows it fills once from the
-    template ``W0`` (every robot runs the one scenario): the sample, the supervision and
-    the RK4 steps run there as branch-free loops over the robots of the block, which LLVM
-    vectorises (it does not through a view of ``D``, whose strides it cannot see). Every
-    robot of a block is computed; the few that should not move are put back: an idle robot
-    entirely, one that ends its episode at this sample (diverged or at the horizon) as it
-    was before the plant step, one starting an episode is reset after. So each robot's
-    numbers are those of a one-robot loop, bit for bit.
 
-    The outputs ``obs, pose, ref, times`` (time of the loaded sample), ``rew, term, trunc`` are
-    written for every robot that is not idle; an idle robot's entries are left as they are.
+@_inline
+def _hold(W, i0, nb, tmp, r):  # type: ignore[no-untyped-def]
+    """Idle robots' columns into ``tmp.keep`` (put back by :func:`_put_back`); samples into ``kl``."""
+    j = 0
+    for i in range(nb):
+        if r.mode[i0 + i] == IDLE:
+            for q in range(L.W_ROWS):
+                tmp.keep[q, j] = W[q, i]
+            j += 1
+    for i in range(nb):
+        tmp.kl[i] = r.ks[i0 + i]
 
-    Returns the number of robots whose episode ended, or -1 (nothing done) when an action
-    is not finite.
+
+@_inline
+def _apply(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
+    """The policy's torques applied (:func:`_act`); their penalty into ``tmp.cost``."""
+    for i in range(nb):
+        tr, tl = _act(W, i, r.act[i0 + i, 0], r.act[i0 + i, 1], c)
+        tmp.cost[i] = c.torque_penalty * (tr * tr + tl * tl)
+
+
+@_inline
+def _supervise_block(W, nb, tmp, c):  # type: ignore[no-untyped-def]
+    """The simulator's side of the sample: record, divergence check, streaming metrics."""
+    for i in range(nb):
+        k = tmp.kl[i]
+        tk, steady = _clock(k, c.ts, c.steady_from)
+        _supervise(W, i, k, tk, steady, c.thr2, c.w_sup)
+
+
+@_inline
+def _ends(W, i0, nb, tmp, r, out, c):  # type: ignore[no-untyped-def]
+    """Who ends the episode here (diverged, or at the horizon): reward and flags.
+
+    ``tmp.on`` tells who steps on; the rows the plant moves are kept for the others
+    (:func:`_moved`). Returns how many ended.
     """
-    n = mode.shape[0]
-    for i in range(n):
-        if not (np.isfinite(act[i, 0]) and np.isfinite(act[i, 1])):
-            return -1
-    nblocks = D.shape[0]
     ended = 0
-    n_stage = 2 * plant_steps + 1
-    last = inp.shape[0] - 1
-    w_sup = w_out if observe else 0.0
-    for t in prange(workers):
-        W = np.empty((L.W_ROWS, COLS))
-        Wf = W.reshape(L.W_ROWS * COLS)
-        for lo, hi in PARAMETERS:
-            for q in range(lo, hi):
-                v = W0[q, 0]
-                for i in range(COLS):
-                    W[q, i] = v
-        kl = np.empty(BLOCK, dtype=np.int64)
-        cost = np.empty(BLOCK)
-        on = np.empty(BLOCK, dtype=np.bool_)  # steps on after this sample
-        keep = np.empty((L.W_ROWS, BLOCK))  # idle robots' columns
-        held = np.empty((N_MOVED, BLOCK))  # MOVED rows of those ending their episode
-        for b in range(t * nblocks // workers, (t + 1) * nblocks // workers):
-            i0 = b * BLOCK
-            nb = min(n, i0 + BLOCK) - i0
-            going = 0
-            idle = 0
-            for i in range(nb):
-                going += mode[i0 + i] == STEP
-                idle += mode[i0 + i] == IDLE
-            if idle == nb:
-                continue
-            Df = D[b].reshape(N_DYNAMIC * COLS)
-            for j in range(FIRST * COLS):  # flat copies: vectorised
-                Wf[j] = Df[j]
-            for j in range(FIRST * COLS, N_DYNAMIC * COLS):
-                Wf[j + SHIFT * COLS] = Df[j]
-            if going > 0:
-                ended += _step_block(
-                    W, i0, nb, keep, held, kl, cost, on, ring, inp, rows, ks, mode, act, obs,
-                    pose, ref, times, rew, term, trunc, bound, n_steps, ts, h, plant_steps,
-                    delay, thr2, steady_from, observe, w_sup, torque_penalty,
-                    divergence_penalty, n_stage, last,
-                )  # fmt: skip
-            for i in range(nb):
-                if mode[i0 + i] == RESET:  # once an episode
-                    _reset(W, W0, i, i0 + i, ring, inp, rows, ks, mode, obs, pose, ref, times, rew,
-                           term, trunc, delay, n_stage, observe, z1_meas)  # fmt: skip
-            for j in range(FIRST * COLS):
-                Df[j] = Wf[j]
-            for j in range(FIRST * COLS, N_DYNAMIC * COLS):
-                Df[j] = Wf[j + SHIFT * COLS]
+    for i in range(nb):
+        gi = i0 + i
+        tmp.on[i] = r.mode[gi] == STEP
+        if not tmp.on[i]:
+            continue
+        out.rew[gi] = 0.0
+        out.term[gi] = False
+        out.trunc[gi] = False
+        if W[L.W_DIV, i] >= 0.0:  # the error reached the threshold: it counts as that
+            out.term[gi] = True
+            out.rew[gi] = -np.sqrt(c.thr2) - tmp.cost[i] - c.divergence_penalty
+            tmp.on[i] = False
+            ended += 1
+        elif tmp.kl[i] >= c.n_steps:  # the error of this sample, as the metrics folded it
+            out.trunc[gi] = True
+            out.rew[gi] = -W[L.W_ACC + ST.E_LAST, i] - tmp.cost[i]
+            tmp.on[i] = False
+            ended += 1
+    j = 0
+    for i in range(nb):
+        if r.mode[i0 + i] == STEP and not tmp.on[i]:
+            _moved(W, i, tmp.held, j, True)
+            j += 1
     return ended
 
 
 @_inline
-def _step_block(  # type: ignore[no-untyped-def]
-    W, i0, nb, keep, held, kl, cost, on, ring, inp, rows, ks, mode, act, obs, pose, ref, times,
-    rew, term, trunc, bound, n_steps, ts, h, plant_steps, delay, thr2, steady_from, observe, w_sup,
-    torque_penalty, divergence_penalty, n_stage, last,
-):  # fmt: skip
-    """One sample of the stepping robots of the block in ``W`` (robots ``i0 .. i0 + nb``).
-
-    Returns the number of them whose episode ended.
-    """
-    j = 0  # idle robots' columns into keep, put back at the end
-    for i in range(nb):
-        if mode[i0 + i] == IDLE:
-            for q in range(L.W_ROWS):
-                keep[q, j] = W[q, i]
-            j += 1
-    for i in range(nb):
-        kl[i] = ks[i0 + i]
-    # the sample: applied torques, observer, supervision
-    for i in range(nb):
-        tr, tl = _act(W, i, act[i0 + i, 0], act[i0 + i, 1], bound, observe)
-        cost[i] = torque_penalty * (tr * tr + tl * tl)
-    for i in range(nb):
-        k = kl[i]
-        tk, steady = _clock(k, ts, steady_from)
-        _supervise(W, i, k, tk, steady, thr2, w_sup)
-    # who ends the episode here: reward, observation and the rows the plant moves
-    ended = 0
-    for i in range(nb):
-        gi = i0 + i
-        on[i] = mode[gi] == STEP
-        if not on[i]:
-            continue
-        rew[gi] = 0.0
-        term[gi] = False
-        trunc[gi] = False
-        if W[L.W_DIV, i] >= 0.0:  # the error reached the threshold: it counts as that
-            term[gi] = True
-            rew[gi] = -np.sqrt(thr2) - cost[i] - divergence_penalty
-            on[i] = False
-            ended += 1
-        elif kl[i] >= n_steps:  # the error of this sample, as the metrics folded it
-            trunc[gi] = True
-            rew[gi] = -W[L.W_ACC + ST.E_LAST, i] - cost[i]
-            on[i] = False
-            ended += 1
-    j = 0
-    for i in range(nb):
-        if mode[i0 + i] == STEP and not on[i]:
-            _moved(W, i, held, j, True)
-            j += 1
-    # the plant over one period, then the next sample's inputs
-    for s in range(plant_steps):
+def _plant(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
+    """The plant over one period (``plant_steps`` RK4 steps), then the next sample's inputs."""
+    for s in range(c.plant_steps):
         if s > 0:
             for i in range(nb):
-                row = rows[i0 + i]
-                for q in range(3):
-                    W[L.W_D + q, i] = inp[row, C_DV + 2 * s + q]
-                    W[L.W_D + 3 + q, i] = inp[row, C_DV + n_stage + 2 * s + q]
+                _stage(W, i, r.inp, r.rows[i0 + i], s, c)
         for i in range(nb):
-            _advance(W, i, h)
+            _advance(W, i, c.h)
     for i in range(nb):
         gi = i0 + i
-        _load(W, i, inp, min(rows[gi] + 1, last), kl[i] + 1, ring, delay, n_stage, gi)
-    # put back what should not have moved
+        _load(W, i, r, min(r.rows[gi] + 1, c.last), tmp.kl[i] + 1, gi, c)
+
+
+@_inline
+def _put_back(W, i0, nb, tmp, r):  # type: ignore[no-untyped-def]
+    """What should not have moved: an ending robot's moved rows, an idle robot's column.
+
+    Those stepping on count the sample; those ending become idle.
+    """
     j = 0
     jj = 0
     for i in range(nb):
         gi = i0 + i
-        if on[i]:
-            ks[gi] = kl[i] + 1
-            rows[gi] += 1
-        elif mode[gi] == STEP:  # ended here: idle until started again
-            _moved(W, i, held, j, False)
+        if tmp.on[i]:
+            r.ks[gi] = tmp.kl[i] + 1
+            r.rows[gi] += 1
+        elif r.mode[gi] == STEP:  # ended here: idle until started again
+            _moved(W, i, tmp.held, j, False)
             j += 1
-            mode[gi] = IDLE
-        elif mode[gi] == IDLE:
+            r.mode[gi] = IDLE
+        elif r.mode[gi] == IDLE:
             for q in range(L.W_ROWS):
-                W[q, i] = keep[q, jj]
+                W[q, i] = tmp.keep[q, jj]
             jj += 1
-    # the reward of those going on; every observation (of the others: as it was, from the
-    # rows put back)
+
+
+@_inline
+def _error(W, i, x, y, phi):  # type: ignore[no-untyped-def]
+    """``|p - r|`` of the point tracked at ``(x, y, phi)`` (the controller model's ``l``)."""
+    px, py = _heading(x, y, phi, W[L.W_P + L.P_MODEL + 4, i])
+    ex, ey = px - W[L.W_REF, i], py - W[L.W_REF + 1, i]
+    return np.sqrt(ex * ex + ey * ey)
+
+
+@_inline
+def _rewards(W, i0, nb, tmp, out):  # type: ignore[no-untyped-def]
+    """The reward of those stepping on: the true error at the next sample, the penalty."""
     for i in range(nb):  # into a local first: a loop storing only there is vectorised
-        cost[i] = -_error(W, i, W[L.W_S, i], W[L.W_S + 1, i], W[L.W_S + 2, i]) - cost[i]
+        tmp.cost[i] = -_error(W, i, W[L.W_S, i], W[L.W_S + 1, i], W[L.W_S + 2, i]) - tmp.cost[i]
     for i in range(nb):
-        if on[i]:
-            rew[i0 + i] = cost[i]
+        if tmp.on[i]:
+            out.rew[i0 + i] = tmp.cost[i]
+
+
+@_inline
+def _observe(W, i0, nb, tmp, r, out, c, every):  # type: ignore[no-untyped-def]
+    """The observation (and the ``info`` pose, reference and time) of the block's robots.
+
+    Of every robot (``every``) or of those not idle. The values that need arithmetic
+    first, in a loop over the robots that LLVM vectorises, then each robot's row of the
+    outputs stored in order.
+    """
+    d = tmp.derived
     for i in range(nb):
-        _observe(W, i, i0 + i, obs, pose, ref, observe)
-        times[i0 + i] = ks[i0 + i] * ts
+        mx, my, mphi = W[L.W_M, i], W[L.W_M + 1, i], W[L.W_M + 2, i]
+        px, py = _heading(mx, my, mphi, W[L.W_P + L.P_MODEL + 4, i])
+        d[0, i] = _cos(mphi)
+        d[1, i] = _sin(mphi)
+        d[2, i] = px - W[L.W_REF, i]
+        d[3, i] = py - W[L.W_REF + 1, i]
+    n_obs = N_OBS_BASE + (6 if c.observe else 0)
+    for i in range(nb):
+        gi = i0 + i
+        if not every and r.mode[gi] == IDLE:
+            continue
+        o = out.obs[gi]
+        o[0] = W[L.W_M, i]
+        o[1] = W[L.W_M + 1, i]
+        o[2] = d[0, i]
+        o[3] = d[1, i]
+        for q in range(6):
+            o[4 + q] = W[L.W_REF + q, i]
+        o[10] = d[2, i]
+        o[11] = d[3, i]
+        for q in range(N_OBS_BASE, n_obs):
+            o[q] = W[L.W_S + L.S_Z + q - N_OBS_BASE, i]
+        for q in range(3):
+            out.pose[gi, q] = W[L.W_M + q, i]
+        for q in range(6):
+            out.ref[gi, q] = W[L.W_REF + q, i]
+        out.times[gi] = r.ks[gi] * c.ts
+
+
+@_inline
+def _sample(W, W0, i0, nb, tmp, r, out, c):  # type: ignore[no-untyped-def]
+    """One sample of the robots of the block ``W``: those stepping, then those starting.
+
+    Every robot of the block is computed; the few that should not move are put back: an
+    idle robot entirely, one that ends its episode at this sample (diverged or at the
+    horizon) as it was before the plant step, one starting an episode is reset after. So
+    each robot's numbers are those of a one-robot loop, bit for bit. Returns how many ended.
+    """
+    going = 0
+    for i in range(nb):
+        going += r.mode[i0 + i] == STEP
+    ended = 0
+    if going > 0:
+        _hold(W, i0, nb, tmp, r)
+        _apply(W, i0, nb, tmp, r, c)
+        _supervise_block(W, nb, tmp, c)
+        ended = _ends(W, i0, nb, tmp, r, out, c)
+        _plant(W, i0, nb, tmp, r, c)
+        _put_back(W, i0, nb, tmp, r)
+        _rewards(W, i0, nb, tmp, out)
+    for i in range(nb):
+        if r.mode[i0 + i] == RESET:  # once an episode
+            _reset(W, W0, i, i0 + i, r, out, c)
+    _observe(W, i0, nb, tmp, r, out, c, going > 0)
     return ended
 
+
+@_inline
+def _scratch():  # type: ignore[no-untyped-def]
+    """A thread's :class:`Scratch`."""
+    return Scratch(
+        np.empty(BLOCK, dtype=np.int64), np.empty(BLOCK), np.empty(BLOCK, dtype=np.bool_),
+        np.empty((L.W_ROWS, BLOCK)), np.empty((N_MOVED, BLOCK)), np.empty((4, BLOCK)),
+    )  # fmt: skip
+
+
+@_inline
+def _thread(F, W0, robots, act, shown, spec, t, workers):  # type: ignore[no-untyped-def]
+    """Thread ``t`` of ``workers``: its contiguous run of blocks. Returns how many ended.
+
+    The structs are made here, not across ``prange`` (its lowering does not know them).
+    """
+    r = Robots(robots[0], robots[1], robots[2], robots[3], robots[4], act)
+    out = Shown(shown[0], shown[1], shown[2], shown[3], shown[4], shown[5], shown[6])
+    c = _config(spec, r.inp)
+    tmp = _scratch()
+    n = r.mode.shape[0]
+    nblocks = F.shape[0]
+    ended = 0
+    for b in range(t * nblocks // workers, (t + 1) * nblocks // workers):
+        i0 = b * BLOCK
+        nb = min(n, i0 + BLOCK) - i0
+        idle = 0
+        for i in range(nb):
+            idle += r.mode[i0 + i] == IDLE
+        if idle < nb:
+            ended += _sample(_block(F, b), W0, i0, nb, tmp, r, out, c)
+    return ended
+
+
+def _step_robots_py(F, W0, robots, act, shown, spec, workers):  # type: ignore[no-untyped-def]
+    """Step (or reset) every robot of ``F`` by one controller sample (see module docstring).
+
+    ``F`` holds the robots' work arrays in blocks of :data:`BLOCK` (:func:`blocked`):
+    ``(blocks, W_ROWS, COLS)``, each block stepped where it lies (:func:`_block`) by
+    :func:`_sample`, a sequence of branch-free loops over its robots, which LLVM vectorises.
+    ``robots`` is :class:`Robots` but the action ``act`` (``(n, 2)``), ``shown`` is
+    :class:`Shown`, ``spec`` a one-record array of :data:`SPEC`. Each of ``workers`` threads
+    takes a contiguous run of blocks (interleaved blocks would share the cache lines of the
+    per-robot flags between the cores).
+
+    The outputs (``times``: the time of the loaded sample) are written for every robot of
+    a block that is not all idle (an idle robot's as they were).
+
+    Returns the number of robots whose episode ended, or -1 (nothing done) when an action
+    is not finite.
+    """
+    for i in range(act.shape[0]):
+        if not (np.isfinite(act[i, 0]) and np.isfinite(act[i, 1])):
+            return -1
+    ended = 0
+    for t in prange(workers):
+        ended += _thread(F, W0, robots, act, shown, spec, t, workers)
+    return ended
+
+
+#: the functions a plant's copy of the step rebinds (:func:`eeso.gym.plant_steps.step_robots`)
+PARTS = ("_moved", "_hold", "_apply", "_supervise_block", "_ends", "_plant", "_put_back",
+         "_rewards", "_observe", "_reset", "_sample", "_scratch", "_thread")  # fmt: skip
 
 STEP_ROBOTS = {
     "serial": compile_cached(_step_robots_py),
@@ -413,6 +522,6 @@ STEP_ROBOTS = {
 
 
 __all__ = [
-    "BLOCK", "C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "DYNAMIC", "IDLE", "N_DYNAMIC",
-    "N_OBS_BASE", "PAD", "RESET", "STEP", "STEP_ROBOTS", "n_columns",
+    "BLOCK", "COLS", "C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "IDLE", "N_OBS_BASE", "PAD",
+    "PARTS", "RESET", "SPEC", "STEP", "STEP_ROBOTS", "Robots", "Shown", "n_columns",
 ]  # fmt: skip

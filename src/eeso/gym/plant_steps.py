@@ -1,10 +1,11 @@
-"""The environment's step for any plant member of the loop: its changing rows and kernels.
+"""The environment's step for any plant member of the loop: its blocks, kept rows and kernels.
 
-The compiled step of :mod:`eeso.gym.kernel` copies, per robot block, only the rows of the work
-array that change from sample to sample (:data:`eeso.gym.kernel.DYNAMIC`, ``MOVED``). A plant
-with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps those among them, and
-its own supervision and step (:func:`eeso.sim.loop.plant_kernels`) replace the rigid
-plant's in a copy of that step compiled for it; the rigid plant runs the module's own.
+The compiled step of :mod:`eeso.gym.kernel` steps the robots' work arrays where they lie, in
+blocks of :data:`eeso.gym.kernel.BLOCK` robots. A robot ending its episode keeps the rows the
+plant step and the next sample's load change (:data:`eeso.gym.kernel.MOVED`); a plant with
+states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps those too, and its own
+supervision and step (:func:`eeso.sim.loop.plant_kernels`) replace the rigid plant's in a
+copy of the step compiled for it; the rigid plant runs the module's own.
 """
 
 from __future__ import annotations
@@ -22,56 +23,41 @@ from eeso.sim.compiled import compile_cached, kernel_tag
 from eeso.sim.jit import scalar
 
 
-def dynamic_rows(plant: Any = RIGID) -> tuple[int, int, tuple[tuple[int, int], ...]]:
-    """``(first, last, moved)``: the changing rows and those an ending robot keeps.
-
-    The changing rows are ``0 .. first`` and ``W_M .. last``; ``moved`` are the rows a robot
-    ending its episode keeps (:data:`eeso.gym.kernel.MOVED`), for ``plant``.
-
-    A plant with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps them, after
-    the record rows, among the changing rows (the record rows between come along).
-    """
+def moved_rows(plant: Any = RIGID) -> tuple[tuple[int, int], ...]:
+    """The rows a robot ending its episode keeps (:data:`eeso.gym.kernel.MOVED`), for ``plant``."""
     extra = len(plant.states)
     if not extra:
-        return K.FIRST, L.W_OUT, K.MOVED
+        return K.MOVED
     lo = L.W_PLANT_S
-    return K.FIRST, lo + extra, ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT), (lo, lo + extra))
+    return (*K.MOVED, (lo, lo + extra))
 
 
-def blocked(W0, n, plant=RIGID):  # type: ignore[no-untyped-def]
-    """The changing rows of ``n`` robots' work arrays, ``(blocks, N_DYNAMIC, COLS)``.
+def blocked(W0, n):  # type: ignore[no-untyped-def]
+    """``n`` robots' work arrays in blocks, ``(blocks, W_ROWS, COLS)``, each at ``W0``.
 
-    Robot ``i`` in column ``i % BLOCK`` of block ``i // BLOCK``, every robot at the
-    template ``W0`` (``(W_ROWS, 1)``).
+    Robot ``i`` in column ``i % BLOCK`` of block ``i // BLOCK``; ``W0`` is the template
+    (``(W_ROWS, 1)``).
     """
-    first, last, _ = dynamic_rows(plant)
     nblocks = (n + K.BLOCK - 1) // K.BLOCK
-    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in ((0, first), (L.W_M, last))])
-    return np.ascontiguousarray(np.broadcast_to(rows[None, :, None], (nblocks, rows.size, K.COLS)))
+    return np.ascontiguousarray(np.broadcast_to(W0[None, :, :1], (nblocks, L.W_ROWS, K.COLS)))
 
 
-def column(D, W0, i, plant=RIGID):  # type: ignore[no-untyped-def]
-    """Robot ``i``'s whole work-array column (a copy): the template with ``D``'s rows in."""
-    first, last, _ = dynamic_rows(plant)
-    col = W0[:, 0].copy()
-    d = D[i // K.BLOCK, :, i % K.BLOCK]
-    col[:first] = d[:first]
-    col[L.W_M : last] = d[first:]
-    return col
+def column(F, i):  # type: ignore[no-untyped-def]
+    """Robot ``i``'s work-array column (a copy)."""
+    return F[i // K.BLOCK, :, i % K.BLOCK].copy()
 
 
 _PLANT_STEPS: dict[Any, dict[str, Any]] = {}
 
 
 def _plant_step_robots(plant: Any) -> dict[str, Any]:
-    """:data:`STEP_ROBOTS` for another plant member: its supervision, step and changing rows."""
+    """:data:`STEP_ROBOTS` for another plant member: its supervision, step and kept rows."""
     if plant not in _PLANT_STEPS:
         sup, adv = (scalar(f) for f in loop.plant_kernels(plant))
-        first, last, moved = dynamic_rows(plant)
+        moved = moved_rows(plant)
         glb = {**K._step_robots_py.__globals__, "_supervise": sup, "_advance": adv,
-               "MOVED": moved, "N_MOVED": sum(hi - lo for lo, hi in moved),
-               "N_DYNAMIC": first + last - L.W_M}  # fmt: skip
-        for name in ("_moved", "_step_block"):
+               "MOVED": moved, "N_MOVED": sum(hi - lo for lo, hi in moved)}  # fmt: skip
+        for name in K.PARTS:
             fn = glb[name]
             glb[name] = K._inline(types.FunctionType(fn.__code__, glb, name, fn.__defaults__))
         fn = types.FunctionType(K._step_robots_py.__code__, glb, "_step_robots_py")
@@ -93,4 +79,4 @@ def step_robots(parallel: bool = False, plant: Any = RIGID):  # type: ignore[no-
     return steps["parallel" if parallel else "serial"]
 
 
-__all__ = ["blocked", "column", "dynamic_rows", "step_robots"]
+__all__ = ["blocked", "column", "moved_rows", "step_robots"]
