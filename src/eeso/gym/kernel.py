@@ -82,8 +82,8 @@ Robots = namedtuple("Robots", "ring inp rows ks mode act")
 """Per robot: delay lines, input table, its row and sample, mode, the policy's action."""
 Shown = namedtuple("Shown", "obs pose ref times rew term trunc")
 """What the sample shows, one row per robot (written by the step)."""
-Scratch = namedtuple("Scratch", "kl cost on keep held derived")
-"""One thread's work space for a block."""
+Scratch = namedtuple("Scratch", "kl cost on held derived")
+"""One thread's work space for a block (small: allocated at every step)."""
 
 
 def _inline(fn):  # type: ignore[no-untyped-def]
@@ -144,10 +144,10 @@ def _config(spec, inp):  # type: ignore[no-untyped-def]
 def _load(W, i, r, row, k, gi, c):  # type: ignore[no-untyped-def]
     """Sample ``k`` (table row ``row``) of robot ``gi`` into column ``i``, as ``Chunk.load``."""
     d1 = c.delay + 1
-    slot = k % d1
+    slot = k % d1 if c.delay > 0 else 0  # no integer division without a delay
     for q in range(3):
         r.ring[gi, slot, q] = W[L.W_S + q, i]
-    ms = (k - c.delay) % d1 if k >= c.delay else 0
+    ms = (k - c.delay) % d1 if k >= c.delay and c.delay > 0 else 0
     for q in range(3):
         W[L.W_M + q, i] = r.ring[gi, ms, q] + r.inp[row, C_NOISE + q]
     for q in range(6):
@@ -209,18 +209,17 @@ def _reset(W, W0, i, gi, r, out, c):  # type: ignore[no-untyped-def]
 
 
 @_inline
-def _act(W, i, a0, a1, c):  # type: ignore[no-untyped-def]
-    """The applied torques of column ``i`` and, observed, the observer's update.
+def _act(W, i, a0, a1):  # type: ignore[no-untyped-def]
+    """The applied torques of column ``i`` for the (clipped) action ``a0, a1``, recorded.
 
-    The action is clipped to the action space's bound, then the scenario's torque rate limit
-    and torque limit apply (as ``eeso bench --policy`` applies them; no wheel-speed limit: a
-    pose does not tell speeds). The record is that of any controller outside the loop: no
-    ``U``; ``z`` and ``U_observer`` when observed. Returns the torques.
+    The scenario's torque rate limit and torque limit apply (as ``eeso bench --policy``
+    applies them; no wheel-speed limit: a pose does not tell speeds). The record is that of
+    any controller outside the loop: no ``U`` (nor ``z`` and ``U_observer`` unless
+    :func:`_observed` writes them). Returns the torques.
     """
-    p, o, b = L.W_P, L.W_OUT, c.bound
+    p, o = L.W_P, L.W_OUT
     tr, tl = _actuate(
-        min(max(a0, -b), b), min(max(a1, -b), b),
-        W[L.W_S + L.S_TAU, i], W[L.W_S + L.S_TAU + 1, i], 0.0, 0.0, W[p + L.P_STEP, i],
+        a0, a1, W[L.W_S + L.S_TAU, i], W[L.W_S + L.S_TAU + 1, i], 0.0, 0.0, W[p + L.P_STEP, i],
         W[p + L.P_LIMIT, i], np.inf, W[p + 2, i], W[p + 3, i],
     )  # fmt: skip
     for q in range(L.R_U, L.R_Z + 6):
@@ -231,18 +230,23 @@ def _act(W, i, a0, a1, c):  # type: ignore[no-untyped-def]
     W[o + L.R_TAU + 1, i] = tl
     W[L.W_S + L.S_TAU, i] = tr
     W[L.W_S + L.S_TAU + 1, i] = tl
-    if c.observe:
-        for q in range(6):
-            W[o + L.R_Z + q, i] = W[L.W_S + L.S_Z + q, i]
-        uox, uoy = _obs_input(
-            W[L.W_M + 2, i], tr, tl, 0.0, 0.0, 1.0, W[p + L.P_MODEL, i],
-            W[p + L.P_MODEL + 1, i], W[p + L.P_MODEL + 2, i], W[p + L.P_MODEL + 3, i],
-            W[p + L.P_MODEL + 4, i],
-        )  # fmt: skip
-        W[o + L.R_UO, i] = uox
-        W[o + L.R_UO + 1, i] = uoy
-        _update_z(W, i, uox, uoy)
     return tr, tl
+
+
+@_inline
+def _observed(W, i):  # type: ignore[no-untyped-def]
+    """The observer on the applied torques of column ``i``: its record, then its update."""
+    p, o = L.W_P, L.W_OUT
+    for q in range(6):
+        W[o + L.R_Z + q, i] = W[L.W_S + L.S_Z + q, i]
+    uox, uoy = _obs_input(
+        W[L.W_M + 2, i], W[o + L.R_TAU, i], W[o + L.R_TAU + 1, i], 0.0, 0.0, 1.0,
+        W[p + L.P_MODEL, i], W[p + L.P_MODEL + 1, i], W[p + L.P_MODEL + 2, i],
+        W[p + L.P_MODEL + 3, i], W[p + L.P_MODEL + 4, i],
+    )  # fmt: skip
+    W[o + L.R_UO, i] = uox
+    W[o + L.R_UO + 1, i] = uoy
+    _update_z(W, i, uox, uoy)
 
 
 # rows the plant step and the next sample's load change: kept for robots that end their episode
@@ -267,24 +271,36 @@ def _moved(W, i, held, j, save):  # type: ignore[no-untyped-def]
 
 
 @_inline
-def _hold(W, i0, nb, tmp, r):  # type: ignore[no-untyped-def]
-    """Idle robots' columns into ``tmp.keep`` (put back by :func:`_put_back`); samples into ``kl``."""
+def _hold(W, i0, nb, tmp, r, idle):  # type: ignore[no-untyped-def]
+    """The ``idle`` robots' columns, returned (put back by :func:`_put_back`); samples into ``kl``."""
+    keep = np.empty((L.W_ROWS, idle))  # mostly none: no allocation of a whole block each step
     j = 0
     for i in range(nb):
         if r.mode[i0 + i] == IDLE:
             for q in range(L.W_ROWS):
-                tmp.keep[q, j] = W[q, i]
+                keep[q, j] = W[q, i]
             j += 1
     for i in range(nb):
         tmp.kl[i] = r.ks[i0 + i]
+    return keep
 
 
 @_inline
 def _apply(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
-    """The policy's torques applied (:func:`_act`); their penalty into ``tmp.cost``."""
+    """The policy's torques applied (:func:`_act`), the observer told them.
+
+    The action is first clipped to the action space's bound (``np.minimum``: Python's
+    ``min`` is not vectorised); the torques' penalty goes into ``tmp.cost``.
+    """
+    b = c.bound
     for i in range(nb):
-        tr, tl = _act(W, i, r.act[i0 + i, 0], r.act[i0 + i, 1], c)
+        a0 = np.minimum(np.maximum(r.act[i0 + i, 0], -b), b)
+        a1 = np.minimum(np.maximum(r.act[i0 + i, 1], -b), b)
+        tr, tl = _act(W, i, a0, a1)
         tmp.cost[i] = c.torque_penalty * (tr * tr + tl * tl)
+    if c.observe:
+        for i in range(nb):
+            _observed(W, i)
 
 
 @_inline
@@ -345,7 +361,7 @@ def _plant(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
 
 
 @_inline
-def _put_back(W, i0, nb, tmp, r):  # type: ignore[no-untyped-def]
+def _put_back(W, i0, nb, tmp, r, keep):  # type: ignore[no-untyped-def]
     """What should not have moved: an ending robot's moved rows, an idle robot's column.
 
     Those stepping on count the sample; those ending become idle.
@@ -363,7 +379,7 @@ def _put_back(W, i0, nb, tmp, r):  # type: ignore[no-untyped-def]
             r.mode[gi] = IDLE
         elif r.mode[gi] == IDLE:
             for q in range(L.W_ROWS):
-                W[q, i] = tmp.keep[q, jj]
+                W[q, i] = keep[q, jj]
             jj += 1
 
 
@@ -425,25 +441,26 @@ def _observe(W, i0, nb, tmp, r, out, c, every):  # type: ignore[no-untyped-def]
 
 
 @_inline
-def _sample(W, W0, i0, nb, tmp, r, out, c):  # type: ignore[no-untyped-def]
+def _sample(W, W0, i0, nb, idle, tmp, r, out, c):  # type: ignore[no-untyped-def]
     """One sample of the robots of the block ``W``: those stepping, then those starting.
 
     Every robot of the block is computed; the few that should not move are put back: an
     idle robot entirely, one that ends its episode at this sample (diverged or at the
     horizon) as it was before the plant step, one starting an episode is reset after. So
-    each robot's numbers are those of a one-robot loop, bit for bit. Returns how many ended.
+    each robot's numbers are those of a one-robot loop, bit for bit. ``idle``: how many
+    are idle. Returns how many ended.
     """
     going = 0
     for i in range(nb):
         going += r.mode[i0 + i] == STEP
     ended = 0
     if going > 0:
-        _hold(W, i0, nb, tmp, r)
+        keep = _hold(W, i0, nb, tmp, r, idle)
         _apply(W, i0, nb, tmp, r, c)
         _supervise_block(W, nb, tmp, c)
         ended = _ends(W, i0, nb, tmp, r, out, c)
         _plant(W, i0, nb, tmp, r, c)
-        _put_back(W, i0, nb, tmp, r)
+        _put_back(W, i0, nb, tmp, r, keep)
         _rewards(W, i0, nb, tmp, out)
     for i in range(nb):
         if r.mode[i0 + i] == RESET:  # once an episode
@@ -457,7 +474,7 @@ def _scratch():  # type: ignore[no-untyped-def]
     """A thread's :class:`Scratch`."""
     return Scratch(
         np.empty(BLOCK, dtype=np.int64), np.empty(BLOCK), np.empty(BLOCK, dtype=np.bool_),
-        np.empty((L.W_ROWS, BLOCK)), np.empty((N_MOVED, BLOCK)), np.empty((4, BLOCK)),
+        np.empty((N_MOVED, BLOCK)), np.empty((4, BLOCK)),
     )  # fmt: skip
 
 
@@ -481,7 +498,7 @@ def _thread(F, W0, robots, act, shown, spec, t, workers):  # type: ignore[no-unt
         for i in range(nb):
             idle += r.mode[i0 + i] == IDLE
         if idle < nb:
-            ended += _sample(_block(F, b), W0, i0, nb, tmp, r, out, c)
+            ended += _sample(_block(F, b), W0, i0, nb, idle, tmp, r, out, c)
     return ended
 
 
