@@ -82,7 +82,7 @@ Robots = namedtuple("Robots", "ring inp rows ks mode act")
 """Per robot: delay lines, input table, its row and sample, mode, the policy's action."""
 Shown = namedtuple("Shown", "obs pose ref times rew term trunc")
 """What the sample shows, one row per robot (written by the step)."""
-Scratch = namedtuple("Scratch", "kl cost on held derived")
+Scratch = namedtuple("Scratch", "kl cost on held derived action")
 """One thread's work space for a block (small: allocated at every step)."""
 
 
@@ -289,14 +289,16 @@ def _hold(W, i0, nb, tmp, r, idle):  # type: ignore[no-untyped-def]
 def _apply(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
     """The policy's torques applied (:func:`_act`), the observer told them.
 
-    The action is first clipped to the action space's bound (``np.minimum``: Python's
-    ``min`` is not vectorised); the torques' penalty goes into ``tmp.cost``.
+    The action is first clipped to the action space's bound, into ``tmp.action``: a loop
+    that reads the action array and writes ``W`` is not vectorised (LLVM cannot tell they do
+    not overlap), nor one with Python's ``min``. The torques' penalty goes into ``tmp.cost``.
     """
     b = c.bound
     for i in range(nb):
-        a0 = np.minimum(np.maximum(r.act[i0 + i, 0], -b), b)
-        a1 = np.minimum(np.maximum(r.act[i0 + i, 1], -b), b)
-        tr, tl = _act(W, i, a0, a1)
+        tmp.action[0, i] = np.minimum(np.maximum(r.act[i0 + i, 0], -b), b)
+        tmp.action[1, i] = np.minimum(np.maximum(r.act[i0 + i, 1], -b), b)
+    for i in range(nb):
+        tr, tl = _act(W, i, tmp.action[0, i], tmp.action[1, i])
         tmp.cost[i] = c.torque_penalty * (tr * tr + tl * tl)
     if c.observe:
         for i in range(nb):
@@ -474,7 +476,7 @@ def _scratch():  # type: ignore[no-untyped-def]
     """A thread's :class:`Scratch`."""
     return Scratch(
         np.empty(BLOCK, dtype=np.int64), np.empty(BLOCK), np.empty(BLOCK, dtype=np.bool_),
-        np.empty((N_MOVED, BLOCK)), np.empty((4, BLOCK)),
+        np.empty((N_MOVED, BLOCK)), np.empty((4, BLOCK)), np.empty((2, BLOCK)),
     )  # fmt: skip
 
 
