@@ -6,6 +6,8 @@ the calls. :func:`eeso.simulate_batch` runs the same loop with the built-in EESO
 Python between samples: the ceiling for the environment. Both run the paper scenario
 (differing start positions for the batch), over the same horizon, measured in the same
 run; the single environment (``gymnasium.make``, with Gymnasium's wrappers) is timed too.
+It prints the ratio vector env / ``simulate_batch`` at N (target: at least 0.6 at N = 1024)
+and the single environment's steps/s (target: at least 2e5).
 
 First it checks that the environment computes what the simulator computes: a zero-torque
 episode of the vector env gives the metrics of :func:`eeso.sim.external.run_external` with a
@@ -94,15 +96,18 @@ def time_vector(
     return best
 
 
-def time_single(steps: int, keys: dict[str, Any]) -> float:
-    """Wall time [s] of ``steps - 1`` steps of one ``gymnasium.make`` env, zero torques."""
+def time_single(steps: int, keys: dict[str, Any], repeats: int) -> float:
+    """Best wall time [s] of ``steps - 1`` steps of one ``gymnasium.make`` env, zero torques."""
     env = gymnasium.make("eeso/Tracking-v0", scenario=keys)
-    env.reset(seed=0)
     zero = np.zeros(2)
-    t0 = time.perf_counter()
-    for _ in range(steps - 1):
-        env.step(zero)
-    return time.perf_counter() - t0
+    best = np.inf
+    for _ in range(repeats):
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for _ in range(steps - 1):
+            env.step(zero)
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def time_batch(n: int, keys: dict[str, Any], repeats: int) -> float:
@@ -143,14 +148,19 @@ def main() -> None:
     rates["vector env, zero actions, parallel=False"] = robot_steps / time_vector(
         n, steps, keys, "zero", repeats, parallel=False
     )
-    rates["single env (gymnasium.make), zero actions"] = (steps - 1) / time_single(steps, keys)
+    single = "single env (gymnasium.make), zero actions"
+    rates[single] = (steps - 1) / time_single(steps, keys, repeats)
     print(f"N = {n}, {steps} samples, best of {repeats}")
     print(f"{'case':<44} {'robot-steps/s':>14} {'x simulate_batch':>17}")
     for name, rate in rates.items():
         print(f"{name:<44} {rate:>14.3g} {rate / rates['simulate_batch']:>17.3f}")
+    ratio = rates["vector env, zero actions"] / rates["simulate_batch"]
+    print(f"vector env / simulate_batch at N = {n}: {ratio:.3f} (target >= 0.6)")
+    print(f"single env: {rates[single]:.3g} steps/s (target >= 2e5)")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"num_envs": n, "steps": steps, "check": error, "rates": rates}, fh, indent=2)
+            record = {"num_envs": n, "steps": steps, "check": error, "rates": rates, "ratio": ratio}
+            json.dump(record, fh, indent=2)
 
 
 if __name__ == "__main__":

@@ -82,8 +82,8 @@ Robots = namedtuple("Robots", "ring inp rows ks mode act")
 """Per robot: delay lines, input table, its row and sample, mode, the policy's action."""
 Shown = namedtuple("Shown", "obs pose ref times rew term trunc")
 """What the sample shows, one row per robot (written by the step)."""
-Scratch = namedtuple("Scratch", "kl cost on held derived action")
-"""One thread's work space for a block (small: allocated at every step)."""
+Scratch = namedtuple("Scratch", "kl cost on held derived action keep")
+"""One thread's work space for a block, allocated at every step (``keep``: only if needed)."""
 
 
 def _inline(fn):  # type: ignore[no-untyped-def]
@@ -272,17 +272,18 @@ def _moved(W, i, held, j, save):  # type: ignore[no-untyped-def]
 
 @_inline
 def _hold(W, i0, nb, tmp, r, idle):  # type: ignore[no-untyped-def]
-    """The ``idle`` robots' columns, returned (put back by :func:`_put_back`); samples into ``kl``."""
-    keep = np.empty((L.W_ROWS, idle))  # mostly none: no allocation of a whole block each step
+    """The ``idle`` robots' columns into ``tmp.keep`` (put back by :func:`_put_back`).
+
+    The samples into ``tmp.kl``.
+    """
     j = 0
-    for i in range(nb):
+    for i in range(nb if idle > 0 else 0):
         if r.mode[i0 + i] == IDLE:
             for q in range(L.W_ROWS):
-                keep[q, j] = W[q, i]
+                tmp.keep[q, j] = W[q, i]
             j += 1
     for i in range(nb):
         tmp.kl[i] = r.ks[i0 + i]
-    return keep
 
 
 @_inline
@@ -363,7 +364,7 @@ def _plant(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
 
 
 @_inline
-def _put_back(W, i0, nb, tmp, r, keep):  # type: ignore[no-untyped-def]
+def _put_back(W, i0, nb, tmp, r):  # type: ignore[no-untyped-def]
     """What should not have moved: an ending robot's moved rows, an idle robot's column.
 
     Those stepping on count the sample; those ending become idle.
@@ -381,7 +382,7 @@ def _put_back(W, i0, nb, tmp, r, keep):  # type: ignore[no-untyped-def]
             r.mode[gi] = IDLE
         elif r.mode[gi] == IDLE:
             for q in range(L.W_ROWS):
-                W[q, i] = keep[q, jj]
+                W[q, i] = tmp.keep[q, jj]
             jj += 1
 
 
@@ -457,12 +458,12 @@ def _sample(W, W0, i0, nb, idle, tmp, r, out, c):  # type: ignore[no-untyped-def
         going += r.mode[i0 + i] == STEP
     ended = 0
     if going > 0:
-        keep = _hold(W, i0, nb, tmp, r, idle)
+        _hold(W, i0, nb, tmp, r, idle)
         _apply(W, i0, nb, tmp, r, c)
         _supervise_block(W, nb, tmp, c)
         ended = _ends(W, i0, nb, tmp, r, out, c)
         _plant(W, i0, nb, tmp, r, c)
-        _put_back(W, i0, nb, tmp, r, keep)
+        _put_back(W, i0, nb, tmp, r)
         _rewards(W, i0, nb, tmp, out)
     for i in range(nb):
         if r.mode[i0 + i] == RESET:  # once an episode
@@ -472,11 +473,12 @@ def _sample(W, W0, i0, nb, idle, tmp, r, out, c):  # type: ignore[no-untyped-def
 
 
 @_inline
-def _scratch():  # type: ignore[no-untyped-def]
-    """A thread's :class:`Scratch`."""
+def _scratch(idle):  # type: ignore[no-untyped-def]
+    """A thread's :class:`Scratch`; room to keep idle robots' columns if ``idle``."""
     return Scratch(
         np.empty(BLOCK, dtype=np.int64), np.empty(BLOCK), np.empty(BLOCK, dtype=np.bool_),
         np.empty((N_MOVED, BLOCK)), np.empty((4, BLOCK)), np.empty((2, BLOCK)),
+        np.empty((L.W_ROWS, BLOCK if idle else 0)),
     )  # fmt: skip
 
 
@@ -489,11 +491,15 @@ def _thread(F, W0, robots, act, shown, spec, t, workers):  # type: ignore[no-unt
     r = Robots(robots[0], robots[1], robots[2], robots[3], robots[4], act)
     out = Shown(shown[0], shown[1], shown[2], shown[3], shown[4], shown[5], shown[6])
     c = _config(spec, r.inp)
-    tmp = _scratch()
     n = r.mode.shape[0]
     nblocks = F.shape[0]
+    lo, hi = t * nblocks // workers, (t + 1) * nblocks // workers
+    idle = False
+    for i in range(lo * BLOCK, min(n, hi * BLOCK)):
+        idle |= r.mode[i] == IDLE
+    tmp = _scratch(idle)
     ended = 0
-    for b in range(t * nblocks // workers, (t + 1) * nblocks // workers):
+    for b in range(lo, hi):
         i0 = b * BLOCK
         nb = min(n, i0 + BLOCK) - i0
         idle = 0
@@ -521,9 +527,11 @@ def _step_robots_py(F, W0, robots, act, shown, spec, workers):  # type: ignore[n
     Returns the number of robots whose episode ended, or -1 (nothing done) when an action
     is not finite.
     """
-    for i in range(act.shape[0]):
-        if not (np.isfinite(act[i, 0]) and np.isfinite(act[i, 1])):
-            return -1
+    finite = True
+    for i in range(act.shape[0]):  # no branch: a vectorised reduction
+        finite &= np.isfinite(act[i, 0]) & np.isfinite(act[i, 1])
+    if not finite:
+        return -1
     ended = 0
     for t in prange(workers):
         ended += _thread(F, W0, robots, act, shown, spec, t, workers)
