@@ -1,7 +1,8 @@
 """N robots of one scenario stepped together: the state behind both environments.
 
-A :class:`Fleet` holds the work array of the sampled loop (:func:`eeso.sim.layout.work_array`,
-its changing rows, one column per robot, in blocks: :func:`eeso.gym.plant_steps.blocked`), each
+A :class:`Fleet` holds the work arrays of the sampled loop (:func:`eeso.sim.layout.work_array`,
+one column per robot, in blocks that the step changes where they lie:
+:func:`eeso.gym.plant_steps.blocked`), each
 robot's sensor-delay line and the input table its next samples are read from, and calls
 the compiled step (:func:`eeso.gym.plant_steps.step_robots`) once per controller sample for the
 whole fleet. :class:`eeso.gym.TrackingEnv` is a fleet of one,

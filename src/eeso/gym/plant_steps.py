@@ -61,7 +61,7 @@ def _plant_step_robots(plant: Any) -> dict[str, Any]:
             fn = glb[name]
             glb[name] = K._inline(types.FunctionType(fn.__code__, glb, name, fn.__defaults__))
         fn = types.FunctionType(K._step_robots_py.__code__, glb, "_step_robots_py")
-        tag = kernel_tag(plant.name, loop.plant_kernels(plant))
+        tag = kernel_tag(plant.name, loop.plant_kernels(plant)) + K.TAG
         _PLANT_STEPS[plant] = {
             "serial": compile_cached(fn, tag=tag),
             "parallel": compile_cached(fn, True, tag + "_par"),

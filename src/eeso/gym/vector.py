@@ -1,8 +1,8 @@
 """``num_envs`` copies of ``eeso/Tracking-v0`` stepped by one call of compiled code per step.
 
 ``gymnasium.make_vec("eeso/Tracking-v0", num_envs=N, vectorization_mode="vector_entry_point")``
-builds a :class:`TrackingVectorEnv`: the robots are the columns of one work array of the
-sampled loop and every :meth:`~TrackingVectorEnv.step` is one call of
+builds a :class:`TrackingVectorEnv`: the robots are the columns of the sampled loop's work
+arrays (in blocks, stepped where they lie) and every :meth:`~TrackingVectorEnv.step` is one call of
 :func:`eeso.gym.plant_steps.step_robots` (over the cores when there are more robots than one
 block, as :func:`eeso.simulate_batch` does; ``parallel=False`` keeps it on one core). Each robot
 is exactly :class:`eeso.gym.TrackingEnv` (same observation, reward, ending, ``info``),
@@ -30,7 +30,11 @@ from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import Scenario
 
 MAX_ENVS = 10**6
-"""Most robots of one vector environment (its work arrays take about 1.2 kB per robot, 1.2 GB at the limit)."""
+"""Most robots of one vector environment.
+
+Its work arrays take about 2 kB per robot (2 GB at the limit); random inputs (sensor noise,
+OU disturbances) add each robot's input segment, about 75 kB at one RK4 step per sample.
+"""
 
 
 class TrackingVectorEnv(VectorEnv[FloatArray, FloatArray, FloatArray]):

@@ -1,0 +1,244 @@
+"""One robot's column of the environment's step: its inputs, torques, start and error.
+
+The per-robot kernels of :mod:`eeso.gym.kernel` (each on column ``i`` of a block ``W``), the
+layout of the input table and the structs the step works over: :data:`SPEC` (the fleet's
+constants, one record, read into a :class:`Config`), :class:`Robots` (the per-robot arrays the
+step reads and updates), :class:`Shown` (what the sample shows) and :class:`Scratch`.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+from numba import types
+from numba.core.imputils import impl_ret_borrowed
+from numba.extending import intrinsic, register_jitable
+from numba.np.arrayobj import make_array, populate_array
+
+from eeso.model import heading_point
+from eeso.observers.family import linear_update
+from eeso.sim import layout as L
+from eeso.sim import loop, trig
+from eeso.sim.compiled import BLOCK  # robots per block, as the batch
+from eeso.sim.jit import JIT_OPTIONS, scalar
+from eeso.sim.kernels import actuate, observer_input
+
+STEP, RESET, IDLE = 0, 1, 2
+PAD = 8  # spare columns of a block
+COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
+
+# columns of an input table row
+C_REF = 0  # r_x, r_y, r_x', r_y', r_x'', r_y''
+C_PHIR = 6  # orientation reference
+C_SLIP = 7  # slip factors of the right and left wheel
+C_NOISE = 9  # additive pose measurement noise (with bias)
+C_DV = 12  # d_v at the 2 P + 1 stage times of the sample, then d_w (2 P + 1)
+
+
+def n_columns(plant_steps: int) -> int:
+    """Columns of an input table row for ``plant_steps`` RK4 steps per sample."""
+    return C_DV + 2 * (2 * plant_steps + 1)
+
+
+N_OBS_BASE = 12  # measured x, y, cos phi, sin phi; reference (6); measured error (2)
+
+#: the fleet's constants, one record (``Fleet.spec``): the step reads them into a :class:`Config`
+SPEC = np.dtype(
+    [
+        ("bound", "f8"),  # action bound [N m]
+        ("n_steps", "i8"),  # the last sample of an episode
+        ("ts", "f8"),
+        ("h", "f8"),  # RK4 step
+        ("plant_steps", "i8"),
+        ("delay", "i8"),  # sensor delay [samples]
+        ("thr2", "f8"),  # squared divergence threshold
+        ("steady_from", "f8"),
+        ("observe", "?"),  # run the observer on the applied torques
+        ("z1_meas", "?"),  # its z1 starts at the first measured output
+        ("w_sup", "f8"),  # the output weight supervise() is told (0 unobserved)
+        ("torque_penalty", "f8"),
+        ("divergence_penalty", "f8"),
+    ]
+)
+Config = namedtuple("Config", [*SPEC.names, "n_stage", "last"])
+Robots = namedtuple("Robots", "ring inp rows ks mode act")
+"""Per robot: delay lines, input table, its row and sample, mode, the policy's action."""
+Shown = namedtuple("Shown", "obs pose ref times rew term trunc")
+"""What the sample shows, one row per robot (written by the step)."""
+Scratch = namedtuple("Scratch", "kl cost on held derived action keep")
+"""One thread's work space for a block, allocated at every step (``keep``: only if needed)."""
+
+
+def _inline(fn):  # type: ignore[no-untyped-def]
+    """Register ``fn`` with Numba to be inlined into its compiled caller."""
+    register_jitable(**JIT_OPTIONS)(fn)
+    return fn
+
+
+_heading = scalar(heading_point)
+_errors = scalar(loop.measured_errors)
+_start = scalar(loop.start)
+_linear = scalar(linear_update)
+_obs_input = scalar(observer_input)
+_actuate = scalar(actuate)
+_sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
+
+
+@intrinsic
+def _block(typingctx, F, b):  # type: ignore[no-untyped-def]
+    """Block ``b`` of ``F`` (``(blocks, W_ROWS, COLS)``) as a work array, in place.
+
+    Its shape and strides are constants of the compiled code, so LLVM sees that the rows
+    do not overlap and vectorises the loops over the robots (through ``F[b]``, whose row
+    stride it reads at run time, it does not).
+    """
+    ret = types.Array(types.float64, 2, "C")
+
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        src = make_array(sig.args[0])(context, builder, args[0])
+        const = lambda v: context.get_constant(types.intp, v)  # noqa: E731
+        b = context.cast(builder, args[1], sig.args[1], types.intp)
+        data = builder.gep(src.data, [builder.mul(b, const(L.W_ROWS * COLS))])
+        view = make_array(ret)(context, builder)
+        populate_array(
+            view, data=data, shape=[const(L.W_ROWS), const(COLS)],
+            strides=[const(COLS * 8), const(8)], itemsize=const(8), meminfo=src.meminfo,
+        )  # fmt: skip
+        return impl_ret_borrowed(context, builder, ret, view._getvalue())
+
+    return ret(F, b), codegen
+
+
+@_inline
+def _config(spec, inp):  # type: ignore[no-untyped-def]
+    """The record ``spec[0]`` (:data:`SPEC`) as a :class:`Config` of values."""
+    s = spec[0]
+    return Config(
+        s.bound, s.n_steps, s.ts, s.h, s.plant_steps, s.delay, s.thr2, s.steady_from, s.observe,
+        s.z1_meas, s.w_sup, s.torque_penalty, s.divergence_penalty, 2 * s.plant_steps + 1,
+        inp.shape[0] - 1,
+    )  # fmt: skip
+
+
+@_inline
+def _load(W, i, r, row, k, gi, c):  # type: ignore[no-untyped-def]
+    """Sample ``k`` (table row ``row``) of robot ``gi`` into column ``i``, as ``Chunk.load``."""
+    d1 = c.delay + 1
+    slot = k % d1 if c.delay > 0 else 0  # no integer division without a delay
+    for q in range(3):
+        r.ring[gi, slot, q] = W[L.W_S + q, i]
+    ms = (k - c.delay) % d1 if k >= c.delay and c.delay > 0 else 0
+    for q in range(3):
+        W[L.W_M + q, i] = r.ring[gi, ms, q] + r.inp[row, C_NOISE + q]
+    for q in range(6):
+        W[L.W_REF + q, i] = r.inp[row, C_REF + q]
+    W[L.W_PHIR, i] = r.inp[row, C_PHIR]
+    W[L.W_SLIP, i] = r.inp[row, C_SLIP]
+    W[L.W_SLIP + 1, i] = r.inp[row, C_SLIP + 1]
+    _stage(W, i, r.inp, row, 0, c)
+
+
+@_inline
+def _stage(W, i, inp, row, s, c):  # type: ignore[no-untyped-def]
+    """``d_v, d_w`` at the stage times of the sample's RK4 step ``s`` into column ``i``."""
+    for q in range(3):
+        W[L.W_D + q, i] = inp[row, C_DV + 2 * s + q]
+        W[L.W_D + 3 + q, i] = inp[row, C_DV + c.n_stage + 2 * s + q]
+
+
+@_inline
+def _update_z(W, i, uox, uoy):  # type: ignore[no-untyped-def]
+    """The linear observer's update with the applied ``U``: the loop's own kernel.
+
+    That is :func:`eeso.observers.family.linear_update`.
+    """
+    zs = L.W_S + L.S_Z
+    ex, ey, yx, yy = _errors(W, i)
+    n0, n1, n2, n3, n4, n5 = _linear(
+        W, i, W[zs, i], W[zs + 1, i], W[zs + 2, i], W[zs + 3, i], W[zs + 4, i], W[zs + 5, i],
+        uox, uoy, yx, yy,
+    )  # fmt: skip
+    W[zs, i] = n0
+    W[zs + 1, i] = n1
+    W[zs + 2, i] = n2
+    W[zs + 3, i] = n3
+    W[zs + 4, i] = n4
+    W[zs + 5, i] = n5
+
+
+@_inline
+def _reset(W, W0, i, gi, r, out, c):  # type: ignore[no-untyped-def]
+    """Robot ``gi`` (column ``i``) starts over from ``W0`` at its table row ``rows[gi]``.
+
+    Its mode becomes :data:`STEP`; the block's observation follows (:func:`_observe`).
+    """
+    out.rew[gi] = 0.0
+    out.term[gi] = False
+    out.trunc[gi] = False
+    for q in range(L.W_ROWS):
+        W[q, i] = W0[q, 0]
+    if c.observe:
+        for q in range(6):
+            W[L.W_S + L.S_Z + q, i] = 0.0
+    r.ks[gi] = 0
+    r.mode[gi] = STEP
+    _load(W, i, r, r.rows[gi], 0, gi, c)
+    if c.observe and c.z1_meas:
+        ex, ey, yx, yy = _errors(W, i)
+        _start(W, i, yx, yy)
+
+
+@_inline
+def _act(W, i, a0, a1):  # type: ignore[no-untyped-def]
+    """The applied torques of column ``i`` for the (clipped) action ``a0, a1``, recorded.
+
+    The scenario's torque rate limit and torque limit apply (as ``eeso bench --policy``
+    applies them; no wheel-speed limit: a pose does not tell speeds). The record is that of
+    any controller outside the loop: no ``U`` (nor ``z`` and ``U_observer`` unless
+    :func:`_observed` writes them). Returns the torques.
+    """
+    p, o = L.W_P, L.W_OUT
+    tr, tl = _actuate(
+        a0, a1, W[L.W_S + L.S_TAU, i], W[L.W_S + L.S_TAU + 1, i], 0.0, 0.0, W[p + L.P_STEP, i],
+        W[p + L.P_LIMIT, i], np.inf, W[p + 2, i], W[p + 3, i],
+    )  # fmt: skip
+    for q in range(L.R_U, L.R_Z + 6):
+        W[o + q, i] = np.nan
+    for q in range(3):
+        W[o + L.R_MEAS + q, i] = W[L.W_M + q, i]
+    W[o + L.R_TAU, i] = tr
+    W[o + L.R_TAU + 1, i] = tl
+    W[L.W_S + L.S_TAU, i] = tr
+    W[L.W_S + L.S_TAU + 1, i] = tl
+    return tr, tl
+
+
+@_inline
+def _observed(W, i):  # type: ignore[no-untyped-def]
+    """The observer on the applied torques of column ``i``: its record, then its update."""
+    p, o = L.W_P, L.W_OUT
+    for q in range(6):
+        W[o + L.R_Z + q, i] = W[L.W_S + L.S_Z + q, i]
+    uox, uoy = _obs_input(
+        W[L.W_M + 2, i], W[o + L.R_TAU, i], W[o + L.R_TAU + 1, i], 0.0, 0.0, 1.0,
+        W[p + L.P_MODEL, i], W[p + L.P_MODEL + 1, i], W[p + L.P_MODEL + 2, i],
+        W[p + L.P_MODEL + 3, i], W[p + L.P_MODEL + 4, i],
+    )  # fmt: skip
+    W[o + L.R_UO, i] = uox
+    W[o + L.R_UO + 1, i] = uoy
+    _update_z(W, i, uox, uoy)
+
+
+@_inline
+def _error(W, i, x, y, phi):  # type: ignore[no-untyped-def]
+    """``|p - r|`` of the point tracked at ``(x, y, phi)`` (the controller model's ``l``)."""
+    px, py = _heading(x, y, phi, W[L.W_P + L.P_MODEL + 4, i])
+    ex, ey = px - W[L.W_REF, i], py - W[L.W_REF + 1, i]
+    return np.sqrt(ex * ex + ey * ey)
+
+
+__all__ = [
+    "BLOCK", "COLS", "C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "Config", "IDLE",
+    "N_OBS_BASE", "PAD", "RESET", "Robots", "SPEC", "STEP", "Scratch", "Shown", "n_columns",
+]  # fmt: skip
