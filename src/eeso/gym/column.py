@@ -66,7 +66,7 @@ Robots = namedtuple("Robots", "ring inp rows ks mode act")
 """Per robot: delay lines, input table, its row and sample, mode, the policy's action."""
 Shown = namedtuple("Shown", "obs pose ref times rew term trunc")
 """What the sample shows, one row per robot (written by the step)."""
-Scratch = namedtuple("Scratch", "kl cost on held derived action keep")
+Scratch = namedtuple("Scratch", "kl cost on held derived action keep")  # on: 0 or 1
 """One thread's work space for a block, allocated at every step (``keep``: only if needed)."""
 
 

@@ -293,11 +293,16 @@ def _sample(W, W0, i0, nb, idle, tmp, r, out, c):  # type: ignore[no-untyped-def
 
 @_inline
 def _scratch(idle):  # type: ignore[no-untyped-def]
-    """A thread's :class:`Scratch`; room to keep idle robots' columns if ``idle``."""
+    """A thread's :class:`Scratch`; room to keep idle robots' columns if ``idle``.
+
+    Views of two arrays: two allocations a step (each costs, in the single environment).
+    """
+    ints = np.empty((2, BLOCK), dtype=np.int64)
+    m = N_MOVED
+    floats = np.empty((m + 7 + (L.W_ROWS if idle else 0), BLOCK))
     return Scratch(
-        np.empty(BLOCK, dtype=np.int64), np.empty(BLOCK), np.empty(BLOCK, dtype=np.bool_),
-        np.empty((N_MOVED, BLOCK)), np.empty((4, BLOCK)), np.empty((2, BLOCK)),
-        np.empty((L.W_ROWS, BLOCK if idle else 0)),
+        ints[0], floats[0], ints[1], floats[1 : 1 + m], floats[1 + m : 5 + m],
+        floats[5 + m : 7 + m], floats[7 + m :],
     )  # fmt: skip
 
 
