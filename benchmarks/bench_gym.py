@@ -26,9 +26,11 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium
+import numba
 import numpy as np
 
 import eeso
@@ -74,8 +76,12 @@ def time_vector(
     actions: str,
     repeats: int,
     parallel: bool | None = None,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> float:
-    """Best wall time [s] of ``steps - 1`` vector-env steps of ``n`` robots (after the reset)."""
+    """Best time [s] of ``steps - 1`` vector-env steps of ``n`` robots (after the reset).
+
+    Wall time, or the calling thread's CPU time (``clock=time.thread_time``).
+    """
     envs = gymnasium.make_vec(
         "eeso/Tracking-v0", num_envs=n, vectorization_mode="vector_entry_point", scenario=keys,
         parallel=parallel,
@@ -89,37 +95,41 @@ def time_vector(
     best = np.inf
     for _ in range(repeats):
         envs.reset(seed=0)
-        t0 = time.perf_counter()
+        t0 = clock()
         for k in range(steps - 1):
             envs.step(batch[k % batch.shape[0]])
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 
-def time_single(steps: int, keys: dict[str, Any], repeats: int) -> float:
-    """Best wall time [s] of ``steps - 1`` steps of one ``gymnasium.make`` env, zero torques."""
+def time_single(
+    steps: int, keys: dict[str, Any], repeats: int, clock: Callable[[], float] = time.perf_counter
+) -> float:
+    """Best time [s] of ``steps - 1`` steps of one ``gymnasium.make`` env, zero torques."""
     env = gymnasium.make("eeso/Tracking-v0", scenario=keys)
     zero = np.zeros(2)
     best = np.inf
     for _ in range(repeats):
         env.reset(seed=0)
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(steps - 1):
             env.step(zero)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 
-def time_batch(n: int, keys: dict[str, Any], repeats: int) -> float:
-    """Best wall time [s] of ``simulate_batch`` over ``n`` robots (metrics only)."""
+def time_batch(
+    n: int, keys: dict[str, Any], repeats: int, clock: Callable[[], float] = time.perf_counter
+) -> float:
+    """Best time [s] of ``simulate_batch`` over ``n`` robots (metrics only)."""
     sc = eeso.load_scenario(overrides=keys)
     xs = np.linspace(2.0, 4.0, n)
     eeso.simulate_batch(sc, vary={"initial.x": xs[: min(n, 64)]})  # load the compiled code
     best = np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         eeso.simulate_batch(sc, vary={"initial.x": xs})
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best
 
 
@@ -150,16 +160,31 @@ def main() -> None:
     )
     single = "single env (gymnasium.make), zero actions"
     rates[single] = (steps - 1) / time_single(steps, keys, repeats)
+    # one core, timed by the calling thread's CPU time: what other processes on the machine
+    # take does not count (a shared machine's wall times of the parallel rows do not tell much)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    cpu = time.thread_time
+    one = {"simulate_batch, one thread": n * steps / time_batch(n, keys, repeats, cpu)}
+    numba.set_num_threads(threads)
+    one["vector env, zero actions, parallel=False"] = robot_steps / time_vector(
+        n, steps, keys, "zero", repeats, parallel=False, clock=cpu
+    )
+    one[single] = (steps - 1) / time_single(steps, keys, repeats, cpu)
     print(f"N = {n}, {steps} samples, best of {repeats}")
     print(f"{'case':<44} {'robot-steps/s':>14} {'x simulate_batch':>17}")
     for name, rate in rates.items():
         print(f"{name:<44} {rate:>14.3g} {rate / rates['simulate_batch']:>17.3f}")
+    print("one core, timed by the calling thread's CPU time:")
+    for name, rate in one.items():
+        print(f"  {name:<42} {rate:>14.3g} {rate / one['simulate_batch, one thread']:>17.3f}")
     ratio = rates["vector env, zero actions"] / rates["simulate_batch"]
     print(f"vector env / simulate_batch at N = {n}: {ratio:.3f} (target >= 0.6)")
     print(f"single env: {rates[single]:.3g} steps/s (target >= 2e5)")
     if args.json:
         with open(args.json, "w") as fh:
-            record = {"num_envs": n, "steps": steps, "check": error, "rates": rates, "ratio": ratio}
+            record = {"num_envs": n, "steps": steps, "check": error, "rates": rates,
+                      "ratio": ratio, "one_core_cpu": one}  # fmt: skip
             json.dump(record, fh, indent=2)
 
 
