@@ -7,7 +7,9 @@ Python between samples: the ceiling for the environment. Both run the paper scen
 (differing start positions for the batch), over the same horizon, measured in the same
 run; the single environment (``gymnasium.make``, with Gymnasium's wrappers) is timed too.
 It prints the ratio vector env / ``simulate_batch`` at N (target: at least 0.6 at N = 1024)
-and the single environment's steps/s (target: at least 2e5).
+and the single environment's steps/s (target: at least 2e5). On one core, timed by the
+calling thread's CPU time (what other processes take does not count), it also gives
+``simulate_batch`` on one thread, the vector env with ``parallel=False`` and the single env.
 
 First it checks that the environment computes what the simulator computes: a zero-torque
 episode of the vector env gives the metrics of :func:`eeso.sim.external.run_external` with a
