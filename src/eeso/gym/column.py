@@ -61,7 +61,12 @@ SPEC = np.dtype(
         ("divergence_penalty", "f8"),
     ]
 )
-Config = namedtuple("Config", [*SPEC.names, "n_stage", "last"])
+Config = namedtuple(
+    "Config",
+    "bound n_steps ts h plant_steps delay thr2 steady_from observe z1_meas w_sup torque_penalty "
+    "divergence_penalty n_stage last",
+)
+"""The record's values and two derived ones: stage times a sample, the table's last row."""
 Robots = namedtuple("Robots", "ring inp rows ks mode act")
 """Per robot: delay lines, input table, its row and sample, mode, the policy's action."""
 Shown = namedtuple("Shown", "obs pose ref times rew term trunc")

@@ -232,7 +232,7 @@ class Fleet:
             self._refill()
         before = (self.obs, self.pose, self.ref, self.times, self.reward, self.terminated,
                   self.truncated)  # fmt: skip
-        out = tuple(np.empty_like(a) for a in before) if fresh else before
+        out: tuple[Any, ...] = tuple(np.empty_like(a) for a in before) if fresh else before
         idle = np.flatnonzero(self.mode == K.IDLE) if fresh and self.n_idle else None
         ended = self._step(self.F, self.W0, self._robots, actions, out, self.spec, self._workers)
         if ended < 0:
