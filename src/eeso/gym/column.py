@@ -129,13 +129,17 @@ def _config(spec, inp):  # type: ignore[no-untyped-def]
 @_inline
 def _load(W, i, r, row, k, gi, c):  # type: ignore[no-untyped-def]
     """Sample ``k`` (table row ``row``) of robot ``gi`` into column ``i``, as ``Chunk.load``."""
-    d1 = c.delay + 1
-    slot = k % d1 if c.delay > 0 else 0  # no integer division without a delay
-    for q in range(3):
-        r.ring[gi, slot, q] = W[L.W_S + q, i]
-    ms = (k - c.delay) % d1 if k >= c.delay and c.delay > 0 else 0
-    for q in range(3):
-        W[L.W_M + q, i] = r.ring[gi, ms, q] + r.inp[row, C_NOISE + q]
+    if c.delay == 0:  # the state itself is measured: no delay line, no integer division
+        for q in range(3):
+            W[L.W_M + q, i] = W[L.W_S + q, i] + r.inp[row, C_NOISE + q]
+    else:
+        d1 = c.delay + 1
+        slot = k % d1
+        for q in range(3):
+            r.ring[gi, slot, q] = W[L.W_S + q, i]
+        ms = (k - c.delay) % d1 if k >= c.delay else 0
+        for q in range(3):
+            W[L.W_M + q, i] = r.ring[gi, ms, q] + r.inp[row, C_NOISE + q]
     for q in range(6):
         W[L.W_REF + q, i] = r.inp[row, C_REF + q]
     W[L.W_PHIR, i] = r.inp[row, C_PHIR]
