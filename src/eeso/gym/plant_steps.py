@@ -1,10 +1,13 @@
-"""The environment's step for any plant member of the loop: its changing rows and kernels.
+"""The environment's step for any plant member of the loop: its blocks, kept rows and kernels.
 
-The compiled step of :mod:`eeso.gym.kernel` copies, per robot block, only the rows of the work
-array that change from sample to sample (:data:`eeso.gym.kernel.DYNAMIC`, ``MOVED``). A plant
-with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps those among them, and
-its own supervision and step (:func:`eeso.sim.loop.plant_kernels`) replace the rigid
-plant's in a copy of that step compiled for it; the rigid plant runs the module's own.
+The compiled step of :mod:`eeso.gym.kernel` steps the robots' work arrays where they lie, in
+blocks of :data:`eeso.gym.kernel.BLOCK` robots. A robot ending its episode keeps the rows the
+plant step and the next sample's load change (:data:`eeso.gym.kernel.MOVED`); a plant with
+states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps those too, and its own
+supervision and step (:func:`eeso.sim.loop.plant_kernels`) replace the rigid plant's in a
+copy of the step compiled for it; so do metric members registered after import (the
+accumulator rows grow, the observer's rows after them move: the copy binds that layout). The
+rigid plant with the built-in metrics runs the module's own.
 """
 
 from __future__ import annotations
@@ -14,8 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from eeso.controllers import get_controller
+from eeso.gym import column as C
 from eeso.gym import kernel as K
 from eeso.metrics.family import registered
+from eeso.observers.family import linear_update
 from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
 from eeso.sim import loop
@@ -23,70 +29,70 @@ from eeso.sim.compiled import compile_cached, kernel_tag
 from eeso.sim.jit import scalar
 from eeso.sim.streaming import accumulate, composed
 
-Ranges = tuple[tuple[int, int], ...]
+#: the per-robot kernels of :mod:`eeso.gym.column` a copy of the step rebinds
+COLUMN_PARTS = ("_config", "_load", "_stage", "_update_z", "_reset", "_act", "_observed", "_error")
 
 
-def dynamic_rows(plant: Any = RIGID) -> tuple[Ranges, Ranges]:
-    """``(dynamic, moved)``: the changing rows and those an ending robot keeps, for ``plant``.
-
-    ``dynamic`` (:data:`eeso.gym.kernel.DYNAMIC`): ranges ``(lo, hi)`` of rows; ``moved`` the
-    rows a robot ending its episode keeps (:data:`eeso.gym.kernel.MOVED`).
-
-    A plant with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps them among
-    the changing rows: its rows up to the observer's state come along in the last range.
-    """
+def moved_rows(plant: Any = RIGID) -> tuple[tuple[int, int], ...]:
+    """The rows a robot ending its episode keeps (:data:`eeso.gym.kernel.MOVED`), for ``plant``."""
     extra = len(plant.states)
     if not extra:
-        return K.DYNAMIC, K.MOVED
+        return K.MOVED
     lo = L.W_PLANT_S
-    dynamic = (*K.DYNAMIC[:2], (lo, K.LAST))
-    return dynamic, ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT), (lo, lo + extra))
+    return (*K.MOVED, (lo, lo + extra))
 
 
-def blocked(W0, n, plant=RIGID):  # type: ignore[no-untyped-def]
-    """The changing rows of ``n`` robots' work arrays, ``(blocks, N_DYNAMIC, COLS)``.
+def blocked(W0, n):  # type: ignore[no-untyped-def]
+    """``n`` robots' work arrays in blocks, ``(blocks, rows, COLS)``, each at ``W0``.
 
-    Robot ``i`` in column ``i % BLOCK`` of block ``i // BLOCK``, every robot at the
-    template ``W0`` (``(W_ROWS, 1)``).
+    Robot ``i`` in column ``i % BLOCK`` of block ``i // BLOCK``; ``W0`` is the template
+    (``(rows, 1)``, laid out for the EESO the environment observes with).
     """
-    dynamic, _ = dynamic_rows(plant)
     nblocks = (n + K.BLOCK - 1) // K.BLOCK
-    rows = np.concatenate([W0[lo:hi, 0] for lo, hi in dynamic])
-    return np.ascontiguousarray(np.broadcast_to(rows[None, :, None], (nblocks, rows.size, K.COLS)))
+    shape = (nblocks, W0.shape[0], K.COLS)
+    return np.ascontiguousarray(np.broadcast_to(W0[None, :, :1], shape))
 
 
-def column(D, W0, i, plant=RIGID):  # type: ignore[no-untyped-def]
-    """Robot ``i``'s whole work-array column (a copy): the template with ``D``'s rows in."""
-    dynamic, _ = dynamic_rows(plant)
-    col = W0[:, 0].copy()
-    d = D[i // K.BLOCK, :, i % K.BLOCK]
-    q = 0
-    for lo, hi in dynamic:
-        col[lo:hi] = d[q : q + hi - lo]
-        q += hi - lo
-    return col
+def column(F, i):  # type: ignore[no-untyped-def]
+    """Robot ``i``'s work-array column (a copy)."""
+    return F[i // K.BLOCK, :, i % K.BLOCK].copy()
 
 
 _PLANT_STEPS: dict[tuple[Any, ...], dict[str, Any]] = {}
 
 
-def _plant_step_robots(plant: Any) -> dict[str, Any]:
-    """:data:`STEP_ROBOTS` for another plant member (or other metric members).
+def _copies(names: tuple[str, ...], glb: dict[str, Any]) -> None:
+    """Copies of the functions ``names`` of ``glb`` over ``glb`` itself, in it (inlined)."""
+    for name in names:
+        fn = glb[name]
+        glb[name] = K._inline(types.FunctionType(fn.__code__, glb, name, fn.__defaults__))
 
-    Its supervision (folding the metrics registered now), step and changing rows.
+
+def _plant_step_robots(plant: Any) -> dict[str, Any]:
+    """:data:`STEP_ROBOTS` for another plant member or other metric members.
+
+    Its supervision (folding the metrics registered now), step and kept rows, over the work
+    array laid out for the EESO with those metrics (the observer's rows follow the
+    accumulators: ``W_ROWS``, ``OBS_Z`` and the observer's kernels bound for that layout).
     """
     key = (plant, registered())
     if key not in _PLANT_STEPS:
+        lay = L.member_layout(get_controller("eeso"))
+        rows = lay.names
+        done: dict[Any, Any] = {}
+        sizes = {"W_ROWS": lay.rows, "OBS_Z": lay.obs_z}
+        col = {**C._reset.__globals__, **sizes, "_block": C.block_view(lay.rows),
+               "_linear": scalar(loop.bind_rows(linear_update, rows, done)),
+               "_start": scalar(loop.bind_rows(loop.start, rows, done))}  # fmt: skip
+        _copies(COLUMN_PARTS, col)
         sup, adv = (scalar(f) for f in loop.plant_kernels(plant))
-        dynamic, moved = dynamic_rows(plant)
-        glb = {**K._step_robots_py.__globals__, "_supervise": sup, "_advance": adv,
+        moved = moved_rows(plant)
+        glb = {**K._step_robots_py.__globals__, **sizes, "_supervise": sup, "_advance": adv,
                "MOVED": moved, "N_MOVED": sum(hi - lo for lo, hi in moved),
-               "DYNAMIC": dynamic, "N_DYNAMIC": sum(hi - lo for lo, hi in dynamic)}  # fmt: skip
-        for name in ("_moved", "_step_block"):
-            fn = glb[name]
-            glb[name] = K._inline(types.FunctionType(fn.__code__, glb, name, fn.__defaults__))
+               **{name: col[name] for name in ("_block", *COLUMN_PARTS)}}  # fmt: skip
+        _copies(K.PARTS, glb)
         fn = types.FunctionType(K._step_robots_py.__code__, glb, "_step_robots_py")
-        tag = kernel_tag(plant.name, loop.plant_kernels(plant))
+        tag = kernel_tag(plant.name, loop.plant_kernels(plant)) + K.TAG
         _PLANT_STEPS[key] = {
             "serial": compile_cached(fn, tag=tag),
             "parallel": compile_cached(fn, True, tag + "_par"),
@@ -105,4 +111,4 @@ def step_robots(parallel: bool = False, plant: Any = RIGID):  # type: ignore[no-
     return steps["parallel" if parallel else "serial"]
 
 
-__all__ = ["blocked", "column", "dynamic_rows", "step_robots"]
+__all__ = ["blocked", "column", "moved_rows", "step_robots"]
