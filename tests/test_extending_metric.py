@@ -170,6 +170,30 @@ def test_the_gymnasium_vector_env_reports_them() -> None:
     _check({n: float(metrics[n][i]) for n in NEW}, expected(zero, 0.2))
 
 
+def test_the_gymnasium_env_observes_the_eeso_with_them() -> None:
+    """Registered metrics move the observer's rows: the observed estimates stay the EESO's
+    (those of an :class:`eeso.Controller` told the same measurements)."""
+    pytest.importorskip("gymnasium")
+    from eeso.gym import TrackingEnv
+
+    keys = {"simulation.duration": 0.3, "simulation.steady_state_from": 0.1,
+            "sensor.noise_std": [0.01, 0.01, 0.005], "sensor.delay_samples": 1}  # fmt: skip
+    env = TrackingEnv(keys, observe_eeso=True)
+    obs, info = env.reset(seed=5)
+    ctrl = eeso.Controller.from_scenario(env.episode_scenario)
+    ctrl.reset(info["t"], info["measured_pose"], info["reference"])
+    gap, steps = 0.0, 0
+    while True:
+        gap = max(gap, float(np.max(np.abs(obs[12:] - ctrl.z))))
+        tau = ctrl.step(info["t"], info["measured_pose"], info["reference"])
+        obs, _, terminated, truncated, info = env.step(np.array(tau))
+        steps += 1
+        if terminated or truncated:
+            break
+    assert steps > 100 and gap < 1e-12
+    assert set(NEW) <= set(info["metrics"])
+
+
 class Zero:
     """A controller that holds zero torque (what the vector env's actions were)."""
 
