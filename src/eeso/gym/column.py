@@ -20,10 +20,10 @@ from eeso.model import heading_point
 from eeso.observers.family import linear_update
 from eeso.sim import layout as L
 from eeso.sim import loop, trig
-from eeso.sim.layout import OBS_Z, W_ROWS
 from eeso.sim.compiled import BLOCK  # robots per block, as the batch
 from eeso.sim.jit import JIT_OPTIONS, scalar
 from eeso.sim.kernels import actuate, observer_input
+from eeso.sim.layout import OBS_Z, W_ROWS
 
 STEP, RESET, IDLE = 0, 1, 2
 PAD = 8  # spare columns of a block

@@ -65,9 +65,9 @@ from eeso.gym.column import (
 from eeso.sim import layout as L
 from eeso.sim import loop
 from eeso.sim import streaming as ST
-from eeso.sim.layout import OBS_Z, W_ROWS
 from eeso.sim.compiled import compile_cached
 from eeso.sim.jit import scalar
+from eeso.sim.layout import OBS_Z, W_ROWS
 
 _supervise = scalar(loop.supervise)
 _advance = scalar(loop.advance)
