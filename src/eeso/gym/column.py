@@ -1,7 +1,7 @@
 """One robot's column of the environment's step: its inputs, torques, start and error.
 
 The per-robot kernels of :mod:`eeso.gym.kernel` (each on column ``i`` of a block ``W``), the
-layout of the input table and the structs the step works over: :data:`SPEC` (the fleet's
+layout of the input table and the structs the step works over: :data:`FLEET` (the fleet's
 constants, one record, read into a :class:`Config`), :class:`Robots` (the per-robot arrays the
 step reads and updates), :class:`Shown` (what the sample shows) and :class:`Scratch`.
 """
@@ -45,7 +45,7 @@ def n_columns(plant_steps: int) -> int:
 N_OBS_BASE = 12  # measured x, y, cos phi, sin phi; reference (6); measured error (2)
 
 #: the fleet's constants, one record (``Fleet.spec``): the step reads them into a :class:`Config`
-SPEC = np.dtype(
+FLEET = np.dtype(
     [
         ("bound", "f8"),  # action bound [N m]
         ("n_steps", "i8"),  # the last sample of an episode
@@ -129,7 +129,7 @@ _block = block_view(W_ROWS)
 
 @_inline
 def _config(spec, inp):  # type: ignore[no-untyped-def]
-    """The record ``spec[0]`` (:data:`SPEC`) as a :class:`Config` of values."""
+    """The record ``spec[0]`` (:data:`FLEET`) as a :class:`Config` of values."""
     s = spec[0]
     return Config(
         s.bound, s.n_steps, s.ts, s.h, s.plant_steps, s.delay, s.thr2, s.steady_from, s.observe,
@@ -251,6 +251,6 @@ def _error(W, i, x, y, phi):  # type: ignore[no-untyped-def]
 
 __all__ = [
     "BLOCK", "COLS", "C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "Config", "IDLE",
-    "N_OBS_BASE", "PAD", "RESET", "Robots", "SPEC", "STEP", "Scratch", "Shown", "block_view",
+    "N_OBS_BASE", "PAD", "RESET", "Robots", "FLEET", "STEP", "Scratch", "Shown", "block_view",
     "n_columns",
 ]  # fmt: skip

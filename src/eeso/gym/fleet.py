@@ -159,7 +159,7 @@ class Fleet:
         self._step = PS.step_robots(self.parallel, plan.plant)
         self._workers = min(numba.get_num_threads(), len(self.F)) if self.parallel else 1
         self._robots = (self.ring, self.table, self.rows, self.ks, self.mode)  # kernel.Robots
-        self.spec = np.zeros(1, dtype=K.SPEC)  # the step's constants
+        self.spec = np.zeros(1, dtype=K.FLEET)  # the step's constants
         self.spec[0] = (
             self.bound, plan.n_steps, plan.ts, plan.h, plan.plant_steps, plan.delay,
             plan.divergence_threshold**2, plan.steady_state_from, self.observe,

@@ -11,7 +11,7 @@ arithmetic is that of every other engine.
 The step is a sequence of small parts, each a loop over the robots of one block (load the
 inputs, apply the policy's torques, supervise, end the episodes, advance the plant, put back
 what should not move, reward, observe), over the structs of :mod:`eeso.gym.column`:
-:data:`SPEC` (the fleet's constants, one record), :class:`Robots` (the per-robot arrays the
+:data:`FLEET` (the fleet's constants, one record), :class:`Robots` (the per-robot arrays the
 step reads and updates) and :class:`Shown` (what the sample shows, written by the step); the
 per-robot kernels are there too.
 
@@ -43,7 +43,7 @@ from eeso.gym.column import (
     N_OBS_BASE,
     PAD,
     RESET,
-    SPEC,
+    FLEET,
     STEP,
     Robots,
     Scratch,
@@ -342,7 +342,7 @@ def _step_robots_py(F, W0, robots, act, shown, spec, workers):  # type: ignore[n
     ``(blocks, W_ROWS, COLS)``, each block stepped where it lies (:func:`_block`) by
     :func:`_sample`, a sequence of branch-free loops over its robots, which LLVM vectorises.
     ``robots`` is :class:`Robots` but the action ``act`` (``(n, 2)``), ``shown`` is
-    :class:`Shown`, ``spec`` a one-record array of :data:`SPEC`. Each of ``workers`` threads
+    :class:`Shown`, ``spec`` a one-record array of :data:`FLEET`. Each of ``workers`` threads
     takes a contiguous run of blocks (interleaved blocks would share the cache lines of the
     per-robot flags between the cores).
 
@@ -375,6 +375,6 @@ STEP_ROBOTS = {
 
 __all__ = [
     "BLOCK", "COLS", "C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "IDLE", "MOVED", "N_OBS_BASE",
-    "PAD", "PARTS", "RESET", "SPEC", "STEP", "STEP_ROBOTS", "TAG", "Robots", "Scratch", "Shown",
+    "PAD", "PARTS", "RESET", "FLEET", "STEP", "STEP_ROBOTS", "TAG", "Robots", "Scratch", "Shown",
     "n_columns",
 ]  # fmt: skip
