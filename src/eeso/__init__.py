@@ -23,6 +23,9 @@ from eeso.plants import PLANTS, PlantKind, register_plant  # noqa: E402
 from eeso.response import ResponseInfo, response_info  # noqa: E402
 from eeso.scenario import Scenario, ScenarioError, load_scenario, with_overrides  # noqa: E402
 from eeso.sim import BatchResult, Result, simulate_batch  # noqa: E402
+from eeso.sim.carry import freeze_builtin as _freeze_builtin  # noqa: E402
+
+_freeze_builtin()  # what is registered now is built in; later members travel to workers
 
 __all__ = [
     "CONTROLLERS",

@@ -29,6 +29,7 @@ import pandas as pd
 
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import Scenario, ScenarioError
+from eeso.sim.carry import capture, carried_task
 from eeso.sweep import SweepError, SweepStore
 from eeso.sweep.store import arrow_schema, runs_table
 
@@ -227,8 +228,9 @@ def run_cases(
         # a batch's every method before the next batch: its cases finish (and are written)
         # while the others run
         tasks.sort(key=lambda task: (order[id(task[1][0])], task[0]))
+        run = carried_task(batch_task, capture())  # the user's members, for process workers
         for n, (k, batch) in enumerate(tasks):
-            fut = client.submit(batch_task, [p.case.scenario for p in batch], methods[k],
+            fut = client.submit(run, [p.case.scenario for p in batch], methods[k],
                                 backend, key=f"eeso-bench-{methods[k]}-{attempt}-{n}",
                                 retries=2)  # fmt: skip
             futures[fut] = (k, batch)

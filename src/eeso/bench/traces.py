@@ -16,6 +16,7 @@ import numpy as np
 from eeso._io import write_atomic
 from eeso.bench.suite import Case, Suite
 from eeso.scenario import Scenario
+from eeso.sim.carry import capture, carried_task
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -54,8 +55,9 @@ def trace_task(scenario: Scenario, method: str, backend: str) -> dict[str, np.nd
 def compute_traces(client: Client, suite: Suite, methods: Sequence[str], backend: str) -> Traces:
     """Run every method on each family's first case on ``client``; the thinned series."""
     cases = shown_cases(suite)
+    task = carried_task(trace_task, capture())  # the user's members, for process workers
     futures: dict[tuple[str, str], Any] = {
-        (family, m): client.submit(trace_task, case.scenario, m, backend, pure=False)
+        (family, m): client.submit(task, case.scenario, m, backend, pure=False)
         for family, case in cases.items()
         for m in methods
     }

@@ -31,6 +31,7 @@ import pyarrow as pa
 from eeso._io import write_reason
 from eeso.metrics import METRIC_NAMES
 from eeso.scenario import Scenario, ScenarioError
+from eeso.sim.carry import capture, carried_task
 from eeso.sweep.cluster import SweepError, check_scheduler_address, connect
 from eeso.sweep.plan import Chunk, default_chunk_size, make_chunks
 from eeso.sweep.spec import Sweep, build_sweep
@@ -126,6 +127,7 @@ def execute(
     # task keys unique to this call: a rerun on the same client after a failure must not be
     # handed the futures this call cancelled (same key, status "cancelled", no exception)
     attempt = uuid.uuid4().hex[:8]
+    task = carried_task(simulate_chunk, capture())  # the user's members, for process workers
 
     def submit() -> bool:
         chunk = next(pending, None)
@@ -136,7 +138,7 @@ def execute(
             f"{backend}-{attempt}"
         )
         fut = client.submit(
-            simulate_chunk,
+            task,
             sweep.base,
             chunk.controller,
             task_vary(chunk.vary(sweep)),
