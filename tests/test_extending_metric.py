@@ -148,6 +148,64 @@ def test_the_benchmark_results_carry_them(tmp_path) -> None:  # type: ignore[no-
     _check({n: row[n] for n in NEW}, expected(res, case.scenario.simulation.steady_state_from))
 
 
+def test_process_workers_report_them(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A sweep and the benchmark on worker processes, which never imported this module: the
+    members registered here travel with the tasks, and the compiled engine composes its
+    kernels for them there. Their columns hold what this process computes."""
+    pytest.importorskip("distributed")
+    from dataclasses import replace
+
+    from eeso.bench import run_bench, standard_suite
+    from eeso.sweep import build_sweep, load_results, run_sweep
+
+    sc = _scenario()
+    xs = [3.0, 2.0, 2.5]
+    sweep = build_sweep(sc, grid={"initial.x": xs}, controllers=("eeso",))
+    run_sweep(sweep, tmp_path / "sweep", workers=1, chunk_size=2, backend="numba",
+              processes=True)  # fmt: skip
+    got = load_results(tmp_path / "sweep").sort_values("run_id")
+    here = eeso.simulate_batch(sc, vary={"initial.x": xs}, backend="numba", keep="metrics")
+    for name in NEW:
+        assert got[name].tolist() == here[name].tolist(), name
+    one = eeso.simulate(_scenario(**{"initial.x": 2.0}), backend="numba")
+    _check({n: got[n].iloc[1] for n in NEW}, expected(one, 1.0))
+
+    suite = standard_suite()
+    suite = replace(suite, cases=suite.cases[:1])
+    rep = run_bench(suite, tmp_path / "bench", methods=["eeso"], backend="numba", workers=1,
+                    processes=True, traces=False)  # fmt: skip
+    row = rep.results[rep.results["method"] == "eeso"].iloc[0]
+    res = eeso.simulate(suite.cases[0].scenario, controller="eeso", backend="numba")
+    assert {n: row[n] for n in NEW} == {n: res.metrics[n] for n in NEW}
+
+
+def test_a_member_that_cannot_travel_is_named() -> None:
+    """A member pickle cannot carry fails in the worker that needs it, naming the member;
+    in this process (thread workers) it is not needed and nothing fails."""
+    pytest.importorskip("cloudpickle")
+    import threading
+    from dataclasses import replace
+
+    from eeso.sim.carry import CarryError, capture, install
+
+    lock = threading.Lock()
+
+    def finish(A, run):  # type: ignore[no-untyped-def]
+        with lock:
+            return {"x_locked": A[0]}
+
+    eeso.register_metric(eeso.Metric("locked-test", (eeso.Output("x_locked"),), 1,
+                                     above_accumulate, finish))  # fmt: skip
+    try:
+        carried = capture()
+        assert carried is not None
+        install(carried)  # the process it came from: nothing to do
+        with pytest.raises(CarryError, match=r"cannot pickle the registered .*metric locked-test"):
+            install(replace(carried, origin="another process"))
+    finally:
+        unregister_metric("locked-test")
+
+
 def test_the_gymnasium_vector_env_reports_them() -> None:
     pytest.importorskip("gymnasium")
     from eeso.gym import TrackingVectorEnv

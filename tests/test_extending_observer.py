@@ -222,3 +222,28 @@ def test_eeso_bench_scores_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
     row = report.results.set_index("method").loc[NAME]
     expected = eeso.simulate(eeso.load_scenario(overrides=SHORT)).metrics
     assert row["rms_error"] == expected["rms_error"]
+
+
+def test_process_workers_run_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """`eeso bench` and a sweep on worker processes, which never imported this module: the
+    observer and its method travel with the tasks and give what this process computes."""
+    pytest.importorskip("distributed")
+    from eeso.bench import load_suite, run_bench
+    from eeso.sweep import build_sweep, load_results, run_sweep
+
+    suite = tmp_path / "suite.toml"
+    suite.write_text(
+        '[suite]\nname = "gpi"\nversion = "0.1"\n\n[[case]]\nid = "circle"\nfamily = "plain"\n'
+        'description = "the paper circle, 2 s"\noverrides = { "simulation.duration" = 2.0, '
+        '"simulation.steady_state_from" = 1.0, "observer.delta" = 0.05 }\n'
+    )
+    report = run_bench(load_suite(suite), tmp_path / "out", methods=[NAME], workers=1,
+                       backend="numba", traces=False)  # fmt: skip
+    expected = eeso.simulate(eeso.load_scenario(overrides=SHORT), backend="numba").metrics
+    assert report.results.set_index("method").loc[NAME, "rms_error"] == expected["rms_error"]
+    sc = eeso.load_scenario(overrides=SHORT)
+    sweep = build_sweep(sc, grid={"initial.x": [3.0, 2.0]}, controllers=(NAME,))
+    run_sweep(sweep, tmp_path / "sweep", workers=1, backend="numpy", processes=True)
+    got = load_results(tmp_path / "sweep").sort_values("run_id")["rms_error"].tolist()
+    here = eeso.simulate_batch(sc, vary={"initial.x": [3.0, 2.0]}, backend="numpy")
+    assert got == here["rms_error"].tolist()

@@ -154,3 +154,17 @@ def test_the_gymnasium_env_runs_it() -> None:
     vec.reset(seed=1)
     obs, *_ = vec.step(np.zeros((40, 2)))
     assert np.isfinite(obs).all()
+
+
+def test_process_workers_run_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A sweep on worker processes, which never imported this module: the plant travels
+    with the tasks and gives what this process computes."""
+    pytest.importorskip("distributed")
+    from eeso.sweep import build_sweep, load_results, run_sweep
+
+    sc = _scenario()
+    sweep = build_sweep(sc, grid={"initial.x": [3.0, 2.0]}, controllers=("eeso",))
+    run_sweep(sweep, tmp_path / "sweep", workers=1, backend="numpy", processes=True)
+    got = load_results(tmp_path / "sweep").sort_values("run_id")["rms_error"].tolist()
+    here = eeso.simulate_batch(sc, vary={"initial.x": [3.0, 2.0]}, backend="numpy")
+    assert got == here["rms_error"].tolist()
