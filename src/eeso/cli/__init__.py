@@ -7,6 +7,7 @@ import click
 from eeso import __version__
 from eeso.cli.analyze import analyze
 from eeso.cli.bench import bench
+from eeso.cli.common import import_members
 from eeso.cli.explore import explore
 from eeso.cli.export import export_group
 from eeso.cli.map import map_command
@@ -21,6 +22,18 @@ from eeso.cli.tune import tune
 
 @click.group(cls=EesoGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="eeso")
+@click.option(
+    "--import",
+    "imports",
+    multiple=True,
+    metavar="MODULE",
+    envvar="EESO_IMPORT",
+    expose_value=False,
+    callback=import_members,
+    help="Import MODULE (a module name, or a file ending in .py) before the command: the "
+    "methods, observers, plants and metrics it registers can then be chosen. Repeatable; "
+    "EESO_IMPORT may list modules too (separated by spaces).",
+)
 def cli() -> None:
     """eeso: EESO-based output-feedback tracking control of wheeled mobile robots.
 

@@ -204,7 +204,7 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
     "Error system to analyse (default: controller.type of the scenario). The bounds, "
     "the certificate and the margins hold for the linear methods (eeso, eso, eso-ff); for "
     "another method it says that it is not linear instead of printing them.",
-    sorted(n for n, m in CONTROLLERS.items() if m.embeddable),
+    lambda: sorted(n for n, m in CONTROLLERS.items() if m.embeddable),
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the analysis as JSON.")
 @click.option(

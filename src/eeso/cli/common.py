@@ -6,8 +6,9 @@ outcome classes of a run in :func:`eeso.metrics.outcomes`.
 
 from __future__ import annotations
 
+import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -161,12 +162,73 @@ def one_cluster(scheduler: str | None, workers: int | None, local: str = "the em
         fail(f"--workers sizes {local} cluster; it cannot be combined with --scheduler")
 
 
-def controller_option(help_text: str, choices: Sequence[str] | None = None) -> Callable[..., Any]:
-    """``--controller NAME``: a registered controller (sorted), or one of ``choices``."""
+class RegistryChoice(click.Choice):  # type: ignore[type-arg]
+    """A ``click.Choice`` whose choices are ``names()`` when the command line is read.
+
+    So a member registered after the command was built (by ``eeso --import MODULE``, a
+    plug-in) can be chosen; ``--help`` and the message for a bad value list it too.
+    """
+
+    def __init__(self, names: Callable[[], Iterable[str]]) -> None:
+        self._names = names
+        super().__init__(())
+
+    @property  # type: ignore[override]
+    def choices(self) -> tuple[str, ...]:
+        return tuple(self._names())
+
+    @choices.setter
+    def choices(self, value: Any) -> None:  # click.Choice.__init__ sets it: the registry rules
+        pass
+
+
+def controller_option(
+    help_text: str, choices: Callable[[], Iterable[str]] | None = None
+) -> Callable[..., Any]:
+    """``--controller NAME``: a registered controller (sorted), or one of ``choices()``.
+
+    Both are read when the command line is parsed (:class:`RegistryChoice`).
+    """
     from eeso.controllers import CONTROLLERS
 
-    names = sorted(CONTROLLERS) if choices is None else list(choices)
-    return click.option("--controller", type=click.Choice(names), default=None, help=help_text)
+    names = choices or (lambda: sorted(CONTROLLERS))
+    return click.option("--controller", type=RegistryChoice(names), default=None, help=help_text)
+
+
+def import_members(ctx: click.Context, param: click.Parameter, values: Sequence[str]) -> None:
+    """``eeso --import MODULE``: import each module (a name, or a ``.py`` file) first.
+
+    A name is looked up as ``python -m`` would (the current folder included, after the
+    rest of the path).
+
+    What it registers (methods, observers, plants, metrics) can then be chosen by the
+    command's options; an import that fails exits 2 naming the module.
+    """
+    import importlib
+    import importlib.util
+
+    from eeso._user import UserCodeError, call_user
+
+    for value in values:
+        try:
+            if value.endswith(".py"):
+                path = Path(value)
+                if not path.is_file():
+                    raise UserCodeError(f"{value}: no such file")
+                spec = importlib.util.spec_from_file_location(path.stem, path)
+                module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+                sys.modules[path.stem] = module  # where its members' functions live
+                try:
+                    call_user(spec.loader.exec_module, f"{value}", module)  # type: ignore[union-attr]
+                except UserCodeError:
+                    sys.modules.pop(path.stem, None)
+                    raise
+            else:  # as python -m would find it: the current folder too (last)
+                if os.getcwd() not in sys.path:
+                    sys.path.append(os.getcwd())
+                call_user(importlib.import_module, f"module {value!r}", value)
+        except UserCodeError as err:
+            raise click.BadParameter(f"cannot import it: {err}", ctx, param) from None
 
 
 def out_option(help_text: str, **extra: Any) -> Callable[..., Any]:
@@ -198,11 +260,13 @@ __all__ = [
     "EXIT_SIGINT",
     "EXIT_SIGTERM",
     "OutputError",
+    "RegistryChoice",
     "backend_option",
     "controller_option",
     "dask_options",
     "fail",
     "force_option",
+    "import_members",
     "one_cluster",
     "out_option",
     "parse_sets",

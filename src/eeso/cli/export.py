@@ -27,7 +27,6 @@ if TYPE_CHECKING:
     from eeso.scenario import Scenario
 
 EXIT_VERIFY_FAILED = 4
-EMBEDDABLE = tuple(embeddable())  # every registered method a real loop can run
 
 
 @click.group(name="export")
@@ -39,7 +38,7 @@ def export_group() -> None:
 @scenario_options
 @controller_option(
     "Controller to export (overrides controller.type; 'ideal' needs the true state).",
-    list(EMBEDDABLE),
+    embeddable,
 )
 @click.option(
     "--precision",

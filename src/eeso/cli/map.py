@@ -18,6 +18,7 @@ from eeso.analysis.maps import (
     stability_map,
 )
 from eeso.cli.common import (
+    RegistryChoice,
     backend_option,
     controller_option,
     dask_options,
@@ -35,7 +36,6 @@ from eeso.cli.provenance import provenance, scenario_toml
 from eeso.metrics import BOOL_METRICS, METRIC_NAMES
 from eeso.scenario import Scenario, ScenarioError
 
-NUMERIC_METRICS = [m for m in METRIC_NAMES if m not in BOOL_METRICS]
 MAX_CELLS = 10**6
 """Most cells of one map (1000 x 1000)."""
 MAX_GRID_STEPS = 10**10
@@ -108,7 +108,7 @@ def _grid_on_dask(
 @controller_option("Controller to map (default: controller.type of the scenario).")
 @click.option(
     "--metric",
-    type=click.Choice(NUMERIC_METRICS),
+    type=RegistryChoice(lambda: [m for m in METRIC_NAMES if m not in BOOL_METRICS]),
     default="rms_error",
     show_default=True,
     help="Metric shown in the heat map (log colour scale).",

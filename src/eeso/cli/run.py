@@ -14,6 +14,7 @@ import click
 from eeso.api import simulate
 from eeso.cli.common import (
     EXIT_DIVERGED,
+    RegistryChoice,
     backend_option,
     controller_option,
     fail,
@@ -131,7 +132,7 @@ def mujoco_hint(sc: Scenario, res: Any) -> str:
 @progress_option
 @click.option(
     "--plant",
-    type=click.Choice(list(PLANTS)),
+    type=RegistryChoice(lambda: list(PLANTS)),
     default=None,
     help="Plant (sets plant.type; default the scenario's, 'ideal'): the paper's model or a "
     "MuJoCo robot (needs pip install 'eeso[mujoco]').",

@@ -196,13 +196,15 @@ def outputs() -> list[Output]:
 
 
 class Names(Sequence[str]):
-    """A live view of the registered output names (all, or those of one ``kind``)."""
+    """A live view of the registered output names (all, or those of one ``kind``; not ``exclude``)."""
 
-    def __init__(self, kind: str | None = None) -> None:
+    def __init__(self, kind: str | None = None, exclude: tuple[str, ...] = ()) -> None:
         self._kind = kind
+        self._exclude = exclude
 
     def _names(self) -> tuple[str, ...]:
-        return tuple(o.name for o in outputs() if self._kind in (None, o.kind))
+        return tuple(o.name for o in outputs()
+                     if self._kind in (None, o.kind) and o.name not in self._exclude)  # fmt: skip
 
     def __getitem__(self, i: Any) -> Any:
         return self._names()[i]

@@ -7,9 +7,12 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from eeso.metrics import BOOL_METRICS, CONVERGED, DIVERGED, METRIC_NAMES, NOT_CONVERGED, outcomes
+from eeso.metrics import CONVERGED, DIVERGED, NOT_CONVERGED, outcomes
+from eeso.metrics.family import Names
 
-SUMMARY_METRICS = tuple(m for m in METRIC_NAMES if m not in (*BOOL_METRICS, "diverged_at"))
+#: the metrics summarised: every number but ``diverged_at`` (a live view: members
+#: registered later are in it)
+SUMMARY_METRICS = Names("float", exclude=("diverged_at",))
 STATISTICS = ("mean", "std", "min", "median", "p95", "max")
 #: which runs the statistics are over: ``summarize(..., among=...)``
 AMONG = ("converged", "not diverged")
