@@ -20,7 +20,7 @@ from click.testing import CliRunner
 
 from eeso.cli import cli
 
-PLUGIN = '''
+PLUGIN = """
 import numpy as np
 import eeso
 from eeso.controllers import CONTROLLERS
@@ -41,12 +41,14 @@ eeso.register_metric(eeso.Metric(
 base = CONTROLLERS["eeso"]
 eeso.register_method(eeso.Method("eeso-plug", base.observer, base.output_weight, base.law,
                                  summary="the EESO under another name"))
-'''
+"""
 SHORT = ["--set", "simulation.duration=2.0", "--set", "simulation.steady_state_from=1.0",
          "--backend", "numpy"]  # fmt: skip
 
 
-def eeso(*args: str, cwd: Path, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+def eeso(
+    *args: str, cwd: Path, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "eeso", *args], capture_output=True, text=True,
                           cwd=cwd, env={**os.environ, **(env or {})}, check=False)  # fmt: skip
 

@@ -175,6 +175,7 @@ class RegistryChoice(click.Choice):  # type: ignore[type-arg]
 
     @property  # type: ignore[override]
     def choices(self) -> tuple[str, ...]:
+        """The names registered now."""
         return tuple(self._names())
 
     @choices.setter

@@ -67,7 +67,8 @@ class Carried:
 def user_members() -> dict[str, list[Any]]:
     """The registered members that are not built in, by family, in registry order."""
     freeze_builtin()
-    regs = {"observer": OBSERVERS, "method": CONTROLLERS, "plant": PLANTS, "metric": METRICS}
+    regs: dict[str, dict[str, Any]] = {"observer": OBSERVERS, "method": CONTROLLERS,
+                                       "plant": PLANTS, "metric": METRICS}  # fmt: skip
     return {fam: [m for n, m in reg.items() if n not in BUILTIN[fam]] for fam, reg in regs.items()}
 
 
@@ -96,7 +97,8 @@ def _builtin(family: str, name: str) -> Any:
             return method if family == "method" else method.law
         if family in ("plant", "loop"):
             return PLANTS[name] if family == "plant" else PLANTS[name].member
-        return {"observer": OBSERVERS, "metric": METRICS}[family][name]
+        registry: dict[str, Any] = OBSERVERS if family == "observer" else METRICS
+        return registry[name]
     except KeyError:
         raise CarryError(f"this worker's eeso has no built-in {family} {name!r}") from None
 
