@@ -35,8 +35,8 @@ from eeso.metrics.family import METRICS, register_metric, unregister_metric
 from eeso.observers.family import OBSERVERS
 from eeso.plants import PLANTS
 
-#: the names of the built-in members of each family (:func:`freeze_builtin`, at import)
-BUILTIN: dict[str, frozenset[str]] = {}
+#: the built-in members of each family, by name (:func:`freeze_builtin`, at import)
+BUILTIN: dict[str, dict[str, Any]] = {}
 _TOKEN = uuid.uuid4().hex  # this process's: a payload captured here is not installed here
 _INSTALLED: set[str] = set()  # the digests installed in this process
 _LOCK = threading.Lock()
@@ -49,8 +49,8 @@ class CarryError(RuntimeError):
 def freeze_builtin() -> None:
     """Record the members registered now as the built-in ones (``import eeso`` calls it)."""
     if not BUILTIN:
-        BUILTIN.update(observer=frozenset(OBSERVERS), method=frozenset(CONTROLLERS),
-                       plant=frozenset(PLANTS), metric=frozenset(METRICS))  # fmt: skip
+        BUILTIN.update(observer=dict(OBSERVERS), method=dict(CONTROLLERS), plant=dict(PLANTS),
+                       metric=dict(METRICS))  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -64,41 +64,37 @@ class Carried:
     error: str = ""
 
 
+def _registries() -> dict[str, dict[str, Any]]:
+    return {"observer": OBSERVERS, "method": CONTROLLERS, "plant": PLANTS, "metric": METRICS}
+
+
 def user_members() -> dict[str, list[Any]]:
-    """The registered members that are not built in, by family, in registry order."""
+    """The registered members that are not built in (or replace one), by family, in order."""
     freeze_builtin()
-    regs: dict[str, dict[str, Any]] = {"observer": OBSERVERS, "method": CONTROLLERS,
-                                       "plant": PLANTS, "metric": METRICS}  # fmt: skip
-    return {fam: [m for n, m in reg.items() if n not in BUILTIN[fam]] for fam, reg in regs.items()}
+    return {fam: [m for n, m in reg.items() if BUILTIN[fam].get(n) is not m]
+            for fam, reg in _registries().items()}  # fmt: skip
 
 
 def _builtin_ids() -> dict[int, tuple[str, str]]:
     """``id(object) -> (family, name)`` for the built-in members (they travel as names)."""
     out: dict[int, tuple[str, str]] = {}
-    for name in sorted(BUILTIN["method"]):
-        out[id(CONTROLLERS[name])] = ("method", name)
-        out.setdefault(id(CONTROLLERS[name].law), ("law", name))
-    for name in BUILTIN["observer"]:
-        out[id(OBSERVERS[name])] = ("observer", name)
-    for name in BUILTIN["plant"]:
-        out[id(PLANTS[name])] = ("plant", name)
-        if PLANTS[name].member is not None:
-            out.setdefault(id(PLANTS[name].member), ("loop", name))
-    for name in BUILTIN["metric"]:
-        out[id(METRICS[name])] = ("metric", name)
+    for fam, reg in _registries().items():
+        for name in sorted(n for n, m in BUILTIN[fam].items() if reg.get(n) is m):
+            member = reg[name]
+            out[id(member)] = (fam, name)
+            part = {"method": ("law", "law"), "plant": ("member", "loop")}.get(fam)
+            if part and getattr(member, part[0]) is not None:  # a method's law, a loop plant
+                out.setdefault(id(getattr(member, part[0])), (part[1], name))
     return out
 
 
 def _builtin(family: str, name: str) -> Any:
     """The worker's own built-in member ``name`` of ``family``."""
     try:
-        if family in ("method", "law"):
-            method = CONTROLLERS[name]
-            return method if family == "method" else method.law
-        if family in ("plant", "loop"):
-            return PLANTS[name] if family == "plant" else PLANTS[name].member
-        registry: dict[str, Any] = OBSERVERS if family == "observer" else METRICS
-        return registry[name]
+        if family in ("law", "loop"):
+            owner = BUILTIN["method" if family == "law" else "plant"][name]
+            return owner.law if family == "law" else owner.member
+        return BUILTIN[family][name]
     except KeyError:
         raise CarryError(f"this worker's eeso has no built-in {family} {name!r}") from None
 
