@@ -157,10 +157,22 @@ def test_the_gymnasium_env_runs_it() -> None:
 
 
 def test_process_workers_run_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    """A sweep on worker processes, which never imported this module: the plant travels
-    with the tasks and gives what this process computes."""
+    """A sweep and `eeso bench` on worker processes, which never imported this module: the
+    plant travels with the tasks and gives what this process computes."""
     pytest.importorskip("distributed")
+    from eeso.bench import load_suite, run_bench
     from eeso.sweep import build_sweep, load_results, run_sweep
+
+    suite = tmp_path / "suite.toml"
+    suite.write_text(
+        '[suite]\nname = "lag"\nversion = "0.1"\n\n[[case]]\nid = "lag"\nfamily = "plain"\n'
+        'description = "the lagged plant, 3 s"\noverrides = { "plant.type" = "lagged-test", '
+        '"simulation.duration" = 3.0, "simulation.steady_state_from" = 1.0 }\n'
+    )
+    report = run_bench(load_suite(suite), tmp_path / "out", methods=["eeso"], workers=1,
+                       backend="numpy", traces=False)  # fmt: skip
+    row = report.results.set_index("method").loc["eeso"]
+    assert row["rms_error"] == eeso.simulate(_scenario(), backend="numpy").metrics["rms_error"]
 
     sc = _scenario()
     sweep = build_sweep(sc, grid={"initial.x": [3.0, 2.0]}, controllers=("eeso",))
