@@ -47,15 +47,9 @@ W_PHIR = W_REF + 6  # orientation reference
 W_SLIP = W_PHIR + 1  # slip factors (2) of the right and left wheel
 W_D = W_SLIP + 2  # d_v at the 3 stage times of one RK4 step, then d_w (6)
 W_OUT = W_D + 6  # the N_RECORD record values of the sample
-# the plant member's (eeso.plants.base) states beyond the rigid body's five (drive torques)
-# and its parameter rows, N_PLANT each, after the rows every plant uses (which keep their
-# places, and so the batch loop's memory layout)
-N_PLANT = 8
-W_PLANT_S = W_OUT + N_RECORD
-W_PLANT_P = W_PLANT_S + N_PLANT
 # then the metrics' accumulators (eeso.sim.streaming): as many rows as the registered metric
 # members use (eeso.metrics.family.n_rows), in registry order
-W_ACC = W_PLANT_P + N_PLANT
+W_ACC = W_OUT + N_RECORD
 N_ACC_BUILTIN = 24  # the built-in metrics' rows: where the members' rows start by default
 W_MEMBERS = W_ACC + N_ACC_BUILTIN
 # then the method's members, each as many rows as it declares (eeso.sim.layout.member_layout):
@@ -69,6 +63,11 @@ LAW_S = OBS_Z + 6  # the law's first state row
 OBS_P = LAW_S  # the observer's first parameter row
 LAW_P = OBS_P + 60  # the law's first parameter row
 W_ROWS = LAW_P + 2  # the paper's EESO's row count (each method's: its layout's rows)
+# last, the plant member's (eeso.plants.base) states beyond the rigid body's five, then its
+# parameter rows, as many as it declares; bound per combination like the members' rows. The
+# rigid plant, the default here, has none (both blocks empty at the end of the array).
+W_PLANT_S = W_ROWS  # the plant member's first further state row
+W_PLANT_P = W_ROWS  # the plant member's first parameter row
 # the rows of the six standard estimates z1x, z1y, z2x, z2y, z3x, z3y (the law's z0 .. z5,
 # the record's "observer" rows), bound per combination as the observer declares them
 Z0, Z1, Z2, Z3, Z4, Z5 = (OBS_Z + q for q in range(6))

@@ -4,7 +4,10 @@ The compiled step of :mod:`eeso.gym.kernel` copies, per robot block, only the ro
 array that change from sample to sample (:data:`eeso.gym.kernel.DYNAMIC`, ``MOVED``). A plant
 with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps those among them, and
 its own supervision and step (:func:`eeso.sim.loop.plant_kernels`) replace the rigid
-plant's in a copy of that step compiled for it; the rigid plant runs the module's own.
+plant's in a copy of that step compiled for it; the rigid plant runs the module's own. A
+plant with rows of its own has them after the EESO's members (the environment's work array
+is laid out for the EESO it observes with), so that copy reads the work array's row count,
+and the template's parameter rows, of that layout.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from eeso.controllers import get_controller
 from eeso.gym import kernel as K
 from eeso.metrics.family import registered
 from eeso.plants.rigid import RIGID
@@ -33,14 +37,26 @@ def dynamic_rows(plant: Any = RIGID) -> tuple[Ranges, Ranges]:
     rows a robot ending its episode keeps (:data:`eeso.gym.kernel.MOVED`).
 
     A plant with states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps them among
-    the changing rows: its rows up to the observer's state come along in the last range.
+    the changing rows, one range more.
     """
-    extra = len(plant.states)
+    extra = plant.n_states
     if not extra:
         return K.DYNAMIC, K.MOVED
-    lo = L.W_PLANT_S
-    dynamic = (*K.DYNAMIC[:2], (lo, K.LAST))
-    return dynamic, ((L.W_S, L.W_S + 5), (L.W_M, L.W_OUT), (lo, lo + extra))
+    lo = layout(plant).plant_s
+    return (*K.DYNAMIC, (lo, lo + extra)), (*K.MOVED, (lo, lo + extra))
+
+
+def layout(plant: Any) -> L.MemberLayout:
+    """The environment's work array layout on ``plant`` (for the EESO it observes with)."""
+    return L.member_layout(get_controller("eeso"), plant)
+
+
+def _rows_module(lay: L.MemberLayout) -> types.ModuleType:
+    """:mod:`eeso.sim.layout` with the row count and the plant's rows of ``lay`` (the copies' ``L``)."""
+    mod = types.ModuleType(L.__name__)
+    mod.__dict__.update(vars(L))
+    mod.W_ROWS, mod.W_PLANT_S, mod.W_PLANT_P = lay.rows, lay.plant_s, lay.plant_p
+    return mod
 
 
 def blocked(W0, n, plant=RIGID):  # type: ignore[no-untyped-def]
@@ -79,14 +95,16 @@ def _plant_step_robots(plant: Any) -> dict[str, Any]:
     if key not in _PLANT_STEPS:
         sup, adv = (scalar(f) for f in loop.plant_kernels(plant))
         dynamic, moved = dynamic_rows(plant)
+        lay = layout(plant)
         glb = {**K._step_robots_py.__globals__, "_supervise": sup, "_advance": adv,
                "MOVED": moved, "N_MOVED": sum(hi - lo for lo, hi in moved),
-               "DYNAMIC": dynamic, "N_DYNAMIC": sum(hi - lo for lo, hi in dynamic)}  # fmt: skip
-        for name in ("_moved", "_step_block"):
+               "DYNAMIC": dynamic, "N_DYNAMIC": sum(hi - lo for lo, hi in dynamic),
+               "L": _rows_module(lay), "PARAMETERS": (*K.PARAMETERS, (lay.plant_p, lay.rows))}  # fmt: skip
+        for name in ("_moved", "_step_block", "_reset"):
             fn = glb[name]
             glb[name] = K._inline(types.FunctionType(fn.__code__, glb, name, fn.__defaults__))
         fn = types.FunctionType(K._step_robots_py.__code__, glb, "_step_robots_py")
-        tag = kernel_tag(plant.name, loop.plant_kernels(plant))
+        tag = kernel_tag(f"{plant.name}_{lay.plant_s}", loop.plant_kernels(plant))
         _PLANT_STEPS[key] = {
             "serial": compile_cached(fn, tag=tag),
             "parallel": compile_cached(fn, True, tag + "_par"),
@@ -105,4 +123,4 @@ def step_robots(parallel: bool = False, plant: Any = RIGID):  # type: ignore[no-
     return steps["parallel" if parallel else "serial"]
 
 
-__all__ = ["blocked", "column", "dynamic_rows", "step_robots"]
+__all__ = ["blocked", "column", "dynamic_rows", "layout", "step_robots"]

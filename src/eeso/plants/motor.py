@@ -25,11 +25,11 @@ from typing import Any
 import numpy as np
 
 from eeso._jit import jitable
-from eeso._rows import N_PLANT, P_ROBOT, S_TAU, W_D, W_P, W_PLANT_P, W_PLANT_S, W_S, W_SLIP
+from eeso._rows import P_ROBOT, S_TAU, W_D, W_P, W_PLANT_P, W_PLANT_S, W_S, W_SLIP
 from eeso._types import FloatArray
 from eeso.model import plant_rhs
 from eeso.observers.family import Param
-from eeso.plants.base import LoopPlant
+from eeso.plants.base import LoopPlant, stack_rows
 
 PARAMS = (
     Param("plant.torque_constant", 0.25, "N m/A", 0.0, 100.0,
@@ -172,16 +172,13 @@ def motor_rows(settings: Mapping[str, Any]) -> FloatArray:
         v["torque_constant"], v["resistance"], v["voltage"], inv_lag, 1.0 * (lag <= 0.0),
         v["viscous"], v["coulomb"], 1.0 / v["coulomb_speed"],
     )  # fmt: skip
-    shape = np.broadcast_shapes(*(a.shape for a in values))
-    out = np.zeros((N_PLANT, *shape))
-    for q, a in enumerate(values):
-        out[q] = a
-    return out
+    return stack_rows(list(values))
 
 
 MOTOR = LoopPlant(
     "motor", motor_step, motor_torque, states=("a_r", "a_l"), params=PARAMS, rows=motor_rows,
     doc="the rigid robot driven by DC motors: voltage envelope, torque lag, wheel friction",
+    n_rows=8,  # k, R_a, V, 1/T_a, the no-lag flag, b, tau_c, 1/omega_s
 )  # fmt: skip
 
 __all__ = ["MOTOR", "PARAMS", "drives", "motor_rhs", "motor_step", "motor_torque", "smooth_tanh"]

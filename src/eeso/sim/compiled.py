@@ -270,11 +270,11 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
     if key in _SHELLS:
         return _SHELLS[key]
     composed = loop.compose(method)
-    sup, adv = _plant_kernels(plant)
+    sup, adv = _plant_kernels(plant, method)
     seen: dict[Any, str] = {}
     for fn in (composed, sup, adv):
         _sources(fn, seen)
-    lay = L.member_layout(method)
+    lay = L.member_layout(method, plant)
     # the slots' rows and the metrics' layout: constants compiled in
     h = hashlib.sha256((STAMP + repr(lay) + layout_key()).encode())
     for text in sorted(seen.values()):
@@ -303,10 +303,10 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
     return out
 
 
-def _plant_kernels(plant: Any) -> tuple[Any, Any]:
+def _plant_kernels(plant: Any, method: Any) -> tuple[Any, Any]:
     """``supervise`` and ``advance`` of :mod:`eeso.sim.loop` running ``plant`` (and the metrics)."""
     default = plant is RIGID and streaming.composed() is streaming.accumulate
-    return (loop.supervise, loop.advance) if default else loop.plant_kernels(plant)
+    return (loop.supervise, loop.advance) if default else loop.plant_kernels(plant, method)
 
 
 def kernel_tag(name: str, kernels: Any) -> str:
@@ -326,18 +326,21 @@ def kernel_tag(name: str, kernels: Any) -> str:
 _PLANT_SHELLS: dict[tuple[Any, ...], tuple[Any, Any]] = {}
 
 
-def plant_shells(plant: Any) -> tuple[Any, Any]:
+def plant_shells(plant: Any, method: Any = None) -> tuple[Any, Any]:
     """:func:`external_sample` and :func:`plant_advance` on the plant member ``plant``.
 
-    One compiled pair per plant and set of metric members (the rigid plant's with the
-    built-in metrics are the module's own).
+    One compiled pair per plant, set of metric members and, for a plant with rows of its
+    own, where the work array laid out for ``method`` (default the EESO) has them (the rigid
+    plant's with the built-in metrics are the module's own).
     """
     if plant is RIGID and streaming.composed() is streaming.accumulate:
         return external_sample, plant_advance
-    key = (plant, registered())
+    method = method or get_controller("eeso")
+    lay = L.member_layout(method, plant)
+    key = (plant, registered(), lay.plant_s)
     if key not in _PLANT_SHELLS:
-        sup, adv = (scalar(f) for f in _plant_kernels(plant))
-        tag = kernel_tag(plant.name, _plant_kernels(plant))
+        sup, adv = (scalar(f) for f in _plant_kernels(plant, method))
+        tag = kernel_tag(f"{plant.name}_{lay.plant_s}", _plant_kernels(plant, method))
         out = []
         for fn in (_external_sample_py, _plant_advance_py):
             glb = {**fn.__globals__, "supervise": sup, "advance": adv}

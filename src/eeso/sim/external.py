@@ -113,7 +113,7 @@ def run_external(
     from eeso.sim.compiled import load_one, plant_shells
 
     plan = build_plan([scenario], name)
-    external_sample, plant_advance = plant_shells(plan.plant)
+    external_sample, plant_advance = plant_shells(plan.plant, plan.controller)
     encoders = bool(getattr(getattr(controller, "law", None), "measures_wheel_speeds", False))
     n_t, h, steps, delay = plan.n_steps + 1, plan.h, plan.plant_steps, plan.delay
     W = L.work_array(plan)

@@ -3,10 +3,11 @@
 Every engine keeps the whole closed loop of a batch in one work array ``W`` of shape
 ``(rows, N)`` (robots on the last axis): the divergence step, the state (plant, held
 torques), the parameters every method shares, this sample's inputs, the values recorded for
-it, the plant member's rows, from ``W_ACC`` the accumulator rows of the registered metrics
-(:mod:`eeso.sim.streaming`, as many as they declare) and then the method's members' rows, as many as its observer and law declare (:func:`member_layout`; the first
-row of each member block is a compile-time constant of each compiled combination,
-:func:`eeso.sim.loop.compose`). :mod:`eeso.sim.loop` reads and writes these rows; the
+it, from ``W_ACC`` the accumulator rows of the registered metrics (:mod:`eeso.sim.streaming`,
+as many as they declare), then the method's members' rows, as many as its observer and law
+declare, and last the plant member's further states and parameters, as many as it declares
+(:func:`member_layout`; the first row of each block is a compile-time constant of each
+compiled combination, :func:`eeso.sim.loop.compose`, :func:`eeso.sim.loop.plant_kernels`). :mod:`eeso.sim.loop` reads and writes these rows; the
 engines fill the input rows and copy the record rows out.
 
 The record (:data:`RECORD`, ``N_RECORD`` rows per sample) is what a :class:`~eeso.sim.trace.Trace`
@@ -25,7 +26,6 @@ from eeso._rows import (
     LAW_P,
     LAW_S,
     N_PARAMS,
-    N_PLANT,
     N_RECORD,
     N_STATE,
     OBS_P,
@@ -85,18 +85,19 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class MemberLayout:
-    """Where one method's members keep their rows in the work array, and its row count.
+    """Where one method's members and the plant keep their rows in the work array, its row count.
 
     After the rows every method shares (:mod:`eeso._rows`) and the metrics' accumulators: the
     observer's state (``n_obs_z`` rows from ``obs_z``), the law's state, the observer's
-    parameters, the law's parameters, each as many rows as the member declares. A method
-    without an observer keeps six NaN observer rows (its law's ``z`` is NaN).
+    parameters, the law's parameters, then the plant member's further states and its
+    parameters, each as many rows as the member declares. A method without an observer
+    keeps six NaN observer rows (its law's ``z`` is NaN).
 
     Parameters
     ----------
-    obs_z, law_s, obs_p, law_p : int
+    obs_z, law_s, obs_p, law_p, plant_s, plant_p : int
         The first row of each block.
-    n_obs_z, n_law_s, n_obs_p, n_law_p : int
+    n_obs_z, n_law_s, n_obs_p, n_law_p, n_plant_s, n_plant_p : int
         Their sizes.
     estimates : tuple of int
         The rows of the six standard estimates ``z1x, z1y, z2x, z2y, z3x, z3y``.
@@ -114,12 +115,17 @@ class MemberLayout:
     n_law_p: int
     estimates: tuple[int, ...]
     rows: int
+    plant_s: int = 0
+    n_plant_s: int = 0
+    plant_p: int = 0
+    n_plant_p: int = 0
 
     @property
     def names(self) -> dict[str, int]:
-        """The compile-time constants the kernels read (``OBS_Z`` ... ``Z0 .. Z5``, ``W_ROWS``)."""
+        """The compile-time constants the kernels read (``OBS_Z`` ... ``Z0 .. Z5``, ``W_PLANT_S``, ``W_ROWS``)."""
         out = {"OBS_Z": self.obs_z, "LAW_S": self.law_s, "OBS_P": self.obs_p,
-               "LAW_P": self.law_p, "W_ROWS": self.rows}  # fmt: skip
+               "LAW_P": self.law_p, "W_PLANT_S": self.plant_s, "W_PLANT_P": self.plant_p,
+               "W_ROWS": self.rows}  # fmt: skip
         out.update({f"Z{q}": row for q, row in enumerate(self.estimates)})
         return out
 
@@ -136,18 +142,30 @@ class MemberLayout:
 
 @functools.cache
 def _layout(
-    n_acc: int, n_z: int, est: tuple[int, ...], n_op: int, n_ls: int, n_lp: int
+    n_acc: int,
+    n_z: int,
+    est: tuple[int, ...],
+    n_op: int,
+    n_ls: int,
+    n_lp: int,
+    plant: tuple[int, int],
 ) -> MemberLayout:
     obs_z = W_ACC + n_acc
     law_s = obs_z + n_z
     obs_p = law_s + n_ls
     law_p = obs_p + n_op
+    plant_s = law_p + n_lp
+    plant_p = plant_s + plant[0]
     return MemberLayout(obs_z, n_z, law_s, n_ls, obs_p, n_op, law_p, n_lp,
-                        tuple(obs_z + e for e in est), law_p + n_lp)  # fmt: skip
+                        tuple(obs_z + e for e in est), plant_p + plant[1],
+                        plant_s, plant[0], plant_p, plant[1])  # fmt: skip
 
 
-def member_layout(method: Any) -> MemberLayout:
-    """The work array's layout for ``method`` (:class:`eeso.controllers.Method`): its members' sizes.
+def member_layout(method: Any, plant: Any = None) -> MemberLayout:
+    """The work array's layout for ``method`` (:class:`eeso.controllers.Method`) on ``plant``.
+
+    From their members' sizes: the observer's and the law's, and the plant member's
+    (:class:`eeso.plants.base.LoopPlant`; ``None``: the rigid plant, which has no rows).
 
     Examples
     --------
@@ -157,11 +175,12 @@ def member_layout(method: Any) -> MemberLayout:
     (6, 60, True)
     """
     obs = method.observer
+    sizes = (0, 0) if plant is None else (plant.n_states, plant.n_params)
     if obs is None:
         return _layout(ST.n_rows(), 6, tuple(range(6)), 0, method.law.n_states,
-                       method.law.n_params)  # fmt: skip
+                       method.law.n_params, sizes)  # fmt: skip
     return _layout(ST.n_rows(), obs.n_states, tuple(obs.estimates), obs.n_params, method.law.n_states,
-                   method.law.n_params)  # fmt: skip
+                   method.law.n_params, sizes)  # fmt: skip
 
 
 def fill_params(
@@ -235,7 +254,7 @@ def work_array(plan: Plan, pad: int = 0, method: Any = None) -> FloatArray:
     """
     n = plan.n
     ctrl = plan.controller if method is None else method
-    lay = member_layout(ctrl)
+    lay = member_layout(ctrl, plan.plant)
     W = np.full((lay.rows, n + pad), np.nan)
     window = (plan.steady_state_from, plan.n_steps * plan.ts)  # the verdict's steady window
     acc = ST.new_accumulators(n, *window)
@@ -244,9 +263,10 @@ def work_array(plan: Plan, pad: int = 0, method: Any = None) -> FloatArray:
     W[W_DIV] = -1.0
     W[W_S : W_S + 5, :n] = plan.initial.T
     W[W_S + S_TAU : W_S + S_TAU + 2] = 0.0
-    W[W_PLANT_S : W_PLANT_S + N_PLANT] = 0.0  # the plant member's further states
-    rows = np.zeros(N_PLANT) if plan.plant_params is None else plan.plant_params
-    W[W_PLANT_P : W_PLANT_P + N_PLANT, :n] = np.asarray(rows, dtype=float).reshape(N_PLANT, -1)
+    W[lay.plant_s : lay.plant_s + lay.n_plant_s] = 0.0  # the plant member's further states
+    if lay.n_plant_p:
+        rows = np.asarray(plan.plant_params, dtype=float)
+        W[lay.plant_p : lay.rows, :n] = rows.reshape(lay.n_plant_p, -1)
     fill_params(
         W[W_P : W_P + N_PARAMS, :n],
         [getattr(plan.robot, k) for k in ("m", "j", "r", "R", "l")],
@@ -268,7 +288,6 @@ __all__ = [
     "LAW_S",
     "MemberLayout",
     "N_PARAMS",
-    "N_PLANT",
     "N_RECORD",
     "N_STATE",
     "OBS_P",

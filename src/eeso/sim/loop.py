@@ -389,27 +389,27 @@ def bind_rows(fn: Any, rows: dict[str, int], done: dict[Any, Any]) -> Any:
     return copy
 
 
-def plant_kernels(plant: LoopPlant) -> tuple[Any, Any]:
+def plant_kernels(plant: LoopPlant, method: Method = _DEFAULT) -> tuple[Any, Any]:
     """Copies of :func:`supervise` and :func:`advance` running the plant member ``plant``.
 
-    ``supervise`` folds each sample into the metric members registered now.
-
-    Parameters
-    ----------
-    plant : LoopPlant
-        The plant member (:data:`eeso.plants.PLANTS`' ``member``).
-
-    Returns
-    -------
-    tuple of function
-        ``(supervise, advance)`` for that plant.
+    ``supervise`` folds each sample into the metric members registered now. A plant with
+    rows of its own reads them where the work array laid out for ``method`` (default the
+    paper's EESO) on it has them: ``W_PLANT_S``, ``W_PLANT_P`` of
+    :func:`eeso.sim.layout.member_layout`, constants in copies of its kernels (:func:`bind_rows`).
     """
     glb = dict(supervise.__globals__)
-    glb["plant_step"] = plant.step
-    glb["plant_torque"] = plant.torque
-    glb["N_PLANT_STATES"] = len(plant.states)
+    glb["plant_step"], glb["plant_torque"] = plant.step, plant.torque
+    tag = plant.name
+    if plant.n_states or plant.n_params:
+        lay = member_layout(method, plant)
+        rows, done = {"W_PLANT_S": lay.plant_s, "W_PLANT_P": lay.plant_p}, {}
+        glb["plant_step"] = bind_rows(plant.step, rows, done)
+        glb["plant_torque"] = bind_rows(plant.torque, rows, done)
+        glb["W_PLANT_S"] = lay.plant_s
+        tag = f"{plant.name}@{lay.plant_s}"
+    glb["N_PLANT_STATES"] = plant.n_states
     glb["accumulate"] = streaming.composed()  # the metric members registered now
-    return _copy("supervise", glb, plant.name), _copy("advance", glb, plant.name)
+    return _copy("supervise", glb, tag), _copy("advance", glb, tag)
 
 
 _COMPOSED: dict[Any, Any] = {}

@@ -85,7 +85,7 @@ def _kernels(method: Method, plant: LoopPlant) -> tuple[Any, Any, Any]:
     if key not in _KERNELS:
         cache: dict[Any, Any] = {}
         ns = numpy_namespace()
-        supervise, advance = loop.plant_kernels(plant)
+        supervise, advance = loop.plant_kernels(plant, method)
         _KERNELS[key] = (
             rebind(loop.compose(method), ns, cache),
             rebind(supervise, ns, cache),
@@ -94,9 +94,12 @@ def _kernels(method: Method, plant: LoopPlant) -> tuple[Any, Any, Any]:
     return _KERNELS[key]
 
 
-def plant_kernel(plant: LoopPlant) -> Any:
-    """``advance(W, i, h)`` of the plant member ``plant`` against the NumPy engine's namespace."""
-    return _kernels(get_controller("eeso"), plant)[2]
+def plant_kernel(plant: LoopPlant, method: Method | None = None) -> Any:
+    """``advance(W, i, h)`` of ``plant`` against the NumPy engine's namespace.
+
+    For the work array laid out for ``method`` (default the paper's EESO) on that plant.
+    """
+    return _kernels(method or get_controller("eeso"), plant)[2]
 
 
 def run_numpy_full(

@@ -63,7 +63,7 @@ class Plan:
     member_params: FloatArray | None = None  # (n,) or (n, N): the method's members' rows
     z2_from_reference: bool = False
     plant: LoopPlant = RIGID  # the plant member the loop integrates
-    plant_params: FloatArray | None = None  # (N_PLANT,) or (N_PLANT, N): its parameter rows
+    plant_params: FloatArray | None = None  # (n,) or (n, N): its n_params parameter rows
 
     @property
     def h(self) -> float:

@@ -26,11 +26,11 @@ from typing import Any
 
 import numpy as np
 
-from eeso._rows import P_ROBOT, S_TAU, W_M, W_P, W_PLANT_S, W_S
+from eeso._rows import P_ROBOT, S_TAU, W_M, W_P, W_S
 from eeso._types import FloatArray
 from eeso.scenario import Scenario
 from eeso.sim.inputs import Chunk, InputStream, chunk_length
-from eeso.sim.layout import work_array
+from eeso.sim.layout import member_layout, work_array
 
 
 class PlantStepper:
@@ -80,8 +80,8 @@ class PlantStepper:
     @property
     def state(self) -> FloatArray:
         """A copy of the true state at :attr:`t` (see :attr:`names`)."""
-        extra = len(self.plan.plant.states)
-        rows = [W_S + q for q in range(5)] + [W_PLANT_S + q for q in range(extra)]
+        lay = member_layout(self.plan.controller, self.plan.plant)
+        rows = [W_S + q for q in range(5)] + [lay.plant_s + q for q in range(lay.n_plant_s)]
         return self.W[rows, 0].copy()
 
     def wheel_speeds(self) -> tuple[float, float]:
@@ -130,11 +130,11 @@ def _advance(plan: Any, backend: str) -> Any:
     if resolve(backend) == "numba":
         from eeso.sim.compiled import plant_shells
 
-        return plant_shells(plan.plant)[1]
+        return plant_shells(plan.plant, plan.controller)[1]
     from eeso.sim.loop import load_stage
     from eeso.sim.numpy_engine import plant_kernel
 
-    step, one = plant_kernel(plan.plant), slice(0, 1)
+    step, one = plant_kernel(plan.plant, plan.controller), slice(0, 1)
 
     def advance(W: FloatArray, h: float, table: FloatArray, c: int, steps: int) -> None:
         for p in range(steps):
