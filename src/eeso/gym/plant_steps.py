@@ -55,7 +55,7 @@ def _rows_module(lay: L.MemberLayout) -> types.ModuleType:
     """:mod:`eeso.sim.layout` with the row count and the plant's rows of ``lay`` (the copies' ``L``)."""
     mod = types.ModuleType(L.__name__)
     mod.__dict__.update(vars(L))
-    mod.W_ROWS, mod.W_PLANT_S, mod.W_PLANT_P = lay.rows, lay.plant_s, lay.plant_p
+    mod.__dict__.update(W_ROWS=lay.rows, W_PLANT_S=lay.plant_s, W_PLANT_P=lay.plant_p)
     return mod
 
 
@@ -104,7 +104,8 @@ def _plant_step_robots(plant: Any) -> dict[str, Any]:
             fn = glb[name]
             glb[name] = K._inline(types.FunctionType(fn.__code__, glb, name, fn.__defaults__))
         fn = types.FunctionType(K._step_robots_py.__code__, glb, "_step_robots_py")
-        tag = kernel_tag(f"{plant.name}_{lay.plant_s}", loop.plant_kernels(plant))
+        where = f"{plant.name}_{lay.plant_s}_{lay.plant_p}_{lay.rows}"  # constants compiled in
+        tag = kernel_tag(where, loop.plant_kernels(plant))
         _PLANT_STEPS[key] = {
             "serial": compile_cached(fn, tag=tag),
             "parallel": compile_cached(fn, True, tag + "_par"),

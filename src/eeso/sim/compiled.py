@@ -340,7 +340,8 @@ def plant_shells(plant: Any, method: Any = None) -> tuple[Any, Any]:
     key = (plant, registered(), lay.plant_s)
     if key not in _PLANT_SHELLS:
         sup, adv = (scalar(f) for f in _plant_kernels(plant, method))
-        tag = kernel_tag(f"{plant.name}_{lay.plant_s}", _plant_kernels(plant, method))
+        where = f"{plant.name}_{lay.plant_s}_{lay.plant_p}"  # its rows: constants compiled in
+        tag = kernel_tag(where, _plant_kernels(plant, method))
         out = []
         for fn in (_external_sample_py, _plant_advance_py):
             glb = {**fn.__globals__, "supervise": sup, "advance": adv}

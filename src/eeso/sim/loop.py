@@ -402,7 +402,7 @@ def plant_kernels(plant: LoopPlant, method: Method = _DEFAULT) -> tuple[Any, Any
     tag = plant.name
     if plant.n_states or plant.n_params:
         lay = member_layout(method, plant)
-        rows, done = {"W_PLANT_S": lay.plant_s, "W_PLANT_P": lay.plant_p}, {}
+        rows, done = {"W_PLANT_S": lay.plant_s, "W_PLANT_P": lay.plant_p}, {}  # type: ignore[var-annotated]
         glb["plant_step"] = bind_rows(plant.step, rows, done)
         glb["plant_torque"] = bind_rows(plant.torque, rows, done)
         glb["W_PLANT_S"] = lay.plant_s
