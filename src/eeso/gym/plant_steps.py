@@ -6,8 +6,9 @@ plant step and the next sample's load change (:data:`eeso.gym.kernel.MOVED`); a 
 states beyond ``x, y, phi, v, w`` (the motor-driven one) keeps those too, and its own
 supervision and step (:func:`eeso.sim.loop.plant_kernels`) replace the rigid plant's in a
 copy of the step compiled for it; so do metric members registered after import (the
-accumulator rows grow, the observer's rows after them move: the copy binds that layout). The
-rigid plant with the built-in metrics runs the module's own.
+accumulator rows grow, the observer's rows after them move: the copy binds that layout). A
+plant with rows of its own has them last, after the EESO's members (the copy's row count
+includes them). The rigid plant with the built-in metrics runs the module's own.
 """
 
 from __future__ import annotations
@@ -35,11 +36,16 @@ COLUMN_PARTS = ("_config", "_load", "_stage", "_update_z", "_reset", "_act", "_o
 
 def moved_rows(plant: Any = RIGID) -> tuple[tuple[int, int], ...]:
     """The rows a robot ending its episode keeps (:data:`eeso.gym.kernel.MOVED`), for ``plant``."""
-    extra = len(plant.states)
+    extra = plant.n_states
     if not extra:
         return K.MOVED
-    lo = L.W_PLANT_S
+    lo = layout(plant).plant_s
     return (*K.MOVED, (lo, lo + extra))
+
+
+def layout(plant: Any) -> L.MemberLayout:
+    """The environment's work array layout on ``plant`` (for the EESO it observes with)."""
+    return L.member_layout(get_controller("eeso"), plant)
 
 
 def blocked(W0, n):  # type: ignore[no-untyped-def]
@@ -77,7 +83,7 @@ def _plant_step_robots(plant: Any) -> dict[str, Any]:
     """
     key = (plant, registered())
     if key not in _PLANT_STEPS:
-        lay = L.member_layout(get_controller("eeso"))
+        lay = layout(plant)
         rows = lay.names
         done: dict[Any, Any] = {}
         sizes = {"W_ROWS": lay.rows, "OBS_Z": lay.obs_z}
@@ -92,7 +98,8 @@ def _plant_step_robots(plant: Any) -> dict[str, Any]:
                **{name: col[name] for name in ("_block", *COLUMN_PARTS)}}  # fmt: skip
         _copies(K.PARTS, glb)
         fn = types.FunctionType(K._step_robots_py.__code__, glb, "_step_robots_py")
-        tag = kernel_tag(plant.name, loop.plant_kernels(plant)) + K.TAG
+        where = f"{plant.name}_{lay.obs_z}_{lay.plant_s}_{lay.plant_p}_{lay.rows}"  # compiled in
+        tag = kernel_tag(where, loop.plant_kernels(plant)) + K.TAG
         _PLANT_STEPS[key] = {
             "serial": compile_cached(fn, tag=tag),
             "parallel": compile_cached(fn, True, tag + "_par"),
@@ -111,4 +118,4 @@ def step_robots(parallel: bool = False, plant: Any = RIGID):  # type: ignore[no-
     return steps["parallel" if parallel else "serial"]
 
 
-__all__ = ["blocked", "column", "moved_rows", "step_robots"]
+__all__ = ["blocked", "column", "layout", "moved_rows", "step_robots"]
