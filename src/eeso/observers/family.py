@@ -238,11 +238,14 @@ def sample_period(W, i):  # type: ignore[no-untyped-def]
 
 
 @jitable
-def linear_row(W, r, i, z0, z1, z2, z3, z4, z5, u0, u1, u2, u3):  # type: ignore[no-untyped-def]
+def linear_row(W, r, i, z, u):  # type: ignore[no-untyped-def]
     """Row ``r`` of ``Ad z + Bd [U; y]``, summed left to right in every engine.
 
-    ``Ad`` (6 x 6, row-major) and ``Bd`` (6 x 4) are the linear observer's 60 parameter rows.
+    ``z`` is the state (6 values), ``u`` the input ``(U_x, U_y, y_x, y_y)``. ``Ad`` (6 x 6,
+    row-major) and ``Bd`` (6 x 4) are the linear observer's 60 parameter rows.
     """
+    z0, z1, z2, z3, z4, z5 = z
+    u0, u1, u2, u3 = u
     a = OBS_P + 6 * r
     b = OBS_P + 36 + 4 * r
     return (
@@ -257,12 +260,13 @@ def linear_update(W, i, ux, uy, yx, yy):  # type: ignore[no-untyped-def]
     """The linear ESO/EESO: ``z+ = Ad z + Bd [U; y]`` (forward Euler or exact hold)."""
     z0, z1, z2 = observer_state(W, 0, i), observer_state(W, 1, i), observer_state(W, 2, i)
     z3, z4, z5 = observer_state(W, 3, i), observer_state(W, 4, i), observer_state(W, 5, i)
-    n0 = linear_row(W, 0, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy)
-    n1 = linear_row(W, 1, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy)
-    n2 = linear_row(W, 2, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy)
-    n3 = linear_row(W, 3, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy)
-    n4 = linear_row(W, 4, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy)
-    n5 = linear_row(W, 5, i, z0, z1, z2, z3, z4, z5, ux, uy, yx, yy)
+    z, u = (z0, z1, z2, z3, z4, z5), (ux, uy, yx, yy)
+    n0 = linear_row(W, 0, i, z, u)
+    n1 = linear_row(W, 1, i, z, u)
+    n2 = linear_row(W, 2, i, z, u)
+    n3 = linear_row(W, 3, i, z, u)
+    n4 = linear_row(W, 4, i, z, u)
+    n5 = linear_row(W, 5, i, z, u)
     W[OBS_Z, i] = n0
     W[OBS_Z + 1, i] = n1
     W[OBS_Z + 2, i] = n2
