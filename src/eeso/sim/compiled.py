@@ -38,7 +38,7 @@ from eeso.controllers import get_controller
 from eeso.metrics.family import layout_key, registered
 from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
-from eeso.sim import loop, streaming, trig
+from eeso.sim import loop, schedule, streaming, trig
 from eeso.sim.jit import FASTMATH, JIT_OPTIONS, rebound, scalar
 
 BLOCK = 32  # robots per parallel work item
@@ -84,7 +84,7 @@ def _load_block_py(W, nb, inp, c, i0, ring, k, delay):  # type: ignore[no-untype
     """:func:`~eeso.sim.loop.load` of sample ``k`` (table row ``c``) for the block's robots."""
     if delay == 0:
         for q in range(3):
-            _fill(W, L.W_M + q, nb, inp, c, loop.I_NOISE + q, i0)
+            _fill(W, L.W_M + q, nb, inp, c, schedule.I_NOISE + q, i0)
         for q in range(3):
             for i in range(nb):
                 W[L.W_M + q, i] += W[L.W_S + q, i]
@@ -95,20 +95,20 @@ def _load_block_py(W, nb, inp, c, i0, ring, k, delay):  # type: ignore[no-untype
             for i in range(nb):
                 ring[slot, q, i0 + i] = W[L.W_S + q, i]
         for q in range(3):
-            _fill(W, L.W_M + q, nb, inp, c, loop.I_NOISE + q, i0)
+            _fill(W, L.W_M + q, nb, inp, c, schedule.I_NOISE + q, i0)
             for i in range(nb):
                 W[L.W_M + q, i] += ring[back, q, i0 + i]
-    for q in range(loop.I_REF, loop.I_DV):
+    for q in range(schedule.I_REF, schedule.I_DV):
         _fill(W, L.W_M + q, nb, inp, c, q, i0)
     _stage_block(W, nb, inp, c, i0, 0)
 
 
 def _stage_block_py(W, nb, inp, c, i0, p):  # type: ignore[no-untyped-def]
     """:func:`~eeso.sim.loop.load_stage` of plant step ``p`` for the block's robots."""
-    g = (inp.shape[1] - loop.I_DV) // 2
+    g = (inp.shape[1] - schedule.I_DV) // 2
     for q in range(3):
-        _fill(W, L.W_D + q, nb, inp, c, loop.I_DV + 2 * p + q, i0)
-        _fill(W, L.W_D + 3 + q, nb, inp, c, loop.I_DV + g + 2 * p + q, i0)
+        _fill(W, L.W_D + q, nb, inp, c, schedule.I_DV + 2 * p + q, i0)
+        _fill(W, L.W_D + 3 + q, nb, inp, c, schedule.I_DV + g + 2 * p + q, i0)
 
 
 _stage_block = register_jitable(**JIT_OPTIONS)(_stage_block_py)

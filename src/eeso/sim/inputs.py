@@ -16,8 +16,9 @@ import numpy as np
 
 from eeso._types import FloatArray
 from eeso.disturbances import OUPath, Sine, Sum, slip_factor
-from eeso.sim.loop import I_DV, I_NOISE, I_PHIR, I_REF, I_SLIP, load, load_stage
+from eeso.sim.loop import load, load_stage
 from eeso.sim.plan import Plan, per_robot
+from eeso.sim.schedule import I_DV, I_NOISE, I_PHIR, I_REF, I_SLIP
 
 MAX_CHUNK = 4096
 CHUNK_BUDGET = 4_000_000  # floats per chunk of per-robot inputs
@@ -28,7 +29,7 @@ class Chunk:
     """Inputs for samples ``k0 .. k0 + size - 1``: one table, last axis the batch (N or 1).
 
     ``table[c, :, j]`` is sample ``k0 + c``'s row for robot ``j`` in the columns of
-    :data:`eeso.sim.loop.I_NOISE` ... (0 for every robot when the batch shares its inputs);
+    :data:`eeso.sim.schedule.I_NOISE` ... (0 for every robot when the batch shares its inputs);
     :func:`eeso.sim.loop.load` writes it into the work array. The named inputs are views of it.
     """
 

@@ -93,11 +93,6 @@ from eeso.sim.layout import (
     member_layout,
 )
 from eeso.sim.schedule import (  # the schedule's parts every shell calls, re-exported
-    I_DV,
-    I_NOISE,
-    I_PHIR,
-    I_REF,
-    I_SLIP,
     clock,
     finished,
     load,
@@ -395,11 +390,6 @@ def compose(method: Method) -> Any:
 
 
 __all__ = [
-    "I_DV",
-    "I_NOISE",
-    "I_PHIR",
-    "I_REF",
-    "I_SLIP",
     "advance",
     "begin",
     "bind_rows",
