@@ -234,12 +234,12 @@ def run_bench(
     sweeps = {c.id: case_sweep(c, picked) for c in suite.cases}
     for c in suite.cases:
         SweepStore(folder / "runs" / c.id).check(sweeps[c.id], backend)
-    before = _names(folder)
+    before = top_names(folder)
     try:
         return _run(suite, folder, manifest, picked, policy, backend, sweeps, progress, traces,
                     lambda: connect(scheduler, workers, processes), t0)  # fmt: skip
     except PolicyError:
-        _discard(folder, before)
+        discard_added(folder, before)
         raise
 
 
@@ -323,12 +323,12 @@ def _case_metrics(
     return [df[df["controller"] == m].iloc[0][list(METRIC_NAMES)].to_dict() for m in methods]
 
 
-def _names(folder: Path) -> set[str] | None:
+def top_names(folder: Path) -> set[str] | None:
     """What ``folder`` holds at its top level before the run (None: it does not exist)."""
     return {p.name for p in folder.iterdir()} if folder.is_dir() else None
 
 
-def _discard(folder: Path, before: set[str] | None) -> None:
+def discard_added(folder: Path, before: set[str] | None) -> None:
     """Remove what this run added to ``folder`` at its top level (the folder, if it made it).
 
     A benchmark folder resumed keeps what it held before: its finished runs.
@@ -386,7 +386,9 @@ __all__ = [
     "case_sweep",
     "case_toml",
     "check_out",
+    "discard_added",
     "resolve_methods",
     "results_frame",
     "run_bench",
+    "top_names",
 ]

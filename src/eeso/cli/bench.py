@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 import sys
 import time
 from collections.abc import Callable
@@ -112,24 +111,12 @@ class PolicyWeights:
         return self.n_builtin + weight * cases, self.n_builtin + weight * self.n_policy, label
 
 
-def _names(folder: Path) -> set[str] | None:
-    """What ``folder`` holds before the run (None: it does not exist)."""
-    return set(p.name for p in folder.iterdir()) if folder.is_dir() else None
-
-
 def _discard(folder: Path, before: set[str] | None) -> str:
     """Remove what this run added to ``folder`` at its top level; say what is left."""
-    if before is None:
-        shutil.rmtree(folder, ignore_errors=True)
-        return "nothing was written"
-    for path in folder.iterdir() if folder.is_dir() else ():
-        if path.name in before:
-            continue
-        if path.is_dir() and not path.is_symlink():
-            shutil.rmtree(path, ignore_errors=True)
-        else:
-            path.unlink(missing_ok=True)
-    if all(name.startswith(".") for name in before):
+    from eeso.bench.run import discard_added
+
+    discard_added(folder, before)
+    if before is None or all(name.startswith(".") for name in before):
         return "nothing was written"
     return f"{folder} was a benchmark folder before: its finished runs are kept"
 
@@ -260,7 +247,7 @@ def bench(
         write_leaderboard,
     )
     from eeso.bench.dataset import manifest, write_manifest
-    from eeso.bench.run import bench_manifest, check_out
+    from eeso.bench.run import bench_manifest, check_out, top_names
 
     one_cluster(scheduler, workers)
     if policy_timeout != policy_timeout:  # NaN passes the range check
@@ -282,7 +269,7 @@ def bench(
         check_out(out, bench_manifest(suite, picked, backend, user))
     except ValueError as err:  # PolicyError and ScenarioError included
         fail(_as_option(str(err)))
-    before = _names(Path(out))
+    before = top_names(Path(out))
 
     n_policy = len(suite.cases) if user is not None else 0
     n_total = len(suite.cases) * len(picked) + n_policy
