@@ -10,7 +10,7 @@ external controller's step, whose torque is held over the sample.
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 
@@ -135,7 +135,8 @@ def run_external(
             if k == 0:
                 controller.reset(tk, pose, ref)
             if encoders:
-                tr, tl = controller.step(tk, pose, ref, wheel_speeds=wheel_speeds(W))
+                # (not part of StepController: only laws that read the encoders take it)
+                tr, tl = cast(Any, controller).step(tk, pose, ref, wheel_speeds=wheel_speeds(W))
             else:
                 tr, tl = controller.step(tk, pose, ref)
             external_sample(W, k, tk, steady, thr2, float(tr), float(tl), rec)

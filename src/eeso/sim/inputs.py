@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 from eeso._types import FloatArray
 from eeso.disturbances import OUPath, Sine, Sum, slip_factor
@@ -138,7 +139,7 @@ class InputStream:
         self._first = True
         self._last_ou: dict[tuple[int, int], float] = {}
 
-    def _ou_paths(self, terms: Sum) -> list[tuple[FloatArray, list[OUPath], FloatArray]]:
+    def _ou_paths(self, terms: Sum) -> list[tuple[FloatArray, list[OUPath], NDArray[np.intp]]]:
         out = []
         n, spacing = self.plan.n, self.plan.h / 2.0
         for term in terms.terms:  # OU terms
