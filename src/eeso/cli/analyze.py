@@ -276,6 +276,7 @@ def write_bode(an: Any, sc: Any, path: Path) -> None:
 @backend_option()
 @progress_option
 def analyze(
+    *,  # click passes every option by name
     scenario: str | None,
     sets: tuple[str, ...],
     controller: str | None,

@@ -193,6 +193,7 @@ def _as_option(message: str) -> str:
 )
 @tolerance_options
 def bench(
+    *,  # click passes every option by name
     suite_file: str | None,
     suite_version: str | None,
     out: str,

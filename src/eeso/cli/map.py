@@ -137,6 +137,7 @@ def _grid_on_dask(
 @backend_option()
 @progress_option
 def map_command(
+    *,  # click passes every option by name
     scenario: str | None,
     sets: tuple[str, ...],
     x_text: str,

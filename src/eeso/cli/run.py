@@ -157,6 +157,7 @@ def mujoco_hint(sc: Scenario, res: Any) -> str:
     help="MuJoCo plant only (plant.integrator): MuJoCo integrator (default implicitfast).",
 )
 def run(
+    *,  # click passes every option by name
     scenario: str | None,
     sets: tuple[str, ...],
     controller: str | None,

@@ -110,6 +110,7 @@ def _range(text: str | None, name: str) -> tuple[float, float] | None:
 @backend_option()
 @progress_option
 def tune(
+    *,  # click passes every option by name
     scenario: str | None,
     sets: tuple[str, ...],
     controller: str | None,
