@@ -10,7 +10,7 @@ over the whole batch in the NumPy engine):
    method's observer update; the torque is then held. At the first sample :func:`begin`
    starts the observer (:func:`start`) and the law.
 2. :func:`supervise` - the simulator's side of the same sample: record the true state and
-   inputs, the divergence check (a diverged robot's record and state become NaN), and the
+   inputs, the divergence check (a diverged robot's record and plant state become NaN), and the
    streaming metrics (:func:`eeso.sim.streaming.accumulate`).
 3. :func:`advance` - one step of the plant member (:mod:`eeso.plants.base`; the rigid
    plant's RK4 by default) with the held torque (times the slip factors) and the
@@ -210,11 +210,11 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
     """The simulator's part of sample ``k`` (time ``tk``) after :func:`sample`.
 
     Records the true state, slip factors, ``d_v, d_w``, the true ``D`` and what ``z3``
-    estimates; checks divergence (``|p - r|^2``
-    not below ``thr2``, the tracked point using the controller's ``l``): a robot diverging
-    here gets ``W_DIV = k`` and NaN in its record, state and observer, so later samples
-    stay NaN; folds the sample into the streaming metrics (``steady``: ``tk`` is in the
-    steady-state window).
+    estimates; checks divergence (``|p - r|^2`` not below ``thr2``, the tracked point using
+    the controller's ``l``): a robot diverging here gets ``W_DIV = k`` and NaN in its record
+    and plant state, so later samples stay NaN (the observer's slot is left as it was: its
+    next update reads a NaN pose); folds the sample into the streaming metrics
+    (``steady``: ``tk`` is in the steady-state window).
     """
     p = W_P
     m, j, r, R, nl = W[p, i], W[p + 1, i], W[p + 2, i], W[p + 3, i], W[p + P_MODEL + 4, i]
