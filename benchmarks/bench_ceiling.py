@@ -184,8 +184,15 @@ def batch_table(
         else:
             omp = "OpenMP" if kernel.openmp else "no OpenMP"
             libm = ceiling.build(("-DEESO_LIBM_TRIG",), block=block)
-            for k, threads, label in ((kernel, 0, "all cores"), (kernel, 1, "one core"),
-                                      (libm, 0, "libm")):  # fmt: skip
+            runs = [(kernel, 0, "all cores"), (kernel, 1, "one core"), (libm, 0, "libm")]
+            # what the C kernel's lead over eeso is made of: its FMA contraction (eeso's loop
+            # has none: both engines must round alike) and, on AVX-512, the 512-bit integer
+            # conversions that let its polynomial sin/cos vectorise (AVX2 has none)
+            variants = {"no FMA": ("-ffp-contract=off",)}
+            if "avx512f" in cpu()["flags"]:
+                variants["AVX2 only"] = ("-mno-avx512f",)
+            runs += [(ceiling.build(f, block=block), 0, v) for v, f in variants.items()]
+            for k, threads, label in runs:
 
                 def run_c(k: Any = k, threads: int = threads) -> tuple[float, np.ndarray]:
                     res = k.run(x0, y0, phi0, paper, threads)
@@ -194,6 +201,8 @@ def batch_table(
                 name = (
                     f"C, libm sin/cos ({omp}, all cores)"
                     if k is libm
+                    else f"C, {label} ({omp}, all cores)"
+                    if label in variants
                     else f"C ceiling ({label}, {omp}, block {k.block})"
                 )
                 cases.append((name, run_c))
