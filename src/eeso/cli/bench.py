@@ -24,6 +24,7 @@ from eeso.cli.common import (
     out_option,
     progress_option,
     require_extra,
+    value_option,
 )
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance
@@ -132,11 +133,11 @@ def _as_option(message: str) -> str:
 @click.argument(
     "suite_file", cls=SuiteArgument, metavar="[SUITE.toml]", required=False, type=click.Path()
 )
-@click.option(
+@value_option(
     "--suite-version",
-    type=click.Choice(["1", "2"]),
-    default=None,
-    help="Version of the standard suite to run (without SUITE.toml). [default: 2]",
+    click.Choice(["1", "2"]),
+    None,
+    "Version of the standard suite to run (without SUITE.toml). [default: 2]",
 )
 @out_option(
     "Output folder: results.parquet, cases/<id>.toml, suite.toml, leaderboard.md, "

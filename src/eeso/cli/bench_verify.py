@@ -10,7 +10,7 @@ from typing import Any
 
 import click
 
-from eeso.cli.common import backend_option, fail, progress_option, require_extra
+from eeso.cli.common import backend_option, fail, progress_option, require_extra, value_option
 from eeso.cli.progress import Progress
 
 EXIT_CHANGED = 4  # a cell moved beyond the tolerance, or a file differs from the manifest
@@ -18,15 +18,14 @@ EXIT_CHANGED = 4  # a cell moved beyond the tolerance, or a file differs from th
 
 def tolerance_options(f: Callable[..., Any]) -> Callable[..., Any]:
     """``--rtol`` and ``--atol``: when a cell of two results tables has moved."""
-    f = click.option(
-        "--rtol", type=click.FloatRange(min=0.0), default=1e-9, show_default=True,
-        help="Relative tolerance: a cell moved when |new - old| > atol + rtol |old| "
+    f = value_option(
+        "--rtol", click.FloatRange(min=0.0), 1e-9,
+        "Relative tolerance: a cell moved when |new - old| > atol + rtol |old| "
         "(--rtol 0 --atol 0: bit for bit).",
     )(f)  # fmt: skip
-    return click.option(
-        "--atol", type=click.FloatRange(min=0.0), default=1e-12, show_default=True,
-        help="Absolute tolerance of a moved cell.",
-    )(f)  # fmt: skip
+    return value_option(
+        "--atol", click.FloatRange(min=0.0), 1e-12, "Absolute tolerance of a moved cell."
+    )(f)
 
 
 def print_changes(changes: Sequence[Any], limit: int = 50) -> None:
@@ -47,8 +46,12 @@ def print_changes(changes: Sequence[Any], limit: int = 50) -> None:
     "the manifest names, imported from the current folder]",
 )
 @backend_option("Engine of the rerun. [default: the one the manifest names]")
-@click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="Workers of the embedded cluster. [default: CPU count]")  # fmt: skip
+@value_option(
+    "--workers",
+    click.IntRange(min=1),
+    None,
+    "Workers of the embedded cluster. [default: CPU count]",
+)
 @click.option(
     "--keep",
     metavar="RERUN_DIR",

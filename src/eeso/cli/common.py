@@ -110,17 +110,18 @@ def as_option(message: str) -> str:
     return message
 
 
+def value_option(name: str, kind: Any, default: Any, help_text: str) -> Callable[..., Any]:
+    """``NAME VALUE`` of the click type ``kind``; ``--help`` shows a ``default`` other than None."""
+    return click.option(
+        name, type=kind, default=default, show_default=default is not None, help=help_text
+    )
+
+
 def backend_option(help_text: str = "Simulation engine.") -> Callable[..., Any]:
     """``--backend auto|numba|numpy`` (the names registered in :mod:`eeso.sim.backends`)."""
     from eeso.sim.backends import BACKENDS
 
-    return click.option(
-        "--backend",
-        type=click.Choice(["auto", *BACKENDS]),
-        default="auto",
-        show_default=True,
-        help=help_text,
-    )
+    return value_option("--backend", click.Choice(["auto", *BACKENDS]), "auto", help_text)
 
 
 def _scheduler(value: str | None) -> str | None:
@@ -145,9 +146,7 @@ def dask_options(
     """
 
     def add(f: Callable[..., Any]) -> Callable[..., Any]:
-        f = click.option("--workers", type=click.IntRange(min=1), default=None, help=workers_help)(
-            f
-        )
+        f = value_option("--workers", click.IntRange(min=1), None, workers_help)(f)
         check = (lambda ctx, param, value: _scheduler(value)) if check_address else None
         return click.option(
             "--scheduler", metavar="ADDRESS", default=None, callback=check, help=scheduler_help
@@ -193,7 +192,7 @@ def controller_option(
     from eeso.controllers import CONTROLLERS
 
     names = choices or (lambda: sorted(CONTROLLERS))
-    return click.option("--controller", type=RegistryChoice(names), default=None, help=help_text)
+    return value_option("--controller", RegistryChoice(names), None, help_text)
 
 
 def import_members(ctx: click.Context, param: click.Parameter, values: Sequence[str]) -> None:
@@ -275,6 +274,7 @@ __all__ = [
     "scenario_from_cli",
     "scenario_options",
     "temp_prefix",
+    "value_option",
     "write_atomic",
     "write_text",
 ]

@@ -15,6 +15,7 @@ from eeso.cli.common import (
     parse_sets,
     require_extra,
     scenario_options,
+    value_option,
 )
 from eeso.cli.signals import exit_code, interrupted_message
 from eeso.scenario import ScenarioError
@@ -22,12 +23,11 @@ from eeso.scenario import ScenarioError
 
 @click.command()
 @scenario_options
-@click.option(
+@value_option(
     "--port",
-    type=click.IntRange(1, 65535),
-    default=8765,
-    show_default=True,
-    help="TCP port to serve on (the address is 127.0.0.1 unless --address says otherwise).",
+    click.IntRange(1, 65535),
+    8765,
+    "TCP port to serve on (the address is 127.0.0.1 unless --address says otherwise).",
 )
 @click.option(
     "--address",
@@ -36,18 +36,17 @@ from eeso.scenario import ScenarioError
     help="Address to bind; the default keeps the page on this machine.",
 )
 @click.option("--no-browser", is_flag=True, help="Do not open a browser tab; just serve.")
-@click.option(
+@value_option(
     "--map-points",
-    type=click.IntRange(2, 40),
-    default=12,
-    show_default=True,
-    help="Grid points per axis of the start-up l x w_o stability map (per controller).",
+    click.IntRange(2, 40),
+    12,
+    "Grid points per axis of the start-up l x w_o stability map (per controller).",
 )
-@click.option(
+@value_option(
     "--data-dir",
-    type=click.Path(file_okay=False, exists=True),
-    default=None,
-    help="The only folder whose files (reference.path) the page may read "
+    click.Path(file_okay=False, exists=True),
+    None,
+    "The only folder whose files (reference.path) the page may read "
     "[default: the folder of SCENARIO; none without one].",
 )
 @backend_option("Simulation engine for every re-simulation and the map.")

@@ -19,6 +19,7 @@ from eeso.cli.common import (
     require_extra,
     scenario_from_cli,
     scenario_options,
+    value_option,
 )
 from eeso.embedded import embeddable
 
@@ -40,12 +41,11 @@ def export_group() -> None:
     "Controller to export (overrides controller.type; 'ideal' needs the true state).",
     embeddable,
 )
-@click.option(
+@value_option(
     "--precision",
-    type=click.Choice(["double", "single", "fixed"]),
-    default="double",
-    show_default=True,
-    help="Arithmetic and interface type: double; single (float, for an FPU without "
+    click.Choice(["double", "single", "fixed"]),
+    "double",
+    "Arithmetic and interface type: double; single (float, for an FPU without "
     "doubles); fixed (int32 Q formats chosen from a run of the scenario, integers only, "
     "for a core without FPU; prints the a-priori bound of the torque error it adds).",
 )

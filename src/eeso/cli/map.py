@@ -29,6 +29,7 @@ from eeso.cli.common import (
     progress_option,
     scenario_from_cli,
     scenario_options,
+    value_option,
 )
 from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
@@ -106,18 +107,17 @@ def _grid_on_dask(
     help="Vertical axis, as --x.",
 )
 @controller_option("Controller to map (default: controller.type of the scenario).")
-@click.option(
+@value_option(
     "--metric",
-    type=RegistryChoice(lambda: [m for m in METRIC_NAMES if m not in BOOL_METRICS]),
-    default="rms_error",
-    show_default=True,
-    help="Metric shown in the heat map (log colour scale).",
+    RegistryChoice(lambda: [m for m in METRIC_NAMES if m not in BOOL_METRICS]),
+    "rms_error",
+    "Metric shown in the heat map (log colour scale).",
 )
-@click.option(
+@value_option(
     "--tolerance",
-    type=click.FloatRange(min=0.0, min_open=True),
-    default=None,
-    help="Set simulation.convergence_tolerance [m]: cells whose steady max error exceeds it "
+    click.FloatRange(min=0.0, min_open=True),
+    None,
+    "Set simulation.convergence_tolerance [m]: cells whose steady max error exceeds it "
     "(or whose error grows over the steady window) have not converged (light red). "
     "[default: the scenario's, 0.5 m]",
 )

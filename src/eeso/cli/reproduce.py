@@ -6,7 +6,14 @@ import json
 
 import click
 
-from eeso.cli.common import backend_option, fail, force_option, out_option, progress_option
+from eeso.cli.common import (
+    backend_option,
+    fail,
+    force_option,
+    out_option,
+    progress_option,
+    value_option,
+)
 from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
@@ -45,11 +52,11 @@ from eeso.cli.provenance import provenance, scenario_toml
     show_default=True,
     help="Also write figures/animation_eeso.gif.",
 )
-@click.option(
+@value_option(
     "--workers",
-    type=click.IntRange(1, 2),
-    default=None,
-    help="Processes that draw the figures and the GIF, 1 or 2 (the files are the same) "
+    click.IntRange(1, 2),
+    None,
+    "Processes that draw the figures and the GIF, 1 or 2 (the files are the same) "
     "[default: 2 where fork and two CPUs are available, else 1].",
 )
 @backend_option()

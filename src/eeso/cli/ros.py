@@ -20,6 +20,7 @@ from eeso.cli.common import (
     out_option,
     scenario_from_cli,
     scenario_options,
+    value_option,
 )
 from eeso.cli.outputs import OutFolder
 from eeso.cli.provenance import provenance
@@ -35,9 +36,8 @@ _controller_option = controller_option("Method (overrides controller.type); any 
 
 
 def _timeout_option(f: Any) -> Any:
-    return click.option("--odom-timeout", type=float, default=0.05, show_default=True,
-                        help="No odometry for this long [s]: zero efforts, status ERROR "
-                        "(the parameter odom_timeout).")(f)  # fmt: skip
+    return value_option("--odom-timeout", float, 0.05, "No odometry for this long [s]: zero "
+                        "efforts, status ERROR (the parameter odom_timeout).")(f)  # fmt: skip
 
 
 def _remap_option(f: Any) -> Any:
@@ -177,8 +177,7 @@ def controller_command(scenario: str | None, sets: tuple[str, ...], controller: 
               help="Start each period only once its command (labelled with the sample time) "
               "has arrived: deterministic. Default: run against the wall clock.")  # fmt: skip
 @_drop_option
-@click.option("--wait", type=float, default=60.0, show_default=True,
-              help="Seconds to wait for a controller to appear on the graph.")  # fmt: skip
+@value_option("--wait", float, 60.0, "Seconds to wait for a controller to appear on the graph.")
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics JSON to stdout.")
 @out_option("Also write series.csv, metrics.json and scenario.toml here (as eeso run --out).")
 @force_option

@@ -24,6 +24,7 @@ from eeso.cli.common import (
     require_extra,
     scenario_from_cli,
     scenario_options,
+    value_option,
 )
 from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
@@ -94,12 +95,11 @@ def mujoco_hint(sc: Scenario, res: Any) -> str:
     help="With --out: the series file, series.csv (10 significant digits) or series.parquet "
     "(compressed, every value exact; read it with pandas.read_parquet).",
 )
-@click.option(
+@value_option(
     "--precision",
-    type=click.Choice([*PRECISIONS, *C_PRECISIONS]),
-    default="float64",
-    show_default=True,
-    help="With --format parquet: float32 stores about 7 significant digits in less than "
+    click.Choice([*PRECISIONS, *C_PRECISIONS]),
+    "float64",
+    "With --format parquet: float32 stores about 7 significant digits in less than "
     "half the file. With --controller-impl c: double (the default), single or fixed, the "
     "arithmetic of the generated controller (as eeso export c --precision).",
 )
@@ -120,41 +120,40 @@ def mujoco_hint(sc: Scenario, res: Any) -> str:
     help="Also write an animated GIF of the run (6 s at 20 frames/s, whatever dt).",
 )
 @backend_option("Simulation engine (ideal plant only).")
-@click.option(
+@value_option(
     "--controller-impl",
-    type=click.Choice(["python", "c"]),
-    default="python",
-    show_default=True,
-    help="c: close the loop with the generated C controller (eeso export c), compiled with the "
+    click.Choice(["python", "c"]),
+    "python",
+    "c: close the loop with the generated C controller (eeso export c), compiled with the "
     "system compiler, in place of the built-in one: the metrics of the code you would flash "
     "(ideal plant; eeso, eso or eso-ff).",
 )
 @progress_option
-@click.option(
+@value_option(
     "--plant",
-    type=RegistryChoice(lambda: list(PLANTS)),
-    default=None,
-    help="Plant (sets plant.type; default the scenario's, 'ideal'): the paper's model or a "
+    RegistryChoice(lambda: list(PLANTS)),
+    None,
+    "Plant (sets plant.type; default the scenario's, 'ideal'): the paper's model or a "
     "MuJoCo robot (needs pip install 'eeso[mujoco]').",
 )
-@click.option(
+@value_option(
     "--friction",
-    type=float,
-    default=None,
-    help="MuJoCo plant only (plant.friction): wheel-ground friction coefficient (default 1.5).",
+    float,
+    None,
+    "MuJoCo plant only (plant.friction): wheel-ground friction coefficient (default 1.5).",
 )
-@click.option(
+@value_option(
     "--wheel-mass",
-    type=float,
-    default=None,
-    help="MuJoCo plant only (plant.wheel_mass): mass of each driven wheel [kg], part of robot.m "
+    float,
+    None,
+    "MuJoCo plant only (plant.wheel_mass): mass of each driven wheel [kg], part of robot.m "
     "(default 0.25).",
 )
-@click.option(
+@value_option(
     "--integrator",
-    type=click.Choice(list(INTEGRATORS)),
-    default=None,
-    help="MuJoCo plant only (plant.integrator): MuJoCo integrator (default implicitfast).",
+    click.Choice(list(INTEGRATORS)),
+    None,
+    "MuJoCo plant only (plant.integrator): MuJoCo integrator (default implicitfast).",
 )
 def run(
     *,  # click passes every option by name

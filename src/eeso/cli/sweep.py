@@ -23,6 +23,7 @@ from eeso.cli.common import (
     out_option,
     progress_option,
     require_extra,
+    value_option,
     write_atomic,
     write_text,
 )
@@ -54,11 +55,11 @@ TABLE_METRICS = ("rms_error", "max_error", "settling_time", "max_torque", "contr
     "with the compiled engine, which runs each chunk on every core itself and loads its "
     "code once; processes with the NumPy engine]",
 )
-@click.option(
+@value_option(
     "--chunk-size",
-    type=click.IntRange(min=1),
-    default=None,
-    help="Runs per engine call (one Dask task). [default: ~4 chunks per worker, <= 4096]",
+    click.IntRange(min=1),
+    None,
+    "Runs per engine call (one Dask task). [default: ~4 chunks per worker, <= 4096]",
 )
 @backend_option()
 @progress_option

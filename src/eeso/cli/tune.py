@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
+from typing import Any
 
 import click
 
@@ -17,12 +19,18 @@ from eeso.cli.common import (
     progress_option,
     scenario_from_cli,
     scenario_options,
+    value_option,
 )
 from eeso.cli.outputs import OutFolder
 from eeso.cli.progress import Progress
 from eeso.cli.provenance import provenance, scenario_toml
 from eeso.controllers import CONTROLLERS
 from eeso.scenario import ScenarioError
+
+
+def _range_option(name: str, help_text: str) -> Callable[..., Any]:
+    """``NAME LOW:HIGH``, a search range in rad/s (read by :func:`_range`)."""
+    return click.option(name, default=None, metavar="LOW:HIGH", help=help_text)
 
 
 def _range(text: str | None, name: str) -> tuple[float, float] | None:
@@ -48,60 +56,42 @@ def _range(text: str | None, name: str) -> tuple[float, float] | None:
     "are not these two bandwidths, and they are refused (exit 2): search their own keys "
     "with eeso map or eeso sweep.",
 )
-@click.option(
+@value_option(
     "--weight",
-    type=float,
-    default=1e-4,
-    show_default=True,
-    help="Weight W of the control energy: cost = steady RMS error [m] + W x control energy.",
+    float,
+    1e-4,
+    "Weight W of the control energy: cost = steady RMS error [m] + W x control energy.",
 )
-@click.option(
-    "--torque-limit",
-    type=float,
-    default=None,
-    help="Largest allowed peak wheel torque [N m] (default: none).",
+@value_option(
+    "--torque-limit", float, None, "Largest allowed peak wheel torque [N m] (default: none)."
 )
-@click.option(
+@_range_option(
     "--wo-range",
-    default=None,
-    metavar="LOW:HIGH",
-    help="Search range of observer.bandwidth [rad/s] (default: x/4 .. x4 the scenario's, "
+    "Search range of observer.bandwidth [rad/s] (default: x/4 .. x4 the scenario's, "
     "at most 0.4/Ts).",
 )
-@click.option(
+@_range_option(
     "--wc-range",
-    default=None,
-    metavar="LOW:HIGH",
-    help="Search range of the controller bandwidth w_c [rad/s], kp = w_c^2 and kd = 2 zeta w_c "
+    "Search range of the controller bandwidth w_c [rad/s], kp = w_c^2 and kd = 2 zeta w_c "
     "(default: x/4 .. x4 the scenario's).",
 )
-@click.option(
+@value_option(
     "--observer-damping",
-    type=float,
-    default=None,
-    help="Observer damping (default: the scenario's; 1 = all poles at -observer.bandwidth).",
+    float,
+    None,
+    "Observer damping (default: the scenario's; 1 = all poles at -observer.bandwidth).",
 )
-@click.option(
+@value_option(
     "--controller-damping",
-    type=float,
-    default=None,
-    help="Controller damping (default: the scenario's, 0.985 for the paper).",
+    float,
+    None,
+    "Controller damping (default: the scenario's, 0.985 for the paper).",
 )
-@click.option(
-    "--maxiter",
-    type=click.IntRange(min=1),
-    default=12,
-    show_default=True,
-    help="Differential-evolution generations.",
+@value_option("--maxiter", click.IntRange(min=1), 12, "Differential-evolution generations.")
+@value_option(
+    "--popsize", click.IntRange(min=2), 8, "Population per parameter (2 x popsize runs per batch)."
 )
-@click.option(
-    "--popsize",
-    type=click.IntRange(min=2),
-    default=8,
-    show_default=True,
-    help="Population per parameter (2 x popsize runs per batch).",
-)
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the search.")
+@value_option("--seed", int, 0, "Seed of the search.")
 @out_option(
     "Write tuned.toml (the fragment), tune.json (costs, metrics, provenance) and "
     "scenario.toml (the scenario tuned on) here.",
