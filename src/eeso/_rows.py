@@ -71,6 +71,3 @@ W_PLANT_P = W_ROWS  # the plant member's first parameter row
 # the rows of the six standard estimates z1x, z1y, z2x, z2y, z3x, z3y (the law's z0 .. z5,
 # the record's "observer" rows), bound per combination as the observer declares them
 Z0, Z1, Z2, Z3, Z4, Z5 = (OBS_Z + q for q in range(6))
-
-
-__all__ = [name for name in dir() if name.isupper()]
