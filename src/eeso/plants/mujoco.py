@@ -27,16 +27,9 @@ import numpy as np
 from eeso.embedded import embeddable
 from eeso.metrics import metric_arrays, metrics_row
 from eeso.model import apply_pi, lumped_disturbance
-from eeso.plants.mjcf import (
-    GRAVITY,
-    INTEGRATORS,
-    MassProperties,
-    MujocoOptions,
-    build_model,
-    import_mujoco,
-    mass_properties,
-    robot_mjcf,
-)
+from eeso.plants import mjcf
+from eeso.plants.mjcf import *  # noqa: F403 - the robot's model (mjcf.__all__), re-exported
+from eeso.plants.mjcf import MujocoOptions, build_model, import_mujoco
 from eeso.plants.mujoco_kernels import compiled_helpers
 from eeso.scenario import Scenario
 from eeso.sim import layout as L
@@ -320,15 +313,9 @@ def model_disturbance(res: Result, sc: Scenario) -> np.ndarray:
 
 
 __all__ = [
-    "GRAVITY",
-    "INTEGRATORS",
-    "MassProperties",
-    "MujocoOptions",
-    "build_model",
-    "mass_properties",
+    *mjcf.__all__,  # the robot's MJCF model (re-exported)
     "model_disturbance",
     "read_state",
-    "robot_mjcf",
     "set_state",
     "simulate_mujoco",
 ]
