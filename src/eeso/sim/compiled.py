@@ -360,8 +360,7 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
 
 def _plant_kernels(plant: Any, method: Any) -> tuple[Any, Any]:
     """``supervise`` and ``advance`` of :mod:`eeso.sim.loop` running ``plant`` (and the metrics)."""
-    default = plant is RIGID and streaming.composed() is streaming.accumulate
-    return (loop.supervise, loop.advance) if default else loop.plant_kernels(plant, method)
+    return loop.plant_kernels(plant, method)  # the module's own where they serve
 
 
 def kernel_tag(name: str, kernels: Any) -> str:
@@ -388,14 +387,14 @@ def plant_shells(plant: Any, method: Any = None) -> tuple[Any, Any]:
     own, where the work array laid out for ``method`` (default the EESO) has them (the rigid
     plant's with the built-in metrics are the module's own).
     """
-    if plant is RIGID and streaming.composed() is streaming.accumulate:
-        return external_sample, plant_advance
     method = method or get_controller("eeso")
+    if loop.shares_kernels(plant, method):
+        return external_sample, plant_advance
     lay = L.member_layout(method, plant)
-    key = (plant, registered(), lay.plant_s)
+    key = (plant, registered(), lay.plant_s, lay.n_obs_z)
     if key not in _PLANT_SHELLS:
         sup, adv = (scalar(f) for f in _plant_kernels(plant, method))
-        where = f"{plant.name}_{lay.plant_s}_{lay.plant_p}"  # its rows: constants compiled in
+        where = f"{plant.name}_{lay.plant_s}_{lay.plant_p}_{lay.n_obs_z}"  # rows compiled in
         tag = kernel_tag(where, _plant_kernels(plant, method))
         out = []
         for fn in (_external_sample_py, _plant_advance_py):

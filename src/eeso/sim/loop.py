@@ -54,6 +54,7 @@ from eeso.sim import streaming
 from eeso.sim.kernels import actuate, estimate_target, observer_input
 from eeso.sim.layout import (
     N_RECORD,
+    OBS_Z,
     P_APPLIED,
     P_LIMIT,
     P_MODEL,
@@ -211,10 +212,10 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
 
     Records the true state, slip factors, ``d_v, d_w``, the true ``D`` and what ``z3``
     estimates; checks divergence (``|p - r|^2`` not below ``thr2``, the tracked point using
-    the controller's ``l``): a robot diverging here gets ``W_DIV = k`` and NaN in its record
-    and plant state, so later samples stay NaN (the observer's slot is left as it was: its
-    next update reads a NaN pose); folds the sample into the streaming metrics
-    (``steady``: ``tk`` is in the steady-state window).
+    the controller's ``l``): a robot diverging here gets ``W_DIV = k`` and NaN in its record,
+    plant state and observer state (the ``N_OBS_Z`` rows of the observer's slot from
+    ``OBS_Z``, bound per method by :func:`plant_kernels`), so later samples stay NaN; folds
+    the sample into the streaming metrics (``steady``: ``tk`` is in the steady-state window).
     """
     p = W_P
     m, j, r, R, nl = W[p, i], W[p + 1, i], W[p + 2, i], W[p + 3, i], W[p + P_MODEL + 4, i]
@@ -259,6 +260,8 @@ def supervise(W, i, k, tk, steady, thr2, w_out):  # type: ignore[no-untyped-def]
         W[W_S + q, i] = W[W_S + q, i] * keep
     for q in range(N_PLANT_STATES):
         W[W_PLANT_S + q, i] = W[W_PLANT_S + q, i] * keep
+    for q in range(N_OBS_Z):
+        W[OBS_Z + q, i] = W[OBS_Z + q, i] * keep
 
 
 @jitable
@@ -281,6 +284,8 @@ law_after = _DEFAULT.law.after
 plant_step = RIGID.step
 plant_torque = RIGID.torque
 N_PLANT_STATES = 0
+# the observer's slot supervise() blanks at divergence: the EESO's unless plant_kernels() binds another
+N_OBS_Z = member_layout(_DEFAULT).n_obs_z
 
 
 def _copy(name: str, glb: dict[str, Any], tag: str) -> Any:
@@ -325,24 +330,40 @@ def bind_rows(fn: Any, rows: dict[str, int], done: dict[Any, Any]) -> Any:
 def plant_kernels(plant: LoopPlant, method: Method = _DEFAULT) -> tuple[Any, Any]:
     """Copies of :func:`supervise` and :func:`advance` running the plant member ``plant``.
 
-    ``supervise`` folds each sample into the metric members registered now. A plant with
-    rows of its own reads them where the work array laid out for ``method`` (default the
-    paper's EESO) on it has them: ``W_PLANT_S``, ``W_PLANT_P`` of
-    :func:`eeso.sim.layout.member_layout`, constants in copies of its kernels (:func:`bind_rows`).
+    For the work array laid out for ``method`` (default the paper's EESO) on ``plant``
+    (:func:`eeso.sim.layout.member_layout`): ``supervise`` blanks that method's observer slot
+    at divergence (``OBS_Z``, ``N_OBS_Z``) and folds each sample into the metric members
+    registered now; a plant with rows of its own reads them where that layout has them
+    (``W_PLANT_S``, ``W_PLANT_P``, constants in copies of its kernels: :func:`bind_rows`).
+    Where all of that is the module's own (:func:`shares_kernels`) they are returned as they are.
     """
+    if shares_kernels(plant, method):
+        return supervise, advance
+    lay = member_layout(method, plant)
     glb = dict(supervise.__globals__)
     glb["plant_step"], glb["plant_torque"] = plant.step, plant.torque
-    tag = plant.name
+    tag = f"{plant.name}@{lay.obs_z}+{lay.n_obs_z}"
     if plant.n_states or plant.n_params:
-        lay = member_layout(method, plant)
         rows, done = {"W_PLANT_S": lay.plant_s, "W_PLANT_P": lay.plant_p}, {}  # type: ignore[var-annotated]
         glb["plant_step"] = bind_rows(plant.step, rows, done)
         glb["plant_torque"] = bind_rows(plant.torque, rows, done)
         glb["W_PLANT_S"] = lay.plant_s
-        tag = f"{plant.name}@{lay.plant_s}"
+        tag = f"{tag}@{lay.plant_s}"
     glb["N_PLANT_STATES"] = plant.n_states
+    glb["OBS_Z"], glb["N_OBS_Z"] = lay.obs_z, lay.n_obs_z
     glb["accumulate"] = streaming.composed()  # the metric members registered now
     return _copy("supervise", glb, tag), _copy("advance", glb, tag)
+
+
+def shares_kernels(plant: LoopPlant, method: Method) -> bool:
+    """Whether this module's :func:`supervise` and :func:`advance` serve ``method`` on ``plant``.
+
+    The rigid plant, the built-in metrics and an observer slot where the EESO's is.
+    """
+    if plant is not RIGID or streaming.composed() is not streaming.accumulate:
+        return False
+    lay = member_layout(method)
+    return (lay.obs_z, lay.n_obs_z) == (OBS_Z, N_OBS_Z)
 
 
 _COMPOSED: dict[Any, Any] = {}
@@ -402,6 +423,7 @@ __all__ = [
     "plant_kernels",
     "record",
     "sample",
+    "shares_kernels",
     "start",
     "supervise",
 ]
