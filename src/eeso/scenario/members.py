@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from pydantic import Field, create_model, field_validator, model_validator
+from pydantic.fields import FieldInfo
 
 from eeso.controllers import CONTROLLERS, get_controller
 from eeso.observers.family import Param
@@ -48,8 +49,12 @@ def member_fields(params: tuple[Param, ...]) -> dict[str, Any]:
 def member_section(name: str, params: tuple[Param, ...], doc: str) -> type[Section]:
     """A scenario section whose fields are ``params`` (see :func:`member_fields`).
 
-    The class is an attribute of this module under ``name``, so a scenario holding it pickles.
+    The class is an attribute of this module under ``name``, so a scenario holding it pickles;
+    asked again (the registries changed), that class is given the fields (:func:`fit`).
     """
+    if isinstance(globals().get(name), type) and issubclass(globals()[name], Section):
+        fit(globals()[name], member_fields(params))
+        return globals()[name]  # type: ignore[no-any-return]
     model = create_model(name, __base__=Section, __doc__=doc, **member_fields(params))
     model.model_config["populate_by_name"] = True
     model.model_rebuild(force=True)
@@ -68,6 +73,32 @@ def extend(base: type[Section], name: str, fields: dict[str, Any]) -> type[Secti
     model.model_rebuild(force=True)
     model.__module__ = base.__module__
     return model
+
+
+def fit(model: type[Section], fields: dict[str, Any]) -> None:
+    """Give ``model`` (made by :func:`extend` or :func:`member_section`) its base's fields and ``fields``.
+
+    In place: the class stays the same object (every name bound to it, the scenarios
+    holding it and their pickles stay valid). pydantic has no public call that changes a
+    model's fields; ``model_rebuild(force=True)`` rebuilds the validator and serializer from
+    ``__pydantic_fields__``, which is set here. ``fields`` as for ``create_model``:
+    ``{name: (type, default or Field(...))}``.
+    """
+    base = model.__bases__[0]
+    infos = dict(base.model_fields) if issubclass(base, Section) else {}
+    infos.update(field_infos(fields))
+    set_fields(model, infos)
+
+
+def field_infos(fields: dict[str, Any]) -> dict[str, FieldInfo]:
+    """``{name: (type, default or Field(...))}`` as pydantic's field infos."""
+    return {k: FieldInfo.from_annotated_attribute(tp, default) for k, (tp, default) in fields.items()}
+
+
+def set_fields(model: type[Section], infos: dict[str, FieldInfo]) -> None:
+    """``model``'s fields become ``infos`` (in their order), its validator rebuilt (:func:`fit`)."""
+    model.__pydantic_fields__ = infos
+    model.model_rebuild(force=True)
 
 
 def sub_sections(section: str, params: dict[str, tuple[Param, ...]]) -> dict[str, Any]:
@@ -160,13 +191,15 @@ class _PlantBase(Section):
     def settings(self) -> dict[str, float]:
         """The chosen loop plant's parameters by dotted key, its defaults where not given."""
         member = PLANTS[self.type].member
-        params = member.params if member is not None else ()
-        given = self.options()
-        return {p.key: float(given.get(p.key.split(".")[-1], p.default)) for p in params}
+        out = {}
+        for p in member.params if member is not None else ():
+            given = getattr(self, p.key.split(".")[-1], None)
+            out[p.key] = float(p.default if given is None else given)
+        return out
 
 
-def _plant_section() -> type[_PlantBase]:
-    """``[plant]`` with one optional field per parameter of the registered loop plants."""
+def plant_fields() -> dict[str, Any]:
+    """One optional ``[plant]`` field per parameter of the registered loop plants."""
     fields: dict[str, Any] = {}
     for kind in PLANTS.values():
         for p in kind.member.params if kind.member is not None else ():
@@ -175,9 +208,37 @@ def _plant_section() -> type[_PlantBase]:
                 param_type(p) | None,
                 Field(default=None, description=text),
             )
-    model = create_model("PlantSection", __base__=_PlantBase, __doc__=_PlantBase.__doc__, **fields)
+    return fields
+
+
+def fit_plant(model: type[_PlantBase]) -> None:
+    """``[plant]`` (``model``) with the fields of :func:`plant_fields`, in place (:func:`fit`)."""
+    fit(model, plant_fields())
+    model.cross_field = frozenset(model.model_fields)  # every option is read with type
+
+
+def _plant_section() -> type[_PlantBase]:
+    """``[plant]`` with one optional field per parameter of the registered loop plants."""
+    model = create_model("PlantSection", __base__=_PlantBase, __doc__=_PlantBase.__doc__,
+                         **plant_fields())  # fmt: skip
     model.cross_field = frozenset(model.model_fields)  # every option is read with type
     return model
+
+
+def registries() -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """The registered methods and plants, which the member sections are built from.
+
+    Cheap to compare: equal tuples of the same objects compare by identity.
+    """
+    return tuple(CONTROLLERS.values()), tuple(PLANTS.values())
+
+
+def member_key() -> tuple[Any, ...]:
+    """What of the registries the member sections show: the methods' keys, the plants' options."""
+    keys = tuple(p for method in CONTROLLERS.values() for p in method.params)
+    plants = tuple((k.name, k.options, k.member.params if k.member is not None else ())
+                   for k in PLANTS.values())  # fmt: skip
+    return keys, plants
 
 
 if TYPE_CHECKING:  # the type checker sees the section's own keys; the plants' come at run time
@@ -190,9 +251,15 @@ __all__ = [
     "PlantSection",
     "check_discretisation",
     "extend",
+    "field_infos",
+    "fit",
+    "fit_plant",
     "member_fields",
+    "member_key",
     "member_section",
     "param_type",
     "registered_params",
+    "registries",
+    "set_fields",
     "sub_sections",
 ]

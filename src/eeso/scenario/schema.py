@@ -8,6 +8,7 @@ messages that name the key.
 from __future__ import annotations
 
 import math
+import threading
 from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import Field, field_validator, model_validator
@@ -23,8 +24,14 @@ from eeso.scenario.members import (
     PlantSection,
     check_discretisation,
     extend,
+    field_infos,
+    fit,
+    fit_plant,
     member_fields,
+    member_key,
     registered_params,
+    registries,
+    set_fields,
     sub_sections,
 )
 from eeso.scenario.reference_specs import CircleRef, ReferenceSpec
@@ -128,12 +135,15 @@ class _ObserverBase(_Section):
         return ObserverGains.build(*self.gains(), dt=dt, method=self.discretisation)
 
 
+def _observer_fields() -> dict[str, Any]:
+    """The registered methods' ``observer.*`` keys."""
+    return member_fields(registered_params("observer").get("", ()))
+
+
 if TYPE_CHECKING:  # the type checker sees the section's own keys; the members' come at run time
     Observer = _ObserverBase
 else:
-    Observer = extend(
-        _ObserverBase, "Observer", member_fields(registered_params("observer").get("", ()))
-    )
+    Observer = extend(_ObserverBase, "Observer", _observer_fields())
 
 
 class NominalModel(_Section):
@@ -179,17 +189,19 @@ class _ControllerBase(_Section):
         return name
 
 
-_CONTROLLER_KEYS = registered_params("controller")
+def _controller_fields() -> dict[str, Any]:
+    """``[controller]``'s fields: its own and the registered methods' keys and sub-sections."""
+    keys = registered_params("controller")
+    return {"type": (str, "eeso"), "kp": (Gain, 103.0), "kd": (Gain, 20.0),
+            **member_fields(keys.get("", ())),
+            "sample_period": (Period | None, None), "model": (NominalModel, NominalModel()),
+            **sub_sections("controller", keys)}  # fmt: skip
+
+
 if TYPE_CHECKING:
     ControllerSection = _ControllerBase
 else:
-    ControllerSection = extend(
-        _ControllerBase, "ControllerSection",
-        {"type": (str, "eeso"), "kp": (Gain, 103.0), "kd": (Gain, 20.0),
-         **member_fields(_CONTROLLER_KEYS.get("", ())),
-         "sample_period": (Period | None, None), "model": (NominalModel, NominalModel()),
-         **sub_sections("controller", _CONTROLLER_KEYS)},
-    )  # fmt: skip
+    ControllerSection = extend(_ControllerBase, "ControllerSection", _controller_fields())
 
 
 class Sensor(_Section):
@@ -290,6 +302,15 @@ class Scenario(_Section):
          "observer.beta1", "observer.beta2", "observer.beta3"}
     )  # fmt: skip
 
+    @classmethod
+    def model_validate(cls, obj: Any, **kwargs: Any) -> Scenario:  # type: ignore[override]
+        """Validate ``obj`` (pydantic's), the member sections first brought up to the registries.
+
+        See :func:`follow_registries`.
+        """
+        follow_registries()
+        return super().model_validate(obj, **kwargs)
+
     @model_validator(mode="before")
     @classmethod
     def _default_reference_type(cls, data: Any) -> Any:
@@ -337,3 +358,45 @@ class Scenario(_Section):
     def _hurwitz(cls, obs: Observer) -> Observer:
         obs.build(1e-3)  # raises ValueError naming the eigenvalue when A_o is not Hurwitz
         return obs
+
+
+_BUILT: dict[str, Any] = {"seen": registries(), "key": member_key()}
+_LOCK = threading.RLock()
+
+
+def follow_registries() -> None:
+    """Bring the sections that registered members feed up to the registries, in place.
+
+    ``[observer]`` and ``[controller]`` hold the keys of every registered method's members,
+    ``[plant]`` those of every registered loop plant. A method or plant registered after
+    ``import eeso`` (:func:`eeso.register_method`, :func:`eeso.plants.register_plant`) adds
+    its keys here; one removed takes them away. :meth:`Scenario.model_validate` (every load)
+    calls it: when the registries hold the same members as last time it returns at once,
+    and the sections are rebuilt only when the keys they show changed.
+    """
+    seen = registries()
+    if seen == _BUILT["seen"]:
+        return
+    with _LOCK:
+        if seen == _BUILT["seen"]:
+            return
+        key = member_key()
+        if key != _BUILT["key"]:
+            _BUILT["seen"] = seen  # first: the defaults built below validate again
+            try:
+                _rebuild()
+            except BaseException:
+                _BUILT["seen"] = None
+                raise
+            _BUILT["key"] = key
+        _BUILT["seen"] = seen
+
+
+def _rebuild() -> None:
+    """The member sections' fields from the registries, then the scenario's defaults of them."""
+    fit(Observer, _observer_fields())
+    fit(ControllerSection, _controller_fields())
+    fit_plant(PlantSection)
+    sections = {"observer": Observer, "controller": ControllerSection, "plant": PlantSection}
+    fresh = field_infos({name: (model, model()) for name, model in sections.items()})
+    set_fields(Scenario, {**Scenario.model_fields, **fresh})
