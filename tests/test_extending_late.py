@@ -88,7 +88,9 @@ def plugin(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The plug-in's folder; the module imported here after ``import eeso``."""
     folder = tmp_path_factory.mktemp("plug")
     (folder / "eeso_scaled_late.py").write_text(PLUGIN)
-    spec = importlib.util.spec_from_file_location("eeso_scaled_late", folder / "eeso_scaled_late.py")
+    spec = importlib.util.spec_from_file_location(
+        "eeso_scaled_late", folder / "eeso_scaled_late.py"
+    )
     assert spec is not None and spec.loader is not None
     spec.loader.exec_module(importlib.util.module_from_spec(spec))
     yield folder
@@ -162,7 +164,9 @@ def test_the_schema_is_rebuilt_only_when_the_registries_change(
     try:
         with pytest.raises(ScenarioError, match="plant.type must be one of"):
             eeso.load_scenario(overrides=keys)
-        with pytest.raises(ScenarioError, match="plant.torque_gain: only for plant.type = 'scaled-late-15'"):
+        with pytest.raises(
+            ScenarioError, match="plant.torque_gain: only for plant.type = 'scaled-late-15'"
+        ):
             eeso.load_scenario(overrides={"plant.torque_gain": 1.2})
         assert rebuilt == [1]  # one plant fewer; the other still reads the key
     finally:
@@ -181,8 +185,12 @@ def test_the_command_line_sets_it(plugin: Path) -> None:
     run = _eeso("--import", "eeso_scaled_late.py", "run", "--set", "plant.type=scaled-late",
                 "--set", "plant.torque_gain=1.5", *short, cwd=plugin)  # fmt: skip
     assert run.returncode == 0, run.stderr
-    here = eeso.simulate(eeso.load_scenario(
-        overrides={**SHORT, "plant.type": "scaled-late", "plant.torque_gain": 1.5}), backend="numpy")
+    here = eeso.simulate(
+        eeso.load_scenario(
+            overrides={**SHORT, "plant.type": "scaled-late", "plant.torque_gain": 1.5}
+        ),
+        backend="numpy",
+    )
     assert json.loads(run.stdout)["rms_error"] == here.metrics["rms_error"]
     (plugin / "cli.toml").write_text(TOML)
     from_file = _eeso("--import", "eeso_scaled_late.py", "run", "cli.toml", "--backend", "numpy",

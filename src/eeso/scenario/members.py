@@ -92,7 +92,9 @@ def fit(model: type[Section], fields: dict[str, Any]) -> None:
 
 def field_infos(fields: dict[str, Any]) -> dict[str, FieldInfo]:
     """``{name: (type, default or Field(...))}`` as pydantic's field infos."""
-    return {k: FieldInfo.from_annotated_attribute(tp, default) for k, (tp, default) in fields.items()}
+    return {
+        k: FieldInfo.from_annotated_attribute(tp, default) for k, (tp, default) in fields.items()
+    }
 
 
 def set_fields(model: type[Section], infos: dict[str, FieldInfo]) -> None:
