@@ -202,3 +202,37 @@ def test_the_command_line_sets_it(plugin: Path) -> None:
     assert bad.returncode == 2
     assert "plant.torque_gain" in bad.stderr and "(0, 2]" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+def test_a_method_registered_after_import_adds_its_keys() -> None:
+    """A law reading keys of a ``[controller.late_test]`` section no built-in member has:
+    the PID law under other key names, so its run must be ``pid``'s with the same values."""
+    from eeso.controllers import CONTROLLERS, Law, get_controller
+    from eeso.controllers.family import param_rows
+    from eeso.observers.family import Param
+
+    pid = get_controller("pid")
+    keys = (
+        Param("controller.late_test.ki", 200.0, "1/s^3", 0.0, 1e9, False, doc="k_i"),
+        Param("controller.late_test.filter", 0.01, "s", 0.0, 10.0, False, doc="T_f"),
+    )
+    law = Law("pid-late-test", pid.law.control, pid.law.start, pid.law.after,
+              lambda settings: param_rows(settings, keys), keys, n_states=pid.law.n_states)  # fmt: skip
+    eeso.register_method(eeso.Method("pid-late-test", None, 1.0, law, linear=False))
+    try:
+        mine = eeso.load_scenario(overrides={**SHORT, "controller.type": "pid-late-test",
+                                             "controller.late_test.ki": 150.0,
+                                             "controller.late_test.filter": 0.02})  # fmt: skip
+        assert mine.controller.late_test.ki == 150.0
+        theirs = eeso.load_scenario(overrides={**SHORT, "controller.type": "pid",
+                                               "controller.ki": 150.0,
+                                               "controller.derivative_filter": 0.02})  # fmt: skip
+        a, b = (eeso.simulate(sc, backend="numpy") for sc in (mine, theirs))
+        np.testing.assert_array_equal(a.state, b.state)
+        assert a.metrics == b.metrics
+        with pytest.raises(ScenarioError, match=r"controller.late_test.filter: .*\[0, 10\]"):
+            eeso.with_overrides(mine, {"controller.late_test.filter": 11.0})
+    finally:
+        CONTROLLERS.pop("pid-late-test")
+    with pytest.raises(ScenarioError, match="controller.late_test: unknown key"):
+        eeso.load_scenario(overrides={"controller.late_test.ki": 150.0})
