@@ -2,7 +2,9 @@
 
 A method's observer and law declare their keys (:class:`eeso.observers.family.Param`: key,
 default, unit, range); the schema's fields for them are built here from those
-declarations, so a key's range is written once.
+declarations, so a key's range is written once. :func:`registries` and :func:`member_key`
+say what they were built from; :func:`eeso.scenario.schema.follow_registries` rebuilds them
+(in place, :func:`fit`) when a method or plant registered later changes them.
 """
 
 from __future__ import annotations
