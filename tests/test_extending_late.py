@@ -19,6 +19,7 @@ import json
 import os
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -84,7 +85,7 @@ torque_gain = 1.5
 
 
 @pytest.fixture(scope="module")
-def plugin(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def plugin(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     """The plug-in's folder; the module imported here after ``import eeso``."""
     folder = tmp_path_factory.mktemp("plug")
     (folder / "eeso_scaled_late.py").write_text(PLUGIN)
@@ -111,7 +112,7 @@ def test_its_keys_load_from_a_file_and_reach_the_plant(plugin: Path) -> None:
     path = plugin / "scaled.toml"
     path.write_text(TOML)
     sc = eeso.load_scenario(path)
-    assert sc.plant.torque_gain == 1.5
+    assert sc.plant.torque_gain == 1.5  # type: ignore[attr-defined]
     assert sc.plant.settings() == {"plant.torque_gain": 1.5}
     got = eeso.simulate(sc, backend="numpy")
     # the value as written directly (the other plant's default): the same run, bit for bit
@@ -155,10 +156,15 @@ def test_the_schema_is_rebuilt_only_when_the_registries_change(
 ) -> None:
     rebuilt = []
     original = S._rebuild
-    monkeypatch.setattr(S, "_rebuild", lambda: (rebuilt.append(1), original())[1])
+
+    def counted() -> None:
+        rebuilt.append(1)
+        original()
+
+    monkeypatch.setattr(S, "_rebuild", counted)
     keys = {"plant.type": "scaled-late", "plant.torque_gain": 1.2}
     for _ in range(3):
-        assert eeso.load_scenario(overrides=keys).plant.torque_gain == 1.2
+        assert eeso.load_scenario(overrides=keys).plant.model_dump()["torque_gain"] == 1.2
     assert rebuilt == []  # the plug-in's keys are in; nothing changed since
     kind = PLANTS.pop("scaled-late")
     try:
@@ -171,7 +177,7 @@ def test_the_schema_is_rebuilt_only_when_the_registries_change(
         assert rebuilt == [1]  # one plant fewer; the other still reads the key
     finally:
         PLANTS["scaled-late"] = kind
-    assert eeso.load_scenario(overrides=keys).plant.torque_gain == 1.2
+    assert eeso.load_scenario(overrides=keys).plant.model_dump()["torque_gain"] == 1.2
 
 
 def _eeso(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -223,7 +229,7 @@ def test_a_method_registered_after_import_adds_its_keys() -> None:
         mine = eeso.load_scenario(overrides={**SHORT, "controller.type": "pid-late-test",
                                              "controller.late_test.ki": 150.0,
                                              "controller.late_test.filter": 0.02})  # fmt: skip
-        assert mine.controller.late_test.ki == 150.0
+        assert mine.controller.model_dump()["late_test"]["ki"] == 150.0
         theirs = eeso.load_scenario(overrides={**SHORT, "controller.type": "pid",
                                                "controller.ki": 150.0,
                                                "controller.derivative_filter": 0.02})  # fmt: skip

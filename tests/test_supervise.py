@@ -27,7 +27,8 @@ def _method(name: str) -> Method:
     if name != "wide":
         return get_controller(name)
     base = get_controller("eeso")  # its observer declaring 8 states: two the law never reads
-    wide = dataclasses.replace(base.observer, name="linear-8-test", n_states=8)  # type: ignore[arg-type]
+    assert base.observer is not None
+    wide = dataclasses.replace(base.observer, name="linear-8-test", n_states=8)
     return Method("eeso-8-test", wide, 1.0, base.law)
 
 
