@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import pickle
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -93,10 +94,13 @@ def plugin(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
         "eeso_scaled_late", folder / "eeso_scaled_late.py"
     )
     assert spec is not None and spec.loader is not None
-    spec.loader.exec_module(importlib.util.module_from_spec(spec))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["eeso_scaled_late"] = module  # as an import would (cloudpickle carries it by value)
+    spec.loader.exec_module(module)
     yield folder
     for name in ("scaled-late", "scaled-late-15"):
         PLANTS.pop(name, None)
+    sys.modules.pop("eeso_scaled_late", None)
 
 
 def _reference(k: float) -> eeso.Result:
@@ -178,6 +182,44 @@ def test_the_schema_is_rebuilt_only_when_the_registries_change(
     finally:
         PLANTS["scaled-late"] = kind
     assert eeso.load_scenario(overrides=keys).plant.model_dump()["torque_gain"] == 1.2
+
+
+def test_process_workers_keep_its_key(plugin: Path, tmp_path: Path) -> None:
+    """A sweep on worker processes, which register the plant only after they unpickled the
+    scenario holding its key: every run has the value it was given."""
+    pytest.importorskip("distributed")
+    from eeso.sweep import build_sweep, load_results, run_sweep
+
+    sc = eeso.load_scenario(overrides={**SHORT, "plant.type": "scaled-late"})
+    sweep = build_sweep(sc, grid={"plant.torque_gain": [1.5, 0.8]}, controllers=("eeso",))
+    run_sweep(sweep, tmp_path / "sweep", workers=1, backend="numpy", processes=True)
+    got = load_results(tmp_path / "sweep").sort_values("run_id")["rms_error"].tolist()
+    here = eeso.simulate_batch(sc, vary={"plant.torque_gain": [1.5, 0.8]}, backend="numpy")
+    assert got == here["rms_error"].tolist()
+    assert got[0] != got[1]
+
+
+def test_a_scenario_unpickled_before_its_plant_is_registered_keeps_its_key(
+    plugin: Path, tmp_path: Path
+) -> None:
+    """As on a worker process that gets a task before the members it carries are registered:
+    the first use after registering (a dump, new overrides) sees the key."""
+    sc = eeso.load_scenario(
+        overrides={**SHORT, "plant.type": "scaled-late", "plant.torque_gain": 1.5}
+    )
+    (tmp_path / "sc.pkl").write_bytes(pickle.dumps(sc))
+    code = (
+        "import pickle, sys, eeso\n"
+        "sc = pickle.loads(open(sys.argv[1], 'rb').read())\n"
+        "import eeso_scaled_late\n"
+        "again = eeso.with_overrides(sc, {'controller.kp': 90.0})\n"
+        "print(again.plant.settings()['plant.torque_gain'], sc.model_dump()['plant']['torque_gain'])\n"
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugin), *sys.path])}
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "sc.pkl")], cwd=plugin,
+                         capture_output=True, text=True, env=env, check=False)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1.5", "1.5"]
 
 
 def _eeso(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:

@@ -311,6 +311,15 @@ class Scenario(_Section):
         follow_registries()
         return super().model_validate(obj, **kwargs)
 
+    def model_dump(self, **kwargs: Any) -> dict[str, Any]:
+        """The scenario as a mapping (pydantic's), the member sections brought up to the registries.
+
+        A scenario unpickled where its members were registered after it (a Dask worker)
+        holds their keys; the sections' serializers must know them first.
+        """
+        follow_registries()
+        return super().model_dump(**kwargs)
+
     @model_validator(mode="before")
     @classmethod
     def _default_reference_type(cls, data: Any) -> Any:
