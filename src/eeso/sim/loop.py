@@ -10,8 +10,8 @@ over the whole batch in the NumPy engine):
    method's observer update; the torque is then held. At the first sample :func:`begin`
    starts the observer (:func:`start`) and the law.
 2. :func:`supervise` - the simulator's side of the same sample: record the true state and
-   inputs, the divergence check (a diverged robot's record and plant state become NaN), and the
-   streaming metrics (:func:`eeso.sim.streaming.accumulate`).
+   inputs, the divergence check (a diverged robot's record, plant state and observer state
+   become NaN), and the streaming metrics (:func:`eeso.sim.streaming.accumulate`).
 3. :func:`advance` - one step of the plant member (:mod:`eeso.plants.base`; the rigid
    plant's RK4 by default) with the held torque (times the slip factors) and the
    disturbance at the stage times.
@@ -24,7 +24,8 @@ that method (:func:`eeso.sim.layout.member_layout`: ``OBS_Z``, ``OBS_P``, ``LAW_
 member kernels (:func:`bind_rows`); each engine rebinds that copy to its own ``np`` and the
 compiled engine keeps one compiled copy per combination (:func:`eeso.sim.compiled.shells`). The plant member's
 ``step`` and ``torque`` are bound the same way in copies of :func:`supervise` and
-:func:`advance` (:func:`plant_kernels`). :func:`clock` is the
+:func:`advance`, with the method's observer slot that :func:`supervise` blanks
+(:func:`plant_kernels`). :func:`clock` is the
 per-sample schedule's arithmetic (``t_k``, the steady window) that every shell calls.
 
 Every engine is a shell that loads the sample's inputs (:func:`load`, from the chunk's input
