@@ -19,7 +19,7 @@ from numba.np.arrayobj import make_array, populate_array
 from eeso.model import heading_point
 from eeso.observers.family import linear_update
 from eeso.sim import layout as L
-from eeso.sim import loop, trig
+from eeso.sim import loop, schedule, trig
 from eeso.sim.compiled import BLOCK  # robots per block, as the batch
 from eeso.sim.jit import JIT_OPTIONS, scalar
 from eeso.sim.kernels import actuate, observer_input
@@ -29,17 +29,15 @@ STEP, RESET, IDLE = 0, 1, 2
 PAD = 8  # spare columns of a block
 COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
 
-# columns of an input table row
-C_REF = 0  # r_x, r_y, r_x', r_y', r_x'', r_y''
-C_PHIR = 6  # orientation reference
-C_SLIP = 7  # slip factors of the right and left wheel
-C_NOISE = 9  # additive pose measurement noise (with bias)
-C_DV = 12  # d_v at the 2 P + 1 stage times of the sample, then d_w (2 P + 1)
 
 
 def n_columns(plant_steps: int) -> int:
-    """Columns of an input table row for ``plant_steps`` RK4 steps per sample."""
-    return C_DV + 2 * (2 * plant_steps + 1)
+    """Columns of an input table row (the schedule's, :data:`eeso.sim.schedule.I_NOISE` ...).
+
+    For ``plant_steps`` RK4 steps per sample: ``d_v`` and ``d_w`` at their ``2 P + 1`` stage
+    times after the inputs of the work array's rows.
+    """
+    return schedule.I_DV + 2 * (2 * plant_steps + 1)
 
 
 N_OBS_BASE = 12  # measured x, y, cos phi, sin phi; reference (6); measured error (2)
@@ -65,11 +63,16 @@ FLEET = np.dtype(
 Config = namedtuple(
     "Config",
     "bound n_steps ts h plant_steps delay thr2 steady_from observe z1_meas w_sup torque_penalty "
-    "divergence_penalty n_stage last",
+    "divergence_penalty last",
 )
-"""The record's values and two derived ones: stage times a sample, the table's last row."""
+"""The record's values and a derived one: the table's last row."""
 Robots = namedtuple("Robots", "ring inp rows ks mode act")
-"""Per robot: delay lines, input table, its row and sample, mode, the policy's action."""
+"""Per robot: delay lines, input table, its row and sample, mode, the policy's action.
+
+``inp`` and ``ring`` are laid out as the schedule's (:func:`eeso.sim.schedule.load`):
+``inp[row, :, 0]`` a sample's row of the input table, ``ring[slot, :, i]`` robot ``i``'s
+delay line.
+"""
 Shown = namedtuple("Shown", "obs pose ref times rew term trunc")
 """What the sample shows, one row per robot (written by the step)."""
 Scratch = namedtuple("Scratch", "kl cost on held derived action keep")  # on: 0 or 1
@@ -89,6 +92,8 @@ _linear = scalar(linear_update)
 _obs_input = scalar(observer_input)
 _actuate = scalar(actuate)
 _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
+# the input load of every shell (the schedule's), robot gi's table rows in column 0
+_load, _stage = scalar(loop.load), scalar(loop.load_stage)
 
 
 def block_view(rows: int):  # type: ignore[no-untyped-def]
@@ -133,39 +138,8 @@ def _config(spec, inp):  # type: ignore[no-untyped-def]
     s = spec[0]
     return Config(
         s.bound, s.n_steps, s.ts, s.h, s.plant_steps, s.delay, s.thr2, s.steady_from, s.observe,
-        s.z1_meas, s.w_sup, s.torque_penalty, s.divergence_penalty, 2 * s.plant_steps + 1,
-        inp.shape[0] - 1,
+        s.z1_meas, s.w_sup, s.torque_penalty, s.divergence_penalty, inp.shape[0] - 1,
     )  # fmt: skip
-
-
-@_inline
-def _load(W, i, r, row, k, gi, c):  # type: ignore[no-untyped-def]
-    """Sample ``k`` (table row ``row``) of robot ``gi`` into column ``i``, as ``Chunk.load``."""
-    if c.delay == 0:  # the state itself is measured: no delay line, no integer division
-        for q in range(3):
-            W[L.W_M + q, i] = W[L.W_S + q, i] + r.inp[row, C_NOISE + q]
-    else:
-        d1 = c.delay + 1
-        slot = k % d1
-        for q in range(3):
-            r.ring[gi, slot, q] = W[L.W_S + q, i]
-        ms = (k - c.delay) % d1 if k >= c.delay else 0
-        for q in range(3):
-            W[L.W_M + q, i] = r.ring[gi, ms, q] + r.inp[row, C_NOISE + q]
-    for q in range(6):
-        W[L.W_REF + q, i] = r.inp[row, C_REF + q]
-    W[L.W_PHIR, i] = r.inp[row, C_PHIR]
-    W[L.W_SLIP, i] = r.inp[row, C_SLIP]
-    W[L.W_SLIP + 1, i] = r.inp[row, C_SLIP + 1]
-    _stage(W, i, r.inp, row, 0, c)
-
-
-@_inline
-def _stage(W, i, inp, row, s, c):  # type: ignore[no-untyped-def]
-    """``d_v, d_w`` at the stage times of the sample's RK4 step ``s`` into column ``i``."""
-    for q in range(3):
-        W[L.W_D + q, i] = inp[row, C_DV + 2 * s + q]
-        W[L.W_D + 3 + q, i] = inp[row, C_DV + c.n_stage + 2 * s + q]
 
 
 @_inline
@@ -194,7 +168,7 @@ def _reset(W, W0, i, gi, r, out, c):  # type: ignore[no-untyped-def]
             W[OBS_Z + q, i] = 0.0
     r.ks[gi] = 0
     r.mode[gi] = STEP
-    _load(W, i, r, r.rows[gi], 0, gi, c)
+    _load(W, i, r.inp, r.rows[gi], 0, r.ring, gi, 0, c.delay)
     if c.observe and c.z1_meas:
         ex, ey, yx, yy = _errors(W, i)
         _start(W, i, yx, yy)
@@ -250,7 +224,7 @@ def _error(W, i, x, y, phi):  # type: ignore[no-untyped-def]
 
 
 __all__ = [
-    "BLOCK", "COLS", "C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "Config", "IDLE",
+    "BLOCK", "COLS", "Config", "IDLE",
     "N_OBS_BASE", "PAD", "RESET", "Robots", "FLEET", "STEP", "Scratch", "Shown", "block_view",
     "n_columns",
 ]  # fmt: skip

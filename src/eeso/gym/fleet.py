@@ -55,19 +55,8 @@ def torque_bound(plan: Plan) -> float:
 
 
 def table_rows(chunk: Any) -> FloatArray:
-    """The input table rows (columns of :mod:`eeso.gym.kernel`) of a one-robot chunk."""
-    ref = chunk.ref[:, :, 0]
-    return np.concatenate(
-        [
-            ref,
-            np.arctan2(ref[:, 3], ref[:, 2])[:, None],
-            np.broadcast_to(chunk.slip[:, :, 0], (ref.shape[0], 2)),
-            np.broadcast_to(chunk.noise[:, :, 0], (ref.shape[0], 3)),
-            chunk.dv[:, :, 0],
-            chunk.dw[:, :, 0],
-        ],
-        axis=1,
-    )
+    """The input table rows of a one-robot chunk: its own table (``(C, cols, 1)``)."""
+    return chunk.table[:, :, :1]  # type: ignore[no-any-return]
 
 
 class Fleet:
@@ -122,7 +111,7 @@ class Fleet:
         # laid out for the EESO the environment observes with (whatever the scenario's method)
         self.W0 = np.ascontiguousarray(L.work_array(plan, method=get_controller("eeso")))
         self.F = PS.blocked(self.W0, n)  # the work arrays, robots in blocks
-        self.ring = np.zeros((n, plan.delay + 1, 3))
+        self.ring = np.zeros((plan.delay + 1, 3, n))  # the schedule's delay lines
         d = plan.disturbance
         self.n_ou = (len(d.ou_v.terms), len(d.ou_w.terms))
         self.random = bool(plan.noisy or sum(self.n_ou))
@@ -132,7 +121,7 @@ class Fleet:
         if self.shared:
             self.table = np.concatenate([table_rows(c) for c in InputStream(plan).chunks()])
         else:
-            self.table = np.zeros((n * SEGMENT, cols))
+            self.table = np.zeros((n * SEGMENT, cols, 1))
             self._streams: list[InputStream | None] = [None] * n
         self.seg_end = np.zeros(n, dtype=np.int64)
         self.rows = np.zeros(n, dtype=np.int64)

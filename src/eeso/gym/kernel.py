@@ -15,9 +15,10 @@ what should not move, reward, observe), over the structs of :mod:`eeso.gym.colum
 step reads and updates) and :class:`Shown` (what the sample shows, written by the step); the
 per-robot kernels are there too.
 
-Inputs come from a table (one row per sample, columns :data:`C_REF` ...) that the Python
-side fills from :class:`eeso.sim.inputs.InputStream`; ``rows[i]`` is the row of the sample
-robot ``i`` has loaded. ``mode[i]``: :data:`STEP`, :data:`RESET` (start over from the work
+Inputs come from a table in the schedule's layout (one row per sample,
+``inp[row, :, 0]``, the columns of :attr:`eeso.sim.inputs.Chunk.table`) that the Python side
+fills from :class:`eeso.sim.inputs.InputStream`, loaded by the schedule's own
+:func:`eeso.sim.schedule.load`; ``rows[i]`` is the row of the sample robot ``i`` has loaded. ``mode[i]``: :data:`STEP`, :data:`RESET` (start over from the work
 array template ``W0`` at the row ``rows[i]``, then step) or :data:`IDLE` (left as it is);
 a robot whose episode ends becomes idle.
 """
@@ -33,11 +34,6 @@ from numba import prange
 from eeso.gym import column
 from eeso.gym.column import (
     BLOCK,
-    C_DV,
-    C_NOISE,
-    C_PHIR,
-    C_REF,
-    C_SLIP,
     COLS,
     FLEET,
     IDLE,
@@ -183,12 +179,17 @@ def _plant(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
     for s in range(c.plant_steps):
         if s > 0:
             for i in range(nb):
-                _stage(W, i, r.inp, r.rows[i0 + i], s, c)
+                _stage(W, i, r.inp, r.rows[i0 + i], 0, s)
         for i in range(nb):
             _advance(W, i, c.h)
-    for i in range(nb):
-        gi = i0 + i
-        _load(W, i, r, min(r.rows[gi] + 1, c.last), tmp.kl[i] + 1, gi, c)
+    if c.delay == 0:  # a literal 0: the load's delay branch compiled out (with it: 2x the step)
+        for i in range(nb):
+            gi = i0 + i
+            _load(W, i, r.inp, min(r.rows[gi] + 1, c.last), 0, r.ring, gi, tmp.kl[i] + 1, 0)
+    else:
+        for i in range(nb):
+            gi = i0 + i
+            _load(W, i, r.inp, min(r.rows[gi] + 1, c.last), 0, r.ring, gi, tmp.kl[i] + 1, c.delay)
 
 
 @_inline
@@ -374,7 +375,7 @@ STEP_ROBOTS = {
 
 
 __all__ = [
-    "BLOCK", "COLS", "C_DV", "C_NOISE", "C_PHIR", "C_REF", "C_SLIP", "IDLE", "MOVED", "N_OBS_BASE",
+    "BLOCK", "COLS", "IDLE", "MOVED", "N_OBS_BASE",
     "PAD", "PARTS", "RESET", "FLEET", "STEP", "STEP_ROBOTS", "TAG", "Robots", "Scratch", "Shown",
     "n_columns",
 ]  # fmt: skip

@@ -31,7 +31,7 @@ from eeso.sim.jit import scalar
 from eeso.sim.streaming import accumulate, composed
 
 #: the per-robot kernels of :mod:`eeso.gym.column` a copy of the step rebinds
-COLUMN_PARTS = ("_config", "_load", "_stage", "_update_z", "_reset", "_act", "_observed", "_error")
+COLUMN_PARTS = ("_config", "_update_z", "_reset", "_act", "_observed", "_error")
 
 
 def moved_rows(plant: Any = RIGID) -> tuple[tuple[int, int], ...]:
