@@ -182,14 +182,13 @@ def _plant(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
                 _stage(W, i, r.inp, r.rows[i0 + i], 0, s)
         for i in range(nb):
             _advance(W, i, c.h)
+    rows = r.rows[i0 : i0 + nb]  # indexed by the loop's counter (as in _observe)
     if c.delay == 0:  # a literal 0: the load's delay branch compiled out (with it: 2x the step)
         for i in range(nb):
-            gi = i0 + i
-            _load(W, i, r.inp, min(r.rows[gi] + 1, c.last), 0, r.ring, gi, tmp.kl[i] + 1, 0)
+            _load(W, i, r.inp, min(rows[i] + 1, c.last), 0, r.ring, i0 + i, tmp.kl[i] + 1, 0)
     else:
         for i in range(nb):
-            gi = i0 + i
-            _load(W, i, r.inp, min(r.rows[gi] + 1, c.last), 0, r.ring, gi, tmp.kl[i] + 1, c.delay)
+            _load(W, i, r.inp, min(rows[i] + 1, c.last), 0, r.ring, i0 + i, tmp.kl[i] + 1, c.delay)
 
 
 @_inline
@@ -242,26 +241,28 @@ def _observe(W, i0, nb, tmp, r, out, c, every):  # type: ignore[no-untyped-def]
         d[2, i] = px - W[L.W_REF, i]
         d[3, i] = py - W[L.W_REF + 1, i]
     n_obs = N_OBS_BASE + (6 if c.observe else 0)
+    # the block's rows of the outputs: indexed by the loop's own counter, so without the
+    # negative-index fix-up a global index needs
+    ob, pose, ref = out.obs[i0 : i0 + nb], out.pose[i0 : i0 + nb], out.ref[i0 : i0 + nb]
+    times, ks, mode = out.times[i0 : i0 + nb], r.ks[i0 : i0 + nb], r.mode[i0 : i0 + nb]
     for i in range(nb):
-        gi = i0 + i
-        if not every and r.mode[gi] == IDLE:
+        if not every and mode[i] == IDLE:
             continue
-        o = out.obs[gi]
-        o[0] = W[L.W_M, i]
-        o[1] = W[L.W_M + 1, i]
-        o[2] = d[0, i]
-        o[3] = d[1, i]
+        ob[i, 0] = W[L.W_M, i]
+        ob[i, 1] = W[L.W_M + 1, i]
+        ob[i, 2] = d[0, i]
+        ob[i, 3] = d[1, i]
         for q in range(6):
-            o[4 + q] = W[L.W_REF + q, i]
-        o[10] = d[2, i]
-        o[11] = d[3, i]
+            ob[i, 4 + q] = W[L.W_REF + q, i]
+        ob[i, 10] = d[2, i]
+        ob[i, 11] = d[3, i]
         for q in range(N_OBS_BASE, n_obs):
-            o[q] = W[OBS_Z + q - N_OBS_BASE, i]
+            ob[i, q] = W[OBS_Z + q - N_OBS_BASE, i]
         for q in range(3):
-            out.pose[gi, q] = W[L.W_M + q, i]
+            pose[i, q] = W[L.W_M + q, i]
         for q in range(6):
-            out.ref[gi, q] = W[L.W_REF + q, i]
-        out.times[gi] = r.ks[gi] * c.ts
+            ref[i, q] = W[L.W_REF + q, i]
+        times[i] = ks[i] * c.ts
 
 
 @_inline
