@@ -154,21 +154,24 @@ def _update_z(W, i, uox, uoy):  # type: ignore[no-untyped-def]
 
 @_inline
 def _reset(W, W0, i, gi, r, out, c):  # type: ignore[no-untyped-def]
-    """Robot ``gi`` (column ``i``) starts over from ``W0`` at its table row ``rows[gi]``.
+    """Robot ``gi`` (column ``i``) starts over from ``W0`` at its table row ``rows[i]``.
+
+    ``r`` and ``out`` hold the block's rows (:func:`eeso.gym.kernel._of_block`); ``gi``
+    is the robot's column of the delay lines.
 
     Its mode becomes :data:`STEP`; the block's observation follows (:func:`_observe`).
     """
-    out.rew[gi] = 0.0
-    out.term[gi] = False
-    out.trunc[gi] = False
+    out.rew[i] = 0.0
+    out.term[i] = False
+    out.trunc[i] = False
     for q in range(W_ROWS):
         W[q, i] = W0[q, 0]
     if c.observe:
         for q in range(6):
             W[OBS_Z + q, i] = 0.0
-    r.ks[gi] = 0
-    r.mode[gi] = STEP
-    _load(W, i, r.inp, r.rows[gi], 0, r.ring, gi, 0, c.delay)
+    r.ks[i] = 0
+    r.mode[i] = STEP
+    _load(W, i, r.inp, r.rows[i], 0, r.ring, gi, 0, c.delay)
     if c.observe and c.z1_meas:
         ex, ey, yx, yy = _errors(W, i)
         _start(W, i, yx, yy)

@@ -91,27 +91,28 @@ def _moved(W, i, held, j, save):  # type: ignore[no-untyped-def]
             r += 1
 
 
-# -- the parts of one sample, each over the robots i0 .. i0 + nb of the block in W --------
+# -- the parts of one sample, each over the nb robots of the block in W (robot i0 + i in column i,
+#    the per-robot arrays the block's rows: _of_block) -----------------------------------
 
 
 @_inline
-def _hold(W, i0, nb, tmp, r, idle):  # type: ignore[no-untyped-def]
+def _hold(W, nb, tmp, r, idle):  # type: ignore[no-untyped-def]
     """The ``idle`` robots' columns into ``tmp.keep`` (put back by :func:`_put_back`).
 
     The samples into ``tmp.kl``.
     """
     j = 0
     for i in range(nb if idle > 0 else 0):
-        if r.mode[i0 + i] == IDLE:
+        if r.mode[i] == IDLE:
             for q in range(W_ROWS):
                 tmp.keep[q, j] = W[q, i]
             j += 1
     for i in range(nb):
-        tmp.kl[i] = r.ks[i0 + i]
+        tmp.kl[i] = r.ks[i]
 
 
 @_inline
-def _apply(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
+def _apply(W, nb, tmp, r, c):  # type: ignore[no-untyped-def]
     """The policy's torques applied (:func:`_act`), the observer told them.
 
     The action is first clipped to the action space's bound, into ``tmp.action``: a loop
@@ -120,8 +121,8 @@ def _apply(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
     """
     b = c.bound
     for i in range(nb):
-        tmp.action[0, i] = np.minimum(np.maximum(r.act[i0 + i, 0], -b), b)
-        tmp.action[1, i] = np.minimum(np.maximum(r.act[i0 + i, 1], -b), b)
+        tmp.action[0, i] = np.minimum(np.maximum(r.act[i, 0], -b), b)
+        tmp.action[1, i] = np.minimum(np.maximum(r.act[i, 1], -b), b)
     for i in range(nb):
         tr, tl = _act(W, i, tmp.action[0, i], tmp.action[1, i])
         tmp.cost[i] = c.torque_penalty * (tr * tr + tl * tl)
@@ -140,7 +141,7 @@ def _supervise_block(W, nb, tmp, c):  # type: ignore[no-untyped-def]
 
 
 @_inline
-def _ends(W, i0, nb, tmp, r, out, c):  # type: ignore[no-untyped-def]
+def _ends(W, nb, tmp, r, out, c):  # type: ignore[no-untyped-def]
     """Who ends the episode here (diverged, or at the horizon): reward and flags.
 
     ``tmp.on`` tells who steps on; the rows the plant moves are kept for the others
@@ -148,26 +149,25 @@ def _ends(W, i0, nb, tmp, r, out, c):  # type: ignore[no-untyped-def]
     """
     ended = 0
     for i in range(nb):
-        gi = i0 + i
-        tmp.on[i] = r.mode[gi] == STEP
+        tmp.on[i] = r.mode[i] == STEP
         if not tmp.on[i]:
             continue
-        out.rew[gi] = 0.0
-        out.term[gi] = False
-        out.trunc[gi] = False
+        out.rew[i] = 0.0
+        out.term[i] = False
+        out.trunc[i] = False
         if W[L.W_DIV, i] >= 0.0:  # the error reached the threshold: it counts as that
-            out.term[gi] = True
-            out.rew[gi] = -np.sqrt(c.thr2) - tmp.cost[i] - c.divergence_penalty
+            out.term[i] = True
+            out.rew[i] = -np.sqrt(c.thr2) - tmp.cost[i] - c.divergence_penalty
             tmp.on[i] = False
             ended += 1
         elif tmp.kl[i] >= c.n_steps:  # the error of this sample, as the metrics folded it
-            out.trunc[gi] = True
-            out.rew[gi] = -W[L.W_ACC + ST.E_LAST, i] - tmp.cost[i]
+            out.trunc[i] = True
+            out.rew[i] = -W[L.W_ACC + ST.E_LAST, i] - tmp.cost[i]
             tmp.on[i] = False
             ended += 1
     j = 0
     for i in range(nb):
-        if r.mode[i0 + i] == STEP and not tmp.on[i]:
+        if r.mode[i] == STEP and not tmp.on[i]:
             _moved(W, i, tmp.held, j, True)
             j += 1
     return ended
@@ -179,20 +179,19 @@ def _plant(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
     for s in range(c.plant_steps):
         if s > 0:
             for i in range(nb):
-                _stage(W, i, r.inp, r.rows[i0 + i], 0, s)
+                _stage(W, i, r.inp, r.rows[i], 0, s)
         for i in range(nb):
             _advance(W, i, c.h)
-    rows = r.rows[i0 : i0 + nb]  # indexed by the loop's counter (as in _observe)
     if c.delay == 0:  # a literal 0: the load's delay branch compiled out (with it: 2x the step)
         for i in range(nb):
-            _load(W, i, r.inp, min(rows[i] + 1, c.last), 0, r.ring, i0 + i, tmp.kl[i] + 1, 0)
+            _load(W, i, r.inp, min(r.rows[i] + 1, c.last), 0, r.ring, i0 + i, tmp.kl[i] + 1, 0)
     else:
         for i in range(nb):
-            _load(W, i, r.inp, min(rows[i] + 1, c.last), 0, r.ring, i0 + i, tmp.kl[i] + 1, c.delay)
+            _load(W, i, r.inp, min(r.rows[i] + 1, c.last), 0, r.ring, i0 + i, tmp.kl[i] + 1, c.delay)
 
 
 @_inline
-def _put_back(W, i0, nb, tmp, r):  # type: ignore[no-untyped-def]
+def _put_back(W, nb, tmp, r):  # type: ignore[no-untyped-def]
     """What should not have moved: an ending robot's moved rows, an idle robot's column.
 
     Those stepping on count the sample; those ending become idle.
@@ -200,32 +199,31 @@ def _put_back(W, i0, nb, tmp, r):  # type: ignore[no-untyped-def]
     j = 0
     jj = 0
     for i in range(nb):
-        gi = i0 + i
         if tmp.on[i]:
-            r.ks[gi] = tmp.kl[i] + 1
-            r.rows[gi] += 1
-        elif r.mode[gi] == STEP:  # ended here: idle until started again
+            r.ks[i] = tmp.kl[i] + 1
+            r.rows[i] += 1
+        elif r.mode[i] == STEP:  # ended here: idle until started again
             _moved(W, i, tmp.held, j, False)
             j += 1
-            r.mode[gi] = IDLE
-        elif r.mode[gi] == IDLE:
+            r.mode[i] = IDLE
+        elif r.mode[i] == IDLE:
             for q in range(W_ROWS):
                 W[q, i] = tmp.keep[q, jj]
             jj += 1
 
 
 @_inline
-def _rewards(W, i0, nb, tmp, out):  # type: ignore[no-untyped-def]
+def _rewards(W, nb, tmp, out):  # type: ignore[no-untyped-def]
     """The reward of those stepping on: the true error at the next sample, the penalty."""
     for i in range(nb):  # into a local first: a loop storing only there is vectorised
         tmp.cost[i] = -_error(W, i, W[L.W_S, i], W[L.W_S + 1, i], W[L.W_S + 2, i]) - tmp.cost[i]
     for i in range(nb):
         if tmp.on[i]:
-            out.rew[i0 + i] = tmp.cost[i]
+            out.rew[i] = tmp.cost[i]
 
 
 @_inline
-def _observe(W, i0, nb, tmp, r, out, c, every):  # type: ignore[no-untyped-def]
+def _observe(W, nb, tmp, r, out, c, every):  # type: ignore[no-untyped-def]
     """The observation (and the ``info`` pose, reference and time) of the block's robots.
 
     Of every robot (``every``) or of those not idle. The values that need arithmetic
@@ -241,10 +239,7 @@ def _observe(W, i0, nb, tmp, r, out, c, every):  # type: ignore[no-untyped-def]
         d[2, i] = px - W[L.W_REF, i]
         d[3, i] = py - W[L.W_REF + 1, i]
     n_obs = N_OBS_BASE + (6 if c.observe else 0)
-    # the block's rows of the outputs: indexed by the loop's own counter, so without the
-    # negative-index fix-up a global index needs
-    ob, pose, ref = out.obs[i0 : i0 + nb], out.pose[i0 : i0 + nb], out.ref[i0 : i0 + nb]
-    times, ks, mode = out.times[i0 : i0 + nb], r.ks[i0 : i0 + nb], r.mode[i0 : i0 + nb]
+    ob, pose, ref, times, ks, mode = out.obs, out.pose, out.ref, out.times, r.ks, r.mode
     for i in range(nb):
         if not every and mode[i] == IDLE:
             continue
@@ -266,6 +261,21 @@ def _observe(W, i0, nb, tmp, r, out, c, every):  # type: ignore[no-untyped-def]
 
 
 @_inline
+def _of_block(r, out, i0, nb):  # type: ignore[no-untyped-def]
+    """The block's rows of :class:`Robots`' and :class:`Shown`'s per-robot arrays.
+
+    The parts index them by the loop's own counter ``i``, which needs no negative-index
+    fix-up (a global index ``i0 + i`` does, and keeps LLVM from vectorising the loop);
+    the delay lines and the input table stay whole (indexed by robot ``i0 + i``, by row).
+    """
+    e = i0 + nb
+    robots = Robots(r.ring, r.inp, r.rows[i0:e], r.ks[i0:e], r.mode[i0:e], r.act[i0:e])
+    shown = Shown(out.obs[i0:e], out.pose[i0:e], out.ref[i0:e], out.times[i0:e],
+                  out.rew[i0:e], out.term[i0:e], out.trunc[i0:e])  # fmt: skip
+    return robots, shown
+
+
+@_inline
 def _sample(W, W0, i0, nb, idle, tmp, r, out, c):  # type: ignore[no-untyped-def]
     """One sample of the robots of the block ``W``: those stepping, then those starting.
 
@@ -275,22 +285,23 @@ def _sample(W, W0, i0, nb, idle, tmp, r, out, c):  # type: ignore[no-untyped-def
     each robot's numbers are those of a one-robot loop, bit for bit. ``idle``: how many
     are idle. Returns how many ended.
     """
+    r, out = _of_block(r, out, i0, nb)
     going = 0
     for i in range(nb):
-        going += r.mode[i0 + i] == STEP
+        going += r.mode[i] == STEP
     ended = 0
     if going > 0:
-        _hold(W, i0, nb, tmp, r, idle)
-        _apply(W, i0, nb, tmp, r, c)
+        _hold(W, nb, tmp, r, idle)
+        _apply(W, nb, tmp, r, c)
         _supervise_block(W, nb, tmp, c)
-        ended = _ends(W, i0, nb, tmp, r, out, c)
+        ended = _ends(W, nb, tmp, r, out, c)
         _plant(W, i0, nb, tmp, r, c)
-        _put_back(W, i0, nb, tmp, r)
-        _rewards(W, i0, nb, tmp, out)
+        _put_back(W, nb, tmp, r)
+        _rewards(W, nb, tmp, out)
     for i in range(nb):
-        if r.mode[i0 + i] == RESET:  # once an episode
+        if r.mode[i] == RESET:  # once an episode
             _reset(W, W0, i, i0 + i, r, out, c)
-    _observe(W, i0, nb, tmp, r, out, c, going > 0)
+    _observe(W, nb, tmp, r, out, c, going > 0)
     return ended
 
 
