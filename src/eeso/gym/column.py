@@ -30,7 +30,6 @@ PAD = 8  # spare columns of a block
 COLS = BLOCK + PAD  # columns of a block: padded, its rows spread over the cache sets
 
 
-
 def n_columns(plant_steps: int) -> int:
     """Columns of an input table row (the schedule's, :data:`eeso.sim.schedule.I_NOISE` ...).
 

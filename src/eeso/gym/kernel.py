@@ -182,12 +182,13 @@ def _plant(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
                 _stage(W, i, r.inp, r.rows[i], 0, s)
         for i in range(nb):
             _advance(W, i, c.h)
-    if c.delay == 0:  # a literal 0: the load's delay branch compiled out (with it: 2x the step)
+    last, d = c.last, c.delay
+    if d == 0:  # a literal 0: the load's delay branch compiled out (with it: 2x the step)
         for i in range(nb):
-            _load(W, i, r.inp, min(r.rows[i] + 1, c.last), 0, r.ring, i0 + i, tmp.kl[i] + 1, 0)
+            _load(W, i, r.inp, min(r.rows[i] + 1, last), 0, r.ring, i0 + i, tmp.kl[i] + 1, 0)
     else:
         for i in range(nb):
-            _load(W, i, r.inp, min(r.rows[i] + 1, c.last), 0, r.ring, i0 + i, tmp.kl[i] + 1, c.delay)
+            _load(W, i, r.inp, min(r.rows[i] + 1, last), 0, r.ring, i0 + i, tmp.kl[i] + 1, d)
 
 
 @_inline
