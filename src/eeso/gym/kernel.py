@@ -183,7 +183,14 @@ def _plant(W, i0, nb, tmp, r, c):  # type: ignore[no-untyped-def]
         for i in range(nb):
             _advance(W, i, c.h)
     last, d = c.last, c.delay
-    if d == 0:  # a literal 0: the load's delay branch compiled out (with it: 2x the step)
+    same = True  # the block's robots on one table row (a shared table, started together)
+    for i in range(nb):
+        same &= r.rows[i] == r.rows[0]
+    if d == 0 and same:  # that row, loop-invariant: 5.4 us of 1024 robots, not 8-9
+        row = min(r.rows[0] + 1, last)
+        for i in range(nb):
+            _load(W, i, r.inp, row, 0, r.ring, i0 + i, tmp.kl[i] + 1, 0)
+    elif d == 0:  # a literal 0: the load's delay branch compiled out (with it: 2x the step)
         for i in range(nb):
             _load(W, i, r.inp, min(r.rows[i] + 1, last), 0, r.ring, i0 + i, tmp.kl[i] + 1, 0)
     else:
