@@ -5,6 +5,13 @@ arrays, and the compiled engine (:mod:`eeso.sim.numba_engine`) compiles a copy o
 same source inside its loop, so every backend runs one implementation. Marking costs
 nothing at import (Numba is imported only by the compiled engine); call
 :func:`register_all` before compiling your own ``numba.njit`` code that calls eeso kernels.
+
+The column primitives (:func:`take`, :func:`put`, :func:`add`, :func:`add_row`) are the
+indexing a kernel does through its robot column ``i``: an integer (one robot), a NumPy
+index (the NumPy engine's robots at once), or, compiled, a block ``(nb, i0)``: robots
+``i0 .. i0 + nb - 1``, held in columns ``0 .. nb - 1`` of the block's work array, one loop
+over them per row (LLVM vectorises it). A kernel written with them (the input load,
+:func:`eeso.sim.schedule.load`) is one source for all three.
 """
 
 from __future__ import annotations
@@ -16,6 +23,8 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 KERNELS: list[Callable[..., Any]] = []
 _registered: set[Callable[..., Any]] = set()
+PRIMITIVES: list[Callable[..., Any]] = []  # compiled by their own overloads, never rebound
+_compiled_primitives: list[bool] = []
 
 
 def jitable(fn: F) -> F:
@@ -58,6 +67,7 @@ def register_all() -> None:
     """
     from numba.extending import register_jitable
 
+    register_primitives()
     for fn in KERNELS:
         if fn not in _registered:
             register_jitable(fn)
@@ -70,6 +80,8 @@ def is_kernel(fn: Callable[..., Any]) -> bool:
     That is eeso's own or a user's ``jitable`` kernel (e.g. an observer registered from
     outside the package).
     """
+    if any(fn is p for p in PRIMITIVES):  # no ``np``: its compiled forms are registered
+        return False
     module = getattr(fn, "__module__", None)  # None for code run with exec()
     return (isinstance(module, str) and module.startswith("eeso.")) or any(fn is k for k in KERNELS)
 
@@ -104,3 +116,94 @@ def rebind(
     new.__module__ = fn.__module__
     cache[fn] = wrap(new)
     return new
+
+
+def _primitive(fn: F) -> F:
+    PRIMITIVES.append(fn)
+    return fn
+
+
+@_primitive
+def take(W, row, i, a, c, col, j):  # type: ignore[no-untyped-def]
+    """``W[row, i] = a[c, col, j]``: a table's entry into a work row (``a[c, col]`` if shared)."""
+    W[row, i] = a[c, col, j]
+
+
+@_primitive
+def put(a, s, q, g, W, row, i):  # type: ignore[no-untyped-def]
+    """``a[s, q, g] = W[row, i]``: a work row into a table (a delay line's slot)."""
+    a[s, q, g] = W[row, i]
+
+
+@_primitive
+def add(W, row, i, a, s, q, g):  # type: ignore[no-untyped-def]
+    """``W[row, i] += a[s, q, g]``."""
+    W[row, i] += a[s, q, g]
+
+
+@_primitive
+def add_row(W, row, i, src):  # type: ignore[no-untyped-def]
+    """``W[row, i] += W[src, i]``."""
+    W[row, i] += W[src, i]
+
+
+def register_primitives() -> None:
+    """Register the compiled forms of the column primitives with Numba (once).
+
+    An integer column compiles the plain body; a block ``(nb, i0)`` one loop over its robots
+    (the table and delay-line columns ``i0 + t``, the work array's ``t``); a 2-D table is one
+    the block's robots share (no robot axis).
+    """
+    if _compiled_primitives:
+        return
+    from numba import types
+    from numba.extending import overload
+
+    def block(i: Any) -> bool:
+        return isinstance(i, types.BaseTuple)
+
+    @overload(take, inline="always")
+    def _take(W, row, i, a, c, col, j):  # type: ignore[no-untyped-def]
+        if not block(i):
+            return take
+        return _take_block_shared if a.ndim == 2 else _take_block
+
+    @overload(put, inline="always")
+    def _put(a, s, q, g, W, row, i):  # type: ignore[no-untyped-def]
+        return _put_block if block(i) else put
+
+    @overload(add, inline="always")
+    def _add(W, row, i, a, s, q, g):  # type: ignore[no-untyped-def]
+        return _add_block if block(i) else add
+
+    @overload(add_row, inline="always")
+    def _add_row(W, row, i, src):  # type: ignore[no-untyped-def]
+        return _add_row_block if block(i) else add_row
+
+    _compiled_primitives.append(True)
+
+
+def _take_block(W, row, i, a, c, col, j):  # type: ignore[no-untyped-def]
+    for t in range(i[0]):
+        W[row, t] = a[c, col, j[1] + t]
+
+
+def _take_block_shared(W, row, i, a, c, col, j):  # type: ignore[no-untyped-def]
+    value = a[c, col]
+    for t in range(i[0]):
+        W[row, t] = value
+
+
+def _put_block(a, s, q, g, W, row, i):  # type: ignore[no-untyped-def]
+    for t in range(i[0]):
+        a[s, q, g[1] + t] = W[row, t]
+
+
+def _add_block(W, row, i, a, s, q, g):  # type: ignore[no-untyped-def]
+    for t in range(i[0]):
+        W[row, t] += a[s, q, g[1] + t]
+
+
+def _add_row_block(W, row, i, src):  # type: ignore[no-untyped-def]
+    for t in range(i[0]):
+        W[row, t] += W[src, t]

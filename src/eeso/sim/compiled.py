@@ -32,14 +32,14 @@ from typing import Any
 import numba
 import numpy as np
 from numba import njit, prange
-from numba.extending import overload, register_jitable
 
+from eeso import _jit
 from eeso.controllers import get_controller
 from eeso.metrics.family import layout_key, registered
 from eeso.plants.rigid import RIGID
 from eeso.sim import layout as L
-from eeso.sim import loop, schedule, streaming, trig
-from eeso.sim.jit import FASTMATH, JIT_OPTIONS, rebound, scalar
+from eeso.sim import loop, streaming, trig
+from eeso.sim.jit import FASTMATH, rebound, scalar
 
 BLOCK = 32  # robots per parallel work item
 MEMBER_S0, MEMBER_S1 = L.member_layout(get_controller("eeso")).states  # shells() binds each
@@ -52,67 +52,6 @@ advance = scalar(loop.advance)
 load, load_stage, record = scalar(loop.load), scalar(loop.load_stage), scalar(loop.record)
 fold = scalar(streaming.fold)
 _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
-
-
-# ---------------------------------------------------------------------------------------
-# the block's input load: the rows of eeso.sim.loop.load, one loop over the block's robots per
-# row so that LLVM vectorises each (the per-robot kernel in one loop measured 30-150 % more
-# CPU per robot-step); a shared table has no robot axis (one compiled variant per kind)
-def _fill(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
-    """``W[row, :nb] = a[c, q]`` (shared table, 2-D) or ``a[c, q, i0 : i0 + nb]`` (per robot)."""
-
-
-@overload(_fill, inline="always")
-def _fill_ol(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
-    if a.ndim == 2:
-
-        def shared(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
-            value = a[c, q]
-            for i in range(nb):
-                W[row, i] = value
-
-        return shared
-
-    def per_robot(W, row, nb, a, c, q, i0):  # type: ignore[no-untyped-def]
-        for i in range(nb):
-            W[row, i] = a[c, q, i0 + i]
-
-    return per_robot
-
-
-def _load_block_py(W, nb, inp, c, i0, ring, k, delay):  # type: ignore[no-untyped-def]
-    """:func:`~eeso.sim.loop.load` of sample ``k`` (table row ``c``) for the block's robots."""
-    if delay == 0:
-        for q in range(3):
-            _fill(W, L.W_M + q, nb, inp, c, schedule.I_NOISE + q, i0)
-        for q in range(3):
-            for i in range(nb):
-                W[L.W_M + q, i] += W[L.W_S + q, i]
-    else:
-        d1 = delay + 1
-        slot, back = k % d1, (k - delay) % d1 if k >= delay else 0
-        for q in range(3):
-            for i in range(nb):
-                ring[slot, q, i0 + i] = W[L.W_S + q, i]
-        for q in range(3):
-            _fill(W, L.W_M + q, nb, inp, c, schedule.I_NOISE + q, i0)
-            for i in range(nb):
-                W[L.W_M + q, i] += ring[back, q, i0 + i]
-    for q in range(schedule.I_REF, schedule.I_DV):
-        _fill(W, L.W_M + q, nb, inp, c, q, i0)
-    _stage_block(W, nb, inp, c, i0, 0)
-
-
-def _stage_block_py(W, nb, inp, c, i0, p):  # type: ignore[no-untyped-def]
-    """:func:`~eeso.sim.loop.load_stage` of plant step ``p`` for the block's robots."""
-    g = (inp.shape[1] - schedule.I_DV) // 2
-    for q in range(3):
-        _fill(W, L.W_D + q, nb, inp, c, schedule.I_DV + 2 * p + q, i0)
-        _fill(W, L.W_D + 3 + q, nb, inp, c, schedule.I_DV + g + 2 * p + q, i0)
-
-
-_stage_block = register_jitable(**JIT_OPTIONS)(_stage_block_py)
-_load_block = register_jitable(**JIT_OPTIONS)(_load_block_py)
 
 
 def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-untyped-def]
@@ -132,6 +71,7 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
     for b in prange(nblocks):
         i0 = b * BLOCK
         nb = min(n, i0 + BLOCK) - i0
+        blk = (nb, i0)  # the block's robots (one loop over them per input row)
         W = np.empty((n_rows, BLOCK + 8))  # padded: rows spread over the cache sets
         alive = 0
         for q in range(n_rows):
@@ -142,7 +82,7 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
         for c in range(size if alive > 0 else 0):
             k = k0 + c
             tk, steady = clock(k, ts, steady_from)
-            _load_block(W, nb, inp, c, i0, ring, k, delay)
+            load(W, blk, inp, c, blk, ring, blk, k, delay)
             for i in range(nb):
                 sample(W, i, k == 0)
                 supervise(W, i, k, tk, steady, thr2, w_out)
@@ -157,7 +97,7 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-unty
                 break  # the horizon, or every robot of the block diverged (its record stays NaN)
             for p in range(plant_steps):
                 if p > 0:
-                    _stage_block(W, nb, inp, c, i0, p)
+                    load_stage(W, blk, inp, c, blk, p)
                 for i in range(nb):
                     advance(W, i, h)
         for q in range(n_rows):
@@ -267,6 +207,7 @@ def _cos_array_py(x):  # type: ignore[no-untyped-def]
 def _source_stamp() -> str:
     """Hash of every kernel source the shells inline, the metrics' row layout, Numba's version."""
     h = hashlib.sha256((numba.__version__ + layout_key()).encode())  # and the metrics' rows
+    h.update(inspect.getsource(_jit).encode())  # the column primitives' compiled forms
     for fn in rebound():
         h.update(inspect.getsource(fn).encode())
     return h.hexdigest()[:12]

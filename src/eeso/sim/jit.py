@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numba.extending import register_jitable
 
-from eeso._jit import rebind
+from eeso._jit import rebind, register_primitives
 from eeso.sim import trig
 
 # No FMA contraction or reciprocal rewrites: every robot rounds alike, whatever its batch
@@ -24,6 +24,7 @@ FASTMATH = {"nsz"}
 JIT_OPTIONS = {"forceinline": True, "fastmath": FASTMATH, "error_model": "numpy"}
 
 _CACHE: dict[Any, Any] = {}
+register_primitives()  # the column primitives the kernels index through (eeso._jit.take)
 
 
 def _inline(fn: Any) -> Any:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eeso._jit import jitable
+from eeso._jit import add, add_row, jitable, put, take
 from eeso.sim.layout import N_RECORD, W_D, W_DIV, W_M, W_OUT, W_PHIR, W_REF, W_S, W_SLIP
 
 # the input table of a chunk of samples (:attr:`eeso.sim.inputs.Chunk.table`, ``(C, cols, n)``):
@@ -23,6 +23,7 @@ I_REF = W_REF - W_M  # r_x, r_y, r_x', r_y', r_x'', r_y''
 I_PHIR = W_PHIR - W_M  # orientation reference
 I_SLIP = W_SLIP - W_M  # slip factors of the right and left wheel (2)
 I_DV = W_D - W_M  # d_v at the G stage times, then d_w at them
+
 
 @jitable
 def clock(k, ts, steady_from):  # type: ignore[no-untyped-def]
@@ -55,20 +56,24 @@ def load(W, i, inp, c, j, ring, g, k, delay):  # type: ignore[no-untyped-def]
     delay line ``ring`` (``(delay + 1, 3, N)``, robot column ``g``) and the measured pose
     is the one ``delay`` samples back plus the noise; then the reference, its orientation,
     the slip factors and the disturbances of the first plant step's stages
-    (:func:`load_stage`).
+    (:func:`load_stage`). ``i``, ``j``, ``g``: integers (one robot), NumPy indices (the
+    NumPy engine's robots) or, compiled, one block ``(nb, i0)`` (the batch shell's; see
+    :func:`eeso._jit.take`), and ``inp`` then 2-D when the block's robots share it.
     """
     if delay > 0:
         d1 = delay + 1
         back = (k - delay) % d1 if k >= delay else 0
         for q in range(3):
-            ring[k % d1, q, g] = W[W_S + q, i]
+            put(ring, k % d1, q, g, W, W_S + q, i)
         for q in range(3):
-            W[W_M + q, i] = ring[back, q, g] + inp[c, I_NOISE + q, j]
+            take(W, W_M + q, i, inp, c, I_NOISE + q, j)
+            add(W, W_M + q, i, ring, back, q, g)
     else:  # the pose of this sample (the delay line holds only it)
         for q in range(3):
-            W[W_M + q, i] = W[W_S + q, i] + inp[c, I_NOISE + q, j]
+            take(W, W_M + q, i, inp, c, I_NOISE + q, j)
+            add_row(W, W_M + q, i, W_S + q)
     for q in range(I_REF, I_DV):
-        W[W_M + q, i] = inp[c, q, j]
+        take(W, W_M + q, i, inp, c, q, j)
     load_stage(W, i, inp, c, j, 0)
 
 
@@ -77,8 +82,8 @@ def load_stage(W, i, inp, c, j, p):  # type: ignore[no-untyped-def]
     """``d_v, d_w`` at the three stage times of plant step ``p`` of sample row ``c`` into ``W_D``."""
     g = (inp.shape[1] - I_DV) // 2
     for q in range(3):
-        W[W_D + q, i] = inp[c, I_DV + 2 * p + q, j]
-        W[W_D + 3 + q, i] = inp[c, I_DV + g + 2 * p + q, j]
+        take(W, W_D + q, i, inp, c, I_DV + 2 * p + q, j)
+        take(W, W_D + 3 + q, i, inp, c, I_DV + g + 2 * p + q, j)
 
 
 @jitable
