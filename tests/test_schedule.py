@@ -59,7 +59,8 @@ def _expected_load(W, inp, c, ring, k, delay):  # type: ignore[no-untyped-def]
     W[W_M : W_M + 3] = inp[c, I_NOISE : I_NOISE + 3] + pose
     W[W_M + I_REF : W_M + I_DV] = inp[c, I_REF:I_DV]
     g = (inp.shape[1] - I_DV) // 2
-    W[W_D : W_D + 3], W[W_D + 3 : W_D + 6] = inp[c, I_DV : I_DV + 3], inp[c, I_DV + g : I_DV + g + 3]
+    W[W_D : W_D + 3] = inp[c, I_DV : I_DV + 3]
+    W[W_D + 3 : W_D + 6] = inp[c, I_DV + g : I_DV + g + 3]
     return W, ring
 
 
