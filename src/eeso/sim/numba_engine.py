@@ -2,7 +2,9 @@
 
 The driver here prepares the work array (:func:`eeso.sim.layout.work_array`), streams the
 input tables (:class:`eeso.sim.inputs.InputStream`, the NumPy engine's very inputs) through the compiled shell
-(the method's ``advance`` of :func:`eeso.sim.compiled.shells`) and assembles the trace and the metrics. Outputs: the
+(the method's ``advance`` of :func:`eeso.sim.compiled.shells`; a batch of more than one block
+runs its blocks in threads over the cores, one range of blocks each: the shell releases
+the GIL) and assembles the trace and the metrics. Outputs: the
 full record (every ``every``-th sample) and, always, the streaming metric accumulators of
 :mod:`eeso.sim.streaming`, whose memory does not depend on the number of steps.
 :func:`warmup` compiles (or loads from the disk cache) the common variants.
