@@ -58,7 +58,7 @@ def stages(duration: float, repeats: int) -> dict[str, float]:
                                        "simulation.steady_state_from": duration / 4})  # fmt: skip
     plan = build_plan([sc], None)
     chunks = list(InputStream(plan).chunks())
-    advance = shells(plan.controller).advance
+    advance = shells(plan.controller).advance["serial"]
     cfg = (int(plan.n_steps), float(plan.ts), float(plan.h), int(plan.plant_steps),
            int(plan.delay), float(plan.divergence_threshold**2),
            float(plan.steady_state_from), float(plan.controller.output_weight))  # fmt: skip
@@ -70,7 +70,7 @@ def stages(duration: float, repeats: int) -> dict[str, float]:
         recorder = Recorder(plan, 1, record)
         for chunk in chunks:
             rec, rows = recorder.chunk(chunk.k0, chunk.ref)
-            advance(chunk.k0, chunk.size, G, ring, rec, rows, chunk.table[:, :, 0], cfg, (0, 1))
+            advance(chunk.k0, chunk.size, G, ring, rec, rows, chunk.table[:, :, 0], cfg)
         return recorder
 
     eeso.simulate(sc, backend="numba")  # compile or load

@@ -23,7 +23,7 @@ def held():
     from eeso.controllers import get_controller
     out = [n for n, f in vars(compiled).items() if isinstance(f, CPUDispatcher) and f.overloads]
     s = compiled.shells(get_controller("eeso"))
-    out += [f"advance:{len(s.advance.overloads)}"] if s.advance.overloads else []  # signatures
+    out += [f"advance.{k}" for k, f in s.advance.items() if f.overloads]
     out += [n for n in ("controller_sample", "plant_sample") if getattr(s, n).overloads]
     print(json.dumps(sorted(out)))
 """
@@ -55,21 +55,19 @@ def test_importing_the_engine_compiles_nothing(single_run: list[list[str]]) -> N
 
 def test_one_robot_compiles_its_methods_block_shell_only(single_run: list[list[str]]) -> None:
     # no parallel variant, no controller or plant-stepper shell, no shared helper
-    assert single_run[1] == ["advance:1"]
+    assert single_run[1] == ["advance.serial"]
 
 
 def test_a_metrics_only_run_uses_the_same_shell_as_the_series(
     single_run: list[list[str]],
 ) -> None:
-    assert single_run[2] == ["advance:1"]
+    assert single_run[2] == ["advance.serial"]
 
 
 @pytest.mark.slow
-def test_a_batch_of_many_blocks_runs_the_one_robots_shell() -> None:
-    # its blocks run in threads over the one block shell: no parallel copy to compile
+def test_a_batch_over_one_block_compiles_the_parallel_shell_only() -> None:
     from eeso.sim.compiled import BLOCK
 
-    one = "eeso.simulate(sc, controller='eeso', backend='numba')"
-    batch = (f"eeso.simulate_batch(sc, {{'initial.x': [0.01 * i for i in range(4 * {BLOCK} + 1)]}}, "
-             "controller='eeso', backend='numba')")  # fmt: skip
-    assert _held_after(one, batch) == [["advance:1"], ["advance:1"]]
+    step = (f"eeso.simulate_batch(sc, {{'initial.x': [0.01 * i for i in range({BLOCK + 1})]}}, "
+            "controller='eeso', backend='numba')")  # fmt: skip
+    assert _held_after(step) == [["advance.parallel"]]

@@ -3,9 +3,8 @@
 :func:`shells` compiles, once per method's observer and law combination
 (:func:`eeso.sim.loop.compose`), and caches on disk:
 
-- ``advance``: the batch engine. Robots are cut in blocks of :data:`BLOCK`; a call runs a
-  range of blocks, and the engine runs large batches in threads over the cores, one range
-  each (the shell releases the GIL; no second, ``prange`` copy to compile). Each block
+- ``advance`` (``"serial"``, ``"parallel"``): the batch engine. Robots are cut in blocks of
+  :data:`BLOCK`, run in parallel (``prange``) over the cores for large batches. Each block
   is copied into one local work array ``W`` (its rows x ``BLOCK``) whose row stride is a
   compile-time constant, so LLVM can prove that the branch-free loops over the robots of a
   block (gather the inputs, one controller sample, the RK4 steps) carry no memory
@@ -32,7 +31,7 @@ from typing import Any
 
 import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from eeso import _jit
 from eeso.controllers import get_controller
@@ -55,11 +54,8 @@ fold = scalar(streaming.fold)
 _sin, _cos = scalar(trig.fast_sin), scalar(trig.fast_cos)
 
 
-def _advance_py(k0, size, G, ring, rec, rows, inp, cfg, part):  # type: ignore[no-untyped-def]
-    """Advance blocks ``part[0] .. part[1] - 1`` of the work array ``G`` over ``size`` samples from ``k0``.
-
-    Block ``b`` holds the robots ``b BLOCK .. (b + 1) BLOCK - 1``; calls on disjoint parts may
-    run at once (in threads: the compiled shell releases the GIL).
+def _advance_py(k0, size, G, ring, rec, rows, inp, cfg):  # type: ignore[no-untyped-def]
+    """Advance every robot of the work array ``G`` over samples ``k0 .. k0 + size - 1``.
 
     ``inp`` is the chunk's input table (:attr:`eeso.sim.inputs.Chunk.table`; 2-D when
     the batch shares it, else one column per robot), ``ring`` the delay line; ``rows[c]`` is the
@@ -70,8 +66,9 @@ def _advance_py(k0, size, G, ring, rec, rows, inp, cfg, part):  # type: ignore[n
     """
     n_steps, ts, h, plant_steps, delay, thr2, steady_from, w_out = cfg
     n_rows, n = G.shape
+    nblocks = (n + BLOCK - 1) // BLOCK
     scratch = rec.shape[0] - 1
-    for b in range(part[0], part[1]):
+    for b in prange(nblocks):
         i0 = b * BLOCK
         nb = min(n, i0 + BLOCK) - i0
         blk = (nb, i0)  # the block's robots (one loop over them per input row)
@@ -245,7 +242,7 @@ def _sources(fn: Any, seen: dict[Any, str]) -> None:
 class Shells:
     """The compiled shells of one method (one observer and law combination)."""
 
-    advance: Any  # the batch engine (a range of blocks a call)
+    advance: dict[str, Any]  # "serial", "parallel": the batch engine
     controller_sample: Any  # eeso.Controller's sample
     plant_sample: Any  # sample + supervise, for a plant stepped elsewhere
 
@@ -283,7 +280,7 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
     smp = scalar(composed)
     sup, adv = scalar(sup), scalar(adv)
 
-    def build(fn: Any) -> Any:
+    def build(fn: Any, parallel: bool = False, extra: str = "") -> Any:
         glb = dict(fn.__globals__)
         glb["sample"] = smp
         glb["supervise"] = sup
@@ -291,10 +288,10 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
         glb["MEMBER_S0"], glb["MEMBER_S1"] = lay.states
         copy = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
         copy.__qualname__ = fn.__qualname__
-        return compile_cached(copy, tag=tag)
+        return compile_cached(copy, parallel, tag + extra)
 
     out = Shells(
-        build(_advance_py),
+        {"serial": build(_advance_py), "parallel": build(_advance_py, True, "_par")},
         build(_controller_sample_py),
         build(_plant_sample_py),
     )

@@ -2,9 +2,7 @@
 
 The driver here prepares the work array (:func:`eeso.sim.layout.work_array`), streams the
 input tables (:class:`eeso.sim.inputs.InputStream`, the NumPy engine's very inputs) through the compiled shell
-(the method's ``advance`` of :func:`eeso.sim.compiled.shells`; a batch of more than one block
-runs its blocks in threads over the cores, one range of blocks each: the shell releases
-the GIL) and assembles the trace and the metrics. Outputs: the
+(the method's ``advance`` of :func:`eeso.sim.compiled.shells`) and assembles the trace and the metrics. Outputs: the
 full record (every ``every``-th sample) and, always, the streaming metric accumulators of
 :mod:`eeso.sim.streaming`, whose memory does not depend on the number of steps.
 :func:`warmup` compiles (or loads from the disk cache) the common variants.
@@ -15,9 +13,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 
-import numba
 import numpy as np
 
 from eeso._types import FloatArray
@@ -50,38 +46,29 @@ def run(
     ring = np.empty((plan.delay + 1, 3, n))
     ring[:] = plan.initial.T[None, :3]
     recorder = Recorder(plan, every, record, sink)
-    advance = shells(plan.controller, plan.plant).advance
+    advance = shells(plan.controller, plan.plant).advance[_variant(n)]
     cfg = (int(plan.n_steps), float(plan.ts), float(plan.h), int(plan.plant_steps),
            int(plan.delay), float(plan.divergence_threshold**2),
            float(plan.steady_state_from), w_out)  # fmt: skip
-    parts = _parts(n)
-    with ThreadPoolExecutor(max(1, len(parts) - 1)) as pool:  # its threads start on submit
-        for chunk in InputStream(plan).chunks():
-            rec, rows = recorder.chunk(chunk.k0, chunk.ref)
-            table = chunk.table[:, :, 0] if chunk.table.shape[2] == 1 else chunk.table  # shared
-            args = (chunk.k0, chunk.size, G, ring, rec, rows, table, cfg)
-            others = [pool.submit(advance, *args, part) for part in parts[1:]]
-            advance(*args, parts[0])
-            for job in others:
-                job.result()
-            recorder.flush(G[L.W_DIV].astype(np.int64))
-            if np.all(finished(G, slice(None), chunk.k0 + chunk.size - 1, plan.n_steps)):
-                break  # every robot diverged (or the horizon): the NumPy engine stops here too
+    for chunk in InputStream(plan).chunks():
+        rec, rows = recorder.chunk(chunk.k0, chunk.ref)
+        table = chunk.table[:, :, 0] if chunk.table.shape[2] == 1 else chunk.table  # shared
+        advance(chunk.k0, chunk.size, G, ring, rec, rows, table, cfg)
+        recorder.flush(G[L.W_DIV].astype(np.int64))
+        if np.all(finished(G, slice(None), chunk.k0 + chunk.size - 1, plan.n_steps)):
+            break  # every robot diverged (or the horizon): the NumPy engine stops here too
     div = G[L.W_DIV].astype(np.int64)
     metrics = ST.finalize(ST.metric_block(G), div, plan.ts, plan.convergence_tolerance)
     return recorder.trace(div), metrics
 
 
-def _parts(n: int) -> list[tuple[int, int]]:
-    """The blocks of ``n`` robots cut in one range a thread, ``numba.get_num_threads()`` at most.
+def _variant(n: int) -> str:
+    """The compiled shell for ``n`` robots: one block, or blocks over the cores.
 
-    Equal ranges, as ``prange`` schedules them. One block (one robot included) runs on the
-    calling thread alone: a dedicated one-robot shell (no block copy, no lane loops, the same
-    kernels) measured no faster (BENCHMARKS.md).
+    One robot runs the block shell with a single lane: a dedicated one-robot shell (no
+    block copy, no lane loops, the same kernels) measured no faster (BENCHMARKS.md).
     """
-    blocks = -(-n // BLOCK)
-    threads = max(1, min(numba.get_num_threads(), blocks))
-    return [(blocks * t // threads, blocks * (t + 1) // threads) for t in range(threads)]
+    return "parallel" if n > BLOCK else "serial"
 
 
 # the engine's trigonometry, callable from user njit code (and from Python)
@@ -126,7 +113,7 @@ def warmup() -> float:
         plan = build_plan([sc], ctrl)
         run_numba(plan)  # one robot
         run_numba_metrics(_replace_n(plan, 2))  # one block
-        run_numba_metrics(_replace_n(plan, BLOCK + 1))  # blocks in threads
+        run_numba_metrics(_replace_n(plan, BLOCK + 1))  # parallel blocks
     return time.perf_counter() - t0
 
 
