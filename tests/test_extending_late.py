@@ -20,6 +20,8 @@ import os
 import pickle
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -182,6 +184,48 @@ def test_the_schema_is_rebuilt_only_when_the_registries_change(
     finally:
         PLANTS["scaled-late"] = kind
     assert eeso.load_scenario(overrides=keys).plant.model_dump()["torque_gain"] == 1.2
+
+
+def test_a_load_on_another_thread_waits_for_a_rebuild(
+    plugin: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """While one thread rebuilds the sections, a load on another sees them whole, not half-built."""
+    from eeso.observers.family import Param
+    from eeso.plants import LoopPlant, PlantKind, register_plant
+
+    started = threading.Event()
+    original = S._rebuild
+
+    def slow() -> None:
+        started.set()
+        time.sleep(0.3)  # the other thread's load arrives meanwhile
+        original()
+
+    monkeypatch.setattr(S, "_rebuild", slow)
+    plug = sys.modules["eeso_scaled_late"]
+    gain = Param("plant.thread_gain", 1.0, "", 0.0, 2.0, doc="torque gain k of the drives")
+    member = LoopPlant("scaled-thread", plug.scaled_step, plug.scaled_torque, (), (gain,))
+    register_plant(PlantKind("scaled-thread", "eeso.sim:simulate", "torques times k",
+                             backends=True, member=member))  # fmt: skip
+    keys = {"plant.type": "scaled-thread", "plant.thread_gain": 1.2}
+    got: list[object] = []
+
+    def other() -> None:
+        started.wait(5)
+        try:
+            got.append(eeso.load_scenario(overrides=keys).plant.model_dump()["thread_gain"])
+        except ScenarioError as err:
+            got.append(err)
+
+    thread = threading.Thread(target=other)
+    thread.start()
+    try:
+        assert eeso.load_scenario(overrides=keys).plant.model_dump()["thread_gain"] == 1.2
+    finally:
+        thread.join()
+        PLANTS.pop("scaled-thread")
+    assert got == [1.2]
+    eeso.load_scenario()  # the sections without it again
 
 
 def test_process_workers_keep_its_key(plugin: Path, tmp_path: Path) -> None:

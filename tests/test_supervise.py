@@ -2,10 +2,11 @@
 
 :func:`eeso.sim.loop.supervise` is bound per method and plant
 (:func:`eeso.sim.loop.plant_kernels`): a robot diverging at a sample gets NaN in its record,
-its plant state and its observer's state rows (as many as the method's observer declares),
-and nothing else of its work array changes. Before the members' layout the observer's six
-rows were among the state rows blanked, and the Gymnasium env's observation on the step a
-robot diverges held NaN estimates; it does again.
+its plant state and its observer's state rows (as many as the method's observer declares);
+the checks below look at the divergence row, the observer's slot and the rows after it.
+Before the members' layout the observer's six rows were among the state rows blanked, and
+the Gymnasium env's observation on the step a robot diverges held NaN estimates; it does
+again.
 """
 
 from __future__ import annotations

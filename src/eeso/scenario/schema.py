@@ -371,6 +371,7 @@ class Scenario(_Section):
 
 _BUILT: dict[str, Any] = {"seen": registries(), "key": member_key()}
 _LOCK = threading.RLock()
+_BUILDING = threading.local()  # set while this thread rebuilds the sections
 
 
 def follow_registries() -> None:
@@ -384,21 +385,20 @@ def follow_registries() -> None:
     and the sections are rebuilt only when the keys they show changed.
     """
     seen = registries()
-    if seen == _BUILT["seen"]:
-        return
-    with _LOCK:
+    if seen == _BUILT["seen"] or getattr(_BUILDING, "on", False):
+        return  # up to date, or this thread's rebuild validating the new defaults
+    with _LOCK:  # another thread waits here until the sections are whole again
         if seen == _BUILT["seen"]:
             return
         key = member_key()
         if key != _BUILT["key"]:
-            _BUILT["seen"] = seen  # first: the defaults built below validate again
+            _BUILDING.on = True
             try:
                 _rebuild()
-            except BaseException:
-                _BUILT["seen"] = None
-                raise
+            finally:
+                _BUILDING.on = False
             _BUILT["key"] = key
-        _BUILT["seen"] = seen
+        _BUILT["seen"] = seen  # only now: the unlocked check above passes once it is done
 
 
 def _rebuild() -> None:
