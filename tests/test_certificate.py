@@ -202,14 +202,22 @@ def test_the_study_has_over_100_scenarios_half_off_the_reference() -> None:
     assert sum(len(d) for _, w, d in groups if w == "off") * 2 == sum(len(d) for _, _, d in groups)
 
 
+CHUNK = 15  # scenarios per test: the groups' parts spread over the test workers
+
+
+def _study_parts() -> list[tuple[str, str, int]]:
+    """(method, near/off, part) of every part of :func:`_study_groups`, ``CHUNK`` scenarios each."""
+    return [(c, w, p) for c, w, d in _study_groups() for p in range(0, len(d), CHUNK)]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "group", range(2 * len(STUDY)), ids=lambda i: f"{STUDY[i // 2][0]}-{('near', 'off')[i % 2]}"
-)
-def test_certificate_is_sound_on_a_study_of_scenarios(group: int) -> None:
-    """130 random scenarios, 65 off the reference, in six groups run apart (they spread over
-    the test workers): wherever certified, 60 s stay in the bound."""
-    controller, where, draws = _study_groups()[group]
+@pytest.mark.parametrize("part", _study_parts(), ids=lambda t: f"{t[0]}-{t[1]}-{t[2] // CHUNK}")
+def test_certificate_is_sound_on_a_study_of_scenarios(part: tuple[str, str, int]) -> None:
+    """130 random scenarios, 65 off the reference, in parts of at most 15 run apart (they
+    spread over the test workers): wherever certified, 60 s stay in the bound."""
+    controller, where, start = part
+    group = next(d for c, w, d in _study_groups() if (c, w) == (controller, where))
+    draws = group[start : start + CHUNK]
     base = eeso.load_scenario(overrides=STUDY_FIXED)
     rows = _check_sound(base, STUDY_FIXED, draws, controller)
     certified = [r for r in rows if r[1]]
