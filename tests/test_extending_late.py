@@ -160,6 +160,7 @@ def test_a_bad_value_is_refused_naming_the_key(plugin: Path) -> None:
 def test_the_schema_is_rebuilt_only_when_the_registries_change(
     plugin: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    eeso.load_scenario()  # the sections follow the plug-in's plants (whichever test ran first)
     rebuilt = []
     original = S._rebuild
 
@@ -226,6 +227,29 @@ def test_a_load_on_another_thread_waits_for_a_rebuild(
         PLANTS.pop("scaled-thread")
     assert got == [1.2]
     eeso.load_scenario()  # the sections without it again
+
+
+def test_every_way_in_and_out_of_a_scenario_knows_its_keys(plugin: Path) -> None:
+    """From a mapping, from JSON and to JSON, right after a plant with a new key is registered."""
+    from eeso.observers.family import Param
+    from eeso.plants import LoopPlant, PlantKind, register_plant
+
+    plug = sys.modules["eeso_scaled_late"]
+    gain = Param("plant.json_gain", 1.0, "", 0.0, 2.0, doc="torque gain k of the drives")
+    member = LoopPlant("scaled-json", plug.scaled_step, plug.scaled_torque, (), (gain,))
+    register_plant(PlantKind("scaled-json", "eeso.sim:simulate", "torques times k",
+                             backends=True, member=member))  # fmt: skip
+    try:
+        sc = eeso.Scenario.model_validate({"plant": {"type": "scaled-json", "json_gain": 1.5}})
+        assert sc.plant.settings() == {"plant.json_gain": 1.5}
+        text = sc.model_dump_json()
+        assert '"json_gain":1.5' in text
+        again = eeso.Scenario.model_validate_json(text)
+        assert again.plant.settings() == {"plant.json_gain": 1.5}
+    finally:
+        PLANTS.pop("scaled-json")
+    with pytest.raises(ValueError, match="json_gain"):
+        eeso.Scenario.model_validate_json(text)  # gone with its plant
 
 
 def test_process_workers_keep_its_key(plugin: Path, tmp_path: Path) -> None:

@@ -311,6 +311,17 @@ class Scenario(_Section):
         follow_registries()
         return super().model_validate(obj, **kwargs)
 
+    @classmethod
+    def model_validate_json(cls, json_data: Any, **kwargs: Any) -> Scenario:  # type: ignore[override]
+        """:meth:`model_validate` of a JSON text."""
+        follow_registries()
+        return super().model_validate_json(json_data, **kwargs)
+
+    def model_dump_json(self, **kwargs: Any) -> str:  # type: ignore[override]
+        """:meth:`model_dump` as JSON text."""
+        follow_registries()
+        return super().model_dump_json(**kwargs)
+
     def model_dump(self, **kwargs: Any) -> dict[str, Any]:
         """The scenario as a mapping (pydantic's), the member sections brought up to the registries.
 
