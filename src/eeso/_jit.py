@@ -16,6 +16,7 @@ over them per row (LLVM vectorises it). A kernel written with them (the input lo
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -24,7 +25,6 @@ F = TypeVar("F", bound=Callable[..., Any])
 KERNELS: list[Callable[..., Any]] = []
 _registered: set[Callable[..., Any]] = set()
 PRIMITIVES: list[Callable[..., Any]] = []  # compiled by their own overloads, never rebound
-_compiled_primitives: list[bool] = []
 
 
 def jitable(fn: F) -> F:
@@ -147,6 +147,7 @@ def add_row(W, row, i, src):  # type: ignore[no-untyped-def]
     W[row, i] += W[src, i]
 
 
+@functools.cache
 def register_primitives() -> None:
     """Register the compiled forms of the column primitives with Numba (once).
 
@@ -154,8 +155,6 @@ def register_primitives() -> None:
     (the table and delay-line columns ``i0 + t``, the work array's ``t``); a 2-D table is one
     the block's robots share (no robot axis).
     """
-    if _compiled_primitives:
-        return
     from numba import types
     from numba.extending import overload
 
@@ -179,8 +178,6 @@ def register_primitives() -> None:
     @overload(add_row, inline="always")
     def _add_row(W, row, i, src):  # type: ignore[no-untyped-def]
         return _add_row_block if block(i) else add_row
-
-    _compiled_primitives.append(True)
 
 
 def _take_block(W, row, i, a, c, col, j):  # type: ignore[no-untyped-def]

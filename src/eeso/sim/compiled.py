@@ -266,7 +266,7 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
     if key in _SHELLS:
         return _SHELLS[key]
     composed = loop.compose(method)
-    sup, adv = _plant_kernels(plant, method)
+    sup, adv = loop.plant_kernels(plant, method)
     seen: dict[Any, str] = {}
     for fn in (composed, sup, adv):
         _sources(fn, seen)
@@ -299,11 +299,6 @@ def shells(method: Any, plant: Any = RIGID) -> Shells:
     return out
 
 
-def _plant_kernels(plant: Any, method: Any) -> tuple[Any, Any]:
-    """``supervise`` and ``advance`` of :mod:`eeso.sim.loop` running ``plant`` (and the metrics)."""
-    return loop.plant_kernels(plant, method)  # the module's own where they serve
-
-
 def kernel_tag(name: str, kernels: Any) -> str:
     """``_<name>_<hash>``: a compiled copy's name part for ``kernels`` (their sources, inlined).
 
@@ -325,8 +320,8 @@ def plant_shells(plant: Any, method: Any = None) -> tuple[Any, Any]:
     """:func:`external_sample` and :func:`plant_advance` on the plant member ``plant``.
 
     One compiled pair per plant, set of metric members and, for a plant with rows of its
-    own, where the work array laid out for ``method`` (default the EESO) has them (the rigid
-    plant's with the built-in metrics are the module's own).
+    own, where the work array laid out for ``method`` (default the EESO) has them (the module's
+    own where :func:`eeso.sim.loop.shares_kernels` says they serve).
     """
     method = method or get_controller("eeso")
     if loop.shares_kernels(plant, method):
@@ -334,9 +329,10 @@ def plant_shells(plant: Any, method: Any = None) -> tuple[Any, Any]:
     lay = L.member_layout(method, plant)
     key = (plant, registered(), lay.plant_s, lay.n_obs_z)
     if key not in _PLANT_SHELLS:
-        sup, adv = (scalar(f) for f in _plant_kernels(plant, method))
+        kernels = loop.plant_kernels(plant, method)
+        sup, adv = (scalar(f) for f in kernels)
         where = f"{plant.name}_{lay.plant_s}_{lay.plant_p}_{lay.n_obs_z}"  # rows compiled in
-        tag = kernel_tag(where, _plant_kernels(plant, method))
+        tag = kernel_tag(where, kernels)
         out = []
         for fn in (_external_sample_py, _plant_advance_py):
             glb = {**fn.__globals__, "supervise": sup, "advance": adv}
